@@ -1,0 +1,195 @@
+//! Power spectra and their octave bands (METHOD §3, paper eq. 13).
+
+use realfft::RealFftPlanner;
+use rustfft::FftPlanner;
+use rustfft::num_complex::Complex;
+
+/// Spectral window applied before the FFT.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum Window {
+    /// No window: the image is treated as one period of a periodic signal (the paper).
+    #[default]
+    None,
+    /// Separable Hann window, with the power divided by the window's mean square so that white noise
+    /// keeps its power. Suppresses the "+" of border energy of a non-periodic photo.
+    Hann,
+}
+
+/// Octave band of frequency `(f_x, f_y)` in cycles per pixel (paper eq. 13):
+/// `i = floor(log2(1 / max(|f_x|, |f_y|))) − 1`, band 0 the finest (`1/4 < |f|∞ ≤ 1/2`).
+/// `None` for DC.
+#[must_use]
+pub fn band_of(fx: f64, fy: f64) -> Option<usize> {
+    let m = fx.abs().max(fy.abs());
+    if m <= 0.0 {
+        return None;
+    }
+    let i = (1.0 / m).log2().floor() as i64 - 1;
+    Some(i.max(0) as usize)
+}
+
+/// Number of octave bands a `width × height` image resolves: `floor(log2(max(width, height)))`
+/// (9 for 512×512), so that the lowest non-DC frequency falls in the last band.
+#[must_use]
+pub fn natural_bands(width: u32, height: u32) -> u32 {
+    let m = width.max(height).max(1);
+    31 - m.leading_zeros()
+}
+
+/// Power of the mean-free `values` (row-major, `width × height`) in each of `bands` octave bands.
+///
+/// Frequencies in bands coarser than `bands − 1` are added to band `bands − 1`.
+///
+/// # Normalization
+/// `realfft`/`rustfft` are unnormalized; `|F|²` is divided by `(width·height)²`, so that summed over
+/// all bands the powers equal the variance of `values` (Parseval). With [`Window::Hann`] the power is
+/// further divided by the mean of the squared window.
+///
+/// # Panics
+/// If `values.len() != width · height` or `bands == 0`.
+#[must_use]
+pub fn band_powers(
+    values: &[f64],
+    width: usize,
+    height: usize,
+    bands: usize,
+    window: Window,
+) -> Vec<f64> {
+    assert_eq!(values.len(), width * height, "values must be width × height");
+    assert!(bands > 0, "at least one band");
+    let mean = values.iter().sum::<f64>() / values.len() as f64;
+    let mut data: Vec<f64> = values.iter().map(|v| v - mean).collect();
+    let mut power_scale = 1.0 / ((width * height) as f64).powi(2);
+    if window == Window::Hann {
+        let wx = hann(width);
+        let wy = hann(height);
+        let ms = wx.iter().map(|v| v * v).sum::<f64>() / width as f64
+            * wy.iter().map(|v| v * v).sum::<f64>()
+            / height as f64;
+        for (y, row) in data.chunks_mut(width).enumerate() {
+            for (x, v) in row.iter_mut().enumerate() {
+                *v *= wx[x] * wy[y];
+            }
+        }
+        power_scale /= ms;
+    }
+    let half = width / 2 + 1;
+    let mut spectrum = vec![Complex::new(0.0, 0.0); half * height];
+    let r2c = RealFftPlanner::<f64>::new().plan_fft_forward(width);
+    let mut scratch = r2c.make_scratch_vec();
+    for (row, out) in data.chunks_mut(width).zip(spectrum.chunks_mut(half)) {
+        r2c.process_with_scratch(row, out, &mut scratch)
+            .expect("buffer lengths match the plan");
+    }
+    let column_fft = FftPlanner::<f64>::new().plan_fft_forward(height);
+    let mut column = vec![Complex::new(0.0, 0.0); height];
+    let mut out = vec![0.0; bands];
+    for kx in 0..half {
+        for (ky, c) in column.iter_mut().enumerate() {
+            *c = spectrum[ky * half + kx];
+        }
+        column_fft.process(&mut column);
+        // Bins with a conjugate twin that the half spectrum does not store count twice.
+        let twice = kx != 0 && !(width % 2 == 0 && kx == width / 2);
+        let multiplicity = if twice { 2.0 } else { 1.0 };
+        let fx = kx as f64 / width as f64;
+        for (ky, c) in column.iter().enumerate() {
+            let ky_signed = if ky <= height / 2 {
+                ky as f64
+            } else {
+                ky as f64 - height as f64
+            };
+            if let Some(b) = band_of(fx, ky_signed / height as f64) {
+                out[b.min(bands - 1)] += multiplicity * c.norm_sqr() * power_scale;
+            }
+        }
+    }
+    out
+}
+
+fn hann(n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|i| {
+            let s = (std::f64::consts::PI * (i as f64 + 0.5) / n as f64).sin();
+            s * s
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::noise::SplitMix64;
+
+    const TEST_SEED: u64 = 0x5EED;
+
+    /// O(n²) DFT band powers, the reference for the fast path.
+    fn naive_band_powers(values: &[f64], w: usize, h: usize, bands: usize) -> Vec<f64> {
+        let mean = values.iter().sum::<f64>() / values.len() as f64;
+        let mut out = vec![0.0; bands];
+        for ky in 0..h {
+            for kx in 0..w {
+                let (mut re, mut im) = (0.0, 0.0);
+                for y in 0..h {
+                    for x in 0..w {
+                        let a = -2.0
+                            * std::f64::consts::PI
+                            * (kx as f64 * x as f64 / w as f64 + ky as f64 * y as f64 / h as f64);
+                        let v = values[y * w + x] - mean;
+                        re += v * a.cos();
+                        im += v * a.sin();
+                    }
+                }
+                let fx = if kx <= w / 2 { kx as f64 } else { kx as f64 - w as f64 } / w as f64;
+                let fy = if ky <= h / 2 { ky as f64 } else { ky as f64 - h as f64 } / h as f64;
+                if let Some(b) = band_of(fx, fy) {
+                    out[b.min(bands - 1)] += (re * re + im * im) / ((w * h) as f64).powi(2);
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn band_powers_match_naive_dft() {
+        let mut rng = SplitMix64::new(TEST_SEED, 11);
+        for (w, h) in [(8, 8), (16, 16), (12, 9), (16, 8)] {
+            let values: Vec<f64> = (0..w * h).map(|_| rng.next_gaussian()).collect();
+            let bands = natural_bands(w as u32, h as u32) as usize;
+            let fast = band_powers(&values, w, h, bands, Window::None);
+            let slow = naive_band_powers(&values, w, h, bands);
+            for (a, b) in fast.iter().zip(&slow) {
+                assert!((a - b).abs() < 1e-12, "{w}x{h}: {fast:?} vs {slow:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn parseval_and_white_noise_share() {
+        let mut rng = SplitMix64::new(TEST_SEED, 12);
+        let (w, h) = (64, 64);
+        let values: Vec<f64> = (0..w * h).map(|_| rng.next_gaussian()).collect();
+        let mean = values.iter().sum::<f64>() / (w * h) as f64;
+        let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (w * h) as f64;
+        let p = band_powers(&values, w, h, 6, Window::None);
+        let total: f64 = p.iter().sum();
+        assert!((total - var).abs() < 1e-9 * var, "Parseval: {total} vs {var}");
+        // Band 0 of white noise holds 3/4 of the frequency square.
+        assert!((p[0] / total - 0.75).abs() < 0.03, "band 0 share {}", p[0] / total);
+        let ph = band_powers(&values, w, h, 6, Window::Hann);
+        let total_h: f64 = ph.iter().sum();
+        assert!((total_h / var - 1.0).abs() < 0.1, "Hann keeps white power: {total_h} vs {var}");
+    }
+
+    #[test]
+    fn band_numbering() {
+        assert_eq!(band_of(0.5, 0.0), Some(0), "Nyquist");
+        assert_eq!(band_of(0.26, 0.1), Some(0), "just above 1/4");
+        assert_eq!(band_of(0.25, 0.0), Some(1), "1/4 is band 1");
+        assert_eq!(band_of(0.0, 1.0 / 512.0), Some(8), "lowest of 512");
+        assert_eq!(band_of(0.0, 0.0), None, "DC");
+        assert_eq!(natural_bands(512, 512), 9, "512²");
+        assert_eq!(natural_bands(156, 100), 7, "156 px");
+    }
+}

@@ -1,0 +1,94 @@
+//! The paper's fig. 4 experiment: noise made with known random weights, analysed again.
+
+use super::fit::band_weights;
+use super::spectrum::{Window, band_powers, natural_bands};
+use crate::model::{Channel, FORMAT, Model, Transfer};
+use crate::noise::rng::{STREAM_VALIDATE, SplitMix64};
+use crate::params::AnalysisParams;
+use crate::texture::{Frame, Texture};
+
+/// One band of a [`Fig4Report`].
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Fig4Band {
+    /// Band index, 0 the finest.
+    pub band: usize,
+    /// Mean over seeds of the true weight.
+    pub true_mean: f64,
+    /// Mean over seeds of the estimated weight.
+    pub estimated_mean: f64,
+    /// Mean over seeds of `|estimated − true| / true`.
+    pub mean_abs_rel_error: f64,
+}
+
+/// Result of [`fig4`].
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Fig4Report {
+    /// Edge of the square noise images in pixels.
+    pub size: u32,
+    /// Number of seeds (realisations).
+    pub seeds: u32,
+    /// The estimator used (`"paper"`: eq. 12 as written).
+    pub estimator: &'static str,
+    /// Per band.
+    pub bands: Vec<Fig4Band>,
+}
+
+/// Runs the fig. 4 experiment: for seeds `0..seeds`, draw band weights uniformly in `[0.2, 1]`
+/// (stream [`STREAM_VALIDATE`] of the seed), render a `size × size` grey noise image at scale 1
+/// with the default tile, estimate the weights again by eq. 12, and compare.
+///
+/// # Panics
+/// If `size < 16` or `seeds == 0`.
+#[must_use]
+pub fn fig4(size: u32, seeds: u32) -> Fig4Report {
+    assert!(size >= 16 && seeds > 0, "fig4 needs size >= 16 and seeds > 0");
+    let bands = natural_bands(size, size) as usize;
+    let mut sums = vec![(0.0, 0.0, 0.0); bands];
+    for seed in 0..u64::from(seeds) {
+        let mut rng = SplitMix64::new(seed, STREAM_VALIDATE);
+        let weights: Vec<f32> = (0..bands)
+            .map(|_| (0.2 + 0.8 * rng.next_f64()) as f32)
+            .collect();
+        let model = Model {
+            format: FORMAT,
+            seed,
+            tile_size: AnalysisParams::DEFAULT_TILE_SIZE,
+            tile_size_3d: AnalysisParams::DEFAULT_TILE_SIZE_3D,
+            example_size: [size, size],
+            channels: vec![Channel {
+                axis: [1.0, 1.0, 1.0],
+                weights: weights.clone(),
+                transfer: Transfer::Gaussian { mean: 0.0 },
+            }],
+        };
+        let texture = Texture::from_model(model).expect("the experiment's model is valid");
+        let image = texture
+            .render(&Frame::new(size, size))
+            .expect("the experiment's frame is valid");
+        let values: Vec<f64> = image.iter().map(|p| f64::from(p[0])).collect();
+        let powers = band_powers(&values, size as usize, size as usize, bands, Window::None);
+        let estimated = band_weights(&powers, texture.noise_variance());
+        for (b, s) in sums.iter_mut().enumerate() {
+            let (t, e) = (f64::from(weights[b]), f64::from(estimated[b]));
+            s.0 += t;
+            s.1 += e;
+            s.2 += (e - t).abs() / t;
+        }
+    }
+    let n = f64::from(seeds);
+    Fig4Report {
+        size,
+        seeds,
+        estimator: "paper",
+        bands: sums
+            .into_iter()
+            .enumerate()
+            .map(|(band, (t, e, r))| Fig4Band {
+                band,
+                true_mean: t / n,
+                estimated_mean: e / n,
+                mean_abs_rel_error: r / n,
+            })
+            .collect(),
+    }
+}

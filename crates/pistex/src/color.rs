@@ -1,0 +1,176 @@
+//! Colour decorrelation by principal component analysis (METHOD §4, paper §5.1).
+
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+
+/// The colour axes of a texture: `rgb = Σ_c d_c · axis_c` for decorrelated channel values `d_c`.
+///
+/// A colour example has three orthonormal axes forming a proper rotation (determinant +1); a grey
+/// example has one axis, `(1, 1, 1)`, and its channel value is the grey level itself.
+///
+/// # Convention (deterministic, part of the model format)
+/// Axes are the eigenvectors of the 3×3 RGB covariance (computed in `f64`), in order of decreasing
+/// eigenvalue (ties keep R, G, B order). The first two are signed so that the sum of their
+/// components is positive (if that sum is below 1e-6 in magnitude, their largest-magnitude component
+/// is positive, the first such on ties); the third is the cross product of the first two.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ColorBasis {
+    axes: Vec<[f32; 3]>,
+}
+
+impl ColorBasis {
+    /// The one-axis basis of grey textures.
+    #[must_use]
+    pub fn grey() -> Self {
+        Self {
+            axes: vec![[1.0, 1.0, 1.0]],
+        }
+    }
+
+    /// A basis from explicit axes (1 or 3; not checked here, see the model's validation).
+    #[must_use]
+    pub fn from_axes(axes: Vec<[f32; 3]>) -> Self {
+        Self { axes }
+    }
+
+    /// The PCA basis of `pixels` (RGB values), by the convention above; [`Self::grey`] when every
+    /// pixel has R = G = B.
+    #[must_use]
+    pub fn fit(pixels: &[[f32; 3]]) -> Self {
+        if pixels.iter().all(|p| p[0] == p[1] && p[1] == p[2]) {
+            return Self::grey();
+        }
+        let n = pixels.len() as f64;
+        let mut mean = Vector3::zeros();
+        for p in pixels {
+            mean += Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+        }
+        mean /= n;
+        let mut cov = Matrix3::zeros();
+        for p in pixels {
+            let d = Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])) - mean;
+            cov += d * d.transpose();
+        }
+        cov /= n;
+        let eig = SymmetricEigen::new(cov);
+        let mut order = [0usize, 1, 2];
+        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]).then(a.cmp(&b)));
+        let mut e: Vec<Vector3<f64>> = order
+            .iter()
+            .map(|&i| eig.eigenvectors.column(i).into_owned())
+            .collect();
+        for v in e.iter_mut().take(2) {
+            let sum = v.sum();
+            let flip = if sum.abs() >= 1e-6 {
+                sum < 0.0
+            } else {
+                let k = v.iamax();
+                v[k] < 0.0
+            };
+            if flip {
+                *v = -*v;
+            }
+        }
+        e[2] = e[0].cross(&e[1]);
+        Self {
+            axes: e
+                .iter()
+                .map(|v| [v[0] as f32, v[1] as f32, v[2] as f32])
+                .collect(),
+        }
+    }
+
+    /// The axes, one per decorrelated channel.
+    #[must_use]
+    pub fn axes(&self) -> &[[f32; 3]] {
+        &self.axes
+    }
+
+    /// Number of decorrelated channels: 1 or 3.
+    #[must_use]
+    pub fn channels(&self) -> usize {
+        self.axes.len()
+    }
+
+    /// Decorrelated channel values of one RGB colour: projections on the axes (grey: the R value).
+    #[must_use]
+    pub fn decorrelate(&self, rgb: [f32; 3]) -> Vec<f64> {
+        if self.axes.len() == 1 {
+            return vec![f64::from(rgb[0])];
+        }
+        self.axes
+            .iter()
+            .map(|a| {
+                f64::from(a[0]) * f64::from(rgb[0])
+                    + f64::from(a[1]) * f64::from(rgb[1])
+                    + f64::from(a[2]) * f64::from(rgb[2])
+            })
+            .collect()
+    }
+
+    /// RGB colour of decorrelated channel values `d` (the inverse of [`Self::decorrelate`]).
+    #[must_use]
+    pub fn correlate(&self, d: &[f32]) -> [f32; 3] {
+        let mut rgb = [0.0f32; 3];
+        for (a, &v) in self.axes.iter().zip(d) {
+            for k in 0..3 {
+                rgb[k] += a[k] * v;
+            }
+        }
+        rgb
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::noise::SplitMix64;
+    use proptest::prelude::*;
+
+    const TEST_SEED: u64 = 0x5EED;
+
+    fn correlated_pixels(n: usize) -> Vec<[f32; 3]> {
+        let mut rng = SplitMix64::new(TEST_SEED, 7);
+        (0..n)
+            .map(|_| {
+                let a = rng.next_gaussian() as f32;
+                let b = rng.next_gaussian() as f32;
+                [0.5 + 0.2 * a, 0.4 + 0.15 * a + 0.05 * b, 0.3 + 0.1 * a - 0.05 * b]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn basis_is_a_proper_rotation_that_decorrelates() {
+        let pixels = correlated_pixels(20_000);
+        let basis = ColorBasis::fit(&pixels);
+        let m = Matrix3::from_fn(|r, c| f64::from(basis.axes()[c][r]));
+        let det = m.determinant();
+        assert!((det - 1.0).abs() < 1e-5, "determinant {det}");
+        assert!((m.transpose() * m - Matrix3::identity()).norm() < 1e-5, "not orthonormal");
+        let d: Vec<Vec<f64>> = pixels.iter().map(|p| basis.decorrelate(*p)).collect();
+        let mean = |k: usize| d.iter().map(|v| v[k]).sum::<f64>() / d.len() as f64;
+        let (m0, m1) = (mean(0), mean(1));
+        let cov01 = d.iter().map(|v| (v[0] - m0) * (v[1] - m1)).sum::<f64>() / d.len() as f64;
+        assert!(cov01.abs() < 1e-6, "channels 0 and 1 still correlated: {cov01}");
+        assert!(basis.axes()[0].iter().sum::<f32>() > 0.0, "sign convention");
+    }
+
+    #[test]
+    fn grey_pixels_give_one_channel() {
+        let pixels: Vec<[f32; 3]> = (0..100).map(|i| [i as f32 / 100.0; 3]).collect();
+        assert_eq!(ColorBasis::fit(&pixels).channels(), 1, "grey example");
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        #[test]
+        fn correlate_inverts_decorrelate(r in 0.0f32..1.0, g in 0.0f32..1.0, b in 0.0f32..1.0) {
+            let basis = ColorBasis::fit(&correlated_pixels(500));
+            let d: Vec<f32> = basis.decorrelate([r, g, b]).iter().map(|&v| v as f32).collect();
+            let back = basis.correlate(&d);
+            for (x, y) in back.iter().zip([r, g, b]) {
+                prop_assert!((x - y).abs() < 1e-5, "{:?} vs {:?}", back, [r, g, b]);
+            }
+        }
+    }
+}

@@ -1,0 +1,322 @@
+//! Histogram matching (METHOD §5): rank Gaussianization, quantile samples, and the monotone
+//! transfer curve that maps Gaussian noise back to a channel's own distribution.
+//!
+//! # Where the quantile samples sit
+//! The paper samples the quantile function at `u = 0, 1/9, …, 1`, minimum and maximum included; the
+//! spline between the minimum and the 11th percentile then fattens the tails (a Gaussian channel's
+//! variance doubles, METHOD §8). We sample at `u_k = Φ(z_k)` for `z_k` evenly spaced over
+//! `[-Z_MAX, Z_MAX]` and store the curve as a function of `z` itself, not of `u`: a channel that is
+//! already Gaussian then gives collinear knots and an exactly linear curve, so it keeps its variance,
+//! and evaluation needs no `Φ` at all. Beyond the end knots the curve continues linearly with the end
+//! slopes.
+
+/// Knots span `z ∈ [-Z_MAX, Z_MAX]` standard deviations.
+pub const Z_MAX: f32 = 2.5;
+
+/// The `k` knot positions `z_j = -Z_MAX + 2·Z_MAX·j/(k − 1)` in standard deviations.
+#[must_use]
+pub fn quantile_levels(k: usize) -> Vec<f64> {
+    let zmax = f64::from(Z_MAX);
+    (0..k)
+        .map(|j| -zmax + 2.0 * zmax * j as f64 / (k - 1) as f64)
+        .collect()
+}
+
+/// Standard normal CDF Φ(z).
+#[must_use]
+pub fn normal_cdf(z: f64) -> f64 {
+    0.5 * libm::erfc(-z / std::f64::consts::SQRT_2)
+}
+
+/// Standard normal quantile Φ⁻¹(u) for `u` in `(0, 1)`.
+///
+/// Acklam's rational approximation (relative error 1.2e-9) refined by one Halley step on
+/// `Φ(z) − u`, which brings it to about machine precision.
+#[must_use]
+pub fn normal_quantile(u: f64) -> f64 {
+    const A: [f64; 6] = [
+        -3.969_683_028_665_376e1,
+        2.209_460_984_245_205e2,
+        -2.759_285_104_469_687e2,
+        1.383_577_518_672_69e2,
+        -3.066_479_806_614_716e1,
+        2.506_628_277_459_239,
+    ];
+    const B: [f64; 5] = [
+        -5.447_609_879_822_406e1,
+        1.615_858_368_580_409e2,
+        -1.556_989_798_598_866e2,
+        6.680_131_188_771_972e1,
+        -1.328_068_155_288_572e1,
+    ];
+    const C: [f64; 6] = [
+        -7.784_894_002_430_293e-3,
+        -3.223_964_580_411_365e-1,
+        -2.400_758_277_161_838,
+        -2.549_732_539_343_734,
+        4.374_664_141_464_968,
+        2.938_163_982_698_783,
+    ];
+    const D: [f64; 4] = [
+        7.784_695_709_041_462e-3,
+        3.224_671_290_700_398e-1,
+        2.445_134_137_142_996,
+        3.754_408_661_907_416,
+    ];
+    if u <= 0.0 {
+        return f64::NEG_INFINITY;
+    }
+    if u >= 1.0 {
+        return f64::INFINITY;
+    }
+    let low = 0.02425;
+    let z = if u < low {
+        let q = (-2.0 * u.ln()).sqrt();
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    } else if u <= 1.0 - low {
+        let q = u - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    } else {
+        let q = (-2.0 * (1.0 - u).ln()).sqrt();
+        -(((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    };
+    // Halley refinement.
+    let e = normal_cdf(z) - u;
+    let pdf = (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
+    let step = e / pdf;
+    z - step / (1.0 + 0.5 * z * step)
+}
+
+/// Gives `values` a standard Gaussian histogram by rank: the value of rank `r` (0-based) of `n`
+/// becomes `Φ⁻¹((r + 0.5)/n)`. Equal values share the mid-rank of their group, so ties (common in
+/// 8-bit photos) stay equal instead of being broken at random, which would add white noise.
+#[must_use]
+pub fn gaussianize(values: &[f64]) -> Vec<f64> {
+    let n = values.len();
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
+    let mut out = vec![0.0; n];
+    let mut start = 0;
+    while start < n {
+        let mut end = start + 1;
+        while end < n && values[order[end]] == values[order[start]] {
+            end += 1;
+        }
+        let mid_rank = (start + end - 1) as f64 / 2.0;
+        let z = normal_quantile((mid_rank + 0.5) / n as f64);
+        for &i in &order[start..end] {
+            out[i] = z;
+        }
+        start = end;
+    }
+    out
+}
+
+/// Empirical quantiles of `values` at `u_j = Φ(z_j)` for the `k` levels of [`quantile_levels`].
+///
+/// The quantile at `u` interpolates linearly between order statistics at position `u·n − 0.5`.
+///
+/// # Panics
+/// If `values` is empty or `k < 2`.
+#[must_use]
+pub fn quantile_samples(values: &[f64], k: usize) -> Vec<f32> {
+    assert!(!values.is_empty() && k >= 2, "need values and k >= 2");
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let n = sorted.len();
+    quantile_levels(k)
+        .into_iter()
+        .map(|z| {
+            let pos = (normal_cdf(z) * n as f64 - 0.5).clamp(0.0, (n - 1) as f64);
+            let i = pos.floor() as usize;
+            let j = (i + 1).min(n - 1);
+            let f = pos - i as f64;
+            (sorted[i] * (1.0 - f) + sorted[j] * f) as f32
+        })
+        .collect()
+}
+
+/// Monotone piecewise cubic Hermite curve (Fritsch & Carlson 1980) through knots
+/// `(z_j, q_j)` at the positions of [`quantile_levels`], continued linearly beyond the ends.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TransferCurve {
+    values: Vec<f32>,
+    slopes: Vec<f32>,
+    z0: f32,
+    step: f32,
+}
+
+impl TransferCurve {
+    /// Curve through the quantile samples `values` (non-decreasing, at least 2).
+    ///
+    /// Slopes: the mean of the neighbouring secants inside, the one secant at the ends; then Fritsch
+    /// and Carlson's limiter: a slope is zero next to a flat interval, and where
+    /// `α² + β² > 9` (α, β the end slopes over the secant) both are scaled by `3/√(α² + β²)`.
+    /// Secants are taken per unit of `z`.
+    ///
+    /// # Panics
+    /// If fewer than two values are given.
+    #[must_use]
+    pub fn new(values: &[f32]) -> Self {
+        let k = values.len();
+        assert!(k >= 2, "a transfer curve needs at least two knots");
+        let step = 2.0 * Z_MAX / (k - 1) as f32;
+        let secant: Vec<f32> = values.windows(2).map(|w| (w[1] - w[0]) / step).collect();
+        let mut slopes = vec![0.0f32; k];
+        slopes[0] = secant[0];
+        slopes[k - 1] = secant[k - 2];
+        for j in 1..k - 1 {
+            slopes[j] = if secant[j - 1] * secant[j] <= 0.0 {
+                0.0
+            } else {
+                0.5 * (secant[j - 1] + secant[j])
+            };
+        }
+        for (j, &d) in secant.iter().enumerate() {
+            if d == 0.0 {
+                slopes[j] = 0.0;
+                slopes[j + 1] = 0.0;
+                continue;
+            }
+            let a = slopes[j] / d;
+            let b = slopes[j + 1] / d;
+            let s = a * a + b * b;
+            if s > 9.0 {
+                let tau = 3.0 / s.sqrt();
+                slopes[j] = tau * a * d;
+                slopes[j + 1] = tau * b * d;
+            }
+        }
+        Self {
+            values: values.to_vec(),
+            slopes,
+            z0: -Z_MAX,
+            step,
+        }
+    }
+
+    /// The knot values `q_j`.
+    #[must_use]
+    pub fn values(&self) -> &[f32] {
+        &self.values
+    }
+
+    /// The knot slopes `m_j` (per standard deviation).
+    #[must_use]
+    pub fn slopes(&self) -> &[f32] {
+        &self.slopes
+    }
+
+    /// The curve at `z` standard deviations.
+    #[must_use]
+    pub fn eval(&self, z: f32) -> f32 {
+        let k = self.values.len();
+        let s = (z - self.z0) / self.step;
+        if s <= 0.0 {
+            return self.values[0] + self.slopes[0] * (z - self.z0);
+        }
+        let last = (k - 1) as f32;
+        if s >= last {
+            return self.values[k - 1] + self.slopes[k - 1] * (s - last) * self.step;
+        }
+        let j = (s.floor() as usize).min(k - 2);
+        let t = s - j as f32;
+        let (t2, t3) = (t * t, t * t * t);
+        let h00 = 2.0 * t3 - 3.0 * t2 + 1.0;
+        let h10 = t3 - 2.0 * t2 + t;
+        let h01 = -2.0 * t3 + 3.0 * t2;
+        let h11 = t3 - t2;
+        h00 * self.values[j]
+            + h10 * self.step * self.slopes[j]
+            + h01 * self.values[j + 1]
+            + h11 * self.step * self.slopes[j + 1]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::noise::SplitMix64;
+    use proptest::prelude::*;
+
+    const TEST_SEED: u64 = 0x5EED;
+
+    #[test]
+    fn quantile_is_inverse_of_cdf() {
+        for i in 1..1000 {
+            let u = i as f64 / 1000.0;
+            let z = normal_quantile(u);
+            assert!((normal_cdf(z) - u).abs() < 1e-13, "Φ(Φ⁻¹({u})) = {}", normal_cdf(z));
+        }
+        assert!((normal_quantile(0.975) - 1.959_963_984_540_054).abs() < 1e-12, "97.5% point");
+    }
+
+    #[test]
+    fn gaussian_channel_keeps_its_variance() {
+        // METHOD §8: the paper's u = 0, 1/9, …, 1 sampling doubles this variance; ours must not.
+        let mut rng = SplitMix64::new(TEST_SEED, 9);
+        let values: Vec<f64> = (0..100_000).map(|_| 0.4 + 0.1 * rng.next_gaussian()).collect();
+        let curve = TransferCurve::new(&quantile_samples(&values, 10));
+        let mut rng = SplitMix64::new(TEST_SEED, 10);
+        let (mut s, mut s2) = (0.0f64, 0.0f64);
+        let n = 100_000;
+        for _ in 0..n {
+            let v = f64::from(curve.eval(rng.next_gaussian() as f32));
+            s += v;
+            s2 += v * v;
+        }
+        let mean = s / f64::from(n);
+        let var = s2 / f64::from(n) - mean * mean;
+        assert!((mean - 0.4).abs() < 0.002, "mean {mean}");
+        assert!((var / 0.01 - 1.0).abs() < 0.03, "variance ratio {}", var / 0.01);
+    }
+
+    #[test]
+    fn gaussianize_gives_standard_normal_and_keeps_ties() {
+        let values: Vec<f64> = (0..10_000).map(|i| f64::from((i * 7919 % 10_000) / 100)).collect();
+        let z = gaussianize(&values);
+        for (a, b) in values.iter().zip(&z).take(500) {
+            for (c, d) in values.iter().zip(&z).take(500) {
+                if a == c {
+                    assert_eq!(b, d, "ties must map to one value");
+                }
+                if a < c {
+                    assert!(b < d, "order must be kept");
+                }
+            }
+        }
+        let mean: f64 = z.iter().sum::<f64>() / z.len() as f64;
+        let var: f64 = z.iter().map(|v| v * v).sum::<f64>() / z.len() as f64;
+        assert!(mean.abs() < 1e-9, "mean {mean}");
+        // 100 tied groups lose the within-group spread: measured 0.9873.
+        assert!((0.98..=0.995).contains(&var), "variance {var}");
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        #[test]
+        fn curve_is_monotone_and_hits_every_knot(
+            steps in proptest::collection::vec(0.0f32..0.3, 1..20),
+            start in -1.0f32..1.0,
+        ) {
+            let mut values = vec![start];
+            for s in &steps {
+                values.push(values.last().unwrap() + s);
+            }
+            let curve = TransferCurve::new(&values);
+            for (z, q) in quantile_levels(values.len()).iter().zip(&values) {
+                prop_assert!((curve.eval(*z as f32) - q).abs() < 1e-4, "misses knot at {}", z);
+            }
+            let mut prev = curve.eval(-4.0);
+            for i in 1..=800 {
+                let v = curve.eval(-4.0 + i as f32 * 0.01);
+                prop_assert!(v >= prev - 1e-5, "decreases at {}", i);
+                prev = v;
+            }
+        }
+    }
+}

@@ -1,0 +1,76 @@
+//! # pistex: procedural isotropic stochastic textures by example
+//!
+//! pistex turns a photograph of an isotropic stochastic texture (sand, gravel, rock, soil, grass…)
+//! into a *procedural* texture: a few dozen numbers that can be evaluated at any point, at any
+//! resolution, with no seams or size limit, on the CPU or in a GPU shader. It implements Lagae,
+//! Vangorp, Lenaerts & Dutré, *Procedural Isotropic Stochastic Textures by Example* (Computers &
+//! Graphics 2010), built on Cook & DeRose's *Wavelet Noise* (SIGGRAPH 2005).
+//!
+//! ```
+//! use pistex::{AnalysisParams, Example, Frame};
+//! # fn main() -> pistex::Result<()> {
+//! // A 64×64 example (normally a photo: `pistex::analyze_path("gravel.png", &params)`).
+//! let pixels: Vec<[f32; 3]> = (0..64 * 64)
+//!     .map(|i| {
+//!         let v = ((i * 7919) % 101) as f32 / 101.0;
+//!         [v, 0.8 * v, 0.5]
+//!     })
+//!     .collect();
+//! let example = Example::from_rgb(64, 64, pixels)?;
+//! let params = AnalysisParams::default().with_seed(7);
+//! let texture = pistex::analyze_with(&example, &params)?;
+//!
+//! let rgb: [f32; 3] = texture.eval([12.5, -3.25]);          // any finite coordinates
+//! let solid: [f32; 3] = texture.eval_3d([0.1, 0.2, 0.3]);   // solid texture
+//! let image = texture.render(&Frame::new(128, 128))?;       // raster, in parallel
+//! let json = texture.to_json();                             // the model file
+//! assert_eq!(pistex::Texture::from_json(&json)?.eval([3.0, 4.0]), texture.eval([3.0, 4.0]));
+//! # let _ = (rgb, solid, image);
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! ## Feature flags
+//! - `image` (default): [`Example::from_image`] and [`analyze_path`], through the `image` crate.
+//! - `rayon` (default): [`Texture::render`] runs rows in parallel. Output is identical either way.
+//!
+//! ## Conventions
+//! - Coordinates are in exemplar pixels: x right, y down; pixel `(i, j)` covers
+//!   `[i, i+1) × [j, j+1)`, its centre is `(i + 0.5, j + 0.5)`.
+//! - Colour values are the example's own stored values scaled to `[0, 1]` (sRGB-encoded for
+//!   ordinary photos); no colour-space conversion happens anywhere.
+//! - The seed fixes the noise tile and band offsets through a generator defined in
+//!   [`noise::rng`]: the same model evaluates to the same values on every platform.
+//! - Analysis sums in `f64`; the model and evaluation are `f32`, like the shaders.
+
+mod analysis_api {
+    pub use crate::analysis::{
+        MIN_EXAMPLE_SIZE, analyze, analyze_with, analyze_with_progress,
+    };
+    #[cfg(feature = "image")]
+    pub use crate::analysis::analyze_path;
+}
+
+pub mod analysis;
+mod color;
+mod error;
+mod example;
+mod histogram;
+mod model;
+pub mod noise;
+mod params;
+mod progress;
+mod texture;
+
+pub use analysis_api::*;
+pub use color::ColorBasis;
+pub use error::{Error, Result};
+pub use example::Example;
+pub use histogram::{
+    TransferCurve, Z_MAX, gaussianize, normal_cdf, normal_quantile, quantile_levels,
+    quantile_samples,
+};
+pub use model::{Channel, FORMAT, Model, Transfer};
+pub use params::AnalysisParams;
+pub use progress::{Progress, Stage};
+pub use texture::{Frame, OFFSET_STREAM_BASE, SAMPLE_PHASE, Texture};

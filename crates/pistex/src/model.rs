@@ -1,0 +1,210 @@
+//! The model file: the few numbers that make a procedural texture (docs/FORMAT.md).
+
+use crate::error::{Error, Result};
+use crate::noise::wavelet::{MAX_TILE_SIZE_2D, MAX_TILE_SIZE_3D, MIN_TILE_SIZE};
+
+/// The model format this version reads and writes.
+pub const FORMAT: u32 = 1;
+
+/// A procedural texture as stored in a `.pistex.json` file; see docs/FORMAT.md for the meaning of
+/// every field and how to evaluate it in another language.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Model {
+    /// Format version, [`FORMAT`].
+    pub format: u32,
+    /// Seed of the noise tiles and band offsets.
+    pub seed: u64,
+    /// Edge of the 2D noise tile in coefficients (even, `8..=2048`).
+    pub tile_size: u32,
+    /// Edge of the 3D noise tile in coefficients (even, `8..=256`).
+    pub tile_size_3d: u32,
+    /// Width and height of the analysed example in pixels (informative; evaluation does not use it).
+    pub example_size: [u32; 2],
+    /// One entry per decorrelated colour channel: 1 (grey) or 3.
+    pub channels: Vec<Channel>,
+}
+
+/// One decorrelated colour channel.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Channel {
+    /// RGB direction of this channel: the output colour is `Σ_c value_c · axis_c`.
+    pub axis: [f32; 3],
+    /// Band weights `w_i` (paper eq. 12), band 0 the finest; 1 to 16 of them.
+    pub weights: Vec<f32>,
+    /// How the Gaussian noise becomes the channel's value.
+    pub transfer: Transfer,
+}
+
+/// The map from a channel's Gaussian multiresolution noise to its value.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Transfer {
+    /// Histogram matching: the channel's quantiles at `z_j` standard deviations, `z_j` evenly spaced
+    /// over `[-2.5, 2.5]` (non-decreasing, 2 to 64 values).
+    Quantiles(Vec<f32>),
+    /// No histogram matching: the value is `mean + M(x)`.
+    Gaussian {
+        /// Mean of the channel.
+        mean: f32,
+    },
+}
+
+impl Model {
+    /// Parses a model from JSON, checking the format version first and then every field.
+    ///
+    /// # Errors
+    /// [`Error::Model`] for malformed JSON, [`Error::UnsupportedFormat`] for another version,
+    /// [`Error::InvalidModel`] for out-of-range values.
+    pub fn from_json(text: &str) -> Result<Self> {
+        let value: serde_json::Value = serde_json::from_str(text)?;
+        match value.get("format").and_then(serde_json::Value::as_u64) {
+            Some(f) if f == u64::from(FORMAT) => {}
+            Some(f) => {
+                return Err(Error::UnsupportedFormat {
+                    found: u32::try_from(f).unwrap_or(u32::MAX),
+                    supported: FORMAT,
+                });
+            }
+            None => return Err(bad("format", "is missing or not a whole number")),
+        }
+        let model: Self = serde_json::from_value(value)?;
+        model.validate()?;
+        Ok(model)
+    }
+
+    /// The model as pretty-printed JSON.
+    #[must_use]
+    pub fn to_json(&self) -> String {
+        let mut s = serde_json::to_string_pretty(self).expect("a model always serializes");
+        s.push('\n');
+        s
+    }
+
+    /// Checks every field's range.
+    ///
+    /// # Errors
+    /// [`Error::InvalidModel`] naming the first bad field.
+    pub fn validate(&self) -> Result<()> {
+        if self.format != FORMAT {
+            return Err(Error::UnsupportedFormat {
+                found: self.format,
+                supported: FORMAT,
+            });
+        }
+        if self.tile_size % 2 != 0 || !(MIN_TILE_SIZE..=MAX_TILE_SIZE_2D).contains(&self.tile_size) {
+            return Err(bad(
+                "tile_size",
+                format!("= {} is not an even number in 8..=2048", self.tile_size),
+            ));
+        }
+        if self.tile_size_3d % 2 != 0
+            || !(MIN_TILE_SIZE..=MAX_TILE_SIZE_3D).contains(&self.tile_size_3d)
+        {
+            return Err(bad(
+                "tile_size_3d",
+                format!("= {} is not an even number in 8..=256", self.tile_size_3d),
+            ));
+        }
+        if self.channels.len() != 1 && self.channels.len() != 3 {
+            return Err(bad(
+                "channels",
+                format!("has {} entries; 1 (grey) or 3 (colour) expected", self.channels.len()),
+            ));
+        }
+        for (c, ch) in self.channels.iter().enumerate() {
+            for (k, v) in ch.axis.iter().enumerate() {
+                if !v.is_finite() {
+                    return Err(bad(format!("channels[{c}].axis[{k}]"), "is not finite"));
+                }
+            }
+            if ch.weights.is_empty() || ch.weights.len() > 16 {
+                return Err(bad(
+                    format!("channels[{c}].weights"),
+                    format!("has {} entries; 1 to 16 expected", ch.weights.len()),
+                ));
+            }
+            for (i, w) in ch.weights.iter().enumerate() {
+                if !w.is_finite() || *w < 0.0 || *w > 1e6 {
+                    return Err(bad(
+                        format!("channels[{c}].weights[{i}]"),
+                        format!("= {w} is not a finite number in 0..=1e6"),
+                    ));
+                }
+            }
+            match &ch.transfer {
+                Transfer::Quantiles(q) => {
+                    if q.len() < 2 || q.len() > 64 {
+                        return Err(bad(
+                            format!("channels[{c}].transfer.quantiles"),
+                            format!("has {} entries; 2 to 64 expected", q.len()),
+                        ));
+                    }
+                    for (j, v) in q.iter().enumerate() {
+                        if !v.is_finite() || v.abs() > 1e6 {
+                            return Err(bad(
+                                format!("channels[{c}].transfer.quantiles[{j}]"),
+                                format!("= {v} is not a finite number within ±1e6"),
+                            ));
+                        }
+                    }
+                    if let Some(j) = q.windows(2).position(|w| w[1] < w[0]) {
+                        return Err(bad(
+                            format!("channels[{c}].transfer.quantiles[{}]", j + 1),
+                            format!("= {} is below the one before it ({})", q[j + 1], q[j]),
+                        ));
+                    }
+                }
+                Transfer::Gaussian { mean } => {
+                    if !mean.is_finite() || mean.abs() > 1e6 {
+                        return Err(bad(
+                            format!("channels[{c}].transfer.mean"),
+                            format!("= {mean} is not a finite number within ±1e6"),
+                        ));
+                    }
+                }
+            }
+        }
+        if self.channels.len() == 3 {
+            for a in 0..3 {
+                for b in 0..3 {
+                    let dot: f32 = (0..3)
+                        .map(|k| self.channels[a].axis[k] * self.channels[b].axis[k])
+                        .sum();
+                    let want = if a == b { 1.0 } else { 0.0 };
+                    if (dot - want).abs() > 1e-3 {
+                        return Err(bad(
+                            "channels[*].axis",
+                            "vectors are not orthonormal (to 1e-3)",
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Number of real numbers describing the texture, beyond seed and sizes: axes, weights and
+    /// transfer values (66 for a 512×512 colour photo with 10 quantiles).
+    #[must_use]
+    pub fn parameter_count(&self) -> usize {
+        self.channels
+            .iter()
+            .map(|c| {
+                3 + c.weights.len()
+                    + match &c.transfer {
+                        Transfer::Quantiles(q) => q.len(),
+                        Transfer::Gaussian { .. } => 1,
+                    }
+            })
+            .sum()
+    }
+}
+
+fn bad(field: impl Into<String>, problem: impl Into<String>) -> Error {
+    Error::InvalidModel {
+        field: field.into(),
+        problem: problem.into(),
+    }
+}

@@ -1,0 +1,382 @@
+//! The procedural texture: evaluation at any point, in 2D and 3D, and raster rendering.
+
+use std::sync::{Arc, OnceLock};
+
+use crate::color::ColorBasis;
+use crate::error::{Error, Result};
+use crate::histogram::TransferCurve;
+use crate::model::{Model, Transfer};
+use crate::noise::rng::SplitMix64;
+use crate::noise::{Tile, band_2d, band_3d};
+use crate::progress::{Progress, Stage};
+
+/// Fractional phase at which band 0 samples its tile at pixel centres.
+///
+/// The variance of band-limited wavelet noise sampled on a grid depends on the grid's phase
+/// (METHOD §8: ≈ 0.363 at integer positions, ≈ 0.171 at half-integers, 0.269 on average for n = 128).
+/// Band `i` at exemplar position `x` reads its tile at `q = (x − 0.5)·2^-i + o_i + SAMPLE_PHASE`
+/// with an integer offset `o_i`, so pixel centres of a scale-1 render put band 0 exactly at this
+/// phase, where the grid variance equals the mean variance σ_N² the weights are computed with
+/// (the grid variance over σ_N² is 1.349 at phase 0, 0.636 at 0.5, and 1.0000 at 0.2597 for every
+/// one of 64 seeds of 128² tiles).
+/// Coarser bands sample 2^i phases per coefficient and average out.
+/// (Test `band_0_pixel_variance_matches_sigma`.)
+pub const SAMPLE_PHASE: f32 = 0.2597;
+
+/// First offset stream; channel `c`, band `i` uses stream `OFFSET_STREAM_BASE + 64·c + i`.
+pub const OFFSET_STREAM_BASE: u64 = 0x1000;
+
+/// A procedural texture: a [`Model`] with its noise tiles built, ready to evaluate.
+///
+/// Cheap to clone (tiles are shared). The 3D tile is built on the first solid evaluation.
+#[derive(Clone)]
+pub struct Texture {
+    model: Model,
+    basis: ColorBasis,
+    tile: Arc<Tile>,
+    channels: Vec<ChannelEval>,
+    solid: Arc<OnceLock<Solid>>,
+}
+
+#[derive(Clone, Debug)]
+struct ChannelEval {
+    /// Gain of each band on the 2D tile: `w_i/σ_M` with histogram matching, `w_i` without.
+    gains: Vec<f32>,
+    /// `o_i + SAMPLE_PHASE` per band, per axis (2D).
+    base: Vec<[f32; 2]>,
+    output: Output,
+}
+
+#[derive(Clone, Debug)]
+enum Output {
+    Curve(TransferCurve),
+    Gaussian(f32),
+}
+
+#[derive(Debug)]
+struct Solid {
+    tile: Tile,
+    /// Per channel, per band: gain on the 3D tile, scaled by σ_N(2D)/σ_N(3D).
+    gains: Vec<Vec<f32>>,
+    base: Vec<Vec<[f32; 3]>>,
+}
+
+impl std::fmt::Debug for Texture {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Texture")
+            .field("model", &self.model)
+            .field("noise_variance", &self.tile.variance())
+            .finish_non_exhaustive()
+    }
+}
+
+/// Integer tile offsets of channel `c`, band `i` (FORMAT.md, "Band offsets").
+fn offsets(seed: u64, c: usize, i: usize, n2: u32, n3: u32) -> ([u32; 2], [u32; 3]) {
+    let mut rng = SplitMix64::new(seed, OFFSET_STREAM_BASE + 64 * c as u64 + i as u64);
+    let o2 = [rng.next_below(n2), rng.next_below(n2)];
+    let o3 = [rng.next_below(n3), rng.next_below(n3), rng.next_below(n3)];
+    (o2, o3)
+}
+
+impl Texture {
+    /// Builds the texture of a model: validates it, generates its 2D tile, derives the band gains.
+    ///
+    /// # Errors
+    /// [`Error::InvalidModel`] or [`Error::UnsupportedFormat`] if the model is not valid.
+    pub fn from_model(model: Model) -> Result<Self> {
+        model.validate()?;
+        let tile = Tile::new_2d(model.seed, model.tile_size);
+        let sigma2 = tile.variance();
+        let channels = model
+            .channels
+            .iter()
+            .enumerate()
+            .map(|(c, ch)| {
+                let sum_w2: f64 = ch.weights.iter().map(|&w| f64::from(w).powi(2)).sum();
+                let sigma_m = (sigma2 * sum_w2).sqrt();
+                let (gains, output) = match &ch.transfer {
+                    Transfer::Quantiles(q) => {
+                        let scale = if sigma_m > 0.0 { 1.0 / sigma_m } else { 0.0 };
+                        (
+                            ch.weights
+                                .iter()
+                                .map(|&w| (f64::from(w) * scale) as f32)
+                                .collect(),
+                            Output::Curve(TransferCurve::new(q)),
+                        )
+                    }
+                    Transfer::Gaussian { mean } => (ch.weights.clone(), Output::Gaussian(*mean)),
+                };
+                let base = (0..ch.weights.len())
+                    .map(|i| {
+                        let (o, _) = offsets(model.seed, c, i, model.tile_size, model.tile_size_3d);
+                        [o[0] as f32 + SAMPLE_PHASE, o[1] as f32 + SAMPLE_PHASE]
+                    })
+                    .collect();
+                ChannelEval {
+                    gains,
+                    base,
+                    output,
+                }
+            })
+            .collect();
+        let basis = ColorBasis::from_axes(model.channels.iter().map(|c| c.axis).collect());
+        Ok(Self {
+            model,
+            basis,
+            tile: Arc::new(tile),
+            channels,
+            solid: Arc::new(OnceLock::new()),
+        })
+    }
+
+    /// Parses and builds a texture from the JSON of a model file.
+    ///
+    /// # Errors
+    /// As [`Model::from_json`].
+    pub fn from_json(text: &str) -> Result<Self> {
+        Self::from_model(Model::from_json(text)?)
+    }
+
+    /// The model as JSON text (docs/FORMAT.md).
+    #[must_use]
+    pub fn to_json(&self) -> String {
+        self.model.to_json()
+    }
+
+    /// The model behind this texture.
+    #[must_use]
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The 2D noise tile.
+    #[must_use]
+    pub fn tile(&self) -> &Tile {
+        &self.tile
+    }
+
+    /// σ_N² of the 2D tile (see [`Tile::variance`]).
+    #[must_use]
+    pub fn noise_variance(&self) -> f64 {
+        self.tile.variance()
+    }
+
+    /// The colour at `p = [x, y]` in exemplar pixels (x right, y down; pixel `(i, j)` covers
+    /// `[i, i+1) × [j, j+1)`). Defined for every finite coordinate; 3 channels × bands × 9 taps.
+    #[must_use]
+    pub fn eval(&self, p: [f32; 2]) -> [f32; 3] {
+        let mut d = [0.0f32; 3];
+        for (c, ch) in self.channels.iter().enumerate() {
+            let mut z = 0.0f32;
+            let mut s = 1.0f32;
+            for (g, b) in ch.gains.iter().zip(&ch.base) {
+                let q = [(p[0] - 0.5) * s + b[0], (p[1] - 0.5) * s + b[1]];
+                z += g * band_2d(&self.tile, q);
+                s *= 0.5;
+            }
+            d[c] = ch.output.apply(z);
+        }
+        self.basis.correlate(&d[..self.channels.len()])
+    }
+
+    /// The colour of the solid texture at `p = [x, y, z]` in exemplar pixels: 3D wavelet noise with
+    /// the same weights and histograms, each band scaled so that its variance equals the 2D band's.
+    /// 3 channels × bands × 27 taps.
+    #[must_use]
+    pub fn eval_3d(&self, p: [f32; 3]) -> [f32; 3] {
+        let solid = self.solid();
+        let mut d = [0.0f32; 3];
+        for (c, ch) in self.channels.iter().enumerate() {
+            let mut z = 0.0f32;
+            let mut s = 1.0f32;
+            for (g, b) in solid.gains[c].iter().zip(&solid.base[c]) {
+                let q = [
+                    (p[0] - 0.5) * s + b[0],
+                    (p[1] - 0.5) * s + b[1],
+                    (p[2] - 0.5) * s + b[2],
+                ];
+                z += g * band_3d(&solid.tile, q);
+                s *= 0.5;
+            }
+            d[c] = ch.output.apply(z);
+        }
+        self.basis.correlate(&d[..self.channels.len()])
+    }
+
+    fn solid(&self) -> &Solid {
+        self.solid.get_or_init(|| {
+            let tile = Tile::new_3d(self.model.seed, self.model.tile_size_3d);
+            let ratio = (self.tile.variance() / tile.variance()).sqrt() as f32;
+            let gains = self
+                .channels
+                .iter()
+                .map(|ch| ch.gains.iter().map(|g| g * ratio).collect())
+                .collect();
+            let base = self
+                .channels
+                .iter()
+                .enumerate()
+                .map(|(c, ch)| {
+                    (0..ch.gains.len())
+                        .map(|i| {
+                            let m = &self.model;
+                            let (_, o) = offsets(m.seed, c, i, m.tile_size, m.tile_size_3d);
+                            o.map(|v| v as f32 + SAMPLE_PHASE)
+                        })
+                        .collect()
+                })
+                .collect();
+            Solid { tile, gains, base }
+        })
+    }
+
+    /// Renders `frame` into a new buffer of `width · height` RGB values, row-major.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] if the frame is not valid (see [`Frame::validate`]).
+    pub fn render(&self, frame: &Frame) -> Result<Vec<[f32; 3]>> {
+        self.render_with_progress(frame, &mut ())
+    }
+
+    /// As [`Self::render`], reporting rows done to `progress` ([`Stage::Render`]).
+    ///
+    /// # Errors
+    /// As [`Self::render`].
+    pub fn render_with_progress(
+        &self,
+        frame: &Frame,
+        progress: &mut dyn Progress,
+    ) -> Result<Vec<[f32; 3]>> {
+        frame.validate()?;
+        let (w, h) = (frame.width as usize, frame.height as usize);
+        let mut out = vec![[0.0f32; 3]; w * h];
+        let block = 32;
+        for (k, chunk) in out.chunks_mut(w * block).enumerate() {
+            self.render_rows(frame, (k * block) as u32, chunk);
+            let done = ((k + 1) * block).min(h) as u64;
+            progress.report(Stage::Render, done, h as u64);
+        }
+        Ok(out)
+    }
+
+    /// Renders the rows `first_row..` of `frame` that fit in `out` (a whole number of rows), in
+    /// parallel when the `rayon` feature is on. Every pixel is computed on its own, so the output is
+    /// the same for any number of threads. This is the building block of streaming renders.
+    ///
+    /// # Panics
+    /// If `out.len()` is not a multiple of the frame's width.
+    pub fn render_rows(&self, frame: &Frame, first_row: u32, out: &mut [[f32; 3]]) {
+        let w = frame.width as usize;
+        assert_eq!(out.len() % w, 0, "out must hold whole rows");
+        let row = |(r, line): (usize, &mut [[f32; 3]])| {
+            let y = frame.origin[1] + (f64::from(first_row) + r as f64 + 0.5) / frame.scale;
+            for (i, px) in line.iter_mut().enumerate() {
+                let x = frame.origin[0] + (i as f64 + 0.5) / frame.scale;
+                *px = match frame.z {
+                    Some(z) => self.eval_3d([x as f32, y as f32, z as f32]),
+                    None => self.eval([x as f32, y as f32]),
+                };
+            }
+        };
+        #[cfg(feature = "rayon")]
+        {
+            use rayon::prelude::*;
+            out.par_chunks_mut(w).enumerate().for_each(row);
+        }
+        #[cfg(not(feature = "rayon"))]
+        out.chunks_mut(w).enumerate().for_each(row);
+    }
+}
+
+impl Output {
+    #[inline]
+    fn apply(&self, z: f32) -> f32 {
+        match self {
+            Self::Curve(curve) => curve.eval(z),
+            Self::Gaussian(mean) => mean + z,
+        }
+    }
+}
+
+/// A raster view of a texture: which part of the plane, at what resolution.
+///
+/// Output pixel `(i, j)` shows the texture at `origin + ((i + 0.5)/scale, (j + 0.5)/scale)` exemplar
+/// pixels: with `origin = [0, 0]` and `scale = 1`, the render lines up pixel for pixel with the example.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
+    /// Exemplar coordinates of the output's top-left corner.
+    pub origin: [f64; 2],
+    /// Output pixels per exemplar pixel (> 0; below 1 zooms out).
+    pub scale: f64,
+    /// Output width in pixels (≥ 1).
+    pub width: u32,
+    /// Output height in pixels (≥ 1).
+    pub height: u32,
+    /// `Some(z)` renders the plane at depth `z` (exemplar pixels) of the solid texture.
+    pub z: Option<f64>,
+}
+
+impl Frame {
+    /// A `width × height` frame at origin 0, scale 1, in 2D.
+    #[must_use]
+    pub fn new(width: u32, height: u32) -> Self {
+        Self {
+            origin: [0.0, 0.0],
+            scale: 1.0,
+            width,
+            height,
+            z: None,
+        }
+    }
+
+    /// Sets [`Self::origin`].
+    #[must_use]
+    pub fn with_origin(mut self, origin: [f64; 2]) -> Self {
+        self.origin = origin;
+        self
+    }
+
+    /// Sets [`Self::scale`].
+    #[must_use]
+    pub fn with_scale(mut self, scale: f64) -> Self {
+        self.scale = scale;
+        self
+    }
+
+    /// Sets [`Self::z`].
+    #[must_use]
+    pub fn with_z(mut self, z: Option<f64>) -> Self {
+        self.z = z;
+        self
+    }
+
+    /// Checks the frame.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] for a zero size, a non-finite origin or depth, or a scale that is not a
+    /// positive finite number.
+    pub fn validate(&self) -> Result<()> {
+        let invalid = |name, value: f64, range| Error::InvalidParam { name, value, range };
+        if self.width == 0 {
+            return Err(invalid("width", 0.0, "1.."));
+        }
+        if self.height == 0 {
+            return Err(invalid("height", 0.0, "1.."));
+        }
+        if !(self.scale.is_finite() && self.scale > 0.0) {
+            return Err(invalid("scale", self.scale, "finite numbers > 0"));
+        }
+        for v in self.origin {
+            if !v.is_finite() {
+                return Err(invalid("origin", v, "finite numbers"));
+            }
+        }
+        if let Some(z) = self.z {
+            if !z.is_finite() {
+                return Err(invalid("z", z, "finite numbers"));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,79 @@
+//! Statistical checks of the noise and of the paper's fig. 4 experiment.
+
+use pistex::analysis::{Window, band_powers, validate};
+use pistex::{Channel, FORMAT, Frame, Model, Texture, Transfer};
+
+const TEST_SEED: u64 = 0x5EED;
+
+fn grey_model(seed: u64, weights: Vec<f32>) -> Model {
+    Model {
+        format: FORMAT,
+        seed,
+        tile_size: 128,
+        tile_size_3d: 32,
+        example_size: [512, 512],
+        channels: vec![Channel {
+            axis: [1.0, 1.0, 1.0],
+            weights,
+            transfer: Transfer::Gaussian { mean: 0.0 },
+        }],
+    }
+}
+
+fn render_grey(texture: &Texture, size: u32) -> Vec<f64> {
+    texture
+        .render(&Frame::new(size, size))
+        .expect("valid frame")
+        .iter()
+        .map(|p| f64::from(p[0]))
+        .collect()
+}
+
+fn variance(v: &[f64]) -> f64 {
+    let m = v.iter().sum::<f64>() / v.len() as f64;
+    v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64
+}
+
+#[test]
+fn band_0_pixel_variance_matches_sigma() {
+    // METHOD §8: with pixel-centre sampling and an integer offset band 0 comes out ~2 dB low; at
+    // SAMPLE_PHASE its grid variance is σ_N². A 128² render covers the tile once.
+    let mut ratios = Vec::new();
+    for seed in 0..8 {
+        let texture = Texture::from_model(grey_model(TEST_SEED + seed, vec![1.0])).expect("valid");
+        let v = variance(&render_grey(&texture, 128));
+        ratios.push(v / texture.noise_variance());
+    }
+    for r in &ratios {
+        // Measured 0.998–1.002 (the tile's mean is ~0; the rest is the grid-vs-mean match).
+        assert!((r - 1.0).abs() < 0.02, "band 0 variance / σ_N² = {ratios:?}");
+    }
+}
+
+#[test]
+fn one_band_keeps_most_energy_in_its_octave() {
+    // METHOD §1: ~83% of a band's energy in its own octave.
+    for band in [0usize, 1, 2] {
+        let mut weights = vec![0.0; band + 1];
+        weights[band] = 1.0;
+        let texture = Texture::from_model(grey_model(TEST_SEED, weights)).expect("valid");
+        let values = render_grey(&texture, 512);
+        let p = band_powers(&values, 512, 512, 9, Window::None);
+        let share = p[band] / p.iter().sum::<f64>();
+        assert!(share >= 0.75, "band {band}: share {share:.3} of {p:?}");
+    }
+}
+
+#[test]
+fn fig4_paper_estimator_error_is_bounded() {
+    // The bar: mean absolute relative error ≤ 20% for bands 0–5 at 512², 20 seeds.
+    let report = validate::fig4(512, 20);
+    for b in &report.bands[..6] {
+        assert!(
+            b.mean_abs_rel_error <= 0.20,
+            "band {}: error {:.3} ({report:?})",
+            b.band,
+            b.mean_abs_rel_error
+        );
+    }
+}
