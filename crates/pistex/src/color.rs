@@ -53,7 +53,11 @@ impl ColorBasis {
         cov /= n;
         let eig = SymmetricEigen::new(cov);
         let mut order = [0usize, 1, 2];
-        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]).then(a.cmp(&b)));
+        order.sort_by(|&a, &b| {
+            eig.eigenvalues[b]
+                .total_cmp(&eig.eigenvalues[a])
+                .then(a.cmp(&b))
+        });
         let mut e: Vec<Vector3<f64>> = order
             .iter()
             .map(|&i| eig.eigenvectors.column(i).into_owned())
@@ -134,7 +138,11 @@ mod tests {
             .map(|_| {
                 let a = rng.next_gaussian() as f32;
                 let b = rng.next_gaussian() as f32;
-                [0.5 + 0.2 * a, 0.4 + 0.15 * a + 0.05 * b, 0.3 + 0.1 * a - 0.05 * b]
+                [
+                    0.5 + 0.2 * a,
+                    0.4 + 0.15 * a + 0.05 * b,
+                    0.3 + 0.1 * a - 0.05 * b,
+                ]
             })
             .collect()
     }
@@ -146,12 +154,18 @@ mod tests {
         let m = Matrix3::from_fn(|r, c| f64::from(basis.axes()[c][r]));
         let det = m.determinant();
         assert!((det - 1.0).abs() < 1e-5, "determinant {det}");
-        assert!((m.transpose() * m - Matrix3::identity()).norm() < 1e-5, "not orthonormal");
+        assert!(
+            (m.transpose() * m - Matrix3::identity()).norm() < 1e-5,
+            "not orthonormal"
+        );
         let d: Vec<Vec<f64>> = pixels.iter().map(|p| basis.decorrelate(*p)).collect();
         let mean = |k: usize| d.iter().map(|v| v[k]).sum::<f64>() / d.len() as f64;
         let (m0, m1) = (mean(0), mean(1));
         let cov01 = d.iter().map(|v| (v[0] - m0) * (v[1] - m1)).sum::<f64>() / d.len() as f64;
-        assert!(cov01.abs() < 1e-6, "channels 0 and 1 still correlated: {cov01}");
+        assert!(
+            cov01.abs() < 1e-6,
+            "channels 0 and 1 still correlated: {cov01}"
+        );
         assert!(basis.axes()[0].iter().sum::<f32>() > 0.0, "sign convention");
     }
 

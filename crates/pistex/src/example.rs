@@ -29,10 +29,7 @@ impl Example {
                 expected,
             });
         }
-        if let Some(i) = pixels
-            .iter()
-            .position(|p| p.iter().any(|v| !v.is_finite()))
-        {
+        if let Some(i) = pixels.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
             return Err(Error::NonFinitePixel {
                 x: (i % width as usize) as u32,
                 y: (i / width as usize) as u32,

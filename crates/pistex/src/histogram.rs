@@ -250,16 +250,25 @@ mod tests {
         for i in 1..1000 {
             let u = i as f64 / 1000.0;
             let z = normal_quantile(u);
-            assert!((normal_cdf(z) - u).abs() < 1e-13, "Φ(Φ⁻¹({u})) = {}", normal_cdf(z));
+            assert!(
+                (normal_cdf(z) - u).abs() < 1e-13,
+                "Φ(Φ⁻¹({u})) = {}",
+                normal_cdf(z)
+            );
         }
-        assert!((normal_quantile(0.975) - 1.959_963_984_540_054).abs() < 1e-12, "97.5% point");
+        assert!(
+            (normal_quantile(0.975) - 1.959_963_984_540_054).abs() < 1e-12,
+            "97.5% point"
+        );
     }
 
     #[test]
     fn gaussian_channel_keeps_its_variance() {
         // METHOD §8: the paper's u = 0, 1/9, …, 1 sampling doubles this variance; ours must not.
         let mut rng = SplitMix64::new(TEST_SEED, 9);
-        let values: Vec<f64> = (0..100_000).map(|_| 0.4 + 0.1 * rng.next_gaussian()).collect();
+        let values: Vec<f64> = (0..100_000)
+            .map(|_| 0.4 + 0.1 * rng.next_gaussian())
+            .collect();
         let curve = TransferCurve::new(&quantile_samples(&values, 10));
         let mut rng = SplitMix64::new(TEST_SEED, 10);
         let (mut s, mut s2) = (0.0f64, 0.0f64);
@@ -272,12 +281,18 @@ mod tests {
         let mean = s / f64::from(n);
         let var = s2 / f64::from(n) - mean * mean;
         assert!((mean - 0.4).abs() < 0.002, "mean {mean}");
-        assert!((var / 0.01 - 1.0).abs() < 0.03, "variance ratio {}", var / 0.01);
+        assert!(
+            (var / 0.01 - 1.0).abs() < 0.03,
+            "variance ratio {}",
+            var / 0.01
+        );
     }
 
     #[test]
     fn gaussianize_gives_standard_normal_and_keeps_ties() {
-        let values: Vec<f64> = (0..10_000).map(|i| f64::from((i * 7919 % 10_000) / 100)).collect();
+        let values: Vec<f64> = (0..10_000)
+            .map(|i| f64::from((i * 7919 % 10_000) / 100))
+            .collect();
         let z = gaussianize(&values);
         for (a, b) in values.iter().zip(&z).take(500) {
             for (c, d) in values.iter().zip(&z).take(500) {

@@ -44,11 +44,9 @@
 //! - Analysis sums in `f64`; the model and evaluation are `f32`, like the shaders.
 
 mod analysis_api {
-    pub use crate::analysis::{
-        MIN_EXAMPLE_SIZE, analyze, analyze_with, analyze_with_progress,
-    };
     #[cfg(feature = "image")]
     pub use crate::analysis::analyze_path;
+    pub use crate::analysis::{MIN_EXAMPLE_SIZE, analyze, analyze_with, analyze_with_progress};
 }
 
 pub mod analysis;

@@ -1,7 +1,7 @@
 //! The model file: the few numbers that make a procedural texture (docs/FORMAT.md).
 
 use crate::error::{Error, Result};
-use crate::noise::wavelet::{MAX_TILE_SIZE_2D, MAX_TILE_SIZE_3D, MIN_TILE_SIZE};
+use crate::noise::wavelet::{is_valid_tile_size, tile_size_range};
 
 /// The model format this version reads and writes.
 pub const FORMAT: u32 = 1;
@@ -93,24 +93,24 @@ impl Model {
                 supported: FORMAT,
             });
         }
-        if self.tile_size % 2 != 0 || !(MIN_TILE_SIZE..=MAX_TILE_SIZE_2D).contains(&self.tile_size) {
-            return Err(bad(
-                "tile_size",
-                format!("= {} is not an even number in 8..=2048", self.tile_size),
-            ));
-        }
-        if self.tile_size_3d % 2 != 0
-            || !(MIN_TILE_SIZE..=MAX_TILE_SIZE_3D).contains(&self.tile_size_3d)
-        {
-            return Err(bad(
-                "tile_size_3d",
-                format!("= {} is not an even number in 8..=256", self.tile_size_3d),
-            ));
+        for (name, size, dims) in [
+            ("tile_size", self.tile_size, 2),
+            ("tile_size_3d", self.tile_size_3d, 3),
+        ] {
+            if !is_valid_tile_size(size, dims) {
+                return Err(bad(
+                    name,
+                    format!("= {size} is not one of the {}", tile_size_range(dims)),
+                ));
+            }
         }
         if self.channels.len() != 1 && self.channels.len() != 3 {
             return Err(bad(
                 "channels",
-                format!("has {} entries; 1 (grey) or 3 (colour) expected", self.channels.len()),
+                format!(
+                    "has {} entries; 1 (grey) or 3 (colour) expected",
+                    self.channels.len()
+                ),
             ));
         }
         for (c, ch) in self.channels.iter().enumerate() {

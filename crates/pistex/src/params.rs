@@ -1,7 +1,7 @@
 //! Parameters of the analysis.
 
 use crate::error::{Error, Result};
-use crate::noise::wavelet::{MAX_TILE_SIZE_2D, MAX_TILE_SIZE_3D, MIN_TILE_SIZE};
+use crate::noise::wavelet::{is_valid_tile_size, tile_size_range};
 
 /// Parameters of [`crate::analyze_with`]. Every field has a default; ranges are checked by
 /// [`AnalysisParams::validate`], which rejects (never clamps) out-of-range values.
@@ -80,21 +80,21 @@ impl AnalysisParams {
     /// # Errors
     /// [`Error::InvalidParam`] naming the first field out of range.
     pub fn validate(&self) -> Result<()> {
-        if let Some(b) = self.bands {
-            if !(1..=Self::MAX_BANDS).contains(&b) {
-                return Err(invalid("bands", b, "1..=16"));
-            }
+        if let Some(b) = self.bands
+            && !(1..=Self::MAX_BANDS).contains(&b)
+        {
+            return Err(invalid("bands", b, "1..=16"));
         }
         if !(2..=64).contains(&self.quantiles) {
             return Err(invalid("quantiles", self.quantiles, "2..=64"));
         }
-        if self.tile_size % 2 != 0 || !(MIN_TILE_SIZE..=MAX_TILE_SIZE_2D).contains(&self.tile_size) {
-            return Err(invalid("tile_size", self.tile_size, "even numbers in 8..=2048"));
-        }
-        if self.tile_size_3d % 2 != 0
-            || !(MIN_TILE_SIZE..=MAX_TILE_SIZE_3D).contains(&self.tile_size_3d)
-        {
-            return Err(invalid("tile_size_3d", self.tile_size_3d, "even numbers in 8..=256"));
+        for (name, size, dims) in [
+            ("tile_size", self.tile_size, 2),
+            ("tile_size_3d", self.tile_size_3d, 3),
+        ] {
+            if !is_valid_tile_size(size, dims) {
+                return Err(invalid(name, size, tile_size_range(dims)));
+            }
         }
         Ok(())
     }
@@ -127,7 +127,10 @@ mod tests {
 
     #[test]
     fn defaults_are_valid_and_ranges_rejected() {
-        assert!(AnalysisParams::default().validate().is_ok(), "defaults must validate");
+        assert!(
+            AnalysisParams::default().validate().is_ok(),
+            "defaults must validate"
+        );
         for bad in [
             AnalysisParams::default().with_bands(0),
             AnalysisParams::default().with_bands(17),

@@ -56,7 +56,7 @@ enum Output {
 #[derive(Debug)]
 struct Solid {
     tile: Tile,
-    /// Per channel, per band: gain on the 3D tile, scaled by σ_N(2D)/σ_N(3D).
+    /// Per channel, per band: gain on the 3D tile, scaled by `σ_N(2D)/σ_N(3D)`.
     gains: Vec<Vec<f32>>,
     base: Vec<Vec<[f32; 3]>>,
 }
@@ -372,10 +372,10 @@ impl Frame {
                 return Err(invalid("origin", v, "finite numbers"));
             }
         }
-        if let Some(z) = self.z {
-            if !z.is_finite() {
-                return Err(invalid("z", z, "finite numbers"));
-            }
+        if let Some(z) = self.z
+            && !z.is_finite()
+        {
+            return Err(invalid("z", z, "finite numbers"));
         }
         Ok(())
     }

@@ -46,7 +46,10 @@ fn band_0_pixel_variance_matches_sigma() {
     }
     for r in &ratios {
         // Measured 0.998–1.002 (the tile's mean is ~0; the rest is the grid-vs-mean match).
-        assert!((r - 1.0).abs() < 0.02, "band 0 variance / σ_N² = {ratios:?}");
+        assert!(
+            (r - 1.0).abs() < 0.02,
+            "band 0 variance / σ_N² = {ratios:?}"
+        );
     }
 }
 

@@ -25,8 +25,14 @@ mod tests {
     #[test]
     fn weight_squared_times_sigma_is_power() {
         let w = band_weights(&[0.5, 0.0, 2.0], 0.25);
-        assert!((f64::from(w[0]).powi(2) * 0.25 - 0.5).abs() < 1e-6, "band 0: {w:?}");
+        assert!(
+            (f64::from(w[0]).powi(2) * 0.25 - 0.5).abs() < 1e-6,
+            "band 0: {w:?}"
+        );
         assert_eq!(w[1], 0.0, "no power, no weight");
-        assert!((f64::from(w[2]).powi(2) * 0.25 - 2.0).abs() < 1e-5, "band 2: {w:?}");
+        assert!(
+            (f64::from(w[2]).powi(2) * 0.25 - 2.0).abs() < 1e-5,
+            "band 2: {w:?}"
+        );
     }
 }

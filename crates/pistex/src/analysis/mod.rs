@@ -97,7 +97,13 @@ fn fit_model(
             let mean = d.iter().sum::<f64>() / d.len() as f64;
             (d.clone(), Transfer::Gaussian { mean: mean as f32 })
         };
-        let powers = band_powers(&signal, w as usize, h as usize, bands as usize, Window::None);
+        let powers = band_powers(
+            &signal,
+            w as usize,
+            h as usize,
+            bands as usize,
+            Window::None,
+        );
         channels.push(Channel {
             axis: basis.axes()[c],
             weights: band_weights(&powers, sigma2),

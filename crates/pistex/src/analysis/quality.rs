@@ -130,6 +130,9 @@ mod tests {
             .collect();
         let b: Vec<[f32; 3]> = a.iter().map(|p| p.map(|v| v * 1.1)).collect();
         // Covariance scales by 1.21: relative error 0.21.
-        assert!((covariance_error(&a, &b) - 0.21).abs() < 1e-5, "scaled copy");
+        assert!(
+            (covariance_error(&a, &b) - 0.21).abs() < 1e-5,
+            "scaled copy"
+        );
     }
 }

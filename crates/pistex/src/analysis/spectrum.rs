@@ -56,7 +56,11 @@ pub fn band_powers(
     bands: usize,
     window: Window,
 ) -> Vec<f64> {
-    assert_eq!(values.len(), width * height, "values must be width × height");
+    assert_eq!(
+        values.len(),
+        width * height,
+        "values must be width × height"
+    );
     assert!(bands > 0, "at least one band");
     let mean = values.iter().sum::<f64>() / values.len() as f64;
     let mut data: Vec<f64> = values.iter().map(|v| v - mean).collect();
@@ -91,7 +95,7 @@ pub fn band_powers(
         }
         column_fft.process(&mut column);
         // Bins with a conjugate twin that the half spectrum does not store count twice.
-        let twice = kx != 0 && !(width % 2 == 0 && kx == width / 2);
+        let twice = kx != 0 && !(width.is_multiple_of(2) && kx == width / 2);
         let multiplicity = if twice { 2.0 } else { 1.0 };
         let fx = kx as f64 / width as f64;
         for (ky, c) in column.iter().enumerate() {
@@ -141,8 +145,16 @@ mod tests {
                         im += v * a.sin();
                     }
                 }
-                let fx = if kx <= w / 2 { kx as f64 } else { kx as f64 - w as f64 } / w as f64;
-                let fy = if ky <= h / 2 { ky as f64 } else { ky as f64 - h as f64 } / h as f64;
+                let fx = if kx <= w / 2 {
+                    kx as f64
+                } else {
+                    kx as f64 - w as f64
+                } / w as f64;
+                let fy = if ky <= h / 2 {
+                    ky as f64
+                } else {
+                    ky as f64 - h as f64
+                } / h as f64;
                 if let Some(b) = band_of(fx, fy) {
                     out[b.min(bands - 1)] += (re * re + im * im) / ((w * h) as f64).powi(2);
                 }
@@ -174,12 +186,22 @@ mod tests {
         let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (w * h) as f64;
         let p = band_powers(&values, w, h, 6, Window::None);
         let total: f64 = p.iter().sum();
-        assert!((total - var).abs() < 1e-9 * var, "Parseval: {total} vs {var}");
+        assert!(
+            (total - var).abs() < 1e-9 * var,
+            "Parseval: {total} vs {var}"
+        );
         // Band 0 of white noise holds 3/4 of the frequency square.
-        assert!((p[0] / total - 0.75).abs() < 0.03, "band 0 share {}", p[0] / total);
+        assert!(
+            (p[0] / total - 0.75).abs() < 0.03,
+            "band 0 share {}",
+            p[0] / total
+        );
         let ph = band_powers(&values, w, h, 6, Window::Hann);
         let total_h: f64 = ph.iter().sum();
-        assert!((total_h / var - 1.0).abs() < 0.1, "Hann keeps white power: {total_h} vs {var}");
+        assert!(
+            (total_h / var - 1.0).abs() < 0.1,
+            "Hann keeps white power: {total_h} vs {var}"
+        );
     }
 
     #[test]

@@ -41,7 +41,10 @@ pub struct Fig4Report {
 /// If `size < 16` or `seeds == 0`.
 #[must_use]
 pub fn fig4(size: u32, seeds: u32) -> Fig4Report {
-    assert!(size >= 16 && seeds > 0, "fig4 needs size >= 16 and seeds > 0");
+    assert!(
+        size >= 16 && seeds > 0,
+        "fig4 needs size >= 16 and seeds > 0"
+    );
     let bands = natural_bands(size, size) as usize;
     let mut sums = vec![(0.0, 0.0, 0.0); bands];
     for seed in 0..u64::from(seeds) {

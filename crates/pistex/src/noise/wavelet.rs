@@ -27,6 +27,28 @@ pub const MAX_TILE_SIZE_2D: u32 = 2048;
 /// Largest accepted 3D tile edge, in coefficients.
 pub const MAX_TILE_SIZE_3D: u32 = 256;
 
+/// Whether `size` is an accepted tile edge for a `dims`-dimensional tile: even, at least
+/// [`MIN_TILE_SIZE`], at most [`MAX_TILE_SIZE_2D`] (2D) or [`MAX_TILE_SIZE_3D`] (3D).
+#[must_use]
+pub fn is_valid_tile_size(size: u32, dims: u32) -> bool {
+    let max = if dims == 2 {
+        MAX_TILE_SIZE_2D
+    } else {
+        MAX_TILE_SIZE_3D
+    };
+    size.is_multiple_of(2) && (MIN_TILE_SIZE..=max).contains(&size)
+}
+
+/// The accepted tile edges of [`is_valid_tile_size`], in words.
+#[must_use]
+pub fn tile_size_range(dims: u32) -> &'static str {
+    if dims == 2 {
+        "even numbers in 8..=2048"
+    } else {
+        "even numbers in 8..=256"
+    }
+}
+
 /// A periodic wavelet-noise tile of `size^dims` coefficients.
 #[derive(Clone, PartialEq)]
 pub struct Tile {
@@ -54,7 +76,7 @@ impl Tile {
     #[must_use]
     pub fn new_2d(seed: u64, size: u32) -> Self {
         assert!(
-            size % 2 == 0 && (MIN_TILE_SIZE..=MAX_TILE_SIZE_2D).contains(&size),
+            is_valid_tile_size(size, 2),
             "2D tile size {size} must be even and within {MIN_TILE_SIZE}..={MAX_TILE_SIZE_2D}"
         );
         Self::generate(seed, size, 2)
@@ -67,7 +89,7 @@ impl Tile {
     #[must_use]
     pub fn new_3d(seed: u64, size: u32) -> Self {
         assert!(
-            size % 2 == 0 && (MIN_TILE_SIZE..=MAX_TILE_SIZE_3D).contains(&size),
+            is_valid_tile_size(size, 3),
             "3D tile size {size} must be even and within {MIN_TILE_SIZE}..={MAX_TILE_SIZE_3D}"
         );
         Self::generate(seed, size, 3)
@@ -76,7 +98,11 @@ impl Tile {
     fn generate(seed: u64, size: u32, dims: u32) -> Self {
         let n = size as usize;
         let len = n.pow(dims);
-        let stream = if dims == 2 { STREAM_TILE_2D } else { STREAM_TILE_3D };
+        let stream = if dims == 2 {
+            STREAM_TILE_2D
+        } else {
+            STREAM_TILE_3D
+        };
         let mut rng = SplitMix64::new(seed, stream);
         // Step 1: Gaussian values in storage order (x fastest, then y, then z).
         let noise: Vec<f64> = (0..len).map(|_| rng.next_gaussian()).collect();
@@ -101,7 +127,11 @@ impl Tile {
         }
         let band: Vec<f64> = noise.iter().zip(&coarse).map(|(a, b)| a - b).collect();
         // Step 4: add a copy shifted by an odd offset on every axis.
-        let offset = if (n / 2) % 2 == 0 { n / 2 + 1 } else { n / 2 };
+        let offset = if (n / 2).is_multiple_of(2) {
+            n / 2 + 1
+        } else {
+            n / 2
+        };
         let mut data = vec![0.0f32; len];
         for (i, out) in data.iter_mut().enumerate() {
             let mut j = 0;
@@ -158,7 +188,13 @@ impl Tile {
     }
 
     fn variance_at_random_positions(&self) -> f64 {
-        const K: [f64; 5] = [1.0 / 120.0, 26.0 / 120.0, 66.0 / 120.0, 26.0 / 120.0, 1.0 / 120.0];
+        const K: [f64; 5] = [
+            1.0 / 120.0,
+            26.0 / 120.0,
+            66.0 / 120.0,
+            26.0 / 120.0,
+            1.0 / 120.0,
+        ];
         self.weighted_autocorrelation(&K)
     }
 
@@ -215,7 +251,9 @@ impl Tile {
 fn line_starts(n: usize, dims: usize, axis: usize) -> Vec<usize> {
     let len = n.pow(dims as u32);
     let stride = n.pow(axis as u32);
-    (0..len).filter(|i| (i / stride) % n == 0).collect()
+    (0..len)
+        .filter(|i| (i / stride).is_multiple_of(n))
+        .collect()
 }
 
 /// `down[i] = Σ_k a[k − 2i] · x[k mod n]` for `k − 2i` in `-16..=15`.
@@ -296,8 +334,14 @@ mod tests {
         let tile = Tile::new_2d(TEST_SEED, 128);
         let at_int = tile.variance_at_phase(0.0);
         let at_half = tile.variance_at_phase(0.5);
-        assert!((0.33..0.40).contains(&at_int), "integer-phase variance {at_int}");
-        assert!((0.15..0.19).contains(&at_half), "half-phase variance {at_half}");
+        assert!(
+            (0.33..0.40).contains(&at_int),
+            "integer-phase variance {at_int}"
+        );
+        assert!(
+            (0.15..0.19).contains(&at_half),
+            "half-phase variance {at_half}"
+        );
     }
 
     #[test]

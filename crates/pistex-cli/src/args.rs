@@ -1,0 +1,325 @@
+//! Command-line arguments. The only file that knows clap: everything is converted here into
+//! validated `cmd::*::Config` values.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+
+use crate::cmd;
+use crate::output::Depth;
+
+/// Turn a photo of an isotropic stochastic texture into a procedural texture, and render it.
+#[derive(Debug, Parser)]
+#[command(name = "pistex", version, about, long_about = None, propagate_version = true)]
+pub(crate) struct Cli {
+    /// Hide progress bars.
+    #[arg(long, short, global = true)]
+    quiet: bool,
+    /// Print the effective parameters on stderr.
+    #[arg(long, short, global = true)]
+    verbose: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Analyse a photo into a model file (NAME.pistex.json).
+    Analyze(AnalyzeArgs),
+    /// Render a model file to PNG (8 or 16 bit) or OpenEXR (when OUT ends in .exr).
+    Render(RenderArgs),
+    /// Analyse a photo and render its procedural texture in one step.
+    Synth(SynthArgs),
+    /// The paper's fig. 4 experiment: random weights → noise → weights estimated again.
+    Validate(ValidateArgs),
+    /// Print a model's bands, weights, σ, quantiles and parameter count.
+    Info(InfoArgs),
+}
+
+#[derive(Debug, Args)]
+struct AnalysisFlags {
+    /// Do not match histograms: each channel is Gaussian around its mean.
+    #[arg(long)]
+    no_histogram: bool,
+    /// Number of octave bands, 1..=16 [default: all the photo supports, 9 for 512×512].
+    #[arg(long, value_name = "N")]
+    bands: Option<u32>,
+    /// Quantile samples per channel, 2..=64 [default: 10].
+    #[arg(long, value_name = "K")]
+    quantiles: Option<u32>,
+    /// Seed of the noise [default: 1].
+    #[arg(long, value_name = "S")]
+    seed: Option<u64>,
+    /// Edge of the 2D noise tile in coefficients, even, 8..=2048 [default: 128].
+    #[arg(long, value_name = "N")]
+    tile_size: Option<u32>,
+    /// Analysis parameters from a TOML file (fields of `AnalysisParams`); flags override it.
+    #[arg(long, value_name = "FILE")]
+    params: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct AnalyzeArgs {
+    /// The photo (any format the `image` crate reads; alpha is ignored).
+    photo: PathBuf,
+    /// Output model file.
+    #[arg(short, long, value_name = "TEXTURE.pistex.json")]
+    output: PathBuf,
+    #[command(flatten)]
+    analysis: AnalysisFlags,
+}
+
+#[derive(Debug, Args)]
+struct RasterFlags {
+    /// Output size in pixels: `W` or `WxH`, each 1..=65536 [default: the photo's size].
+    #[arg(long, value_name = "W[xH]")]
+    size: Option<String>,
+    /// Bits per channel of PNG output: 8 or 16.
+    #[arg(long, default_value_t = 8, value_name = "BITS")]
+    depth: u8,
+    /// Largest output in megapixels (guards against typos such as --size 1000000).
+    #[arg(long, default_value_t = 1100, value_name = "MPX")]
+    max_megapixels: u32,
+}
+
+#[derive(Debug, Args)]
+struct RenderArgs {
+    /// The model file.
+    texture: PathBuf,
+    /// Output image: .png, or .exr for 32-bit float; `-` writes PNG to stdout.
+    #[arg(short, long, value_name = "OUT")]
+    output: PathBuf,
+    #[command(flatten)]
+    raster: RasterFlags,
+    /// Exemplar coordinates of the top-left corner, in exemplar pixels [default: 0,0].
+    #[arg(long, value_name = "X,Y", allow_hyphen_values = true)]
+    origin: Option<String>,
+    /// Output pixels per exemplar pixel, > 0; below 1 zooms out [default: 1].
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
+    scale: Option<f64>,
+    /// Render the slice at depth Z (exemplar pixels) of the solid (3D) texture.
+    #[arg(long, value_name = "Z", allow_hyphen_values = true)]
+    z: Option<f64>,
+}
+
+#[derive(Debug, Args)]
+struct SynthArgs {
+    /// The photo.
+    photo: PathBuf,
+    /// Output image (.png or .exr).
+    #[arg(short, long, value_name = "OUT")]
+    output: PathBuf,
+    /// Also save the model file here.
+    #[arg(long, value_name = "TEXTURE.pistex.json")]
+    model: Option<PathBuf>,
+    #[command(flatten)]
+    raster: RasterFlags,
+    #[command(flatten)]
+    analysis: AnalysisFlags,
+}
+
+#[derive(Debug, Args)]
+struct ValidateArgs {
+    /// Edge of the noise images in pixels, 16..=4096.
+    #[arg(long, default_value_t = 512)]
+    size: u32,
+    /// Number of random weight sets, 1..=1000.
+    #[arg(long, default_value_t = 20)]
+    seeds: u32,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Args)]
+struct InfoArgs {
+    /// The model file.
+    texture: PathBuf,
+}
+
+impl Cli {
+    /// Whether progress bars are wanted.
+    pub(crate) fn quiet(&self) -> bool {
+        self.quiet
+    }
+
+    /// Converts the arguments into a validated command.
+    pub(crate) fn into_command(self) -> Result<cmd::Command> {
+        let verbose = self.verbose;
+        Ok(match self.command {
+            Command::Analyze(a) => cmd::Command::Analyze(cmd::analyze::Config {
+                photo: a.photo,
+                output: a.output,
+                params: a.analysis.into_params()?,
+                verbose,
+            }),
+            Command::Render(r) => {
+                let origin = match r.origin {
+                    Some(s) => parse_origin(&s)?,
+                    None => [0.0, 0.0],
+                };
+                cmd::Command::Render(cmd::render::Config {
+                    texture: r.texture,
+                    output: r.output,
+                    raster: r.raster.into_config()?,
+                    origin,
+                    scale: r.scale.unwrap_or(1.0),
+                    z: r.z,
+                    verbose,
+                })
+            }
+            Command::Synth(s) => cmd::Command::Synth(cmd::synth::Config {
+                photo: s.photo,
+                output: s.output,
+                model: s.model,
+                raster: s.raster.into_config()?,
+                params: s.analysis.into_params()?,
+                verbose,
+            }),
+            Command::Validate(v) => {
+                if !(16..=4096).contains(&v.size) {
+                    bail!("--size {} is outside 16..=4096", v.size);
+                }
+                if !(1..=1000).contains(&v.seeds) {
+                    bail!("--seeds {} is outside 1..=1000", v.seeds);
+                }
+                cmd::Command::Validate(cmd::validate::Config {
+                    size: v.size,
+                    seeds: v.seeds,
+                    json: v.json,
+                })
+            }
+            Command::Info(i) => cmd::Command::Info(cmd::info::Config { texture: i.texture }),
+        })
+    }
+}
+
+impl AnalysisFlags {
+    fn into_params(self) -> Result<pistex::AnalysisParams> {
+        let mut p = match &self.params {
+            Some(path) => {
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("failed to read parameters {}", path.display()))?;
+                toml::from_str(&text).map_err(|e| {
+                    let at = e.span().map_or(String::new(), |span| {
+                        let before = &text[..span.start.min(text.len())];
+                        let line = before.matches('\n').count() + 1;
+                        let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+                        format!(" at line {line}, column {column}")
+                    });
+                    anyhow::anyhow!(
+                        "invalid parameters in {}{at}: {}",
+                        path.display(),
+                        e.message().trim()
+                    )
+                })?
+            }
+            None => pistex::AnalysisParams::default(),
+        };
+        if self.no_histogram {
+            p.histogram = false;
+        }
+        if let Some(b) = self.bands {
+            p.bands = Some(b);
+        }
+        if let Some(q) = self.quantiles {
+            p.quantiles = q;
+        }
+        if let Some(s) = self.seed {
+            p.seed = s;
+        }
+        if let Some(t) = self.tile_size {
+            p.tile_size = t;
+        }
+        p.validate().context("invalid analysis parameters")?;
+        Ok(p)
+    }
+}
+
+impl RasterFlags {
+    fn into_config(self) -> Result<cmd::RasterConfig> {
+        let size = match &self.size {
+            Some(s) => Some(parse_size(s)?),
+            None => None,
+        };
+        let depth = match self.depth {
+            8 => Depth::Eight,
+            16 => Depth::Sixteen,
+            d => bail!("--depth {d} is not 8 or 16"),
+        };
+        if self.max_megapixels == 0 {
+            bail!("--max-megapixels must be at least 1");
+        }
+        Ok(cmd::RasterConfig {
+            size,
+            depth,
+            max_pixels: u64::from(self.max_megapixels) * 1_000_000,
+        })
+    }
+}
+
+/// `512` or `512x256`, each side 1..=65536.
+fn parse_size(s: &str) -> Result<[u32; 2]> {
+    let parts: Vec<&str> = s.split(['x', 'X']).collect();
+    let parse = |p: &str| -> Result<u32> {
+        let v: u64 = p
+            .trim()
+            .parse()
+            .with_context(|| format!("--size {s:?} is not W or WxH in pixels"))?;
+        if !(1..=65536).contains(&v) {
+            bail!("--size {s}: each side must be within 1..=65536 px");
+        }
+        Ok(v as u32)
+    };
+    match parts.as_slice() {
+        [w] => {
+            let w = parse(w)?;
+            Ok([w, w])
+        }
+        [w, h] => Ok([parse(w)?, parse(h)?]),
+        _ => bail!("--size {s:?} is not W or WxH in pixels"),
+    }
+}
+
+/// `X,Y` in exemplar pixels, finite.
+fn parse_origin(s: &str) -> Result<[f64; 2]> {
+    let parts: Vec<&str> = s.split(',').collect();
+    if parts.len() != 2 {
+        bail!("--origin {s:?} is not X,Y");
+    }
+    let mut out = [0.0; 2];
+    for (o, p) in out.iter_mut().zip(&parts) {
+        let v: f64 = p
+            .trim()
+            .parse()
+            .with_context(|| format!("--origin {s:?} is not X,Y"))?;
+        if !v.is_finite() {
+            bail!("--origin {s}: coordinates must be finite numbers");
+        }
+        *o = v;
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn cli_definition_is_consistent() {
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn sizes_and_origins_parse() {
+        assert_eq!(parse_size("512").ok(), Some([512, 512]), "square");
+        assert_eq!(parse_size("640x480").ok(), Some([640, 480]), "rectangle");
+        assert!(parse_size("0").is_err(), "zero");
+        assert!(parse_size("1000000x2").is_err(), "absurd");
+        assert!(parse_size("12x").is_err(), "half");
+        assert_eq!(parse_origin("-3.5,2").ok(), Some([-3.5, 2.0]), "origin");
+        assert!(parse_origin("nan,0").is_err(), "nan origin");
+    }
+}

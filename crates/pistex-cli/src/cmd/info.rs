@@ -1,0 +1,63 @@
+//! `pistex info TEXTURE.pistex.json`
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use pistex::Transfer;
+
+use crate::input::read_texture;
+
+/// Validated arguments of `info`.
+pub(crate) struct Config {
+    pub(crate) texture: PathBuf,
+}
+
+pub(crate) fn run(c: &Config) -> Result<()> {
+    let texture = read_texture(&c.texture)?;
+    let m = texture.model();
+    let sigma2 = texture.noise_variance();
+    println!("model      {} (format {})", c.texture.display(), m.format);
+    println!("example    {}x{} px", m.example_size[0], m.example_size[1]);
+    println!(
+        "noise      seed {}, 2D tile {}², 3D tile {}³, σ_N² = {sigma2:.4}",
+        m.seed, m.tile_size, m.tile_size_3d
+    );
+    println!(
+        "channels   {} ({})",
+        m.channels.len(),
+        if m.channels.len() == 1 {
+            "grey"
+        } else {
+            "PCA colour"
+        }
+    );
+    for (i, ch) in m.channels.iter().enumerate() {
+        let sigma_m: f64 = (sigma2
+            * ch.weights
+                .iter()
+                .map(|&w| f64::from(w).powi(2))
+                .sum::<f64>())
+        .sqrt();
+        println!(
+            "channel {i}  axis [{:.4}, {:.4}, {:.4}], {} bands, σ_M = {sigma_m:.4}",
+            ch.axis[0],
+            ch.axis[1],
+            ch.axis[2],
+            ch.weights.len()
+        );
+        let w: Vec<String> = ch.weights.iter().map(|w| format!("{w:.4}")).collect();
+        println!("  weights    {}", w.join(" "));
+        match &ch.transfer {
+            Transfer::Quantiles(q) => {
+                let q: Vec<String> = q.iter().map(|v| format!("{v:.4}")).collect();
+                println!("  quantiles  {}", q.join(" "));
+            }
+            Transfer::Gaussian { mean } => println!("  gaussian   mean {mean:.4}"),
+        }
+    }
+    println!(
+        "parameters {} numbers (+ seed and sizes)",
+        m.parameter_count()
+    );
+    Ok(())
+}

@@ -1,0 +1,62 @@
+//! The subcommands, each with a validated `Config`.
+
+pub(crate) mod analyze;
+pub(crate) mod info;
+pub(crate) mod render;
+pub(crate) mod synth;
+pub(crate) mod validate;
+
+use anyhow::{Result, bail};
+
+use crate::output::Depth;
+
+/// A parsed, validated command.
+pub(crate) enum Command {
+    Analyze(analyze::Config),
+    Render(render::Config),
+    Synth(synth::Config),
+    Validate(validate::Config),
+    Info(info::Config),
+}
+
+impl Command {
+    /// Runs the command; `quiet` hides progress bars.
+    pub(crate) fn run(self, quiet: bool) -> Result<()> {
+        match self {
+            Self::Analyze(c) => analyze::run(&c, quiet),
+            Self::Render(c) => render::run(&c, quiet),
+            Self::Synth(c) => synth::run(&c, quiet),
+            Self::Validate(c) => validate::run(&c),
+            Self::Info(c) => info::run(&c),
+        }
+    }
+}
+
+/// Output raster options shared by `render` and `synth`.
+pub(crate) struct RasterConfig {
+    /// Output size; `None` takes the analysed photo's size.
+    pub(crate) size: Option<[u32; 2]>,
+    /// PNG bits per channel.
+    pub(crate) depth: Depth,
+    /// Largest accepted output in pixels.
+    pub(crate) max_pixels: u64,
+}
+
+impl RasterConfig {
+    /// The output size for a model analysed from a photo of `example_size`.
+    pub(crate) fn size_for(&self, example_size: [u32; 2]) -> Result<[u32; 2]> {
+        let [w, h] = self.size.unwrap_or(example_size);
+        if w == 0 || h == 0 {
+            bail!("output size {w}x{h} is empty; give --size");
+        }
+        let px = u64::from(w) * u64::from(h);
+        if px > self.max_pixels {
+            bail!(
+                "output of {w}x{h} px is {:.0} megapixels, above the limit of {}; raise --max-megapixels if you mean it",
+                px as f64 / 1e6,
+                self.max_pixels / 1_000_000
+            );
+        }
+        Ok([w, h])
+    }
+}

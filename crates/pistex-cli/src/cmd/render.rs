@@ -1,0 +1,40 @@
+//! `pistex render TEXTURE.pistex.json -o OUT.png`
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use pistex::Frame;
+
+use super::RasterConfig;
+use crate::input::read_texture;
+use crate::output::{check_image_path, write_render};
+use crate::progress::Bar;
+
+/// Validated arguments of `render`.
+pub(crate) struct Config {
+    pub(crate) texture: PathBuf,
+    pub(crate) output: PathBuf,
+    pub(crate) raster: RasterConfig,
+    pub(crate) origin: [f64; 2],
+    pub(crate) scale: f64,
+    pub(crate) z: Option<f64>,
+    pub(crate) verbose: bool,
+}
+
+pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
+    check_image_path(&c.output)?;
+    let texture = read_texture(&c.texture)?;
+    let [w, h] = c.raster.size_for(texture.model().example_size)?;
+    let frame = Frame::new(w, h)
+        .with_origin(c.origin)
+        .with_scale(c.scale)
+        .with_z(c.z);
+    frame.validate().context("invalid render options")?;
+    if c.verbose {
+        eprintln!("pistex: render {frame:?}");
+    }
+    let bar = Bar::new(quiet, "render", u64::from(h));
+    write_render(&texture, &frame, &c.output, c.raster.depth, &bar)?;
+    bar.finish();
+    Ok(())
+}

@@ -1,0 +1,172 @@
+//! Crash-safe output: every file is written to a temporary file beside its destination and renamed
+//! into place only when complete, so a failure leaves no partial file.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use pistex::{Frame, Texture};
+
+use crate::progress::Bar;
+
+/// Bits per channel of PNG output.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Depth {
+    /// 8-bit PNG.
+    Eight,
+    /// 16-bit PNG.
+    Sixteen,
+}
+
+/// Writes `path` atomically: `fill` writes into a temporary file in the same directory, which is
+/// renamed over `path` when `fill` succeeds and removed when it fails.
+pub(crate) fn write_atomic(path: &Path, fill: impl FnOnce(&mut File) -> Result<()>) -> Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        bail!(
+            "cannot write {}: directory {} does not exist",
+            path.display(),
+            dir.display()
+        );
+    }
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".pistex-")
+        .suffix(".tmp")
+        .tempfile_in(dir)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    fill(tmp.as_file_mut()).with_context(|| format!("cannot write {}", path.display()))?;
+    tmp.as_file_mut()
+        .sync_all()
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    tmp.persist(path)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+/// Output kinds by file name.
+enum Kind {
+    Png,
+    Exr,
+}
+
+fn kind_of(path: &Path) -> Result<Kind> {
+    if path.as_os_str() == "-" {
+        return Ok(Kind::Png);
+    }
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
+        Some("png") => Ok(Kind::Png),
+        Some("exr") => Ok(Kind::Exr),
+        _ => bail!(
+            "cannot write {}: the output must end in .png or .exr",
+            path.display()
+        ),
+    }
+}
+
+/// Checks that `path` names a writable kind of image before any work is done.
+pub(crate) fn check_image_path(path: &Path) -> Result<()> {
+    kind_of(path).map(|_| ())
+}
+
+/// Rows rendered per step of a streaming render.
+const BLOCK_ROWS: u32 = 64;
+
+/// Renders `frame` of `texture` into `path` (`-`: PNG on stdout). PNG rows are encoded as they are
+/// rendered, so memory does not grow with the image height.
+pub(crate) fn write_render(
+    texture: &Texture,
+    frame: &Frame,
+    path: &Path,
+    depth: Depth,
+    bar: &Bar,
+) -> Result<()> {
+    frame.validate()?;
+    match kind_of(path)? {
+        Kind::Png if path.as_os_str() == "-" => {
+            let stdout = std::io::stdout();
+            let mut lock = stdout.lock();
+            write_png(texture, frame, &mut lock, depth, bar)?;
+            lock.flush()?;
+            Ok(())
+        }
+        Kind::Png => write_atomic(path, |file| {
+            write_png(texture, frame, BufWriter::new(file), depth, bar)
+        }),
+        Kind::Exr => {
+            let pixels = u64::from(frame.width) * u64::from(frame.height);
+            if pixels > 1 << 28 {
+                bail!(
+                    "cannot write {}: OpenEXR output is limited to 268 megapixels; use PNG",
+                    path.display()
+                );
+            }
+            let mut data = Vec::with_capacity(pixels as usize * 3);
+            let mut buf = Vec::new();
+            for y0 in (0..frame.height).step_by(BLOCK_ROWS as usize) {
+                let rows = BLOCK_ROWS.min(frame.height - y0);
+                buf.resize((rows * frame.width) as usize, [0.0; 3]);
+                texture.render_rows(frame, y0, &mut buf);
+                data.extend(buf.iter().flatten());
+                bar.set(u64::from(y0 + rows));
+            }
+            let image = image::Rgb32FImage::from_raw(frame.width, frame.height, data)
+                .context("render buffer has the wrong size")?;
+            write_atomic(path, |file| {
+                image::DynamicImage::ImageRgb32F(image)
+                    .write_to(file, image::ImageFormat::OpenExr)
+                    .context("OpenEXR encoding failed")
+            })
+        }
+    }
+}
+
+fn write_png<W: Write>(
+    texture: &Texture,
+    frame: &Frame,
+    out: W,
+    depth: Depth,
+    bar: &Bar,
+) -> Result<()> {
+    let mut encoder = png::Encoder::new(out, frame.width, frame.height);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(match depth {
+        Depth::Eight => png::BitDepth::Eight,
+        Depth::Sixteen => png::BitDepth::Sixteen,
+    });
+    let mut writer = encoder.write_header()?;
+    let mut stream = writer.stream_writer()?;
+    let mut buf = Vec::new();
+    let mut bytes = Vec::new();
+    for y0 in (0..frame.height).step_by(BLOCK_ROWS as usize) {
+        let rows = BLOCK_ROWS.min(frame.height - y0);
+        buf.resize((rows * frame.width) as usize, [0.0; 3]);
+        texture.render_rows(frame, y0, &mut buf);
+        bytes.clear();
+        match depth {
+            Depth::Eight => bytes.extend(
+                buf.iter()
+                    .flatten()
+                    .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8),
+            ),
+            Depth::Sixteen => {
+                for v in buf.iter().flatten() {
+                    let q = (v.clamp(0.0, 1.0) * 65535.0).round() as u16;
+                    bytes.extend(q.to_be_bytes());
+                }
+            }
+        }
+        stream.write_all(&bytes)?;
+        bar.set(u64::from(y0 + rows));
+    }
+    stream.finish()?;
+    Ok(())
+}

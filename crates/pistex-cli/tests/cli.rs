@@ -1,0 +1,469 @@
+//! Runs the real `pistex` binary: every command, and every bad input of issue 2.
+
+use std::path::{Path, PathBuf};
+
+use assert_cmd::Command;
+use predicates::prelude::*;
+
+fn pistex() -> Command {
+    Command::cargo_bin("pistex").expect("binary")
+}
+
+fn testdata(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../testdata")
+        .join(name)
+}
+
+/// Files in `dir`, to check that nothing (no partial or temporary file) was left behind.
+fn files_in(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .expect("dir")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+/// Asserts a one-line error on stderr that contains every word of `needles`, exit code 1.
+fn assert_fails(cmd: &mut Command, needles: &[&str]) {
+    let out = cmd.assert().failure().code(1);
+    let stderr = String::from_utf8_lossy(&out.get_output().stderr).into_owned();
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.starts_with("help:")).collect();
+    assert_eq!(lines.len(), 1, "one error line expected, got {stderr:?}");
+    assert!(lines[0].starts_with("pistex: "), "{stderr}");
+    for n in needles {
+        assert!(stderr.contains(n), "{stderr:?} should mention {n:?}");
+    }
+}
+
+fn write_png(path: &Path, w: u32, h: u32, f: impl Fn(u32, u32) -> [u8; 3]) {
+    let img = image::RgbImage::from_fn(w, h, |x, y| image::Rgb(f(x, y)));
+    img.save(path).expect("save test png");
+}
+
+#[test]
+fn analyze_render_info_round_trip() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let model = dir.path().join("sand.pistex.json");
+    pistex()
+        .args(["analyze", testdata("sand_etr.png").to_str().unwrap(), "-o"])
+        .arg(&model)
+        .args(["--seed", "7", "--quantiles", "12"])
+        .assert()
+        .success();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
+    assert_eq!(json["seed"], 7, "seed flag");
+    assert_eq!(json["format"], 1, "format");
+    let q = json["channels"][0]["transfer"]["quantiles"]
+        .as_array()
+        .unwrap();
+    assert_eq!(q.len(), 12, "quantiles flag");
+
+    let out = dir.path().join("out.png");
+    pistex()
+        .arg("render")
+        .arg(&model)
+        .arg("-o")
+        .arg(&out)
+        .args(["--size", "100x60", "--origin", "-20.5,3", "--scale", "0.5"])
+        .assert()
+        .success();
+    let img = image::open(&out).expect("png");
+    assert_eq!((img.width(), img.height()), (100, 60), "size");
+
+    let out16 = dir.path().join("out16.png");
+    pistex()
+        .arg("render")
+        .arg(&model)
+        .arg("-o")
+        .arg(&out16)
+        .args(["--size", "32", "--depth", "16", "--z", "4.5"])
+        .assert()
+        .success();
+    let img = image::open(&out16).expect("png16");
+    assert_eq!(img.color(), image::ColorType::Rgb16, "16-bit PNG");
+
+    let exr = dir.path().join("out.exr");
+    pistex()
+        .arg("render")
+        .arg(&model)
+        .arg("-o")
+        .arg(&exr)
+        .args(["--size", "40x20"])
+        .assert()
+        .success();
+    let img = image::open(&exr).expect("exr").to_rgb32f();
+    assert_eq!(img.dimensions(), (40, 20), "exr size");
+
+    pistex()
+        .arg("info")
+        .arg(&model)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("parameters 69 numbers"));
+    assert_eq!(
+        files_in(dir.path()),
+        ["out.exr", "out.png", "out16.png", "sand.pistex.json"],
+        "no stray files"
+    );
+}
+
+#[test]
+fn render_to_stdout_writes_png() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let model = dir.path().join("m.pistex.json");
+    pistex()
+        .args([
+            "analyze",
+            testdata("walnut_gimp.png").to_str().unwrap(),
+            "-o",
+        ])
+        .arg(&model)
+        .assert()
+        .success();
+    let out = pistex()
+        .arg("render")
+        .arg(&model)
+        .args(["-o", "-", "--size", "24"])
+        .assert()
+        .success();
+    let bytes = &out.get_output().stdout;
+    let img = image::load_from_memory(bytes).expect("png on stdout");
+    assert_eq!(img.width(), 24, "stdout png");
+}
+
+#[test]
+fn synth_is_the_main_job() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("gravel.png");
+    let model = dir.path().join("gravel.pistex.json");
+    pistex()
+        .args([
+            "synth",
+            testdata("gravel_skimage.png").to_str().unwrap(),
+            "-o",
+        ])
+        .arg(&out)
+        .arg("--model")
+        .arg(&model)
+        .args(["--size", "300x200", "--bands", "7", "--no-histogram"])
+        .assert()
+        .success();
+    assert_eq!(image::open(&out).expect("png").width(), 300, "synth size");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
+    assert_eq!(
+        json["channels"][0]["weights"].as_array().unwrap().len(),
+        7,
+        "bands"
+    );
+    assert!(
+        json["channels"][0]["transfer"]["gaussian"].is_object(),
+        "no histogram"
+    );
+}
+
+#[test]
+fn analysis_params_file_and_flags() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let params = dir.path().join("p.toml");
+    std::fs::write(&params, "quantiles = 5\nseed = 99\n").unwrap();
+    let model = dir.path().join("m.pistex.json");
+    pistex()
+        .args([
+            "analyze",
+            testdata("soil_ufoai.png").to_str().unwrap(),
+            "-o",
+        ])
+        .arg(&model)
+        .arg("--params")
+        .arg(&params)
+        .args(["--seed", "3"])
+        .assert()
+        .success();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
+    assert_eq!(json["seed"], 3, "flag overrides file");
+    let q = json["channels"][0]["transfer"]["quantiles"]
+        .as_array()
+        .unwrap();
+    assert_eq!(q.len(), 5, "file value kept");
+    std::fs::write(&params, "quantile = 5\n").unwrap();
+    assert_fails(
+        pistex()
+            .args([
+                "analyze",
+                testdata("soil_ufoai.png").to_str().unwrap(),
+                "-o",
+            ])
+            .arg(&model)
+            .arg("--params")
+            .arg(&params),
+        &["p.toml", "quantile"],
+    );
+}
+
+#[test]
+fn validate_prints_table_and_json() {
+    pistex()
+        .args(["validate", "--size", "128", "--seeds", "3"])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("mean |rel. error|"));
+    let out = pistex()
+        .args(["validate", "--size", "64", "--seeds", "2", "--json"])
+        .assert()
+        .success();
+    let v: serde_json::Value = serde_json::from_slice(&out.get_output().stdout).expect("json");
+    assert_eq!(v["bands"].as_array().unwrap().len(), 6, "64 px → 6 bands");
+    assert_fails(pistex().args(["validate", "--seeds", "0"]), &["--seeds"]);
+}
+
+#[test]
+fn bad_photos() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    let out = d.join("out.pistex.json");
+    let missing = d.join("missing.png");
+    assert_fails(
+        pistex().arg("analyze").arg(&missing).arg("-o").arg(&out),
+        &["missing.png"],
+    );
+    let empty = d.join("empty.png");
+    std::fs::write(&empty, b"").unwrap();
+    assert_fails(
+        pistex().arg("analyze").arg(&empty).arg("-o").arg(&out),
+        &["empty.png"],
+    );
+    let garbage = d.join("garbage.png");
+    std::fs::write(&garbage, b"this is not an image at all, just text").unwrap();
+    assert_fails(
+        pistex().arg("analyze").arg(&garbage).arg("-o").arg(&out),
+        &["garbage.png"],
+    );
+    let truncated = d.join("truncated.png");
+    let bytes = std::fs::read(testdata("sand_etr.png")).unwrap();
+    std::fs::write(&truncated, &bytes[..bytes.len() / 3]).unwrap();
+    assert_fails(
+        pistex().arg("analyze").arg(&truncated).arg("-o").arg(&out),
+        &["truncated.png"],
+    );
+    let tiny = d.join("tiny.png");
+    write_png(&tiny, 8, 8, |x, y| [(x * 30) as u8, (y * 30) as u8, 9]);
+    let assert = pistex()
+        .arg("analyze")
+        .arg(&tiny)
+        .arg("-o")
+        .arg(&out)
+        .assert()
+        .failure();
+    let stderr = String::from_utf8_lossy(&assert.get_output().stderr).into_owned();
+    assert!(
+        stderr.contains("tiny.png") && stderr.contains("16x16"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("help:"),
+        "a hint for small photos: {stderr}"
+    );
+    assert!(!out.exists(), "no output after failures");
+    let names = files_in(d);
+    assert_eq!(
+        names,
+        ["empty.png", "garbage.png", "tiny.png", "truncated.png"],
+        "nothing left behind"
+    );
+}
+
+#[test]
+fn constant_grey_alpha_and_16_bit_photos_work() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    let flat = d.join("flat.png");
+    write_png(&flat, 32, 32, |_, _| [90, 120, 200]);
+    let out = d.join("flat.png.out.png");
+    pistex()
+        .arg("synth")
+        .arg(&flat)
+        .arg("-o")
+        .arg(&out)
+        .assert()
+        .success();
+    let img = image::open(&out).unwrap().to_rgb8();
+    assert!(
+        img.pixels().all(|p| p.0 == [90, 120, 200]),
+        "a constant photo gives a flat texture"
+    );
+    let la = d.join("la.png");
+    image::GrayAlphaImage::from_fn(40, 40, |x, y| image::LumaA([((x * y) % 251) as u8, 7]))
+        .save(&la)
+        .unwrap();
+    let rgba16 = d.join("rgba16.png");
+    image::ImageBuffer::<image::Rgba<u16>, _>::from_fn(40, 40, |x, y| {
+        image::Rgba([(x * 1500) as u16, (y * 1500) as u16, 30000, 65535])
+    })
+    .save(&rgba16)
+    .unwrap();
+    let jpeg = d.join("sand.jpg");
+    image::open(testdata("sand_etr.png"))
+        .unwrap()
+        .save(&jpeg)
+        .unwrap();
+    for p in [&la, &rgba16, &jpeg] {
+        let m = d.join("m.pistex.json");
+        pistex()
+            .arg("analyze")
+            .arg(p)
+            .arg("-o")
+            .arg(&m)
+            .assert()
+            .success();
+    }
+}
+
+#[test]
+fn bad_models() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    let good = d.join("good.pistex.json");
+    pistex()
+        .args([
+            "analyze",
+            testdata("asphalt_nexuiz.png").to_str().unwrap(),
+            "-o",
+        ])
+        .arg(&good)
+        .assert()
+        .success();
+    let text = std::fs::read_to_string(&good).unwrap();
+    let out = d.join("out.png");
+    let variants: Vec<(&str, String, &[&str])> = vec![
+        (
+            "malformed.json",
+            "{\"format\": 1, ".to_owned(),
+            &["malformed.json", "not valid"],
+        ),
+        (
+            "format.json",
+            text.replacen("\"format\": 1", "\"format\": 7", 1),
+            &["format 7"],
+        ),
+        (
+            "nan.json",
+            text.replacen("\"weights\": [", "\"weights\": [NaN, ", 1),
+            &["nan.json"],
+        ),
+        (
+            "inf.json",
+            text.replacen("\"weights\": [", "\"weights\": [1e999, ", 1),
+            &["inf.json"],
+        ),
+        (
+            "negative.json",
+            text.replacen("\"weights\": [", "\"weights\": [-0.5, ", 1),
+            &["negative.json", "weights[0]"],
+        ),
+        (
+            "tile.json",
+            text.replacen("\"tile_size\": 128", "\"tile_size\": 0", 1),
+            &["tile_size"],
+        ),
+    ];
+    for (name, body, needles) in &variants {
+        let path = d.join(name);
+        std::fs::write(&path, body).unwrap();
+        assert_fails(
+            pistex().arg("render").arg(&path).arg("-o").arg(&out),
+            needles,
+        );
+        assert_fails(pistex().arg("info").arg(&path), needles);
+    }
+    assert!(!out.exists(), "no render from a bad model");
+}
+
+#[test]
+fn bad_outputs_and_options() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    let model = d.join("m.pistex.json");
+    pistex()
+        .args([
+            "analyze",
+            testdata("walnut_gimp.png").to_str().unwrap(),
+            "-o",
+        ])
+        .arg(&model)
+        .assert()
+        .success();
+    let nodir = d.join("no/such/dir/out.png");
+    assert_fails(
+        pistex().arg("render").arg(&model).arg("-o").arg(&nodir),
+        &["out.png", "does not exist"],
+    );
+    assert_fails(
+        pistex()
+            .args([
+                "analyze",
+                testdata("walnut_gimp.png").to_str().unwrap(),
+                "-o",
+            ])
+            .arg(d.join("nope/m.json")),
+        &["m.json", "does not exist"],
+    );
+    let out = d.join("out.png");
+    for (args, needle) in [
+        (&["--size", "0"][..], "--size"),
+        (&["--size", "1000000x1000000"], "--size"),
+        (&["--size", "60000x60000"], "megapixels"),
+        (&["--size", "12xq"], "--size"),
+        (&["--scale", "-1"], "scale"),
+        (&["--scale", "0"], "scale"),
+        (&["--origin", "nan,0"], "--origin"),
+        (&["--depth", "12"], "--depth"),
+    ] {
+        assert_fails(
+            pistex()
+                .arg("render")
+                .arg(&model)
+                .arg("-o")
+                .arg(&out)
+                .args(args),
+            &[needle],
+        );
+    }
+    assert_fails(
+        pistex()
+            .arg("render")
+            .arg(&model)
+            .arg("-o")
+            .arg(d.join("out.jpg")),
+        &["out.jpg", ".png or .exr"],
+    );
+    for (args, needle) in [
+        (&["--bands", "0"][..], "bands"),
+        (&["--bands", "12"], "bands"),
+        (&["--quantiles", "1"], "quantiles"),
+        (&["--tile-size", "99"], "tile_size"),
+    ] {
+        assert_fails(
+            pistex()
+                .args([
+                    "analyze",
+                    testdata("walnut_gimp.png").to_str().unwrap(),
+                    "-o",
+                ])
+                .arg(d.join("x.json"))
+                .args(args),
+            &[needle],
+        );
+    }
+    assert_eq!(
+        files_in(d),
+        ["m.pistex.json"],
+        "nothing written by failures"
+    );
+    // clap usage errors exit 2.
+    pistex().args(["render"]).assert().code(2);
+}
