@@ -35,6 +35,19 @@ enum Command {
     Validate(ValidateArgs),
     /// Print a model's bands, weights, σ, quantiles and parameter count.
     Info(InfoArgs),
+    /// Quality report: compare a candidate image (any tool's) with a photo (docs/QUALITY.md).
+    Compare(CompareArgs),
+}
+
+#[derive(Debug, Args)]
+struct CompareArgs {
+    /// The photo.
+    photo: PathBuf,
+    /// The candidate image, e.g. a render of the photo's procedural texture.
+    candidate: PathBuf,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -54,9 +67,28 @@ struct AnalysisFlags {
     /// Edge of the 2D noise tile in coefficients, even, 8..=2048 [default: 128].
     #[arg(long, value_name = "N")]
     tile_size: Option<u32>,
+    /// How band tiles cover the plane: `blend` (no repetition) or `periodic` (the paper; faster)
+    /// [default: blend].
+    #[arg(long, value_name = "MODE")]
+    tiling: Option<TilingArg>,
     /// Analysis parameters from a TOML file (fields of `AnalysisParams`); flags override it.
     #[arg(long, value_name = "FILE")]
     params: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum TilingArg {
+    Blend,
+    Periodic,
+}
+
+impl From<TilingArg> for pistex::Tiling {
+    fn from(t: TilingArg) -> Self {
+        match t {
+            TilingArg::Blend => Self::Blend,
+            TilingArg::Periodic => Self::Periodic,
+        }
+    }
 }
 
 #[derive(Debug, Args)]
@@ -127,6 +159,9 @@ struct ValidateArgs {
     /// Number of random weight sets, 1..=1000.
     #[arg(long, default_value_t = 20)]
     seeds: u32,
+    /// Tiling of the noise: blend or periodic.
+    #[arg(long, default_value = "periodic", value_name = "MODE")]
+    tiling: TilingArg,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
@@ -187,10 +222,16 @@ impl Cli {
                 cmd::Command::Validate(cmd::validate::Config {
                     size: v.size,
                     seeds: v.seeds,
+                    tiling: v.tiling.into(),
                     json: v.json,
                 })
             }
             Command::Info(i) => cmd::Command::Info(cmd::info::Config { texture: i.texture }),
+            Command::Compare(c) => cmd::Command::Compare(cmd::compare::Config {
+                photo: c.photo,
+                candidate: c.candidate,
+                json: c.json,
+            }),
         })
     }
 }
@@ -231,6 +272,9 @@ impl AnalysisFlags {
         }
         if let Some(t) = self.tile_size {
             p.tile_size = t;
+        }
+        if let Some(t) = self.tiling {
+            p.tiling = t.into();
         }
         p.validate().context("invalid analysis parameters")?;
         Ok(p)

@@ -68,7 +68,7 @@ pub use histogram::{
     TransferCurve, Z_MAX, gaussianize, normal_cdf, normal_quantile, quantile_levels,
     quantile_samples,
 };
-pub use model::{Channel, FORMAT, Model, Transfer};
+pub use model::{Channel, FORMAT, Model, Tiling, Transfer};
 pub use params::AnalysisParams;
 pub use progress::{Progress, Stage};
 pub use texture::{Frame, OFFSET_STREAM_BASE, SAMPLE_PHASE, Texture};

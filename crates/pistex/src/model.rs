@@ -19,10 +19,26 @@ pub struct Model {
     pub tile_size: u32,
     /// Edge of the 3D noise tile in coefficients (even, `8..=256`).
     pub tile_size_3d: u32,
+    /// How each band's tile covers the plane.
+    pub tiling: Tiling,
     /// Width and height of the analysed example in pixels (informative; evaluation does not use it).
     pub example_size: [u32; 2],
     /// One entry per decorrelated colour channel: 1 (grey) or 3.
     pub channels: Vec<Channel>,
+}
+
+/// How each 2D band's periodic tile covers the plane.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Tiling {
+    /// The tile repeats exactly (Cook & DeRose; the paper): band `i` repeats every
+    /// `tile_size · 2^i` pixels. One lookup per band.
+    Periodic,
+    /// Tiling and blending (Heitz & Neyret 2018): triangles of 16 coefficients, each corner reading the
+    /// tile at its own random offset, blended with variance kept. No repetition; three lookups per
+    /// band. The solid (3D) texture stays periodic.
+    #[default]
+    Blend,
 }
 
 /// One decorrelated colour channel.

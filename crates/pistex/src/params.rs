@@ -1,6 +1,7 @@
 //! Parameters of the analysis.
 
 use crate::error::{Error, Result};
+use crate::model::Tiling;
 use crate::noise::wavelet::{is_valid_tile_size, tile_size_range};
 
 /// Parameters of [`crate::analyze_with`]. Every field has a default; ranges are checked by
@@ -23,6 +24,8 @@ pub struct AnalysisParams {
     /// Edge of the 2D noise tile in coefficients. Even, range `8..=2048`, default
     /// [`Self::DEFAULT_TILE_SIZE`].
     pub tile_size: u32,
+    /// How each band's tile covers the plane; default [`Tiling::Blend`] (no repetition).
+    pub tiling: Tiling,
     /// Edge of the 3D noise tile (solid textures) in coefficients. Even, range `8..=256`, default
     /// [`Self::DEFAULT_TILE_SIZE_3D`].
     pub tile_size_3d: u32,
@@ -75,6 +78,13 @@ impl AnalysisParams {
         self
     }
 
+    /// Sets [`Self::tiling`].
+    #[must_use]
+    pub fn with_tiling(mut self, tiling: Tiling) -> Self {
+        self.tiling = tiling;
+        self
+    }
+
     /// Checks every range.
     ///
     /// # Errors
@@ -117,6 +127,7 @@ impl Default for AnalysisParams {
             seed: Self::DEFAULT_SEED,
             tile_size: Self::DEFAULT_TILE_SIZE,
             tile_size_3d: Self::DEFAULT_TILE_SIZE_3D,
+            tiling: Tiling::Blend,
         }
     }
 }

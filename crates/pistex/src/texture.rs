@@ -5,9 +5,9 @@ use std::sync::{Arc, OnceLock};
 use crate::color::ColorBasis;
 use crate::error::{Error, Result};
 use crate::histogram::TransferCurve;
-use crate::model::{Model, Transfer};
+use crate::model::{Model, Tiling, Transfer};
 use crate::noise::rng::SplitMix64;
-use crate::noise::{Tile, band_2d, band_3d};
+use crate::noise::{Tile, band_2d, band_2d_blended, band_3d, blend_corners};
 use crate::progress::{Progress, Stage};
 
 /// Fractional phase at which band 0 samples its tile at pixel centres.
@@ -35,6 +35,8 @@ pub struct Texture {
     basis: ColorBasis,
     tile: Arc<Tile>,
     channels: Vec<ChannelEval>,
+    /// Largest band count over the channels.
+    bands: usize,
     solid: Arc<OnceLock<Solid>>,
 }
 
@@ -44,6 +46,8 @@ struct ChannelEval {
     gains: Vec<f32>,
     /// `o_i + SAMPLE_PHASE` per band, per axis (2D).
     base: Vec<[f32; 2]>,
+    /// Blending hash salt per band.
+    salt: Vec<u32>,
     output: Output,
 }
 
@@ -71,11 +75,13 @@ impl std::fmt::Debug for Texture {
 }
 
 /// Integer tile offsets of channel `c`, band `i` (FORMAT.md, "Band offsets").
-fn offsets(seed: u64, c: usize, i: usize, n2: u32, n3: u32) -> ([u32; 2], [u32; 3]) {
+/// Integer tile offsets and the blending salt of channel `c`, band `i` (FORMAT.md §4).
+fn offsets(seed: u64, c: usize, i: usize, n2: u32, n3: u32) -> ([u32; 2], [u32; 3], u32) {
     let mut rng = SplitMix64::new(seed, OFFSET_STREAM_BASE + 64 * c as u64 + i as u64);
     let o2 = [rng.next_below(n2), rng.next_below(n2)];
     let o3 = [rng.next_below(n3), rng.next_below(n3), rng.next_below(n3)];
-    (o2, o3)
+    let salt = (rng.next_u64() >> 32) as u32;
+    (o2, o3, salt)
 }
 
 impl Texture {
@@ -107,21 +113,33 @@ impl Texture {
                     }
                     Transfer::Gaussian { mean } => (ch.weights.clone(), Output::Gaussian(*mean)),
                 };
-                let base = (0..ch.weights.len())
+                let (base, salt) = (0..ch.weights.len())
                     .map(|i| {
-                        let (o, _) = offsets(model.seed, c, i, model.tile_size, model.tile_size_3d);
-                        [o[0] as f32 + SAMPLE_PHASE, o[1] as f32 + SAMPLE_PHASE]
+                        let (o, _, salt) =
+                            offsets(model.seed, c, i, model.tile_size, model.tile_size_3d);
+                        (
+                            [o[0] as f32 + SAMPLE_PHASE, o[1] as f32 + SAMPLE_PHASE],
+                            salt,
+                        )
                     })
-                    .collect();
+                    .unzip();
                 ChannelEval {
                     gains,
                     base,
+                    salt,
                     output,
                 }
             })
             .collect();
         let basis = ColorBasis::from_axes(model.channels.iter().map(|c| c.axis).collect());
+        let bands = model
+            .channels
+            .iter()
+            .map(|c| c.weights.len())
+            .max()
+            .unwrap_or(0);
         Ok(Self {
+            bands,
             model,
             basis,
             tile: Arc::new(tile),
@@ -166,16 +184,29 @@ impl Texture {
     /// `[i, i+1) × [j, j+1)`). Defined for every finite coordinate; 3 channels × bands × 9 taps.
     #[must_use]
     pub fn eval(&self, p: [f32; 2]) -> [f32; 3] {
+        let mut z = [0.0f32; 3];
+        let mut s = 1.0f32;
+        for i in 0..self.bands {
+            let u = [(p[0] - 0.5) * s, (p[1] - 0.5) * s];
+            let corners = match self.model.tiling {
+                Tiling::Blend => Some(blend_corners(u)),
+                Tiling::Periodic => None,
+            };
+            for (c, ch) in self.channels.iter().enumerate() {
+                let (Some(g), Some(b)) = (ch.gains.get(i), ch.base.get(i)) else {
+                    continue;
+                };
+                let q = [u[0] + b[0], u[1] + b[1]];
+                z[c] += g * match &corners {
+                    Some(k) => band_2d_blended(&self.tile, k, q, ch.salt[i]),
+                    None => band_2d(&self.tile, q),
+                };
+            }
+            s *= 0.5;
+        }
         let mut d = [0.0f32; 3];
         for (c, ch) in self.channels.iter().enumerate() {
-            let mut z = 0.0f32;
-            let mut s = 1.0f32;
-            for (g, b) in ch.gains.iter().zip(&ch.base) {
-                let q = [(p[0] - 0.5) * s + b[0], (p[1] - 0.5) * s + b[1]];
-                z += g * band_2d(&self.tile, q);
-                s *= 0.5;
-            }
-            d[c] = ch.output.apply(z);
+            d[c] = ch.output.apply(z[c]);
         }
         self.basis.correlate(&d[..self.channels.len()])
     }
@@ -221,7 +252,7 @@ impl Texture {
                     (0..ch.gains.len())
                         .map(|i| {
                             let m = &self.model;
-                            let (_, o) = offsets(m.seed, c, i, m.tile_size, m.tile_size_3d);
+                            let (_, o, _) = offsets(m.seed, c, i, m.tile_size, m.tile_size_3d);
                             o.map(|v| v as f32 + SAMPLE_PHASE)
                         })
                         .collect()

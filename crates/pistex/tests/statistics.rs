@@ -1,16 +1,17 @@
 //! Statistical checks of the noise and of the paper's fig. 4 experiment.
 
 use pistex::analysis::{Window, band_powers, validate};
-use pistex::{Channel, FORMAT, Frame, Model, Texture, Transfer};
+use pistex::{Channel, FORMAT, Frame, Model, Texture, Tiling, Transfer};
 
 const TEST_SEED: u64 = 0x5EED;
 
-fn grey_model(seed: u64, weights: Vec<f32>) -> Model {
+fn grey_model(seed: u64, weights: Vec<f32>, tiling: Tiling) -> Model {
     Model {
         format: FORMAT,
         seed,
         tile_size: 128,
         tile_size_3d: 32,
+        tiling,
         example_size: [512, 512],
         channels: vec![Channel {
             axis: [1.0, 1.0, 1.0],
@@ -40,37 +41,51 @@ fn band_0_pixel_variance_matches_sigma() {
     // SAMPLE_PHASE its grid variance is σ_N². A 128² render covers the tile once.
     let mut ratios = Vec::new();
     for seed in 0..8 {
-        let texture = Texture::from_model(grey_model(TEST_SEED + seed, vec![1.0])).expect("valid");
+        let model = grey_model(TEST_SEED + seed, vec![1.0], Tiling::Periodic);
+        let texture = Texture::from_model(model).expect("valid");
         let v = variance(&render_grey(&texture, 128));
         ratios.push(v / texture.noise_variance());
     }
     for r in &ratios {
         // Measured 0.998–1.002 (the tile's mean is ~0; the rest is the grid-vs-mean match).
-        assert!(
-            (r - 1.0).abs() < 0.02,
-            "band 0 variance / σ_N² = {ratios:?}"
-        );
+        assert!((r - 1.0).abs() < 0.02, "band 0 variance / σ_N² = {ratios:?}");
+    }
+    // Blending keeps it, up to the realisation's spread over a 512² render.
+    let mut blended = Vec::new();
+    for seed in 0..4 {
+        let model = grey_model(TEST_SEED + seed, vec![1.0], Tiling::Blend);
+        let texture = Texture::from_model(model).expect("valid");
+        blended.push(variance(&render_grey(&texture, 512)) / texture.noise_variance());
+    }
+    for r in &blended {
+        assert!((r - 1.0).abs() < 0.05, "blended band 0 variance / σ_N² = {blended:?}");
     }
 }
 
 #[test]
 fn one_band_keeps_most_energy_in_its_octave() {
     // METHOD §1: ~83% of a band's energy in its own octave.
-    for band in [0usize, 1, 2] {
-        let mut weights = vec![0.0; band + 1];
-        weights[band] = 1.0;
-        let texture = Texture::from_model(grey_model(TEST_SEED, weights)).expect("valid");
-        let values = render_grey(&texture, 512);
-        let p = band_powers(&values, 512, 512, 9, Window::None);
-        let share = p[band] / p.iter().sum::<f64>();
-        assert!(share >= 0.75, "band {band}: share {share:.3} of {p:?}");
+    for tiling in [Tiling::Periodic, Tiling::Blend] {
+        for band in [0usize, 1, 2] {
+            let mut weights = vec![0.0; band + 1];
+            weights[band] = 1.0;
+            let model = grey_model(TEST_SEED, weights, tiling);
+            let texture = Texture::from_model(model).expect("valid");
+            let values = render_grey(&texture, 512);
+            let p = band_powers(&values, 512, 512, 9, Window::None);
+            let share = p[band] / p.iter().sum::<f64>();
+            assert!(
+                share >= 0.75,
+                "{tiling:?} band {band}: share {share:.3} of {p:?}"
+            );
+        }
     }
 }
 
 #[test]
 fn fig4_paper_estimator_error_is_bounded() {
     // The bar: mean absolute relative error ≤ 20% for bands 0–5 at 512², 20 seeds.
-    let report = validate::fig4(512, 20);
+    let report = validate::fig4(512, 20, Tiling::Periodic);
     for b in &report.bands[..6] {
         assert!(
             b.mean_abs_rel_error <= 0.20,

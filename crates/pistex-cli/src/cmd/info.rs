@@ -19,8 +19,8 @@ pub(crate) fn run(c: &Config) -> Result<()> {
     println!("model      {} (format {})", c.texture.display(), m.format);
     println!("example    {}x{} px", m.example_size[0], m.example_size[1]);
     println!(
-        "noise      seed {}, 2D tile {}², 3D tile {}³, σ_N² = {sigma2:.4}",
-        m.seed, m.tile_size, m.tile_size_3d
+        "noise      seed {}, 2D tile {}² ({:?}), 3D tile {}³, σ_N² = {sigma2:.4}",
+        m.seed, m.tile_size, m.tiling, m.tile_size_3d
     );
     println!(
         "channels   {} ({})",

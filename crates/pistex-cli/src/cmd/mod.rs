@@ -1,6 +1,7 @@
 //! The subcommands, each with a validated `Config`.
 
 pub(crate) mod analyze;
+pub(crate) mod compare;
 pub(crate) mod info;
 pub(crate) mod render;
 pub(crate) mod synth;
@@ -17,6 +18,7 @@ pub(crate) enum Command {
     Synth(synth::Config),
     Validate(validate::Config),
     Info(info::Config),
+    Compare(compare::Config),
 }
 
 impl Command {
@@ -28,6 +30,7 @@ impl Command {
             Self::Synth(c) => synth::run(&c, quiet),
             Self::Validate(c) => validate::run(&c),
             Self::Info(c) => info::run(&c),
+            Self::Compare(c) => compare::run(&c),
         }
     }
 }

@@ -7,11 +7,12 @@ use pistex::analysis::validate::fig4;
 pub(crate) struct Config {
     pub(crate) size: u32,
     pub(crate) seeds: u32,
+    pub(crate) tiling: pistex::Tiling,
     pub(crate) json: bool,
 }
 
 pub(crate) fn run(c: &Config) -> Result<()> {
-    let report = fig4(c.size, c.seeds);
+    let report = fig4(c.size, c.seeds, c.tiling);
     if c.json {
         println!("{}", serde_json::to_string(&report)?);
         return Ok(());

@@ -116,6 +116,7 @@ fn fit_model(
         seed: params.seed,
         tile_size: params.tile_size,
         tile_size_3d: params.tile_size_3d,
+        tiling: params.tiling,
         example_size: [w, h],
         channels,
     })

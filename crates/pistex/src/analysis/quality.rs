@@ -1,5 +1,9 @@
 //! Statistics that compare a candidate image with an example (docs/QUALITY.md).
 
+use realfft::RealFftPlanner;
+use rustfft::FftPlanner;
+use rustfft::num_complex::Complex;
+
 use super::spectrum::{Window, band_powers, natural_bands};
 
 /// Rec. 709 luma weights applied to the stored (encoded) values.
@@ -29,6 +33,116 @@ pub fn band_energies_db(pixels: &[[f32; 3]], width: u32, height: u32) -> Vec<f64
     .into_iter()
     .map(|p| if p > 0.0 { 10.0 * p.log10() } else { -300.0 })
     .collect()
+}
+
+/// Shortest lag, in pixels, that [`periodicity`] considers.
+pub const PERIODICITY_MIN_LAG: f64 = 8.0;
+/// Radius in pixels of the box blur whose residual is the high-passed luminance of [`periodicity`].
+pub const PERIODICITY_BLUR_RADIUS: usize = 4;
+
+/// Periodicity: the largest normalized autocorrelation of the high-passed luminance at lags of at
+/// least [`PERIODICITY_MIN_LAG`] px and at most half the image on each axis. 1 means exact
+/// repetition; a random texture gives a few hundredths.
+///
+/// High pass: luminance minus its box blur of radius [`PERIODICITY_BLUR_RADIUS`] (edges clamped).
+/// Autocorrelation: linear (zero-padded FFT), each lag divided by its overlap area, then by the
+/// lag-0 value.
+#[must_use]
+pub fn periodicity(pixels: &[[f32; 3]], width: u32, height: u32) -> f64 {
+    let (w, h) = (width as usize, height as usize);
+    let lum = luminance(pixels);
+    let r = PERIODICITY_BLUR_RADIUS;
+    let blur = blur_rows_transposed(&blur_rows_transposed(&lum, w, h, r), h, w, r);
+    let hp: Vec<f32> = lum.iter().zip(&blur).map(|(a, b)| (a - b) as f32).collect();
+    let acf = autocorrelation(&hp, w, h);
+    let (pw, ph) = (2 * w, 2 * h);
+    let zero = f64::from(acf[0]) / (w * h) as f64;
+    if zero <= 0.0 {
+        return 0.0;
+    }
+    let mut best = 0.0f64;
+    let (mx, my) = (w as i64 / 2, h as i64 / 2);
+    for dy in -my..=my {
+        for dx in -mx..=mx {
+            if ((dx * dx + dy * dy) as f64).sqrt() < PERIODICITY_MIN_LAG {
+                continue;
+            }
+            let ix = dx.rem_euclid(pw as i64) as usize;
+            let iy = dy.rem_euclid(ph as i64) as usize;
+            let overlap = ((w as i64 - dx.abs()) * (h as i64 - dy.abs())) as f64;
+            let r = f64::from(acf[iy * pw + ix]) / overlap / zero;
+            best = best.max(r);
+        }
+    }
+    best
+}
+
+/// Blurs each row of the `w × h` image with a box of radius `r` (clamped) and returns the result
+/// transposed (`h × w`), so that two calls blur both axes and restore the layout.
+fn blur_rows_transposed(v: &[f64], w: usize, h: usize, r: usize) -> Vec<f64> {
+    let mut out = vec![0.0; w * h];
+    for y in 0..h {
+        let row = &v[y * w..(y + 1) * w];
+        let mut prefix = vec![0.0; w + 1];
+        for x in 0..w {
+            prefix[x + 1] = prefix[x] + row[x];
+        }
+        for x in 0..w {
+            let a = x.saturating_sub(r);
+            let b = (x + r + 1).min(w);
+            out[x * h + y] = (prefix[b] - prefix[a]) / (b - a) as f64;
+        }
+    }
+    out
+}
+
+/// Linear autocorrelation of a `w × h` image: the `2w × 2h` circular autocorrelation of the
+/// zero-padded image (unnormalized; lag `(dx, dy)` at index `(dy mod 2h)·2w + (dx mod 2w)`).
+fn autocorrelation(v: &[f32], w: usize, h: usize) -> Vec<f32> {
+    let (pw, ph) = (2 * w, 2 * h);
+    let half = pw / 2 + 1;
+    let mut planner = RealFftPlanner::<f32>::new();
+    let r2c = planner.plan_fft_forward(pw);
+    let c2r = planner.plan_fft_inverse(pw);
+    let mut spec = vec![Complex::new(0.0f32, 0.0); half * ph];
+    let mut row = vec![0.0f32; pw];
+    for y in 0..h {
+        row[..w].copy_from_slice(&v[y * w..(y + 1) * w]);
+        row[w..].fill(0.0);
+        r2c.process(&mut row, &mut spec[y * half..(y + 1) * half])
+            .expect("lengths match");
+    }
+    let mut cplan = FftPlanner::<f32>::new();
+    let fwd = cplan.plan_fft_forward(ph);
+    let inv = cplan.plan_fft_inverse(ph);
+    let mut col = vec![Complex::new(0.0f32, 0.0); ph];
+    for kx in 0..half {
+        for (ky, c) in col.iter_mut().enumerate() {
+            *c = spec[ky * half + kx];
+        }
+        fwd.process(&mut col);
+        for c in col.iter_mut() {
+            *c = Complex::new(c.norm_sqr(), 0.0);
+        }
+        inv.process(&mut col);
+        for (ky, c) in col.iter().enumerate() {
+            spec[ky * half + kx] = *c;
+        }
+    }
+    let mut out = vec![0.0f32; pw * ph];
+    let scale = 1.0 / (pw * ph) as f32;
+    for y in 0..ph {
+        let line = &mut spec[y * half..(y + 1) * half];
+        // The inverse real FFT needs exactly real DC and Nyquist bins.
+        line[0].im = 0.0;
+        line[half - 1].im = 0.0;
+        c2r.process(line, &mut out[y * pw..(y + 1) * pw])
+            .expect("lengths match");
+    }
+    for v in &mut out {
+        *v *= scale;
+    }
+    out
 }
 
 /// 1-Wasserstein distance between the value distributions of `a` and `b`:
@@ -99,6 +213,54 @@ pub fn covariance_error(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
     }
 }
 
+/// The quality report of [`compare`]: every statistic is 0 for a perfect match (docs/QUALITY.md).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Comparison {
+    /// Per octave band of the photo, candidate minus photo luminance energy in dB.
+    pub band_error_db: Vec<f64>,
+    /// Mean of `|band_error_db|`.
+    pub mean_band_error_db: f64,
+    /// Per RGB channel, 1-Wasserstein distance of the value histograms in 0–255 units.
+    pub wasserstein: [f64; 3],
+    /// Mean of `wasserstein`.
+    pub mean_wasserstein: f64,
+    /// Relative Frobenius error of the RGB covariance.
+    pub covariance_error: f64,
+    /// [`periodicity`] of the photo.
+    pub periodicity_photo: f64,
+    /// [`periodicity`] of the candidate.
+    pub periodicity_candidate: f64,
+}
+
+/// Compares a candidate image (any size) with a photo. Band energies are per-pixel powers in
+/// frequency bands defined in cycles per pixel, so they compare across sizes; the photo's bands are
+/// used (the candidate's coarser bands, if it is larger, are not).
+#[must_use]
+pub fn compare(
+    photo: &[[f32; 3]],
+    photo_size: [u32; 2],
+    candidate: &[[f32; 3]],
+    candidate_size: [u32; 2],
+) -> Comparison {
+    let bands = natural_bands(photo_size[0], photo_size[1]) as usize;
+    let cand_bands = natural_bands(candidate_size[0], candidate_size[1]) as usize;
+    let a = band_energies_db(photo, photo_size[0], photo_size[1]);
+    let b = band_energies_db(candidate, candidate_size[0], candidate_size[1]);
+    let n = bands.min(cand_bands);
+    let band_error_db: Vec<f64> = (0..n).map(|i| b[i] - a[i]).collect();
+    let wasserstein =
+        [0, 1, 2].map(|k| wasserstein_1(&channel_255(photo, k), &channel_255(candidate, k)));
+    Comparison {
+        mean_band_error_db: band_error_db.iter().map(|e| e.abs()).sum::<f64>() / n.max(1) as f64,
+        band_error_db,
+        mean_wasserstein: wasserstein.iter().sum::<f64>() / 3.0,
+        wasserstein,
+        covariance_error: covariance_error(photo, candidate),
+        periodicity_photo: periodicity(photo, photo_size[0], photo_size[1]),
+        periodicity_candidate: periodicity(candidate, candidate_size[0], candidate_size[1]),
+    }
+}
+
 /// Channel `k` of RGB pixels in 0–255 units.
 #[must_use]
 pub fn channel_255(pixels: &[[f32; 3]], k: usize) -> Vec<f64> {
@@ -118,6 +280,43 @@ mod tests {
         let w = wasserstein_1(&a, &c);
         assert!((w - 1.0).abs() < 0.2, "subsample W1 {w}");
         assert!(wasserstein_1(&a, &a).abs() < 1e-12, "self W1");
+    }
+
+    fn noise_image(w: usize, h: usize, period: Option<usize>) -> Vec<[f32; 3]> {
+        let mut rng = crate::noise::SplitMix64::new(0x5EED, 21);
+        let base: Vec<f32> = (0..w * h).map(|_| rng.next_gaussian() as f32).collect();
+        (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                let j = match period {
+                    Some(p) => (y % p) * w + (x % p),
+                    None => i,
+                };
+                [0.5 + 0.1 * base[j]; 3]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn periodicity_of_repeated_and_random_images() {
+        let repeated = noise_image(128, 128, Some(40));
+        let p = periodicity(&repeated, 128, 128);
+        assert!(p > 0.97, "a 40 px repeat must score about 1, got {p}");
+        let random = noise_image(128, 128, None);
+        let q = periodicity(&random, 128, 128);
+        // Measured 0.09 on this 128² white noise: the maximum over ~4000 noisy lags.
+        assert!(q < 0.15, "white noise periodicity {q}");
+    }
+
+    #[test]
+    fn white_noise_against_itself_has_zero_band_error() {
+        let a = noise_image(64, 64, None);
+        let ea = band_energies_db(&a, 64, 64);
+        let eb = band_energies_db(&a, 64, 64);
+        assert!(
+            ea.iter().zip(&eb).all(|(x, y)| (x - y).abs() < 1e-9),
+            "self comparison"
+        );
     }
 
     #[test]

@@ -2,7 +2,7 @@
 
 use super::fit::band_weights;
 use super::spectrum::{Window, band_powers, natural_bands};
-use crate::model::{Channel, FORMAT, Model, Transfer};
+use crate::model::{Channel, FORMAT, Model, Tiling, Transfer};
 use crate::noise::rng::{STREAM_VALIDATE, SplitMix64};
 use crate::params::AnalysisParams;
 use crate::texture::{Frame, Texture};
@@ -35,12 +35,12 @@ pub struct Fig4Report {
 
 /// Runs the fig. 4 experiment: for seeds `0..seeds`, draw band weights uniformly in `[0.2, 1]`
 /// (stream [`STREAM_VALIDATE`] of the seed), render a `size × size` grey noise image at scale 1
-/// with the default tile, estimate the weights again by eq. 12, and compare.
+/// with the default tile and the given tiling, estimate the weights again by eq. 12, and compare.
 ///
 /// # Panics
 /// If `size < 16` or `seeds == 0`.
 #[must_use]
-pub fn fig4(size: u32, seeds: u32) -> Fig4Report {
+pub fn fig4(size: u32, seeds: u32, tiling: Tiling) -> Fig4Report {
     assert!(
         size >= 16 && seeds > 0,
         "fig4 needs size >= 16 and seeds > 0"
@@ -57,6 +57,7 @@ pub fn fig4(size: u32, seeds: u32) -> Fig4Report {
             seed,
             tile_size: AnalysisParams::DEFAULT_TILE_SIZE,
             tile_size_3d: AnalysisParams::DEFAULT_TILE_SIZE_3D,
+            tiling,
             example_size: [size, size],
             channels: vec![Channel {
                 axis: [1.0, 1.0, 1.0],

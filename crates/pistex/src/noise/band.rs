@@ -73,6 +73,99 @@ pub fn band_3d(tile: &Tile, p: [f32; 3]) -> f32 {
     sum
 }
 
+/// Edge of the blending triangles, in tile coefficients of the band.
+pub const BLEND_CELL: f32 = 16.0;
+
+/// The 32-bit integer hash used for blending corners ("lowbias32", C. Wellons 2018): part of the
+/// model format, and cheap in a shader.
+#[must_use]
+pub fn hash32(mut x: u32) -> u32 {
+    x ^= x >> 16;
+    x = x.wrapping_mul(0x7FEB_352D);
+    x ^= x >> 15;
+    x = x.wrapping_mul(0x846C_A68B);
+    x ^= x >> 16;
+    x
+}
+
+/// The three corners of the blending triangle around a point, with barycentric weights.
+///
+/// The plane (in band coordinates divided by [`BLEND_CELL`]) is cut into equilateral triangles by
+/// the skew `s = (u_x − u_y/√3, 2u_y/√3)`, which maps them onto the halves of unit squares
+/// (Heitz & Neyret 2018). Each corner gets its own random tile offset; the blend
+/// `Σ w_k N(q + h_k) / sqrt(Σ w_k²)` keeps the band's variance and breaks its periodicity.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BlendCorners {
+    /// Integer lattice ids of the corners.
+    pub ids: [[i32; 2]; 3],
+    /// Barycentric weights, summing to 1.
+    pub weights: [f32; 3],
+    /// `1 / sqrt(Σ w_k²)`.
+    pub norm: f32,
+}
+
+/// Blending corners at band coordinates `u` (tile coefficients, before any tile offset).
+#[must_use]
+pub fn blend_corners(u: [f32; 2]) -> BlendCorners {
+    const INV_SQRT3: f32 = 0.577_350_26;
+    let ux = u[0] / BLEND_CELL;
+    let uy = u[1] / BLEND_CELL;
+    let sx = ux - uy * INV_SQRT3;
+    let sy = uy * (2.0 * INV_SQRT3);
+    let (bx, by) = (sx.floor(), sy.floor());
+    let (fx, fy) = (sx - bx, sy - by);
+    let (bx, by) = (bx as i64 as i32, by as i64 as i32);
+    let z = 1.0 - fx - fy;
+    let (ids, weights) = if z > 0.0 {
+        (
+            [[bx, by], [bx, by.wrapping_add(1)], [bx.wrapping_add(1), by]],
+            [z, fy, fx],
+        )
+    } else {
+        (
+            [
+                [bx.wrapping_add(1), by.wrapping_add(1)],
+                [bx.wrapping_add(1), by],
+                [bx, by.wrapping_add(1)],
+            ],
+            [-z, 1.0 - fy, 1.0 - fx],
+        )
+    };
+    let ss = weights[0] * weights[0] + weights[1] * weights[1] + weights[2] * weights[2];
+    BlendCorners {
+        ids,
+        weights,
+        norm: 1.0 / ss.sqrt(),
+    }
+}
+
+/// Tile offset of blending corner `id` for a band with hash salt `salt` on a tile of edge `n`:
+/// `h = hash32(id_x ^ hash32(id_y ^ hash32(salt)))`, offset `(h mod n, (h >> 16) mod n)`.
+#[must_use]
+pub fn corner_offset(id: [i32; 2], salt: u32, n: u32) -> [f32; 2] {
+    let h = hash32(id[0] as u32 ^ hash32(id[1] as u32 ^ hash32(salt)));
+    [(h % n) as f32, ((h >> 16) % n) as f32]
+}
+
+/// One band of 2D wavelet noise with tiling and blending: three tile lookups at the corners'
+/// offsets, blended so that the variance is kept. `u` are band coordinates, `q = u + base` reads the
+/// tile; 27 taps.
+///
+/// # Panics
+/// If `tile` is not a 2D tile.
+#[must_use]
+pub fn band_2d_blended(tile: &Tile, corners: &BlendCorners, q: [f32; 2], salt: u32) -> f32 {
+    let mut sum = 0.0;
+    for (id, w) in corners.ids.iter().zip(corners.weights) {
+        if w == 0.0 {
+            continue;
+        }
+        let o = corner_offset(*id, salt, tile.size());
+        sum += w * band_2d(tile, [q[0] + o[0], q[1] + o[1]]);
+    }
+    sum * corners.norm
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -117,6 +210,33 @@ mod tests {
             let b = band_2d(&tile, [p[0] + 32.0, p[1] - 64.0]);
             assert!((a - b).abs() < 1e-5, "period broken at {p:?}");
         }
+    }
+
+    #[test]
+    fn blended_band_is_continuous_and_keeps_variance() {
+        let tile = Tile::new_2d(TEST_SEED, 64);
+        let at = |x: f32, y: f32| {
+            let c = blend_corners([x, y]);
+            band_2d_blended(&tile, &c, [x + 0.2597, y + 0.2597], 77)
+        };
+        let mut prev = at(-50.0, 3.3);
+        for i in 1..20_000 {
+            let x = -50.0 + i as f32 * 0.005;
+            let v = at(x, 3.3);
+            assert!((v - prev).abs() < 0.05, "jump at x = {x}: {prev} → {v}");
+            prev = v;
+        }
+        let n = 256 * 256;
+        let var: f64 = (0..n)
+            .map(|i| f64::from(at((i % 256) as f32 + 0.5, (i / 256) as f32 + 0.5)).powi(2))
+            .sum::<f64>()
+            / f64::from(n);
+        let ratio = var / tile.variance();
+        // Measured 0.99 (one 256² realisation over 16²-coefficient triangles).
+        assert!(
+            (ratio - 1.0).abs() < 0.08,
+            "blended variance / σ_N² = {ratio}"
+        );
     }
 
     #[test]

@@ -7,6 +7,9 @@ pub mod band;
 pub mod rng;
 pub mod wavelet;
 
-pub use band::{band_2d, band_3d};
+pub use band::{
+    BLEND_CELL, BlendCorners, band_2d, band_2d_blended, band_3d, blend_corners, corner_offset,
+    hash32,
+};
 pub use rng::SplitMix64;
 pub use wavelet::Tile;

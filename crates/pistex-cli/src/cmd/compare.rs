@@ -1,0 +1,61 @@
+//! `pistex compare PHOTO CANDIDATE [--json]`: the quality report.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use pistex::analysis::quality::compare;
+
+use crate::input::read_photo;
+
+/// Validated arguments of `compare`.
+pub(crate) struct Config {
+    pub(crate) photo: PathBuf,
+    pub(crate) candidate: PathBuf,
+    pub(crate) json: bool,
+}
+
+pub(crate) fn run(c: &Config) -> Result<()> {
+    let photo = read_photo(&c.photo)?;
+    let cand = read_photo(&c.candidate)?;
+    let r = compare(
+        photo.pixels(),
+        [photo.width(), photo.height()],
+        cand.pixels(),
+        [cand.width(), cand.height()],
+    );
+    if c.json {
+        println!("{}", serde_json::to_string(&r)?);
+        return Ok(());
+    }
+    println!(
+        "photo      {} ({}x{})",
+        c.photo.display(),
+        photo.width(),
+        photo.height()
+    );
+    println!(
+        "candidate  {} ({}x{})",
+        c.candidate.display(),
+        cand.width(),
+        cand.height()
+    );
+    let bands: Vec<String> = r.band_error_db.iter().map(|e| format!("{e:+.2}")).collect();
+    println!("band energy error (dB, band 0 finest)  {}", bands.join(" "));
+    println!(
+        "mean |band error|                      {:.2} dB",
+        r.mean_band_error_db
+    );
+    println!(
+        "histogram W1 (0-255) R G B             {:.2} {:.2} {:.2}  (mean {:.2})",
+        r.wasserstein[0], r.wasserstein[1], r.wasserstein[2], r.mean_wasserstein
+    );
+    println!(
+        "covariance error (relative Frobenius)  {:.4}",
+        r.covariance_error
+    );
+    println!(
+        "periodicity photo / candidate          {:.3} / {:.3}",
+        r.periodicity_photo, r.periodicity_candidate
+    );
+    Ok(())
+}
