@@ -71,9 +71,40 @@ struct AnalysisFlags {
     /// [default: blend].
     #[arg(long, value_name = "MODE")]
     tiling: Option<TilingArg>,
+    /// Band weight estimator: `leakage` (NNLS against our noise's band leakage) or `paper` (eq. 12)
+    /// [default: leakage].
+    #[arg(long, value_name = "E")]
+    estimator: Option<EstimatorArg>,
+    /// Experimental: fixed-point iterations correcting the weights for the histogram map, 0..=8
+    /// [default: 0, off].
+    #[arg(long, value_name = "N")]
+    histogram_iterations: Option<u32>,
+    /// Do not window the photo's spectrum (the paper); by default a Hann window keeps a
+    /// non-periodic photo's border jump out of the fine bands.
+    #[arg(long)]
+    no_window: bool,
+    /// The paper exactly as written: periodic tiles, eq. 12, no window, no histogram correction
+    /// (other flags still override).
+    #[arg(long)]
+    paper: bool,
     /// Analysis parameters from a TOML file (fields of `AnalysisParams`); flags override it.
     #[arg(long, value_name = "FILE")]
     params: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum EstimatorArg {
+    Leakage,
+    Paper,
+}
+
+impl From<EstimatorArg> for pistex::Estimator {
+    fn from(e: EstimatorArg) -> Self {
+        match e {
+            EstimatorArg::Leakage => Self::Leakage,
+            EstimatorArg::Paper => Self::Paper,
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -256,8 +287,12 @@ impl AnalysisFlags {
                     )
                 })?
             }
+            None if self.paper => pistex::AnalysisParams::paper(),
             None => pistex::AnalysisParams::default(),
         };
+        if self.paper && self.params.is_some() {
+            bail!("--paper and --params cannot be combined; put the paper's settings in the file");
+        }
         if self.no_histogram {
             p.histogram = false;
         }
@@ -275,6 +310,15 @@ impl AnalysisFlags {
         }
         if let Some(t) = self.tiling {
             p.tiling = t.into();
+        }
+        if let Some(e) = self.estimator {
+            p.estimator = e.into();
+        }
+        if let Some(n) = self.histogram_iterations {
+            p.histogram_iterations = n;
+        }
+        if self.no_window {
+            p.window = pistex::analysis::Window::None;
         }
         p.validate().context("invalid analysis parameters")?;
         Ok(p)

@@ -211,7 +211,7 @@ fn validate_prints_table_and_json() {
         .args(["validate", "--size", "128", "--seeds", "3"])
         .assert()
         .success()
-        .stdout(predicate::str::contains("mean |rel. error|"));
+        .stdout(predicate::str::contains("leakage NNLS"));
     let out = pistex()
         .args(["validate", "--size", "64", "--seeds", "2", "--json"])
         .assert()

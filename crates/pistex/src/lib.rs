@@ -69,6 +69,6 @@ pub use histogram::{
     quantile_samples,
 };
 pub use model::{Channel, FORMAT, Model, Tiling, Transfer};
-pub use params::AnalysisParams;
+pub use params::{AnalysisParams, Estimator};
 pub use progress::{Progress, Stage};
 pub use texture::{Frame, OFFSET_STREAM_BASE, SAMPLE_PHASE, Texture};

@@ -28,7 +28,9 @@ pub struct Model {
 }
 
 /// How each 2D band's periodic tile covers the plane.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Tiling {
     /// The tile repeats exactly (Cook & DeRose; the paper): band `i` repeats every

@@ -1,7 +1,21 @@
 //! Parameters of the analysis.
 
+use crate::analysis::Window;
 use crate::error::{Error, Result};
 use crate::model::Tiling;
+
+/// How band weights are computed from band powers.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum Estimator {
+    /// Paper eq. 12: `w_i = sqrt(P_i / σ_N²)`, ignoring that bands leak into their neighbours.
+    Paper,
+    /// Non-negative least squares against the measured band-to-band leakage of our own noise.
+    #[default]
+    Leakage,
+}
 use crate::noise::wavelet::{is_valid_tile_size, tile_size_range};
 
 /// Parameters of [`crate::analyze_with`]. Every field has a default; ranges are checked by
@@ -26,6 +40,16 @@ pub struct AnalysisParams {
     pub tile_size: u32,
     /// How each band's tile covers the plane; default [`Tiling::Blend`] (no repetition).
     pub tiling: Tiling,
+    /// How band weights are computed; default [`Estimator::Leakage`].
+    pub estimator: Estimator,
+    /// Spectral window for the example's band powers; default [`Window::Auto`]: none for a photo
+    /// that wraps around, Hann for one whose borders jump.
+    pub window: Window,
+    /// Fixed-point iterations that correct the weights for the spectral change of the histogram map
+    /// (0 = off, the paper). Range `0..=8`, default [`Self::DEFAULT_HISTOGRAM_ITERATIONS`]: off,
+    /// because on the shared photos it did not lower the mean band error (0.70 dB either way at
+    /// 2048²; better on soil and brick, worse on gravel and grass). Experimental.
+    pub histogram_iterations: u32,
     /// Edge of the 3D noise tile (solid textures) in coefficients. Even, range `8..=256`, default
     /// [`Self::DEFAULT_TILE_SIZE_3D`].
     pub tile_size_3d: u32,
@@ -40,6 +64,8 @@ impl AnalysisParams {
     pub const DEFAULT_TILE_SIZE: u32 = 128;
     /// Default 3D tile edge: 64³ coefficients, 1 MiB of `f32`.
     pub const DEFAULT_TILE_SIZE_3D: u32 = 64;
+    /// Default [`Self::histogram_iterations`].
+    pub const DEFAULT_HISTOGRAM_ITERATIONS: u32 = 0;
     /// Largest number of bands.
     pub const MAX_BANDS: u32 = 16;
 
@@ -85,6 +111,25 @@ impl AnalysisParams {
         self
     }
 
+    /// The paper exactly as written: periodic 128² tile, eq. 12, no window, no histogram correction.
+    #[must_use]
+    pub fn paper() -> Self {
+        Self {
+            tiling: Tiling::Periodic,
+            estimator: Estimator::Paper,
+            window: Window::None,
+            histogram_iterations: 0,
+            ..Self::default()
+        }
+    }
+
+    /// Sets [`Self::estimator`].
+    #[must_use]
+    pub fn with_estimator(mut self, estimator: Estimator) -> Self {
+        self.estimator = estimator;
+        self
+    }
+
     /// Checks every range.
     ///
     /// # Errors
@@ -97,6 +142,13 @@ impl AnalysisParams {
         }
         if !(2..=64).contains(&self.quantiles) {
             return Err(invalid("quantiles", self.quantiles, "2..=64"));
+        }
+        if self.histogram_iterations > 8 {
+            return Err(invalid(
+                "histogram_iterations",
+                self.histogram_iterations,
+                "0..=8",
+            ));
         }
         for (name, size, dims) in [
             ("tile_size", self.tile_size, 2),
@@ -128,6 +180,9 @@ impl Default for AnalysisParams {
             tile_size: Self::DEFAULT_TILE_SIZE,
             tile_size_3d: Self::DEFAULT_TILE_SIZE_3D,
             tiling: Tiling::Blend,
+            estimator: Estimator::Leakage,
+            window: Window::Auto,
+            histogram_iterations: Self::DEFAULT_HISTOGRAM_ITERATIONS,
         }
     }
 }

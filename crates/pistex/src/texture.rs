@@ -37,6 +37,8 @@ pub struct Texture {
     channels: Vec<ChannelEval>,
     /// Largest band count over the channels.
     bands: usize,
+    /// Per band: whether any channel gives it a non-zero gain (others are skipped).
+    active: Vec<bool>,
     solid: Arc<OnceLock<Solid>>,
 }
 
@@ -93,7 +95,7 @@ impl Texture {
         model.validate()?;
         let tile = Tile::new_2d(model.seed, model.tile_size);
         let sigma2 = tile.variance();
-        let channels = model
+        let channels: Vec<ChannelEval> = model
             .channels
             .iter()
             .enumerate()
@@ -138,8 +140,16 @@ impl Texture {
             .map(|c| c.weights.len())
             .max()
             .unwrap_or(0);
+        let active = (0..bands)
+            .map(|i| {
+                channels
+                    .iter()
+                    .any(|c| c.gains.get(i).is_some_and(|&g| g != 0.0))
+            })
+            .collect();
         Ok(Self {
             bands,
+            active,
             model,
             basis,
             tile: Arc::new(tile),
@@ -187,6 +197,10 @@ impl Texture {
         let mut z = [0.0f32; 3];
         let mut s = 1.0f32;
         for i in 0..self.bands {
+            if !self.active[i] {
+                s *= 0.5;
+                continue;
+            }
             let u = [(p[0] - 0.5) * s, (p[1] - 0.5) * s];
             let corners = match self.model.tiling {
                 Tiling::Blend => Some(blend_corners(u)),

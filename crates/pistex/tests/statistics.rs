@@ -48,7 +48,10 @@ fn band_0_pixel_variance_matches_sigma() {
     }
     for r in &ratios {
         // Measured 0.998–1.002 (the tile's mean is ~0; the rest is the grid-vs-mean match).
-        assert!((r - 1.0).abs() < 0.02, "band 0 variance / σ_N² = {ratios:?}");
+        assert!(
+            (r - 1.0).abs() < 0.02,
+            "band 0 variance / σ_N² = {ratios:?}"
+        );
     }
     // Blending keeps it, up to the realisation's spread over a 512² render.
     let mut blended = Vec::new();
@@ -58,7 +61,10 @@ fn band_0_pixel_variance_matches_sigma() {
         blended.push(variance(&render_grey(&texture, 512)) / texture.noise_variance());
     }
     for r in &blended {
-        assert!((r - 1.0).abs() < 0.05, "blended band 0 variance / σ_N² = {blended:?}");
+        assert!(
+            (r - 1.0).abs() < 0.05,
+            "blended band 0 variance / σ_N² = {blended:?}"
+        );
     }
 }
 
@@ -83,15 +89,36 @@ fn one_band_keeps_most_energy_in_its_octave() {
 }
 
 #[test]
-fn fig4_paper_estimator_error_is_bounded() {
-    // The issue's bar: mean absolute relative error ≤ 20% for bands 0–5 at 512², 20 seeds.
+fn fig4_estimators() {
+    // Issue 2's bar for eq. 12 as written: mean absolute relative error ≤ 20% for bands 0–5 at
+    // 512², 20 seeds (measured 8.4, 9.4, 8.9, 13.1, 15.7, 18.7%).
+    // Issue 3's bar for the leakage fit: at least 2× lower on bands 1–4 (measured 1.1, 0.7, 2.6,
+    // 5.6%), and no band worse than eq. 12 by more than a third.
     let report = validate::fig4(512, 20, Tiling::Periodic);
     for b in &report.bands[..6] {
         assert!(
-            b.mean_abs_rel_error <= 0.20,
-            "band {}: error {:.3} ({report:?})",
+            b.paper_error <= 0.20,
+            "band {}: eq. 12 error {:.3} ({report:?})",
             b.band,
-            b.mean_abs_rel_error
+            b.paper_error
+        );
+    }
+    for b in &report.bands[1..5] {
+        assert!(
+            b.leakage_error * 2.0 <= b.paper_error,
+            "band {}: leakage {:.3} vs eq. 12 {:.3}",
+            b.band,
+            b.leakage_error,
+            b.paper_error
+        );
+    }
+    for b in &report.bands {
+        assert!(
+            b.leakage_error <= b.paper_error * 4.0 / 3.0,
+            "band {}: leakage {:.3} worse than eq. 12 {:.3} by over a third",
+            b.band,
+            b.leakage_error,
+            b.paper_error
         );
     }
 }

@@ -18,17 +18,20 @@ pub(crate) fn run(c: &Config) -> Result<()> {
         return Ok(());
     }
     println!(
-        "fig. 4: {} seeds, {}x{} noise, random weights in [0.2, 1], estimator: {} (eq. 12)",
-        report.seeds, report.size, report.size, report.estimator
+        "fig. 4: {} seeds, {}x{} noise ({:?} tiling), random weights in [0.2, 1]",
+        report.seeds, report.size, report.size, report.tiling
     );
-    println!("band  true(mean)  estimated(mean)  mean |rel. error|");
+    println!("            eq. 12 (paper)          leakage NNLS (default)");
+    println!("band  true  estimated  |rel.err|  estimated  |rel.err|");
     for b in &report.bands {
         println!(
-            "{:>4}  {:>10.4}  {:>15.4}  {:>16.1}%",
+            "{:>4}  {:.3}  {:>9.3}  {:>8.1}%  {:>9.3}  {:>8.1}%",
             b.band,
             b.true_mean,
-            b.estimated_mean,
-            100.0 * b.mean_abs_rel_error
+            b.paper_mean,
+            100.0 * b.paper_error,
+            b.leakage_mean,
+            100.0 * b.leakage_error
         );
     }
     Ok(())

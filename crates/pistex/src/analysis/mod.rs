@@ -5,6 +5,7 @@
 //! (paper eq. 12).
 
 pub mod fit;
+pub mod leakage;
 pub mod quality;
 pub mod spectrum;
 pub mod validate;
@@ -12,15 +13,16 @@ pub mod validate;
 use crate::color::ColorBasis;
 use crate::error::{Error, Result};
 use crate::example::Example;
-use crate::histogram::{gaussianize, quantile_samples};
+use crate::histogram::{TransferCurve, gaussianize, quantile_samples};
 use crate::model::{Channel, FORMAT, Model, Transfer};
 use crate::noise::Tile;
-use crate::params::AnalysisParams;
+use crate::params::{AnalysisParams, Estimator};
 use crate::progress::{Progress, Stage};
-use crate::texture::Texture;
+use crate::texture::{Frame, Texture};
 
-pub use fit::band_weights;
-pub use spectrum::{Window, band_of, band_powers, natural_bands};
+pub use fit::{band_weights, leakage_weights, nnls};
+pub use leakage::leakage_matrix;
+pub use spectrum::{Window, band_of, band_powers, natural_bands, wraps_around};
 
 /// Smallest accepted example edge in pixels: below it the coarsest bands hold a handful of DFT bins.
 pub const MIN_EXAMPLE_SIZE: u32 = 16;
@@ -88,25 +90,59 @@ fn fit_model(
             values[c].push(v);
         }
     }
+    // A photo that wraps around has no border jump to keep out of the spectrum; a window would
+    // only blur it (and bias band powers by a few per cent on a steep spectrum). One that does not
+    // wrap gets the Hann window: the border's "+" reaches every band, coarse ones included.
+    let luma = quality::luminance(example.pixels());
+    let window = if params.window == Window::Auto {
+        if wraps_around(&luma, w as usize, h as usize) {
+            Window::None
+        } else {
+            Window::Hann
+        }
+    } else {
+        params.window
+    };
+    let fit = Fit {
+        window,
+        params,
+        sigma2,
+        leakage: match params.estimator {
+            Estimator::Paper => None,
+            Estimator::Leakage => Some(leakage_matrix(
+                w,
+                h,
+                bands as usize,
+                params.tile_size,
+                params.tiling,
+                window,
+            )),
+        },
+        size: [w, h],
+        bands: bands as usize,
+    };
     let mut channels = Vec::with_capacity(nc);
     for (c, d) in values.iter().enumerate() {
-        let (signal, transfer) = if params.histogram {
+        let (weights, transfer) = if params.histogram {
             let q = quantile_samples(d, params.quantiles as usize);
-            (gaussianize(d), Transfer::Quantiles(q))
+            let z = gaussianize(d);
+            let pz = fit.powers(&z);
+            let mut weights = fit.weights(&pz);
+            if params.histogram_iterations > 0 {
+                let py = fit.powers(d);
+                weights = fit.histogram_correction(weights, &q, &py, c);
+            }
+            (weights, Transfer::Quantiles(q))
         } else {
             let mean = d.iter().sum::<f64>() / d.len() as f64;
-            (d.clone(), Transfer::Gaussian { mean: mean as f32 })
+            (
+                fit.weights(&fit.powers(d)),
+                Transfer::Gaussian { mean: mean as f32 },
+            )
         };
-        let powers = band_powers(
-            &signal,
-            w as usize,
-            h as usize,
-            bands as usize,
-            Window::None,
-        );
         channels.push(Channel {
             axis: basis.axes()[c],
-            weights: band_weights(&powers, sigma2),
+            weights,
             transfer,
         });
         progress.report(Stage::Analyze, c as u64 + 1, nc as u64);
@@ -120,6 +156,104 @@ fn fit_model(
         example_size: [w, h],
         channels,
     })
+}
+
+/// What the weight fit of one example needs.
+struct Fit<'a> {
+    params: &'a AnalysisParams,
+    window: Window,
+    sigma2: f64,
+    leakage: Option<Vec<Vec<f64>>>,
+    size: [u32; 2],
+    bands: usize,
+}
+
+/// Largest edge of the renders used by the histogram correction.
+const CORRECTION_MAX_EDGE: u32 = 256;
+
+impl Fit<'_> {
+    fn powers(&self, values: &[f64]) -> Vec<f64> {
+        band_powers(
+            values,
+            self.size[0] as usize,
+            self.size[1] as usize,
+            self.bands,
+            self.window,
+        )
+    }
+
+    fn weights(&self, powers: &[f64]) -> Vec<f32> {
+        match &self.leakage {
+            Some(l) => leakage_weights(powers, l, self.sigma2),
+            None => band_weights(powers, self.sigma2),
+        }
+    }
+
+    /// Corrects the weights for the histogram map (METHOD §8): render the channel's Gaussian noise
+    /// (at most 256² px), map it through the transfer curve, and compare band powers before and
+    /// after on that same realisation. The ratio `r_j` says how the map reshapes band `j`; the noise
+    /// is refitted to `P_y / r` so that after the map the bands hold the photo's value-domain powers
+    /// `P_y`.
+    fn histogram_correction(
+        &self,
+        mut weights: Vec<f32>,
+        quantiles: &[f32],
+        py: &[f64],
+        channel: usize,
+    ) -> Vec<f32> {
+        let rw = self.size[0].min(CORRECTION_MAX_EDGE);
+        let rh = self.size[1].min(CORRECTION_MAX_EDGE);
+        let resolvable = (natural_bands(rw, rh) as usize).min(self.bands);
+        let curve = TransferCurve::new(quantiles);
+        for _ in 0..self.params.histogram_iterations {
+            let model = Model {
+                format: FORMAT,
+                seed: self.params.seed ^ (0xC0_55EC7 + channel as u64),
+                tile_size: self.params.tile_size,
+                tile_size_3d: 8,
+                tiling: self.params.tiling,
+                example_size: [rw, rh],
+                channels: vec![Channel {
+                    axis: [1.0, 1.0, 1.0],
+                    weights: weights.clone(),
+                    transfer: Transfer::Gaussian { mean: 0.0 },
+                }],
+            };
+            let Ok(texture) = Texture::from_model(model) else {
+                return weights;
+            };
+            let Ok(image) = texture.render(&Frame::new(rw, rh)) else {
+                return weights;
+            };
+            let sigma_m =
+                (self.sigma2 * weights.iter().map(|&w| f64::from(w).powi(2)).sum::<f64>()).sqrt();
+            if sigma_m <= 0.0 {
+                return weights;
+            }
+            let z: Vec<f64> = image.iter().map(|p| f64::from(p[0])).collect();
+            let y: Vec<f64> = z
+                .iter()
+                .map(|&v| f64::from(curve.eval((v / sigma_m) as f32)))
+                .collect();
+            let (rw_, rh_) = (rw as usize, rh as usize);
+            let p_z = band_powers(&z, rw_, rh_, resolvable, self.window);
+            let p_y = band_powers(&y, rw_, rh_, resolvable, self.window);
+            // Ratios of the three coarsest resolvable bands (a handful of bins) are noise: those
+            // bands, and any the render cannot resolve, take the ratio of the next finer one.
+            let last = resolvable.saturating_sub(3).max(1) - 1;
+            let target: Vec<f64> = py
+                .iter()
+                .enumerate()
+                .map(|(j, &p)| {
+                    let k = j.min(last);
+                    let r = if p_z[k] > 0.0 { p_y[k] / p_z[k] } else { 0.0 };
+                    if r > 0.0 { p / r } else { 0.0 }
+                })
+                .collect();
+            weights = self.weights(&target);
+        }
+        weights
+    }
 }
 
 /// Reads an image file and analyses it.

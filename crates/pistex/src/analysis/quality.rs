@@ -145,6 +145,41 @@ fn autocorrelation(v: &[f32], w: usize, h: usize) -> Vec<f32> {
     out
 }
 
+/// Luminance band energies (dB) of `pixels` measured on `crop`-sized tiles (at most 16, in raster
+/// order, powers averaged); the whole image if it is smaller than `crop`.
+fn crop_band_energies_db(pixels: &[[f32; 3]], size: [u32; 2], crop: [u32; 2]) -> Vec<f64> {
+    if size[0] < crop[0] || size[1] < crop[1] {
+        return band_energies_db(pixels, size[0], size[1]);
+    }
+    let (w, cw, ch) = (size[0] as usize, crop[0] as usize, crop[1] as usize);
+    let bands = natural_bands(crop[0], crop[1]) as usize;
+    let mut acc = vec![0.0; bands];
+    let mut count = 0.0;
+    let mut tile = vec![[0.0f32; 3]; cw * ch];
+    'tiles: for ty in 0..size[1] as usize / ch {
+        for tx in 0..w / cw {
+            if count >= 16.0 {
+                break 'tiles;
+            }
+            for y in 0..ch {
+                let row = (ty * ch + y) * w + tx * cw;
+                tile[y * cw..(y + 1) * cw].copy_from_slice(&pixels[row..row + cw]);
+            }
+            let p = band_powers(&luminance(&tile), cw, ch, bands, Window::Hann);
+            for (a, v) in acc.iter_mut().zip(p) {
+                *a += v;
+            }
+            count += 1.0;
+        }
+    }
+    acc.into_iter()
+        .map(|p| {
+            let p = p / count;
+            if p > 0.0 { 10.0 * p.log10() } else { -300.0 }
+        })
+        .collect()
+}
+
 /// 1-Wasserstein distance between the value distributions of `a` and `b`:
 /// `∫₀¹ |F_a⁻¹(u) − F_b⁻¹(u)| du`, exact for the empirical distributions (sizes may differ).
 #[must_use]
@@ -233,8 +268,9 @@ pub struct Comparison {
 }
 
 /// Compares a candidate image (any size) with a photo. Band energies are per-pixel powers in
-/// frequency bands defined in cycles per pixel, so they compare across sizes; the photo's bands are
-/// used (the candidate's coarser bands, if it is larger, are not).
+/// frequency bands defined in cycles per pixel; a candidate at least as large as the photo is
+/// measured on photo-sized crops (at most 16, non-overlapping, averaged), so that both are measured
+/// through the same window and the same finite extent; a smaller one is measured whole.
 #[must_use]
 pub fn compare(
     photo: &[[f32; 3]],
@@ -242,11 +278,9 @@ pub fn compare(
     candidate: &[[f32; 3]],
     candidate_size: [u32; 2],
 ) -> Comparison {
-    let bands = natural_bands(photo_size[0], photo_size[1]) as usize;
-    let cand_bands = natural_bands(candidate_size[0], candidate_size[1]) as usize;
     let a = band_energies_db(photo, photo_size[0], photo_size[1]);
-    let b = band_energies_db(candidate, candidate_size[0], candidate_size[1]);
-    let n = bands.min(cand_bands);
+    let b = crop_band_energies_db(candidate, candidate_size, photo_size);
+    let n = a.len().min(b.len());
     let band_error_db: Vec<f64> = (0..n).map(|i| b[i] - a[i]).collect();
     let wasserstein =
         [0, 1, 2].map(|k| wasserstein_1(&channel_255(photo, k), &channel_255(candidate, k)));

@@ -5,7 +5,10 @@ use rustfft::FftPlanner;
 use rustfft::num_complex::Complex;
 
 /// Spectral window applied before the FFT.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "snake_case")]
 #[non_exhaustive]
 pub enum Window {
     /// No window: the image is treated as one period of a periodic signal (the paper).
@@ -14,7 +17,49 @@ pub enum Window {
     /// Separable Hann window, with the power divided by the window's mean square so that white noise
     /// keeps its power. Suppresses the "+" of border energy of a non-periodic photo.
     Hann,
+    /// Hann-windowed powers for the finest [`FINE_BANDS`] bands, unwindowed for the coarser ones:
+    /// the border's "+" matters where the photo's own power is weak (the fine bands), while the
+    /// window's main lobe would blur the coarse bands, a few bins wide, into DC.
+    HannFine,
+    /// Analysis only: [`Window::None`] for an example that [`wraps_around`], else
+    /// [`Window::Hann`]. Treated as `Hann` by [`band_powers`].
+    Auto,
 }
+
+/// Whether an image wraps around without a seam: the mean squared jump across its opposite edges is
+/// at most `2×` the mean squared difference of neighbouring pixels inside. Tileable game textures
+/// and GIMP patterns wrap; camera photos do not.
+#[must_use]
+pub fn wraps_around(values: &[f64], width: usize, height: usize) -> bool {
+    let at = |x: usize, y: usize| values[y * width + x];
+    let (mut inner, mut n_inner) = (0.0f64, 0.0f64);
+    let (mut wrap, mut n_wrap) = (0.0f64, 0.0f64);
+    for y in 0..height {
+        for x in 0..width {
+            let v = at(x, y);
+            if x + 1 < width {
+                inner += (at(x + 1, y) - v).powi(2);
+                n_inner += 1.0;
+            }
+            if y + 1 < height {
+                inner += (at(x, y + 1) - v).powi(2);
+                n_inner += 1.0;
+            }
+        }
+        wrap += (at(0, y) - at(width - 1, y)).powi(2);
+        n_wrap += 1.0;
+    }
+    for x in 0..width {
+        wrap += (at(x, 0) - at(x, height - 1)).powi(2);
+        n_wrap += 1.0;
+    }
+    let inner = inner / n_inner.max(1.0);
+    let wrap = wrap / n_wrap.max(1.0);
+    wrap <= 2.0 * inner
+}
+
+/// Bands measured with the Hann window under [`Window::HannFine`].
+pub const FINE_BANDS: usize = 3;
 
 /// Octave band of frequency `(f_x, f_y)` in cycles per pixel (paper eq. 13):
 /// `i = floor(log2(1 / max(|f_x|, |f_y|))) − 1`, band 0 the finest (`1/4 < |f|∞ ≤ 1/2`).
@@ -62,10 +107,16 @@ pub fn band_powers(
         "values must be width × height"
     );
     assert!(bands > 0, "at least one band");
+    if window == Window::HannFine {
+        let mut p = band_powers(values, width, height, bands, Window::None);
+        let fine = band_powers(values, width, height, bands, Window::Hann);
+        p[..FINE_BANDS.min(bands)].copy_from_slice(&fine[..FINE_BANDS.min(bands)]);
+        return p;
+    }
     let mean = values.iter().sum::<f64>() / values.len() as f64;
     let mut data: Vec<f64> = values.iter().map(|v| v - mean).collect();
     let mut power_scale = 1.0 / ((width * height) as f64).powi(2);
-    if window == Window::Hann {
+    if window == Window::Hann || window == Window::Auto {
         let wx = hann(width);
         let wy = hann(height);
         let ms = wx.iter().map(|v| v * v).sum::<f64>() / width as f64

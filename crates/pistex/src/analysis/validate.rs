@@ -1,6 +1,7 @@
 //! The paper's fig. 4 experiment: noise made with known random weights, analysed again.
 
-use super::fit::band_weights;
+use super::fit::{band_weights, leakage_weights};
+use super::leakage::leakage_matrix;
 use super::spectrum::{Window, band_powers, natural_bands};
 use crate::model::{Channel, FORMAT, Model, Tiling, Transfer};
 use crate::noise::rng::{STREAM_VALIDATE, SplitMix64};
@@ -14,10 +15,14 @@ pub struct Fig4Band {
     pub band: usize,
     /// Mean over seeds of the true weight.
     pub true_mean: f64,
-    /// Mean over seeds of the estimated weight.
-    pub estimated_mean: f64,
-    /// Mean over seeds of `|estimated − true| / true`.
-    pub mean_abs_rel_error: f64,
+    /// Eq. 12 as written (`--estimator paper`): mean over seeds of the estimated weight.
+    pub paper_mean: f64,
+    /// Eq. 12: mean over seeds of `|estimated − true| / true`.
+    pub paper_error: f64,
+    /// Leakage-corrected NNLS (`--estimator leakage`): mean estimated weight.
+    pub leakage_mean: f64,
+    /// Leakage-corrected NNLS: mean absolute relative error.
+    pub leakage_error: f64,
 }
 
 /// Result of [`fig4`].
@@ -27,15 +32,16 @@ pub struct Fig4Report {
     pub size: u32,
     /// Number of seeds (realisations).
     pub seeds: u32,
-    /// The estimator used (`"paper"`: eq. 12 as written).
-    pub estimator: &'static str,
+    /// Tiling of the noise images.
+    pub tiling: Tiling,
     /// Per band.
     pub bands: Vec<Fig4Band>,
 }
 
 /// Runs the fig. 4 experiment: for seeds `0..seeds`, draw band weights uniformly in `[0.2, 1]`
 /// (stream [`STREAM_VALIDATE`] of the seed), render a `size × size` grey noise image at scale 1
-/// with the default tile and the given tiling, estimate the weights again by eq. 12, and compare.
+/// with the default tile and the given tiling, estimate the weights again by eq. 12 and by the
+/// leakage-corrected NNLS (leakage measured on noise of another seed), and compare.
 ///
 /// # Panics
 /// If `size < 16` or `seeds == 0`.
@@ -46,7 +52,15 @@ pub fn fig4(size: u32, seeds: u32, tiling: Tiling) -> Fig4Report {
         "fig4 needs size >= 16 and seeds > 0"
     );
     let bands = natural_bands(size, size) as usize;
-    let mut sums = vec![(0.0, 0.0, 0.0); bands];
+    let leakage = leakage_matrix(
+        size,
+        size,
+        bands,
+        AnalysisParams::DEFAULT_TILE_SIZE,
+        tiling,
+        Window::None,
+    );
+    let mut sums = vec![[0.0; 5]; bands];
     for seed in 0..u64::from(seeds) {
         let mut rng = SplitMix64::new(seed, STREAM_VALIDATE);
         let weights: Vec<f32> = (0..bands)
@@ -71,27 +85,33 @@ pub fn fig4(size: u32, seeds: u32, tiling: Tiling) -> Fig4Report {
             .expect("the experiment's frame is valid");
         let values: Vec<f64> = image.iter().map(|p| f64::from(p[0])).collect();
         let powers = band_powers(&values, size as usize, size as usize, bands, Window::None);
-        let estimated = band_weights(&powers, texture.noise_variance());
+        let paper = band_weights(&powers, texture.noise_variance());
+        let corrected = leakage_weights(&powers, &leakage, texture.noise_variance());
         for (b, s) in sums.iter_mut().enumerate() {
-            let (t, e) = (f64::from(weights[b]), f64::from(estimated[b]));
-            s.0 += t;
-            s.1 += e;
-            s.2 += (e - t).abs() / t;
+            let t = f64::from(weights[b]);
+            let (e, l) = (f64::from(paper[b]), f64::from(corrected[b]));
+            s[0] += t;
+            s[1] += e;
+            s[2] += (e - t).abs() / t;
+            s[3] += l;
+            s[4] += (l - t).abs() / t;
         }
     }
     let n = f64::from(seeds);
     Fig4Report {
         size,
         seeds,
-        estimator: "paper",
+        tiling,
         bands: sums
             .into_iter()
             .enumerate()
-            .map(|(band, (t, e, r))| Fig4Band {
+            .map(|(band, s)| Fig4Band {
                 band,
-                true_mean: t / n,
-                estimated_mean: e / n,
-                mean_abs_rel_error: r / n,
+                true_mean: s[0] / n,
+                paper_mean: s[1] / n,
+                paper_error: s[2] / n,
+                leakage_mean: s[3] / n,
+                leakage_error: s[4] / n,
             })
             .collect(),
     }
