@@ -65,7 +65,8 @@ fn isotropic_photos_round_trip() {
             )
         })
         .collect();
-    // The bars (means over the photos); measured W1 1.21, cov 0.014, band 1.38 dB.
+    // The bars (means over the photos); measured with the defaults W1 1.75, cov 0.036,
+    // band 1.26 dB (with --paper: W1 1.21, cov 0.015, band 1.38 dB).
     assert!(w1 <= 3.0, "mean W1 {w1:.2}: {detail:#?}");
     assert!(cov <= 0.15, "mean covariance error {cov:.3}: {detail:#?}");
     assert!(band <= 1.5, "mean band error {band:.2} dB: {detail:#?}");
@@ -76,7 +77,7 @@ fn without_histogram_matching_colours_still_match() {
     // Gaussian channels keep the covariance and the spectrum; histograms are only approximate.
     let example = load("rock_nexuiz");
     let s = round_trip(&example, &AnalysisParams::default().with_histogram(false));
-    // Measured: cov 0.016, band 1.22 dB, W1 3.16.
+    // Measured: cov 0.032, band 0.74 dB, W1 3.50.
     assert!(s.cov <= 0.05, "covariance error {:.3}", s.cov);
     assert!(s.band_db <= 1.5, "band error {:.2} dB", s.band_db);
     assert!(s.w1 <= 6.0, "W1 {:.2}", s.w1);
