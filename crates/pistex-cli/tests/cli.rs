@@ -37,6 +37,29 @@ fn assert_fails(cmd: &mut Command, needles: &[&str]) {
     }
 }
 
+/// Runs `pistex analyze PHOTO -o MODEL` and expects success.
+fn analyze(photo: &Path, model: &Path) {
+    pistex()
+        .arg("analyze")
+        .arg(photo)
+        .arg("-o")
+        .arg(model)
+        .assert()
+        .success();
+}
+
+/// Runs `pistex render MODEL -o OUT ARGS…` and expects success.
+fn render(model: &Path, out: &Path, args: &[&str]) {
+    pistex()
+        .arg("render")
+        .arg(model)
+        .arg("-o")
+        .arg(out)
+        .args(args)
+        .assert()
+        .success();
+}
+
 fn write_png(path: &Path, w: u32, h: u32, f: impl Fn(u32, u32) -> [u8; 3]) {
     let img = image::RgbImage::from_fn(w, h, |x, y| image::Rgb(f(x, y)));
     img.save(path).expect("save test png");
@@ -62,38 +85,25 @@ fn analyze_render_info_round_trip() {
     assert_eq!(q.len(), 12, "quantiles flag");
 
     let out = dir.path().join("out.png");
-    pistex()
-        .arg("render")
-        .arg(&model)
-        .arg("-o")
-        .arg(&out)
-        .args(["--size", "100x60", "--origin", "-20.5,3", "--scale", "0.5"])
-        .assert()
-        .success();
+    render(
+        &model,
+        &out,
+        &["--size", "100x60", "--origin", "-20.5,3", "--scale", "0.5"],
+    );
     let img = image::open(&out).expect("png");
     assert_eq!((img.width(), img.height()), (100, 60), "size");
 
     let out16 = dir.path().join("out16.png");
-    pistex()
-        .arg("render")
-        .arg(&model)
-        .arg("-o")
-        .arg(&out16)
-        .args(["--size", "32", "--depth", "16", "--z", "4.5"])
-        .assert()
-        .success();
+    render(
+        &model,
+        &out16,
+        &["--size", "32", "--depth", "16", "--z", "4.5"],
+    );
     let img = image::open(&out16).expect("png16");
     assert_eq!(img.color(), image::ColorType::Rgb16, "16-bit PNG");
 
     let exr = dir.path().join("out.exr");
-    pistex()
-        .arg("render")
-        .arg(&model)
-        .arg("-o")
-        .arg(&exr)
-        .args(["--size", "40x20"])
-        .assert()
-        .success();
+    render(&model, &exr, &["--size", "40x20"]);
     let img = image::open(&exr).expect("exr").to_rgb32f();
     assert_eq!(img.dimensions(), (40, 20), "exr size");
 
@@ -114,15 +124,7 @@ fn analyze_render_info_round_trip() {
 fn render_to_stdout_writes_png() {
     let dir = tempfile::tempdir().expect("tmp");
     let model = dir.path().join("m.pistex.json");
-    pistex()
-        .args([
-            "analyze",
-            testdata("walnut_gimp.png").to_str().unwrap(),
-            "-o",
-        ])
-        .arg(&model)
-        .assert()
-        .success();
+    analyze(&testdata("walnut_gimp.png"), &model);
     let out = pistex()
         .arg("render")
         .arg(&model)
@@ -328,15 +330,7 @@ fn bad_models() {
     let dir = tempfile::tempdir().expect("tmp");
     let d = dir.path();
     let good = d.join("good.pistex.json");
-    pistex()
-        .args([
-            "analyze",
-            testdata("asphalt_nexuiz.png").to_str().unwrap(),
-            "-o",
-        ])
-        .arg(&good)
-        .assert()
-        .success();
+    analyze(&testdata("asphalt_nexuiz.png"), &good);
     let text = std::fs::read_to_string(&good).unwrap();
     let out = d.join("out.png");
     let variants: Vec<(&str, String, &[&str])> = vec![
@@ -388,15 +382,7 @@ fn bad_outputs_and_options() {
     let dir = tempfile::tempdir().expect("tmp");
     let d = dir.path();
     let model = d.join("m.pistex.json");
-    pistex()
-        .args([
-            "analyze",
-            testdata("walnut_gimp.png").to_str().unwrap(),
-            "-o",
-        ])
-        .arg(&model)
-        .assert()
-        .success();
+    analyze(&testdata("walnut_gimp.png"), &model);
     let nodir = d.join("no/such/dir/out.png");
     assert_fails(
         pistex().arg("render").arg(&model).arg("-o").arg(&nodir),

@@ -70,6 +70,26 @@ pub enum Transfer {
 }
 
 impl Model {
+    /// A grey model of bare multiresolution noise: one channel, mean 0, no histogram matching, so that
+    /// it evaluates to `M(x) = Σ w_i N_i(x)` itself. What the experiments (leakage, fig. 4, tests)
+    /// render. The 3D tile is the smallest (8³), since they render in 2D.
+    #[must_use]
+    pub fn noise(seed: u64, tile_size: u32, tiling: Tiling, weights: Vec<f32>) -> Self {
+        Self {
+            format: FORMAT,
+            seed,
+            tile_size,
+            tile_size_3d: 8,
+            tiling,
+            example_size: [0, 0],
+            channels: vec![Channel {
+                axis: [1.0, 1.0, 1.0],
+                weights,
+                transfer: Transfer::Gaussian { mean: 0.0 },
+            }],
+        }
+    }
+
     /// Parses a model from JSON, checking the format version first and then every field.
     ///
     /// # Errors

@@ -2,7 +2,7 @@
 
 use pistex::analysis::quality::periodicity;
 use pistex::analysis::{Window, band_powers, leakage_matrix, leakage_weights};
-use pistex::{AnalysisParams, Channel, Example, FORMAT, Frame, Model, Texture, Tiling, Transfer};
+use pistex::{AnalysisParams, Example, Frame, Model, Texture, Tiling};
 
 fn load(name: &str) -> Example {
     let path = format!("{}/../../testdata/{name}.png", env!("CARGO_MANIFEST_DIR"));
@@ -46,19 +46,7 @@ fn renders_do_not_repeat() {
 fn hann_window_keeps_border_energy_out_of_fine_bands() {
     let bands = 8;
     let weights: Vec<f32> = (0..bands).map(|i| 0.05 * 2f32.powi(i as i32)).collect();
-    let model = Model {
-        format: FORMAT,
-        seed: 0x5EED,
-        tile_size: 128,
-        tile_size_3d: 8,
-        tiling: Tiling::Blend,
-        example_size: [256, 256],
-        channels: vec![Channel {
-            axis: [1.0, 1.0, 1.0],
-            weights: weights.clone(),
-            transfer: Transfer::Gaussian { mean: 0.0 },
-        }],
-    };
+    let model = Model::noise(0x5EED, 128, Tiling::Blend, weights.clone());
     let texture = Texture::from_model(model).expect("model");
     let sigma2 = texture.noise_variance();
     let mut errors = [0.0f64; 2];

@@ -1,24 +1,12 @@
 //! Statistical checks of the noise and of the paper's fig. 4 experiment.
 
 use pistex::analysis::{Window, band_powers, validate};
-use pistex::{Channel, FORMAT, Frame, Model, Texture, Tiling, Transfer};
+use pistex::{Frame, Model, Texture, Tiling};
 
 const TEST_SEED: u64 = 0x5EED;
 
 fn grey_model(seed: u64, weights: Vec<f32>, tiling: Tiling) -> Model {
-    Model {
-        format: FORMAT,
-        seed,
-        tile_size: 128,
-        tile_size_3d: 32,
-        tiling,
-        example_size: [512, 512],
-        channels: vec![Channel {
-            axis: [1.0, 1.0, 1.0],
-            weights,
-            transfer: Transfer::Gaussian { mean: 0.0 },
-        }],
-    }
+    Model::noise(seed, 128, tiling, weights)
 }
 
 fn render_grey(texture: &Texture, size: u32) -> Vec<f64> {

@@ -13,7 +13,7 @@ use std::collections::HashMap;
 use std::sync::{Mutex, OnceLock};
 
 use super::spectrum::{Window, band_powers, natural_bands};
-use crate::model::{Channel, FORMAT, Model, Tiling, Transfer};
+use crate::model::{Model, Tiling};
 use crate::texture::{Frame, Texture};
 
 /// Bands up to this one are measured directly; coarser ones from sub-images of this band's render.
@@ -46,19 +46,7 @@ pub fn leakage_matrix(
     let render_band = |i: usize| -> (Vec<f64>, f64) {
         let mut weights = vec![0.0f32; i + 1];
         weights[i] = 1.0;
-        let model = Model {
-            format: FORMAT,
-            seed: LEAKAGE_SEED,
-            tile_size,
-            tile_size_3d: 8,
-            tiling,
-            example_size: [width, height],
-            channels: vec![Channel {
-                axis: [1.0, 1.0, 1.0],
-                weights,
-                transfer: Transfer::Gaussian { mean: 0.0 },
-            }],
-        };
+        let model = Model::noise(LEAKAGE_SEED, tile_size, tiling, weights);
         let texture = Texture::from_model(model).expect("leakage model is valid");
         let image = texture
             .render(&Frame::new(width, height))

@@ -206,19 +206,12 @@ impl Fit<'_> {
         let resolvable = (natural_bands(rw, rh) as usize).min(self.bands);
         let curve = TransferCurve::new(quantiles);
         for _ in 0..self.params.histogram_iterations {
-            let model = Model {
-                format: FORMAT,
-                seed: self.params.seed ^ (0xC0_55EC7 + channel as u64),
-                tile_size: self.params.tile_size,
-                tile_size_3d: 8,
-                tiling: self.params.tiling,
-                example_size: [rw, rh],
-                channels: vec![Channel {
-                    axis: [1.0, 1.0, 1.0],
-                    weights: weights.clone(),
-                    transfer: Transfer::Gaussian { mean: 0.0 },
-                }],
-            };
+            let model = Model::noise(
+                self.params.seed ^ (0xC0_55EC7 + channel as u64),
+                self.params.tile_size,
+                self.params.tiling,
+                weights.clone(),
+            );
             let Ok(texture) = Texture::from_model(model) else {
                 return weights;
             };

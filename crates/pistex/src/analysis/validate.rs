@@ -3,7 +3,7 @@
 use super::fit::{band_weights, leakage_weights};
 use super::leakage::leakage_matrix;
 use super::spectrum::{Window, band_powers, natural_bands};
-use crate::model::{Channel, FORMAT, Model, Tiling, Transfer};
+use crate::model::{Model, Tiling};
 use crate::noise::rng::{STREAM_VALIDATE, SplitMix64};
 use crate::params::AnalysisParams;
 use crate::texture::{Frame, Texture};
@@ -66,19 +66,12 @@ pub fn fig4(size: u32, seeds: u32, tiling: Tiling) -> Fig4Report {
         let weights: Vec<f32> = (0..bands)
             .map(|_| (0.2 + 0.8 * rng.next_f64()) as f32)
             .collect();
-        let model = Model {
-            format: FORMAT,
+        let model = Model::noise(
             seed,
-            tile_size: AnalysisParams::DEFAULT_TILE_SIZE,
-            tile_size_3d: AnalysisParams::DEFAULT_TILE_SIZE_3D,
+            AnalysisParams::DEFAULT_TILE_SIZE,
             tiling,
-            example_size: [size, size],
-            channels: vec![Channel {
-                axis: [1.0, 1.0, 1.0],
-                weights: weights.clone(),
-                transfer: Transfer::Gaussian { mean: 0.0 },
-            }],
-        };
+            weights.clone(),
+        );
         let texture = Texture::from_model(model).expect("the experiment's model is valid");
         let image = texture
             .render(&Frame::new(size, size))
