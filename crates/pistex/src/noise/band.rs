@@ -8,20 +8,23 @@ use super::wavelet::Tile;
 /// large or negative, addresses the same periodic noise.
 #[inline]
 fn axis(p: f32, n: u32) -> ([usize; 3], [f32; 3]) {
-    let nf = n as f32;
-    let q = p.rem_euclid(nf);
+    // Below 2^24 every f32 is exact relative to the integer grid, so the cell index can be wrapped
+    // as an integer; a float remainder (a libm call) is only needed beyond, where it keeps the
+    // arithmetic finite. Both give the same value: the noise is periodic in the tile.
+    let q = if p.abs() < 16_777_216.0 {
+        p
+    } else {
+        p.rem_euclid(n as f32)
+    };
     let mid = (q - 0.5).ceil();
     let t = mid - (q - 0.5);
     let w0 = 0.5 * t * t;
     let w2 = 0.5 * (1.0 - t) * (1.0 - t);
-    let m = mid as i64;
-    let n = i64::from(n);
-    let idx = [
-        (m - 1).rem_euclid(n) as usize,
-        m.rem_euclid(n) as usize,
-        (m + 1).rem_euclid(n) as usize,
-    ];
-    (idx, [w0, 1.0 - w0 - w2, w2])
+    let n = n as usize;
+    let m = (mid as i64).rem_euclid(n as i64) as usize;
+    let below = if m == 0 { n - 1 } else { m - 1 };
+    let above = if m + 1 == n { 0 } else { m + 1 };
+    ([below, m, above], [w0, 1.0 - w0 - w2, w2])
 }
 
 /// One band of 2D wavelet noise at `p` (tile coefficient units): 9 taps.
