@@ -42,8 +42,11 @@ pub struct AnalysisParams {
     pub tiling: Tiling,
     /// How band weights are computed; default [`Estimator::Leakage`].
     pub estimator: Estimator,
-    /// Spectral window for the example's band powers; default [`Window::Auto`]: none for a photo
-    /// that wraps around, Hann for one whose borders jump.
+    /// Spectral window for the example's band powers; default [`Window::Hann`]. It keeps a
+    /// non-periodic photo's border jump out of the spectrum, and it measures the photo the way the
+    /// leakage matrix measures our (non-periodic, blended) noise. [`Window::Auto`] skips it for
+    /// photos that wrap around; on the shared photos that was worse (0.82 vs 0.53 dB mean band
+    /// error at 2048²).
     pub window: Window,
     /// Fixed-point iterations that correct the weights for the spectral change of the histogram map
     /// (0 = off, the paper). Range `0..=8`, default [`Self::DEFAULT_HISTOGRAM_ITERATIONS`]: off,
@@ -181,7 +184,7 @@ impl Default for AnalysisParams {
             tile_size_3d: Self::DEFAULT_TILE_SIZE_3D,
             tiling: Tiling::Blend,
             estimator: Estimator::Leakage,
-            window: Window::Auto,
+            window: Window::Hann,
             histogram_iterations: Self::DEFAULT_HISTOGRAM_ITERATIONS,
         }
     }

@@ -77,7 +77,7 @@ fn without_histogram_matching_colours_still_match() {
     // Gaussian channels keep the covariance and the spectrum; histograms are only approximate.
     let example = load("rock_nexuiz");
     let s = round_trip(&example, &AnalysisParams::default().with_histogram(false));
-    // Measured: cov 0.032, band 0.74 dB, W1 3.50.
+    // Measured: cov 0.027, band 0.34 dB, W1 3.51.
     assert!(s.cov <= 0.05, "covariance error {:.3}", s.cov);
     assert!(s.band_db <= 1.5, "band error {:.2} dB", s.band_db);
     assert!(s.w1 <= 6.0, "W1 {:.2}", s.w1);

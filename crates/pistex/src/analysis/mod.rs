@@ -135,10 +135,22 @@ fn fit_model(
             (weights, Transfer::Quantiles(q))
         } else {
             let mean = d.iter().sum::<f64>() / d.len() as f64;
-            (
-                fit.weights(&fit.powers(d)),
-                Transfer::Gaussian { mean: mean as f32 },
-            )
+            let var = d.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / d.len() as f64;
+            let weights = fit.weights(&fit.powers(d));
+            // The fit sets the spectrum's shape; its total comes from the pixels themselves, since a
+            // window shifts a few per cent of a steep spectrum's power. (Without a window and with
+            // eq. 12 this scale is exactly 1, by Parseval.)
+            let model_var = sigma2 * weights.iter().map(|&w| f64::from(w).powi(2)).sum::<f64>();
+            let scale = if model_var > 0.0 {
+                (var / model_var).sqrt()
+            } else {
+                0.0
+            };
+            let weights = weights
+                .iter()
+                .map(|&w| (f64::from(w) * scale) as f32)
+                .collect();
+            (weights, Transfer::Gaussian { mean: mean as f32 })
         };
         channels.push(Channel {
             axis: basis.axes()[c],
