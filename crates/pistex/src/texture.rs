@@ -7,7 +7,7 @@ use crate::error::{Error, Result};
 use crate::histogram::TransferCurve;
 use crate::model::{Model, Tiling, Transfer};
 use crate::noise::rng::SplitMix64;
-use crate::noise::{Tile, band_2d, band_2d_blended, band_3d, blend_corners};
+use crate::noise::{Tile, band_2d, band_2d_blended, band_3d, blend_corners, hash32};
 use crate::progress::{Progress, Stage};
 
 /// Fractional phase at which band 0 samples its tile at pixel centres.
@@ -48,8 +48,8 @@ struct ChannelEval {
     gains: Vec<f32>,
     /// `o_i + SAMPLE_PHASE` per band, per axis (2D).
     base: Vec<[f32; 2]>,
-    /// Blending hash salt per band.
-    salt: Vec<u32>,
+    /// `hash32` of the blending salt, per band.
+    key: Vec<u32>,
     output: Output,
 }
 
@@ -115,20 +115,20 @@ impl Texture {
                     }
                     Transfer::Gaussian { mean } => (ch.weights.clone(), Output::Gaussian(*mean)),
                 };
-                let (base, salt) = (0..ch.weights.len())
+                let (base, key) = (0..ch.weights.len())
                     .map(|i| {
                         let (o, _, salt) =
                             offsets(model.seed, c, i, model.tile_size, model.tile_size_3d);
                         (
                             [o[0] as f32 + SAMPLE_PHASE, o[1] as f32 + SAMPLE_PHASE],
-                            salt,
+                            hash32(salt),
                         )
                     })
                     .unzip();
                 ChannelEval {
                     gains,
                     base,
-                    salt,
+                    key,
                     output,
                 }
             })
@@ -212,7 +212,7 @@ impl Texture {
                 };
                 let q = [u[0] + b[0], u[1] + b[1]];
                 z[c] += g * match &corners {
-                    Some(k) => band_2d_blended(&self.tile, k, q, ch.salt[i]),
+                    Some(k) => band_2d_blended(&self.tile, k, q, ch.key[i]),
                     None => band_2d(&self.tile, q),
                 };
             }

@@ -142,28 +142,28 @@ pub fn blend_corners(u: [f32; 2]) -> BlendCorners {
     }
 }
 
-/// Tile offset of blending corner `id` for a band with hash salt `salt` on a tile of edge `n`:
-/// `h = hash32(id_x ^ hash32(id_y ^ hash32(salt)))`, offset `(h mod n, (h >> 16) mod n)`.
+/// Tile offset of blending corner `id` for a band whose salt hashes to `key = hash32(salt)`, on a
+/// tile of edge `n`: `h = hash32(id_x ^ hash32(id_y ^ key))`, offset `(h mod n, (h >> 16) mod n)`.
 #[must_use]
-pub fn corner_offset(id: [i32; 2], salt: u32, n: u32) -> [f32; 2] {
-    let h = hash32(id[0] as u32 ^ hash32(id[1] as u32 ^ hash32(salt)));
+pub fn corner_offset(id: [i32; 2], key: u32, n: u32) -> [f32; 2] {
+    let h = hash32(id[0] as u32 ^ hash32(id[1] as u32 ^ key));
     [(h % n) as f32, ((h >> 16) % n) as f32]
 }
 
 /// One band of 2D wavelet noise with tiling and blending: three tile lookups at the corners'
-/// offsets, blended so that the variance is kept. `u` are band coordinates, `q = u + base` reads the
-/// tile; 27 taps.
+/// offsets, blended so that the variance is kept. `q = u + base` reads the tile (`u` the band
+/// coordinates the corners were found for); `key = hash32(salt)` of the band; 27 taps.
 ///
 /// # Panics
 /// If `tile` is not a 2D tile.
 #[must_use]
-pub fn band_2d_blended(tile: &Tile, corners: &BlendCorners, q: [f32; 2], salt: u32) -> f32 {
+pub fn band_2d_blended(tile: &Tile, corners: &BlendCorners, q: [f32; 2], key: u32) -> f32 {
     let mut sum = 0.0;
     for (id, w) in corners.ids.iter().zip(corners.weights) {
         if w == 0.0 {
             continue;
         }
-        let o = corner_offset(*id, salt, tile.size());
+        let o = corner_offset(*id, key, tile.size());
         sum += w * band_2d(tile, [q[0] + o[0], q[1] + o[1]]);
     }
     sum * corners.norm
