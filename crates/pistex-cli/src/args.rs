@@ -80,7 +80,7 @@ struct AnalysisFlags {
     #[arg(long, value_name = "N")]
     histogram_iterations: Option<u32>,
     /// Do not window the photo's spectrum (the paper); by default a Hann window keeps a
-    /// non-periodic photo's border jump out of the fine bands.
+    /// non-periodic photo's border jump out of the spectrum.
     #[arg(long)]
     no_window: bool,
     /// The paper exactly as written: periodic tiles, eq. 12, no window, no histogram correction

@@ -173,18 +173,17 @@ fn analysis_params_file_and_flags() {
     let params = dir.path().join("p.toml");
     std::fs::write(&params, "quantiles = 5\nseed = 99\n").unwrap();
     let model = dir.path().join("m.pistex.json");
-    pistex()
-        .args([
-            "analyze",
-            testdata("soil_ufoai.png").to_str().unwrap(),
-            "-o",
-        ])
-        .arg(&model)
-        .arg("--params")
-        .arg(&params)
-        .args(["--seed", "3"])
-        .assert()
-        .success();
+    let analyze_with_file = || {
+        let mut cmd = pistex();
+        cmd.arg("analyze")
+            .arg(testdata("soil_ufoai.png"))
+            .arg("-o")
+            .arg(&model)
+            .arg("--params")
+            .arg(&params);
+        cmd
+    };
+    analyze_with_file().args(["--seed", "3"]).assert().success();
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
     assert_eq!(json["seed"], 3, "flag overrides file");
@@ -193,18 +192,7 @@ fn analysis_params_file_and_flags() {
         .unwrap();
     assert_eq!(q.len(), 5, "file value kept");
     std::fs::write(&params, "quantile = 5\n").unwrap();
-    assert_fails(
-        pistex()
-            .args([
-                "analyze",
-                testdata("soil_ufoai.png").to_str().unwrap(),
-                "-o",
-            ])
-            .arg(&model)
-            .arg("--params")
-            .arg(&params),
-        &["p.toml", "quantile"],
-    );
+    assert_fails(&mut analyze_with_file(), &["p.toml", "quantile"]);
 }
 
 #[test]

@@ -43,12 +43,6 @@
 //!   [`noise::rng`]: the same model evaluates to the same values on every platform.
 //! - Analysis sums in `f64`; the model and evaluation are `f32`, like the shaders.
 
-mod analysis_api {
-    #[cfg(feature = "image")]
-    pub use crate::analysis::analyze_path;
-    pub use crate::analysis::{MIN_EXAMPLE_SIZE, analyze, analyze_with, analyze_with_progress};
-}
-
 pub mod analysis;
 mod color;
 mod error;
@@ -60,7 +54,9 @@ mod params;
 mod progress;
 mod texture;
 
-pub use analysis_api::*;
+#[cfg(feature = "image")]
+pub use analysis::analyze_path;
+pub use analysis::{MIN_EXAMPLE_SIZE, analyze, analyze_with, analyze_with_progress};
 pub use color::ColorBasis;
 pub use error::{Error, Result};
 pub use example::Example;

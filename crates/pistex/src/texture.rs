@@ -94,6 +94,16 @@ impl Texture {
     pub fn from_model(model: Model) -> Result<Self> {
         model.validate()?;
         let tile = Tile::new_2d(model.seed, model.tile_size);
+        Ok(Self::with_tile(model, tile))
+    }
+
+    /// Builds the texture of a validated model whose 2D tile is already built (analysis builds it
+    /// once for σ_N²).
+    pub(crate) fn with_tile(model: Model, tile: Tile) -> Self {
+        debug_assert!(
+            tile.size() == model.tile_size && tile.dims() == 2,
+            "tile must be the model's 2D tile"
+        );
         let sigma2 = tile.variance();
         let channels: Vec<ChannelEval> = model
             .channels
@@ -147,7 +157,7 @@ impl Texture {
                     .any(|c| c.gains.get(i).is_some_and(|&g| g != 0.0))
             })
             .collect();
-        Ok(Self {
+        Self {
             bands,
             active,
             model,
@@ -155,7 +165,7 @@ impl Texture {
             tile: Arc::new(tile),
             channels,
             solid: Arc::new(OnceLock::new()),
-        })
+        }
     }
 
     /// Parses and builds a texture from the JSON of a model file.

@@ -53,15 +53,16 @@ pub fn analyze_with_progress(
     params: &AnalysisParams,
     progress: &mut dyn Progress,
 ) -> Result<Texture> {
-    let model = fit_model(example, params, progress)?;
-    Texture::from_model(model)
+    let (model, tile) = fit_model(example, params, progress)?;
+    model.validate()?;
+    Ok(Texture::with_tile(model, tile))
 }
 
 fn fit_model(
     example: &Example,
     params: &AnalysisParams,
     progress: &mut dyn Progress,
-) -> Result<Model> {
+) -> Result<(Model, Tile)> {
     params.validate()?;
     let (w, h) = (example.width(), example.height());
     if w < MIN_EXAMPLE_SIZE || h < MIN_EXAMPLE_SIZE {
@@ -81,7 +82,8 @@ fn fit_model(
             height: h,
         });
     }
-    let sigma2 = Tile::new_2d(params.seed, params.tile_size).variance();
+    let tile = Tile::new_2d(params.seed, params.tile_size);
+    let sigma2 = tile.variance();
     let basis = ColorBasis::fit(example.pixels());
     let nc = basis.channels();
     let mut values: Vec<Vec<f64>> = vec![Vec::with_capacity(example.pixels().len()); nc];
@@ -159,7 +161,7 @@ fn fit_model(
         });
         progress.report(Stage::Analyze, c as u64 + 1, nc as u64);
     }
-    Ok(Model {
+    let model = Model {
         format: FORMAT,
         seed: params.seed,
         tile_size: params.tile_size,
@@ -167,7 +169,8 @@ fn fit_model(
         tiling: params.tiling,
         example_size: [w, h],
         channels,
-    })
+    };
+    Ok((model, tile))
 }
 
 /// What the weight fit of one example needs.

@@ -31,7 +31,7 @@ pub fn band_energies_db(pixels: &[[f32; 3]], width: u32, height: u32) -> Vec<f64
         Window::Hann,
     )
     .into_iter()
-    .map(|p| if p > 0.0 { 10.0 * p.log10() } else { -300.0 })
+    .map(to_db)
     .collect()
 }
 
@@ -172,12 +172,12 @@ fn crop_band_energies_db(pixels: &[[f32; 3]], size: [u32; 2], crop: [u32; 2]) ->
             count += 1.0;
         }
     }
-    acc.into_iter()
-        .map(|p| {
-            let p = p / count;
-            if p > 0.0 { 10.0 * p.log10() } else { -300.0 }
-        })
-        .collect()
+    acc.into_iter().map(|p| to_db(p / count)).collect()
+}
+
+/// Power in dB; a band with no power reads −300 dB.
+fn to_db(p: f64) -> f64 {
+    if p > 0.0 { 10.0 * p.log10() } else { -300.0 }
 }
 
 /// 1-Wasserstein distance between the value distributions of `a` and `b`:

@@ -17,10 +17,6 @@ pub enum Window {
     /// Separable Hann window, with the power divided by the window's mean square so that white noise
     /// keeps its power. Suppresses the "+" of border energy of a non-periodic photo.
     Hann,
-    /// Hann-windowed powers for the finest [`FINE_BANDS`] bands, unwindowed for the coarser ones:
-    /// the border's "+" matters where the photo's own power is weak (the fine bands), while the
-    /// window's main lobe would blur the coarse bands, a few bins wide, into DC.
-    HannFine,
     /// Analysis only: [`Window::None`] for an example that [`wraps_around`], else
     /// [`Window::Hann`]. Treated as `Hann` by [`band_powers`].
     Auto,
@@ -57,9 +53,6 @@ pub fn wraps_around(values: &[f64], width: usize, height: usize) -> bool {
     let wrap = wrap / n_wrap.max(1.0);
     wrap <= 2.0 * inner
 }
-
-/// Bands measured with the Hann window under [`Window::HannFine`].
-pub const FINE_BANDS: usize = 3;
 
 /// Octave band of frequency `(f_x, f_y)` in cycles per pixel (paper eq. 13):
 /// `i = floor(log2(1 / max(|f_x|, |f_y|))) − 1`, band 0 the finest (`1/4 < |f|∞ ≤ 1/2`).
@@ -107,12 +100,6 @@ pub fn band_powers(
         "values must be width × height"
     );
     assert!(bands > 0, "at least one band");
-    if window == Window::HannFine {
-        let mut p = band_powers(values, width, height, bands, Window::None);
-        let fine = band_powers(values, width, height, bands, Window::Hann);
-        p[..FINE_BANDS.min(bands)].copy_from_slice(&fine[..FINE_BANDS.min(bands)]);
-        return p;
-    }
     let mean = values.iter().sum::<f64>() / values.len() as f64;
     let mut data: Vec<f64> = values.iter().map(|v| v - mean).collect();
     let mut power_scale = 1.0 / ((width * height) as f64).powi(2);
