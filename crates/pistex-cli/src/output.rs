@@ -101,32 +101,41 @@ pub(crate) fn write_render(
         Kind::Png => write_atomic(path, |file| {
             write_png(texture, frame, BufWriter::new(file), depth, bar)
         }),
-        Kind::Exr => {
-            let pixels = u64::from(frame.width) * u64::from(frame.height);
-            if pixels > 1 << 28 {
-                bail!(
-                    "cannot write {}: OpenEXR output is limited to 268 megapixels; use PNG",
-                    path.display()
-                );
-            }
-            let mut data = Vec::with_capacity(pixels as usize * 3);
-            let mut buf = Vec::new();
-            for y0 in (0..frame.height).step_by(BLOCK_ROWS as usize) {
-                let rows = BLOCK_ROWS.min(frame.height - y0);
-                buf.resize((rows * frame.width) as usize, [0.0; 3]);
-                texture.render_rows(frame, y0, &mut buf);
-                data.extend(buf.iter().flatten());
-                bar.set(u64::from(y0 + rows));
-            }
-            let image = image::Rgb32FImage::from_raw(frame.width, frame.height, data)
-                .context("render buffer has the wrong size")?;
-            write_atomic(path, |file| {
-                image::DynamicImage::ImageRgb32F(image)
-                    .write_to(file, image::ImageFormat::OpenExr)
-                    .context("OpenEXR encoding failed")
-            })
-        }
+        Kind::Exr => write_atomic(path, |file| write_exr(texture, frame, file, bar)),
     }
+}
+
+/// Streams an OpenEXR file (RGB `f32`, scan lines in increasing order): the encoder asks for pixels
+/// line by line and gets them from a cache of one block of rendered rows, so memory stays one block
+/// whatever the height.
+fn write_exr(texture: &Texture, frame: &Frame, file: &mut File, bar: &Bar) -> Result<()> {
+    use exr::prelude::{Image, SpecificChannels, Vec2, WritableImage};
+    use std::sync::Mutex;
+    let w = frame.width as usize;
+    // (first row of the cached block, its pixels)
+    let cache = Mutex::new((u32::MAX, Vec::<[f32; 3]>::new()));
+    let pixel = |Vec2(x, y): Vec2<usize>| {
+        let y = y as u32;
+        let mut guard = cache
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let (first, rows) = &mut *guard;
+        if *first == u32::MAX || y < *first || y >= *first + BLOCK_ROWS.min(frame.height - *first) {
+            *first = y - y % BLOCK_ROWS;
+            let count = BLOCK_ROWS.min(frame.height - *first);
+            rows.resize(count as usize * w, [0.0; 3]);
+            texture.render_rows(frame, *first, rows);
+            bar.set(u64::from(*first + count));
+        }
+        let p = rows[(y - *first) as usize * w + x];
+        (p[0], p[1], p[2])
+    };
+    let image = Image::from_channels((w, frame.height as usize), SpecificChannels::rgb(pixel));
+    image
+        .write()
+        .non_parallel()
+        .to_buffered(BufWriter::new(file))
+        .context("OpenEXR encoding failed")
 }
 
 fn write_png<W: Write>(

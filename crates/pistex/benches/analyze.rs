@@ -1,26 +1,33 @@
 //! Analysis benchmarks: `cargo bench -p pistex --bench analyze`.
+//!
+//! - `analyze`: a 512² RGB photo, one thread, default and paper configurations;
+//! - `spectrum`: the band powers alone.
 
+mod common;
+
+use common::{one_thread, photo};
 use criterion::{Criterion, criterion_group, criterion_main};
+use pistex::AnalysisParams;
 use pistex::analysis::{Window, band_powers};
-use pistex::{AnalysisParams, Example};
 use std::hint::black_box;
 
 fn analyze(c: &mut Criterion) {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../testdata/rock_nexuiz.png"
-    );
-    let example = Example::from_image(&image::open(path).expect("test photo")).expect("finite");
+    let example = photo("rock_nexuiz");
+    let pool = one_thread();
     let mut group = c.benchmark_group("analyze");
     group.sample_size(10);
     for (name, params) in [
-        ("default/512x512", AnalysisParams::default()),
-        ("paper/512x512", AnalysisParams::paper()),
+        ("default-1-thread/512x512", AnalysisParams::default()),
+        ("paper-1-thread/512x512", AnalysisParams::paper()),
     ] {
-        // The leakage matrix is cached per process, as in a long-running tool; the first call of
-        // the default configuration pays for it (about 0.2 s at 512²).
+        // The leakage matrix is cached per process, as in a long-running tool; warm it up so that
+        // the samples time the analysis itself (the first call of a process pays for it once).
+        let _ = pistex::analyze_with(&example, &params);
         group.bench_function(name, |b| {
-            b.iter(|| pistex::analyze_with(black_box(&example), &params).expect("analysis"));
+            b.iter(|| {
+                pool.install(|| pistex::analyze_with(black_box(&example), &params))
+                    .expect("analysis")
+            });
         });
     }
     group.finish();

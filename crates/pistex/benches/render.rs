@@ -1,28 +1,84 @@
 //! Rendering and evaluation benchmarks: `cargo bench -p pistex --bench render`.
+//!
+//! - `render`: 1024² RGB, 9 bands (the rock photo's model), raster path, one thread and all threads,
+//!   both tilings and a solid slice; the point path (one `eval` per pixel) at 256² for comparison.
+//! - `render_scaling`: one thread, blended tiling, cost against output size, band count and channel
+//!   count (3 points each, docs/PERFORMANCE.md).
+//! - `eval`: random-access points, 2D and 3D.
 
+mod common;
+
+use common::{one_thread, rock};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use pistex::{AnalysisParams, Example, Frame, Texture, Tiling};
+use pistex::{Frame, Model, Texture, Tiling};
 use std::hint::black_box;
-
-fn rock(tiling: Tiling) -> Texture {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../testdata/rock_nexuiz.png"
-    );
-    let example = Example::from_image(&image::open(path).expect("test photo")).expect("finite");
-    pistex::analyze_with(&example, &AnalysisParams::default().with_tiling(tiling))
-        .expect("analysis")
-}
 
 fn render(c: &mut Criterion) {
     let mut group = c.benchmark_group("render");
     group.sample_size(10);
+    let pool = one_thread();
+    let frame = Frame::new(1024, 1024);
+    group.throughput(Throughput::Elements(1024 * 1024));
     for (name, tiling) in [("blend", Tiling::Blend), ("periodic", Tiling::Periodic)] {
         let texture = rock(tiling);
-        let frame = Frame::new(512, 512);
-        group.throughput(Throughput::Elements(512 * 512));
-        group.bench_with_input(BenchmarkId::new(name, "512x512"), &frame, |b, f| {
-            b.iter(|| texture.render(black_box(f)).expect("render"));
+        group.bench_function(format!("{name}-1-thread/1024x1024"), |b| {
+            b.iter(|| pool.install(|| texture.render(black_box(&frame)).expect("render")));
+        });
+        group.bench_function(format!("{name}-all-threads/1024x1024"), |b| {
+            b.iter(|| texture.render(black_box(&frame)).expect("render"));
+        });
+    }
+    let texture = rock(Tiling::Blend);
+    let slice = frame.clone().with_z(Some(3.0));
+    let _ = texture.eval_3d([0.0; 3]); // build the 3D tile outside the timing
+    group.bench_function("solid-1-thread/1024x1024", |b| {
+        b.iter(|| pool.install(|| texture.render(black_box(&slice)).expect("render")));
+    });
+    let small = Frame::new(256, 256);
+    group.throughput(Throughput::Elements(256 * 256));
+    for (name, f) in [("blend", small.clone()), ("solid", small.with_z(Some(3.0)))] {
+        let mut out = vec![[0.0f32; 3]; 256 * 256];
+        group.bench_function(format!("{name}-pointwise-1-thread/256x256"), |b| {
+            b.iter(|| pool.install(|| texture.render_rows_pointwise(black_box(&f), 0, &mut out)));
+        });
+    }
+    group.finish();
+}
+
+/// `model` with only its first `bands` bands and `channels` channels.
+fn trimmed(model: &Model, bands: usize, channels: usize) -> Texture {
+    let mut m = model.clone();
+    m.channels.truncate(channels);
+    for ch in &mut m.channels {
+        ch.weights.truncate(bands);
+    }
+    Texture::from_model(m).expect("trimmed model")
+}
+
+fn render_scaling(c: &mut Criterion) {
+    let mut group = c.benchmark_group("render_scaling");
+    group.sample_size(10);
+    let pool = one_thread();
+    let full = rock(Tiling::Blend);
+    for size in [256u32, 512, 1024] {
+        let frame = Frame::new(size, size);
+        group.throughput(Throughput::Elements(u64::from(size * size)));
+        group.bench_with_input(BenchmarkId::new("size", size), &frame, |b, f| {
+            b.iter(|| pool.install(|| full.render(black_box(f)).expect("render")));
+        });
+    }
+    let frame = Frame::new(512, 512);
+    group.throughput(Throughput::Elements(512 * 512));
+    for bands in [3usize, 6, 9] {
+        let t = trimmed(full.model(), bands, 3);
+        group.bench_with_input(BenchmarkId::new("bands", bands), &frame, |b, f| {
+            b.iter(|| pool.install(|| t.render(black_box(f)).expect("render")));
+        });
+    }
+    for channels in [1usize, 2, 3] {
+        let t = trimmed(full.model(), 9, channels);
+        group.bench_with_input(BenchmarkId::new("channels", channels), &frame, |b, f| {
+            b.iter(|| pool.install(|| t.render(black_box(f)).expect("render")));
         });
     }
     group.finish();
@@ -30,18 +86,22 @@ fn render(c: &mut Criterion) {
 
 fn eval(c: &mut Criterion) {
     let mut group = c.benchmark_group("eval");
-    let texture = rock(Tiling::Blend);
     let points: Vec<[f32; 2]> = (0..4096)
         .map(|i| [i as f32 * 1.618 - 3000.0, i as f32 * -0.577 + 77.0])
         .collect();
     group.throughput(Throughput::Elements(points.len() as u64));
-    group.bench_function("2d/4096-points", |b| {
-        b.iter(|| {
-            for p in &points {
-                black_box(texture.eval(black_box(*p)));
-            }
+    for (name, tiling) in [("blend", Tiling::Blend), ("periodic", Tiling::Periodic)] {
+        let texture = rock(tiling);
+        group.bench_function(format!("2d-{name}/4096-points"), |b| {
+            b.iter(|| {
+                for p in &points {
+                    black_box(texture.eval(black_box(*p)));
+                }
+            });
         });
-    });
+    }
+    let texture = rock(Tiling::Blend);
+    let _ = texture.eval_3d([0.0; 3]);
     group.bench_function("3d/4096-points", |b| {
         b.iter(|| {
             for p in &points {
@@ -52,5 +112,5 @@ fn eval(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, render, eval);
+criterion_group!(benches, render, render_scaling, eval);
 criterion_main!(benches);

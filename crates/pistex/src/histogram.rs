@@ -148,6 +148,10 @@ pub struct TransferCurve {
     slopes: Vec<f32>,
     z0: f32,
     step: f32,
+    /// `1/step`.
+    inv_step: f32,
+    /// Per interval `j`: the Hermite cubic in `t` as `c0 + t(c1 + t(c2 + t·c3))`.
+    cubics: Vec<[f32; 4]>,
 }
 
 impl TransferCurve {
@@ -191,11 +195,26 @@ impl TransferCurve {
                 slopes[j + 1] = tau * b * d;
             }
         }
+        let cubics = (0..k - 1)
+            .map(|j| {
+                let (p0, p1) = (values[j], values[j + 1]);
+                let (m0, m1) = (step * slopes[j], step * slopes[j + 1]);
+                // h00 = 2t³ − 3t² + 1, h10 = t³ − 2t² + t, h01 = −2t³ + 3t², h11 = t³ − t².
+                [
+                    p0,
+                    m0,
+                    -3.0 * p0 - 2.0 * m0 + 3.0 * p1 - m1,
+                    2.0 * p0 + m0 - 2.0 * p1 + m1,
+                ]
+            })
+            .collect();
         Self {
             values: values.to_vec(),
             slopes,
             z0: -Z_MAX,
             step,
+            inv_step: 1.0 / step,
+            cubics,
         }
     }
 
@@ -213,9 +232,10 @@ impl TransferCurve {
 
     /// The curve at `z` standard deviations.
     #[must_use]
+    #[inline]
     pub fn eval(&self, z: f32) -> f32 {
         let k = self.values.len();
-        let s = (z - self.z0) / self.step;
+        let s = (z - self.z0) * self.inv_step;
         if s <= 0.0 {
             return self.values[0] + self.slopes[0] * (z - self.z0);
         }
@@ -223,17 +243,11 @@ impl TransferCurve {
         if s >= last {
             return self.values[k - 1] + self.slopes[k - 1] * (s - last) * self.step;
         }
-        let j = (s.floor() as usize).min(k - 2);
+        // 0 < s < k − 1: truncation is the floor.
+        let j = (s as usize).min(k - 2);
         let t = s - j as f32;
-        let (t2, t3) = (t * t, t * t * t);
-        let h00 = 2.0 * t3 - 3.0 * t2 + 1.0;
-        let h10 = t3 - 2.0 * t2 + t;
-        let h01 = -2.0 * t3 + 3.0 * t2;
-        let h11 = t3 - t2;
-        h00 * self.values[j]
-            + h10 * self.step * self.slopes[j]
-            + h01 * self.values[j + 1]
-            + h11 * self.step * self.slopes[j + 1]
+        let c = &self.cubics[j];
+        c[0] + t * (c[1] + t * (c[2] + t * c[3]))
     }
 }
 
@@ -309,6 +323,28 @@ mod tests {
         assert!(mean.abs() < 1e-9, "mean {mean}");
         // 100 tied groups lose the within-group spread: measured 0.9873.
         assert!((0.98..=0.995).contains(&var), "variance {var}");
+    }
+
+    /// The per-interval cubics against the Hermite basis as FORMAT.md §5 writes it, in f64.
+    #[test]
+    fn curve_follows_the_documented_hermite_formula() {
+        let values = [0.05f32, 0.1, 0.12, 0.3, 0.31, 0.31, 0.5, 0.7, 0.71, 0.95];
+        let curve = TransferCurve::new(&values);
+        let (m, h) = (curve.slopes(), f64::from(curve.step));
+        for i in 0..=1000 {
+            let z = -2.5 + 5.0 * f64::from(i) / 1000.0;
+            let s = (z + 2.5) / h;
+            let j = (s.floor() as usize).min(values.len() - 2);
+            let t = s - j as f64;
+            let (t2, t3) = (t * t, t * t * t);
+            let want = (2.0 * t3 - 3.0 * t2 + 1.0) * f64::from(values[j])
+                + (t3 - 2.0 * t2 + t) * h * f64::from(m[j])
+                + (-2.0 * t3 + 3.0 * t2) * f64::from(values[j + 1])
+                + (t3 - t2) * h * f64::from(m[j + 1]);
+            let got = f64::from(curve.eval(z as f32));
+            // Measured ≤ 1e-7 (f32 rounding).
+            assert!((got - want).abs() < 1e-6, "at z = {z}: {got} vs {want}");
+        }
     }
 
     proptest! {

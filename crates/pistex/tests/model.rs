@@ -84,11 +84,61 @@ fn render_lines_up_with_eval() {
     let frame = Frame::new(16, 8).with_origin([5.0, -2.0]).with_scale(2.0);
     let r = t.render(&frame).expect("render");
     let p = [5.0 + 3.5 / 2.0, -2.0 + 4.5 / 2.0];
-    assert_eq!(
-        r[4 * 16 + 3],
-        t.eval([p[0] as f32, p[1] as f32]),
-        "pixel (3, 4)"
-    );
+    let e = t.eval([p[0] as f32, p[1] as f32]);
+    let diff = (0..3)
+        .map(|c| (r[4 * 16 + 3][c] - e[c]).abs())
+        .fold(0.0, f32::max);
+    assert!(diff < 1e-5, "pixel (3, 4): {:?} vs {e:?}", r[4 * 16 + 3]);
+}
+
+/// The raster path (shared weights, filtered rows, runs of blending corners) against one `eval` per
+/// pixel, for both tilings, 2D and solid slices, zoomed in, out and far out, and far from the
+/// origin.
+#[test]
+fn raster_matches_point_evaluation() {
+    let blend = rock();
+    let periodic = Texture::from_model(Model {
+        tiling: pistex::Tiling::Periodic,
+        ..blend.model().clone()
+    })
+    .expect("periodic model");
+    let frames = [
+        Frame::new(200, 37),
+        Frame::new(150, 20)
+            .with_origin([-313.7, 41.2])
+            .with_scale(0.37),
+        Frame::new(64, 16).with_origin([1e5, -2e5]).with_scale(3.1),
+        Frame::new(120, 12)
+            .with_origin([-5e3, 7.0])
+            .with_scale(0.004),
+        Frame::new(90, 10).with_origin([2e6, 3e6]).with_scale(0.9),
+        Frame::new(80, 16)
+            .with_origin([-40.0, 9.0])
+            .with_z(Some(17.3)),
+        Frame::new(70, 9)
+            .with_origin([3e3, -1e3])
+            .with_scale(0.05)
+            .with_z(Some(-5e3)),
+    ];
+    for t in [&blend, &periodic] {
+        for frame in &frames {
+            let fast = t.render(frame).expect("render");
+            let mut slow = vec![[0.0f32; 3]; fast.len()];
+            t.render_rows_pointwise(frame, 0, &mut slow);
+            let worst = fast
+                .iter()
+                .zip(&slow)
+                .flat_map(|(a, b)| (0..3).map(move |c| (a[c] - b[c]).abs()))
+                .fold(0.0f32, f32::max);
+            // Measured ≤ 3.6e-7 (the additions are ordered differently); a 0.1% error in one
+            // blending weight gives 3e-4.
+            assert!(
+                worst <= 1e-5,
+                "{:?} {frame:?}: raster differs from eval by {worst}",
+                t.model().tiling
+            );
+        }
+    }
 }
 
 #[test]

@@ -2,29 +2,87 @@
 
 use super::wavelet::Tile;
 
-/// Per-axis cell index and weights at coordinate `p` (in tile coefficients) of a tile of edge `n`.
+/// Where a coordinate falls on the tile grid of one axis: the cell `mid = ceil(v − 0.5)` (not yet
+/// wrapped) and the three quadratic B-spline weights of the taps `mid − 1, mid, mid + 1`.
 ///
-/// `p` is first reduced modulo `n` (exact in floating point), so any finite coordinate, however
-/// large or negative, addresses the same periodic noise.
+/// Integer tile offsets are added to `mid`, not to `v`, so that every caller (point evaluation, the
+/// raster path, shaders) rounds the same `f32` and gets the same weights.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cell {
+    /// Cell index before wrapping into the tile.
+    pub mid: i64,
+    /// Weights of the taps `mid − 1`, `mid`, `mid + 1`.
+    pub w: [f32; 3],
+}
+
+/// Coordinates beyond this magnitude are reduced modulo the tile edge first.
+const EXACT_LIMIT: f32 = 16_777_216.0;
+
+/// The [`Cell`] of coordinate `v` (tile coefficients) on a tile of edge `n`.
+///
+/// Below 2^24 every `f32` is exact relative to the integer grid and the cell index is wrapped as an
+/// integer; beyond, `v` is first reduced modulo `n` (a float remainder), which keeps any finite
+/// coordinate, however large or negative, on the same periodic noise.
 #[inline]
-fn axis(p: f32, n: u32) -> ([usize; 3], [f32; 3]) {
-    // Below 2^24 every f32 is exact relative to the integer grid, so the cell index can be wrapped
-    // as an integer; a float remainder (a libm call) is only needed beyond, where it keeps the
-    // arithmetic finite. Both give the same value: the noise is periodic in the tile.
-    let q = if p.abs() < 16_777_216.0 {
-        p
+#[must_use]
+pub fn cell(v: f32, n: u32) -> Cell {
+    let q = if v.abs() < EXACT_LIMIT {
+        v
     } else {
-        p.rem_euclid(n as f32)
+        v.rem_euclid(n as f32)
     };
     let mid = (q - 0.5).ceil();
     let t = mid - (q - 0.5);
     let w0 = 0.5 * t * t;
     let w2 = 0.5 * (1.0 - t) * (1.0 - t);
-    let n = n as usize;
-    let m = (mid as i64).rem_euclid(n as i64) as usize;
+    Cell {
+        mid: mid as i64,
+        w: [w0, 1.0 - w0 - w2, w2],
+    }
+}
+
+/// Tile indices `(mid + offset + f) mod n` for `f = −1, 0, 1`.
+#[inline]
+pub(crate) fn wrap3(c: &Cell, offset: u32, n: u32) -> [usize; 3] {
+    let n = i64::from(n);
+    let m = (c.mid + i64::from(offset)).rem_euclid(n);
     let below = if m == 0 { n - 1 } else { m - 1 };
     let above = if m + 1 == n { 0 } else { m + 1 };
-    ([below, m, above], [w0, 1.0 - w0 - w2, w2])
+    [below as usize, m as usize, above as usize]
+}
+
+/// One band of 2D wavelet noise at cells `x`, `y` with integer tile offsets `offset`: 9 taps.
+#[inline]
+pub(crate) fn taps_2d(data: &[f32], n: u32, x: &Cell, y: &Cell, offset: [u32; 2]) -> f32 {
+    let ix = wrap3(x, offset[0], n);
+    let iy = wrap3(y, offset[1], n);
+    let n = n as usize;
+    let mut sum = 0.0;
+    for (&r, &wy) in iy.iter().zip(&y.w) {
+        let row = &data[r * n..r * n + n];
+        sum += wy * (x.w[0] * row[ix[0]] + x.w[1] * row[ix[1]] + x.w[2] * row[ix[2]]);
+    }
+    sum
+}
+
+/// One band of 3D wavelet noise at cells `x`, `y`, `z` with integer tile offsets: 27 taps.
+#[inline]
+pub(crate) fn taps_3d(data: &[f32], n: u32, c: &[Cell; 3], offset: [u32; 3]) -> f32 {
+    let ix = wrap3(&c[0], offset[0], n);
+    let iy = wrap3(&c[1], offset[1], n);
+    let iz = wrap3(&c[2], offset[2], n);
+    let n = n as usize;
+    let mut sum = 0.0;
+    for (&z, &wz) in iz.iter().zip(&c[2].w) {
+        let mut plane = 0.0;
+        for (&y, &wy) in iy.iter().zip(&c[1].w) {
+            let row = &data[(z * n + y) * n..(z * n + y) * n + n];
+            plane +=
+                wy * (c[0].w[0] * row[ix[0]] + c[0].w[1] * row[ix[1]] + c[0].w[2] * row[ix[2]]);
+        }
+        sum += wz * plane;
+    }
+    sum
 }
 
 /// One band of 2D wavelet noise at `p` (tile coefficient units): 9 taps.
@@ -37,17 +95,7 @@ fn axis(p: f32, n: u32) -> ([usize; 3], [f32; 3]) {
 pub fn band_2d(tile: &Tile, p: [f32; 2]) -> f32 {
     assert_eq!(tile.dims(), 2, "band_2d needs a 2D tile");
     let n = tile.size();
-    let data = tile.data();
-    let (ix, wx) = axis(p[0], n);
-    let (iy, wy) = axis(p[1], n);
-    let n = n as usize;
-    let mut sum = 0.0;
-    for (&y, &wyv) in iy.iter().zip(&wy) {
-        let row = &data[y * n..y * n + n];
-        let s = wx[0] * row[ix[0]] + wx[1] * row[ix[1]] + wx[2] * row[ix[2]];
-        sum += wyv * s;
-    }
-    sum
+    taps_2d(tile.data(), n, &cell(p[0], n), &cell(p[1], n), [0, 0])
 }
 
 /// One band of 3D wavelet noise at `p` (tile coefficient units): 27 taps.
@@ -58,22 +106,7 @@ pub fn band_2d(tile: &Tile, p: [f32; 2]) -> f32 {
 pub fn band_3d(tile: &Tile, p: [f32; 3]) -> f32 {
     assert_eq!(tile.dims(), 3, "band_3d needs a 3D tile");
     let n = tile.size();
-    let data = tile.data();
-    let (ix, wx) = axis(p[0], n);
-    let (iy, wy) = axis(p[1], n);
-    let (iz, wz) = axis(p[2], n);
-    let n = n as usize;
-    let mut sum = 0.0;
-    for (&z, &wzv) in iz.iter().zip(&wz) {
-        let mut plane = 0.0;
-        for (&y, &wyv) in iy.iter().zip(&wy) {
-            let row = &data[(z * n + y) * n..(z * n + y) * n + n];
-            let s = wx[0] * row[ix[0]] + wx[1] * row[ix[1]] + wx[2] * row[ix[2]];
-            plane += wyv * s;
-        }
-        sum += wzv * plane;
-    }
-    sum
+    taps_3d(tile.data(), n, &p.map(|v| cell(v, n)), [0, 0, 0])
 }
 
 /// Edge of the blending triangles, in tile coefficients of the band.
@@ -145,26 +178,52 @@ pub fn blend_corners(u: [f32; 2]) -> BlendCorners {
 /// Tile offset of blending corner `id` for a band whose salt hashes to `key = hash32(salt)`, on a
 /// tile of edge `n`: `h = hash32(id_x ^ hash32(id_y ^ key))`, offset `(h mod n, (h >> 16) mod n)`.
 #[must_use]
-pub fn corner_offset(id: [i32; 2], key: u32, n: u32) -> [f32; 2] {
+pub fn corner_offset(id: [i32; 2], key: u32, n: u32) -> [u32; 2] {
     let h = hash32(id[0] as u32 ^ hash32(id[1] as u32 ^ key));
-    [(h % n) as f32, ((h >> 16) % n) as f32]
+    [h % n, (h >> 16) % n]
 }
 
 /// One band of 2D wavelet noise with tiling and blending: three tile lookups at the corners'
-/// offsets, blended so that the variance is kept. `q = u + base` reads the tile (`u` the band
-/// coordinates the corners were found for); `key = hash32(salt)` of the band; 27 taps.
+/// offsets, blended so that the variance is kept; 27 taps.
+///
+/// `v = u + φ` are the band coordinates plus the sampling phase (the corners were found for `u`),
+/// `offset` the band's own integer tile offset, `key = hash32(salt)` of the band.
 ///
 /// # Panics
 /// If `tile` is not a 2D tile.
 #[must_use]
-pub fn band_2d_blended(tile: &Tile, corners: &BlendCorners, q: [f32; 2], key: u32) -> f32 {
+pub fn band_2d_blended(
+    tile: &Tile,
+    corners: &BlendCorners,
+    v: [f32; 2],
+    offset: [u32; 2],
+    key: u32,
+) -> f32 {
+    assert_eq!(tile.dims(), 2, "band_2d_blended needs a 2D tile");
+    let n = tile.size();
+    let (cx, cy) = (cell(v[0], n), cell(v[1], n));
+    blended_taps(tile.data(), n, corners, &cx, &cy, offset, key)
+}
+
+/// [`band_2d_blended`] at precomputed cells.
+#[inline]
+pub(crate) fn blended_taps(
+    data: &[f32],
+    n: u32,
+    corners: &BlendCorners,
+    cx: &Cell,
+    cy: &Cell,
+    offset: [u32; 2],
+    key: u32,
+) -> f32 {
     let mut sum = 0.0;
     for (id, w) in corners.ids.iter().zip(corners.weights) {
         if w == 0.0 {
             continue;
         }
-        let o = corner_offset(*id, key, tile.size());
-        sum += w * band_2d(tile, [q[0] + o[0], q[1] + o[1]]);
+        let h = corner_offset(*id, key, n);
+        let o = [(offset[0] + h[0]) % n, (offset[1] + h[1]) % n];
+        sum += w * taps_2d(data, n, cx, cy, o);
     }
     sum * corners.norm
 }
@@ -220,7 +279,7 @@ mod tests {
         let tile = Tile::new_2d(TEST_SEED, 64);
         let at = |x: f32, y: f32| {
             let c = blend_corners([x, y]);
-            band_2d_blended(&tile, &c, [x + 0.2597, y + 0.2597], 77)
+            band_2d_blended(&tile, &c, [x + 0.2597, y + 0.2597], [0, 0], 77)
         };
         let mut prev = at(-50.0, 3.3);
         for i in 1..20_000 {

@@ -8,8 +8,8 @@ pub mod rng;
 pub mod wavelet;
 
 pub use band::{
-    BLEND_CELL, BlendCorners, band_2d, band_2d_blended, band_3d, blend_corners, corner_offset,
-    hash32,
+    BLEND_CELL, BlendCorners, Cell, band_2d, band_2d_blended, band_3d, blend_corners, cell,
+    corner_offset, hash32,
 };
 pub use rng::SplitMix64;
 pub use wavelet::Tile;

@@ -231,15 +231,31 @@ impl Tile {
             for l in lag.iter().take(dims) {
                 weight *= k[(l + 2) as usize];
             }
+            let nu = n as usize;
+            let wrap = |v: i64| v.rem_euclid(n) as usize;
+            let planes = if dims == 2 { 1 } else { nu };
+            let shift = wrap(lag[0]);
             let mut r = 0.0;
-            for (i, &v) in self.data.iter().enumerate() {
-                let x = i as i64 % n;
-                let y = (i as i64 / n) % n;
-                let z = i as i64 / (n * n);
-                let j = ((x + lag[0]).rem_euclid(n))
-                    + ((y + lag[1]).rem_euclid(n)) * n
-                    + ((z + lag[2]).rem_euclid(n)) * n * n;
-                r += f64::from(v) * f64::from(self.data[j as usize]);
+            for z in 0..planes {
+                let zj = if dims == 2 {
+                    0
+                } else {
+                    wrap(z as i64 + lag[2])
+                };
+                for y in 0..nu {
+                    let yj = wrap(y as i64 + lag[1]);
+                    let a = &self.data[(z * nu + y) * nu..][..nu];
+                    let b = &self.data[(zj * nu + yj) * nu..][..nu];
+                    // Σ_x a[x] · b[(x + shift) mod n], in two contiguous pieces.
+                    let (b_hi, b_lo) = (&b[shift..], &b[..shift]);
+                    let (a_lo, a_hi) = a.split_at(nu - shift);
+                    r += a_lo
+                        .iter()
+                        .zip(b_hi)
+                        .chain(a_hi.iter().zip(b_lo))
+                        .map(|(&p, &q)| f64::from(p) * f64::from(q))
+                        .sum::<f64>();
+                }
             }
             total += weight * r;
         }

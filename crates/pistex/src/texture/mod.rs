@@ -6,9 +6,12 @@ use crate::color::ColorBasis;
 use crate::error::{Error, Result};
 use crate::histogram::TransferCurve;
 use crate::model::{Model, Tiling, Transfer};
+use crate::noise::band::{blended_taps, taps_2d, taps_3d};
 use crate::noise::rng::SplitMix64;
-use crate::noise::{Tile, band_2d, band_2d_blended, band_3d, blend_corners, hash32};
+use crate::noise::{Cell, Tile, blend_corners, cell, hash32};
 use crate::progress::{Progress, Stage};
+
+mod raster;
 
 /// Fractional phase at which band 0 samples its tile at pixel centres.
 ///
@@ -46,8 +49,8 @@ pub struct Texture {
 struct ChannelEval {
     /// Gain of each band on the 2D tile: `w_i/σ_M` with histogram matching, `w_i` without.
     gains: Vec<f32>,
-    /// `o_i + SAMPLE_PHASE` per band, per axis (2D).
-    base: Vec<[f32; 2]>,
+    /// Integer tile offset `o_i` per band, per axis (2D).
+    off: Vec<[u32; 2]>,
     /// `hash32` of the blending salt, per band.
     key: Vec<u32>,
     output: Output,
@@ -64,7 +67,8 @@ struct Solid {
     tile: Tile,
     /// Per channel, per band: gain on the 3D tile, scaled by `σ_N(2D)/σ_N(3D)`.
     gains: Vec<Vec<f32>>,
-    base: Vec<Vec<[f32; 3]>>,
+    /// Per channel, per band: integer 3D tile offset.
+    off: Vec<Vec<[u32; 3]>>,
 }
 
 impl std::fmt::Debug for Texture {
@@ -76,7 +80,6 @@ impl std::fmt::Debug for Texture {
     }
 }
 
-/// Integer tile offsets of channel `c`, band `i` (FORMAT.md, "Band offsets").
 /// Integer tile offsets and the blending salt of channel `c`, band `i` (FORMAT.md §4).
 fn offsets(seed: u64, c: usize, i: usize, n2: u32, n3: u32) -> ([u32; 2], [u32; 3], u32) {
     let mut rng = SplitMix64::new(seed, OFFSET_STREAM_BASE + 64 * c as u64 + i as u64);
@@ -125,19 +128,16 @@ impl Texture {
                     }
                     Transfer::Gaussian { mean } => (ch.weights.clone(), Output::Gaussian(*mean)),
                 };
-                let (base, key) = (0..ch.weights.len())
+                let (off, key) = (0..ch.weights.len())
                     .map(|i| {
                         let (o, _, salt) =
                             offsets(model.seed, c, i, model.tile_size, model.tile_size_3d);
-                        (
-                            [o[0] as f32 + SAMPLE_PHASE, o[1] as f32 + SAMPLE_PHASE],
-                            hash32(salt),
-                        )
+                        (o, hash32(salt))
                     })
                     .unzip();
                 ChannelEval {
                     gains,
-                    base,
+                    off,
                     key,
                     output,
                 }
@@ -204,30 +204,36 @@ impl Texture {
     /// `[i, i+1) × [j, j+1)`). Defined for every finite coordinate; 3 channels × bands × 9 taps.
     #[must_use]
     pub fn eval(&self, p: [f32; 2]) -> [f32; 3] {
+        let n = self.tile.size();
+        let data = self.tile.data();
         let mut z = [0.0f32; 3];
         let mut s = 1.0f32;
         for i in 0..self.bands {
-            if !self.active[i] {
-                s *= 0.5;
-                continue;
-            }
-            let u = [(p[0] - 0.5) * s, (p[1] - 0.5) * s];
-            let corners = match self.model.tiling {
-                Tiling::Blend => Some(blend_corners(u)),
-                Tiling::Periodic => None,
-            };
-            for (c, ch) in self.channels.iter().enumerate() {
-                let (Some(g), Some(b)) = (ch.gains.get(i), ch.base.get(i)) else {
-                    continue;
+            if self.active[i] {
+                let u = [(p[0] - 0.5) * s, (p[1] - 0.5) * s];
+                let (cx, cy) = (cell(u[0] + SAMPLE_PHASE, n), cell(u[1] + SAMPLE_PHASE, n));
+                let corners = match self.model.tiling {
+                    Tiling::Blend => Some(blend_corners(u)),
+                    Tiling::Periodic => None,
                 };
-                let q = [u[0] + b[0], u[1] + b[1]];
-                z[c] += g * match &corners {
-                    Some(k) => band_2d_blended(&self.tile, k, q, ch.key[i]),
-                    None => band_2d(&self.tile, q),
-                };
+                for (c, ch) in self.channels.iter().enumerate() {
+                    let (Some(g), Some(&o)) = (ch.gains.get(i), ch.off.get(i)) else {
+                        continue;
+                    };
+                    z[c] += g * match &corners {
+                        Some(k) => blended_taps(data, n, k, &cx, &cy, o, ch.key[i]),
+                        None => taps_2d(data, n, &cx, &cy, o),
+                    };
+                }
             }
             s *= 0.5;
         }
+        self.finish(z)
+    }
+
+    /// Transfer of the channel sums and recorrelation into RGB.
+    #[inline]
+    fn finish(&self, z: [f32; 3]) -> [f32; 3] {
         let mut d = [0.0f32; 3];
         for (c, ch) in self.channels.iter().enumerate() {
             d[c] = ch.output.apply(z[c]);
@@ -241,22 +247,22 @@ impl Texture {
     #[must_use]
     pub fn eval_3d(&self, p: [f32; 3]) -> [f32; 3] {
         let solid = self.solid();
-        let mut d = [0.0f32; 3];
-        for (c, ch) in self.channels.iter().enumerate() {
-            let mut z = 0.0f32;
-            let mut s = 1.0f32;
-            for (g, b) in solid.gains[c].iter().zip(&solid.base[c]) {
-                let q = [
-                    (p[0] - 0.5) * s + b[0],
-                    (p[1] - 0.5) * s + b[1],
-                    (p[2] - 0.5) * s + b[2],
-                ];
-                z += g * band_3d(&solid.tile, q);
-                s *= 0.5;
+        let n = solid.tile.size();
+        let data = solid.tile.data();
+        let mut z = [0.0f32; 3];
+        let mut s = 1.0f32;
+        for i in 0..self.bands {
+            if self.active[i] {
+                let cells: [Cell; 3] = p.map(|v| cell((v - 0.5) * s + SAMPLE_PHASE, n));
+                for (c, (gains, off)) in solid.gains.iter().zip(&solid.off).enumerate() {
+                    if let (Some(g), Some(&o)) = (gains.get(i), off.get(i)) {
+                        z[c] += g * taps_3d(data, n, &cells, o);
+                    }
+                }
             }
-            d[c] = ch.output.apply(z);
+            s *= 0.5;
         }
-        self.basis.correlate(&d[..self.channels.len()])
+        self.finish(z)
     }
 
     fn solid(&self) -> &Solid {
@@ -268,7 +274,7 @@ impl Texture {
                 .iter()
                 .map(|ch| ch.gains.iter().map(|g| g * ratio).collect())
                 .collect();
-            let base = self
+            let off = self
                 .channels
                 .iter()
                 .enumerate()
@@ -276,13 +282,12 @@ impl Texture {
                     (0..ch.gains.len())
                         .map(|i| {
                             let m = &self.model;
-                            let (_, o, _) = offsets(m.seed, c, i, m.tile_size, m.tile_size_3d);
-                            o.map(|v| v as f32 + SAMPLE_PHASE)
+                            offsets(m.seed, c, i, m.tile_size, m.tile_size_3d).1
                         })
                         .collect()
                 })
                 .collect();
-            Solid { tile, gains, base }
+            Solid { tile, gains, off }
         })
     }
 
@@ -316,12 +321,33 @@ impl Texture {
     }
 
     /// Renders the rows `first_row..` of `frame` that fit in `out` (a whole number of rows), in
-    /// parallel when the `rayon` feature is on. Every pixel is computed on its own, so the output is
+    /// parallel when the `rayon` feature is on. Every row is computed on its own, so the output is
     /// the same for any number of threads. This is the building block of streaming renders.
+    ///
+    /// Uses the raster path (shared spline weights and filtered tile rows, 3 taps per band, channel
+    /// and corner), which equals [`Self::eval`] up to rounding; frames reaching beyond 2^22 exemplar
+    /// pixels from the origin are evaluated point by point.
     ///
     /// # Panics
     /// If `out.len()` is not a multiple of the frame's width.
     pub fn render_rows(&self, frame: &Frame, first_row: u32, out: &mut [[f32; 3]]) {
+        assert_eq!(
+            out.len() % frame.width as usize,
+            0,
+            "out must hold whole rows"
+        );
+        if Self::raster_fits(frame) {
+            self.render_rows_raster(frame, first_row, out);
+        } else {
+            self.render_rows_pointwise(frame, first_row, out);
+        }
+    }
+
+    /// [`Self::render_rows`] by one [`Self::eval`] or [`Self::eval_3d`] per pixel.
+    ///
+    /// # Panics
+    /// If `out.len()` is not a multiple of the frame's width.
+    pub fn render_rows_pointwise(&self, frame: &Frame, first_row: u32, out: &mut [[f32; 3]]) {
         let w = frame.width as usize;
         assert_eq!(out.len() % w, 0, "out must hold whole rows");
         let row = |(r, line): (usize, &mut [[f32; 3]])| {

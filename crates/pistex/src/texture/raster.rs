@@ -1,0 +1,514 @@
+//! The raster fast path: whole rows of a [`Frame`], the common case of rendering.
+//!
+//! A point evaluation recomputes everything per pixel. On a grid most of it is shared:
+//!
+//! - the quadratic B-spline weights are separable: the `x` weights of a band depend only on the
+//!   column, the `y` weights only on the row, and both are the same for every channel and every
+//!   blending corner (their offsets are integers; FORMAT.md §4);
+//! - for one row, band, channel and tile offset, the three (3D: nine) tile rows are combined into one
+//!   filtered row once, so that each pixel costs 3 taps instead of 9 (3D: 27);
+//! - with blending, the row crosses the triangle lattice in runs of pixels that share their three
+//!   corners, so corner offsets are hashed once per run rather than once per pixel.
+//!
+//! The result equals [`Texture::eval`] up to the order of the floating-point additions (test
+//! `raster_matches_point_evaluation`: within 1e-5).
+
+use super::{Frame, SAMPLE_PHASE, Texture};
+use crate::model::Tiling;
+use crate::noise::band::wrap3;
+use crate::noise::{BLEND_CELL, Cell, cell, corner_offset};
+use wide::f32x4;
+
+/// Coordinates (exemplar pixels) beyond which rows are evaluated point by point: there the `f32`
+/// grid is coarser than a tile coefficient and the per-column tables lose their order.
+const RASTER_LIMIT: f64 = 4_194_304.0;
+
+/// One column of one band: where its `x` falls on the tile grid.
+#[derive(Clone, Copy, Debug)]
+struct Column {
+    /// The cell (unwrapped index and weights).
+    cell: Cell,
+    /// `mid mod n`.
+    idx: u32,
+    /// `u / BLEND_CELL`, the blending lattice coordinate before the skew.
+    a: f32,
+}
+
+/// Per-band tables of one frame.
+#[derive(Debug)]
+struct Band {
+    index: usize,
+    scale: f32,
+    cols: Vec<Column>,
+    /// Cell of the frame's depth (3D only).
+    z: Option<Cell>,
+}
+
+/// One channel of one band: `(gain, 2D offset, key, 3D offset)`; gain 0 where the channel has no
+/// such band.
+type Chan = (f32, [u32; 2], u32, [u32; 3]);
+
+/// Per-thread working memory.
+#[derive(Default)]
+struct Scratch {
+    z: Vec<[f32; 4]>,
+    /// Filtered tile rows, interleaved by channel.
+    filtered: Vec<[f32; 4]>,
+    /// The filtered rows of the last three blending corners, by corner index mod 3.
+    corners: [CornerRow; 3],
+    k: Vec<i32>,
+    fx: Vec<f32>,
+    norm: Vec<f32>,
+    runs: Vec<(i32, usize, usize)>,
+}
+
+/// The filtered tile rows of one blending corner over the pixels it covers.
+struct CornerRow {
+    /// Corner index along the row (`i32::MIN`: empty).
+    a: i32,
+    layout: Layout,
+    rows: Vec<[f32; 4]>,
+}
+
+impl Default for CornerRow {
+    fn default() -> Self {
+        Self {
+            a: i32::MIN,
+            layout: Layout::Full,
+            rows: Vec::new(),
+        }
+    }
+}
+
+/// How a pixel finds its taps in a filtered row: `Window(m0)` holds the columns from `m0 − 1` on,
+/// `Full` the whole tile row (rotated by the offset) plus two wrapped entries.
+#[derive(Clone, Copy)]
+enum Layout {
+    Window(i64),
+    Full,
+}
+
+impl Layout {
+    /// The layout for columns `cols` on a tile of edge `n`, and the filtered row's length and its
+    /// first tile column (before adding the offset).
+    fn of(cols: &[Column], n: u32) -> (Self, usize, i64) {
+        let first = cols[0].cell.mid;
+        let span = cols[cols.len() - 1].cell.mid - first;
+        if span + 3 <= i64::from(n) {
+            (Self::Window(first), span as usize + 3, first - 1)
+        } else {
+            (Self::Full, n as usize + 2, -1)
+        }
+    }
+
+    #[inline]
+    fn at(self, col: &Column) -> usize {
+        match self {
+            Self::Window(first) => (col.cell.mid - first) as usize,
+            Self::Full => col.idx as usize,
+        }
+    }
+}
+
+/// Writes component `c` of `out[..len]`: the tile rows `rows` combined with weights `w`, from tile
+/// column `start` on, wrapping around the tile.
+fn fill<const R: usize>(
+    out: &mut [[f32; 4]],
+    c: usize,
+    rows: [&[f32]; R],
+    w: [f32; R],
+    start: i64,
+) {
+    let n = rows[0].len();
+    let len = out.len();
+    let count = len.min(n);
+    let mut m = start.rem_euclid(n as i64) as usize;
+    let mut at = 0;
+    while at < count {
+        let seg = (n - m).min(count - at);
+        let segs: [&[f32]; R] = std::array::from_fn(|r| &rows[r][m..m + seg]);
+        let dst = &mut out[at..at + seg];
+        for (jj, o) in dst.iter_mut().enumerate() {
+            let mut acc = 0.0;
+            for r in 0..R {
+                acc += w[r] * segs[r][jj];
+            }
+            o[c] = acc;
+        }
+        at += seg;
+        m = 0;
+    }
+    for j in count..len {
+        out[j][c] = out[j - n][c];
+    }
+}
+
+/// Adds `g_c · weight(k) · taps_c` to `z` for the columns `cols` (`z` and `cols` aligned), for the
+/// first `NC` channels.
+#[inline]
+fn accumulate<const NC: usize>(
+    cols: &[Column],
+    layout: Layout,
+    filtered: &[[f32; 4]],
+    g: [f32; 4],
+    z: &mut [[f32; 4]],
+    weight: impl Fn(usize) -> f32,
+) {
+    let g = f32x4::from(g);
+    for (k, (col, zx)) in cols.iter().zip(z.iter_mut()).enumerate() {
+        let v = taps(&filtered[layout.at(col)..], &col.cell.w);
+        *zx = (f32x4::from(*zx) + v * (g * weight(k))).to_array();
+    }
+}
+
+/// The three horizontal taps of every channel at once: `Σ_k w_k · s[k]`.
+#[inline(always)]
+fn taps(s: &[[f32; 4]], w: &[f32; 3]) -> f32x4 {
+    let s = &s[..3];
+    f32x4::from(s[0]) * w[0] + f32x4::from(s[1]) * w[1] + f32x4::from(s[2]) * w[2]
+}
+
+/// `floor` without a library call, for `|x| < 2^23`.
+#[inline]
+fn floor_small(x: f32) -> f32 {
+    let t = x as i32 as f32;
+    if t > x { t - 1.0 } else { t }
+}
+
+impl Texture {
+    /// Per-band column tables for `frame` (2D, or 3D at the frame's depth).
+    fn plan(&self, frame: &Frame) -> Vec<Band> {
+        let n = match frame.z {
+            Some(_) => self.model.tile_size_3d,
+            None => self.model.tile_size,
+        };
+        let xs: Vec<f32> = (0..frame.width)
+            .map(|i| (frame.origin[0] + (f64::from(i) + 0.5) / frame.scale) as f32)
+            .collect();
+        let mut bands = Vec::new();
+        let mut s = 1.0f32;
+        for i in 0..self.bands {
+            if self.active[i] {
+                let cols = xs
+                    .iter()
+                    .map(|&p| {
+                        let u = (p - 0.5) * s;
+                        let c = cell(u + SAMPLE_PHASE, n);
+                        Column {
+                            cell: c,
+                            idx: c.mid.rem_euclid(i64::from(n)) as u32,
+                            a: u / BLEND_CELL,
+                        }
+                    })
+                    .collect();
+                let z = frame
+                    .z
+                    .map(|z| cell((z as f32 - 0.5) * s + SAMPLE_PHASE, n));
+                bands.push(Band {
+                    index: i,
+                    scale: s,
+                    cols,
+                    z,
+                });
+            }
+            s *= 0.5;
+        }
+        bands
+    }
+
+    /// Whether every coordinate of `frame` is small enough for the raster tables.
+    pub(super) fn raster_fits(frame: &Frame) -> bool {
+        let far_x = frame.origin[0].abs() + f64::from(frame.width) / frame.scale;
+        let far_y = frame.origin[1].abs() + f64::from(frame.height) / frame.scale;
+        let far_z = frame.z.map_or(0.0, f64::abs);
+        far_x.max(far_y).max(far_z) < RASTER_LIMIT
+    }
+
+    /// The channels of band `i` (gain 0 where a channel has no such band).
+    fn chans(&self, i: usize, solid: bool) -> [Chan; 3] {
+        let sol = if solid { Some(self.solid()) } else { None };
+        let mut out = [(0.0, [0; 2], 0, [0; 3]); 3];
+        for (c, ch) in self.channels.iter().enumerate() {
+            let g = match sol {
+                Some(sol) => sol.gains[c].get(i),
+                None => ch.gains.get(i),
+            };
+            if let Some(&g) = g {
+                let o3 = sol.map_or([0; 3], |sol| sol.off[c][i]);
+                out[c] = (g, ch.off[i], ch.key[i], o3);
+            }
+        }
+        out
+    }
+
+    /// The raster path of [`Texture::render_rows`] (frames that pass [`Self::raster_fits`]).
+    pub(super) fn render_rows_raster(&self, frame: &Frame, first_row: u32, out: &mut [[f32; 3]]) {
+        match self.channels.len() {
+            1 => self.raster::<1>(frame, first_row, out),
+            2 => self.raster::<2>(frame, first_row, out),
+            _ => self.raster::<3>(frame, first_row, out),
+        }
+    }
+
+    fn raster<const NC: usize>(&self, frame: &Frame, first_row: u32, out: &mut [[f32; 3]]) {
+        let w = frame.width as usize;
+        let plan = self.plan(frame);
+        let solid = frame.z.is_some();
+        let chans: Vec<[Chan; 3]> = plan.iter().map(|b| self.chans(b.index, solid)).collect();
+        let row = |scratch: &mut Scratch, (r, line): (usize, &mut [[f32; 3]])| {
+            let y =
+                (frame.origin[1] + (f64::from(first_row) + r as f64 + 0.5) / frame.scale) as f32;
+            scratch.z.clear();
+            scratch.z.resize(w, [0.0; 4]);
+            for (band, chans) in plan.iter().zip(&chans) {
+                match (band.z, self.model.tiling) {
+                    (Some(cz), _) => self.row_3d::<NC>(band, cz, y, chans, scratch),
+                    (None, Tiling::Periodic) => self.row_periodic::<NC>(band, y, chans, scratch),
+                    (None, Tiling::Blend) => self.row_blend::<NC>(band, y, chans, scratch),
+                }
+            }
+            for (px, z) in line.iter_mut().zip(&scratch.z) {
+                *px = self.finish([z[0], z[1], z[2]]);
+            }
+        };
+        #[cfg(feature = "rayon")]
+        {
+            use rayon::prelude::*;
+            out.par_chunks_mut(w)
+                .enumerate()
+                .for_each_init(Scratch::default, row);
+        }
+        #[cfg(not(feature = "rayon"))]
+        {
+            let mut scratch = Scratch::default();
+            for item in out.chunks_mut(w).enumerate() {
+                row(&mut scratch, item);
+            }
+        }
+    }
+
+    /// One periodic 2D band over a whole row.
+    fn row_periodic<const NC: usize>(
+        &self,
+        band: &Band,
+        y: f32,
+        chans: &[Chan; 3],
+        scratch: &mut Scratch,
+    ) {
+        let n = self.model.tile_size;
+        let data = self.tile.data();
+        let nu = n as usize;
+        let cy = cell((y - 0.5) * band.scale + SAMPLE_PHASE, n);
+        let (layout, len, start) = Layout::of(&band.cols, n);
+        scratch.filtered.clear();
+        scratch.filtered.resize(len, [0.0; 4]);
+        for (c, &(g, o, ..)) in chans.iter().enumerate().take(NC) {
+            if g != 0.0 {
+                let iy = wrap3(&cy, o[1], n);
+                let rows = iy.map(|r| &data[r * nu..r * nu + nu]);
+                fill(
+                    &mut scratch.filtered,
+                    c,
+                    rows,
+                    cy.w,
+                    start + i64::from(o[0]),
+                );
+            }
+        }
+        let g = [chans[0].0, chans[1].0, chans[2].0, 0.0];
+        accumulate::<NC>(
+            &band.cols,
+            layout,
+            &scratch.filtered,
+            g,
+            &mut scratch.z,
+            |_| 1.0,
+        );
+    }
+
+    /// One band of the solid texture over a whole row of the slice at depth `cz`.
+    fn row_3d<const NC: usize>(
+        &self,
+        band: &Band,
+        cz: Cell,
+        y: f32,
+        chans: &[Chan; 3],
+        scratch: &mut Scratch,
+    ) {
+        let solid = self.solid();
+        let n = solid.tile.size();
+        let data = solid.tile.data();
+        let nu = n as usize;
+        let cy = cell((y - 0.5) * band.scale + SAMPLE_PHASE, n);
+        let (layout, len, start) = Layout::of(&band.cols, n);
+        scratch.filtered.clear();
+        scratch.filtered.resize(len, [0.0; 4]);
+        for (c, &(g, .., o)) in chans.iter().enumerate().take(NC) {
+            if g == 0.0 {
+                continue;
+            }
+            let iy = wrap3(&cy, o[1], n);
+            let iz = wrap3(&cz, o[2], n);
+            let mut rows: [&[f32]; 9] = [&[]; 9];
+            let mut w = [0.0f32; 9];
+            for (a, (&zr, &wz)) in iz.iter().zip(&cz.w).enumerate() {
+                for (b, (&yr, &wy)) in iy.iter().zip(&cy.w).enumerate() {
+                    let at = (zr * nu + yr) * nu;
+                    rows[3 * a + b] = &data[at..at + nu];
+                    w[3 * a + b] = wz * wy;
+                }
+            }
+            fill(&mut scratch.filtered, c, rows, w, start + i64::from(o[0]));
+        }
+        let g = [chans[0].0, chans[1].0, chans[2].0, 0.0];
+        accumulate::<NC>(
+            &band.cols,
+            layout,
+            &scratch.filtered,
+            g,
+            &mut scratch.z,
+            |_| 1.0,
+        );
+    }
+
+    /// One blended 2D band over a whole row. The row crosses the triangle lattice in runs of pixels
+    /// with the same three corners; each corner's filtered tile row is built once for all the runs
+    /// it covers, and each run adds its three corners in one pass.
+    fn row_blend<const NC: usize>(
+        &self,
+        band: &Band,
+        y: f32,
+        chans: &[Chan; 3],
+        scratch: &mut Scratch,
+    ) {
+        const INV_SQRT3: f32 = 0.577_350_26;
+        let n = self.model.tile_size;
+        let uy = (y - 0.5) * band.scale;
+        let cy = cell(uy + SAMPLE_PHASE, n);
+        // The same arithmetic as `blend_corners`, split into its row and column parts.
+        let ay = uy / BLEND_CELL;
+        let sy = ay * (2.0 * INV_SQRT3);
+        let by_f = sy.floor();
+        let fy = sy - by_f;
+        let by = by_f as i64 as i32;
+        let w = band.cols.len();
+        let Scratch {
+            z,
+            corners,
+            k,
+            fx,
+            norm,
+            runs,
+            ..
+        } = scratch;
+        k.resize(w, 0);
+        fx.resize(w, 0.0);
+        norm.resize(w, 0.0);
+        // Branch-free so that it vectorises: lattice cell, triangle and weight norm per pixel.
+        for (((col, k), fx), norm) in band
+            .cols
+            .iter()
+            .zip(k.iter_mut())
+            .zip(fx.iter_mut())
+            .zip(norm.iter_mut())
+        {
+            let sx = col.a - ay * INV_SQRT3;
+            let bx = floor_small(sx);
+            let f = sx - bx;
+            let t = 1.0 - f - fy;
+            let upper = t <= 0.0;
+            let (b, c) = if upper { (1.0 - fy, 1.0 - f) } else { (fy, f) };
+            *k = 2 * (bx as i32) + i32::from(upper);
+            *fx = f;
+            *norm = 1.0 / (t * t + b * b + c * c).sqrt();
+        }
+        runs.clear();
+        let mut start = 0;
+        for x in 1..=w {
+            if x == w || k[x] != k[start] {
+                runs.push((k[start], start, x));
+                start = x;
+            }
+        }
+        // Corner `a` covers the runs with k in a..=a+2: even a is the lower corner (a/2 + 1, by),
+        // odd a the upper corner ((a + 1)/2, by + 1). Run k uses corners k, k − 1, k − 2.
+        for slot in corners.iter_mut() {
+            slot.a = i32::MIN;
+        }
+        let g = f32x4::from([chans[0].0, chans[1].0, chans[2].0, 0.0]);
+        for (r, &(kr, ra, rb)) in runs.iter().enumerate() {
+            for a in kr - 2..=kr {
+                let slot = &mut corners[a.rem_euclid(3) as usize];
+                if slot.a != a {
+                    // Its pixels: from this run to the last run with k ≤ a + 2.
+                    let mut last = r;
+                    while last + 1 < runs.len() && runs[last + 1].0 <= a + 2 {
+                        last += 1;
+                    }
+                    self.corner_row::<NC>(band, &cy, by, a, ra, runs[last].2, chans, slot);
+                }
+            }
+            let [c0, c1, c2] = [kr, kr - 1, kr - 2].map(|a| &corners[a.rem_euclid(3) as usize]);
+            let upper = kr.rem_euclid(2) == 1;
+            let cols = &band.cols[ra..rb];
+            let zr = &mut z[ra..rb];
+            for (i, (col, zx)) in cols.iter().zip(zr.iter_mut()).enumerate() {
+                let f = fx[ra + i];
+                let t = 1.0 - f - fy;
+                let wv = if upper {
+                    [-t, 1.0 - fy, 1.0 - f]
+                } else {
+                    [f, fy, t]
+                };
+                let cw = col.cell.w;
+                let v0 = taps(&c0.rows[c0.layout.at(col)..], &cw);
+                let v1 = taps(&c1.rows[c1.layout.at(col)..], &cw);
+                let v2 = taps(&c2.rows[c2.layout.at(col)..], &cw);
+                let v = v0 * wv[0] + v1 * wv[1] + v2 * wv[2];
+                *zx = (f32x4::from(*zx) + v * (g * norm[ra + i])).to_array();
+            }
+        }
+    }
+
+    /// Builds the filtered tile rows of blending corner `a` (see [`Self::row_blend`]) for the
+    /// pixels `xa..xb`, every channel at its own offset.
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "one row's shared state, passed down once"
+    )]
+    fn corner_row<const NC: usize>(
+        &self,
+        band: &Band,
+        cy: &Cell,
+        by: i32,
+        a: i32,
+        xa: usize,
+        xb: usize,
+        chans: &[Chan; 3],
+        slot: &mut CornerRow,
+    ) {
+        let n = self.model.tile_size;
+        let data = self.tile.data();
+        let nu = n as usize;
+        let id = if a.rem_euclid(2) == 0 {
+            [a.div_euclid(2) + 1, by]
+        } else {
+            [(a + 1).div_euclid(2), by.wrapping_add(1)]
+        };
+        let (layout, len, first) = Layout::of(&band.cols[xa..xb], n);
+        slot.a = a;
+        slot.layout = layout;
+        slot.rows.clear();
+        slot.rows.resize(len, [0.0; 4]);
+        for (c, &(g, o, key, _)) in chans.iter().enumerate().take(NC) {
+            if g == 0.0 {
+                continue;
+            }
+            let h = corner_offset(id, key, n);
+            let off = [(o[0] + h[0]) % n, (o[1] + h[1]) % n];
+            let iy = wrap3(cy, off[1], n);
+            let rows = iy.map(|r| &data[r * nu..r * nu + nu]);
+            fill(&mut slot.rows, c, rows, cy.w, first + i64::from(off[0]));
+        }
+    }
+}
