@@ -34,6 +34,20 @@ pub fn normal_cdf(z: f64) -> f64 {
 /// `Φ(z) − u`, which brings it to about machine precision.
 #[must_use]
 pub fn normal_quantile(u: f64) -> f64 {
+    let z = normal_quantile_approx(u);
+    if !z.is_finite() {
+        return z;
+    }
+    // Halley refinement.
+    let e = normal_cdf(z) - u;
+    let pdf = (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
+    let step = e / pdf;
+    z - step / (1.0 + 0.5 * z * step)
+}
+
+/// Acklam's rational approximation of `Φ⁻¹` (relative error below 1.2e-9), without the refinement
+/// step: what ranks need.
+fn normal_quantile_approx(u: f64) -> f64 {
     const A: [f64; 6] = [
         -3.969_683_028_665_376e1,
         2.209_460_984_245_205e2,
@@ -70,7 +84,7 @@ pub fn normal_quantile(u: f64) -> f64 {
         return f64::INFINITY;
     }
     let low = 0.02425;
-    let z = if u < low {
+    if u < low {
         let q = (-2.0 * u.ln()).sqrt();
         (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
             / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
@@ -83,61 +97,114 @@ pub fn normal_quantile(u: f64) -> f64 {
         let q = (-2.0 * (1.0 - u).ln()).sqrt();
         -(((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
             / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
-    };
-    // Halley refinement.
-    let e = normal_cdf(z) - u;
-    let pdf = (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
-    let step = e / pdf;
-    z - step / (1.0 + 0.5 * z * step)
+    }
 }
 
-/// Gives `values` a standard Gaussian histogram by rank: the value of rank `r` (0-based) of `n`
-/// becomes `Φ⁻¹((r + 0.5)/n)`. Equal values share the mid-rank of their group, so ties (common in
-/// 8-bit photos) stay equal instead of being broken at random, which would add white noise.
+/// The values of one channel in increasing order with their positions: sorted once (a radix sort)
+/// for both the Gaussianization and the quantiles.
+///
+/// Ranks are taken on the values rounded to `f32`: values closer than that (7 significant digits;
+/// photo values are 1/255 or 1/65535 apart) count as ties and share their mid-rank. The quantiles
+/// use the exact values.
+#[derive(Clone, Debug)]
+pub struct Ranked<'a> {
+    /// `(value as f32, position)` in increasing order of value.
+    order: Vec<(f32, u32)>,
+    /// The values, in their original order.
+    values: &'a [f64],
+}
+
+impl<'a> Ranked<'a> {
+    /// Sorts `values` (at most 2^32 of them; NaN is not expected).
+    #[must_use]
+    pub fn new(values: &'a [f64]) -> Self {
+        let mut order: Vec<(f32, u32)> = values
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| (v as f32, i as u32))
+            .collect();
+        radsort::sort_by_key(&mut order, |p| p.0);
+        Self { order, values }
+    }
+
+    /// Gives the values a standard Gaussian histogram by rank: the value of rank `r` (0-based) of
+    /// `n` becomes `Φ⁻¹((r + 0.5)/n)`. Equal values share the mid-rank of their group, so ties
+    /// (common in 8-bit photos) stay equal instead of being broken at random, which would add white
+    /// noise.
+    #[must_use]
+    pub fn gaussianize(&self) -> Vec<f64> {
+        let order = &self.order;
+        let n = order.len();
+        let mut out = vec![0.0; n];
+        let mut start = 0;
+        while start < n {
+            let mut end = start + 1;
+            while end < n && order[end].0 == order[start].0 {
+                end += 1;
+            }
+            let mid_rank = (start + end - 1) as f64 / 2.0;
+            let z = normal_quantile_approx((mid_rank + 0.5) / n as f64);
+            for &(_, i) in &order[start..end] {
+                out[i as usize] = z;
+            }
+            start = end;
+        }
+        out
+    }
+
+    /// Empirical quantiles at `u_j = Φ(z_j)` for the `k` levels of [`quantile_levels`], linear
+    /// between order statistics at position `u·n − 0.5`.
+    ///
+    /// # Panics
+    /// If there are no values or `k < 2`.
+    #[must_use]
+    pub fn quantiles(&self, k: usize) -> Vec<f32> {
+        let order = &self.order;
+        assert!(!order.is_empty() && k >= 2, "need values and k >= 2");
+        let n = order.len();
+        // Within a group of f32 ties the exact values may be out of order; sort the few needed.
+        let exact = |r: usize| {
+            let v = order[r].0;
+            let (mut lo, mut hi) = (r, r + 1);
+            while lo > 0 && order[lo - 1].0 == v {
+                lo -= 1;
+            }
+            while hi < n && order[hi].0 == v {
+                hi += 1;
+            }
+            let mut group: Vec<f64> = order[lo..hi]
+                .iter()
+                .map(|&(_, i)| self.values[i as usize])
+                .collect();
+            group.sort_by(f64::total_cmp);
+            group[r - lo]
+        };
+        quantile_levels(k)
+            .into_iter()
+            .map(|z| {
+                let pos = (normal_cdf(z) * n as f64 - 0.5).clamp(0.0, (n - 1) as f64);
+                let i = pos.floor() as usize;
+                let j = (i + 1).min(n - 1);
+                let f = pos - i as f64;
+                (exact(i) * (1.0 - f) + exact(j) * f) as f32
+            })
+            .collect()
+    }
+}
+
+/// [`Ranked::gaussianize`] of `values`.
 #[must_use]
 pub fn gaussianize(values: &[f64]) -> Vec<f64> {
-    let n = values.len();
-    let mut order: Vec<usize> = (0..n).collect();
-    order.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
-    let mut out = vec![0.0; n];
-    let mut start = 0;
-    while start < n {
-        let mut end = start + 1;
-        while end < n && values[order[end]] == values[order[start]] {
-            end += 1;
-        }
-        let mid_rank = (start + end - 1) as f64 / 2.0;
-        let z = normal_quantile((mid_rank + 0.5) / n as f64);
-        for &i in &order[start..end] {
-            out[i] = z;
-        }
-        start = end;
-    }
-    out
+    Ranked::new(values).gaussianize()
 }
 
-/// Empirical quantiles of `values` at `u_j = Φ(z_j)` for the `k` levels of [`quantile_levels`].
-///
-/// The quantile at `u` interpolates linearly between order statistics at position `u·n − 0.5`.
+/// [`Ranked::quantiles`] of `values`.
 ///
 /// # Panics
 /// If `values` is empty or `k < 2`.
 #[must_use]
 pub fn quantile_samples(values: &[f64], k: usize) -> Vec<f32> {
-    assert!(!values.is_empty() && k >= 2, "need values and k >= 2");
-    let mut sorted = values.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    let n = sorted.len();
-    quantile_levels(k)
-        .into_iter()
-        .map(|z| {
-            let pos = (normal_cdf(z) * n as f64 - 0.5).clamp(0.0, (n - 1) as f64);
-            let i = pos.floor() as usize;
-            let j = (i + 1).min(n - 1);
-            let f = pos - i as f64;
-            (sorted[i] * (1.0 - f) + sorted[j] * f) as f32
-        })
-        .collect()
+    Ranked::new(values).quantiles(k)
 }
 
 /// Monotone piecewise cubic Hermite curve (Fritsch & Carlson 1980) through knots

@@ -61,7 +61,7 @@ pub use color::ColorBasis;
 pub use error::{Error, Result};
 pub use example::Example;
 pub use histogram::{
-    TransferCurve, Z_MAX, gaussianize, normal_cdf, normal_quantile, quantile_levels,
+    Ranked, TransferCurve, Z_MAX, gaussianize, normal_cdf, normal_quantile, quantile_levels,
     quantile_samples,
 };
 pub use model::{Channel, FORMAT, Model, Tiling, Transfer};

@@ -10,10 +10,12 @@ pub mod quality;
 pub mod spectrum;
 pub mod validate;
 
+use std::sync::Arc;
+
 use crate::color::ColorBasis;
 use crate::error::{Error, Result};
 use crate::example::Example;
-use crate::histogram::{TransferCurve, gaussianize, quantile_samples};
+use crate::histogram::{Ranked, TransferCurve};
 use crate::model::{Channel, FORMAT, Model, Transfer};
 use crate::noise::Tile;
 use crate::params::{AnalysisParams, Estimator};
@@ -62,7 +64,7 @@ fn fit_model(
     example: &Example,
     params: &AnalysisParams,
     progress: &mut dyn Progress,
-) -> Result<(Model, Tile)> {
+) -> Result<(Model, Arc<Tile>)> {
     params.validate()?;
     let (w, h) = (example.width(), example.height());
     if w < MIN_EXAMPLE_SIZE || h < MIN_EXAMPLE_SIZE {
@@ -82,7 +84,7 @@ fn fit_model(
             height: h,
         });
     }
-    let tile = Tile::new_2d(params.seed, params.tile_size);
+    let tile = Tile::shared(params.seed, params.tile_size, 2);
     let sigma2 = tile.variance();
     let basis = ColorBasis::fit(example.pixels());
     let nc = basis.channels();
@@ -126,8 +128,9 @@ fn fit_model(
     let mut channels = Vec::with_capacity(nc);
     for (c, d) in values.iter().enumerate() {
         let (weights, transfer) = if params.histogram {
-            let q = quantile_samples(d, params.quantiles as usize);
-            let z = gaussianize(d);
+            let ranked = Ranked::new(d);
+            let q = ranked.quantiles(params.quantiles as usize);
+            let z = ranked.gaussianize();
             let pz = fit.powers(&z);
             let mut weights = fit.weights(&pz);
             if params.histogram_iterations > 0 {

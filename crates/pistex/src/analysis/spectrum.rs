@@ -126,6 +126,18 @@ pub fn band_powers(
     }
     let column_fft = FftPlanner::<f64>::new().plan_fft_forward(height);
     let mut column = vec![Complex::new(0.0, 0.0); height];
+    // band_of(f_x, f_y) = min(band_of(f_x, 0), band_of(0, f_y)): log2 is monotone, so the band of
+    // the larger frequency is the smaller of the two bands.
+    let signed = |k: usize, n: usize| {
+        if k <= n / 2 {
+            k as f64
+        } else {
+            k as f64 - n as f64
+        }
+    };
+    let band_y: Vec<Option<usize>> = (0..height)
+        .map(|ky| band_of(0.0, signed(ky, height) / height as f64))
+        .collect();
     let mut out = vec![0.0; bands];
     for kx in 0..half {
         for (ky, c) in column.iter_mut().enumerate() {
@@ -135,14 +147,13 @@ pub fn band_powers(
         // Bins with a conjugate twin that the half spectrum does not store count twice.
         let twice = kx != 0 && !(width.is_multiple_of(2) && kx == width / 2);
         let multiplicity = if twice { 2.0 } else { 1.0 };
-        let fx = kx as f64 / width as f64;
-        for (ky, c) in column.iter().enumerate() {
-            let ky_signed = if ky <= height / 2 {
-                ky as f64
-            } else {
-                ky as f64 - height as f64
+        let band_x = band_of(kx as f64 / width as f64, 0.0);
+        for (c, &by) in column.iter().zip(&band_y) {
+            let band = match (band_x, by) {
+                (Some(a), Some(b)) => Some(a.min(b)),
+                (a, b) => a.or(b),
             };
-            if let Some(b) = band_of(fx, ky_signed / height as f64) {
+            if let Some(b) = band {
                 out[b.min(bands - 1)] += multiplicity * c.norm_sqr() * power_scale;
             }
         }

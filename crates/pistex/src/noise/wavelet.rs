@@ -5,6 +5,9 @@
 //! turn), then add a copy shifted by an odd offset on every axis. Evaluated with a periodic quadratic
 //! B-spline, the tile is band-limited to about one octave: `1/4 < |f|∞ < 1/2` cycles per coefficient.
 
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, OnceLock};
+
 use super::rng::{STREAM_TILE_2D, STREAM_TILE_3D, SplitMix64};
 
 /// The 32-tap analysis (downsampling) filter `a[-16..=15]` of Cook & DeRose 2005, appendix.
@@ -93,6 +96,39 @@ impl Tile {
             "3D tile size {size} must be even and within {MIN_TILE_SIZE}..={MAX_TILE_SIZE_3D}"
         );
         Self::generate(seed, size, 3)
+    }
+
+    /// The tile of `seed`, `size` and `dims` (2 or 3) from a process-wide cache, generated on first
+    /// use: textures with the same seed (an analysis and its texture, the two ends of a morph, the
+    /// objects of a scene) share one tile. The cache keeps the last 32 tiles.
+    ///
+    /// # Panics
+    /// As [`Self::new_2d`] and [`Self::new_3d`].
+    #[must_use]
+    pub fn shared(seed: u64, size: u32, dims: u32) -> Arc<Self> {
+        type Cache = Mutex<HashMap<(u64, u32, u32), Arc<Tile>>>;
+        static CACHE: OnceLock<Cache> = OnceLock::new();
+        let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+        let key = (seed, size, dims);
+        if let Some(t) = cache
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .get(&key)
+        {
+            return Arc::clone(t);
+        }
+        let tile = Arc::new(if dims == 2 {
+            Self::new_2d(seed, size)
+        } else {
+            Self::new_3d(seed, size)
+        });
+        let mut map = cache
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if map.len() >= 32 {
+            map.clear();
+        }
+        Arc::clone(map.entry(key).or_insert(tile))
     }
 
     fn generate(seed: u64, size: u32, dims: u32) -> Self {

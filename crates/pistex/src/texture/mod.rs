@@ -64,7 +64,7 @@ enum Output {
 
 #[derive(Debug)]
 struct Solid {
-    tile: Tile,
+    tile: Arc<Tile>,
     /// Per channel, per band: gain on the 3D tile, scaled by `σ_N(2D)/σ_N(3D)`.
     gains: Vec<Vec<f32>>,
     /// Per channel, per band: integer 3D tile offset.
@@ -96,13 +96,13 @@ impl Texture {
     /// [`Error::InvalidModel`] or [`Error::UnsupportedFormat`] if the model is not valid.
     pub fn from_model(model: Model) -> Result<Self> {
         model.validate()?;
-        let tile = Tile::new_2d(model.seed, model.tile_size);
+        let tile = Tile::shared(model.seed, model.tile_size, 2);
         Ok(Self::with_tile(model, tile))
     }
 
     /// Builds the texture of a validated model whose 2D tile is already built (analysis builds it
     /// once for σ_N²).
-    pub(crate) fn with_tile(model: Model, tile: Tile) -> Self {
+    pub(crate) fn with_tile(model: Model, tile: Arc<Tile>) -> Self {
         debug_assert!(
             tile.size() == model.tile_size && tile.dims() == 2,
             "tile must be the model's 2D tile"
@@ -162,7 +162,7 @@ impl Texture {
             active,
             model,
             basis,
-            tile: Arc::new(tile),
+            tile,
             channels,
             solid: Arc::new(OnceLock::new()),
         }
@@ -267,7 +267,7 @@ impl Texture {
 
     fn solid(&self) -> &Solid {
         self.solid.get_or_init(|| {
-            let tile = Tile::new_3d(self.model.seed, self.model.tile_size_3d);
+            let tile = Tile::shared(self.model.seed, self.model.tile_size_3d, 3);
             let ratio = (self.tile.variance() / tile.variance()).sqrt() as f32;
             let gains = self
                 .channels
