@@ -37,6 +37,43 @@ enum Command {
     Info(InfoArgs),
     /// Quality report: compare a candidate image (any tool's) with a photo (docs/QUALITY.md).
     Compare(CompareArgs),
+    /// Export a shader that evaluates a model: WGSL, GLSL, GLSL ES, HLSL, MSL or SPIR-V (docs/SHADERS.md).
+    Shader(ShaderArgs),
+}
+
+#[derive(Debug, Args)]
+struct ShaderArgs {
+    /// The model file.
+    texture: PathBuf,
+    /// Shading language.
+    #[arg(long, value_name = "LANG")]
+    lang: LangArg,
+    /// Output shader file; the noise tiles go beside it as OUT.tile2d.f32 and OUT.tile3d.f32.
+    #[arg(short, long, value_name = "OUT")]
+    output: PathBuf,
+    /// Entry point: a fragment shader, a compute shader, or the functions alone.
+    #[arg(long, default_value = "fragment", value_name = "ENTRY")]
+    entry: EntryArg,
+    /// Read the model from a uniform buffer (group 0, binding 0) instead of baking its numbers in.
+    #[arg(long)]
+    bind: bool,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum LangArg {
+    Wgsl,
+    Glsl,
+    GlslEs,
+    Hlsl,
+    Msl,
+    Spv,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum EntryArg {
+    Fragment,
+    Compute,
+    Function,
 }
 
 #[derive(Debug, Args)]
@@ -164,6 +201,9 @@ struct RenderArgs {
     /// Render the slice at depth Z (exemplar pixels) of the solid (3D) texture.
     #[arg(long, value_name = "Z", allow_hyphen_values = true)]
     z: Option<f64>,
+    /// Render on the GPU (wgpu compute shader); same image as the CPU up to rounding.
+    #[arg(long)]
+    gpu: bool,
 }
 
 #[derive(Debug, Args)]
@@ -232,6 +272,7 @@ impl Cli {
                     origin,
                     scale: r.scale.unwrap_or(1.0),
                     z: r.z,
+                    gpu: r.gpu,
                     verbose,
                 })
             }
@@ -262,6 +303,28 @@ impl Cli {
                 photo: c.photo,
                 candidate: c.candidate,
                 json: c.json,
+            }),
+            Command::Shader(s) => cmd::Command::Shader(cmd::shader::Config {
+                texture: s.texture,
+                output: s.output,
+                lang: match s.lang {
+                    LangArg::Wgsl => pistex::shader::Lang::Wgsl,
+                    LangArg::Glsl => pistex::shader::Lang::Glsl,
+                    LangArg::GlslEs => pistex::shader::Lang::GlslEs,
+                    LangArg::Hlsl => pistex::shader::Lang::Hlsl,
+                    LangArg::Msl => pistex::shader::Lang::Msl,
+                    LangArg::Spv => pistex::shader::Lang::Spv,
+                },
+                entry: match s.entry {
+                    EntryArg::Fragment => pistex::shader::Entry::Fragment,
+                    EntryArg::Compute => pistex::shader::Entry::Compute,
+                    EntryArg::Function => pistex::shader::Entry::Function,
+                },
+                binding: if s.bind {
+                    pistex::shader::Binding::Bound
+                } else {
+                    pistex::shader::Binding::Baked
+                },
             }),
         })
     }

@@ -77,13 +77,32 @@ pub(crate) fn check_image_path(path: &Path) -> Result<()> {
     kind_of(path).map(|_| ())
 }
 
+/// Where rendered rows come from.
+pub(crate) enum Rows<'a> {
+    /// The CPU raster path.
+    Cpu(&'a Texture),
+    /// The wgpu renderer.
+    Gpu(Box<pistex::gpu::GpuRenderer>),
+}
+
+impl Rows<'_> {
+    /// Renders the rows `first..` of `frame` that fit in `out`.
+    fn render(&self, frame: &Frame, first: u32, out: &mut [[f32; 3]]) -> Result<()> {
+        match self {
+            Self::Cpu(t) => t.render_rows(frame, first, out),
+            Self::Gpu(g) => g.render_rows(frame, first, out)?,
+        }
+        Ok(())
+    }
+}
+
 /// Rows rendered per step of a streaming render.
 const BLOCK_ROWS: u32 = 64;
 
 /// Renders `frame` of `texture` into `path` (`-`: PNG on stdout). PNG rows are encoded as they are
 /// rendered, so memory does not grow with the image height.
 pub(crate) fn write_render(
-    texture: &Texture,
+    texture: &Rows<'_>,
     frame: &Frame,
     path: &Path,
     depth: Depth,
@@ -108,12 +127,13 @@ pub(crate) fn write_render(
 /// Streams an OpenEXR file (RGB `f32`, scan lines in increasing order): the encoder asks for pixels
 /// line by line and gets them from a cache of one block of rendered rows, so memory stays one block
 /// whatever the height.
-fn write_exr(texture: &Texture, frame: &Frame, file: &mut File, bar: &Bar) -> Result<()> {
+fn write_exr(texture: &Rows<'_>, frame: &Frame, file: &mut File, bar: &Bar) -> Result<()> {
     use exr::prelude::{Image, SpecificChannels, Vec2, WritableImage};
     use std::sync::Mutex;
     let w = frame.width as usize;
     // (first row of the cached block, its pixels)
     let cache = Mutex::new((u32::MAX, Vec::<[f32; 3]>::new()));
+    let failed = Mutex::new(None);
     let pixel = |Vec2(x, y): Vec2<usize>| {
         let y = y as u32;
         let mut guard = cache
@@ -124,7 +144,11 @@ fn write_exr(texture: &Texture, frame: &Frame, file: &mut File, bar: &Bar) -> Re
             *first = y - y % BLOCK_ROWS;
             let count = BLOCK_ROWS.min(frame.height - *first);
             rows.resize(count as usize * w, [0.0; 3]);
-            texture.render_rows(frame, *first, rows);
+            if let Err(e) = texture.render(frame, *first, rows) {
+                *failed
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner) = Some(e);
+            }
             bar.set(u64::from(*first + count));
         }
         let p = rows[(y - *first) as usize * w + x];
@@ -135,11 +159,18 @@ fn write_exr(texture: &Texture, frame: &Frame, file: &mut File, bar: &Bar) -> Re
         .write()
         .non_parallel()
         .to_buffered(BufWriter::new(file))
-        .context("OpenEXR encoding failed")
+        .context("OpenEXR encoding failed")?;
+    match failed
+        .into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+    {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
 }
 
 fn write_png<W: Write>(
-    texture: &Texture,
+    texture: &Rows<'_>,
     frame: &Frame,
     out: W,
     depth: Depth,
@@ -158,7 +189,7 @@ fn write_png<W: Write>(
     for y0 in (0..frame.height).step_by(BLOCK_ROWS as usize) {
         let rows = BLOCK_ROWS.min(frame.height - y0);
         buf.resize((rows * frame.width) as usize, [0.0; 3]);
-        texture.render_rows(frame, y0, &mut buf);
+        texture.render(frame, y0, &mut buf)?;
         bytes.clear();
         match depth {
             Depth::Eight => bytes.extend(

@@ -441,3 +441,62 @@ fn bad_outputs_and_options() {
     // clap usage errors exit 2.
     pistex().args(["render"]).assert().code(2);
 }
+
+/// Peak resident memory (VmHWM, bytes) of `pistex ARGS…`, polled from /proc while it runs.
+#[cfg(target_os = "linux")]
+fn peak_rss(args: &[&std::ffi::OsStr]) -> u64 {
+    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("pistex"))
+        .args(args)
+        .spawn()
+        .expect("spawn pistex");
+    let status_path = format!("/proc/{}/status", child.id());
+    let mut peak = 0;
+    loop {
+        if let Ok(text) = std::fs::read_to_string(&status_path)
+            && let Some(kb) = text
+                .lines()
+                .find_map(|l| l.strip_prefix("VmHWM:"))
+                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+        {
+            peak = peak.max(kb * 1024);
+        }
+        if let Some(status) = child.try_wait().expect("wait") {
+            assert!(status.success(), "pistex {args:?} failed");
+            return peak;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}
+
+/// Streaming: a render 32 times taller needs no more memory (issue 4; a 2048×16384 RGB8 image is
+/// 100 MB in memory).
+#[cfg(target_os = "linux")]
+#[test]
+fn render_memory_does_not_grow_with_height() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let model = dir.path().join("gravel.pistex.json");
+    analyze(&testdata("gravel_skimage.png"), &model);
+    let out = dir.path().join("out.png");
+    let run = |size: &str| {
+        let args = [
+            "render".as_ref(),
+            model.as_os_str(),
+            "-o".as_ref(),
+            out.as_os_str(),
+            "--size".as_ref(),
+            size.as_ref(),
+            "-q".as_ref(),
+        ];
+        peak_rss(&args)
+    };
+    let short = run("2048x512");
+    let tall = run("2048x16384");
+    let mb = |b: u64| b as f64 / 1e6;
+    // Measured: 10.5 MB and 10.0 MB.
+    assert!(
+        tall < short + 16_000_000 && tall < 100_000_000,
+        "peak RSS {:.1} MB for 2048×16384 against {:.1} MB for 2048×512",
+        mb(tall),
+        mb(short)
+    );
+}

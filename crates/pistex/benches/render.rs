@@ -45,12 +45,18 @@ fn render(c: &mut Criterion) {
     group.finish();
 }
 
-/// `model` with only its first `bands` bands and `channels` channels.
+/// `model` with only its first `bands` bands and `channels` active channels (the format has 1 or 3
+/// channels: 2 active channels are 3 with the last one's weights zero).
 fn trimmed(model: &Model, bands: usize, channels: usize) -> Texture {
     let mut m = model.clone();
-    m.channels.truncate(channels);
-    for ch in &mut m.channels {
+    if channels == 1 {
+        m.channels.truncate(1);
+    }
+    for (c, ch) in m.channels.iter_mut().enumerate() {
         ch.weights.truncate(bands);
+        if c >= channels {
+            ch.weights.iter_mut().for_each(|w| *w = 0.0);
+        }
     }
     Texture::from_model(m).expect("trimmed model")
 }

@@ -87,6 +87,14 @@ pub enum Error {
         /// What is wrong with it.
         problem: String,
     },
+
+    // --- shaders and the GPU ---
+    /// naga rejected a shader module, or a language cannot have the requested entry point.
+    #[error("shader: {0}")]
+    Shader(String),
+    /// The GPU renderer failed (no adapter, device lost, …).
+    #[error("GPU: {0}")]
+    Gpu(String),
 }
 
 /// Result with the crate's [`Error`].

@@ -285,6 +285,19 @@ impl TransferCurve {
         }
     }
 
+    /// Per interval `j`, the cubic `c0 + t(c1 + t(c2 + t·c3))` in `t = s − j` that [`Self::eval`]
+    /// uses (the shaders read the same numbers).
+    #[must_use]
+    pub fn cubics(&self) -> &[[f32; 4]] {
+        &self.cubics
+    }
+
+    /// Knot spacing in `z`.
+    #[must_use]
+    pub fn step(&self) -> f32 {
+        self.step
+    }
+
     /// The knot values `q_j`.
     #[must_use]
     pub fn values(&self) -> &[f32] {

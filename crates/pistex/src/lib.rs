@@ -47,11 +47,15 @@ pub mod analysis;
 mod color;
 mod error;
 mod example;
+#[cfg(feature = "gpu")]
+pub mod gpu;
 mod histogram;
 mod model;
 pub mod noise;
 mod params;
 mod progress;
+#[cfg(feature = "shader")]
+pub mod shader;
 mod texture;
 
 #[cfg(feature = "image")]
@@ -67,4 +71,7 @@ pub use histogram::{
 pub use model::{Channel, FORMAT, Model, Tiling, Transfer};
 pub use params::{AnalysisParams, Estimator};
 pub use progress::{Progress, Stage};
-pub use texture::{Frame, OFFSET_STREAM_BASE, SAMPLE_PHASE, Texture};
+pub use texture::{
+    Frame, MODEL_WORDS, OFFSET_STREAM_BASE, SAMPLE_PHASE, SHADER_MAX_BANDS, SHADER_MAX_INTERVALS,
+    Texture,
+};

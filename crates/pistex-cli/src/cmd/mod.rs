@@ -4,6 +4,7 @@ pub(crate) mod analyze;
 pub(crate) mod compare;
 pub(crate) mod info;
 pub(crate) mod render;
+pub(crate) mod shader;
 pub(crate) mod synth;
 pub(crate) mod validate;
 
@@ -19,6 +20,7 @@ pub(crate) enum Command {
     Validate(validate::Config),
     Info(info::Config),
     Compare(compare::Config),
+    Shader(shader::Config),
 }
 
 impl Command {
@@ -31,6 +33,7 @@ impl Command {
             Self::Validate(c) => validate::run(&c),
             Self::Info(c) => info::run(&c),
             Self::Compare(c) => compare::run(&c),
+            Self::Shader(c) => shader::run(&c),
         }
     }
 }

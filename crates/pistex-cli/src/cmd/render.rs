@@ -7,7 +7,7 @@ use pistex::Frame;
 
 use super::RasterConfig;
 use crate::input::read_texture;
-use crate::output::{check_image_path, write_render};
+use crate::output::{Rows, check_image_path, write_render};
 use crate::progress::Bar;
 
 /// Validated arguments of `render`.
@@ -18,6 +18,7 @@ pub(crate) struct Config {
     pub(crate) origin: [f64; 2],
     pub(crate) scale: f64,
     pub(crate) z: Option<f64>,
+    pub(crate) gpu: bool,
     pub(crate) verbose: bool,
 }
 
@@ -33,8 +34,18 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
     if c.verbose {
         eprintln!("pistex: render {frame:?}");
     }
+    let source = if c.gpu {
+        let gpu = pistex::gpu::GpuRenderer::new(&texture)
+            .map_err(|e| anyhow::anyhow!("{e}; render without --gpu to use the CPU"))?;
+        if c.verbose {
+            eprintln!("pistex: GPU {}", gpu.adapter());
+        }
+        Rows::Gpu(Box::new(gpu))
+    } else {
+        Rows::Cpu(&texture)
+    };
     let bar = Bar::new(quiet, "render", u64::from(h));
-    write_render(&texture, &frame, &c.output, c.raster.depth, &bar)?;
+    write_render(&source, &frame, &c.output, c.raster.depth, &bar)?;
     bar.finish();
     Ok(())
 }

@@ -28,7 +28,13 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
         save_model(&texture, path)?;
     }
     let bar = Bar::new(quiet, "render", u64::from(h));
-    write_render(&texture, &Frame::new(w, h), &c.output, c.raster.depth, &bar)?;
+    write_render(
+        &crate::output::Rows::Cpu(&texture),
+        &Frame::new(w, h),
+        &c.output,
+        c.raster.depth,
+        &bar,
+    )?;
     bar.finish();
     Ok(())
 }

@@ -11,7 +11,10 @@ use crate::noise::rng::SplitMix64;
 use crate::noise::{Cell, Tile, blend_corners, cell, hash32};
 use crate::progress::{Progress, Stage};
 
+mod layout;
 mod raster;
+
+pub use layout::{MODEL_WORDS, SHADER_MAX_BANDS, SHADER_MAX_INTERVALS};
 
 /// Fractional phase at which band 0 samples its tile at pixel centres.
 ///

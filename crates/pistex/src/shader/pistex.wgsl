@@ -1,0 +1,280 @@
+// pistex: evaluation of a procedural texture model (docs/FORMAT.md), the one shader source.
+//
+// Every function here has a Rust twin in the pistex crate, of the same name where Rust has a free
+// function or method (`cell`, `wrap3`, `taps_2d`, `taps_3d`, `hash32`, `corner_offset`,
+// `blend_corners`, `blended_taps`, `band_fade`, `eval`, `eval_filtered`, `eval_3d`); `transfer` is
+// `TransferCurve::eval` (or `mean + z`), `finish` the private `Texture::finish`. Tests compare them. The model's numbers are in `model` (a uniform buffer,
+// or a private variable with the numbers baked in, see `pistex shader --bind`), the noise tiles in
+// `tile_2d` (r32float, n × n, texel (x, y) = coefficient x + n·y) and `tile_3d` (n3³).
+//
+// Exported through naga to GLSL, GLSL ES, HLSL, MSL and SPIR-V; no hand-written second copy.
+
+const MAX_BANDS: u32 = 16u;
+const MAX_INTERVALS: u32 = 63u;
+const SAMPLE_PHASE: f32 = 0.2597;
+const BLEND_CELL: f32 = 16.0;
+const INV_SQRT3: f32 = 0.57735026;
+
+struct Channel {
+    // RGB axis of the channel (w unused).
+    axis: vec4<f32>,
+    // Transfer curve: z0, 1/step, step, number of intervals (K − 1).
+    curve: vec4<f32>,
+    // Tails: q_0, m_0, q_{K−1}, m_{K−1}; for a Gaussian channel x is the mean.
+    tails: vec4<f32>,
+    // x: 0 = quantiles, 1 = Gaussian; y: the channel's band count.
+    kind: vec4<u32>,
+    // Gain of each band on the 2D tile (w_i/σ_M, or w_i for a Gaussian channel), 4 per vec4.
+    gains: array<vec4<f32>, 4>,
+    // Gain of each band on the 3D tile.
+    gains_3d: array<vec4<f32>, 4>,
+    // Per band: 2D tile offset x, y, the blending key hash32(salt), 0.
+    offsets: array<vec4<u32>, 16>,
+    // Per band: 3D tile offset x, y, z, 0.
+    offsets_3d: array<vec4<u32>, 16>,
+    // Per interval j of the transfer curve: c0 + t(c1 + t(c2 + t·c3)).
+    cubics: array<vec4<f32>, 63>,
+}
+
+struct Model {
+    // channels, bands (the largest count), tile edge n, 3D tile edge n3.
+    info: vec4<u32>,
+    // x: tiling (0 periodic, 1 blend).
+    flags: vec4<u32>,
+    channels: array<Channel, 3>,
+}
+
+struct Cell {
+    mid: i32,
+    w: vec3<f32>,
+}
+
+struct BlendCorners {
+    ids: array<vec2<i32>, 3>,
+    weights: vec3<f32>,
+    norm: f32,
+}
+
+fn rem_euclid(a: i32, n: i32) -> i32 {
+    let r = a % n;
+    return select(r, r + n, r < 0);
+}
+
+// Where `v` falls on the tile grid of one axis (tile of edge n).
+fn cell(v_in: f32, n: u32) -> Cell {
+    var v = v_in;
+    if (abs(v) >= 16777216.0) {
+        let nf = f32(n);
+        v = v - nf * floor(v / nf);
+    }
+    let mid = ceil(v - 0.5);
+    let t = mid - (v - 0.5);
+    let w0 = 0.5 * t * t;
+    let w2 = 0.5 * (1.0 - t) * (1.0 - t);
+    return Cell(i32(mid), vec3<f32>(w0, 1.0 - w0 - w2, w2));
+}
+
+// Tile indices (mid + offset + f) mod n for f = −1, 0, 1.
+fn wrap3(c: Cell, offset: u32, n: u32) -> vec3<i32> {
+    let ni = i32(n);
+    let m = rem_euclid(c.mid + i32(offset % n), ni);
+    let below = select(m - 1, ni - 1, m == 0);
+    let above = select(m + 1, 0, m + 1 == ni);
+    return vec3<i32>(below, m, above);
+}
+
+// One band of 2D wavelet noise: 9 taps.
+fn taps_2d(cx: Cell, cy: Cell, offset: vec2<u32>) -> f32 {
+    let n = model.info.z;
+    let ix = wrap3(cx, offset.x, n);
+    let iy = wrap3(cy, offset.y, n);
+    var sum = 0.0;
+    for (var j = 0; j < 3; j++) {
+        let r = iy[j];
+        let row = cx.w.x * textureLoad(tile_2d, vec2<i32>(ix.x, r), 0).r
+            + cx.w.y * textureLoad(tile_2d, vec2<i32>(ix.y, r), 0).r
+            + cx.w.z * textureLoad(tile_2d, vec2<i32>(ix.z, r), 0).r;
+        sum += cy.w[j] * row;
+    }
+    return sum;
+}
+
+// One band of 3D wavelet noise: 27 taps.
+fn taps_3d(cx: Cell, cy: Cell, cz: Cell, offset: vec3<u32>) -> f32 {
+    let n = model.info.w;
+    let ix = wrap3(cx, offset.x, n);
+    let iy = wrap3(cy, offset.y, n);
+    let iz = wrap3(cz, offset.z, n);
+    var sum = 0.0;
+    for (var k = 0; k < 3; k++) {
+        var plane = 0.0;
+        for (var j = 0; j < 3; j++) {
+            let r = vec2<i32>(iy[j], iz[k]);
+            let row = cx.w.x * textureLoad(tile_3d, vec3<i32>(ix.x, r), 0).r
+                + cx.w.y * textureLoad(tile_3d, vec3<i32>(ix.y, r), 0).r
+                + cx.w.z * textureLoad(tile_3d, vec3<i32>(ix.z, r), 0).r;
+            plane += cy.w[j] * row;
+        }
+        sum += cz.w[k] * plane;
+    }
+    return sum;
+}
+
+// "lowbias32" (C. Wellons 2018).
+fn hash32(x_in: u32) -> u32 {
+    var x = x_in;
+    x ^= x >> 16u;
+    x *= 0x7feb352du;
+    x ^= x >> 15u;
+    x *= 0x846ca68bu;
+    x ^= x >> 16u;
+    return x;
+}
+
+// Tile offset of blending corner `id` of a band with key hash32(salt).
+fn corner_offset(id: vec2<i32>, key: u32, n: u32) -> vec2<u32> {
+    let h = hash32(bitcast<u32>(id.x) ^ hash32(bitcast<u32>(id.y) ^ key));
+    return vec2<u32>(h % n, (h >> 16u) % n);
+}
+
+// The blending triangle around band coordinates u (FORMAT.md §4b).
+fn blend_corners(u: vec2<f32>) -> BlendCorners {
+    let ux = u.x / BLEND_CELL;
+    let uy = u.y / BLEND_CELL;
+    let sx = ux - uy * INV_SQRT3;
+    let sy = uy * (2.0 * INV_SQRT3);
+    let bxf = floor(sx);
+    let byf = floor(sy);
+    let fx = sx - bxf;
+    let fy = sy - byf;
+    let bx = i32(bxf);
+    let by = i32(byf);
+    let z = 1.0 - fx - fy;
+    var ids: array<vec2<i32>, 3>;
+    var w: vec3<f32>;
+    if (z > 0.0) {
+        ids = array<vec2<i32>, 3>(vec2<i32>(bx, by), vec2<i32>(bx, by + 1), vec2<i32>(bx + 1, by));
+        w = vec3<f32>(z, fy, fx);
+    } else {
+        ids = array<vec2<i32>, 3>(vec2<i32>(bx + 1, by + 1), vec2<i32>(bx + 1, by), vec2<i32>(bx, by + 1));
+        w = vec3<f32>(-z, 1.0 - fy, 1.0 - fx);
+    }
+    return BlendCorners(ids, w, 1.0 / sqrt(dot(w, w)));
+}
+
+// One blended band: three lookups at the corners' offsets, variance kept.
+fn blended_taps(k: BlendCorners, cx: Cell, cy: Cell, offset: vec2<u32>, key: u32) -> f32 {
+    let n = model.info.z;
+    var ids = k.ids;
+    var sum = 0.0;
+    for (var i = 0; i < 3; i++) {
+        let h = corner_offset(ids[i], key, n);
+        let o = vec2<u32>((offset.x + h.x) % n, (offset.y + h.y) % n);
+        sum += k.weights[i] * taps_2d(cx, cy, o);
+    }
+    return sum * k.norm;
+}
+
+// The value of channel c for the band sum z.
+fn transfer(c: u32, z: f32) -> f32 {
+    let tails = model.channels[c].tails;
+    if (model.channels[c].kind.x == 1u) {
+        return tails.x + z;
+    }
+    let curve = model.channels[c].curve;
+    let z0 = curve.x;
+    let s = (z - z0) * curve.y;
+    let last = curve.w;
+    if (s <= 0.0) {
+        return tails.x + tails.y * (z - z0);
+    }
+    if (s >= last) {
+        return tails.z + tails.w * (s - last) * curve.z;
+    }
+    let j = min(u32(s), u32(last) - 1u);
+    let t = s - f32(j);
+    let q = model.channels[c].cubics[j];
+    return q.x + t * (q.y + t * (q.z + t * q.w));
+}
+
+fn gain(c: u32, i: u32) -> f32 {
+    return model.channels[c].gains[i / 4u][i % 4u];
+}
+
+fn gain_3d(c: u32, i: u32) -> f32 {
+    return model.channels[c].gains_3d[i / 4u][i % 4u];
+}
+
+// Transfer and recorrelation into RGB.
+fn finish(z: vec3<f32>) -> vec3<f32> {
+    var rgb = vec3<f32>(0.0);
+    for (var c = 0u; c < model.info.x; c++) {
+        rgb += model.channels[c].axis.xyz * transfer(c, z[c]);
+    }
+    return rgb;
+}
+
+// Band i's share under a pixel footprint of `footprint` exemplar pixels (0: no filtering): kept
+// whole up to one tile coefficient per pixel (2^i px), faded out linearly by two.
+fn band_fade(i: u32, footprint: f32) -> f32 {
+    let spacing = exp2(f32(i));
+    return clamp(2.0 - footprint / spacing, 0.0, 1.0);
+}
+
+// The colour at p (exemplar pixels), with bands finer than the footprint faded out.
+fn eval_filtered(p: vec2<f32>, footprint: f32) -> vec3<f32> {
+    let n = model.info.z;
+    let blend = model.flags.x == 1u;
+    var z = vec3<f32>(0.0);
+    var s = 1.0;
+    for (var i = 0u; i < model.info.y; i++) {
+        let fade = band_fade(i, footprint);
+        if (fade > 0.0) {
+            let u = (p - vec2<f32>(0.5)) * s;
+            let cx = cell(u.x + SAMPLE_PHASE, n);
+            let cy = cell(u.y + SAMPLE_PHASE, n);
+            let k = blend_corners(u);
+            for (var c = 0u; c < model.info.x; c++) {
+                let g = gain(c, i);
+                if (g != 0.0 && i < model.channels[c].kind.y) {
+                    let o = model.channels[c].offsets[i];
+                    var v: f32;
+                    if (blend) {
+                        v = blended_taps(k, cx, cy, o.xy, o.z);
+                    } else {
+                        v = taps_2d(cx, cy, o.xy);
+                    }
+                    z[c] += fade * g * v;
+                }
+            }
+        }
+        s *= 0.5;
+    }
+    return finish(z);
+}
+
+// The colour at p (exemplar pixels): Texture::eval.
+fn eval(p: vec2<f32>) -> vec3<f32> {
+    return eval_filtered(p, 0.0);
+}
+
+// The colour of the solid texture at p: Texture::eval_3d.
+fn eval_3d(p: vec3<f32>) -> vec3<f32> {
+    let n = model.info.w;
+    var z = vec3<f32>(0.0);
+    var s = 1.0;
+    for (var i = 0u; i < model.info.y; i++) {
+        let q = (p - vec3<f32>(0.5)) * s + vec3<f32>(SAMPLE_PHASE);
+        let cx = cell(q.x, n);
+        let cy = cell(q.y, n);
+        let cz = cell(q.z, n);
+        for (var c = 0u; c < model.info.x; c++) {
+            let g = gain_3d(c, i);
+            if (g != 0.0 && i < model.channels[c].kind.y) {
+                z[c] += g * taps_3d(cx, cy, cz, model.channels[c].offsets_3d[i].xyz);
+            }
+        }
+        s *= 0.5;
+    }
+    return finish(z);
+}
