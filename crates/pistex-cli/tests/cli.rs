@@ -442,7 +442,7 @@ fn bad_outputs_and_options() {
     pistex().args(["render"]).assert().code(2);
 }
 
-/// Peak resident memory (VmHWM, bytes) of `pistex ARGS…`, polled from /proc while it runs.
+/// Peak resident memory (`VmHWM`, bytes) of `pistex ARGS…`, polled from /proc while it runs.
 #[cfg(target_os = "linux")]
 fn peak_rss(args: &[&std::ffi::OsStr]) -> u64 {
     let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("pistex"))
@@ -499,4 +499,92 @@ fn render_memory_does_not_grow_with_height() {
         mb(tall),
         mb(short)
     );
+}
+
+#[test]
+fn shader_exports_and_tiles() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let model = dir.path().join("rock.pistex.json");
+    analyze(&testdata("rock_nexuiz.png"), &model);
+    for (lang, name) in [
+        ("wgsl", "t.wgsl"),
+        ("glsl-es", "t.frag"),
+        ("hlsl", "t.hlsl"),
+        ("spv", "t.spv"),
+    ] {
+        let out = dir.path().join(name);
+        pistex()
+            .args(["shader", "--lang", lang, "-o"])
+            .arg(&out)
+            .arg(&model)
+            .assert()
+            .success();
+        assert!(
+            std::fs::metadata(&out).expect("shader").len() > 1000,
+            "{lang}"
+        );
+    }
+    // The tiles beside it: 128² and 64³ little-endian f32.
+    let t2 = std::fs::metadata(dir.path().join("t.wgsl.tile2d.f32")).expect("tile");
+    assert_eq!(t2.len(), 128 * 128 * 4, "2D tile file");
+    let t3 = std::fs::metadata(dir.path().join("t.wgsl.tile3d.f32")).expect("tile");
+    assert_eq!(t3.len(), 64 * 64 * 64 * 4, "3D tile file");
+    // GLSL ES has no compute shaders: a one-line error, nothing written.
+    let bad = dir.path().join("bad.comp");
+    assert_fails(
+        pistex()
+            .args(["shader", "--lang", "glsl-es", "--entry", "compute", "-o"])
+            .arg(&bad)
+            .arg(&model),
+        &["compute", "GLSL ES"],
+    );
+    assert!(!bad.exists(), "no output after an error");
+}
+
+/// `render --gpu` gives the CPU's image (8-bit, within one level), and without an adapter a
+/// one-line error that points to the CPU path.
+#[test]
+fn gpu_render_or_clear_error() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let model = dir.path().join("rock.pistex.json");
+    analyze(&testdata("rock_nexuiz.png"), &model);
+    let gpu_out = dir.path().join("gpu.png");
+    // No such backend on this platform: no adapter.
+    let missing = if cfg!(windows) { "metal" } else { "dx12" };
+    assert_fails(
+        pistex()
+            .env("WGPU_BACKEND", missing)
+            .args(["render", "--gpu", "--size", "64", "-o"])
+            .arg(&gpu_out)
+            .arg(&model),
+        &["GPU", "without --gpu"],
+    );
+    assert!(!gpu_out.exists(), "no output without an adapter");
+    let out = pistex()
+        .args(["render", "--gpu", "--size", "96x64", "-o"])
+        .arg(&gpu_out)
+        .arg(&model)
+        .output()
+        .expect("run");
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            std::env::var_os("PISTEX_REQUIRE_GPU").is_none(),
+            "GPU required but: {err}"
+        );
+        eprintln!("skipped: {err}");
+        return;
+    }
+    let cpu_out = dir.path().join("cpu.png");
+    render(&model, &cpu_out, &["--size", "96x64"]);
+    let a = image::open(&gpu_out).expect("gpu png").to_rgb8();
+    let b = image::open(&cpu_out).expect("cpu png").to_rgb8();
+    let worst = a
+        .as_raw()
+        .iter()
+        .zip(b.as_raw())
+        .map(|(x, y)| x.abs_diff(*y))
+        .max()
+        .expect("pixels");
+    assert!(worst <= 1, "GPU and CPU PNGs differ by {worst} levels");
 }

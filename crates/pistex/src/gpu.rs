@@ -22,6 +22,7 @@ pub struct GpuRenderer {
     tile_2d: wgpu::TextureView,
     tile_3d: wgpu::TextureView,
     adapter: String,
+    software: bool,
 }
 
 impl std::fmt::Debug for GpuRenderer {
@@ -179,6 +180,7 @@ impl GpuRenderer {
             tile_2d,
             tile_3d,
             adapter: format!("{} ({:?})", info.name, info.backend),
+            software: info.device_type == wgpu::DeviceType::Cpu,
         })
     }
 
@@ -186,6 +188,12 @@ impl GpuRenderer {
     #[must_use]
     pub fn adapter(&self) -> &str {
         &self.adapter
+    }
+
+    /// Whether the adapter is a software rasteriser (such as Mesa's llvmpipe).
+    #[must_use]
+    pub fn is_software(&self) -> bool {
+        self.software
     }
 
     /// Renders `frame` into a new buffer of RGB values, row-major, as [`Texture::render`].

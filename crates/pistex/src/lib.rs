@@ -73,5 +73,5 @@ pub use params::{AnalysisParams, Estimator};
 pub use progress::{Progress, Stage};
 pub use texture::{
     Frame, MODEL_WORDS, OFFSET_STREAM_BASE, SAMPLE_PHASE, SHADER_MAX_BANDS, SHADER_MAX_INTERVALS,
-    Texture,
+    Texture, band_fade,
 };

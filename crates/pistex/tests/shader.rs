@@ -153,3 +153,19 @@ fn gpu_render_matches_cpu() {
         }
     }
 }
+
+/// The WGSL snippet of docs/SHADERS.md, after the function export, validates.
+#[test]
+fn doc_snippets_validate() {
+    let doc = include_str!("../../../docs/SHADERS.md");
+    let start = doc.find("```wgsl\n").expect("wgsl snippet") + 8;
+    let end = start + doc[start..].find("```").expect("snippet end");
+    let t = rock();
+    let functions = export(&t, Lang::Wgsl, Entry::Function, Binding::Baked).expect("export");
+    let source = format!(
+        "{}\n{}",
+        std::str::from_utf8(&functions).expect("utf-8"),
+        &doc[start..end]
+    );
+    validate(&source).expect("docs snippet validates");
+}

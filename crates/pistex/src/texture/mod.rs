@@ -83,6 +83,15 @@ impl std::fmt::Debug for Texture {
     }
 }
 
+/// The share of band `i` kept for a pixel footprint of `footprint` exemplar pixels (0: no
+/// filtering): whole while the footprint is at most one tile coefficient of the band (`2^i` px),
+/// fading linearly to nothing at two. The rule of [`Texture::eval_filtered`] and of the shader.
+#[must_use]
+pub fn band_fade(i: u32, footprint: f32) -> f32 {
+    let spacing = (1u32 << i.min(31)) as f32;
+    (2.0 - footprint / spacing).clamp(0.0, 1.0)
+}
+
 /// Integer tile offsets and the blending salt of channel `c`, band `i` (FORMAT.md §4).
 fn offsets(seed: u64, c: usize, i: usize, n2: u32, n3: u32) -> ([u32; 2], [u32; 3], u32) {
     let mut rng = SplitMix64::new(seed, OFFSET_STREAM_BASE + 64 * c as u64 + i as u64);
@@ -207,12 +216,22 @@ impl Texture {
     /// `[i, i+1) × [j, j+1)`). Defined for every finite coordinate; 3 channels × bands × 9 taps.
     #[must_use]
     pub fn eval(&self, p: [f32; 2]) -> [f32; 3] {
+        self.eval_filtered(p, 0.0)
+    }
+
+    /// [`Self::eval`] for a pixel that covers `footprint` exemplar pixels: bands finer than the
+    /// footprint are faded out by [`band_fade`] (frequency clamping, as the shader's fragment
+    /// entry does with screen-space derivatives). The histogram map is applied to the filtered sum
+    /// as it is, so heavy zoom-outs lose contrast.
+    #[must_use]
+    pub fn eval_filtered(&self, p: [f32; 2], footprint: f32) -> [f32; 3] {
         let n = self.tile.size();
         let data = self.tile.data();
         let mut z = [0.0f32; 3];
         let mut s = 1.0f32;
         for i in 0..self.bands {
-            if self.active[i] {
+            let fade = band_fade(i as u32, footprint);
+            if self.active[i] && fade > 0.0 {
                 let u = [(p[0] - 0.5) * s, (p[1] - 0.5) * s];
                 let (cx, cy) = (cell(u[0] + SAMPLE_PHASE, n), cell(u[1] + SAMPLE_PHASE, n));
                 let corners = match self.model.tiling {
@@ -223,10 +242,12 @@ impl Texture {
                     let (Some(g), Some(&o)) = (ch.gains.get(i), ch.off.get(i)) else {
                         continue;
                     };
-                    z[c] += g * match &corners {
-                        Some(k) => blended_taps(data, n, k, &cx, &cy, o, ch.key[i]),
-                        None => taps_2d(data, n, &cx, &cy, o),
-                    };
+                    z[c] += fade
+                        * g
+                        * match &corners {
+                            Some(k) => blended_taps(data, n, k, &cx, &cy, o, ch.key[i]),
+                            None => taps_2d(data, n, &cx, &cy, o),
+                        };
                 }
             }
             s *= 0.5;
