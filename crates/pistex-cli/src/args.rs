@@ -39,6 +39,56 @@ enum Command {
     Compare(CompareArgs),
     /// Export a shader that evaluates a model: WGSL, GLSL, GLSL ES, HLSL, MSL or SPIR-V (docs/SHADERS.md).
     Shader(ShaderArgs),
+    /// Edit a model's bands and contrast (frequency-based editing) into a new model file.
+    Edit(EditArgs),
+    /// Morph between two models: one model at -t, or a strip of --frames renders.
+    Morph(MorphArgs),
+}
+
+#[derive(Debug, Args)]
+struct EditArgs {
+    /// The model file.
+    texture: PathBuf,
+    /// Output model file.
+    #[arg(short, long, value_name = "OUT")]
+    output: PathBuf,
+    /// Band gains, e.g. `0=0.5,1=0.7` (band 0 the finest; gain >= 0 scales the band's amplitude).
+    #[arg(long, value_name = "B=G,...")]
+    band_gain: Option<String>,
+    /// Keep band B and coarser ones (zero the finer bands).
+    #[arg(long, value_name = "B")]
+    lowpass: Option<usize>,
+    /// Keep band B and finer ones (zero the coarser bands).
+    #[arg(long, value_name = "B")]
+    highpass: Option<usize>,
+    /// Scale the histogram's spread around its median by C (> 0).
+    #[arg(long, value_name = "C", allow_hyphen_values = true)]
+    contrast: Option<f32>,
+}
+
+#[derive(Debug, Args)]
+struct MorphArgs {
+    /// The model at t = 0.
+    a: PathBuf,
+    /// The model at t = 1.
+    b: PathBuf,
+    /// Output: a model file with -t, a PNG strip with --frames.
+    #[arg(short, long, value_name = "OUT")]
+    output: PathBuf,
+    /// Where between A (0) and B (1).
+    #[arg(
+        short,
+        value_name = "T",
+        allow_hyphen_values = true,
+        conflicts_with = "frames"
+    )]
+    t: Option<f32>,
+    /// Number of frames of a strip from A to B, 2..=64.
+    #[arg(long, value_name = "N")]
+    frames: Option<u32>,
+    /// Edge of each frame of the strip in pixels.
+    #[arg(long, default_value_t = 256, value_name = "PX")]
+    frame_size: u32,
 }
 
 #[derive(Debug, Args)]
@@ -304,6 +354,37 @@ impl Cli {
                 candidate: c.candidate,
                 json: c.json,
             }),
+            Command::Edit(e) => cmd::Command::Edit(cmd::edit::Config {
+                texture: e.texture,
+                output: e.output,
+                edit: pistex::Edit {
+                    band_gains: match e.band_gain {
+                        Some(s) => parse_band_gains(&s)?,
+                        None => Vec::new(),
+                    },
+                    lowpass: e.lowpass,
+                    highpass: e.highpass,
+                    contrast: e.contrast,
+                },
+            }),
+            Command::Morph(m) => cmd::Command::Morph(cmd::morph::Config {
+                a: m.a,
+                b: m.b,
+                output: m.output,
+                mode: match (m.t, m.frames) {
+                    (Some(t), None) => cmd::morph::Mode::At(t),
+                    (None, Some(frames)) => {
+                        if !(1..=4096).contains(&m.frame_size) {
+                            bail!("--frame-size {} is outside 1..=4096", m.frame_size);
+                        }
+                        cmd::morph::Mode::Strip {
+                            frames,
+                            size: m.frame_size,
+                        }
+                    }
+                    _ => bail!("give either -t T (a model) or --frames N (a strip)"),
+                },
+            }),
             Command::Shader(s) => cmd::Command::Shader(cmd::shader::Config {
                 texture: s.texture,
                 output: s.output,
@@ -411,6 +492,26 @@ impl RasterFlags {
 }
 
 /// `512` or `512x256`, each side 1..=65536.
+/// `B=G,B=G,…` of `--band-gain`.
+fn parse_band_gains(s: &str) -> Result<Vec<(usize, f32)>> {
+    s.split(',')
+        .map(|item| {
+            let (b, g) = item
+                .split_once('=')
+                .with_context(|| format!("--band-gain {item:?}: expected BAND=GAIN"))?;
+            let band = b
+                .trim()
+                .parse()
+                .with_context(|| format!("--band-gain {item:?}: band {b:?} is not a number"))?;
+            let gain = g
+                .trim()
+                .parse()
+                .with_context(|| format!("--band-gain {item:?}: gain {g:?} is not a number"))?;
+            Ok((band, gain))
+        })
+        .collect()
+}
+
 fn parse_size(s: &str) -> Result<[u32; 2]> {
     let parts: Vec<&str> = s.split(['x', 'X']).collect();
     let parse = |p: &str| -> Result<u32> {

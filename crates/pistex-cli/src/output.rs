@@ -83,6 +83,8 @@ pub(crate) enum Rows<'a> {
     Cpu(&'a Texture),
     /// The wgpu renderer.
     Gpu(Box<pistex::gpu::GpuRenderer>),
+    /// Any CPU row source: `(first row, rows out)`.
+    Strip(&'a (dyn Fn(u32, &mut [[f32; 3]]) + Sync)),
 }
 
 impl Rows<'_> {
@@ -91,6 +93,7 @@ impl Rows<'_> {
         match self {
             Self::Cpu(t) => t.render_rows(frame, first, out),
             Self::Gpu(g) => g.render_rows(frame, first, out)?,
+            Self::Strip(f) => f(first, out),
         }
         Ok(())
     }

@@ -588,3 +588,79 @@ fn gpu_render_or_clear_error() {
         .expect("pixels");
     assert!(worst <= 1, "GPU and CPU PNGs differ by {worst} levels");
 }
+
+#[test]
+fn edit_and_morph() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let rock = dir.path().join("rock.pistex.json");
+    let sand = dir.path().join("sand.pistex.json");
+    analyze(&testdata("rock_nexuiz.png"), &rock);
+    analyze(&testdata("sand_etr.png"), &sand);
+    let edited = dir.path().join("edited.pistex.json");
+    pistex()
+        .args([
+            "edit",
+            "--band-gain",
+            "0=0.5,1=0.7",
+            "--contrast",
+            "1.2",
+            "-o",
+        ])
+        .arg(&edited)
+        .arg(&rock)
+        .assert()
+        .success();
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&edited).expect("read")).expect("json");
+    assert!(m["channels"][0]["sigma"].is_number(), "σ pinned: {m}");
+    let bad = dir.path().join("bad.pistex.json");
+    assert_fails(
+        pistex()
+            .args(["edit", "--band-gain", "0:5", "-o"])
+            .arg(&bad)
+            .arg(&rock),
+        &["--band-gain", "BAND=GAIN"],
+    );
+    assert_fails(
+        pistex()
+            .args(["edit", "--band-gain", "12=1", "-o"])
+            .arg(&bad)
+            .arg(&rock),
+        &["band", "12"],
+    );
+    assert!(!bad.exists(), "no output after errors");
+    let half = dir.path().join("half.pistex.json");
+    pistex()
+        .args(["morph", "-t", "0.5", "-o"])
+        .arg(&half)
+        .arg(&rock)
+        .arg(&sand)
+        .assert()
+        .success();
+    let strip = dir.path().join("strip.png");
+    pistex()
+        .args(["morph", "--frames", "4", "--frame-size", "32", "-o"])
+        .arg(&strip)
+        .arg(&rock)
+        .arg(&sand)
+        .assert()
+        .success();
+    let img = image::open(&strip).expect("strip");
+    assert_eq!((img.width(), img.height()), (128, 32), "4 frames of 32 px");
+    assert_fails(
+        pistex()
+            .args(["morph", "-o"])
+            .arg(&bad)
+            .arg(&rock)
+            .arg(&sand),
+        &["-t", "--frames"],
+    );
+    assert_fails(
+        pistex()
+            .args(["morph", "-t", "2", "-o"])
+            .arg(&bad)
+            .arg(&rock)
+            .arg(&sand),
+        &["t", "0..=1"],
+    );
+}

@@ -45,6 +45,7 @@
 
 pub mod analysis;
 mod color;
+pub mod edit;
 mod error;
 mod example;
 #[cfg(feature = "gpu")]
@@ -62,6 +63,7 @@ mod texture;
 pub use analysis::analyze_path;
 pub use analysis::{MIN_EXAMPLE_SIZE, analyze, analyze_with, analyze_with_progress};
 pub use color::ColorBasis;
+pub use edit::{Edit, morph};
 pub use error::{Error, Result};
 pub use example::Example;
 pub use histogram::{

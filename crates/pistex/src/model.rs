@@ -53,6 +53,21 @@ pub struct Channel {
     pub weights: Vec<f32>,
     /// How the Gaussian noise becomes the channel's value.
     pub transfer: Transfer,
+    /// The σ that divides the band sum before the histogram map (`z = M/σ`, quantile channels
+    /// only). Absent (as analysis writes it): `σ_M = sqrt(σ_N² Σ w_i²)`. Edits and morphs set it so
+    /// that a band gain changes that band and nothing else.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma: Option<f64>,
+}
+
+impl Channel {
+    /// `σ_M = sqrt(σ_N² Σ w_i²)` for a tile of variance `sigma2`: the σ of [`Self::sigma`] when it is
+    /// absent.
+    #[must_use]
+    pub fn natural_sigma(&self, sigma2: f64) -> f64 {
+        let sum_w2: f64 = self.weights.iter().map(|&w| f64::from(w).powi(2)).sum();
+        (sigma2 * sum_w2).sqrt()
+    }
 }
 
 /// The map from a channel's Gaussian multiresolution noise to its value.
@@ -86,6 +101,7 @@ impl Model {
                 axis: [1.0, 1.0, 1.0],
                 weights,
                 transfer: Transfer::Gaussian { mean: 0.0 },
+                sigma: None,
             }],
         }
     }
@@ -170,6 +186,14 @@ impl Model {
                         format!("= {w} is not a finite number in 0..=1e6"),
                     ));
                 }
+            }
+            if let Some(sigma) = ch.sigma
+                && !(sigma.is_finite() && sigma > 0.0)
+            {
+                return Err(bad(
+                    format!("channels[{c}].sigma"),
+                    format!("= {sigma} is not a finite number > 0"),
+                ));
             }
             match &ch.transfer {
                 Transfer::Quantiles(q) => {

@@ -2,7 +2,9 @@
 
 pub(crate) mod analyze;
 pub(crate) mod compare;
+pub(crate) mod edit;
 pub(crate) mod info;
+pub(crate) mod morph;
 pub(crate) mod render;
 pub(crate) mod shader;
 pub(crate) mod synth;
@@ -21,6 +23,8 @@ pub(crate) enum Command {
     Info(info::Config),
     Compare(compare::Config),
     Shader(shader::Config),
+    Edit(edit::Config),
+    Morph(morph::Config),
 }
 
 impl Command {
@@ -34,6 +38,8 @@ impl Command {
             Self::Info(c) => info::run(&c),
             Self::Compare(c) => compare::run(&c),
             Self::Shader(c) => shader::run(&c),
+            Self::Edit(c) => edit::run(&c),
+            Self::Morph(c) => morph::run(&c, quiet),
         }
     }
 }

@@ -161,6 +161,7 @@ fn fit_model(
             axis: basis.axes()[c],
             weights,
             transfer,
+            sigma: None,
         });
         progress.report(Stage::Analyze, c as u64 + 1, nc as u64);
     }

@@ -125,8 +125,7 @@ impl Texture {
             .iter()
             .enumerate()
             .map(|(c, ch)| {
-                let sum_w2: f64 = ch.weights.iter().map(|&w| f64::from(w).powi(2)).sum();
-                let sigma_m = (sigma2 * sum_w2).sqrt();
+                let sigma_m = ch.sigma.unwrap_or_else(|| ch.natural_sigma(sigma2));
                 let (gains, output) = match &ch.transfer {
                     Transfer::Quantiles(q) => {
                         let scale = if sigma_m > 0.0 { 1.0 / sigma_m } else { 0.0 };

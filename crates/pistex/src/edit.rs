@@ -1,0 +1,289 @@
+//! Frequency-based editing (paper fig. 10c) and morphing (fig. 12) of models.
+//!
+//! Both work on the numbers of a [`Model`] and return a new, validated model.
+
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
+
+use crate::error::{Error, Result};
+use crate::histogram::{TransferCurve, quantile_levels};
+use crate::model::{Channel, Model, Transfer};
+use crate::noise::Tile;
+
+/// An edit of a model's bands and contrast. Operations apply in the order: band gains, low-pass,
+/// high-pass, contrast.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Edit {
+    /// `(band, gain)`: multiply band `band`'s weight by `gain` (≥ 0) in every channel.
+    pub band_gains: Vec<(usize, f32)>,
+    /// Keep bands `B` and coarser: zero every band finer than `B` (bands `0..B`).
+    pub lowpass: Option<usize>,
+    /// Keep bands `B` and finer: zero every band coarser than `B`.
+    pub highpass: Option<usize>,
+    /// Scale every channel's deviation from its median by this factor (> 0).
+    pub contrast: Option<f32>,
+}
+
+fn invalid(name: &'static str, value: f64, range: &'static str) -> Error {
+    Error::InvalidParam { name, value, range }
+}
+
+/// σ_N² of the model's 2D tile.
+fn tile_variance(model: &Model) -> f64 {
+    Tile::shared(model.seed, model.tile_size, 2).variance()
+}
+
+/// Fixes each quantile channel's σ at its current value, so that later weight changes scale the
+/// bands themselves instead of being normalised away.
+fn pin_sigma(model: &mut Model) {
+    let sigma2 = tile_variance(model);
+    for ch in &mut model.channels {
+        if matches!(ch.transfer, Transfer::Quantiles(_)) && ch.sigma.is_none() {
+            ch.sigma = Some(ch.natural_sigma(sigma2));
+        }
+    }
+}
+
+/// Applies `edit` to `model`.
+///
+/// A band gain of `g` multiplies that band's amplitude by `g` before the histogram map: its energy
+/// changes by `20·log10(g)` dB and the other bands keep theirs (with histogram matching exactly so
+/// only where the map is linear).
+///
+/// # Errors
+/// [`Error::InvalidParam`] for a band beyond the model's, a negative or non-finite gain, or a
+/// contrast that is not a finite number > 0; [`Error::InvalidModel`] if the result is not valid.
+pub fn apply(model: &Model, edit: &Edit) -> Result<Model> {
+    model.validate()?;
+    let bands = model
+        .channels
+        .iter()
+        .map(|c| c.weights.len())
+        .max()
+        .unwrap_or(0);
+    let mut out = model.clone();
+    pin_sigma(&mut out);
+    let mut gains = vec![1.0f32; bands];
+    for &(band, g) in &edit.band_gains {
+        if band >= bands {
+            return Err(invalid("band", band as f64, "a band of the model"));
+        }
+        if !(g.is_finite() && g >= 0.0) {
+            return Err(invalid("gain", f64::from(g), "finite numbers >= 0"));
+        }
+        gains[band] *= g;
+    }
+    if let Some(b) = edit.lowpass {
+        if b >= bands {
+            return Err(invalid("lowpass", b as f64, "a band of the model"));
+        }
+        gains[..b].iter_mut().for_each(|g| *g = 0.0);
+    }
+    if let Some(b) = edit.highpass {
+        if b >= bands {
+            return Err(invalid("highpass", b as f64, "a band of the model"));
+        }
+        gains[b + 1..].iter_mut().for_each(|g| *g = 0.0);
+    }
+    for ch in &mut out.channels {
+        for (w, g) in ch.weights.iter_mut().zip(&gains) {
+            *w *= g;
+        }
+    }
+    if let Some(c) = edit.contrast {
+        if !(c.is_finite() && c > 0.0) {
+            return Err(invalid("contrast", f64::from(c), "finite numbers > 0"));
+        }
+        for ch in &mut out.channels {
+            match &mut ch.transfer {
+                Transfer::Quantiles(q) => {
+                    let k = q.len();
+                    let median = 0.5 * (q[(k - 1) / 2] + q[k / 2]);
+                    q.iter_mut().for_each(|v| *v = median + c * (*v - median));
+                }
+                Transfer::Gaussian { .. } => ch.weights.iter_mut().for_each(|w| *w *= c),
+            }
+        }
+    }
+    out.validate()?;
+    Ok(out)
+}
+
+/// The channel's knot values at the `k` knots of [`quantile_levels`]: its own quantiles
+/// (resampled through its curve if it has another count), or `mean + σ z` for a Gaussian channel.
+fn knots(ch: &Channel, sigma2: f64, k: usize) -> Vec<f32> {
+    match &ch.transfer {
+        Transfer::Quantiles(q) if q.len() == k => q.clone(),
+        Transfer::Quantiles(q) => {
+            let curve = TransferCurve::new(q);
+            quantile_levels(k)
+                .iter()
+                .map(|&z| curve.eval(z as f32))
+                .collect()
+        }
+        Transfer::Gaussian { mean } => {
+            let s = ch.natural_sigma(sigma2) as f32;
+            quantile_levels(k)
+                .iter()
+                .map(|&z| mean + s * z as f32)
+                .collect()
+        }
+    }
+}
+
+/// The rotation whose columns are the model's three axes.
+fn rotation(model: &Model) -> Matrix3<f32> {
+    Matrix3::from_fn(|r, c| model.channels[c].axis[r])
+}
+
+/// `b`'s channels reordered and their signs flipped to be as close as possible to `a`'s axes (the
+/// proper rotation with the smallest angle to `a`'s): `(permutation, signs)`.
+fn align(a: &Matrix3<f32>, b: &Matrix3<f32>) -> ([usize; 3], [f32; 3]) {
+    const PERMS: [[usize; 3]; 6] = [
+        [0, 1, 2],
+        [0, 2, 1],
+        [1, 0, 2],
+        [1, 2, 0],
+        [2, 0, 1],
+        [2, 1, 0],
+    ];
+    let mut best = ([0, 1, 2], [1.0; 3], f32::NEG_INFINITY);
+    for p in PERMS {
+        for bits in 0..8u32 {
+            let s = [0, 1, 2].map(|i| if bits >> i & 1 == 1 { -1.0 } else { 1.0 });
+            let m = Matrix3::from_fn(|r, c| s[c] * b[(r, p[c])]);
+            if m.determinant() < 0.0 {
+                continue;
+            }
+            let trace = (a.transpose() * m).trace();
+            if trace > best.2 {
+                best = (p, s, trace);
+            }
+        }
+    }
+    (best.0, best.1)
+}
+
+/// Channel `ch` with its value negated: mirrored quantiles, negated mean.
+fn negated(ch: &Channel) -> Channel {
+    let mut out = ch.clone();
+    out.axis = ch.axis.map(|v| -v);
+    out.transfer = match &ch.transfer {
+        Transfer::Quantiles(q) => Transfer::Quantiles(q.iter().rev().map(|v| -v).collect()),
+        Transfer::Gaussian { mean } => Transfer::Gaussian { mean: -mean },
+    };
+    out
+}
+
+/// The model between `a` (t = 0) and `b` (t = 1).
+///
+/// Weights and quantiles are interpolated linearly (bands of different counts padded with zero
+/// weights, quantiles of different counts resampled, a Gaussian channel turned into its
+/// quantiles); each channel's σ moves linearly between the two. The colour rotation is
+/// interpolated by quaternion slerp after `b`'s axes are reordered and their signs flipped to be as
+/// close to `a`'s as possible, so that colours do not swing through unrelated hues. Noise (seed,
+/// tiles, tiling) is `a`'s for t < 1; t = 0 returns `a` and t = 1 returns `b` exactly.
+///
+/// # Errors
+/// [`Error::InvalidParam`] for t outside `0..=1` or models with different channel counts (grey
+/// against colour).
+pub fn morph(a: &Model, b: &Model, t: f32) -> Result<Model> {
+    a.validate()?;
+    b.validate()?;
+    if !(0.0..=1.0).contains(&t) {
+        return Err(invalid("t", f64::from(t), "0..=1"));
+    }
+    if a.channels.len() != b.channels.len() {
+        return Err(invalid(
+            "channels",
+            b.channels.len() as f64,
+            "the same channel count in both models (grey with grey, colour with colour)",
+        ));
+    }
+    if t == 0.0 {
+        return Ok(a.clone());
+    }
+    if t == 1.0 {
+        return Ok(b.clone());
+    }
+    let (sa2, sb2) = (tile_variance(a), tile_variance(b));
+    let nc = a.channels.len();
+    // b's channels in a's order and orientation.
+    let (b_channels, axes): (Vec<Channel>, Vec<[f32; 3]>) = if nc == 3 {
+        let (ra, rb) = (rotation(a), rotation(b));
+        let (perm, signs) = align(&ra, &rb);
+        let chans: Vec<Channel> = (0..3)
+            .map(|c| {
+                let ch = &b.channels[perm[c]];
+                if signs[c] < 0.0 {
+                    negated(ch)
+                } else {
+                    ch.clone()
+                }
+            })
+            .collect();
+        let rb_aligned = Matrix3::from_fn(|r, c| chans[c].axis[r]);
+        let qa = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(ra));
+        let qb =
+            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(rb_aligned));
+        let r = qa.slerp(&qb, t).to_rotation_matrix();
+        let m = r.matrix();
+        let axes = (0..3).map(|c| [m[(0, c)], m[(1, c)], m[(2, c)]]).collect();
+        (chans, axes)
+    } else {
+        let (x, y) = (a.channels[0].axis, b.channels[0].axis);
+        let v = [0, 1, 2].map(|k| (1.0 - t) * x[k] + t * y[k]);
+        (b.channels.clone(), vec![v])
+    };
+    let lerp = |x: f32, y: f32| (1.0 - t) * x + t * y;
+    let channels = a
+        .channels
+        .iter()
+        .zip(&b_channels)
+        .zip(axes)
+        .map(|((ca, cb), axis)| {
+            let bands = ca.weights.len().max(cb.weights.len());
+            let w = |ch: &Channel, i: usize| ch.weights.get(i).copied().unwrap_or(0.0);
+            let weights = (0..bands).map(|i| lerp(w(ca, i), w(cb, i))).collect();
+            let both_gaussian = matches!(
+                (&ca.transfer, &cb.transfer),
+                (Transfer::Gaussian { .. }, Transfer::Gaussian { .. })
+            );
+            let (transfer, sigma) = if both_gaussian {
+                let mean = |ch: &Channel| match ch.transfer {
+                    Transfer::Gaussian { mean } => mean,
+                    Transfer::Quantiles(_) => 0.0,
+                };
+                (
+                    Transfer::Gaussian {
+                        mean: lerp(mean(ca), mean(cb)),
+                    },
+                    None,
+                )
+            } else {
+                let k = match (&ca.transfer, &cb.transfer) {
+                    (Transfer::Quantiles(q), _) | (_, Transfer::Quantiles(q)) => q.len(),
+                    _ => unreachable!("one of them has quantiles"),
+                };
+                let (qa, qb) = (knots(ca, sa2, k), knots(cb, sb2, k));
+                let q = qa.iter().zip(&qb).map(|(&x, &y)| lerp(x, y)).collect();
+                let sa = ca.sigma.unwrap_or_else(|| ca.natural_sigma(sa2));
+                let sb = cb.sigma.unwrap_or_else(|| cb.natural_sigma(sb2));
+                let t = f64::from(t);
+                (Transfer::Quantiles(q), Some((1.0 - t) * sa + t * sb))
+            };
+            Channel {
+                axis,
+                weights,
+                transfer,
+                sigma: sigma.filter(|s| *s > 0.0),
+            }
+        })
+        .collect();
+    let out = Model {
+        channels,
+        example_size: a.example_size,
+        ..a.clone()
+    };
+    out.validate()?;
+    Ok(out)
+}
