@@ -254,6 +254,9 @@ struct RenderArgs {
     /// Render on the GPU (wgpu compute shader); same image as the CPU up to rounding.
     #[arg(long)]
     gpu: bool,
+    /// No anti-aliasing when zooming out (--scale below 1): point samples, as the paper.
+    #[arg(long)]
+    no_aa: bool,
 }
 
 #[derive(Debug, Args)]
@@ -323,6 +326,7 @@ impl Cli {
                     scale: r.scale.unwrap_or(1.0),
                     z: r.z,
                     gpu: r.gpu,
+                    antialias: !r.no_aa,
                     verbose,
                 })
             }

@@ -39,6 +39,16 @@ pub(crate) fn write_atomic(path: &Path, fill: impl FnOnce(&mut File) -> Result<(
         .tempfile_in(dir)
         .with_context(|| format!("cannot write {}", path.display()))?;
     fill(tmp.as_file_mut()).with_context(|| format!("cannot write {}", path.display()))?;
+    // Temporary files are private (0600); the output gets the destination's permissions, or the
+    // usual 0644 for a new file.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(path).map_or(0o644, |m| m.permissions().mode() & 0o7777);
+        tmp.as_file()
+            .set_permissions(std::fs::Permissions::from_mode(mode))
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
     tmp.as_file_mut()
         .sync_all()
         .with_context(|| format!("cannot write {}", path.display()))?;

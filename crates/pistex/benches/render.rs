@@ -34,6 +34,14 @@ fn render(c: &mut Criterion) {
     group.bench_function("solid-1-thread/1024x1024", |b| {
         b.iter(|| pool.install(|| texture.render(black_box(&slice)).expect("render")));
     });
+    // Anti-aliasing costs nothing extra: the filtered texture skips the bands it fades out.
+    let zoomed = Frame::new(1024, 1024).with_scale(0.125);
+    for (name, aa) in [("zoom-1-8-aa", true), ("zoom-1-8-no-aa", false)] {
+        let f = zoomed.clone().with_antialias(aa);
+        group.bench_function(format!("{name}-1-thread/1024x1024"), |b| {
+            b.iter(|| pool.install(|| texture.render(black_box(&f)).expect("render")));
+        });
+    }
     let small = Frame::new(256, 256);
     group.throughput(Throughput::Elements(256 * 256));
     for (name, f) in [("blend", small.clone()), ("solid", small.with_z(Some(3.0)))] {

@@ -23,6 +23,7 @@ pub struct GpuRenderer {
     tile_3d: wgpu::TextureView,
     adapter: String,
     software: bool,
+    texture: Texture,
 }
 
 impl std::fmt::Debug for GpuRenderer {
@@ -181,6 +182,7 @@ impl GpuRenderer {
             tile_3d,
             adapter: format!("{} ({:?})", info.name, info.backend),
             software: info.device_type == wgpu::DeviceType::Cpu,
+            texture: texture.clone(),
         })
     }
 
@@ -230,6 +232,13 @@ impl GpuRenderer {
     fn dispatch(&self, frame: &Frame, first: u32, out: &mut [[f32; 3]]) -> Result<()> {
         let (w, z) = (frame.width, frame.z);
         let rows = (out.len() / w as usize) as u32;
+        // The model as this frame sees it (anti-aliasing when zooming out), as on the CPU.
+        let words = match self.texture.for_frame(frame) {
+            Some(t) => t.shader_words(),
+            None => self.texture.shader_words(),
+        };
+        let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
+        self.queue.write_buffer(&self.model, 0, &bytes);
         let mut params = Vec::with_capacity(32);
         for v in [
             frame.origin[0] as f32,

@@ -292,6 +292,43 @@ impl TransferCurve {
         &self.cubics
     }
 
+    /// The curve averaged over Gaussian detail of variance `v` (in `z` units):
+    /// `S_v(z) = E[S(z + √v·u)]`, `u ~ N(0, 1)`, sampled at the knots (a midpoint rule over
+    /// `u ∈ [−4, 4]`, 160 steps) and joined again by a monotone spline. Monotone, since every
+    /// average of a monotone function is.
+    #[must_use]
+    pub fn smoothed(&self, v: f64) -> Self {
+        let sd = v.sqrt();
+        const STEPS: usize = 160;
+        let du = 8.0 / STEPS as f64;
+        let nodes: Vec<(f64, f64)> = (0..STEPS)
+            .map(|k| {
+                let u = -4.0 + (k as f64 + 0.5) * du;
+                (u, (-0.5 * u * u).exp())
+            })
+            .collect();
+        let total: f64 = nodes.iter().map(|n| n.1).sum();
+        let k = self.values.len();
+        let values: Vec<f32> = (0..k)
+            .map(|j| {
+                let z = f64::from(self.z0) + j as f64 * f64::from(self.step);
+                let s: f64 = nodes
+                    .iter()
+                    .map(|&(u, w)| w * f64::from(self.eval((z + sd * u) as f32)))
+                    .sum();
+                (s / total) as f32
+            })
+            .collect();
+        // Rounding must not break monotonicity.
+        let mut values = values;
+        for j in 1..k {
+            if values[j] < values[j - 1] {
+                values[j] = values[j - 1];
+            }
+        }
+        Self::new(&values)
+    }
+
     /// Knot spacing in `z`.
     #[must_use]
     pub fn step(&self) -> f32 {

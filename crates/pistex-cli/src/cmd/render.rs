@@ -19,6 +19,7 @@ pub(crate) struct Config {
     pub(crate) scale: f64,
     pub(crate) z: Option<f64>,
     pub(crate) gpu: bool,
+    pub(crate) antialias: bool,
     pub(crate) verbose: bool,
 }
 
@@ -29,7 +30,8 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
     let frame = Frame::new(w, h)
         .with_origin(c.origin)
         .with_scale(c.scale)
-        .with_z(c.z);
+        .with_z(c.z)
+        .with_antialias(c.antialias);
     frame.validate().context("invalid render options")?;
     if c.verbose {
         eprintln!("pistex: render {frame:?}");

@@ -359,18 +359,70 @@ impl Texture {
             0,
             "out must hold whole rows"
         );
+        let filtered = self.for_frame(frame);
+        let t = filtered.as_ref().unwrap_or(self);
         if Self::raster_fits(frame) {
-            self.render_rows_raster(frame, first_row, out);
+            t.render_rows_raster(frame, first_row, out);
         } else {
-            self.render_rows_pointwise(frame, first_row, out);
+            t.render_rows_points(frame, first_row, out);
         }
     }
 
-    /// [`Self::render_rows`] by one [`Self::eval`] or [`Self::eval_3d`] per pixel.
+    /// The texture a frame renders: [`Self::filtered`] at the frame's pixel footprint when it
+    /// zooms out with anti-aliasing on, `None` (this texture) otherwise.
+    #[must_use]
+    pub fn for_frame(&self, frame: &Frame) -> Option<Texture> {
+        let footprint = (1.0 / frame.scale) as f32;
+        (frame.antialias && footprint > 1.0).then(|| self.filtered(footprint))
+    }
+
+    /// The texture as pixels of `footprint` exemplar pixels see it (frequency clamping, Norton et
+    /// al. 1982): band `i` is scaled by [`band_fade`]`(i, footprint)`, and the variance `v` taken
+    /// away (in units of the channel's σ) is put back into the histogram map as its average over the
+    /// missing detail, `S_v(z) = E[S(z + √v·u)]`, `u ~ N(0, 1)`, sampled at the knots. So a zoomed-out
+    /// render keeps the photo's mean and contrast instead of the mapped filtered noise's.
+    #[must_use]
+    pub fn filtered(&self, footprint: f32) -> Texture {
+        let mut out = self.clone();
+        let sigma2 = self.tile.variance();
+        for ch in &mut out.channels {
+            let mut removed = 0.0f64;
+            for (i, g) in ch.gains.iter_mut().enumerate() {
+                let f = band_fade(i as u32, footprint);
+                removed += f64::from(*g).powi(2) * sigma2 * (1.0 - f64::from(f * f));
+                *g *= f;
+            }
+            if let Output::Curve(curve) = &ch.output
+                && removed > 0.0
+            {
+                ch.output = Output::Curve(curve.smoothed(removed));
+            }
+        }
+        out.active = (0..out.bands)
+            .map(|i| {
+                out.channels
+                    .iter()
+                    .any(|c| c.gains.get(i).is_some_and(|&g| g != 0.0))
+            })
+            .collect();
+        out.solid = Arc::new(OnceLock::new());
+        out
+    }
+
+    /// [`Self::render_rows`] by one [`Self::eval`] or [`Self::eval_3d`] per pixel (of
+    /// [`Self::for_frame`]'s texture).
     ///
     /// # Panics
     /// If `out.len()` is not a multiple of the frame's width.
     pub fn render_rows_pointwise(&self, frame: &Frame, first_row: u32, out: &mut [[f32; 3]]) {
+        let filtered = self.for_frame(frame);
+        filtered
+            .as_ref()
+            .unwrap_or(self)
+            .render_rows_points(frame, first_row, out);
+    }
+
+    fn render_rows_points(&self, frame: &Frame, first_row: u32, out: &mut [[f32; 3]]) {
         let w = frame.width as usize;
         assert_eq!(out.len() % w, 0, "out must hold whole rows");
         let row = |(r, line): (usize, &mut [[f32; 3]])| {
@@ -419,6 +471,9 @@ pub struct Frame {
     pub height: u32,
     /// `Some(z)` renders the plane at depth `z` (exemplar pixels) of the solid texture.
     pub z: Option<f64>,
+    /// Anti-aliasing by frequency clamping when zooming out (`scale < 1`): see
+    /// [`Texture::filtered`]. On by default.
+    pub antialias: bool,
 }
 
 impl Frame {
@@ -431,6 +486,7 @@ impl Frame {
             width,
             height,
             z: None,
+            antialias: true,
         }
     }
 
@@ -445,6 +501,13 @@ impl Frame {
     #[must_use]
     pub fn with_scale(mut self, scale: f64) -> Self {
         self.scale = scale;
+        self
+    }
+
+    /// Sets [`Self::antialias`].
+    #[must_use]
+    pub fn with_antialias(mut self, antialias: bool) -> Self {
+        self.antialias = antialias;
         self
     }
 
