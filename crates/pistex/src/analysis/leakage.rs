@@ -24,7 +24,7 @@ const MIN_SUB_IMAGE: usize = 8;
 /// Seed of the leakage measurement's noise (fixed, so analysis is deterministic).
 pub const LEAKAGE_SEED: u64 = 0x1EA4_A6E5;
 
-type Key = (u32, u32, usize, u32, Tiling, Window);
+type Key = (u32, u32, usize, u32, Tiling, Window, u32);
 
 /// The leakage matrix for `bands` bands of a `width × height` render (row `j` = measured band,
 /// column `i` = noise band), normalised by σ_N². Cached per process.
@@ -37,8 +37,43 @@ pub fn leakage_matrix(
     tiling: Tiling,
     window: Window,
 ) -> Vec<Vec<f64>> {
+    measure(width, height, bands, tile_size, tiling, window, 0)
+}
+
+/// The leakage matrix of planar slices of the solid (3D) noise with a `tile_size_3d`³ tile: row `j`
+/// the 2D octave measured on a `size × size` slice, column `i` the 3D band. A slice of a 3D band holds its variance lower than a 2D band does (3D frequencies
+/// with a large `z` component project onto low 2D frequencies). Normalised per unit of variance of
+/// the band (`w² σ_N²(3D)`). Cached per process.
+#[must_use]
+pub fn slice_leakage_matrix(
+    size: u32,
+    bands: usize,
+    tile_size_3d: u32,
+    window: Window,
+) -> Vec<Vec<f64>> {
+    measure(
+        size,
+        size,
+        bands,
+        128,
+        Tiling::Periodic,
+        window,
+        tile_size_3d,
+    )
+}
+
+/// `leakage_matrix` of 2D bands (`solid = 0`) or of slices of 3D bands of tile edge `solid`.
+fn measure(
+    width: u32,
+    height: u32,
+    bands: usize,
+    tile_size: u32,
+    tiling: Tiling,
+    window: Window,
+    solid: u32,
+) -> Vec<Vec<f64>> {
     static CACHE: OnceLock<Mutex<HashMap<Key, Vec<Vec<f64>>>>> = OnceLock::new();
-    let key = (width, height, bands, tile_size, tiling, window);
+    let key = (width, height, bands, tile_size, tiling, window, solid);
     let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
     if let Some(m) = cache.lock().expect("cache lock").get(&key) {
         return m.clone();
@@ -46,12 +81,19 @@ pub fn leakage_matrix(
     let render_band = |i: usize| -> (Vec<f64>, f64) {
         let mut weights = vec![0.0f32; i + 1];
         weights[i] = 1.0;
-        let model = Model::noise(LEAKAGE_SEED, tile_size, tiling, weights);
-        let texture = Texture::from_model(model).expect("leakage model is valid");
-        let image = texture
-            .render(&Frame::new(width, height))
-            .expect("leakage frame is valid");
+        let mut model = Model::noise(LEAKAGE_SEED, tile_size, tiling, weights);
+        let mut frame = Frame::new(width, height);
+        if solid > 0 {
+            model.tile_size_3d = solid;
+            frame = frame.with_z(Some(17.3));
+        }
+        let texture = Texture::from_model(model)
+            .expect("leakage model is valid")
+            .without_solid_fit();
+        let image = texture.render(&frame).expect("leakage frame is valid");
         let values = image.iter().map(|p| f64::from(p[0])).collect();
+        // The plain 3D gain gives a unit-weight 3D band the 2D band's variance σ_N²(2D), so both
+        // matrices are per unit of that variance.
         (values, texture.noise_variance())
     };
     let (w, h) = (width as usize, height as usize);

@@ -23,7 +23,7 @@ use crate::progress::{Progress, Stage};
 use crate::texture::{Frame, Texture};
 
 pub use fit::{band_weights, leakage_weights, nnls};
-pub use leakage::leakage_matrix;
+pub use leakage::{leakage_matrix, slice_leakage_matrix};
 pub use spectrum::{Window, band_of, band_powers, natural_bands, wraps_around};
 
 /// Smallest accepted example edge in pixels: below it the coarsest bands hold a handful of DFT bins.

@@ -46,6 +46,8 @@ pub struct Texture {
     /// Per band: whether any channel gives it a non-zero gain (others are skipped).
     active: Vec<bool>,
     solid: Arc<OnceLock<Solid>>,
+    /// Whether the 3D gains are refitted for slices ([`Self::solid_gains`]).
+    solid_fit: bool,
 }
 
 #[derive(Clone, Debug)]
@@ -176,6 +178,7 @@ impl Texture {
             tile,
             channels,
             solid: Arc::new(OnceLock::new()),
+            solid_fit: true,
         }
     }
 
@@ -295,7 +298,14 @@ impl Texture {
             let gains = self
                 .channels
                 .iter()
-                .map(|ch| ch.gains.iter().map(|g| g * ratio).collect())
+                .map(|ch| {
+                    let plain: Vec<f32> = ch.gains.iter().map(|g| g * ratio).collect();
+                    if self.solid_fit {
+                        self.solid_gains(&ch.gains, tile.variance(), plain)
+                    } else {
+                        plain
+                    }
+                })
                 .collect();
             let off = self
                 .channels
@@ -312,6 +322,46 @@ impl Texture {
                 .collect();
             Solid { tile, gains, off }
         })
+    }
+
+    /// 3D gains whose slices have the 2D texture's octave powers (docs/FORMAT.md §7): the powers
+    /// `T_j = Σ_i L2[j][i] g_i² σ_N²(2D)` the 2D bands give, refitted by NNLS through the leakage
+    /// `L3` of planar slices of 3D bands. Bands beyond the tenth keep the plain `plain` gains.
+    fn solid_gains(&self, gains: &[f32], sigma3: f64, plain: Vec<f32>) -> Vec<f32> {
+        use crate::analysis::{Window, leakage_matrix, leakage_weights, slice_leakage_matrix};
+        let b = gains.len().min(10);
+        if b == 0 || gains.iter().all(|&g| g == 0.0) {
+            return plain;
+        }
+        let size = 1u32 << b.max(4);
+        let sigma2 = self.tile.variance();
+        let l2 = leakage_matrix(
+            size,
+            size,
+            b,
+            self.model.tile_size,
+            self.model.tiling,
+            Window::Hann,
+        );
+        let l3 = slice_leakage_matrix(size, b, self.model.tile_size_3d, Window::Hann);
+        let target: Vec<f64> = (0..b)
+            .map(|j| {
+                (0..b)
+                    .map(|i| l2[j][i] * f64::from(gains[i]).powi(2) * sigma2)
+                    .sum()
+            })
+            .collect();
+        let mut out = leakage_weights(&target, &l3, sigma3);
+        out.extend_from_slice(&plain[b..]);
+        out
+    }
+
+    /// This texture with the plain 3D gains (`σ_N(2D)/σ_N(3D)` times the 2D ones): what the slice
+    /// leakage is measured with.
+    pub(crate) fn without_solid_fit(mut self) -> Self {
+        self.solid_fit = false;
+        self.solid = Arc::new(OnceLock::new());
+        self
     }
 
     /// Renders `frame` into a new buffer of `width · height` RGB values, row-major.
