@@ -257,6 +257,10 @@ struct RenderArgs {
     /// No anti-aliasing when zooming out (--scale below 1): point samples, as the paper.
     #[arg(long)]
     no_aa: bool,
+    /// Make the image tile without a seam: width and height must be multiples of 64 (the period
+    /// is their greatest common divisor). 2D, CPU only.
+    #[arg(long)]
+    tileable: bool,
 }
 
 #[derive(Debug, Args)]
@@ -327,6 +331,7 @@ impl Cli {
                     z: r.z,
                     gpu: r.gpu,
                     antialias: !r.no_aa,
+                    tileable: r.tileable,
                     verbose,
                 })
             }

@@ -664,3 +664,30 @@ fn edit_and_morph() {
         &["t", "0..=1"],
     );
 }
+
+#[test]
+fn tileable_render() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let model = dir.path().join("rock.pistex.json");
+    analyze(&testdata("rock_nexuiz.png"), &model);
+    let out = dir.path().join("tile.png");
+    render(&model, &out, &["--tileable", "--size", "128x192"]);
+    let img = image::open(&out).expect("png");
+    assert_eq!((img.width(), img.height()), (128, 192), "size kept");
+    let bad = dir.path().join("bad.png");
+    assert_fails(
+        pistex()
+            .args(["render", "--tileable", "--size", "100", "-o"])
+            .arg(&bad)
+            .arg(&model),
+        &["--tileable", "64"],
+    );
+    assert_fails(
+        pistex()
+            .args(["render", "--tileable", "--size", "128", "--z", "3", "-o"])
+            .arg(&bad)
+            .arg(&model),
+        &["--tileable", "--z"],
+    );
+    assert!(!bad.exists(), "no output after errors");
+}

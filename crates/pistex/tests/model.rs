@@ -277,3 +277,48 @@ fn continuous_across_cell_borders() {
         }
     }
 }
+
+/// `tileable(P)`: the render repeats every P px, and the wrap-around edge looks like any other pair
+/// of neighbouring columns (and rows); a plain render's wrap is far rougher.
+#[test]
+fn tileable_renders_have_no_seam() {
+    let t = rock();
+    let p = 192u32;
+    let tile = t.tileable(p).expect("tileable");
+    assert!(t.tileable(100).is_err(), "period must be a multiple of 64");
+    for (x, y) in [(3.5f32, 7.25f32), (150.0, 20.5), (-33.3, 411.0)] {
+        let a = tile.eval([x, y]);
+        let b = tile.eval([x + p as f32, y - 2.0 * p as f32]);
+        for c in 0..3 {
+            assert!(
+                (a[c] - b[c]).abs() < 1e-4,
+                "not periodic at ({x}, {y}): {a:?} vs {b:?}"
+            );
+        }
+    }
+    let frame = Frame::new(p, p);
+    let seam = |px: &[[f32; 3]]| {
+        let w = p as usize;
+        let d = |i: usize, j: usize| (0..3).map(|c| (px[i][c] - px[j][c]).abs()).sum::<f32>();
+        let wrap: f32 = (0..w)
+            .map(|r| d(r * w + w - 1, r * w) + d((w - 1) * w + r, r))
+            .sum();
+        let inner: f32 = (0..w)
+            .map(|r| {
+                (0..w - 1)
+                    .map(|k| d(r * w + k, r * w + k + 1) + d(k * w + r, (k + 1) * w + r))
+                    .sum::<f32>()
+            })
+            .sum::<f32>()
+            / (w - 1) as f32;
+        wrap / inner
+    };
+    let tileable = seam(&tile.render(&frame).expect("render"));
+    let plain = seam(&t.render(&frame).expect("render"));
+    // Measured: 0.89 tileable (0.92 at P = 256), 1.93 plain.
+    assert!(
+        (0.8..1.2).contains(&tileable),
+        "tileable wrap/inner = {tileable}"
+    );
+    assert!(plain > 1.4, "plain wrap/inner = {plain}");
+}

@@ -20,13 +20,30 @@ pub(crate) struct Config {
     pub(crate) z: Option<f64>,
     pub(crate) gpu: bool,
     pub(crate) antialias: bool,
+    pub(crate) tileable: bool,
     pub(crate) verbose: bool,
+}
+
+fn gcd(a: u32, b: u32) -> u32 {
+    if b == 0 { a } else { gcd(b, a % b) }
 }
 
 pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
     check_image_path(&c.output)?;
-    let texture = read_texture(&c.texture)?;
+    let mut texture = read_texture(&c.texture)?;
     let [w, h] = c.raster.size_for(texture.model().example_size)?;
+    if c.tileable {
+        if c.z.is_some() || c.gpu {
+            anyhow::bail!("--tileable renders 2D on the CPU; drop --z and --gpu");
+        }
+        if !(w.is_multiple_of(64) && h.is_multiple_of(64)) {
+            anyhow::bail!(
+                "--tileable needs a size whose width and height are multiples of 64, not {w}x{h}"
+            );
+        }
+        let period = gcd(w, h);
+        texture = texture.tileable(period)?;
+    }
     let frame = Frame::new(w, h)
         .with_origin(c.origin)
         .with_scale(c.scale)

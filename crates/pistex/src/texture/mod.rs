@@ -48,6 +48,8 @@ pub struct Texture {
     solid: Arc<OnceLock<Solid>>,
     /// Whether the 3D gains are refitted for slices ([`Self::solid_gains`]).
     solid_fit: bool,
+    /// Per band, its own 2D tile (tileable textures, [`Self::tileable`]); `None`: the model's tile.
+    band_tiles: Option<Arc<Vec<Arc<Tile>>>>,
 }
 
 #[derive(Clone, Debug)]
@@ -179,6 +181,7 @@ impl Texture {
             channels,
             solid: Arc::new(OnceLock::new()),
             solid_fit: true,
+            band_tiles: None,
         }
     }
 
@@ -227,13 +230,13 @@ impl Texture {
     /// as it is, so heavy zoom-outs lose contrast.
     #[must_use]
     pub fn eval_filtered(&self, p: [f32; 2], footprint: f32) -> [f32; 3] {
-        let n = self.tile.size();
-        let data = self.tile.data();
         let mut z = [0.0f32; 3];
         let mut s = 1.0f32;
         for i in 0..self.bands {
             let fade = band_fade(i as u32, footprint);
             if self.active[i] && fade > 0.0 {
+                let tile = self.band_tile(i);
+                let (n, data) = (tile.size(), tile.data());
                 let u = [(p[0] - 0.5) * s, (p[1] - 0.5) * s];
                 let (cx, cy) = (cell(u[0] + SAMPLE_PHASE, n), cell(u[1] + SAMPLE_PHASE, n));
                 let corners = match self.model.tiling {
@@ -354,6 +357,73 @@ impl Texture {
         let mut out = leakage_weights(&target, &l3, sigma3);
         out.extend_from_slice(&plain[b..]);
         out
+    }
+
+    /// The 2D tile band `i` reads.
+    #[inline]
+    fn band_tile(&self, i: usize) -> &Tile {
+        self.band_tiles.as_ref().map_or(&self.tile, |t| &t[i])
+    }
+
+    /// A version of this texture whose 2D renders repeat every `period` pixels in x and y without
+    /// a seam (`period` a multiple of 64). Each band reads a tile of its own whose period divides
+    /// the band's share of the period, `period/2^i` coefficients: the largest even divisor of it up
+    /// to the model's tile edge (so fine bands repeat inside the period, as with the paper's
+    /// periodic tile). A band for which no tile of at least 8 coefficients fits (its wavelength
+    /// is beyond `period/8` px) is left out, with its variance: a `period`-px image cannot hold it.
+    /// Gains are rescaled by each tile's σ_N² and blending is off (the output repeats anyway).
+    /// Solid (3D) evaluation is unchanged.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] if `period` is not a positive multiple of 64.
+    pub fn tileable(&self, period: u32) -> Result<Texture> {
+        if period == 0 || !period.is_multiple_of(64) {
+            return Err(Error::InvalidParam {
+                name: "period",
+                value: f64::from(period),
+                range: "positive multiples of 64",
+            });
+        }
+        let mut out = self.clone();
+        out.model.tiling = Tiling::Periodic;
+        let sigma2 = self.tile.variance();
+        let max = self.model.tile_size;
+        let mut tiles = Vec::with_capacity(self.bands);
+        for i in 0..self.bands {
+            let step = 1u32 << i.min(31);
+            let span = if period.is_multiple_of(step) {
+                period / step
+            } else {
+                0
+            };
+            let edge = (8..=max.min(span))
+                .rev()
+                .find(|d| d % 2 == 0 && span.is_multiple_of(*d));
+            let (tile, scale) = match edge {
+                Some(d) => {
+                    let t = Tile::shared(self.model.seed, d, 2);
+                    let scale = (sigma2 / t.variance()).sqrt() as f32;
+                    (t, scale)
+                }
+                None => (Arc::clone(&self.tile), 0.0),
+            };
+            for ch in &mut out.channels {
+                if let Some(g) = ch.gains.get_mut(i) {
+                    *g *= scale;
+                }
+            }
+            tiles.push(tile);
+        }
+        out.active = (0..out.bands)
+            .map(|i| {
+                out.channels
+                    .iter()
+                    .any(|c| c.gains.get(i).is_some_and(|&g| g != 0.0))
+            })
+            .collect();
+        out.band_tiles = Some(Arc::new(tiles));
+        out.solid = Arc::new(OnceLock::new());
+        Ok(out)
     }
 
     /// This texture with the plain 3D gains (`σ_N(2D)/σ_N(3D)` times the 2D ones): what the slice

@@ -178,10 +178,6 @@ fn floor_small(x: f32) -> f32 {
 impl Texture {
     /// Per-band column tables for `frame` (2D, or 3D at the frame's depth).
     fn plan(&self, frame: &Frame) -> Vec<Band> {
-        let n = match frame.z {
-            Some(_) => self.model.tile_size_3d,
-            None => self.model.tile_size,
-        };
         let xs: Vec<f32> = (0..frame.width)
             .map(|i| (frame.origin[0] + (f64::from(i) + 0.5) / frame.scale) as f32)
             .collect();
@@ -189,6 +185,10 @@ impl Texture {
         let mut s = 1.0f32;
         for i in 0..self.bands {
             if self.active[i] {
+                let n = match frame.z {
+                    Some(_) => self.model.tile_size_3d,
+                    None => self.band_tile(i).size(),
+                };
                 let cols = xs
                     .iter()
                     .map(|&p| {
@@ -295,8 +295,9 @@ impl Texture {
         chans: &[Chan; 3],
         scratch: &mut Scratch,
     ) {
-        let n = self.model.tile_size;
-        let data = self.tile.data();
+        let tile = self.band_tile(band.index);
+        let n = tile.size();
+        let data = tile.data();
         let nu = n as usize;
         let cy = cell((y - 0.5) * band.scale + SAMPLE_PHASE, n);
         let (layout, len, start) = Layout::of(&band.cols, n);
