@@ -43,6 +43,24 @@ enum Command {
     Edit(EditArgs),
     /// Morph between two models: one model at -t, or a strip of --frames renders.
     Morph(MorphArgs),
+    /// Ray-cast a sphere, a cube and a ground plane carved out of solid textures (paper fig. 11).
+    Scene(SceneArgs),
+}
+
+#[derive(Debug, Args)]
+struct SceneArgs {
+    /// One to three model files: the sphere's, the cube's and the ground's (reused in turn).
+    #[arg(required = true, num_args = 1..=3)]
+    textures: Vec<PathBuf>,
+    /// Output image (.png or .exr).
+    #[arg(short, long, value_name = "OUT")]
+    output: PathBuf,
+    /// Image size in pixels.
+    #[arg(long, default_value = "640x480", value_name = "W[xH]")]
+    size: String,
+    /// Exemplar pixels per scene unit (the sphere's radius is 1).
+    #[arg(long, default_value_t = 160.0, value_name = "PX")]
+    texture_scale: f64,
 }
 
 #[derive(Debug, Args)]
@@ -363,6 +381,24 @@ impl Cli {
                 candidate: c.candidate,
                 json: c.json,
             }),
+            Command::Scene(s) => {
+                let size = parse_size(&s.size)?;
+                if u64::from(size[0]) * u64::from(size[1]) > 64 << 20 || size.contains(&0) {
+                    bail!("--size {} is outside 1..=64 megapixels", s.size);
+                }
+                if !(s.texture_scale.is_finite() && s.texture_scale > 0.0) {
+                    bail!(
+                        "--texture-scale {} is not a finite number > 0",
+                        s.texture_scale
+                    );
+                }
+                cmd::Command::Scene(cmd::scene::Config {
+                    textures: s.textures,
+                    output: s.output,
+                    size,
+                    texture_scale: s.texture_scale,
+                })
+            }
             Command::Edit(e) => cmd::Command::Edit(cmd::edit::Config {
                 texture: e.texture,
                 output: e.output,

@@ -691,3 +691,33 @@ fn tileable_render() {
     );
     assert!(!bad.exists(), "no output after errors");
 }
+
+#[test]
+fn scene_renders_solid_textures() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let model = dir.path().join("rock.pistex.json");
+    analyze(&testdata("rock_nexuiz.png"), &model);
+    let out = dir.path().join("scene.png");
+    pistex()
+        .args(["scene", "--size", "80x60", "-o"])
+        .arg(&out)
+        .arg(&model)
+        .assert()
+        .success();
+    let img = image::open(&out).expect("png").to_rgb8();
+    assert_eq!(img.dimensions(), (80, 60), "size");
+    // The sky (top row) is the flat gradient; the textured objects below vary.
+    let row = |y: u32| (0..80).map(|x| img.get_pixel(x, y)[0]).collect::<Vec<u8>>();
+    let spread = |v: &[u8]| v.iter().max().unwrap() - v.iter().min().unwrap();
+    assert!(spread(&row(0)) <= 2, "sky is smooth");
+    assert!(spread(&row(50)) > 20, "ground is textured");
+    let bad = dir.path().join("bad.png");
+    assert_fails(
+        pistex()
+            .args(["scene", "--size", "0", "-o"])
+            .arg(&bad)
+            .arg(&model),
+        &["--size"],
+    );
+    assert!(!bad.exists(), "no output after errors");
+}

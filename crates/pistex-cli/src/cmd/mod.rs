@@ -6,6 +6,7 @@ pub(crate) mod edit;
 pub(crate) mod info;
 pub(crate) mod morph;
 pub(crate) mod render;
+pub(crate) mod scene;
 pub(crate) mod shader;
 pub(crate) mod synth;
 pub(crate) mod validate;
@@ -25,6 +26,7 @@ pub(crate) enum Command {
     Shader(shader::Config),
     Edit(edit::Config),
     Morph(morph::Config),
+    Scene(scene::Config),
 }
 
 impl Command {
@@ -40,6 +42,7 @@ impl Command {
             Self::Shader(c) => shader::run(&c),
             Self::Edit(c) => edit::run(&c),
             Self::Morph(c) => morph::run(&c, quiet),
+            Self::Scene(c) => scene::run(&c, quiet),
         }
     }
 }

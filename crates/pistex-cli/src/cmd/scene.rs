@@ -1,0 +1,160 @@
+//! `pistex scene A.pistex.json [B C] -o scene.png`: the paper's fig. 11 from the user's models.
+//!
+//! A ray-caster: a sphere, a cube and a ground plane, each carved out of a solid texture (the model
+//! evaluated at the 3D hit point), diffuse shading with one light and some ambient, 2×2 samples per
+//! pixel.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use pistex::{Frame, Texture};
+use rayon::prelude::*;
+
+use crate::input::read_texture;
+use crate::output::{Depth, Rows, check_image_path, write_render};
+use crate::progress::Bar;
+
+/// Validated arguments of `scene`.
+pub(crate) struct Config {
+    pub(crate) textures: Vec<PathBuf>,
+    pub(crate) output: PathBuf,
+    pub(crate) size: [u32; 2],
+    /// Exemplar pixels per scene unit (the sphere has radius 1).
+    pub(crate) texture_scale: f64,
+}
+
+type V3 = [f64; 3];
+
+fn add(a: V3, b: V3) -> V3 {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+fn mul(a: V3, s: f64) -> V3 {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+fn dot(a: V3, b: V3) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+fn norm(a: V3) -> V3 {
+    mul(a, 1.0 / dot(a, a).sqrt())
+}
+fn cross(a: V3, b: V3) -> V3 {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// The nearest hit of a ray: distance, normal, object index.
+fn hit(origin: V3, dir: V3) -> Option<(f64, V3, usize)> {
+    let mut best: Option<(f64, V3, usize)> = None;
+    let mut keep = |t: f64, n: V3, k: usize| {
+        if t > 1e-6 && best.is_none_or(|b| t < b.0) {
+            best = Some((t, n, k));
+        }
+    };
+    // Sphere: centre (−1.1, 1, 0.3), radius 1.
+    let c = [-1.1, 1.0, 0.3];
+    let oc = add(origin, mul(c, -1.0));
+    let (b, cc) = (dot(oc, dir), dot(oc, oc) - 1.0);
+    let disc = b * b - cc;
+    if disc > 0.0 {
+        let t = -b - disc.sqrt();
+        let p = add(origin, mul(dir, t));
+        keep(t, norm(add(p, mul(c, -1.0))), 0);
+    }
+    // Cube: centre (1.2, 0.7, −0.2), half edge 0.7, turned 30° about y.
+    let (cx, half, ang) = ([1.2, 0.7, -0.2], 0.7, 30f64.to_radians());
+    let (s, co) = ang.sin_cos();
+    let to_local = |v: V3| [co * v[0] + s * v[2], v[1], -s * v[0] + co * v[2]];
+    let from_local = |v: V3| [co * v[0] - s * v[2], v[1], s * v[0] + co * v[2]];
+    let (lo, ld) = (to_local(add(origin, mul(cx, -1.0))), to_local(dir));
+    let (mut tmin, mut tmax, mut axis) = (f64::NEG_INFINITY, f64::INFINITY, 0);
+    for k in 0..3 {
+        if ld[k].abs() < 1e-12 {
+            if lo[k].abs() > half {
+                tmax = f64::NEG_INFINITY;
+            }
+            continue;
+        }
+        let (a, b) = ((-half - lo[k]) / ld[k], (half - lo[k]) / ld[k]);
+        let (a, b) = (a.min(b), a.max(b));
+        if a > tmin {
+            tmin = a;
+            axis = k;
+        }
+        tmax = tmax.min(b);
+    }
+    if tmin <= tmax && tmin > 0.0 {
+        let mut n = [0.0; 3];
+        n[axis] = -ld[axis].signum();
+        keep(tmin, from_local(n), 1);
+    }
+    // Ground plane y = 0.
+    if dir[1] < -1e-9 {
+        keep(-origin[1] / dir[1], [0.0, 1.0, 0.0], 2);
+    }
+    best
+}
+
+pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
+    check_image_path(&c.output)?;
+    let textures: Vec<Texture> = c
+        .textures
+        .iter()
+        .map(|p| read_texture(p))
+        .collect::<Result<_>>()?;
+    let [w, h] = c.size;
+    let eye = [0.0, 2.2, -5.5];
+    let forward = norm(add([0.0, 0.6, 0.0], mul(eye, -1.0)));
+    let right = norm(cross([0.0, 1.0, 0.0], forward));
+    let up = cross(forward, right);
+    let light = norm([-0.6, 1.0, -0.5]);
+    let aspect = f64::from(w) / f64::from(h);
+    let shade = |px: f64, py: f64| -> [f32; 3] {
+        let sx = (2.0 * px / f64::from(w) - 1.0) * aspect * 0.45;
+        let sy = (1.0 - 2.0 * py / f64::from(h)) * 0.45;
+        let dir = norm(add(forward, add(mul(right, sx), mul(up, sy))));
+        match hit(eye, dir) {
+            None => {
+                let t = (0.5 + 0.5 * dir[1]) as f32;
+                [0.75 - 0.25 * t, 0.82 - 0.2 * t, 0.95 - 0.05 * t]
+            }
+            Some((t, n, k)) => {
+                let p = add(eye, mul(dir, t));
+                let q = mul(p, c.texture_scale);
+                let albedo =
+                    textures[k % textures.len()].eval_3d([q[0] as f32, q[1] as f32, q[2] as f32]);
+                let lit = 0.3 + 0.7 * dot(n, light).max(0.0);
+                albedo.map(|v| v * lit as f32)
+            }
+        }
+    };
+    let rows = move |first: u32, out: &mut [[f32; 3]]| {
+        out.par_chunks_mut(w as usize)
+            .enumerate()
+            .for_each(|(r, line)| {
+                let y = f64::from(first) + r as f64;
+                for (x, o) in line.iter_mut().enumerate() {
+                    let mut acc = [0.0f32; 3];
+                    for (dx, dy) in [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)] {
+                        let s = shade(x as f64 + dx, y + dy);
+                        for k in 0..3 {
+                            acc[k] += 0.25 * s[k];
+                        }
+                    }
+                    *o = acc;
+                }
+            });
+    };
+    let bar = Bar::new(quiet, "scene", u64::from(h));
+    write_render(
+        &Rows::Strip(&rows),
+        &Frame::new(w, h),
+        &c.output,
+        Depth::Eight,
+        &bar,
+    )?;
+    bar.finish();
+    Ok(())
+}
