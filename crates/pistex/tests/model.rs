@@ -315,7 +315,8 @@ fn tileable_renders_have_no_seam() {
     };
     let tileable = seam(&tile.render(&frame).expect("render"));
     let plain = seam(&t.render(&frame).expect("render"));
-    // Measured: 0.89 tileable (0.92 at P = 256), 1.93 plain.
+    // Measured: 0.89 tileable (0.92 at P = 256), 1.93 plain; single interior lines of the tileable
+    // render range 0.81–1.31 (one line's pairs are correlated).
     assert!(
         (0.8..1.2).contains(&tileable),
         "tileable wrap/inner = {tileable}"
