@@ -54,12 +54,7 @@ fn pin_sigma(model: &mut Model) {
 /// contrast that is not a finite number > 0; [`Error::InvalidModel`] if the result is not valid.
 pub fn apply(model: &Model, edit: &Edit) -> Result<Model> {
     model.validate()?;
-    let bands = model
-        .channels
-        .iter()
-        .map(|c| c.weights.len())
-        .max()
-        .unwrap_or(0);
+    let bands = model.bands();
     let mut out = model.clone();
     pin_sigma(&mut out);
     let mut gains = vec![1.0f32; bands];

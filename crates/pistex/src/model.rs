@@ -85,6 +85,16 @@ pub enum Transfer {
 }
 
 impl Model {
+    /// The largest band count over the channels.
+    #[must_use]
+    pub fn bands(&self) -> usize {
+        self.channels
+            .iter()
+            .map(|c| c.weights.len())
+            .max()
+            .unwrap_or(0)
+    }
+
     /// A grey model of bare multiresolution noise: one channel, mean 0, no histogram matching, so that
     /// it evaluates to `M(x) = Σ w_i N_i(x)` itself. What the experiments (leakage, fig. 4, tests)
     /// render. The 3D tile is the smallest (8³), since they render in 2D.

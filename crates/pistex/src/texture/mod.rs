@@ -87,6 +87,17 @@ impl std::fmt::Debug for Texture {
     }
 }
 
+/// Per band: whether any channel gives it a non-zero gain.
+fn active_bands(channels: &[ChannelEval], bands: usize) -> Vec<bool> {
+    (0..bands)
+        .map(|i| {
+            channels
+                .iter()
+                .any(|c| c.gains.get(i).is_some_and(|&g| g != 0.0))
+        })
+        .collect()
+}
+
 /// The share of band `i` kept for a pixel footprint of `footprint` exemplar pixels (0: no
 /// filtering): whole while the footprint is at most one tile coefficient of the band (`2^i` px),
 /// fading linearly to nothing at two. The rule of [`Texture::eval_filtered`] and of the shader.
@@ -159,19 +170,8 @@ impl Texture {
             })
             .collect();
         let basis = ColorBasis::from_axes(model.channels.iter().map(|c| c.axis).collect());
-        let bands = model
-            .channels
-            .iter()
-            .map(|c| c.weights.len())
-            .max()
-            .unwrap_or(0);
-        let active = (0..bands)
-            .map(|i| {
-                channels
-                    .iter()
-                    .any(|c| c.gains.get(i).is_some_and(|&g| g != 0.0))
-            })
-            .collect();
+        let bands = model.bands();
+        let active = active_bands(&channels, bands);
         Self {
             bands,
             active,
@@ -414,13 +414,7 @@ impl Texture {
             }
             tiles.push(tile);
         }
-        out.active = (0..out.bands)
-            .map(|i| {
-                out.channels
-                    .iter()
-                    .any(|c| c.gains.get(i).is_some_and(|&g| g != 0.0))
-            })
-            .collect();
+        out.active = active_bands(&out.channels, out.bands);
         out.band_tiles = Some(Arc::new(tiles));
         out.solid = Arc::new(OnceLock::new());
         Ok(out)
@@ -518,13 +512,7 @@ impl Texture {
                 ch.output = Output::Curve(curve.smoothed(removed));
             }
         }
-        out.active = (0..out.bands)
-            .map(|i| {
-                out.channels
-                    .iter()
-                    .any(|c| c.gains.get(i).is_some_and(|&g| g != 0.0))
-            })
-            .collect();
+        out.active = active_bands(&out.channels, out.bands);
         out.solid = Arc::new(OnceLock::new());
         out
     }
