@@ -93,8 +93,8 @@ pub(crate) enum Rows<'a> {
     Cpu(&'a Texture),
     /// The wgpu renderer.
     Gpu(Box<pistex::gpu::GpuRenderer>),
-    /// Any CPU row source: `(first row, rows out)`.
-    Strip(&'a (dyn Fn(u32, &mut [[f32; 3]]) + Sync)),
+    /// Any CPU row source: `(first row, rows out)` (morph strips, scenes).
+    Func(&'a (dyn Fn(u32, &mut [[f32; 3]]) + Sync)),
 }
 
 impl Rows<'_> {
@@ -103,10 +103,31 @@ impl Rows<'_> {
         match self {
             Self::Cpu(t) => t.render_rows(frame, first, out),
             Self::Gpu(g) => g.render_rows(frame, first, out)?,
-            Self::Strip(f) => f(first, out),
+            Self::Func(f) => f(first, out),
         }
         Ok(())
     }
+}
+
+/// Streams `rows` (a `width × height` picture) into an 8-bit PNG (or EXR) at `path`, with a
+/// progress bar labelled `what`.
+pub(crate) fn write_rows(
+    rows: &(dyn Fn(u32, &mut [[f32; 3]]) + Sync),
+    size: [u32; 2],
+    path: &Path,
+    what: &str,
+    quiet: bool,
+) -> Result<()> {
+    let bar = Bar::new(quiet, what, u64::from(size[1]));
+    write_render(
+        &Rows::Func(rows),
+        &Frame::new(size[0], size[1]),
+        path,
+        Depth::Eight,
+        &bar,
+    )?;
+    bar.finish();
+    Ok(())
 }
 
 /// Rows rendered per step of a streaming render.

@@ -7,8 +7,7 @@ use pistex::{Frame, Texture, morph};
 
 use super::analyze::save_model;
 use crate::input::read_texture;
-use crate::output::{Depth, Rows, check_image_path, write_render};
-use crate::progress::Bar;
+use crate::output::{check_image_path, write_rows};
 
 /// What to make of the two models.
 pub(crate) enum Mode {
@@ -44,16 +43,13 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
                 .map(|k| at(k as f32 / (frames - 1) as f32))
                 .collect::<Result<_>>()?;
             let strip = Strip { textures, size };
-            let frame = Frame::new(size * frames, size);
-            let bar = Bar::new(quiet, "morph", u64::from(size));
-            write_render(
-                &Rows::Strip(&strip.rows()),
-                &frame,
+            write_rows(
+                &strip.rows(),
+                [size * frames, size],
                 &c.output,
-                Depth::Eight,
-                &bar,
+                "morph",
+                quiet,
             )?;
-            bar.finish();
             Ok(())
         }
     }

@@ -7,12 +7,11 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use pistex::{Frame, Texture};
+use pistex::Texture;
 use rayon::prelude::*;
 
 use crate::input::read_texture;
-use crate::output::{Depth, Rows, check_image_path, write_render};
-use crate::progress::Bar;
+use crate::output::{check_image_path, write_rows};
 
 /// Validated arguments of `scene`.
 pub(crate) struct Config {
@@ -147,14 +146,6 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
                 }
             });
     };
-    let bar = Bar::new(quiet, "scene", u64::from(h));
-    write_render(
-        &Rows::Strip(&rows),
-        &Frame::new(w, h),
-        &c.output,
-        Depth::Eight,
-        &bar,
-    )?;
-    bar.finish();
+    write_rows(&rows, [w, h], &c.output, "scene", quiet)?;
     Ok(())
 }

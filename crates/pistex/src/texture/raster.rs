@@ -300,20 +300,29 @@ impl Texture {
         let data = tile.data();
         let nu = n as usize;
         let cy = cell((y - 0.5) * band.scale + SAMPLE_PHASE, n);
+        self.row_filtered::<NC, 3>(band, n, chans, scratch, |&(_, o, ..)| {
+            let iy = wrap3(&cy, o[1], n);
+            (iy.map(|r| &data[r * nu..r * nu + nu]), cy.w, o[0])
+        });
+    }
+
+    /// The part `row_periodic` and `row_3d` share: per channel, `rows_of` gives the `R` tile rows,
+    /// their weights and the x offset; they are filtered into one row and tapped by every pixel.
+    fn row_filtered<'t, const NC: usize, const R: usize>(
+        &self,
+        band: &Band,
+        n: u32,
+        chans: &[Chan; 3],
+        scratch: &mut Scratch,
+        rows_of: impl Fn(&Chan) -> ([&'t [f32]; R], [f32; R], u32),
+    ) {
         let (layout, len, start) = Layout::of(&band.cols, n);
         scratch.filtered.clear();
         scratch.filtered.resize(len, [0.0; 4]);
-        for (c, &(g, o, ..)) in chans.iter().enumerate().take(NC) {
-            if g != 0.0 {
-                let iy = wrap3(&cy, o[1], n);
-                let rows = iy.map(|r| &data[r * nu..r * nu + nu]);
-                fill(
-                    &mut scratch.filtered,
-                    c,
-                    rows,
-                    cy.w,
-                    start + i64::from(o[0]),
-                );
+        for (c, chan) in chans.iter().enumerate().take(NC) {
+            if chan.0 != 0.0 {
+                let (rows, w, ox) = rows_of(chan);
+                fill(&mut scratch.filtered, c, rows, w, start + i64::from(ox));
             }
         }
         let g = [chans[0].0, chans[1].0, chans[2].0, 0.0];
@@ -341,13 +350,7 @@ impl Texture {
         let data = solid.tile.data();
         let nu = n as usize;
         let cy = cell((y - 0.5) * band.scale + SAMPLE_PHASE, n);
-        let (layout, len, start) = Layout::of(&band.cols, n);
-        scratch.filtered.clear();
-        scratch.filtered.resize(len, [0.0; 4]);
-        for (c, &(g, .., o)) in chans.iter().enumerate().take(NC) {
-            if g == 0.0 {
-                continue;
-            }
+        self.row_filtered::<NC, 9>(band, n, chans, scratch, |&(.., o)| {
             let iy = wrap3(&cy, o[1], n);
             let iz = wrap3(&cz, o[2], n);
             let mut rows: [&[f32]; 9] = [&[]; 9];
@@ -359,17 +362,8 @@ impl Texture {
                     w[3 * a + b] = wz * wy;
                 }
             }
-            fill(&mut scratch.filtered, c, rows, w, start + i64::from(o[0]));
-        }
-        let g = [chans[0].0, chans[1].0, chans[2].0, 0.0];
-        accumulate::<NC>(
-            &band.cols,
-            layout,
-            &scratch.filtered,
-            g,
-            &mut scratch.z,
-            |_| 1.0,
-        );
+            (rows, w, o[0])
+        });
     }
 
     /// One blended 2D band over a whole row. The row crosses the triangle lattice in runs of pixels
