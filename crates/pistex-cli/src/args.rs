@@ -45,6 +45,27 @@ enum Command {
     Morph(MorphArgs),
     /// Ray-cast a sphere, a cube and a ground plane carved out of solid textures (paper fig. 11).
     Scene(SceneArgs),
+    /// Start the browser editor: drop a photo, see its texture live, edit bands, morph (docs/EDITOR.md).
+    Serve(ServeArgs),
+}
+
+#[derive(Debug, Args)]
+struct ServeArgs {
+    /// Port to listen on (0: any free port; the address is printed).
+    #[arg(long, default_value_t = 8080)]
+    port: u16,
+    /// Address to listen on. Anything but a loopback address exposes the editor to your network.
+    #[arg(long, default_value = "127.0.0.1", value_name = "ADDR")]
+    host: std::net::IpAddr,
+    /// Open the editor in the default browser.
+    #[arg(long)]
+    open: bool,
+    /// Largest accepted upload (photo or model), in MiB.
+    #[arg(long, default_value_t = 32, value_name = "MIB")]
+    max_upload_mb: u32,
+    /// Largest render the API makes, in megapixels.
+    #[arg(long, default_value_t = 64, value_name = "MP")]
+    max_megapixels: u32,
 }
 
 #[derive(Debug, Args)]
@@ -119,7 +140,8 @@ struct ShaderArgs {
     /// Output shader file; the noise tiles go beside it as OUT.tile2d.f32 and OUT.tile3d.f32.
     #[arg(short, long, value_name = "OUT")]
     output: PathBuf,
-    /// Entry point: a fragment shader, a compute shader, or the functions alone.
+    /// Entry point: a fragment shader (2D, or `solid` for surfaces in the solid texture), a compute
+    /// shader, or the functions alone.
     #[arg(long, default_value = "fragment", value_name = "ENTRY")]
     entry: EntryArg,
     /// Read the model from a uniform buffer (group 0, binding 0) instead of baking its numbers in.
@@ -140,6 +162,7 @@ enum LangArg {
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 enum EntryArg {
     Fragment,
+    Solid,
     Compute,
     Function,
 }
@@ -430,6 +453,20 @@ impl Cli {
                     _ => bail!("give either -t T (a model) or --frames N (a strip)"),
                 },
             }),
+            Command::Serve(s) => {
+                if s.max_upload_mb == 0 || s.max_upload_mb > 4096 {
+                    bail!("--max-upload-mb {} must be in 1..=4096", s.max_upload_mb);
+                }
+                if s.max_megapixels == 0 {
+                    bail!("--max-megapixels must be at least 1");
+                }
+                cmd::Command::Serve(cmd::serve::Config {
+                    addr: std::net::SocketAddr::new(s.host, s.port),
+                    open: s.open,
+                    max_upload: (s.max_upload_mb as usize) << 20,
+                    max_render_pixels: u64::from(s.max_megapixels) * 1_000_000,
+                })
+            }
             Command::Shader(s) => cmd::Command::Shader(cmd::shader::Config {
                 texture: s.texture,
                 output: s.output,
@@ -443,6 +480,7 @@ impl Cli {
                 },
                 entry: match s.entry {
                     EntryArg::Fragment => pistex::shader::Entry::Fragment,
+                    EntryArg::Solid => pistex::shader::Entry::Solid,
                     EntryArg::Compute => pistex::shader::Entry::Compute,
                     EntryArg::Function => pistex::shader::Entry::Function,
                 },

@@ -31,7 +31,7 @@ fn main() -> ExitCode {
 
 /// The error and its causes on one line, skipping a cause whose text its parent already shows
 /// (some decoders repeat their source in their own message).
-fn one_line(err: &anyhow::Error) -> String {
+pub(crate) fn one_line(err: &anyhow::Error) -> String {
     let mut line = String::new();
     for cause in err.chain() {
         let text = cause.to_string();

@@ -203,7 +203,7 @@ fn write_exr(texture: &Rows<'_>, frame: &Frame, file: &mut File, bar: &Bar) -> R
     }
 }
 
-fn write_png<W: Write>(
+pub(crate) fn write_png<W: Write>(
     texture: &Rows<'_>,
     frame: &Frame,
     out: W,

@@ -78,3 +78,25 @@ fn zoomed_out_renders_do_not_alias() {
         }
     }
 }
+
+/// A shader that fades bands per pixel (`eval_filtered`) with the curves of `filtered_curves`
+/// renders what the CPU renders with `filtered`: the editor's live view relies on it.
+#[test]
+fn per_pixel_fading_with_filtered_curves_matches_filtered() {
+    let t = rock();
+    for footprint in [1.5f32, 4.0, 11.0, 64.0] {
+        let whole = t.filtered(footprint);
+        let curves = t.filtered_curves(footprint);
+        let mut worst = 0.0f32;
+        for k in 0..500 {
+            let p = [k as f32 * 7.31 - 900.0, k as f32 * -3.17 + 55.5];
+            let a = whole.eval(p);
+            let b = curves.eval_filtered(p, footprint);
+            for c in 0..3 {
+                worst = worst.max((a[c] - b[c]).abs());
+            }
+        }
+        // Float rounding only; without the smoothed curves the difference is 3e-3 at footprint 1.5.
+        assert!(worst < 1e-5, "footprint {footprint}: max difference {worst}");
+    }
+}

@@ -7,6 +7,7 @@ pub(crate) mod info;
 pub(crate) mod morph;
 pub(crate) mod render;
 pub(crate) mod scene;
+pub(crate) mod serve;
 pub(crate) mod shader;
 pub(crate) mod synth;
 pub(crate) mod validate;
@@ -27,6 +28,7 @@ pub(crate) enum Command {
     Edit(edit::Config),
     Morph(morph::Config),
     Scene(scene::Config),
+    Serve(serve::Config),
 }
 
 impl Command {
@@ -43,6 +45,7 @@ impl Command {
             Self::Edit(c) => edit::run(&c),
             Self::Morph(c) => morph::run(&c, quiet),
             Self::Scene(c) => scene::run(&c, quiet),
+            Self::Serve(c) => serve::run(&c),
         }
     }
 }

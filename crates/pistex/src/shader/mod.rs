@@ -38,6 +38,10 @@ pub enum Entry {
     /// `@fragment fn fragment(@location(0) p: vec2<f32>)`: the texture at `p` (exemplar pixels),
     /// anti-aliased by the pixel footprint from screen-space derivatives.
     Fragment,
+    /// `@fragment fn fragment_solid(@location(0) p: vec3<f32>, @location(1) shade: f32)`: the solid
+    /// texture at `p` (exemplar pixels) times `shade`, for surfaces carved out of it (a slice with
+    /// `shade` = 1, a lit object).
+    Solid,
     /// `@compute @workgroup_size(8, 8) fn render`: one pixel per invocation into `pixels`, as
     /// `pistex render` lays out a frame.
     Compute,
@@ -137,6 +141,14 @@ fn fragment(@location(0) p: vec2<f32>) -> @location(0) vec4<f32> {
 }
 "
         }
+        Entry::Solid => {
+            "
+@fragment
+fn fragment_solid(@location(0) p: vec3<f32>, @location(1) shade: f32) -> @location(0) vec4<f32> {
+    return vec4<f32>(eval_3d(p) * shade, 1.0);
+}
+"
+        }
         Entry::Compute => {
             "
 struct FrameParams {
@@ -212,6 +224,7 @@ pub fn export(texture: &Texture, lang: Lang, entry: Entry, binding: Binding) -> 
     let (module, info) = validate(&source)?;
     let stage_name = match entry {
         Entry::Fragment => Some((naga::ShaderStage::Fragment, "fragment")),
+        Entry::Solid => Some((naga::ShaderStage::Fragment, "fragment_solid")),
         Entry::Compute => Some((naga::ShaderStage::Compute, "render")),
         Entry::Function => None,
     };

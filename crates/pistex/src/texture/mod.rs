@@ -497,6 +497,20 @@ impl Texture {
     /// render keeps the photo's mean and contrast instead of the mapped filtered noise's.
     #[must_use]
     pub fn filtered(&self, footprint: f32) -> Texture {
+        self.filter(footprint, true)
+    }
+
+    /// [`Self::filtered`] without fading the bands: only the histogram curves are averaged over
+    /// the detail a footprint of `footprint` removes. For shaders that fade the bands themselves
+    /// per pixel (the fragment entry's `eval_filtered`): upload this texture's
+    /// [`Self::shader_words`] for a view whose pixels have that footprint, and the shader renders
+    /// what [`Self::filtered`] renders on the CPU.
+    #[must_use]
+    pub fn filtered_curves(&self, footprint: f32) -> Texture {
+        self.filter(footprint, false)
+    }
+
+    fn filter(&self, footprint: f32, fade_gains: bool) -> Texture {
         let mut out = self.clone();
         let sigma2 = self.tile.variance();
         for ch in &mut out.channels {
@@ -504,7 +518,9 @@ impl Texture {
             for (i, g) in ch.gains.iter_mut().enumerate() {
                 let f = band_fade(i as u32, footprint);
                 removed += f64::from(*g).powi(2) * sigma2 * (1.0 - f64::from(f * f));
-                *g *= f;
+                if fade_gains {
+                    *g *= f;
+                }
             }
             if let Output::Curve(curve) = &ch.output
                 && removed > 0.0

@@ -1,0 +1,459 @@
+//! The editor's API handlers (docs/EDITOR.md). Errors are `{"error": "..."}` with the message the
+//! command line gives for the same problem.
+
+use std::sync::Arc;
+
+use anyhow::{Context, bail};
+use axum::Json;
+use axum::body::Bytes;
+use axum::extract::{FromRequest, Multipart, Query, Request, State};
+use axum::http::{HeaderMap, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use pistex::analysis::quality::compare as quality;
+use pistex::edit::{Edit, apply};
+use pistex::noise::Tile;
+use pistex::noise::wavelet::{is_valid_tile_size, tile_size_range};
+use pistex::shader::{Binding, Entry, Lang, export};
+use pistex::{AnalysisParams, Example, Frame, Model, Texture};
+use serde::Deserialize;
+use serde_json::value::RawValue;
+
+use super::Shared;
+use crate::input::read_photo_bytes;
+use crate::output::{Depth, write_png};
+use crate::progress::Bar;
+
+/// An error answer: a status and one line.
+pub(crate) struct ApiError {
+    status: StatusCode,
+    message: String,
+}
+
+impl ApiError {
+    fn bad(err: &anyhow::Error) -> Self {
+        Self {
+            status: StatusCode::BAD_REQUEST,
+            message: crate::one_line(err),
+        }
+    }
+
+    fn with(status: StatusCode, message: impl Into<String>) -> Self {
+        Self {
+            status,
+            message: message.into(),
+        }
+    }
+
+    pub(crate) fn not_found() -> Self {
+        Self::with(StatusCode::NOT_FOUND, "no such page or API route")
+    }
+
+    /// A body that could not be read: over the size limit (413), cut off, or malformed.
+    fn body(status: StatusCode, what: &str, detail: &str, limit: usize) -> Self {
+        if status == StatusCode::PAYLOAD_TOO_LARGE {
+            Self::with(
+                status,
+                format!(
+                    "{what} is larger than the limit of {} MiB; `pistex serve --max-upload-mb N` raises it",
+                    limit >> 20
+                ),
+            )
+        } else {
+            Self::with(status, format!("cannot read {what}: {detail}"))
+        }
+    }
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        (
+            self.status,
+            Json(serde_json::json!({ "error": self.message })),
+        )
+            .into_response()
+    }
+}
+
+type ApiResult<T> = Result<T, ApiError>;
+
+/// Runs CPU work on the blocking pool, one job per core at a time.
+async fn work<T: Send + 'static>(
+    shared: &Shared,
+    job: impl FnOnce() -> anyhow::Result<T> + Send + 'static,
+) -> ApiResult<T> {
+    let _permit = shared
+        .work
+        .acquire()
+        .await
+        .map_err(|_| ApiError::with(StatusCode::SERVICE_UNAVAILABLE, "server is stopping"))?;
+    match tokio::task::spawn_blocking(job).await {
+        Ok(Ok(v)) => Ok(v),
+        Ok(Err(e)) => Err(ApiError::bad(&e)),
+        Err(_) => Err(ApiError::with(
+            StatusCode::INTERNAL_SERVER_ERROR,
+            "internal error while working on the request",
+        )),
+    }
+}
+
+/// A file name fit for error messages: the last path part, printable, at most 80 characters.
+fn clean_name(name: Option<&str>, fallback: &str) -> String {
+    let base = name
+        .and_then(|n| n.rsplit(['/', '\\']).next())
+        .unwrap_or_default();
+    let s: String = base
+        .chars()
+        .filter(|c| !c.is_control())
+        .take(80)
+        .collect();
+    if s.trim().is_empty() {
+        fallback.to_owned()
+    } else {
+        s
+    }
+}
+
+/// Uploaded files by form field: a `multipart/form-data` body, or a raw body as the field
+/// `default` named by the `X-Filename` header.
+async fn files(
+    shared: &Shared,
+    req: Request,
+    default: &str,
+) -> ApiResult<Vec<(String, String, Bytes)>> {
+    let limit = shared.max_upload;
+    let is_multipart = req
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.starts_with("multipart/form-data"));
+    if !is_multipart {
+        let name = clean_name(
+            req.headers()
+                .get("x-filename")
+                .and_then(|v| v.to_str().ok()),
+            "upload",
+        );
+        let bytes = Bytes::from_request(req, &())
+            .await
+            .map_err(|e| ApiError::body(e.status(), "the upload", &e.body_text(), limit))?;
+        return Ok(vec![(default.to_owned(), name, bytes)]);
+    }
+    let mut form = Multipart::from_request(req, &())
+        .await
+        .map_err(|e| ApiError::body(e.status(), "the upload", &e.body_text(), limit))?;
+    let mut out = Vec::new();
+    loop {
+        let field = form
+            .next_field()
+            .await
+            .map_err(|e| ApiError::body(e.status(), "the upload", &e.body_text(), limit))?;
+        let Some(field) = field else { break };
+        let key = field.name().unwrap_or_default().to_owned();
+        let name = clean_name(field.file_name(), &key);
+        let bytes = field
+            .bytes()
+            .await
+            .map_err(|e| ApiError::body(e.status(), "the upload", &e.body_text(), limit))?;
+        out.push((key, name, bytes));
+    }
+    Ok(out)
+}
+
+/// The field `key` of an upload.
+fn field(files: &mut Vec<(String, String, Bytes)>, key: &str) -> ApiResult<(String, Bytes)> {
+    let i = files.iter().position(|f| f.0 == key).ok_or_else(|| {
+        ApiError::with(
+            StatusCode::BAD_REQUEST,
+            format!("the upload has no file field `{key}`"),
+        )
+    })?;
+    let (_, name, bytes) = files.swap_remove(i);
+    Ok((name, bytes))
+}
+
+/// `POST /api/analyze`: a photo (raw body or the multipart field `photo`) → its model JSON.
+pub(crate) async fn analyze(State(shared): State<Arc<Shared>>, req: Request) -> ApiResult<Response> {
+    let mut up = files(&shared, req, "photo").await?;
+    let (name, bytes) = field(&mut up, "photo")?;
+    let json = work(&shared, move || {
+        let example = read_photo_bytes(&bytes, &name)?;
+        let texture = pistex::analyze_with(&example, &AnalysisParams::default())
+            .with_context(|| format!("cannot analyse {name}"))?;
+        Ok(texture.to_json())
+    })
+    .await?;
+    Ok(([(header::CONTENT_TYPE, "application/json")], json).into_response())
+}
+
+/// A model with the editor's changes: a morph towards a second model, band gains, contrast.
+/// Models travel as JSON objects (their 64-bit seeds kept exact).
+#[derive(Deserialize)]
+pub(crate) struct Edited {
+    model: Box<RawValue>,
+    #[serde(default)]
+    morph: Option<MorphTo>,
+    /// Gain per band, from band 0 (finest); 1 leaves a band as it is.
+    #[serde(default)]
+    band_gains: Vec<f32>,
+    #[serde(default)]
+    contrast: Option<f32>,
+}
+
+#[derive(Deserialize)]
+struct MorphTo {
+    model: Box<RawValue>,
+    t: f32,
+}
+
+impl Edited {
+    /// The edited texture.
+    fn texture(&self) -> anyhow::Result<Texture> {
+        let mut model = Model::from_json(self.model.get()).context("failed to read model")?;
+        if let Some(m) = &self.morph {
+            let b = Model::from_json(m.model.get()).context("failed to read the second model")?;
+            model = pistex::morph(&model, &b, m.t).context("cannot morph")?;
+        }
+        let edit = Edit {
+            band_gains: self
+                .band_gains
+                .iter()
+                .enumerate()
+                .filter(|&(_, &g)| g != 1.0)
+                .map(|(i, &g)| (i, g))
+                .collect(),
+            contrast: self.contrast.filter(|&c| c != 1.0),
+            ..Edit::default()
+        };
+        if edit != Edit::default() {
+            model = apply(&model, &edit).context("cannot edit")?;
+        }
+        Ok(Texture::from_model(model)?)
+    }
+}
+
+/// Reads a JSON body, with the parser's message on failure.
+async fn json_body<T: serde::de::DeserializeOwned>(shared: &Shared, req: Request) -> ApiResult<T> {
+    let limit = shared.max_upload;
+    let bytes = Bytes::from_request(req, &())
+        .await
+        .map_err(|e| ApiError::body(e.status(), "the request", &e.body_text(), limit))?;
+    serde_json::from_slice(&bytes).map_err(|e| {
+        ApiError::with(
+            StatusCode::BAD_REQUEST,
+            format!("malformed request JSON: {e}"),
+        )
+    })
+}
+
+#[derive(Deserialize)]
+struct ViewRequest {
+    texture: Edited,
+    /// Screen pixels per exemplar pixel of the 2D view.
+    #[serde(default = "one")]
+    scale: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// `POST /api/view`: what the live WebGL2 view uploads for an edited model — the uniform words
+/// (histogram curves filtered for the view's scale; the fragment shader fades the bands per pixel),
+/// the tiles to fetch, and the edited model itself.
+pub(crate) async fn view(State(shared): State<Arc<Shared>>, req: Request) -> ApiResult<Response> {
+    let r: ViewRequest = json_body(&shared, req).await?;
+    if !(r.scale.is_finite() && r.scale > 0.0) {
+        return Err(ApiError::with(
+            StatusCode::BAD_REQUEST,
+            format!("scale = {} must be a finite number > 0", r.scale),
+        ));
+    }
+    let body = work(&shared, move || {
+        let t = r.texture.texture()?;
+        let footprint = (1.0 / r.scale) as f32;
+        let words_2d = if footprint > 1.0 {
+            t.filtered_curves(footprint).shader_words()
+        } else {
+            t.shader_words()
+        };
+        let m = t.model();
+        let out = serde_json::json!({
+            "model": t.to_json(),
+            "words_2d": words_2d,
+            "words_3d": t.shader_words(),
+            "seed": m.seed.to_string(),
+            "tile_size": m.tile_size,
+            "tile_size_3d": m.tile_size_3d,
+            "bands": m.bands(),
+            "channels": m.channels.len(),
+        });
+        Ok(out.to_string())
+    })
+    .await?;
+    Ok(([(header::CONTENT_TYPE, "application/json")], body).into_response())
+}
+
+#[derive(Deserialize)]
+struct RenderRequest {
+    texture: Edited,
+    width: u32,
+    height: u32,
+    #[serde(default = "one")]
+    scale: f64,
+    #[serde(default)]
+    origin: [f64; 2],
+    /// Depth of a slice of the solid texture.
+    #[serde(default)]
+    z: Option<f64>,
+}
+
+/// `POST /api/render`: an edited model → an 8-bit PNG, rendered on the CPU as `pistex render` does.
+pub(crate) async fn render(State(shared): State<Arc<Shared>>, req: Request) -> ApiResult<Response> {
+    let r: RenderRequest = json_body(&shared, req).await?;
+    let max = shared.max_render_pixels;
+    let png = work(&shared, move || {
+        let px = u64::from(r.width) * u64::from(r.height);
+        if px == 0 || px > max {
+            bail!(
+                "render of {}x{} px is outside 1..={max} pixels; `pistex serve --max-megapixels N` raises the limit",
+                r.width,
+                r.height
+            );
+        }
+        let t = r.texture.texture()?;
+        let frame = Frame::new(r.width, r.height)
+            .with_origin(r.origin)
+            .with_scale(r.scale)
+            .with_z(r.z);
+        let mut out = Vec::new();
+        write_png(
+            &crate::output::Rows::Cpu(&t),
+            &frame,
+            &mut out,
+            Depth::Eight,
+            &Bar::new(true, "render", 0),
+        )?;
+        Ok(out)
+    })
+    .await?;
+    Ok(([(header::CONTENT_TYPE, "image/png")], png).into_response())
+}
+
+#[derive(Deserialize)]
+struct ShaderRequest {
+    texture: Edited,
+    lang: String,
+    #[serde(default = "fragment")]
+    entry: String,
+    #[serde(default)]
+    bind: bool,
+}
+
+fn fragment() -> String {
+    "fragment".to_owned()
+}
+
+/// `POST /api/shader`: `pistex shader` for an edited model (the live view takes the bound GLSL ES
+/// fragment and solid entries).
+pub(crate) async fn shader(State(shared): State<Arc<Shared>>, req: Request) -> ApiResult<Response> {
+    let r: ShaderRequest = json_body(&shared, req).await?;
+    let code = work(&shared, move || {
+        let lang = match r.lang.as_str() {
+            "wgsl" => Lang::Wgsl,
+            "glsl" => Lang::Glsl,
+            "glsl-es" => Lang::GlslEs,
+            "hlsl" => Lang::Hlsl,
+            "msl" => Lang::Msl,
+            "spv" => Lang::Spv,
+            other => bail!("unknown shader language `{other}`; use wgsl, glsl, glsl-es, hlsl, msl or spv"),
+        };
+        let entry = match r.entry.as_str() {
+            "fragment" => Entry::Fragment,
+            "solid" => Entry::Solid,
+            "compute" => Entry::Compute,
+            "function" => Entry::Function,
+            other => bail!("unknown entry `{other}`; use fragment, solid, compute or function"),
+        };
+        let binding = if r.bind { Binding::Bound } else { Binding::Baked };
+        let t = r.texture.texture()?;
+        Ok((export(&t, lang, entry, binding)?, lang == Lang::Spv))
+    })
+    .await?;
+    let kind = if code.1 {
+        "application/octet-stream"
+    } else {
+        "text/plain; charset=utf-8"
+    };
+    Ok(([(header::CONTENT_TYPE, kind)], code.0).into_response())
+}
+
+#[derive(Deserialize)]
+pub(crate) struct TileQuery {
+    seed: u64,
+    size: u32,
+    #[serde(default = "two")]
+    dims: u32,
+}
+
+fn two() -> u32 {
+    2
+}
+
+/// `GET /api/tile?seed=S&size=N[&dims=3]`: the noise tile as little-endian `f32`, texel (x, y, z)
+/// at `x + n·(y + n·z)` (the files `pistex shader` writes beside a shader).
+pub(crate) async fn tile(
+    State(shared): State<Arc<Shared>>,
+    query: Result<Query<TileQuery>, axum::extract::rejection::QueryRejection>,
+) -> ApiResult<Response> {
+    let Query(q) = query.map_err(|e| {
+        ApiError::with(
+            StatusCode::BAD_REQUEST,
+            format!("bad tile query: {}", e.body_text()),
+        )
+    })?;
+    if !matches!(q.dims, 2 | 3) || !is_valid_tile_size(q.size, q.dims) {
+        return Err(ApiError::with(
+            StatusCode::BAD_REQUEST,
+            format!(
+                "tile dims = {} size = {}: dims must be 2 or 3 and size one of the {}",
+                q.dims,
+                q.size,
+                tile_size_range(if q.dims == 3 { 3 } else { 2 })
+            ),
+        ));
+    }
+    let bytes = work(&shared, move || {
+        let t = Tile::shared(q.seed, q.size, q.dims);
+        Ok(t.data()
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect::<Vec<u8>>())
+    })
+    .await?;
+    Ok(([(header::CONTENT_TYPE, "application/octet-stream")], bytes).into_response())
+}
+
+/// `POST /api/compare`: multipart `photo` and `candidate` images → the `pistex compare --json`
+/// report.
+pub(crate) async fn compare(
+    State(shared): State<Arc<Shared>>,
+    _headers: HeaderMap,
+    req: Request,
+) -> ApiResult<Response> {
+    let mut up = files(&shared, req, "photo").await?;
+    let (photo_name, photo) = field(&mut up, "photo")?;
+    let (cand_name, cand) = field(&mut up, "candidate")?;
+    let body = work(&shared, move || {
+        let p: Example = read_photo_bytes(&photo, &photo_name)?;
+        let c: Example = read_photo_bytes(&cand, &cand_name)?;
+        let r = quality(
+            p.pixels(),
+            [p.width(), p.height()],
+            c.pixels(),
+            [c.width(), c.height()],
+        );
+        Ok(serde_json::to_string(&r)?)
+    })
+    .await?;
+    Ok(([(header::CONTENT_TYPE, "application/json")], body).into_response())
+}

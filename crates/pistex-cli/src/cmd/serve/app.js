@@ -1,0 +1,573 @@
+// pistex editor: the page of `pistex serve` (docs/EDITOR.md).
+//
+// The texture is drawn by WebGL2 with the GLSL ES shaders that `pistex shader --lang glsl-es --bind`
+// exports (entries `fragment` and `solid`), fetched from /api/shader: no texture shader is written
+// here. The two vertex shaders below only place geometry (a screen quad, a sphere) and hand the
+// fragment shader its exemplar coordinates. Models stay JSON text end to end, so their 64-bit seeds
+// are never rounded by JavaScript numbers.
+"use strict";
+
+const $ = (id) => document.getElementById(id);
+const canvas = $("view");
+const gl = canvas.getContext("webgl2", { preserveDrawingBuffer: true, antialias: false });
+
+const state = {
+  photo: null, // File of the analysed photo
+  model: null, // model JSON text from /api/analyze
+  second: null, // model JSON text of the morph target
+  view: null, // last /api/view answer
+  mode: "2d",
+  origin: [0, 0],
+  scale: 1,
+  z: 0,
+  gains: [],
+  contrast: 1,
+  t: 0,
+  angle: 0,
+  drawn: 0,
+  inflight: 0,
+  timer: null,
+  seq: 0,
+};
+
+function setStatus(kind, text) {
+  const s = $("status");
+  s.dataset.state = kind;
+  s.textContent = text;
+}
+
+async function api(path, init) {
+  const r = await fetch(path, init);
+  if (!r.ok) {
+    let msg = `${r.status} ${r.statusText}`;
+    try {
+      msg = (await r.json()).error;
+    } catch (_) {}
+    throw new Error(msg);
+  }
+  return r;
+}
+
+function postJson(path, body) {
+  return api(path, { method: "POST", headers: { "content-type": "application/json" }, body });
+}
+
+// The edited model as request JSON, built as text around the model texts.
+function textureJson() {
+  let s = '{"model":' + state.model;
+  if (state.second && state.t > 0) s += ',"morph":{"model":' + state.second + ',"t":' + state.t + "}";
+  return s + ',"band_gains":' + JSON.stringify(state.gains) + ',"contrast":' + state.contrast + "}";
+}
+
+// ---- WebGL2 -------------------------------------------------------------------------------------
+
+const VERTEX_2D = `#version 300 es
+precision highp float;
+uniform vec2 u_origin;
+uniform float u_scale;
+uniform vec2 u_size;
+in vec2 a_corner;
+smooth out vec2 _vs2fs_location0;
+void main() {
+  _vs2fs_location0 = u_origin + a_corner * u_size / u_scale;
+  gl_Position = vec4(a_corner.x * 2.0 - 1.0, 1.0 - a_corner.y * 2.0, 0.0, 1.0);
+}`;
+
+const VERTEX_SLICE = `#version 300 es
+precision highp float;
+uniform vec2 u_origin;
+uniform float u_scale;
+uniform vec2 u_size;
+uniform float u_z;
+in vec2 a_corner;
+smooth out vec3 _vs2fs_location0;
+smooth out float _vs2fs_location1;
+void main() {
+  _vs2fs_location0 = vec3(u_origin + a_corner * u_size / u_scale, u_z);
+  _vs2fs_location1 = 1.0;
+  gl_Position = vec4(a_corner.x * 2.0 - 1.0, 1.0 - a_corner.y * 2.0, 0.0, 1.0);
+}`;
+
+const VERTEX_SPHERE = `#version 300 es
+precision highp float;
+uniform vec2 u_origin;
+uniform float u_scale;
+uniform float u_z;
+uniform mat3 u_rotation;
+in vec3 a_position;
+smooth out vec3 _vs2fs_location0;
+smooth out float _vs2fs_location1;
+void main() {
+  vec3 q = u_rotation * a_position;
+  _vs2fs_location0 = a_position * (256.0 / u_scale) + vec3(u_origin, u_z);
+  float light = max(dot(q, normalize(vec3(-0.45, 0.55, 0.7))), 0.0);
+  _vs2fs_location1 = 0.2 + 0.8 * light;
+  gl_Position = vec4(q.x * 0.92, q.y * 0.92, -q.z * 0.5, 1.0);
+}`;
+
+const gpu = { programs: {}, ubo2d: null, ubo3d: null, tile2d: null, tile3d: null, tileKey2d: "", tileKey3d: "" };
+
+function compile(type, source) {
+  const s = gl.createShader(type);
+  gl.shaderSource(s, source);
+  gl.compileShader(s);
+  if (!gl.getShaderParameter(s, gl.COMPILE_STATUS)) throw new Error("shader: " + gl.getShaderInfoLog(s));
+  return s;
+}
+
+function link(vertex, fragment) {
+  const p = gl.createProgram();
+  gl.attachShader(p, compile(gl.VERTEX_SHADER, vertex));
+  gl.attachShader(p, compile(gl.FRAGMENT_SHADER, fragment));
+  gl.linkProgram(p);
+  if (!gl.getProgramParameter(p, gl.LINK_STATUS)) throw new Error("shader link: " + gl.getProgramInfoLog(p));
+  // The exported shader's one uniform block is the model (binding point 0); its samplers are the
+  // 2D tile (unit 0) and the 3D tile (unit 1).
+  for (let i = 0; i < gl.getProgramParameter(p, gl.ACTIVE_UNIFORM_BLOCKS); i++) gl.uniformBlockBinding(p, i, 0);
+  gl.useProgram(p);
+  for (let i = 0; i < gl.getProgramParameter(p, gl.ACTIVE_UNIFORMS); i++) {
+    const u = gl.getActiveUniform(p, i);
+    if (u.type === gl.SAMPLER_2D) gl.uniform1i(gl.getUniformLocation(p, u.name), 0);
+    if (u.type === gl.SAMPLER_3D) gl.uniform1i(gl.getUniformLocation(p, u.name), 1);
+  }
+  return p;
+}
+
+async function loadShaders() {
+  if (gpu.programs.flat) return;
+  const src = async (entry) =>
+    (await postJson("/api/shader", '{"texture":{"model":' + state.model + '},"lang":"glsl-es","entry":"' + entry + '","bind":true}')).text();
+  const [flat, solid] = await Promise.all([src("fragment"), src("solid")]);
+  gpu.programs = {
+    flat: link(VERTEX_2D, flat),
+    slice: link(VERTEX_SLICE, solid),
+    sphere: link(VERTEX_SPHERE, solid),
+  };
+  gpu.quad = gl.createBuffer();
+  gl.bindBuffer(gl.ARRAY_BUFFER, gpu.quad);
+  gl.bufferData(gl.ARRAY_BUFFER, new Float32Array([0, 0, 1, 0, 0, 1, 1, 1]), gl.STATIC_DRAW);
+  buildSphere();
+  gpu.ubo2d = gl.createBuffer();
+  gpu.ubo3d = gl.createBuffer();
+}
+
+function buildSphere() {
+  const rings = 48, segments = 96, pos = [], idx = [];
+  for (let i = 0; i <= rings; i++) {
+    const th = (i / rings) * Math.PI;
+    for (let j = 0; j <= segments; j++) {
+      const ph = (j / segments) * 2 * Math.PI;
+      pos.push(Math.sin(th) * Math.cos(ph), Math.cos(th), Math.sin(th) * Math.sin(ph));
+    }
+  }
+  for (let i = 0; i < rings; i++)
+    for (let j = 0; j < segments; j++) {
+      const a = i * (segments + 1) + j, b = a + segments + 1;
+      idx.push(a, b, a + 1, b, b + 1, a + 1);
+    }
+  gpu.sphere = gl.createBuffer();
+  gl.bindBuffer(gl.ARRAY_BUFFER, gpu.sphere);
+  gl.bufferData(gl.ARRAY_BUFFER, new Float32Array(pos), gl.STATIC_DRAW);
+  gpu.sphereIdx = gl.createBuffer();
+  gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, gpu.sphereIdx);
+  gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, new Uint16Array(idx), gl.STATIC_DRAW);
+  gpu.sphereCount = idx.length;
+}
+
+function floatTexture(target, n, data) {
+  const t = gl.createTexture();
+  gl.bindTexture(target, t);
+  gl.texParameteri(target, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
+  gl.texParameteri(target, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
+  if (target === gl.TEXTURE_2D) gl.texImage2D(target, 0, gl.R32F, n, n, 0, gl.RED, gl.FLOAT, data);
+  else gl.texImage3D(target, 0, gl.R32F, n, n, n, 0, gl.RED, gl.FLOAT, data);
+  return t;
+}
+
+async function ensureTiles(v) {
+  const key2 = v.seed + "/" + v.tile_size, key3 = v.seed + "/" + v.tile_size_3d;
+  const get = async (size, dims) =>
+    new Float32Array(await (await api(`/api/tile?seed=${v.seed}&size=${size}&dims=${dims}`)).arrayBuffer());
+  if (gpu.tileKey2d !== key2) {
+    const data = await get(v.tile_size, 2);
+    if (gpu.tile2d) gl.deleteTexture(gpu.tile2d);
+    gpu.tile2d = floatTexture(gl.TEXTURE_2D, v.tile_size, data);
+    gpu.tileKey2d = key2;
+  }
+  if (gpu.tileKey3d !== key3) {
+    const data = await get(v.tile_size_3d, 3);
+    if (gpu.tile3d) gl.deleteTexture(gpu.tile3d);
+    gpu.tile3d = floatTexture(gl.TEXTURE_3D, v.tile_size_3d, data);
+    gpu.tileKey3d = key3;
+  }
+}
+
+function upload(v) {
+  gl.bindBuffer(gl.UNIFORM_BUFFER, gpu.ubo2d);
+  gl.bufferData(gl.UNIFORM_BUFFER, new Uint32Array(v.words_2d), gl.DYNAMIC_DRAW);
+  gl.bindBuffer(gl.UNIFORM_BUFFER, gpu.ubo3d);
+  gl.bufferData(gl.UNIFORM_BUFFER, new Uint32Array(v.words_3d), gl.DYNAMIC_DRAW);
+}
+
+function rotation(angle) {
+  const c = Math.cos(angle), s = Math.sin(angle), ct = Math.cos(0.35), st = Math.sin(0.35);
+  // Tilt about x after a turn about y (column-major).
+  return new Float32Array([c, st * s, -ct * s, 0, ct, st, s, -st * c, ct * c]);
+}
+
+function draw() {
+  if (!state.view || !gpu.programs.flat) return;
+  const p = gpu.programs[state.mode === "2d" ? "flat" : state.mode];
+  gl.viewport(0, 0, canvas.width, canvas.height);
+  gl.clearColor(0.07, 0.07, 0.07, 1);
+  gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
+  gl.useProgram(p);
+  gl.bindBufferBase(gl.UNIFORM_BUFFER, 0, state.mode === "2d" ? gpu.ubo2d : gpu.ubo3d);
+  gl.activeTexture(gl.TEXTURE0);
+  gl.bindTexture(gl.TEXTURE_2D, gpu.tile2d);
+  gl.activeTexture(gl.TEXTURE1);
+  gl.bindTexture(gl.TEXTURE_3D, gpu.tile3d);
+  const u = (name) => gl.getUniformLocation(p, name);
+  gl.uniform2f(u("u_origin"), state.origin[0], state.origin[1]);
+  gl.uniform1f(u("u_scale"), state.scale);
+  gl.uniform2f(u("u_size"), canvas.width, canvas.height);
+  gl.uniform1f(u("u_z"), state.z);
+  if (state.mode === "sphere") {
+    gl.enable(gl.DEPTH_TEST);
+    gl.uniformMatrix3fv(u("u_rotation"), false, rotation(state.angle));
+    gl.bindBuffer(gl.ARRAY_BUFFER, gpu.sphere);
+    const a = gl.getAttribLocation(p, "a_position");
+    gl.enableVertexAttribArray(a);
+    gl.vertexAttribPointer(a, 3, gl.FLOAT, false, 0, 0);
+    gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, gpu.sphereIdx);
+    gl.drawElements(gl.TRIANGLES, gpu.sphereCount, gl.UNSIGNED_SHORT, 0);
+    gl.disable(gl.DEPTH_TEST);
+  } else {
+    gl.bindBuffer(gl.ARRAY_BUFFER, gpu.quad);
+    const a = gl.getAttribLocation(p, "a_corner");
+    gl.enableVertexAttribArray(a);
+    gl.vertexAttribPointer(a, 2, gl.FLOAT, false, 0, 0);
+    gl.drawArrays(gl.TRIANGLE_STRIP, 0, 4);
+  }
+  const err = gl.getError();
+  if (err !== gl.NO_ERROR) throw new Error("WebGL error " + err);
+}
+
+function spin() {
+  if (state.mode !== "sphere" || !$("spin").checked) return;
+  state.angle += 0.01;
+  try {
+    draw();
+  } catch (e) {
+    setStatus("error", e.message);
+    return;
+  }
+  requestAnimationFrame(spin);
+}
+
+// ---- requests -----------------------------------------------------------------------------------
+
+// Fetches the words of the edited model for the current scale (after `delay` ms, coalescing), then
+// draws. Only the latest request's answer is drawn.
+function schedule(delay = 40) {
+  clearTimeout(state.timer);
+  state.timer = setTimeout(() => {
+    state.timer = null;
+    refresh();
+  }, delay);
+}
+
+async function refresh() {
+  if (!state.model) return;
+  const my = ++state.seq;
+  state.inflight++;
+  setStatus("busy", "rendering…");
+  try {
+    await loadShaders();
+    const body = '{"texture":' + textureJson() + ',"scale":' + state.scale + "}";
+    const v = await (await postJson("/api/view", body)).json();
+    await ensureTiles(v);
+    if (my !== state.seq) return;
+    state.view = v;
+    upload(v);
+    syncBandSliders(v.bands);
+    draw();
+    state.drawn++;
+    setStatus("ready", `${v.channels} channel(s) × ${v.bands} bands · scale ${fmt(state.scale)}`);
+  } catch (e) {
+    if (my === state.seq) setStatus("error", e.message);
+  } finally {
+    state.inflight--;
+  }
+}
+
+function fmt(x) {
+  return x >= 1 ? x.toFixed(2) : "1/" + (1 / x).toFixed(x > 0.1 ? 2 : 0);
+}
+
+async function analyzePhoto(file) {
+  setStatus("busy", `analysing ${file.name}…`);
+  const r = await api("/api/analyze", { method: "POST", headers: { "x-filename": file.name }, body: file });
+  return r.text();
+}
+
+async function loadPhoto(file) {
+  try {
+    const model = await analyzePhoto(file);
+    state.photo = file;
+    state.model = model;
+    state.gains = [];
+    $("photo").src = URL.createObjectURL(file);
+    $("drop-hint").hidden = true;
+    $("view-label").textContent = "procedural texture of " + file.name;
+    await refresh();
+  } catch (e) {
+    setStatus("error", e.message);
+  }
+}
+
+async function loadSecond(file) {
+  try {
+    const text = /\.json$/i.test(file.name) ? await file.text() : await analyzePhoto(file);
+    state.second = text;
+    $("morph").disabled = false;
+    await refresh();
+  } catch (e) {
+    setStatus("error", e.message);
+  }
+}
+
+function syncBandSliders(bands) {
+  const box = $("band-sliders");
+  if (box.dataset.bands === String(bands)) return;
+  box.dataset.bands = String(bands);
+  box.className = "";
+  box.textContent = "";
+  state.gains = state.gains.slice(0, bands);
+  while (state.gains.length < bands) state.gains.push(1);
+  for (let i = 0; i < bands; i++) {
+    const label = document.createElement("label");
+    label.className = "row";
+    label.textContent = `band ${i} (${2 ** i} px)`;
+    const input = document.createElement("input");
+    Object.assign(input, { type: "range", id: "band-" + i, min: 0, max: 2, step: 0.01, value: state.gains[i] });
+    const out = document.createElement("output");
+    out.textContent = state.gains[i].toFixed(2);
+    input.addEventListener("input", () => {
+      state.gains[i] = Number(input.value);
+      out.textContent = state.gains[i].toFixed(2);
+      schedule();
+    });
+    label.append(input, out);
+    box.append(label);
+  }
+}
+
+function download(blob, name) {
+  const a = document.createElement("a");
+  a.href = URL.createObjectURL(blob);
+  a.download = name;
+  a.click();
+  setTimeout(() => URL.revokeObjectURL(a.href), 10000);
+}
+
+function baseName() {
+  return state.photo ? state.photo.name.replace(/\.[^.]*$/, "") : "texture";
+}
+
+// ---- events -------------------------------------------------------------------------------------
+
+const drop = $("drop");
+drop.addEventListener("click", () => $("photo-input").click());
+$("photo-input").addEventListener("change", (e) => e.target.files[0] && loadPhoto(e.target.files[0]));
+drop.addEventListener("dragover", (e) => {
+  e.preventDefault();
+  drop.classList.add("over");
+});
+drop.addEventListener("dragleave", () => drop.classList.remove("over"));
+drop.addEventListener("drop", (e) => {
+  e.preventDefault();
+  drop.classList.remove("over");
+  if (e.dataTransfer.files[0]) loadPhoto(e.dataTransfer.files[0]);
+});
+$("second-input").addEventListener("change", (e) => e.target.files[0] && loadSecond(e.target.files[0]));
+
+for (const r of document.querySelectorAll('input[name="mode"]'))
+  r.addEventListener("change", () => {
+    state.mode = r.value;
+    if (state.mode === "sphere") requestAnimationFrame(spin);
+    redraw();
+  });
+
+function redraw() {
+  try {
+    draw();
+  } catch (e) {
+    setStatus("error", e.message);
+  }
+}
+
+function setScale(scale, about) {
+  scale = Math.min(16, Math.max(2 ** -12, scale));
+  const m = about || [canvas.width / 2, canvas.height / 2];
+  state.origin = [state.origin[0] + m[0] / state.scale - m[0] / scale, state.origin[1] + m[1] / state.scale - m[1] / scale];
+  state.scale = scale;
+  $("zoom").value = Math.log2(scale);
+  $("zoom-out").textContent = fmt(scale);
+  // Draw at once (the shader fades bands by the new footprint), then fetch the histogram curves
+  // filtered for it.
+  redraw();
+  schedule(120);
+}
+
+canvas.addEventListener("wheel", (e) => {
+  e.preventDefault();
+  const r = canvas.getBoundingClientRect();
+  setScale(state.scale * Math.exp(-e.deltaY * 0.0015), [e.clientX - r.left, e.clientY - r.top]);
+}, { passive: false });
+
+let dragFrom = null;
+canvas.addEventListener("pointerdown", (e) => {
+  dragFrom = [e.clientX, e.clientY];
+  canvas.setPointerCapture(e.pointerId);
+});
+canvas.addEventListener("pointermove", (e) => {
+  if (!dragFrom) return;
+  state.origin[0] -= (e.clientX - dragFrom[0]) / state.scale;
+  state.origin[1] -= (e.clientY - dragFrom[1]) / state.scale;
+  dragFrom = [e.clientX, e.clientY];
+  redraw();
+});
+canvas.addEventListener("pointerup", () => (dragFrom = null));
+
+$("spin").addEventListener("change", () => requestAnimationFrame(spin));
+$("zoom").addEventListener("input", (e) => setScale(2 ** Number(e.target.value)));
+$("z").addEventListener("input", (e) => {
+  state.z = Number(e.target.value);
+  $("z-out").textContent = e.target.value;
+  redraw();
+});
+$("contrast").addEventListener("input", (e) => {
+  state.contrast = Number(e.target.value);
+  $("contrast-out").textContent = state.contrast.toFixed(2);
+  schedule();
+});
+$("morph").addEventListener("input", (e) => {
+  state.t = Number(e.target.value);
+  $("morph-out").textContent = state.t.toFixed(2);
+  schedule();
+});
+$("reset").addEventListener("click", () => {
+  state.origin = [0, 0];
+  setScale(1);
+  state.origin = [0, 0];
+  redraw();
+});
+$("reset-edits").addEventListener("click", () => {
+  state.gains = state.gains.map(() => 1);
+  for (const s of document.querySelectorAll("#band-sliders input")) {
+    s.value = 1;
+    s.nextSibling.textContent = "1.00";
+  }
+  state.contrast = 1;
+  $("contrast").value = 1;
+  $("contrast-out").textContent = "1.00";
+  schedule();
+});
+
+$("compare").addEventListener("click", async () => {
+  if (!state.photo || !state.view) return setStatus("error", "analyse a photo first");
+  try {
+    const blob = await new Promise((r) => canvas.toBlob(r, "image/png"));
+    const form = new FormData();
+    form.append("photo", state.photo, state.photo.name);
+    form.append("candidate", blob, "view.png");
+    const r = await (await api("/api/compare", { method: "POST", body: form })).json();
+    const rows = [
+      ["band error (dB)", r.band_error_db.map((e) => (e >= 0 ? "+" : "") + e.toFixed(2)).join(" ")],
+      ["mean |band error|", r.mean_band_error_db.toFixed(2) + " dB"],
+      ["histogram W1 R G B", r.wasserstein.map((w) => w.toFixed(2)).join(" ") + " (0–255)"],
+      ["covariance error", r.covariance_error.toFixed(4)],
+      ["periodicity", r.periodicity_photo.toFixed(3) + " photo / " + r.periodicity_candidate.toFixed(3) + " view"],
+    ];
+    const table = $("stats");
+    table.textContent = "";
+    for (const [k, v] of rows) table.insertRow().append(Object.assign(document.createElement("td"), { textContent: k }), Object.assign(document.createElement("td"), { textContent: v }));
+    setStatus("ready", "compared the view with " + state.photo.name);
+  } catch (e) {
+    setStatus("error", e.message);
+  }
+});
+
+$("dl-model").addEventListener("click", () => {
+  if (state.view) download(new Blob([state.view.model], { type: "application/json" }), baseName() + ".pistex.json");
+});
+$("dl-png").addEventListener("click", async () => {
+  if (!state.view) return;
+  try {
+    setStatus("busy", "rendering the PNG…");
+    const w = Number($("png-w").value), h = Number($("png-h").value);
+    const z = state.mode === "2d" ? "" : ',"z":' + state.z;
+    const body = '{"texture":' + textureJson() + ',"width":' + w + ',"height":' + h + ',"scale":' + state.scale +
+      ',"origin":[' + state.origin.join(",") + "]" + z + "}";
+    download(await (await postJson("/api/render", body)).blob(), `${baseName()}-${w}x${h}.png`);
+    setStatus("ready", `rendered ${w}×${h}`);
+  } catch (e) {
+    setStatus("error", e.message);
+  }
+});
+$("dl-shader").addEventListener("click", async () => {
+  if (!state.view) return;
+  try {
+    const lang = $("lang").value;
+    const entry = state.mode === "2d" ? "fragment" : "solid";
+    const body = '{"texture":' + textureJson() + ',"lang":"' + lang + '","entry":"' + entry + '"}';
+    const ext = { "glsl-es": "frag", glsl: "frag", wgsl: "wgsl", hlsl: "hlsl", msl: "metal" }[lang];
+    download(await (await postJson("/api/shader", body)).blob(), `${baseName()}.${ext}`);
+  } catch (e) {
+    setStatus("error", e.message);
+  }
+});
+$("dl-tiles").addEventListener("click", async () => {
+  const v = state.view;
+  if (!v) return;
+  for (const [size, dims] of [[v.tile_size, 2], [v.tile_size_3d, 3]]) {
+    const r = await api(`/api/tile?seed=${v.seed}&size=${size}&dims=${dims}`);
+    download(await r.blob(), `${baseName()}.tile${dims}d.f32`);
+  }
+});
+
+// ---- for tests and scripts ----------------------------------------------------------------------
+
+window.pistex = {
+  // True when no request is pending and the last one drew.
+  idle: () => !state.timer && state.inflight === 0 && $("status").dataset.state === "ready",
+  drawn: () => state.drawn,
+  status: () => $("status").textContent,
+  view: () => ({ origin: state.origin.slice(), scale: state.scale, z: state.z, mode: state.mode, width: canvas.width, height: canvas.height }),
+  model: () => state.view && state.view.model,
+  // The canvas as RGB bytes, top row first, base64.
+  pixels: () => {
+    const w = canvas.width, h = canvas.height, rgba = new Uint8Array(w * h * 4);
+    gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, rgba);
+    let s = "";
+    for (let y = h - 1; y >= 0; y--)
+      for (let x = 0; x < w; x++) {
+        const k = 4 * (y * w + x);
+        s += String.fromCharCode(rgba[k], rgba[k + 1], rgba[k + 2]);
+      }
+    return btoa(s);
+  },
+  setView: (origin, scale, z) => {
+    state.origin = origin.slice();
+    state.z = z || 0;
+    setScale(scale, [0, 0]);
+    state.origin = origin.slice();
+    redraw();
+  },
+  setMode: (mode) => {
+    document.querySelector(`input[name="mode"][value="${mode}"]`).click();
+  },
+};
+
+if (!gl) setStatus("error", "this browser has no WebGL2; the editor needs it");
