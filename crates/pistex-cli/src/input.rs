@@ -27,7 +27,9 @@ pub(crate) fn read_photo_bytes(bytes: &[u8], name: &str) -> Result<Example> {
     decode(reader).with_context(context)
 }
 
-fn decode<R: std::io::BufRead + std::io::Seek>(mut reader: image::ImageReader<R>) -> Result<Example> {
+fn decode<R: std::io::BufRead + std::io::Seek>(
+    mut reader: image::ImageReader<R>,
+) -> Result<Example> {
     let mut limits = image::Limits::default();
     limits.max_image_width = Some(32768);
     limits.max_image_height = Some(32768);

@@ -1,5 +1,5 @@
 //! `pistex serve`: the API through real HTTP requests, and the page in a real browser (Debian's
-//! chromium, headless with SwiftShader WebGL2, driven through chromedriver).
+//! chromium, headless with `SwiftShader` WebGL2, driven through `chromedriver`).
 //!
 //! The browser test skips when chromium or chromedriver is missing, unless `PISTEX_REQUIRE_BROWSER`
 //! is set (CI sets it). `PISTEX_SCREENSHOT=PATH` saves the page's screenshot there as well
@@ -68,7 +68,11 @@ impl Server {
     fn assert_wrote_nothing(&self) {
         for dir in [self.cwd.path(), self.tmp.path()] {
             let left: Vec<_> = std::fs::read_dir(dir).expect("dir").collect();
-            assert!(left.is_empty(), "server wrote {left:?} into {}", dir.display());
+            assert!(
+                left.is_empty(),
+                "server wrote {left:?} into {}",
+                dir.display()
+            );
         }
     }
 }
@@ -149,7 +153,62 @@ fn api_analyzes_and_refuses_bad_uploads_with_the_cli_message() {
     let cli = Texture::from_json(&std::fs::read_to_string(&cli_model).expect("model"))
         .expect("cli model");
     let api = Texture::from_json(std::str::from_utf8(&raw).expect("utf-8")).expect("api model");
-    assert_eq!(cli.model(), api.model(), "the API must analyse as the CLI does");
+    assert_eq!(
+        cli.model(),
+        api.model(),
+        "the API must analyse as the CLI does"
+    );
+
+    // Render and shader downloads are what `pistex render` and `pistex shader` write.
+    let model_text = String::from_utf8_lossy(&raw).into_owned();
+    let (status, png) = post(
+        &agent,
+        &format!("{}/api/render", server.url),
+        &[],
+        format!(
+            r#"{{"texture":{{"model":{model_text}}},"width":96,"height":64,"scale":0.3,"origin":[5,-7]}}"#
+        )
+        .as_bytes(),
+    );
+    assert_eq!(status, 200, "{}", String::from_utf8_lossy(&png));
+    let cli_png = dir.path().join("r.png");
+    let out = Command::new(env!("CARGO_BIN_EXE_pistex"))
+        .arg("render")
+        .arg(&cli_model)
+        .args([
+            "--size", "96x64", "--scale", "0.3", "--origin", "5,-7", "-o",
+        ])
+        .arg(&cli_png)
+        .output()
+        .expect("cli");
+    assert!(out.status.success(), "cli render");
+    let api_img = image::load_from_memory(&png).expect("PNG").to_rgb8();
+    let cli_img = image::open(&cli_png).expect("PNG").to_rgb8();
+    assert_eq!(api_img.dimensions(), (96, 64));
+    assert!(
+        api_img == cli_img,
+        "/api/render must render as `pistex render`"
+    );
+    let (status, glsl) = post(
+        &agent,
+        &format!("{}/api/shader", server.url),
+        &[],
+        format!(r#"{{"texture":{{"model":{model_text}}},"lang":"glsl-es"}}"#).as_bytes(),
+    );
+    assert_eq!(status, 200, "{}", String::from_utf8_lossy(&glsl));
+    let cli_glsl = dir.path().join("s.frag");
+    let out = Command::new(env!("CARGO_BIN_EXE_pistex"))
+        .arg("shader")
+        .arg(&cli_model)
+        .args(["--lang", "glsl-es", "-o"])
+        .arg(&cli_glsl)
+        .output()
+        .expect("cli");
+    assert!(out.status.success(), "cli shader");
+    assert!(
+        glsl == std::fs::read(&cli_glsl).expect("shader"),
+        "/api/shader must export as `pistex shader`"
+    );
 
     // A truncated PNG: 400 with the message the CLI prints for the same file.
     let broken = dir.path().join("broken.png");
@@ -161,23 +220,40 @@ fn api_analyzes_and_refuses_bad_uploads_with_the_cli_message() {
         .arg(dir.path().join("x.json"))
         .output()
         .expect("cli");
-    let cli_line = String::from_utf8_lossy(&out.stderr).lines().next().unwrap_or_default().to_owned();
+    let cli_line = String::from_utf8_lossy(&out.stderr)
+        .lines()
+        .next()
+        .unwrap_or_default()
+        .to_owned();
     let cli_message = cli_line
         .strip_prefix("pistex: ")
         .expect("cli error line")
         .replace(&broken.display().to_string(), "broken.png");
-    let (status, body) = post(&agent, &url, &[("x-filename", "broken.png")], &photo[..photo.len() / 3]);
+    let (status, body) = post(
+        &agent,
+        &url,
+        &[("x-filename", "broken.png")],
+        &photo[..photo.len() / 3],
+    );
     assert_eq!(status, 400);
     assert_eq!(error_of(&body), cli_message);
 
     // Not an image, too small an image, an empty upload, a multipart without the field.
     for (name, data, needle) in [
-        ("notes.png", b"hello, this is not a picture".to_vec(), "failed to read photo notes.png"),
+        (
+            "notes.png",
+            b"hello, this is not a picture".to_vec(),
+            "failed to read photo notes.png",
+        ),
         ("empty.png", Vec::new(), "failed to read photo empty.png"),
     ] {
         let (status, body) = post(&agent, &url, &[("x-filename", name)], &data);
         assert_eq!(status, 400, "{name}");
-        assert!(error_of(&body).contains(needle), "{name}: {}", error_of(&body));
+        assert!(
+            error_of(&body).contains(needle),
+            "{name}: {}",
+            error_of(&body)
+        );
     }
     let tiny = {
         let mut png = Vec::new();
@@ -195,12 +271,14 @@ fn api_analyzes_and_refuses_bad_uploads_with_the_cli_message() {
     assert!(error_of(&body).contains("photo"), "{}", error_of(&body));
 
     // Over the limit, raw and multipart: 413 and a message that names the limit.
+    // (As curl and browsers do, announce the body: the server answers before it reads it.)
     let big = vec![7u8; 5 << 20];
-    let (status, body) = post(&agent, &url, &[("x-filename", "big.png")], &big);
+    let expect = ("expect", "100-continue");
+    let (status, body) = post(&agent, &url, &[("x-filename", "big.png"), expect], &big);
     assert_eq!(status, 413);
     assert!(error_of(&body).contains("4 MiB"), "{}", error_of(&body));
     let (ct, body) = multipart("photo", "big.png", &big);
-    let (status, body) = post(&agent, &url, &[("content-type", &ct)], &body);
+    let (status, body) = post(&agent, &url, &[("content-type", &ct), expect], &body);
     assert_eq!(status, 413);
     assert!(error_of(&body).contains("4 MiB"), "{}", error_of(&body));
 
@@ -208,7 +286,10 @@ fn api_analyzes_and_refuses_bad_uploads_with_the_cli_message() {
     for body in [
         "{".to_owned(),
         r#"{"texture":{"model":{"format":1}}}"#.to_owned(),
-        format!(r#"{{"texture":{{"model":{}}},"scale":-1}}"#, String::from_utf8_lossy(&raw)),
+        format!(
+            r#"{{"texture":{{"model":{}}},"scale":-1}}"#,
+            String::from_utf8_lossy(&raw)
+        ),
     ] {
         let (status, answer) = post(
             &agent,
@@ -238,6 +319,7 @@ fn fifty_concurrent_analyses_complete() {
     let server = Server::start(&[]);
     let photo = std::fs::read(testdata("gravel_skimage.png")).expect("photo");
     let url = format!("{}/api/analyze", server.url);
+    let start = Instant::now();
     let answers: Vec<(u16, Vec<u8>)> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..50)
             .map(|_| {
@@ -245,11 +327,21 @@ fn fifty_concurrent_analyses_complete() {
                 s.spawn(move || post(&agent(), url, &[("x-filename", "gravel.png")], photo))
             })
             .collect();
-        handles.into_iter().map(|h| h.join().expect("thread")).collect()
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("thread"))
+            .collect()
     });
+    eprintln!(
+        "50 concurrent analyses of a 512² photo: {:.1} s",
+        start.elapsed().as_secs_f64()
+    );
     for (status, body) in &answers {
         assert_eq!(*status, 200, "{}", String::from_utf8_lossy(body));
-        assert_eq!(body, &answers[0].1, "every analysis of one photo is the same");
+        assert_eq!(
+            body, &answers[0].1,
+            "every analysis of one photo is the same"
+        );
     }
     server.assert_wrote_nothing();
 }
@@ -293,7 +385,10 @@ fn browser() -> Option<(Driver, String)> {
             let d = Driver { child, port };
             let start = Instant::now();
             while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
-                assert!(start.elapsed() < Duration::from_secs(30), "chromedriver did not start");
+                assert!(
+                    start.elapsed() < Duration::from_secs(30),
+                    "chromedriver did not start"
+                );
                 std::thread::sleep(Duration::from_millis(50));
             }
             Some((d, chromium))
@@ -303,7 +398,9 @@ fn browser() -> Option<(Driver, String)> {
                 !required,
                 "chromium ({chromium}) and chromedriver ({driver}) are required here"
             );
-            eprintln!("skipped: chromium or chromedriver missing (apt-get install chromium chromium-driver)");
+            eprintln!(
+                "skipped: chromium or chromedriver missing (apt-get install chromium chromium-driver)"
+            );
             None
         }
     }
@@ -352,7 +449,10 @@ async fn cpu_render(c: &Client, view: &serde_json::Value) -> Vec<u8> {
     let t = Texture::from_json(model.as_str().expect("model text")).expect("model");
     let f = |k: &str| view[k].as_f64().expect("number");
     let mut frame = Frame::new(f("width") as u32, f("height") as u32)
-        .with_origin([view["origin"][0].as_f64().expect("x"), view["origin"][1].as_f64().expect("y")])
+        .with_origin([
+            view["origin"][0].as_f64().expect("x"),
+            view["origin"][1].as_f64().expect("y"),
+        ])
         .with_scale(f("scale"));
     if view["mode"] == "slice" {
         frame = frame.with_z(Some(f("z")));
@@ -367,7 +467,11 @@ async fn cpu_render(c: &Client, view: &serde_json::Value) -> Vec<u8> {
 
 fn mean_abs(a: &[u8], b: &[u8]) -> f64 {
     assert_eq!(a.len(), b.len(), "sizes differ");
-    a.iter().zip(b).map(|(&x, &y)| f64::from(x.abs_diff(y))).sum::<f64>() / a.len() as f64
+    a.iter()
+        .zip(b)
+        .map(|(&x, &y)| f64::from(x.abs_diff(y)))
+        .sum::<f64>()
+        / a.len() as f64
 }
 
 fn energies(rgb: &[u8], view: &serde_json::Value) -> Vec<f64> {
@@ -402,7 +506,7 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
                     "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist",
                     "--disable-background-networking", "--disable-component-update",
                     "--disable-sync", "--disable-quic", "--no-first-run", "--disable-default-apps",
-                    "--disable-dev-shm-usage", "--window-size=1500,1000",
+                    "--disable-dev-shm-usage", "--window-size=1500,1150",
                     format!("--user-data-dir={}", profile.path().display()),
                 ],
             }),
@@ -429,7 +533,7 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
         let mut report = Vec::new();
         for (setup, what) in [
             ("window.pistex.setView([37.5, -120.25], 1, 0);", "2D, scale 1"),
-            ("window.pistex.setView([-900, 400], 0.125, 0);", "2D, scale 1/8"),
+            ("window.pistex.setView([-900, 400], 1 / 6, 0);", "2D, scale 1/6"),
             (
                 "window.pistex.setMode('slice'); window.pistex.setView([12, 34], 1, 21);",
                 "solid slice z = 21",
@@ -441,7 +545,11 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
             let cpu = cpu_render(&c, &view).await;
             let d = mean_abs(&gpu, &cpu);
             let max = gpu.iter().zip(&cpu).map(|(a, b)| a.abs_diff(*b)).max().unwrap_or(0);
-            eprintln!("browser vs CPU, {what}: mean |diff| {:.5}/255, max {max}/255", d);
+            let differ = gpu.iter().zip(&cpu).filter(|(a, b)| a != b).count();
+            eprintln!(
+                "browser vs CPU, {what}: mean |diff| {d:.6}/255, max {max}/255, {differ} of {} values differ",
+                gpu.len()
+            );
             report.push((what, d));
             assert!(d <= 2.0, "{what}: browser differs from the CPU by {d:.3}/255 on average");
         }
@@ -470,7 +578,41 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
             }
         }
 
-        // 3. Compare and the sphere draw without errors; then the screenshot.
+        // 3. Morph half way to a second model (a model file analysed by the CLI): still the CPU's
+        // render of the page's (morphed, edited) model.
+        let second = profile.path().join("sand.pistex.json");
+        let out = Command::new(env!("CARGO_BIN_EXE_pistex"))
+            .arg("analyze")
+            .arg(testdata("sand_etr.png"))
+            .arg("-o")
+            .arg(&second)
+            .output()
+            .expect("cli");
+        assert!(out.status.success(), "analyze sand");
+        c.find(fantoccini::Locator::Id("second-input"))
+            .await
+            .expect("second input")
+            .send_keys(&second.canonicalize().expect("path").display().to_string())
+            .await
+            .expect("upload the second model");
+        drawn = settle(&c, drawn).await;
+        js(
+            &c,
+            "const m = document.getElementById('morph'); m.value = '0.5'; m.dispatchEvent(new Event('input'));",
+        )
+        .await;
+        settle(&c, drawn).await;
+        let (gpu, view) = canvas(&c).await;
+        let model = js(&c, "return window.pistex.model();").await;
+        assert!(
+            model.as_str().is_some_and(|m| m.contains("sigma")),
+            "the morphed, edited model pins σ"
+        );
+        let d = mean_abs(&gpu, &cpu_render(&c, &view).await);
+        eprintln!("browser vs CPU, morph t = 0.5 with band 2 at 0.3: mean |diff| {d:.6}/255");
+        assert!(d <= 2.0, "morph: browser differs from the CPU by {d:.3}/255");
+
+        // 4. Compare and the sphere draw without errors; then the screenshot.
         c.find(fantoccini::Locator::Id("compare"))
             .await
             .expect("compare button")

@@ -97,6 +97,9 @@ fn per_pixel_fading_with_filtered_curves_matches_filtered() {
             }
         }
         // Float rounding only; without the smoothed curves the difference is 3e-3 at footprint 1.5.
-        assert!(worst < 1e-5, "footprint {footprint}: max difference {worst}");
+        assert!(
+            worst < 1e-5,
+            "footprint {footprint}: max difference {worst}"
+        );
     }
 }

@@ -30,7 +30,12 @@ const LANGS: [Lang; 6] = [
 fn every_export_is_valid() {
     let t = rock();
     for binding in [Binding::Baked, Binding::Bound] {
-        for entry in [Entry::Fragment, Entry::Solid, Entry::Compute, Entry::Function] {
+        for entry in [
+            Entry::Fragment,
+            Entry::Solid,
+            Entry::Compute,
+            Entry::Function,
+        ] {
             validate(&wgsl(&t, binding, entry)).expect("WGSL module validates");
             for lang in LANGS {
                 let impossible = matches!(
@@ -83,7 +88,9 @@ fn exports_pass_external_validators() {
         (Lang::Glsl, Entry::Solid, "frag"),
     ] {
         for binding in [Binding::Baked, Binding::Bound] {
-            let path = dir.path().join(format!("{lang:?}-{entry:?}-{binding:?}.{ext}"));
+            let path = dir
+                .path()
+                .join(format!("{lang:?}-{entry:?}-{binding:?}.{ext}"));
             std::fs::write(&path, export(&t, lang, entry, binding).expect("export"))
                 .expect("write");
             let out = std::process::Command::new("glslangValidator")

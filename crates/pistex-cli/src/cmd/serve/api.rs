@@ -101,11 +101,7 @@ fn clean_name(name: Option<&str>, fallback: &str) -> String {
     let base = name
         .and_then(|n| n.rsplit(['/', '\\']).next())
         .unwrap_or_default();
-    let s: String = base
-        .chars()
-        .filter(|c| !c.is_control())
-        .take(80)
-        .collect();
+    let s: String = base.chars().filter(|c| !c.is_control()).take(80).collect();
     if s.trim().is_empty() {
         fallback.to_owned()
     } else {
@@ -121,6 +117,21 @@ async fn files(
     default: &str,
 ) -> ApiResult<Vec<(String, String, Bytes)>> {
     let limit = shared.max_upload;
+    // Refuse an announced oversized body before reading any of it (a client that sent
+    // `Expect: 100-continue` then sends nothing); a body without a length is cut off at the limit.
+    let announced = req
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok());
+    if announced.is_some_and(|n| n > limit as u64) {
+        return Err(ApiError::body(
+            StatusCode::PAYLOAD_TOO_LARGE,
+            "the upload",
+            "",
+            limit,
+        ));
+    }
     let is_multipart = req
         .headers()
         .get(header::CONTENT_TYPE)
@@ -172,7 +183,10 @@ fn field(files: &mut Vec<(String, String, Bytes)>, key: &str) -> ApiResult<(Stri
 }
 
 /// `POST /api/analyze`: a photo (raw body or the multipart field `photo`) → its model JSON.
-pub(crate) async fn analyze(State(shared): State<Arc<Shared>>, req: Request) -> ApiResult<Response> {
+pub(crate) async fn analyze(
+    State(shared): State<Arc<Shared>>,
+    req: Request,
+) -> ApiResult<Response> {
     let mut up = files(&shared, req, "photo").await?;
     let (name, bytes) = field(&mut up, "photo")?;
     let json = work(&shared, move || {
@@ -365,7 +379,9 @@ pub(crate) async fn shader(State(shared): State<Arc<Shared>>, req: Request) -> A
             "hlsl" => Lang::Hlsl,
             "msl" => Lang::Msl,
             "spv" => Lang::Spv,
-            other => bail!("unknown shader language `{other}`; use wgsl, glsl, glsl-es, hlsl, msl or spv"),
+            other => bail!(
+                "unknown shader language `{other}`; use wgsl, glsl, glsl-es, hlsl, msl or spv"
+            ),
         };
         let entry = match r.entry.as_str() {
             "fragment" => Entry::Fragment,
@@ -374,7 +390,11 @@ pub(crate) async fn shader(State(shared): State<Arc<Shared>>, req: Request) -> A
             "function" => Entry::Function,
             other => bail!("unknown entry `{other}`; use fragment, solid, compute or function"),
         };
-        let binding = if r.bind { Binding::Bound } else { Binding::Baked };
+        let binding = if r.bind {
+            Binding::Bound
+        } else {
+            Binding::Baked
+        };
         let t = r.texture.texture()?;
         Ok((export(&t, lang, entry, binding)?, lang == Lang::Spv))
     })

@@ -99,7 +99,7 @@ smooth out vec3 _vs2fs_location0;
 smooth out float _vs2fs_location1;
 void main() {
   vec3 q = u_rotation * a_position;
-  _vs2fs_location0 = a_position * (256.0 / u_scale) + vec3(u_origin, u_z);
+  _vs2fs_location0 = a_position * (235.0 / u_scale) + vec3(u_origin, u_z);
   float light = max(dot(q, normalize(vec3(-0.45, 0.55, 0.7))), 0.0);
   _vs2fs_location1 = 0.2 + 0.8 * light;
   gl_Position = vec4(q.x * 0.92, q.y * 0.92, -q.z * 0.5, 1.0);
