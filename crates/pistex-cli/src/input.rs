@@ -8,35 +8,15 @@ use pistex::{Example, Texture};
 /// Largest model file read, in bytes: real models are a few kilobytes.
 const MAX_MODEL_BYTES: u64 = 16 << 20;
 
-/// Decodes a photo with bounded memory: at most 32768 px a side and 2 GiB of allocations.
+/// Decodes a photo with bounded memory (`Example::open`: at most 32768 px a side and 2 GiB of
+/// decoder allocations).
 pub(crate) fn read_photo(path: &Path) -> Result<Example> {
-    let context = || format!("failed to read photo {}", path.display());
-    let reader = image::ImageReader::open(path)
-        .with_context(context)?
-        .with_guessed_format()
-        .with_context(context)?;
-    decode(reader).with_context(context)
+    Example::open(path).with_context(|| format!("failed to read photo {}", path.display()))
 }
 
 /// [`read_photo`] of an uploaded file's bytes; `name` is the file name the errors give.
 pub(crate) fn read_photo_bytes(bytes: &[u8], name: &str) -> Result<Example> {
-    let context = || format!("failed to read photo {name}");
-    let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
-        .with_guessed_format()
-        .with_context(context)?;
-    decode(reader).with_context(context)
-}
-
-fn decode<R: std::io::BufRead + std::io::Seek>(
-    mut reader: image::ImageReader<R>,
-) -> Result<Example> {
-    let mut limits = image::Limits::default();
-    limits.max_image_width = Some(32768);
-    limits.max_image_height = Some(32768);
-    limits.max_alloc = Some(2 << 30);
-    reader.limits(limits);
-    let image = reader.decode()?;
-    Ok(Example::from_image(&image)?)
+    Example::decode(bytes).with_context(|| format!("failed to read photo {name}"))
 }
 
 /// Reads and validates a model file.

@@ -19,6 +19,36 @@ pub(crate) enum Depth {
     Sixteen,
 }
 
+/// Temporary output files are `.pistex-PID-RANDOM.tmp`.
+const TMP_PREFIX: &str = ".pistex-";
+
+/// Removes the temporary files that killed pistex processes left in `dir` (a `kill -9` or a power
+/// cut mid-render cannot clean up): those whose process no longer exists. Linux only (`/proc`);
+/// best effort, errors ignored.
+fn remove_stale_temporaries(dir: &Path) {
+    if !Path::new("/proc/self").exists() {
+        return;
+    }
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(pid) = name
+            .to_str()
+            .filter(|n| n.ends_with(".tmp"))
+            .and_then(|n| n.strip_prefix(TMP_PREFIX))
+            .and_then(|rest| rest.split('-').next())
+            .and_then(|pid| pid.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+}
+
 /// Writes `path` atomically: `fill` writes into a temporary file in the same directory, which is
 /// renamed over `path` when `fill` succeeds and removed when it fails.
 pub(crate) fn write_atomic(path: &Path, fill: impl FnOnce(&mut File) -> Result<()>) -> Result<()> {
@@ -33,8 +63,9 @@ pub(crate) fn write_atomic(path: &Path, fill: impl FnOnce(&mut File) -> Result<(
             dir.display()
         );
     }
+    remove_stale_temporaries(dir);
     let mut tmp = tempfile::Builder::new()
-        .prefix(".pistex-")
+        .prefix(&format!("{TMP_PREFIX}{}-", std::process::id()))
         .suffix(".tmp")
         .tempfile_in(dir)
         .with_context(|| format!("cannot write {}", path.display()))?;
@@ -152,7 +183,12 @@ pub(crate) fn write_render(
             Ok(())
         }
         Kind::Png => write_atomic(path, |file| {
-            write_png(texture, frame, BufWriter::new(file), depth, bar)
+            // Flush explicitly: a BufWriter dropped with data left ignores the write error (a full
+            // disk), and the truncated file would be renamed into place.
+            let mut out = BufWriter::new(file);
+            write_png(texture, frame, &mut out, depth, bar)?;
+            out.flush()?;
+            Ok(())
         }),
         Kind::Exr => write_atomic(path, |file| write_exr(texture, frame, file, bar)),
     }
@@ -189,11 +225,13 @@ fn write_exr(texture: &Rows<'_>, frame: &Frame, file: &mut File, bar: &Bar) -> R
         (p[0], p[1], p[2])
     };
     let image = Image::from_channels((w, frame.height as usize), SpecificChannels::rgb(pixel));
+    let mut out = BufWriter::new(file);
     image
         .write()
         .non_parallel()
-        .to_buffered(BufWriter::new(file))
+        .to_buffered(&mut out)
         .context("OpenEXR encoding failed")?;
+    out.flush()?;
     match failed
         .into_inner()
         .unwrap_or_else(std::sync::PoisonError::into_inner)

@@ -69,8 +69,75 @@ impl Example {
     }
 }
 
+/// Largest photo side [`Example::decode`] and [`Example::open`] accept, in pixels.
+pub const MAX_PHOTO_SIDE: u32 = 32768;
+
+/// Most memory the image decoder of [`Example::decode`] and [`Example::open`] may allocate, in
+/// bytes.
+pub const MAX_PHOTO_ALLOC: u64 = 2 << 30;
+
 #[cfg(feature = "image")]
 impl Example {
+    /// Decodes the bytes of an image file (any format the `image` crate reads, recognised from the
+    /// content) with bounded memory: a side above [`MAX_PHOTO_SIDE`] or decoder allocations above
+    /// [`MAX_PHOTO_ALLOC`] are refused before pixels are decoded, so a small file that claims a
+    /// huge size (a decompression bomb) costs nothing.
+    ///
+    /// # Errors
+    /// [`Error::Image`] if the bytes are not a decodable image within the limits, then as
+    /// [`Self::from_image`].
+    ///
+    /// [`Error::Image`]: crate::Error::Image
+    pub fn decode(bytes: &[u8]) -> Result<Self> {
+        Self::decode_as(bytes, None)
+    }
+
+    /// [`Self::decode`] of an image file (format from the content, else the extension).
+    ///
+    /// # Errors
+    /// [`Error::Io`] if the file cannot be read, then as [`Self::decode`].
+    ///
+    /// [`Error::Io`]: crate::Error::Io
+    pub fn open(path: impl AsRef<std::path::Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let bytes = std::fs::read(path)?;
+        Self::decode_as(&bytes, image::ImageFormat::from_path(path).ok())
+    }
+
+    fn decode_as(bytes: &[u8], fallback: Option<image::ImageFormat>) -> Result<Self> {
+        use image::ImageFormat;
+        if bytes.is_empty() {
+            return Err(crate::Error::Io(std::io::Error::new(
+                std::io::ErrorKind::UnexpectedEof,
+                "the file is empty",
+            )));
+        }
+        let mut reader =
+            image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format()?;
+        if reader.format().is_none()
+            && let Some(f) = fallback
+        {
+            reader.set_format(f);
+        }
+        // The JPEG decoder fills a truncated image with grey instead of failing; a photo cut off
+        // half way must not be analysed as if it were whole.
+        if reader.format() == Some(ImageFormat::Jpeg) && !jpeg_is_complete(bytes) {
+            return Err(
+                image::ImageError::Decoding(image::error::DecodingError::new(
+                    image::error::ImageFormatHint::Exact(ImageFormat::Jpeg),
+                    "the file ends before the image does (truncated JPEG: no end-of-image marker)",
+                ))
+                .into(),
+            );
+        }
+        let mut limits = image::Limits::default();
+        limits.max_image_width = Some(MAX_PHOTO_SIDE);
+        limits.max_image_height = Some(MAX_PHOTO_SIDE);
+        limits.max_alloc = Some(MAX_PHOTO_ALLOC);
+        reader.limits(limits);
+        Self::from_image(&reader.decode()?)
+    }
+
     /// An example from any decoded image: grey, grey + alpha, RGB or RGBA, 8-bit, 16-bit or float.
     /// Alpha is ignored.
     ///
@@ -81,4 +148,12 @@ impl Example {
         let (w, h) = rgb.dimensions();
         Self::from_rgb(w, h, rgb.pixels().map(|p| p.0).collect())
     }
+}
+
+/// Whether a JPEG's last scan is followed by its end-of-image marker `FF D9` (entropy-coded data
+/// cannot contain one: its `FF` bytes are stuffed).
+#[cfg(feature = "image")]
+fn jpeg_is_complete(bytes: &[u8]) -> bool {
+    let last_scan = bytes.windows(2).rposition(|w| w == [0xFF, 0xDA]);
+    last_scan.is_some_and(|s| bytes[s..].windows(2).any(|w| w == [0xFF, 0xD9]))
 }

@@ -65,7 +65,7 @@ pub use analysis::{MIN_EXAMPLE_SIZE, analyze, analyze_with, analyze_with_progres
 pub use color::ColorBasis;
 pub use edit::{Edit, morph};
 pub use error::{Error, Result};
-pub use example::Example;
+pub use example::{Example, MAX_PHOTO_ALLOC, MAX_PHOTO_SIDE};
 pub use histogram::{
     Ranked, TransferCurve, Z_MAX, gaussianize, normal_cdf, normal_quantile, quantile_levels,
     quantile_samples,

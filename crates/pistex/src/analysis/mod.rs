@@ -271,11 +271,8 @@ impl Fit<'_> {
 /// Reads an image file and analyses it.
 ///
 /// # Errors
-/// [`Error::Io`] or [`Error::Image`] if the file cannot be read or decoded, then as [`analyze_with`].
+/// As [`Example::open`] (decoding with bounded memory), then as [`analyze_with`].
 #[cfg(feature = "image")]
 pub fn analyze_path(path: impl AsRef<std::path::Path>, params: &AnalysisParams) -> Result<Texture> {
-    let image = image::ImageReader::open(path)?
-        .with_guessed_format()?
-        .decode()?;
-    analyze_with(&Example::from_image(&image)?, params)
+    analyze_with(&Example::open(path)?, params)
 }
