@@ -66,6 +66,9 @@ struct ServeArgs {
     /// Largest render the API makes, in megapixels.
     #[arg(long, default_value_t = 64, value_name = "MP")]
     max_megapixels: u32,
+    /// Seconds a client may take to send a request's headers, and again its body.
+    #[arg(long, default_value_t = 30.0, value_name = "S")]
+    request_timeout: f64,
 }
 
 #[derive(Debug, Args)]
@@ -460,11 +463,19 @@ impl Cli {
                 if s.max_megapixels == 0 {
                     bail!("--max-megapixels must be at least 1");
                 }
+                if !(s.request_timeout.is_finite() && (0.1..=86400.0).contains(&s.request_timeout))
+                {
+                    bail!(
+                        "--request-timeout {} must be within 0.1..=86400 seconds",
+                        s.request_timeout
+                    );
+                }
                 cmd::Command::Serve(cmd::serve::Config {
                     addr: std::net::SocketAddr::new(s.host, s.port),
                     open: s.open,
                     max_upload: (s.max_upload_mb as usize) << 20,
                     max_render_pixels: u64::from(s.max_megapixels) * 1_000_000,
+                    request_timeout: std::time::Duration::from_secs_f64(s.request_timeout),
                 })
             }
             Command::Shader(s) => cmd::Command::Shader(cmd::shader::Config {

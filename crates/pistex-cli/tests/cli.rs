@@ -1,8 +1,7 @@
 //! Runs the real `pistex` binary: every command, and every bad input of issue 2.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use assert_cmd::Command;
 use predicates::prelude::*;
 
 mod common;

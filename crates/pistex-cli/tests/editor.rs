@@ -346,6 +346,119 @@ fn fifty_concurrent_analyses_complete() {
     server.assert_wrote_nothing();
 }
 
+/// Issue 8 §5: slow-loris clients, a slow upload, malformed multipart bodies and 200 requests at
+/// once; the server answers each correctly and stays up.
+#[test]
+fn server_survives_slow_malformed_and_many_clients() {
+    use std::io::{Read, Write};
+    let server = Server::start(&["--request-timeout", "2"]);
+    let addr = server.url.trim_start_matches("http://").to_owned();
+    let agent = agent();
+
+    // 100 slow-loris connections: headers one byte at a time, never finished.
+    let loris: Vec<std::net::TcpStream> = (0..100)
+        .map(|_| {
+            let mut s = std::net::TcpStream::connect(&addr).expect("connect");
+            s.write_all(b"POST /api/analyze HTTP/1.1\r\nHost: x\r\nX-Slow: ")
+                .expect("write");
+            s
+        })
+        .collect();
+
+    // A slow upload: complete headers, then the body one byte per 300 ms.
+    let mut slow = std::net::TcpStream::connect(&addr).expect("connect");
+    slow.write_all(b"POST /api/analyze HTTP/1.1\r\nHost: x\r\nContent-Length: 1000\r\n\r\n")
+        .expect("write");
+    let slow_thread = std::thread::spawn(move || {
+        for _ in 0..40 {
+            if slow.write_all(b"x").is_err() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(300));
+        }
+        let mut answer = String::new();
+        let _ = slow.read_to_string(&mut answer);
+        answer
+    });
+
+    // 200 requests at once while they hang on: every one answered correctly.
+    let tile_url = format!("{}/api/tile?seed=5&size=16", server.url);
+    let want: Vec<u8> = pistex::noise::Tile::shared(5, 16, 2)
+        .data()
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    let start = Instant::now();
+    let ok = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..200)
+            .map(|_| {
+                let (url, agent) = (&tile_url, &agent);
+                s.spawn(move || {
+                    let mut r = agent.get(url).call().expect("request");
+                    let status = r.status().as_u16();
+                    (status, r.body_mut().read_to_vec().expect("body"))
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("thread"))
+            .filter(|(status, body)| *status == 200 && body == &want)
+            .count()
+    });
+    eprintln!(
+        "200 concurrent requests beside 100 slow-loris connections: {ok} correct in {:.2} s",
+        start.elapsed().as_secs_f64()
+    );
+    assert_eq!(ok, 200, "every request answered correctly");
+
+    // The slow upload is cut off with 408.
+    let answer = slow_thread.join().expect("slow client");
+    assert!(
+        answer.starts_with("HTTP/1.1 408"),
+        "slow upload: {answer:.80}"
+    );
+    // The slow-loris connections are closed by the header timeout.
+    for mut s in loris {
+        s.set_read_timeout(Some(Duration::from_secs(10)))
+            .expect("timeout");
+        let mut buf = Vec::new();
+        let closed = match s.read_to_end(&mut buf) {
+            Ok(_) => true,
+            Err(e) => !matches!(
+                e.kind(),
+                std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+            ),
+        };
+        assert!(closed, "a slow-loris connection stayed open");
+    }
+
+    // Malformed multipart bodies: 400 with a message.
+    let url = format!("{}/api/analyze", server.url);
+    for (ct, body) in [
+        ("multipart/form-data; boundary=XYZ", b"garbage without any boundary".to_vec()),
+        (
+            "multipart/form-data; boundary=XYZ",
+            b"--XYZ\r\nContent-Disposition: form-data; name=\"photo\"; filename=\"a.png\"\r\n\r\n\x89PNG".to_vec(),
+        ),
+        ("multipart/form-data", b"--XYZ--\r\n".to_vec()),
+    ] {
+        let (status, answer) = post(&agent, &url, &[("content-type", ct)], &body);
+        assert_eq!(status, 400, "{ct}: {}", String::from_utf8_lossy(&answer));
+        assert!(!error_of(&answer).is_empty());
+    }
+    // Still up.
+    let mut page = agent.get(&format!("{}/", server.url)).call().expect("page");
+    assert_eq!(page.status().as_u16(), 200);
+    assert!(
+        page.body_mut()
+            .read_to_string()
+            .expect("html")
+            .contains("pistex editor")
+    );
+    server.assert_wrote_nothing();
+}
+
 // ---- the page in a browser ---------------------------------------------------------------------
 
 /// A running chromedriver on a free port; killed on drop.

@@ -60,6 +60,9 @@ pub struct Channel {
     pub sigma: Option<f64>,
 }
 
+/// Largest band gain `w_i / sigma` a model may ask for.
+const MAX_GAIN: f64 = 1e6;
+
 impl Channel {
     /// `σ_M = sqrt(σ_N² Σ w_i²)` for a tile of variance `sigma2`: the σ of [`Self::sigma`] when it is
     /// absent.
@@ -203,6 +206,18 @@ impl Model {
                 return Err(bad(
                     format!("channels[{c}].sigma"),
                     format!("= {sigma} is not a finite number > 0"),
+                ));
+            }
+            // The band gains w_i/σ must stay in range: a tiny σ would overflow them to infinity.
+            let w_max = ch.weights.iter().fold(0.0f32, |m, &w| m.max(w));
+            if let Some(sigma) = ch.sigma
+                && f64::from(w_max) / sigma > MAX_GAIN
+            {
+                return Err(bad(
+                    format!("channels[{c}].sigma"),
+                    format!(
+                        "= {sigma} is too small for weights up to {w_max}: w/sigma must be at most 1e6"
+                    ),
                 ));
             }
             match &ch.transfer {

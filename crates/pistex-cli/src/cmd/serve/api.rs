@@ -7,7 +7,7 @@ use anyhow::{Context, bail};
 use axum::Json;
 use axum::body::Bytes;
 use axum::extract::{FromRequest, Multipart, Query, Request, State};
-use axum::http::{HeaderMap, StatusCode, header};
+use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use pistex::analysis::quality::compare as quality;
 use pistex::edit::{Edit, apply};
@@ -109,9 +109,30 @@ fn clean_name(name: Option<&str>, fallback: &str) -> String {
     }
 }
 
+fn too_slow(shared: &Shared) -> ApiError {
+    ApiError::with(
+        StatusCode::REQUEST_TIMEOUT,
+        format!(
+            "the request body took longer than {} s to arrive; `pistex serve --request-timeout S` allows more",
+            shared.request_timeout.as_secs_f64()
+        ),
+    )
+}
+
+/// [`read_files`] within the request timeout.
+async fn files(
+    shared: &Shared,
+    req: Request,
+    default: &str,
+) -> ApiResult<Vec<(String, String, Bytes)>> {
+    tokio::time::timeout(shared.request_timeout, read_files(shared, req, default))
+        .await
+        .map_err(|_| too_slow(shared))?
+}
+
 /// Uploaded files by form field: a `multipart/form-data` body, or a raw body as the field
 /// `default` named by the `X-Filename` header.
-async fn files(
+async fn read_files(
     shared: &Shared,
     req: Request,
     default: &str,
@@ -248,8 +269,9 @@ impl Edited {
 /// Reads a JSON body, with the parser's message on failure.
 async fn json_body<T: serde::de::DeserializeOwned>(shared: &Shared, req: Request) -> ApiResult<T> {
     let limit = shared.max_upload;
-    let bytes = Bytes::from_request(req, &())
+    let bytes = tokio::time::timeout(shared.request_timeout, Bytes::from_request(req, &()))
         .await
+        .map_err(|_| too_slow(shared))?
         .map_err(|e| ApiError::body(e.status(), "the request", &e.body_text(), limit))?;
     serde_json::from_slice(&bytes).map_err(|e| {
         ApiError::with(
@@ -457,7 +479,6 @@ pub(crate) async fn tile(
 /// report.
 pub(crate) async fn compare(
     State(shared): State<Arc<Shared>>,
-    _headers: HeaderMap,
     req: Request,
 ) -> ApiResult<Response> {
     let mut up = files(&shared, req, "photo").await?;

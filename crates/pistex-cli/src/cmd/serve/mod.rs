@@ -8,6 +8,7 @@ mod api;
 
 use std::net::SocketAddr;
 use std::sync::Arc;
+use std::time::Duration;
 
 use anyhow::{Context, Result};
 use axum::Router;
@@ -27,6 +28,8 @@ pub(crate) struct Config {
     pub(crate) max_upload: usize,
     /// Largest render `POST /api/render` makes, in pixels.
     pub(crate) max_render_pixels: u64,
+    /// Longest a client may take to send a request's headers, and then its body.
+    pub(crate) request_timeout: Duration,
 }
 
 /// What every handler shares.
@@ -35,6 +38,8 @@ pub(crate) struct Shared {
     max_upload: usize,
     /// Largest render, in pixels.
     max_render_pixels: u64,
+    /// Longest a client may take to send a request's headers, and then its body.
+    request_timeout: Duration,
     /// One permit per core for CPU work (analysis, renders, exports): a burst of requests queues
     /// instead of multiplying memory.
     work: Semaphore,
@@ -75,10 +80,50 @@ pub(crate) fn router(shared: Arc<Shared>) -> Router {
         .with_state(shared)
 }
 
+/// Most connections served at once; further ones wait in the listen queue.
+const MAX_CONNECTIONS: usize = 512;
+
+/// Accepts connections until Ctrl-C: HTTP/1.1, headers within `timeout` (slow-loris clients are cut
+/// off), at most [`MAX_CONNECTIONS`] at a time.
+async fn serve(listener: tokio::net::TcpListener, app: Router, timeout: Duration) -> Result<()> {
+    let slots = Arc::new(Semaphore::new(MAX_CONNECTIONS));
+    let stop = tokio::signal::ctrl_c();
+    tokio::pin!(stop);
+    loop {
+        let permit = tokio::select! {
+            _ = &mut stop => return Ok(()),
+            p = Arc::clone(&slots).acquire_owned() => p.context("connection limit closed")?,
+        };
+        let (stream, _) = tokio::select! {
+            _ = &mut stop => return Ok(()),
+            a = listener.accept() => match a {
+                Ok(a) => a,
+                // Out of file descriptors or a connection reset before accept: keep serving.
+                Err(_) => {
+                    tokio::time::sleep(Duration::from_millis(50)).await;
+                    continue;
+                }
+            },
+        };
+        let service = hyper_util::service::TowerToHyperService::new(app.clone());
+        tokio::spawn(async move {
+            let _permit = permit;
+            let mut http = hyper::server::conn::http1::Builder::new();
+            http.timer(hyper_util::rt::TokioTimer::new())
+                .header_read_timeout(timeout);
+            // A client that goes away mid-request is not an error of the server.
+            let _ = http
+                .serve_connection(hyper_util::rt::TokioIo::new(stream), service)
+                .await;
+        });
+    }
+}
+
 pub(crate) fn run(c: &Config) -> Result<()> {
     let shared = Arc::new(Shared {
         max_upload: c.max_upload,
         max_render_pixels: c.max_render_pixels,
+        request_timeout: c.request_timeout,
         work: Semaphore::new(rayon::current_num_threads().max(1)),
     });
     let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -97,11 +142,7 @@ pub(crate) fn run(c: &Config) -> Result<()> {
         {
             eprintln!("pistex: cannot open a browser ({e}); open {url} yourself");
         }
-        axum::serve(listener, router(shared))
-            .with_graceful_shutdown(async {
-                let _ = tokio::signal::ctrl_c().await;
-            })
-            .await
-            .context("server failed")
+        let timeout = shared.request_timeout;
+        serve(listener, router(shared), timeout).await
     })
 }

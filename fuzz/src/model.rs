@@ -1,0 +1,5 @@
+//! AFL++ target: `pistex_fuzz::model`.
+
+fn main() {
+    afl::fuzz!(|data: &[u8]| pistex_fuzz::model(data));
+}

@@ -1,0 +1,5 @@
+//! AFL++ target: `pistex_fuzz::shader`.
+
+fn main() {
+    afl::fuzz!(|data: &[u8]| pistex_fuzz::shader(data));
+}
