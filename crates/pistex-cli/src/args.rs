@@ -244,7 +244,7 @@ enum TilingArg {
     Periodic,
 }
 
-impl From<TilingArg> for pistex::Tiling {
+impl From<TilingArg> for pistex::noise::Tiling {
     fn from(t: TilingArg) -> Self {
         match t {
             TilingArg::Blend => Self::Blend,
@@ -428,7 +428,7 @@ impl Cli {
             Command::Edit(e) => cmd::Command::Edit(cmd::edit::Config {
                 texture: e.texture,
                 output: e.output,
-                edit: pistex::Edit {
+                edit: pistex::edit::Edit {
                     band_gains: match e.band_gain {
                         Some(s) => parse_band_gains(&s)?,
                         None => Vec::new(),
@@ -556,7 +556,7 @@ impl AnalysisFlags {
             p.histogram_iterations = n;
         }
         if self.no_window {
-            p.window = pistex::analysis::Window::None;
+            p.window = pistex::Window::None;
         }
         p.validate().context("invalid analysis parameters")?;
         Ok(p)

@@ -125,16 +125,19 @@ pub(crate) enum Rows<'a> {
     /// The wgpu renderer.
     Gpu(Box<pistex::gpu::GpuRenderer>),
     /// Any CPU row source: `(first row, rows out)` (morph strips, scenes).
-    Func(&'a (dyn Fn(u32, &mut [[f32; 3]]) + Sync)),
+    Func(&'a RowFn<'a>),
 }
+
+/// A CPU row source: renders the rows `first..` that fit in `out`.
+pub(crate) type RowFn<'a> = dyn Fn(u32, &mut [[f32; 3]]) -> pistex::Result<()> + Sync + 'a;
 
 impl Rows<'_> {
     /// Renders the rows `first..` of `frame` that fit in `out`.
     fn render(&self, frame: &Frame, first: u32, out: &mut [[f32; 3]]) -> Result<()> {
         match self {
-            Self::Cpu(t) => t.render_rows(frame, first, out),
+            Self::Cpu(t) => t.render_rows(frame, first, out)?,
             Self::Gpu(g) => g.render_rows(frame, first, out)?,
-            Self::Func(f) => f(first, out),
+            Self::Func(f) => f(first, out)?,
         }
         Ok(())
     }
@@ -143,7 +146,7 @@ impl Rows<'_> {
 /// Streams `rows` (a `width × height` picture) into an 8-bit PNG (or EXR) at `path`, with a
 /// progress bar labelled `what`.
 pub(crate) fn write_rows(
-    rows: &(dyn Fn(u32, &mut [[f32; 3]]) + Sync),
+    rows: &RowFn<'_>,
     size: [u32; 2],
     path: &Path,
     what: &str,

@@ -1,4 +1,4 @@
-//! Colour decorrelation by principal component analysis (METHOD §4, paper §5.1).
+//! Colour decorrelation by principal component analysis (docs/METHOD.md §6, paper §5.1).
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
@@ -13,14 +13,14 @@ use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 /// components is positive (if that sum is below 1e-6 in magnitude, their largest-magnitude component
 /// is positive, the first such on ties); the third is the cross product of the first two.
 #[derive(Clone, Debug, PartialEq)]
-pub struct ColorBasis {
+pub(crate) struct ColorBasis {
     axes: Vec<[f32; 3]>,
 }
 
 impl ColorBasis {
     /// The one-axis basis of grey textures.
     #[must_use]
-    pub fn grey() -> Self {
+    pub(crate) fn grey() -> Self {
         Self {
             axes: vec![[1.0, 1.0, 1.0]],
         }
@@ -28,14 +28,14 @@ impl ColorBasis {
 
     /// A basis from explicit axes (1 or 3; not checked here, see the model's validation).
     #[must_use]
-    pub fn from_axes(axes: Vec<[f32; 3]>) -> Self {
+    pub(crate) fn from_axes(axes: Vec<[f32; 3]>) -> Self {
         Self { axes }
     }
 
     /// The PCA basis of `pixels` (RGB values), by the convention above; [`Self::grey`] when every
     /// pixel has R = G = B.
     #[must_use]
-    pub fn fit(pixels: &[[f32; 3]]) -> Self {
+    pub(crate) fn fit(pixels: &[[f32; 3]]) -> Self {
         if pixels.iter().all(|p| p[0] == p[1] && p[1] == p[2]) {
             return Self::grey();
         }
@@ -85,19 +85,19 @@ impl ColorBasis {
 
     /// The axes, one per decorrelated channel.
     #[must_use]
-    pub fn axes(&self) -> &[[f32; 3]] {
+    pub(crate) fn axes(&self) -> &[[f32; 3]] {
         &self.axes
     }
 
     /// Number of decorrelated channels: 1 or 3.
     #[must_use]
-    pub fn channels(&self) -> usize {
+    pub(crate) fn channels(&self) -> usize {
         self.axes.len()
     }
 
     /// Decorrelated channel values of one RGB colour: projections on the axes (grey: the R value).
     #[must_use]
-    pub fn decorrelate(&self, rgb: [f32; 3]) -> Vec<f64> {
+    pub(crate) fn decorrelate(&self, rgb: [f32; 3]) -> Vec<f64> {
         if self.axes.len() == 1 {
             return vec![f64::from(rgb[0])];
         }
@@ -113,7 +113,7 @@ impl ColorBasis {
 
     /// RGB colour of decorrelated channel values `d` (the inverse of [`Self::decorrelate`]).
     #[must_use]
-    pub fn correlate(&self, d: &[f32]) -> [f32; 3] {
+    pub(crate) fn correlate(&self, d: &[f32]) -> [f32; 3] {
         let mut rgb = [0.0f32; 3];
         for (a, &v) in self.axes.iter().zip(d) {
             for k in 0..3 {

@@ -7,7 +7,7 @@ use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
 use crate::error::{Error, Result};
 use crate::histogram::{TransferCurve, quantile_levels};
 use crate::model::{Channel, Model, Transfer};
-use crate::noise::Tile;
+use crate::noise::{Dims, Tile};
 
 /// An edit of a model's bands and contrast. Operations apply in the order: band gains, low-pass,
 /// high-pass, contrast.
@@ -28,19 +28,20 @@ fn invalid(name: &'static str, value: f64, range: &'static str) -> Error {
 }
 
 /// σ_N² of the model's 2D tile.
-fn tile_variance(model: &Model) -> f64 {
-    Tile::shared(model.seed, model.tile_size, 2).variance()
+fn tile_variance(model: &Model) -> Result<f64> {
+    Ok(Tile::shared(model.seed, model.tile_size, Dims::Two)?.variance())
 }
 
 /// Fixes each quantile channel's σ at its current value, so that later weight changes scale the
 /// bands themselves instead of being normalised away.
-fn pin_sigma(model: &mut Model) {
-    let sigma2 = tile_variance(model);
+fn pin_sigma(model: &mut Model) -> Result<()> {
+    let sigma2 = tile_variance(model)?;
     for ch in &mut model.channels {
         if matches!(ch.transfer, Transfer::Quantiles(_)) && ch.sigma.is_none() {
             ch.sigma = Some(ch.natural_sigma(sigma2));
         }
     }
+    Ok(())
 }
 
 /// Applies `edit` to `model`.
@@ -56,7 +57,7 @@ pub fn apply(model: &Model, edit: &Edit) -> Result<Model> {
     model.validate()?;
     let bands = model.bands();
     let mut out = model.clone();
-    pin_sigma(&mut out);
+    pin_sigma(&mut out)?;
     let mut gains = vec![1.0f32; bands];
     for &(band, g) in &edit.band_gains {
         if band >= bands {
@@ -200,79 +201,14 @@ pub fn morph(a: &Model, b: &Model, t: f32) -> Result<Model> {
     if t == 1.0 {
         return Ok(b.clone());
     }
-    let (sa2, sb2) = (tile_variance(a), tile_variance(b));
-    let nc = a.channels.len();
-    // b's channels in a's order and orientation.
-    let (b_channels, axes): (Vec<Channel>, Vec<[f32; 3]>) = if nc == 3 {
-        let (ra, rb) = (rotation(a), rotation(b));
-        let (perm, signs) = align(&ra, &rb);
-        let chans: Vec<Channel> = (0..3)
-            .map(|c| {
-                let ch = &b.channels[perm[c]];
-                if signs[c] < 0.0 {
-                    negated(ch)
-                } else {
-                    ch.clone()
-                }
-            })
-            .collect();
-        let rb_aligned = Matrix3::from_fn(|r, c| chans[c].axis[r]);
-        let qa = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(ra));
-        let qb =
-            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(rb_aligned));
-        let r = qa.slerp(&qb, t).to_rotation_matrix();
-        let m = r.matrix();
-        let axes = (0..3).map(|c| [m[(0, c)], m[(1, c)], m[(2, c)]]).collect();
-        (chans, axes)
-    } else {
-        let (x, y) = (a.channels[0].axis, b.channels[0].axis);
-        let v = [0, 1, 2].map(|k| (1.0 - t) * x[k] + t * y[k]);
-        (b.channels.clone(), vec![v])
-    };
-    let lerp = |x: f32, y: f32| (1.0 - t) * x + t * y;
+    let sigma2 = [tile_variance(a)?, tile_variance(b)?];
+    let (b_channels, axes) = aligned(a, b, t);
     let channels = a
         .channels
         .iter()
         .zip(&b_channels)
         .zip(axes)
-        .map(|((ca, cb), axis)| {
-            let bands = ca.weights.len().max(cb.weights.len());
-            let w = |ch: &Channel, i: usize| ch.weights.get(i).copied().unwrap_or(0.0);
-            let weights = (0..bands).map(|i| lerp(w(ca, i), w(cb, i))).collect();
-            let both_gaussian = matches!(
-                (&ca.transfer, &cb.transfer),
-                (Transfer::Gaussian { .. }, Transfer::Gaussian { .. })
-            );
-            let (transfer, sigma) = if both_gaussian {
-                let mean = |ch: &Channel| match ch.transfer {
-                    Transfer::Gaussian { mean } => mean,
-                    Transfer::Quantiles(_) => 0.0,
-                };
-                (
-                    Transfer::Gaussian {
-                        mean: lerp(mean(ca), mean(cb)),
-                    },
-                    None,
-                )
-            } else {
-                let k = match (&ca.transfer, &cb.transfer) {
-                    (Transfer::Quantiles(q), _) | (_, Transfer::Quantiles(q)) => q.len(),
-                    _ => unreachable!("one of them has quantiles"),
-                };
-                let (qa, qb) = (knots(ca, sa2, k), knots(cb, sb2, k));
-                let q = qa.iter().zip(&qb).map(|(&x, &y)| lerp(x, y)).collect();
-                let sa = ca.sigma.unwrap_or_else(|| ca.natural_sigma(sa2));
-                let sb = cb.sigma.unwrap_or_else(|| cb.natural_sigma(sb2));
-                let t = f64::from(t);
-                (Transfer::Quantiles(q), Some((1.0 - t) * sa + t * sb))
-            };
-            Channel {
-                axis,
-                weights,
-                transfer,
-                sigma: sigma.filter(|s| *s > 0.0),
-            }
-        })
+        .map(|((ca, cb), axis)| morph_channel([ca, cb], axis, t, sigma2))
         .collect();
     let out = Model {
         channels,
@@ -281,4 +217,71 @@ pub fn morph(a: &Model, b: &Model, t: f32) -> Result<Model> {
     };
     out.validate()?;
     Ok(out)
+}
+
+/// `b`'s channels in `a`'s order and orientation, and the colour axes at `t`: the quaternion slerp
+/// of the two rotations (colour), or the lerp of the two grey axes.
+fn aligned(a: &Model, b: &Model, t: f32) -> (Vec<Channel>, Vec<[f32; 3]>) {
+    if a.channels.len() != 3 {
+        let (x, y) = (a.channels[0].axis, b.channels[0].axis);
+        let v = [0, 1, 2].map(|k| (1.0 - t) * x[k] + t * y[k]);
+        return (b.channels.clone(), vec![v]);
+    }
+    let (ra, rb) = (rotation(a), rotation(b));
+    let (perm, signs) = align(&ra, &rb);
+    let chans: Vec<Channel> = (0..3)
+        .map(|c| {
+            let ch = &b.channels[perm[c]];
+            if signs[c] < 0.0 {
+                negated(ch)
+            } else {
+                ch.clone()
+            }
+        })
+        .collect();
+    let rb_aligned = Matrix3::from_fn(|r, c| chans[c].axis[r]);
+    let qa = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(ra));
+    let qb = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(rb_aligned));
+    let r = qa.slerp(&qb, t).to_rotation_matrix();
+    let m = r.matrix();
+    let axes = (0..3).map(|c| [m[(0, c)], m[(1, c)], m[(2, c)]]).collect();
+    (chans, axes)
+}
+
+/// One channel at `t` between the aligned channels `[ca, cb]` (tile variances `sigma2`): weights
+/// lerped, and the means (both Gaussian) or the knots of the transfer curves lerped.
+fn morph_channel(c: [&Channel; 2], axis: [f32; 3], t: f32, sigma2: [f64; 2]) -> Channel {
+    let [ca, cb] = c;
+    let lerp = |x: f32, y: f32| (1.0 - t) * x + t * y;
+    let bands = ca.weights.len().max(cb.weights.len());
+    let w = |ch: &Channel, i: usize| ch.weights.get(i).copied().unwrap_or(0.0);
+    let weights = (0..bands).map(|i| lerp(w(ca, i), w(cb, i))).collect();
+    let quantiles = match (&ca.transfer, &cb.transfer) {
+        (Transfer::Gaussian { mean: ma }, Transfer::Gaussian { mean: mb }) => {
+            return Channel {
+                axis,
+                weights,
+                transfer: Transfer::Gaussian {
+                    mean: lerp(*ma, *mb),
+                },
+                sigma: None,
+            };
+        }
+        (Transfer::Quantiles(q), _) | (_, Transfer::Quantiles(q)) => q.len(),
+    };
+    let (qa, qb) = (
+        knots(ca, sigma2[0], quantiles),
+        knots(cb, sigma2[1], quantiles),
+    );
+    let q = qa.iter().zip(&qb).map(|(&x, &y)| lerp(x, y)).collect();
+    let sa = ca.sigma.unwrap_or_else(|| ca.natural_sigma(sigma2[0]));
+    let sb = cb.sigma.unwrap_or_else(|| cb.natural_sigma(sigma2[1]));
+    let t = f64::from(t);
+    let sigma = (1.0 - t) * sa + t * sb;
+    Channel {
+        axis,
+        weights,
+        transfer: Transfer::Quantiles(q),
+        sigma: Some(sigma).filter(|s| *s > 0.0),
+    }
 }

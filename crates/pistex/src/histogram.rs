@@ -1,10 +1,10 @@
-//! Histogram matching (METHOD §5): rank Gaussianization, quantile samples, and the monotone
+//! Histogram matching (docs/METHOD.md §7): rank Gaussianization, quantile samples, and the monotone
 //! transfer curve that maps Gaussian noise back to a channel's own distribution.
 //!
 //! # Where the quantile samples sit
 //! The paper samples the quantile function at `u = 0, 1/9, …, 1`, minimum and maximum included; the
 //! spline between the minimum and the 11th percentile then fattens the tails (a Gaussian channel's
-//! variance doubles, METHOD §8). We sample at `u_k = Φ(z_k)` for `z_k` evenly spaced over
+//! variance doubles, docs/METHOD.md §7.2). We sample at `u_k = Φ(z_k)` for `z_k` evenly spaced over
 //! `[-Z_MAX, Z_MAX]` and store the curve as a function of `z` itself, not of `u`: a channel that is
 //! already Gaussian then gives collinear knots and an exactly linear curve, so it keeps its variance,
 //! and evaluation needs no `Φ` at all. Beyond the end knots the curve continues linearly with the end
@@ -13,10 +13,14 @@
 /// Knots span `z ∈ [-Z_MAX, Z_MAX]` standard deviations.
 pub const Z_MAX: f32 = 2.5;
 
-/// The `k` knot positions `z_j = -Z_MAX + 2·Z_MAX·j/(k − 1)` in standard deviations.
+/// The `k` knot positions `z_j = -Z_MAX + 2·Z_MAX·j/(k − 1)` in standard deviations (for `k = 1`
+/// the median, `[0]`).
 #[must_use]
 pub fn quantile_levels(k: usize) -> Vec<f64> {
     let zmax = f64::from(Z_MAX);
+    if k == 1 {
+        return vec![0.0];
+    }
     (0..k)
         .map(|j| -zmax + 2.0 * zmax * j as f64 / (k - 1) as f64)
         .collect()
@@ -24,7 +28,7 @@ pub fn quantile_levels(k: usize) -> Vec<f64> {
 
 /// Standard normal CDF Φ(z).
 #[must_use]
-pub fn normal_cdf(z: f64) -> f64 {
+pub(crate) fn normal_cdf(z: f64) -> f64 {
     0.5 * libm::erfc(-z / std::f64::consts::SQRT_2)
 }
 
@@ -33,7 +37,8 @@ pub fn normal_cdf(z: f64) -> f64 {
 /// Acklam's rational approximation (relative error 1.2e-9) refined by one Halley step on
 /// `Φ(z) − u`, which brings it to about machine precision.
 #[must_use]
-pub fn normal_quantile(u: f64) -> f64 {
+#[cfg(test)]
+pub(crate) fn normal_quantile(u: f64) -> f64 {
     let z = normal_quantile_approx(u);
     if !z.is_finite() {
         return z;
@@ -107,7 +112,7 @@ fn normal_quantile_approx(u: f64) -> f64 {
 /// photo values are 1/255 or 1/65535 apart) count as ties and share their mid-rank. The quantiles
 /// use the exact values.
 #[derive(Clone, Debug)]
-pub struct Ranked<'a> {
+pub(crate) struct Ranked<'a> {
     /// `(value as f32, position)` in increasing order of value.
     order: Vec<(f32, u32)>,
     /// The values, in their original order.
@@ -117,7 +122,7 @@ pub struct Ranked<'a> {
 impl<'a> Ranked<'a> {
     /// Sorts `values` (at most 2^32 of them; NaN is not expected).
     #[must_use]
-    pub fn new(values: &'a [f64]) -> Self {
+    pub(crate) fn new(values: &'a [f64]) -> Self {
         let mut order: Vec<(f32, u32)> = values
             .iter()
             .enumerate()
@@ -132,7 +137,7 @@ impl<'a> Ranked<'a> {
     /// (common in 8-bit photos) stay equal instead of being broken at random, which would add white
     /// noise.
     #[must_use]
-    pub fn gaussianize(&self) -> Vec<f64> {
+    pub(crate) fn gaussianize(&self) -> Vec<f64> {
         let order = &self.order;
         let n = order.len();
         let mut out = vec![0.0; n];
@@ -158,7 +163,7 @@ impl<'a> Ranked<'a> {
     /// # Panics
     /// If there are no values or `k < 2`.
     #[must_use]
-    pub fn quantiles(&self, k: usize) -> Vec<f32> {
+    pub(crate) fn quantiles(&self, k: usize) -> Vec<f32> {
         let order = &self.order;
         assert!(!order.is_empty() && k >= 2, "need values and k >= 2");
         let n = order.len();
@@ -193,8 +198,8 @@ impl<'a> Ranked<'a> {
 }
 
 /// [`Ranked::gaussianize`] of `values`.
-#[must_use]
-pub fn gaussianize(values: &[f64]) -> Vec<f64> {
+#[cfg(test)]
+pub(crate) fn gaussianize(values: &[f64]) -> Vec<f64> {
     Ranked::new(values).gaussianize()
 }
 
@@ -202,15 +207,15 @@ pub fn gaussianize(values: &[f64]) -> Vec<f64> {
 ///
 /// # Panics
 /// If `values` is empty or `k < 2`.
-#[must_use]
-pub fn quantile_samples(values: &[f64], k: usize) -> Vec<f32> {
+#[cfg(test)]
+pub(crate) fn quantile_samples(values: &[f64], k: usize) -> Vec<f32> {
     Ranked::new(values).quantiles(k)
 }
 
 /// Monotone piecewise cubic Hermite curve (Fritsch & Carlson 1980) through knots
 /// `(z_j, q_j)` at the positions of [`quantile_levels`], continued linearly beyond the ends.
 #[derive(Clone, Debug, PartialEq)]
-pub struct TransferCurve {
+pub(crate) struct TransferCurve {
     values: Vec<f32>,
     slopes: Vec<f32>,
     z0: f32,
@@ -232,7 +237,7 @@ impl TransferCurve {
     /// # Panics
     /// If fewer than two values are given.
     #[must_use]
-    pub fn new(values: &[f32]) -> Self {
+    pub(crate) fn new(values: &[f32]) -> Self {
         let k = values.len();
         assert!(k >= 2, "a transfer curve needs at least two knots");
         let step = 2.0 * Z_MAX / (k - 1) as f32;
@@ -288,7 +293,7 @@ impl TransferCurve {
     /// Per interval `j`, the cubic `c0 + t(c1 + t(c2 + t·c3))` in `t = s − j` that [`Self::eval`]
     /// uses (the shaders read the same numbers).
     #[must_use]
-    pub fn cubics(&self) -> &[[f32; 4]] {
+    pub(crate) fn cubics(&self) -> &[[f32; 4]] {
         &self.cubics
     }
 
@@ -297,7 +302,7 @@ impl TransferCurve {
     /// `u ∈ [−4, 4]`, 160 steps) and joined again by a monotone spline. Monotone, since every
     /// average of a monotone function is.
     #[must_use]
-    pub fn smoothed(&self, v: f64) -> Self {
+    pub(crate) fn smoothed(&self, v: f64) -> Self {
         let sd = v.sqrt();
         const STEPS: usize = 160;
         let du = 8.0 / STEPS as f64;
@@ -331,26 +336,26 @@ impl TransferCurve {
 
     /// Knot spacing in `z`.
     #[must_use]
-    pub fn step(&self) -> f32 {
+    pub(crate) fn step(&self) -> f32 {
         self.step
     }
 
     /// The knot values `q_j`.
     #[must_use]
-    pub fn values(&self) -> &[f32] {
+    pub(crate) fn values(&self) -> &[f32] {
         &self.values
     }
 
     /// The knot slopes `m_j` (per standard deviation).
     #[must_use]
-    pub fn slopes(&self) -> &[f32] {
+    pub(crate) fn slopes(&self) -> &[f32] {
         &self.slopes
     }
 
     /// The curve at `z` standard deviations.
     #[must_use]
     #[inline]
-    pub fn eval(&self, z: f32) -> f32 {
+    pub(crate) fn eval(&self, z: f32) -> f32 {
         let k = self.values.len();
         let s = (z - self.z0) * self.inv_step;
         if s <= 0.0 {
@@ -395,7 +400,7 @@ mod tests {
 
     #[test]
     fn gaussian_channel_keeps_its_variance() {
-        // METHOD §8: the paper's u = 0, 1/9, …, 1 sampling doubles this variance; ours must not.
+        // docs/METHOD.md §7.2: the paper's u = 0, 1/9, …, 1 sampling doubles this variance; ours must not.
         let mut rng = SplitMix64::new(TEST_SEED, 9);
         let values: Vec<f64> = (0..100_000)
             .map(|_| 0.4 + 0.1 * rng.next_gaussian())

@@ -31,8 +31,12 @@
 //! ```
 //!
 //! ## Feature flags
-//! - `image` (default): [`Example::from_image`] and [`analyze_path`], through the `image` crate.
+//! - `image` (default): [`Example::from_image`], [`Example::open`], [`Example::decode`] and
+//!   [`analyze_path`], through the `image` crate (re-exported as [`image`]).
 //! - `rayon` (default): [`Texture::render`] runs rows in parallel. Output is identical either way.
+//! - `shader`: [`shader`], the WGSL source and its exports to GLSL, GLSL ES, HLSL, MSL and SPIR-V
+//!   through naga (re-exported as [`naga`]).
+//! - `gpu` (implies `shader`): [`gpu`], a renderer on wgpu (Vulkan, Metal, DX12, GL).
 //!
 //! ## Conventions
 //! - Coordinates are in exemplar pixels: x right, y down; pixel `(i, j)` covers
@@ -40,10 +44,19 @@
 //! - Colour values are the example's own stored values scaled to `[0, 1]` (sRGB-encoded for
 //!   ordinary photos); no colour-space conversion happens anywhere.
 //! - The seed fixes the noise tile and band offsets through a generator defined in
-//!   [`noise::rng`]: the same model evaluates to the same values on every platform.
+//!   [`noise::SplitMix64`]: the same model evaluates to the same values on every platform.
 //! - Analysis sums in `f64`; the model and evaluation are `f32`, like the shaders.
+//!
+//! ## Modules, in pipeline order
+//! [`noise`] (tiles and bands) → [`measure`] (spectra, leakage, fits, quality statistics) →
+//! [`Texture`] (evaluation and rendering) → [`analyze`] (photo → model), and beside them [`edit`],
+//! [`shader`] and [`gpu`]. The method is described in `docs/METHOD.md`, the model file in
+//! `docs/FORMAT.md`.
 
-pub mod analysis;
+#![cfg_attr(docsrs, feature(doc_cfg))]
+
+mod analysis;
+mod cache;
 mod color;
 pub mod edit;
 mod error;
@@ -51,6 +64,7 @@ mod example;
 #[cfg(feature = "gpu")]
 pub mod gpu;
 mod histogram;
+pub mod measure;
 mod model;
 pub mod noise;
 mod params;
@@ -62,18 +76,17 @@ mod texture;
 #[cfg(feature = "image")]
 pub use analysis::analyze_path;
 pub use analysis::{MIN_EXAMPLE_SIZE, analyze, analyze_with, analyze_with_progress};
-pub use color::ColorBasis;
-pub use edit::{Edit, morph};
 pub use error::{Error, Result};
 pub use example::{Example, MAX_PHOTO_ALLOC, MAX_PHOTO_SIDE};
-pub use histogram::{
-    Ranked, TransferCurve, Z_MAX, gaussianize, normal_cdf, normal_quantile, quantile_levels,
-    quantile_samples,
-};
-pub use model::{Channel, FORMAT, Model, Tiling, Transfer};
-pub use params::{AnalysisParams, Estimator};
+pub use histogram::{Z_MAX, quantile_levels};
+pub use model::{Channel, FORMAT, Model, Transfer};
+pub use params::{AnalysisParams, Estimator, Window};
 pub use progress::{Progress, Stage};
-pub use texture::{
-    Frame, MODEL_WORDS, OFFSET_STREAM_BASE, SAMPLE_PHASE, SHADER_MAX_BANDS, SHADER_MAX_INTERVALS,
-    Texture, band_fade,
-};
+pub use texture::{Frame, MODEL_WORDS, SHADER_MAX_BANDS, SHADER_MAX_INTERVALS, Texture, band_fade};
+
+/// The `image` crate, whose types [`Example::from_image`] and [`Error::Image`] use.
+#[cfg(feature = "image")]
+pub use image;
+/// The `naga` crate, whose module and info [`shader::validate`] returns.
+#[cfg(feature = "shader")]
+pub use naga;

@@ -1,7 +1,7 @@
 //! The model file: the few numbers that make a procedural texture (docs/FORMAT.md).
 
 use crate::error::{Error, Result};
-use crate::noise::wavelet::{is_valid_tile_size, tile_size_range};
+use crate::noise::{Dims, Tiling};
 
 /// The model format this version reads and writes.
 pub const FORMAT: u32 = 1;
@@ -27,22 +27,6 @@ pub struct Model {
     pub channels: Vec<Channel>,
 }
 
-/// How each 2D band's periodic tile covers the plane.
-#[derive(
-    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
-)]
-#[serde(rename_all = "snake_case")]
-pub enum Tiling {
-    /// The tile repeats exactly (Cook & DeRose; the paper): band `i` repeats every
-    /// `tile_size · 2^i` pixels. One lookup per band.
-    Periodic,
-    /// Tiling and blending (Heitz & Neyret 2018): triangles of 16 coefficients, each corner reading the
-    /// tile at its own random offset, blended with variance kept. No repetition; three lookups per
-    /// band. The solid (3D) texture stays periodic.
-    #[default]
-    Blend,
-}
-
 /// One decorrelated colour channel.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -60,10 +44,63 @@ pub struct Channel {
     pub sigma: Option<f64>,
 }
 
-/// Largest band gain `w_i / sigma` a model may ask for.
-const MAX_GAIN: f64 = 1e6;
-
 impl Channel {
+    /// Checks channel `c`'s fields (see [`Model::validate`]).
+    fn validate(&self, c: usize) -> Result<()> {
+        for (k, v) in self.axis.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(bad(format!("channels[{c}].axis[{k}]"), "is not finite"));
+            }
+        }
+        self.check_weights(c)?;
+        self.check_sigma(c)?;
+        self.transfer.validate(c)
+    }
+
+    fn check_weights(&self, c: usize) -> Result<()> {
+        if self.weights.is_empty() || self.weights.len() > Model::MAX_BANDS {
+            return Err(bad(
+                format!("channels[{c}].weights"),
+                format!(
+                    "has {} entries; 1 to {} expected",
+                    self.weights.len(),
+                    Model::MAX_BANDS
+                ),
+            ));
+        }
+        for (i, w) in self.weights.iter().enumerate() {
+            if !w.is_finite() || *w < 0.0 || *w > Model::MAX_VALUE {
+                return Err(bad(
+                    format!("channels[{c}].weights[{i}]"),
+                    format!("= {w} is not a finite number in 0..=1e6"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn check_sigma(&self, c: usize) -> Result<()> {
+        let Some(sigma) = self.sigma else {
+            return Ok(());
+        };
+        if !(sigma.is_finite() && sigma > 0.0) {
+            return Err(bad(
+                format!("channels[{c}].sigma"),
+                format!("= {sigma} is not a finite number > 0"),
+            ));
+        }
+        let w_max = self.weights.iter().fold(0.0f32, |m, &w| m.max(w));
+        if f64::from(w_max) / sigma > Model::MAX_GAIN {
+            return Err(bad(
+                format!("channels[{c}].sigma"),
+                format!(
+                    "= {sigma} is too small for weights up to {w_max}: w/sigma must be at most 1e6"
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// `σ_M = sqrt(σ_N² Σ w_i²)` for a tile of variance `sigma2`: the σ of [`Self::sigma`] when it is
     /// absent.
     #[must_use]
@@ -87,7 +124,57 @@ pub enum Transfer {
     },
 }
 
+impl Transfer {
+    /// Checks the transfer of channel `c`.
+    fn validate(&self, c: usize) -> Result<()> {
+        let finite = |v: f32| v.is_finite() && v.abs() <= Model::MAX_VALUE;
+        match self {
+            Self::Quantiles(q) => {
+                if q.len() < Model::MIN_QUANTILES || q.len() > Model::MAX_QUANTILES {
+                    return Err(bad(
+                        format!("channels[{c}].transfer.quantiles"),
+                        format!("has {} entries; 2 to 64 expected", q.len()),
+                    ));
+                }
+                if let Some(j) = q.iter().position(|&v| !finite(v)) {
+                    return Err(bad(
+                        format!("channels[{c}].transfer.quantiles[{j}]"),
+                        format!("= {} is not a finite number within ±1e6", q[j]),
+                    ));
+                }
+                if let Some(j) = q.windows(2).position(|w| w[1] < w[0]) {
+                    return Err(bad(
+                        format!("channels[{c}].transfer.quantiles[{}]", j + 1),
+                        format!("= {} is below the one before it ({})", q[j + 1], q[j]),
+                    ));
+                }
+            }
+            Self::Gaussian { mean } => {
+                if !finite(*mean) {
+                    return Err(bad(
+                        format!("channels[{c}].transfer.mean"),
+                        format!("= {mean} is not a finite number within ±1e6"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Model {
+    /// Most bands a channel may have.
+    pub const MAX_BANDS: usize = 16;
+    /// Fewest quantiles of a histogram-matched channel.
+    pub const MIN_QUANTILES: usize = 2;
+    /// Most quantiles of a histogram-matched channel.
+    pub const MAX_QUANTILES: usize = 64;
+    /// Largest magnitude of a weight, a quantile or a mean.
+    pub const MAX_VALUE: f32 = 1e6;
+    /// Largest band gain `w_i / sigma` a model may ask for (a tiny σ would overflow the `f32` gains
+    /// to infinity).
+    pub const MAX_GAIN: f64 = 1e6;
+
     /// The largest band count over the channels.
     #[must_use]
     pub fn bands(&self) -> usize {
@@ -161,13 +248,13 @@ impl Model {
             });
         }
         for (name, size, dims) in [
-            ("tile_size", self.tile_size, 2),
-            ("tile_size_3d", self.tile_size_3d, 3),
+            ("tile_size", self.tile_size, Dims::Two),
+            ("tile_size_3d", self.tile_size_3d, Dims::Three),
         ] {
-            if !is_valid_tile_size(size, dims) {
+            if !dims.is_valid_tile_size(size) {
                 return Err(bad(
                     name,
-                    format!("= {size} is not one of the {}", tile_size_range(dims)),
+                    format!("= {size} is not one of the {}", dims.tile_sizes()),
                 ));
             }
         }
@@ -181,91 +268,27 @@ impl Model {
             ));
         }
         for (c, ch) in self.channels.iter().enumerate() {
-            for (k, v) in ch.axis.iter().enumerate() {
-                if !v.is_finite() {
-                    return Err(bad(format!("channels[{c}].axis[{k}]"), "is not finite"));
-                }
-            }
-            if ch.weights.is_empty() || ch.weights.len() > 16 {
-                return Err(bad(
-                    format!("channels[{c}].weights"),
-                    format!("has {} entries; 1 to 16 expected", ch.weights.len()),
-                ));
-            }
-            for (i, w) in ch.weights.iter().enumerate() {
-                if !w.is_finite() || *w < 0.0 || *w > 1e6 {
-                    return Err(bad(
-                        format!("channels[{c}].weights[{i}]"),
-                        format!("= {w} is not a finite number in 0..=1e6"),
-                    ));
-                }
-            }
-            if let Some(sigma) = ch.sigma
-                && !(sigma.is_finite() && sigma > 0.0)
-            {
-                return Err(bad(
-                    format!("channels[{c}].sigma"),
-                    format!("= {sigma} is not a finite number > 0"),
-                ));
-            }
-            // The band gains w_i/σ must stay in range: a tiny σ would overflow them to infinity.
-            let w_max = ch.weights.iter().fold(0.0f32, |m, &w| m.max(w));
-            if let Some(sigma) = ch.sigma
-                && f64::from(w_max) / sigma > MAX_GAIN
-            {
-                return Err(bad(
-                    format!("channels[{c}].sigma"),
-                    format!(
-                        "= {sigma} is too small for weights up to {w_max}: w/sigma must be at most 1e6"
-                    ),
-                ));
-            }
-            match &ch.transfer {
-                Transfer::Quantiles(q) => {
-                    if q.len() < 2 || q.len() > 64 {
-                        return Err(bad(
-                            format!("channels[{c}].transfer.quantiles"),
-                            format!("has {} entries; 2 to 64 expected", q.len()),
-                        ));
-                    }
-                    for (j, v) in q.iter().enumerate() {
-                        if !v.is_finite() || v.abs() > 1e6 {
-                            return Err(bad(
-                                format!("channels[{c}].transfer.quantiles[{j}]"),
-                                format!("= {v} is not a finite number within ±1e6"),
-                            ));
-                        }
-                    }
-                    if let Some(j) = q.windows(2).position(|w| w[1] < w[0]) {
-                        return Err(bad(
-                            format!("channels[{c}].transfer.quantiles[{}]", j + 1),
-                            format!("= {} is below the one before it ({})", q[j + 1], q[j]),
-                        ));
-                    }
-                }
-                Transfer::Gaussian { mean } => {
-                    if !mean.is_finite() || mean.abs() > 1e6 {
-                        return Err(bad(
-                            format!("channels[{c}].transfer.mean"),
-                            format!("= {mean} is not a finite number within ±1e6"),
-                        ));
-                    }
-                }
-            }
+            ch.validate(c)?;
         }
-        if self.channels.len() == 3 {
-            for a in 0..3 {
-                for b in 0..3 {
-                    let dot: f32 = (0..3)
-                        .map(|k| self.channels[a].axis[k] * self.channels[b].axis[k])
-                        .sum();
-                    let want = if a == b { 1.0 } else { 0.0 };
-                    if (dot - want).abs() > 1e-3 {
-                        return Err(bad(
-                            "channels[*].axis",
-                            "vectors are not orthonormal (to 1e-3)",
-                        ));
-                    }
+        self.check_orthonormal_axes()
+    }
+
+    /// The three axes of a colour model must form a rotation (to 1e-3).
+    fn check_orthonormal_axes(&self) -> Result<()> {
+        if self.channels.len() != 3 {
+            return Ok(());
+        }
+        for a in 0..3 {
+            for b in 0..3 {
+                let dot: f32 = (0..3)
+                    .map(|k| self.channels[a].axis[k] * self.channels[b].axis[k])
+                    .sum();
+                let want = if a == b { 1.0 } else { 0.0 };
+                if (dot - want).abs() > 1e-3 {
+                    return Err(bad(
+                        "channels[*].axis",
+                        "vectors are not orthonormal (to 1e-3)",
+                    ));
                 }
             }
         }

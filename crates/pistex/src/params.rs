@@ -1,8 +1,27 @@
 //! Parameters of the analysis.
 
-use crate::analysis::Window;
 use crate::error::{Error, Result};
-use crate::model::Tiling;
+use crate::model::Model;
+use crate::noise::{Dims, Tiling};
+
+/// Spectral window applied before the FFT of the photo (docs/METHOD.md §4.3).
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum Window {
+    /// No window: the image is treated as one period of a periodic signal (the paper).
+    #[default]
+    None,
+    /// Separable Hann window, with the power divided by the window's mean square so that white noise
+    /// keeps its power. Suppresses the "+" of border energy of a non-periodic photo.
+    Hann,
+    /// Analysis only: [`Window::None`] for an example that wraps around (see
+    /// [`crate::measure::wraps_around`]), else [`Window::Hann`]. Treated as `Hann` by
+    /// [`crate::measure::band_powers`].
+    Auto,
+}
 
 /// How band weights are computed from band powers.
 #[derive(
@@ -16,8 +35,6 @@ pub enum Estimator {
     #[default]
     Leakage,
 }
-use crate::noise::wavelet::{is_valid_tile_size, tile_size_range};
-
 /// Parameters of [`crate::analyze_with`]. Every field has a default; ranges are checked by
 /// [`AnalysisParams::validate`], which rejects (never clamps) out-of-range values.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -30,7 +47,7 @@ pub struct AnalysisParams {
     /// Number of quantile samples kept per channel for histogram matching. Range `2..=64`,
     /// default [`Self::DEFAULT_QUANTILES`].
     pub quantiles: u32,
-    /// Match each channel's histogram (METHOD §5). Off, each channel is Gaussian around its mean.
+    /// Match each channel's histogram (docs/METHOD.md §7). Off, each channel is Gaussian around its mean.
     pub histogram: bool,
     /// Seed of the noise tile and the band offsets. Same seed and example give the same texture on
     /// every platform.
@@ -69,8 +86,8 @@ impl AnalysisParams {
     pub const DEFAULT_TILE_SIZE_3D: u32 = 64;
     /// Default [`Self::histogram_iterations`].
     pub const DEFAULT_HISTOGRAM_ITERATIONS: u32 = 0;
-    /// Largest number of bands.
-    pub const MAX_BANDS: u32 = 16;
+    /// Largest number of bands: [`Model::MAX_BANDS`].
+    pub const MAX_BANDS: u32 = Model::MAX_BANDS as u32;
 
     /// Sets [`Self::bands`].
     #[must_use]
@@ -143,7 +160,8 @@ impl AnalysisParams {
         {
             return Err(invalid("bands", b, "1..=16"));
         }
-        if !(2..=64).contains(&self.quantiles) {
+        let quantiles = Model::MIN_QUANTILES as u32..=Model::MAX_QUANTILES as u32;
+        if !quantiles.contains(&self.quantiles) {
             return Err(invalid("quantiles", self.quantiles, "2..=64"));
         }
         if self.histogram_iterations > 8 {
@@ -154,11 +172,11 @@ impl AnalysisParams {
             ));
         }
         for (name, size, dims) in [
-            ("tile_size", self.tile_size, 2),
-            ("tile_size_3d", self.tile_size_3d, 3),
+            ("tile_size", self.tile_size, Dims::Two),
+            ("tile_size_3d", self.tile_size_3d, Dims::Three),
         ] {
-            if !is_valid_tile_size(size, dims) {
-                return Err(invalid(name, size, tile_size_range(dims)));
+            if !dims.is_valid_tile_size(size) {
+                return Err(invalid(name, size, dims.tile_sizes()));
             }
         }
         Ok(())

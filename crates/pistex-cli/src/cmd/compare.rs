@@ -2,8 +2,10 @@
 
 use std::path::PathBuf;
 
+use std::io::Write as _;
+
 use anyhow::Result;
-use pistex::analysis::quality::compare;
+use pistex::measure::compare;
 
 use crate::input::read_photo;
 
@@ -22,40 +24,51 @@ pub(crate) fn run(c: &Config) -> Result<()> {
         [photo.width(), photo.height()],
         cand.pixels(),
         [cand.width(), cand.height()],
-    );
+    )?;
+    let mut out = std::io::stdout().lock();
     if c.json {
-        println!("{}", serde_json::to_string(&r)?);
+        writeln!(out, "{}", serde_json::to_string(&r)?)?;
         return Ok(());
     }
-    println!(
+    writeln!(
+        out,
         "photo      {} ({}x{})",
         c.photo.display(),
         photo.width(),
         photo.height()
-    );
-    println!(
+    )?;
+    writeln!(
+        out,
         "candidate  {} ({}x{})",
         c.candidate.display(),
         cand.width(),
         cand.height()
-    );
+    )?;
     let bands: Vec<String> = r.band_error_db.iter().map(|e| format!("{e:+.2}")).collect();
-    println!("band energy error (dB, band 0 finest)  {}", bands.join(" "));
-    println!(
+    writeln!(
+        out,
+        "band energy error (dB, band 0 finest)  {}",
+        bands.join(" ")
+    )?;
+    writeln!(
+        out,
         "mean |band error|                      {:.2} dB",
         r.mean_band_error_db
-    );
-    println!(
+    )?;
+    writeln!(
+        out,
         "histogram W1 (0-255) R G B             {:.2} {:.2} {:.2}  (mean {:.2})",
         r.wasserstein[0], r.wasserstein[1], r.wasserstein[2], r.mean_wasserstein
-    );
-    println!(
+    )?;
+    writeln!(
+        out,
         "covariance error (relative Frobenius)  {:.4}",
         r.covariance_error
-    );
-    println!(
+    )?;
+    writeln!(
+        out,
         "periodicity photo / candidate          {:.3} / {:.3}",
         r.periodicity_photo, r.periodicity_candidate
-    );
+    )?;
     Ok(())
 }

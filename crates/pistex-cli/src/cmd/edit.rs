@@ -3,7 +3,8 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use pistex::{Edit, Texture};
+use pistex::Texture;
+use pistex::edit::Edit;
 
 use super::analyze::save_model;
 use crate::input::read_texture;

@@ -2,6 +2,8 @@
 
 use std::path::PathBuf;
 
+use std::io::Write as _;
+
 use anyhow::Result;
 use pistex::Transfer;
 
@@ -14,15 +16,27 @@ pub(crate) struct Config {
 
 pub(crate) fn run(c: &Config) -> Result<()> {
     let texture = read_texture(&c.texture)?;
+    let mut out = std::io::stdout().lock();
     let m = texture.model();
     let sigma2 = texture.noise_variance();
-    println!("model      {} (format {})", c.texture.display(), m.format);
-    println!("example    {}x{} px", m.example_size[0], m.example_size[1]);
-    println!(
+    writeln!(
+        out,
+        "model      {} (format {})",
+        c.texture.display(),
+        m.format
+    )?;
+    writeln!(
+        out,
+        "example    {}x{} px",
+        m.example_size[0], m.example_size[1]
+    )?;
+    writeln!(
+        out,
         "noise      seed {}, 2D tile {}² ({:?}), 3D tile {}³, σ_N² = {sigma2:.4}",
         m.seed, m.tile_size, m.tiling, m.tile_size_3d
-    );
-    println!(
+    )?;
+    writeln!(
+        out,
         "channels   {} ({})",
         m.channels.len(),
         if m.channels.len() == 1 {
@@ -30,7 +44,7 @@ pub(crate) fn run(c: &Config) -> Result<()> {
         } else {
             "PCA colour"
         }
-    );
+    )?;
     for (i, ch) in m.channels.iter().enumerate() {
         let sigma_m: f64 = (sigma2
             * ch.weights
@@ -38,26 +52,28 @@ pub(crate) fn run(c: &Config) -> Result<()> {
                 .map(|&w| f64::from(w).powi(2))
                 .sum::<f64>())
         .sqrt();
-        println!(
+        writeln!(
+            out,
             "channel {i}  axis [{:.4}, {:.4}, {:.4}], {} bands, σ_M = {sigma_m:.4}",
             ch.axis[0],
             ch.axis[1],
             ch.axis[2],
             ch.weights.len()
-        );
+        )?;
         let w: Vec<String> = ch.weights.iter().map(|w| format!("{w:.4}")).collect();
-        println!("  weights    {}", w.join(" "));
+        writeln!(out, "  weights    {}", w.join(" "))?;
         match &ch.transfer {
             Transfer::Quantiles(q) => {
                 let q: Vec<String> = q.iter().map(|v| format!("{v:.4}")).collect();
-                println!("  quantiles  {}", q.join(" "));
+                writeln!(out, "  quantiles  {}", q.join(" "))?;
             }
-            Transfer::Gaussian { mean } => println!("  gaussian   mean {mean:.4}"),
+            Transfer::Gaussian { mean } => writeln!(out, "  gaussian   mean {mean:.4}")?,
         }
     }
-    println!(
+    writeln!(
+        out,
         "parameters {} numbers (+ seed and sizes)",
         m.parameter_count()
-    );
+    )?;
     Ok(())
 }

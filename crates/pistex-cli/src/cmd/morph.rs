@@ -3,7 +3,8 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
-use pistex::{Frame, Texture, morph};
+use pistex::edit::morph;
+use pistex::{Frame, Texture};
 
 use super::analyze::save_model;
 use crate::input::read_texture;
@@ -62,19 +63,20 @@ struct Strip {
 }
 
 impl Strip {
-    fn rows(&self) -> impl Fn(u32, &mut [[f32; 3]]) + Sync + '_ {
+    fn rows(&self) -> impl Fn(u32, &mut [[f32; 3]]) -> pistex::Result<()> + Sync + '_ {
         move |first, out| {
             let w = self.size as usize;
             let width = w * self.textures.len();
             let rows = out.len() / width;
             let mut tmp = vec![[0.0f32; 3]; w * rows];
             for (k, t) in self.textures.iter().enumerate() {
-                t.render_rows(&Frame::new(self.size, self.size), first, &mut tmp);
+                t.render_rows(&Frame::new(self.size, self.size), first, &mut tmp)?;
                 for r in 0..rows {
                     out[r * width + k * w..r * width + (k + 1) * w]
                         .copy_from_slice(&tmp[r * w..(r + 1) * w]);
                 }
             }
+            Ok(())
         }
     }
 }

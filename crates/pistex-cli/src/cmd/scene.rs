@@ -145,6 +145,7 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
                     *o = acc;
                 }
             });
+        Ok(())
     };
     write_rows(&rows, [w, h], &c.output, "scene", quiet)?;
     Ok(())

@@ -1,14 +1,8 @@
-//! Analysis: from an example photo to a [`Model`] (METHOD §3–6).
+//! Analysis: from an example photo to a [`Model`] (docs/METHOD.md §4–7).
 //!
 //! Pipeline: PCA colour basis → per decorrelated channel: quantile samples and rank Gaussianization
 //! (with histogram matching) → octave band powers of the channel (paper eq. 13) → band weights
-//! (paper eq. 12).
-
-pub mod fit;
-pub mod leakage;
-pub mod quality;
-pub mod spectrum;
-pub mod validate;
+//! (paper eq. 12, or the leakage-corrected fit).
 
 use std::sync::Arc;
 
@@ -16,15 +10,15 @@ use crate::color::ColorBasis;
 use crate::error::{Error, Result};
 use crate::example::Example;
 use crate::histogram::{Ranked, TransferCurve};
+use crate::measure::{
+    Leakage, band_powers, band_weights, leakage_matrix, leakage_weights, luminance, natural_bands,
+    wraps_around,
+};
 use crate::model::{Channel, FORMAT, Model, Transfer};
-use crate::noise::Tile;
-use crate::params::{AnalysisParams, Estimator};
+use crate::noise::{Dims, Tile};
+use crate::params::{AnalysisParams, Estimator, Window};
 use crate::progress::{Progress, Stage};
 use crate::texture::{Frame, Texture};
-
-pub use fit::{band_weights, leakage_weights, nnls};
-pub use leakage::{leakage_matrix, slice_leakage_matrix};
-pub use spectrum::{Window, band_of, band_powers, natural_bands, wraps_around};
 
 /// Smallest accepted example edge in pixels: below it the coarsest bands hold a handful of DFT bins.
 pub const MIN_EXAMPLE_SIZE: u32 = 16;
@@ -66,6 +60,36 @@ fn fit_model(
     progress: &mut dyn Progress,
 ) -> Result<(Model, Arc<Tile>)> {
     params.validate()?;
+    let bands = band_count(example, params)?;
+    let tile = Tile::shared(params.seed, params.tile_size, Dims::Two)?;
+    let basis = ColorBasis::fit(example.pixels());
+    let values = decorrelated_channels(example, &basis);
+    let fit = Fit::new(example, params, bands, tile.variance())?;
+    let mut channels = Vec::with_capacity(values.len());
+    for (c, d) in values.iter().enumerate() {
+        let (weights, transfer) = fit.channel(c, d)?;
+        channels.push(Channel {
+            axis: basis.axes()[c],
+            weights,
+            transfer,
+            sigma: None,
+        });
+        progress.report(Stage::Analyze, c as u64 + 1, values.len() as u64);
+    }
+    let model = Model {
+        format: FORMAT,
+        seed: params.seed,
+        tile_size: params.tile_size,
+        tile_size_3d: params.tile_size_3d,
+        tiling: params.tiling,
+        example_size: [example.width(), example.height()],
+        channels,
+    };
+    Ok((model, tile))
+}
+
+/// The number of bands to fit: the parameter's, or every band the example supports.
+fn band_count(example: &Example, params: &AnalysisParams) -> Result<usize> {
     let (w, h) = (example.width(), example.height());
     if w < MIN_EXAMPLE_SIZE || h < MIN_EXAMPLE_SIZE {
         return Err(Error::ExampleTooSmall {
@@ -84,97 +108,32 @@ fn fit_model(
             height: h,
         });
     }
-    let tile = Tile::shared(params.seed, params.tile_size, 2);
-    let sigma2 = tile.variance();
-    let basis = ColorBasis::fit(example.pixels());
-    let nc = basis.channels();
-    let mut values: Vec<Vec<f64>> = vec![Vec::with_capacity(example.pixels().len()); nc];
+    Ok(bands as usize)
+}
+
+/// The example's pixels in the decorrelated channels of `basis`, one vector per channel.
+fn decorrelated_channels(example: &Example, basis: &ColorBasis) -> Vec<Vec<f64>> {
+    let mut values = vec![Vec::with_capacity(example.pixels().len()); basis.channels()];
     for p in example.pixels() {
         for (c, v) in basis.decorrelate(*p).into_iter().enumerate() {
             values[c].push(v);
         }
     }
-    // A photo that wraps around has no border jump to keep out of the spectrum; a window would
-    // only blur it (and bias band powers by a few per cent on a steep spectrum). One that does not
-    // wrap gets the Hann window: the border's "+" reaches every band, coarse ones included.
-    let luma = quality::luminance(example.pixels());
-    let window = if params.window == Window::Auto {
-        if wraps_around(&luma, w as usize, h as usize) {
-            Window::None
-        } else {
-            Window::Hann
-        }
-    } else {
-        params.window
-    };
-    let fit = Fit {
-        window,
-        params,
-        sigma2,
-        leakage: match params.estimator {
-            Estimator::Paper => None,
-            Estimator::Leakage => Some(leakage_matrix(
-                w,
-                h,
-                bands as usize,
-                params.tile_size,
-                params.tiling,
-                window,
-            )),
-        },
-        size: [w, h],
-        bands: bands as usize,
-    };
-    let mut channels = Vec::with_capacity(nc);
-    for (c, d) in values.iter().enumerate() {
-        let (weights, transfer) = if params.histogram {
-            let ranked = Ranked::new(d);
-            let q = ranked.quantiles(params.quantiles as usize);
-            let z = ranked.gaussianize();
-            let pz = fit.powers(&z);
-            let mut weights = fit.weights(&pz);
-            if params.histogram_iterations > 0 {
-                let py = fit.powers(d);
-                weights = fit.histogram_correction(weights, &q, &py, c);
-            }
-            (weights, Transfer::Quantiles(q))
-        } else {
-            let mean = d.iter().sum::<f64>() / d.len() as f64;
-            let var = d.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / d.len() as f64;
-            let weights = fit.weights(&fit.powers(d));
-            // The fit sets the spectrum's shape; its total comes from the pixels themselves, since a
-            // window shifts a few per cent of a steep spectrum's power. (Without a window and with
-            // eq. 12 this scale is exactly 1, by Parseval.)
-            let model_var = sigma2 * weights.iter().map(|&w| f64::from(w).powi(2)).sum::<f64>();
-            let scale = if model_var > 0.0 {
-                (var / model_var).sqrt()
-            } else {
-                0.0
-            };
-            let weights = weights
-                .iter()
-                .map(|&w| (f64::from(w) * scale) as f32)
-                .collect();
-            (weights, Transfer::Gaussian { mean: mean as f32 })
-        };
-        channels.push(Channel {
-            axis: basis.axes()[c],
-            weights,
-            transfer,
-            sigma: None,
-        });
-        progress.report(Stage::Analyze, c as u64 + 1, nc as u64);
+    values
+}
+
+/// The window the example's spectrum is measured through: [`Window::Auto`] resolves to none for a
+/// photo that wraps around (no border jump to keep out) and Hann for one that does not.
+fn effective_window(example: &Example, window: Window) -> Window {
+    if window != Window::Auto {
+        return window;
     }
-    let model = Model {
-        format: FORMAT,
-        seed: params.seed,
-        tile_size: params.tile_size,
-        tile_size_3d: params.tile_size_3d,
-        tiling: params.tiling,
-        example_size: [w, h],
-        channels,
-    };
-    Ok((model, tile))
+    let (w, h) = (example.width() as usize, example.height() as usize);
+    if wraps_around(&luminance(example.pixels()), w, h) {
+        Window::None
+    } else {
+        Window::Hann
+    }
 }
 
 /// What the weight fit of one example needs.
@@ -182,7 +141,7 @@ struct Fit<'a> {
     params: &'a AnalysisParams,
     window: Window,
     sigma2: f64,
-    leakage: Option<Vec<Vec<f64>>>,
+    leakage: Option<Leakage>,
     size: [u32; 2],
     bands: usize,
 }
@@ -190,8 +149,69 @@ struct Fit<'a> {
 /// Largest edge of the renders used by the histogram correction.
 const CORRECTION_MAX_EDGE: u32 = 256;
 
-impl Fit<'_> {
-    fn powers(&self, values: &[f64]) -> Vec<f64> {
+impl<'a> Fit<'a> {
+    fn new(
+        example: &Example,
+        params: &'a AnalysisParams,
+        bands: usize,
+        sigma2: f64,
+    ) -> Result<Self> {
+        let (w, h) = (example.width(), example.height());
+        let window = effective_window(example, params.window);
+        let leakage = match params.estimator {
+            Estimator::Paper => None,
+            Estimator::Leakage => Some(leakage_matrix(
+                w,
+                h,
+                bands,
+                params.tile_size,
+                params.tiling,
+                window,
+            )?),
+        };
+        Ok(Self {
+            params,
+            window,
+            sigma2,
+            leakage,
+            size: [w, h],
+            bands,
+        })
+    }
+
+    /// Weights and transfer of decorrelated channel `c` with values `d`.
+    fn channel(&self, c: usize, d: &[f64]) -> Result<(Vec<f32>, Transfer)> {
+        if self.params.histogram {
+            let ranked = Ranked::new(d);
+            let q = ranked.quantiles(self.params.quantiles as usize);
+            let z = ranked.gaussianize();
+            let mut weights = self.weights(&self.powers(&z)?)?;
+            if self.params.histogram_iterations > 0 {
+                let py = self.powers(d)?;
+                weights = self.histogram_correction(weights, &q, &py, c)?;
+            }
+            return Ok((weights, Transfer::Quantiles(q)));
+        }
+        let mean = d.iter().sum::<f64>() / d.len() as f64;
+        let var = d.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / d.len() as f64;
+        let weights = self.weights(&self.powers(d)?)?;
+        // The fit sets the spectrum's shape; its total comes from the pixels themselves, since a
+        // window shifts a few per cent of a steep spectrum's power. (Without a window and with
+        // eq. 12 this scale is exactly 1, by Parseval.)
+        let model_var = self.sigma2 * weights.iter().map(|&w| f64::from(w).powi(2)).sum::<f64>();
+        let scale = if model_var > 0.0 {
+            (var / model_var).sqrt()
+        } else {
+            0.0
+        };
+        let weights = weights
+            .iter()
+            .map(|&w| (f64::from(w) * scale) as f32)
+            .collect();
+        Ok((weights, Transfer::Gaussian { mean: mean as f32 }))
+    }
+
+    fn powers(&self, values: &[f64]) -> Result<Vec<f64>> {
         band_powers(
             values,
             self.size[0] as usize,
@@ -201,14 +221,14 @@ impl Fit<'_> {
         )
     }
 
-    fn weights(&self, powers: &[f64]) -> Vec<f32> {
-        match &self.leakage {
-            Some(l) => leakage_weights(powers, l, self.sigma2),
+    fn weights(&self, powers: &[f64]) -> Result<Vec<f32>> {
+        Ok(match &self.leakage {
+            Some(l) => leakage_weights(powers, l, self.sigma2)?,
             None => band_weights(powers, self.sigma2),
-        }
+        })
     }
 
-    /// Corrects the weights for the histogram map (METHOD §8): render the channel's Gaussian noise
+    /// Corrects the weights for the histogram map (docs/METHOD.md §5.4): render the channel's Gaussian noise
     /// (at most 256² px), map it through the transfer curve, and compare band powers before and
     /// after on that same realisation. The ratio `r_j` says how the map reshapes band `j`; the noise
     /// is refitted to `P_y / r` so that after the map the bands hold the photo's value-domain powers
@@ -219,7 +239,7 @@ impl Fit<'_> {
         quantiles: &[f32],
         py: &[f64],
         channel: usize,
-    ) -> Vec<f32> {
+    ) -> Result<Vec<f32>> {
         let rw = self.size[0].min(CORRECTION_MAX_EDGE);
         let rh = self.size[1].min(CORRECTION_MAX_EDGE);
         let resolvable = (natural_bands(rw, rh) as usize).min(self.bands);
@@ -231,16 +251,11 @@ impl Fit<'_> {
                 self.params.tiling,
                 weights.clone(),
             );
-            let Ok(texture) = Texture::from_model(model) else {
-                return weights;
-            };
-            let Ok(image) = texture.render(&Frame::new(rw, rh)) else {
-                return weights;
-            };
+            let image = Texture::from_model(model)?.render(&Frame::new(rw, rh))?;
             let sigma_m =
                 (self.sigma2 * weights.iter().map(|&w| f64::from(w).powi(2)).sum::<f64>()).sqrt();
             if sigma_m <= 0.0 {
-                return weights;
+                return Ok(weights);
             }
             let z: Vec<f64> = image.iter().map(|p| f64::from(p[0])).collect();
             let y: Vec<f64> = z
@@ -248,8 +263,8 @@ impl Fit<'_> {
                 .map(|&v| f64::from(curve.eval((v / sigma_m) as f32)))
                 .collect();
             let (rw_, rh_) = (rw as usize, rh as usize);
-            let p_z = band_powers(&z, rw_, rh_, resolvable, self.window);
-            let p_y = band_powers(&y, rw_, rh_, resolvable, self.window);
+            let p_z = band_powers(&z, rw_, rh_, resolvable, self.window)?;
+            let p_y = band_powers(&y, rw_, rh_, resolvable, self.window)?;
             // Ratios of the three coarsest resolvable bands (a handful of bins) are noise: those
             // bands, and any the render cannot resolve, take the ratio of the next finer one.
             let last = resolvable.saturating_sub(3).max(1) - 1;
@@ -262,9 +277,9 @@ impl Fit<'_> {
                     if r > 0.0 { p / r } else { 0.0 }
                 })
                 .collect();
-            weights = self.weights(&target);
+            weights = self.weights(&target)?;
         }
-        weights
+        Ok(weights)
     }
 }
 

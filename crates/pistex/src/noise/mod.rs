@@ -1,15 +1,27 @@
-//! Wavelet noise (Cook & DeRose 2005): tiles, their generator, and single-band evaluation.
+//! Wavelet noise (Cook & DeRose 2005): tiles, their generator, single-band evaluation, and the
+//! tiling and blending of bands (docs/METHOD.md §1, §2, §9).
 //!
 //! These are the building blocks of [`crate::Texture`]; they are public so that other tools can
 //! reproduce, inspect or upload the exact tile of a model.
 
-pub mod band;
-pub mod rng;
-pub mod wavelet;
+mod band;
+mod blend;
+mod offsets;
+mod rng;
+mod spline;
+mod wavelet;
 
-pub use band::{
-    BLEND_CELL, BlendCorners, Cell, band_2d, band_2d_blended, band_3d, blend_corners, cell,
-    corner_offset, hash32,
+pub use band::{SAMPLE_PHASE, band_2d, band_3d};
+pub(crate) use band::{taps_2d, taps_3d, wrap3};
+pub use blend::{
+    BLEND_CELL, BlendCorners, Tiling, band_2d_blended, blend_corners, corner_offset, hash32,
 };
+pub(crate) use blend::{blended_taps, skew_x, skew_y};
+pub use offsets::{BandOffsets, band_offsets};
+pub(crate) use rng::STREAM_VALIDATE;
 pub use rng::SplitMix64;
-pub use wavelet::Tile;
+pub use spline::{Cell, cell, spline_weights};
+pub use wavelet::{
+    ANALYSIS, Dims, MAX_TILE_SIZE_2D, MAX_TILE_SIZE_3D, MIN_TILE_SIZE, REFINE, TILE_CACHE_SIZE,
+    Tile,
+};

@@ -15,13 +15,13 @@
 //!   hundreds of these values, so the noise itself is Gaussian to well within measurement error.
 
 /// Stream of the 2D noise tile.
-pub const STREAM_TILE_2D: u64 = 1;
+pub(crate) const STREAM_TILE_2D: u64 = 1;
 /// Stream of the 3D noise tile.
-pub const STREAM_TILE_3D: u64 = 2;
-/// Stream of the per-band, per-channel tile offsets.
-pub const STREAM_OFFSETS: u64 = 3;
+pub(crate) const STREAM_TILE_3D: u64 = 2;
 /// Stream of the random weights in the fig. 4 validation experiment.
-pub const STREAM_VALIDATE: u64 = 4;
+pub(crate) const STREAM_VALIDATE: u64 = 4;
+/// First stream of the band offsets: channel `c`, band `i` uses `STREAM_OFFSETS + 64·c + i`.
+pub(crate) const STREAM_OFFSETS: u64 = 0x1000;
 
 /// SplitMix64 generator; see the module documentation for the exact definition.
 #[derive(Clone, Debug)]
@@ -52,9 +52,9 @@ impl SplitMix64 {
         (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
 
-    /// Uniform integer in `0..n` (`n > 0`): `floor(next_f64() · n)`.
+    /// Uniform integer in `0..n`: `floor(next_f64() · n)` (0 for `n = 0`).
     pub fn next_below(&mut self, n: u32) -> u32 {
-        ((self.next_f64() * f64::from(n)) as u32).min(n - 1)
+        ((self.next_f64() * f64::from(n)) as u32).min(n.saturating_sub(1))
     }
 
     /// Approximately standard normal value (Irwin–Hall, 12 terms); see the module documentation.

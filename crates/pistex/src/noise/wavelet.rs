@@ -1,14 +1,16 @@
 //! Wavelet-noise tiles (Cook & DeRose 2005), in 2D and 3D.
 //!
-//! METHOD §1: fill a periodic tile with Gaussian values, subtract the part that the next coarser
+//! docs/METHOD.md §1.2: fill a periodic tile with Gaussian values, subtract the part that the next coarser
 //! scale can represent (analysis filter down, quadratic B-spline refinement up, along each axis in
 //! turn), then add a copy shifted by an odd offset on every axis. Evaluated with a periodic quadratic
 //! B-spline, the tile is band-limited to about one octave: `1/4 < |f|∞ < 1/2` cycles per coefficient.
 
-use std::collections::HashMap;
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::Arc;
 
 use super::rng::{STREAM_TILE_2D, STREAM_TILE_3D, SplitMix64};
+use super::spline::cell;
+use crate::cache::Cache;
+use crate::error::{Error, Result};
 
 /// The 32-tap analysis (downsampling) filter `a[-16..=15]` of Cook & DeRose 2005, appendix.
 ///
@@ -29,26 +31,51 @@ pub const MIN_TILE_SIZE: u32 = 8;
 pub const MAX_TILE_SIZE_2D: u32 = 2048;
 /// Largest accepted 3D tile edge, in coefficients.
 pub const MAX_TILE_SIZE_3D: u32 = 256;
+/// Tiles kept by [`Tile::shared`]'s cache.
+pub const TILE_CACHE_SIZE: usize = 32;
 
-/// Whether `size` is an accepted tile edge for a `dims`-dimensional tile: even, at least
-/// [`MIN_TILE_SIZE`], at most [`MAX_TILE_SIZE_2D`] (2D) or [`MAX_TILE_SIZE_3D`] (3D).
-#[must_use]
-pub fn is_valid_tile_size(size: u32, dims: u32) -> bool {
-    let max = if dims == 2 {
-        MAX_TILE_SIZE_2D
-    } else {
-        MAX_TILE_SIZE_3D
-    };
-    size.is_multiple_of(2) && (MIN_TILE_SIZE..=max).contains(&size)
+/// The number of axes of a tile: a 2D tile for planar textures, a 3D one for solid textures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Dims {
+    /// `n × n` coefficients.
+    Two,
+    /// `n × n × n` coefficients.
+    Three,
 }
 
-/// The accepted tile edges of [`is_valid_tile_size`], in words.
-#[must_use]
-pub fn tile_size_range(dims: u32) -> &'static str {
-    if dims == 2 {
-        "even numbers in 8..=2048"
-    } else {
-        "even numbers in 8..=256"
+impl Dims {
+    /// 2 or 3.
+    #[must_use]
+    pub const fn count(self) -> u32 {
+        match self {
+            Self::Two => 2,
+            Self::Three => 3,
+        }
+    }
+
+    /// Largest accepted tile edge: [`MAX_TILE_SIZE_2D`] or [`MAX_TILE_SIZE_3D`].
+    #[must_use]
+    pub const fn max_tile_size(self) -> u32 {
+        match self {
+            Self::Two => MAX_TILE_SIZE_2D,
+            Self::Three => MAX_TILE_SIZE_3D,
+        }
+    }
+
+    /// The accepted tile edges, in words.
+    #[must_use]
+    pub const fn tile_sizes(self) -> &'static str {
+        match self {
+            Self::Two => "even numbers in 8..=2048",
+            Self::Three => "even numbers in 8..=256",
+        }
+    }
+
+    /// Whether `size` is an accepted tile edge: even, at least [`MIN_TILE_SIZE`], at most
+    /// [`Self::max_tile_size`].
+    #[must_use]
+    pub const fn is_valid_tile_size(self, size: u32) -> bool {
+        size % 2 == 0 && size >= MIN_TILE_SIZE && size <= self.max_tile_size()
     }
 }
 
@@ -56,7 +83,7 @@ pub fn tile_size_range(dims: u32) -> &'static str {
 #[derive(Clone, PartialEq)]
 pub struct Tile {
     size: u32,
-    dims: u32,
+    dims: Dims,
     data: Vec<f32>,
     variance: f64,
 }
@@ -72,73 +99,42 @@ impl std::fmt::Debug for Tile {
 }
 
 impl Tile {
-    /// Builds the 2D tile of edge `size` (even, `MIN_TILE_SIZE..=MAX_TILE_SIZE_2D`) for `seed`.
+    /// Builds the tile of edge `size` and `dims` axes for `seed` (docs/FORMAT.md §2).
     ///
-    /// # Panics
-    /// If `size` is odd or out of range (a programmer error: models are validated before this).
-    #[must_use]
-    pub fn new_2d(seed: u64, size: u32) -> Self {
-        assert!(
-            is_valid_tile_size(size, 2),
-            "2D tile size {size} must be even and within {MIN_TILE_SIZE}..={MAX_TILE_SIZE_2D}"
-        );
-        Self::generate(seed, size, 2)
-    }
-
-    /// Builds the 3D tile of edge `size` (even, `MIN_TILE_SIZE..=MAX_TILE_SIZE_3D`) for `seed`.
-    ///
-    /// # Panics
-    /// If `size` is odd or out of range.
-    #[must_use]
-    pub fn new_3d(seed: u64, size: u32) -> Self {
-        assert!(
-            is_valid_tile_size(size, 3),
-            "3D tile size {size} must be even and within {MIN_TILE_SIZE}..={MAX_TILE_SIZE_3D}"
-        );
-        Self::generate(seed, size, 3)
-    }
-
-    /// The tile of `seed`, `size` and `dims` (2 or 3) from a process-wide cache, generated on first
-    /// use: textures with the same seed (an analysis and its texture, the two ends of a morph, the
-    /// objects of a scene) share one tile. The cache keeps the last 32 tiles.
-    ///
-    /// # Panics
-    /// As [`Self::new_2d`] and [`Self::new_3d`].
-    #[must_use]
-    pub fn shared(seed: u64, size: u32, dims: u32) -> Arc<Self> {
-        type Cache = Mutex<HashMap<(u64, u32, u32), Arc<Tile>>>;
-        static CACHE: OnceLock<Cache> = OnceLock::new();
-        let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
-        let key = (seed, size, dims);
-        if let Some(t) = cache
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner)
-            .get(&key)
-        {
-            return Arc::clone(t);
+    /// # Errors
+    /// [`Error::InvalidParam`] if `size` is not [`Dims::is_valid_tile_size`].
+    pub fn new(seed: u64, size: u32, dims: Dims) -> Result<Self> {
+        if !dims.is_valid_tile_size(size) {
+            return Err(Error::InvalidParam {
+                name: "tile_size",
+                value: f64::from(size),
+                range: dims.tile_sizes(),
+            });
         }
-        let tile = Arc::new(if dims == 2 {
-            Self::new_2d(seed, size)
-        } else {
-            Self::new_3d(seed, size)
-        });
-        let mut map = cache
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        if map.len() >= 32 {
-            map.clear();
-        }
-        Arc::clone(map.entry(key).or_insert(tile))
+        Ok(Self::generate(seed, size, dims))
     }
 
-    fn generate(seed: u64, size: u32, dims: u32) -> Self {
+    /// [`Self::new`] from a process-wide cache: textures with the same seed (an analysis and its
+    /// texture, the two ends of a morph, the objects of a scene) share one tile. The cache keeps the
+    /// [`TILE_CACHE_SIZE`] most recently used tiles.
+    ///
+    /// # Errors
+    /// As [`Self::new`].
+    pub fn shared(seed: u64, size: u32, dims: Dims) -> Result<Arc<Self>> {
+        static CACHE: Cache<(u64, u32, Dims), Arc<Tile>> = Cache::new(TILE_CACHE_SIZE);
+        CACHE.get_or_try_insert((seed, size, dims), || {
+            Self::new(seed, size, dims).map(Arc::new)
+        })
+    }
+
+    fn generate(seed: u64, size: u32, dims: Dims) -> Self {
         let n = size as usize;
-        let len = n.pow(dims);
-        let stream = if dims == 2 {
-            STREAM_TILE_2D
-        } else {
-            STREAM_TILE_3D
+        let stream = match dims {
+            Dims::Two => STREAM_TILE_2D,
+            Dims::Three => STREAM_TILE_3D,
         };
+        let dims_n = dims.count();
+        let len = n.pow(dims_n);
         let mut rng = SplitMix64::new(seed, stream);
         // Step 1: Gaussian values in storage order (x fastest, then y, then z).
         let noise: Vec<f64> = (0..len).map(|_| rng.next_gaussian()).collect();
@@ -146,9 +142,9 @@ impl Tile {
         let mut coarse = noise.clone();
         let mut line = vec![0.0; n];
         let mut down = vec![0.0; n / 2];
-        for axis in 0..dims as usize {
+        for axis in 0..dims_n as usize {
             let stride = n.pow(axis as u32);
-            for start in line_starts(n, dims as usize, axis) {
+            for start in line_starts(n, dims_n as usize, axis) {
                 for (k, v) in line.iter_mut().enumerate() {
                     *v = coarse[start + k * stride];
                 }
@@ -173,7 +169,7 @@ impl Tile {
             let mut j = 0;
             let mut rest = i;
             let mut stride = 1;
-            for _ in 0..dims {
+            for _ in 0..dims_n {
                 let c = rest % n;
                 rest /= n;
                 j += ((c + offset) % n) * stride;
@@ -197,9 +193,9 @@ impl Tile {
         self.size
     }
 
-    /// Number of axes: 2 or 3.
+    /// Number of axes.
     #[must_use]
-    pub fn dims(&self) -> u32 {
+    pub fn dims(&self) -> Dims {
         self.dims
     }
 
@@ -238,7 +234,7 @@ impl Tile {
     /// the mean of `N(k + phase)²` over all grid points `k` of one period.
     #[must_use]
     pub fn variance_at_phase(&self, phase: f64) -> f64 {
-        let w = spline_weights(phase as f32).map(f64::from);
+        let w = cell(phase as f32, self.size).w.map(f64::from);
         // k(d) = Σ_{a − a' = d} w_a w_a'
         let mut k = [0.0; 5];
         for a in 0..3 {
@@ -252,13 +248,13 @@ impl Tile {
     fn weighted_autocorrelation(&self, k: &[f64; 5]) -> f64 {
         let n = self.size as i64;
         let len = self.data.len();
-        let dims = self.dims as usize;
+        let dims = self.dims.count() as usize;
         let mut total = 0.0;
-        let lags: Vec<[i64; 3]> = match dims {
-            2 => (-2..=2)
+        let lags: Vec<[i64; 3]> = match self.dims {
+            Dims::Two => (-2..=2)
                 .flat_map(|y| (-2..=2).map(move |x| [x, y, 0]))
                 .collect(),
-            _ => (-2..=2)
+            Dims::Three => (-2..=2)
                 .flat_map(|z| (-2..=2).flat_map(move |y| (-2..=2).map(move |x| [x, y, z])))
                 .collect(),
         };
@@ -332,19 +328,6 @@ fn upsample_at(down: &[f64], i: usize) -> f64 {
     sum
 }
 
-/// Periodic quadratic B-spline weights for a position whose fractional part is `phase`.
-///
-/// Returns the weights of the coefficients `mid − 1`, `mid`, `mid + 1` where
-/// `mid = ceil(p − 0.5)`: with `t = mid − (p − 0.5)`, `w0 = t²/2`, `w2 = (1 − t)²/2`, `w1 = 1 − w0 − w2`.
-#[must_use]
-pub fn spline_weights(p: f32) -> [f32; 3] {
-    let mid = (p - 0.5).ceil();
-    let t = mid - (p - 0.5);
-    let w0 = 0.5 * t * t;
-    let w2 = 0.5 * (1.0 - t) * (1.0 - t);
-    [w0, 1.0 - w0 - w2, w2]
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -364,26 +347,28 @@ mod tests {
     #[test]
     fn tile_has_zero_mean_and_expected_variance_2d() {
         for seed in [TEST_SEED, 1, 2] {
-            let tile = Tile::new_2d(seed, 128);
+            let tile = Tile::new(seed, 128, Dims::Two).expect("tile");
             let mean: f64 =
                 tile.data().iter().map(|&v| f64::from(v)).sum::<f64>() / tile.data().len() as f64;
             assert!(mean.abs() < 1e-3, "tile mean {mean}");
             let v = tile.variance();
-            // METHOD §1: about 0.265–0.27 for n = 128; the issue asks for 0.25–0.29.
+            // docs/METHOD.md §3.1: about 0.265–0.27 for n = 128.
             assert!((0.25..=0.29).contains(&v), "σ_N² = {v} for seed {seed}");
         }
     }
 
     #[test]
     fn tile_variance_3d_is_about_0_2() {
-        let v = Tile::new_3d(TEST_SEED, 32).variance();
+        let v = Tile::new(TEST_SEED, 32, Dims::Three)
+            .expect("tile")
+            .variance();
         assert!((0.17..=0.23).contains(&v), "3D σ_N² = {v}");
     }
 
     #[test]
     fn grid_variance_depends_on_phase() {
-        // METHOD §8: at integer positions ≈ 0.363, at half-integers ≈ 0.171 (n = 128).
-        let tile = Tile::new_2d(TEST_SEED, 128);
+        // docs/METHOD.md §3.2: at integer positions ≈ 0.363, at half-integers ≈ 0.171 (n = 128).
+        let tile = Tile::new(TEST_SEED, 128, Dims::Two).expect("tile");
         let at_int = tile.variance_at_phase(0.0);
         let at_half = tile.variance_at_phase(0.5);
         assert!(
@@ -394,16 +379,5 @@ mod tests {
             (0.15..0.19).contains(&at_half),
             "half-phase variance {at_half}"
         );
-    }
-
-    #[test]
-    fn spline_weights_sum_to_one() {
-        for i in 0..100 {
-            let p = -3.0 + i as f32 * 0.0731;
-            let w = spline_weights(p);
-            let s: f32 = w.iter().sum();
-            assert!((s - 1.0).abs() < 1e-6, "weights {w:?} at {p}");
-            assert!(w.iter().all(|&x| x >= 0.0), "negative weight {w:?} at {p}");
-        }
     }
 }

@@ -2,7 +2,7 @@
 
 use super::{Output, Texture};
 use crate::histogram::Z_MAX;
-use crate::model::Tiling;
+use crate::noise::Tiling;
 
 /// `vec4` slots of one channel: axis, curve, tails, kind, 4 + 4 gains, 16 + 16 offsets, 63 cubics.
 pub(super) const CHANNEL_VEC4S: usize = 4 + 4 + 4 + 16 + 16 + 63;
@@ -74,11 +74,5 @@ impl Texture {
         }
         debug_assert_eq!(w.len(), MODEL_WORDS, "layout size");
         w
-    }
-
-    /// The 3D noise tile (built on first use).
-    #[must_use]
-    pub fn tile_3d(&self) -> &crate::noise::Tile {
-        &self.solid().tile
     }
 }

@@ -13,10 +13,10 @@
 //! The result equals [`Texture::eval`] up to the order of the floating-point additions (test
 //! `raster_matches_point_evaluation`: within 1e-5).
 
-use super::{Frame, SAMPLE_PHASE, Texture};
-use crate::model::Tiling;
-use crate::noise::band::wrap3;
-use crate::noise::{BLEND_CELL, Cell, cell, corner_offset};
+use super::{Frame, Texture};
+use crate::noise::{
+    BLEND_CELL, Cell, SAMPLE_PHASE, Tiling, cell, corner_offset, skew_x, skew_y, wrap3,
+};
 use wide::f32x4;
 
 /// Coordinates (exemplar pixels) beyond which rows are evaluated point by point: there the `f32`
@@ -376,13 +376,12 @@ impl Texture {
         chans: &[Chan; 3],
         scratch: &mut Scratch,
     ) {
-        const INV_SQRT3: f32 = 0.577_350_26;
         let n = self.model.tile_size;
         let uy = (y - 0.5) * band.scale;
         let cy = cell(uy + SAMPLE_PHASE, n);
         // The same arithmetic as `blend_corners`, split into its row and column parts.
         let ay = uy / BLEND_CELL;
-        let sy = ay * (2.0 * INV_SQRT3);
+        let sy = skew_y(ay);
         let by_f = sy.floor();
         let fy = sy - by_f;
         let by = by_f as i64 as i32;
@@ -407,7 +406,7 @@ impl Texture {
             .zip(fx.iter_mut())
             .zip(norm.iter_mut())
         {
-            let sx = col.a - ay * INV_SQRT3;
+            let sx = skew_x(col.a, ay);
             let bx = floor_small(sx);
             let f = sx - bx;
             let t = 1.0 - f - fy;
@@ -504,6 +503,146 @@ impl Texture {
             let iy = wrap3(cy, off[1], n);
             let rows = iy.map(|r| &data[r * nu..r * nu + nu]);
             fill(&mut slot.rows, c, rows, cy.w, first + i64::from(off[0]));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Channel, FORMAT, Model, Transfer};
+
+    /// A colour model without a photo: 9 bands of decreasing weight, a skewed histogram, a rotated
+    /// colour basis.
+    fn model(tiling: Tiling) -> Texture {
+        let s = std::f32::consts::FRAC_1_SQRT_2;
+        let axes = [[s, s, 0.0], [-0.5, 0.5, s], [0.5, -0.5, s]];
+        let channels = axes
+            .iter()
+            .enumerate()
+            .map(|(c, &axis)| Channel {
+                axis,
+                weights: (0..9).map(|i| 0.1 + 0.05 * ((i + c) % 4) as f32).collect(),
+                transfer: Transfer::Quantiles(
+                    (0..10).map(|j| 0.1 * (j * j) as f32 - c as f32).collect(),
+                ),
+                sigma: None,
+            })
+            .collect();
+        Texture::from_model(Model {
+            format: FORMAT,
+            seed: 0x5EED,
+            tile_size: 64,
+            tile_size_3d: 16,
+            tiling,
+            example_size: [512, 512],
+            channels,
+        })
+        .expect("valid model")
+    }
+
+    #[test]
+    fn raster_matches_point_evaluation() {
+        let frames = [
+            Frame::new(200, 37),
+            Frame::new(150, 20)
+                .with_origin([-313.7, 41.2])
+                .with_scale(0.37),
+            Frame::new(64, 16).with_origin([1e5, -2e5]).with_scale(3.1),
+            Frame::new(120, 12)
+                .with_origin([-5e3, 7.0])
+                .with_scale(0.004),
+            Frame::new(90, 10).with_origin([2e6, 3e6]).with_scale(0.9),
+            Frame::new(80, 16)
+                .with_origin([-40.0, 9.0])
+                .with_z(Some(17.3)),
+            Frame::new(70, 9)
+                .with_origin([3e3, -1e3])
+                .with_scale(0.05)
+                .with_z(Some(-5e3)),
+        ];
+        for t in [model(Tiling::Blend), model(Tiling::Periodic)] {
+            for frame in &frames {
+                let fast = t.render(frame).expect("render");
+                let mut slow = vec![[0.0f32; 3]; fast.len()];
+                t.render_rows_pointwise(frame, 0, &mut slow);
+                let worst = fast
+                    .iter()
+                    .zip(&slow)
+                    .flat_map(|(a, b)| (0..3).map(move |c| (a[c] - b[c]).abs()))
+                    .fold(0.0f32, f32::max);
+                // Measured ≤ 3.6e-7 (the additions are ordered differently); a 0.1% error in one
+                // blending weight gives 3e-4.
+                assert!(
+                    worst <= 1e-5,
+                    "{:?} {frame:?}: raster differs from eval by {worst}",
+                    t.model().tiling
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn floor_small_is_floor() {
+        for i in -4000..4000 {
+            let x = i as f32 * 0.37 + 0.001;
+            assert_eq!(floor_small(x), x.floor(), "floor({x})");
+        }
+        for x in [-3.0f32, -1.0, -0.0, 0.0, 2.0, 8_388_607.0, -8_388_607.0] {
+            assert_eq!(floor_small(x), x.floor(), "floor({x}) of an integer");
+        }
+    }
+
+    #[test]
+    fn fill_combines_rows_with_wraparound() {
+        // Three rows of an 8-wide tile, written as their index so that every value is distinct.
+        let n = 8usize;
+        let rows: Vec<Vec<f32>> = (0..3)
+            .map(|r| (0..n).map(|x| (10 * r + x) as f32).collect())
+            .collect();
+        let w = [0.2f32, 0.5, 0.3];
+        for (start, len) in [(-3i64, 5usize), (5, 8), (13, 10), (-17, 12)] {
+            let mut out = vec![[f32::NAN; 4]; len];
+            fill(&mut out, 2, [&rows[0], &rows[1], &rows[2]], w, start);
+            for (j, o) in out.iter().enumerate() {
+                let x = (start + j as i64).rem_euclid(n as i64) as usize;
+                let want: f32 = (0..3).map(|r| w[r] * rows[r][x]).sum();
+                assert!(
+                    (o[2] - want).abs() < 1e-5,
+                    "start {start}, entry {j}: {} vs {want}",
+                    o[2]
+                );
+                assert!(o[0].is_nan(), "other channels untouched");
+            }
+        }
+    }
+
+    #[test]
+    fn layout_points_each_column_at_its_three_taps() {
+        // For a window and for the full (wrapped) layout, entry `at(col)..at(col)+3` of a filtered row
+        // starting at tile column `first` must be the tile columns mid − 1, mid, mid + 1 (mod n).
+        let n = 16u32;
+        for (x0, step, count) in [(3.3f32, 0.7f32, 12usize), (-40.2, 1.9, 30)] {
+            let cols: Vec<Column> = (0..count)
+                .map(|k| {
+                    let c = cell(x0 + step * k as f32, n);
+                    Column {
+                        cell: c,
+                        idx: c.mid.rem_euclid(i64::from(n)) as u32,
+                        a: 0.0,
+                    }
+                })
+                .collect();
+            let (layout, len, first) = Layout::of(&cols, n);
+            for col in &cols {
+                let at = layout.at(col);
+                assert!(at + 3 <= len, "taps inside the filtered row");
+                for f in 0..3 {
+                    let tile_col = (first + (at + f) as i64).rem_euclid(i64::from(n));
+                    let want = (col.cell.mid - 1 + f as i64).rem_euclid(i64::from(n));
+                    assert_eq!(tile_col, want, "tap {f} of column at mid {}", col.cell.mid);
+                }
+            }
         }
     }
 }

@@ -9,10 +9,9 @@ use axum::body::Bytes;
 use axum::extract::{FromRequest, Multipart, Query, Request, State};
 use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
-use pistex::analysis::quality::compare as quality;
 use pistex::edit::{Edit, apply};
-use pistex::noise::Tile;
-use pistex::noise::wavelet::{is_valid_tile_size, tile_size_range};
+use pistex::measure::compare as quality;
+use pistex::noise::{Dims, Tile};
 use pistex::shader::{Binding, Entry, Lang, export};
 use pistex::{AnalysisParams, Example, Frame, Model, Texture};
 use serde::Deserialize;
@@ -246,7 +245,7 @@ impl Edited {
         let mut model = Model::from_json(self.model.get()).context("failed to read model")?;
         if let Some(m) = &self.morph {
             let b = Model::from_json(m.model.get()).context("failed to read the second model")?;
-            model = pistex::morph(&model, &b, m.t).context("cannot morph")?;
+            model = pistex::edit::morph(&model, &b, m.t).context("cannot morph")?;
         }
         let edit = Edit {
             band_gains: self
@@ -453,19 +452,24 @@ pub(crate) async fn tile(
             format!("bad tile query: {}", e.body_text()),
         )
     })?;
-    if !matches!(q.dims, 2 | 3) || !is_valid_tile_size(q.size, q.dims) {
+    let dims = match q.dims {
+        2 => Dims::Two,
+        3 => Dims::Three,
+        _ => Dims::Two,
+    };
+    if !matches!(q.dims, 2 | 3) || !dims.is_valid_tile_size(q.size) {
         return Err(ApiError::with(
             StatusCode::BAD_REQUEST,
             format!(
                 "tile dims = {} size = {}: dims must be 2 or 3 and size one of the {}",
                 q.dims,
                 q.size,
-                tile_size_range(if q.dims == 3 { 3 } else { 2 })
+                dims.tile_sizes()
             ),
         ));
     }
     let bytes = work(&shared, move || {
-        let t = Tile::shared(q.seed, q.size, q.dims);
+        let t = Tile::shared(q.seed, q.size, dims)?;
         Ok(t.data()
             .iter()
             .flat_map(|v| v.to_le_bytes())
@@ -492,7 +496,7 @@ pub(crate) async fn compare(
             [p.width(), p.height()],
             c.pixels(),
             [c.width(), c.height()],
-        );
+        )?;
         Ok(serde_json::to_string(&r)?)
     })
     .await?;

@@ -1,0 +1,49 @@
+//! Analysis benchmarks: `cargo bench -p pistex --bench analyze`.
+//!
+//! - `analyze`: a 512² RGB photo, one thread, default and paper configurations;
+//! - `spectrum`: the band powers alone.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use pistex::AnalysisParams;
+use pistex::Window;
+use pistex::measure::band_powers;
+use pistex_bench::{one_thread, photo};
+use std::hint::black_box;
+
+fn analyze(c: &mut Criterion) {
+    let example = photo("rock_nexuiz");
+    let pool = one_thread();
+    let mut group = c.benchmark_group("analyze");
+    group.sample_size(10);
+    for (name, params) in [
+        ("default-1-thread/512x512", AnalysisParams::default()),
+        ("paper-1-thread/512x512", AnalysisParams::paper()),
+    ] {
+        // The leakage matrix is cached per process, as in a long-running tool; warm it up so that
+        // the samples time the analysis itself (the first call of a process pays for it once).
+        let _ = pistex::analyze_with(&example, &params);
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                pool.install(|| pistex::analyze_with(black_box(&example), &params))
+                    .expect("analysis")
+            });
+        });
+    }
+    group.finish();
+}
+
+fn spectrum(c: &mut Criterion) {
+    let values: Vec<f64> = (0..512 * 512)
+        .map(|i| f64::from((i * 7919) % 1013))
+        .collect();
+    let mut group = c.benchmark_group("spectrum");
+    for window in [Window::None, Window::Hann] {
+        group.bench_function(format!("band_powers/{window:?}/512x512"), |b| {
+            b.iter(|| band_powers(black_box(&values), 512, 512, 9, window));
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, analyze, spectrum);
+criterion_main!(benches);

@@ -1,0 +1,76 @@
+//! Helpers shared by the integration tests that run the real binary.
+
+use std::path::{Path, PathBuf};
+
+use assert_cmd::Command;
+
+pub(crate) fn pistex() -> Command {
+    Command::cargo_bin("pistex").expect("binary")
+}
+
+pub(crate) fn testdata(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../testdata")
+        .join(name)
+}
+
+/// Files in `dir`, to check that nothing (no partial or temporary file) was left behind.
+pub(crate) fn files_in(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .expect("dir")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+/// Asserts a one-line error on stderr that contains every word of `needles`, exit code 1.
+pub(crate) fn assert_fails(cmd: &mut Command, needles: &[&str]) {
+    let out = cmd.assert().failure().code(1);
+    let stderr = String::from_utf8_lossy(&out.get_output().stderr).into_owned();
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.starts_with("help:")).collect();
+    assert_eq!(lines.len(), 1, "one error line expected, got {stderr:?}");
+    assert!(lines[0].starts_with("pistex: "), "{stderr}");
+    for n in needles {
+        assert!(stderr.contains(n), "{stderr:?} should mention {n:?}");
+    }
+}
+
+/// Peak resident memory (`VmHWM`, bytes) of `pistex ARGS…`, polled from /proc while it runs.
+#[cfg(target_os = "linux")]
+pub(crate) fn peak_rss(args: &[&std::ffi::OsStr]) -> u64 {
+    let (peak, status) = run_with_peak_rss(args);
+    assert!(status.success(), "pistex {args:?} failed");
+    peak
+}
+
+/// [`peak_rss`] of a run that may fail.
+#[cfg(target_os = "linux")]
+pub(crate) fn peak_rss_any(args: &[&std::ffi::OsStr]) -> u64 {
+    run_with_peak_rss(args).0
+}
+
+#[cfg(target_os = "linux")]
+fn run_with_peak_rss(args: &[&std::ffi::OsStr]) -> (u64, std::process::ExitStatus) {
+    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("pistex"))
+        .args(args)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("spawn pistex");
+    let status_path = format!("/proc/{}/status", child.id());
+    let mut peak = 0;
+    loop {
+        if let Ok(text) = std::fs::read_to_string(&status_path)
+            && let Some(kb) = text
+                .lines()
+                .find_map(|l| l.strip_prefix("VmHWM:"))
+                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+        {
+            peak = peak.max(kb * 1024);
+        }
+        if let Some(status) = child.try_wait().expect("wait") {
+            return (peak, status);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}

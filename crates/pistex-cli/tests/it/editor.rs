@@ -1,0 +1,759 @@
+//! `pistex serve`: the API through real HTTP requests, and the page in a real browser (Debian's
+//! chromium, headless with `SwiftShader` WebGL2, driven through `chromedriver`).
+//!
+//! The browser test skips when chromium or chromedriver is missing, unless `PISTEX_REQUIRE_BROWSER`
+//! is set (CI sets it). `PISTEX_SCREENSHOT=PATH` saves the page's screenshot there as well
+//! (docs/editor.png was made so).
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use base64::Engine as _;
+use pistex::measure::band_energies_db;
+use pistex::{Frame, Texture};
+
+fn testdata(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../testdata")
+        .join(name)
+}
+
+/// A running `pistex serve --port 0`, in an empty working directory with its own TMPDIR; killed
+/// on drop.
+struct Server {
+    child: Child,
+    url: String,
+    cwd: tempfile::TempDir,
+    tmp: tempfile::TempDir,
+}
+
+impl Server {
+    fn start(args: &[&str]) -> Self {
+        let cwd = tempfile::tempdir().expect("tempdir");
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let mut child = Command::new(env!("CARGO_BIN_EXE_pistex"))
+            .args(["serve", "--port", "0"])
+            .args(args)
+            .current_dir(cwd.path())
+            .env("TMPDIR", tmp.path())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("start pistex serve");
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().expect("stdout"))
+            .read_line(&mut line)
+            .expect("read the address");
+        let url = line
+            .split_whitespace()
+            .find(|w| w.starts_with("http://"))
+            .unwrap_or_else(|| panic!("no address in {line:?}"))
+            .trim_end_matches('/')
+            .to_owned();
+        assert!(
+            url.starts_with("http://127.0.0.1:"),
+            "must bind to loopback by default: {url}"
+        );
+        Self {
+            child,
+            url,
+            cwd,
+            tmp,
+        }
+    }
+
+    /// Asserts that the server wrote nothing in its working directory or TMPDIR.
+    fn assert_wrote_nothing(&self) {
+        for dir in [self.cwd.path(), self.tmp.path()] {
+            let left: Vec<_> = std::fs::read_dir(dir).expect("dir").collect();
+            assert!(
+                left.is_empty(),
+                "server wrote {left:?} into {}",
+                dir.display()
+            );
+        }
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn agent() -> ureq::Agent {
+    ureq::Agent::config_builder()
+        .http_status_as_error(false)
+        .timeout_global(Some(Duration::from_secs(300)))
+        .build()
+        .into()
+}
+
+/// `(status, body)` of a POST of `body` with optional headers.
+fn post(agent: &ureq::Agent, url: &str, headers: &[(&str, &str)], body: &[u8]) -> (u16, Vec<u8>) {
+    let mut req = agent.post(url);
+    for (k, v) in headers {
+        req = req.header(*k, *v);
+    }
+    let mut resp = req.send(body).expect("request");
+    let status = resp.status().as_u16();
+    let bytes = resp
+        .body_mut()
+        .with_config()
+        .limit(1 << 30)
+        .read_to_vec()
+        .expect("body");
+    (status, bytes)
+}
+
+fn error_of(body: &[u8]) -> String {
+    let v: serde_json::Value = serde_json::from_slice(body).expect("JSON error body");
+    v["error"].as_str().expect("error string").to_owned()
+}
+
+/// A multipart/form-data body with one file field.
+fn multipart(field: &str, name: &str, data: &[u8]) -> (String, Vec<u8>) {
+    let boundary = "pistexboundary7d1f";
+    let mut b = format!(
+        "--{boundary}\r\nContent-Disposition: form-data; name=\"{field}\"; filename=\"{name}\"\r\nContent-Type: application/octet-stream\r\n\r\n"
+    )
+    .into_bytes();
+    b.extend_from_slice(data);
+    b.extend_from_slice(format!("\r\n--{boundary}--\r\n").as_bytes());
+    (format!("multipart/form-data; boundary={boundary}"), b)
+}
+
+#[test]
+fn api_analyzes_and_refuses_bad_uploads_with_the_cli_message() {
+    let server = Server::start(&["--max-upload-mb", "4"]);
+    let agent = agent();
+    let photo = std::fs::read(testdata("rock_nexuiz.png")).expect("photo");
+    let url = format!("{}/api/analyze", server.url);
+
+    // A raw body and a multipart upload give the same model, and it is the CLI's model.
+    let (status, raw) = post(&agent, &url, &[("x-filename", "rock.png")], &photo);
+    assert_eq!(status, 200, "{}", String::from_utf8_lossy(&raw));
+    let (ct, body) = multipart("photo", "rock.png", &photo);
+    let (status, form) = post(&agent, &url, &[("content-type", &ct)], &body);
+    assert_eq!(status, 200, "{}", String::from_utf8_lossy(&form));
+    assert_eq!(raw, form, "raw and multipart uploads must analyse alike");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cli_model = dir.path().join("rock.pistex.json");
+    let out = Command::new(env!("CARGO_BIN_EXE_pistex"))
+        .arg("analyze")
+        .arg(testdata("rock_nexuiz.png"))
+        .arg("-o")
+        .arg(&cli_model)
+        .output()
+        .expect("cli");
+    assert!(out.status.success(), "cli analyze failed");
+    let cli = Texture::from_json(&std::fs::read_to_string(&cli_model).expect("model"))
+        .expect("cli model");
+    let api = Texture::from_json(std::str::from_utf8(&raw).expect("utf-8")).expect("api model");
+    assert_eq!(
+        cli.model(),
+        api.model(),
+        "the API must analyse as the CLI does"
+    );
+
+    // Render and shader downloads are what `pistex render` and `pistex shader` write.
+    let model_text = String::from_utf8_lossy(&raw).into_owned();
+    let (status, png) = post(
+        &agent,
+        &format!("{}/api/render", server.url),
+        &[],
+        format!(
+            r#"{{"texture":{{"model":{model_text}}},"width":96,"height":64,"scale":0.3,"origin":[5,-7]}}"#
+        )
+        .as_bytes(),
+    );
+    assert_eq!(status, 200, "{}", String::from_utf8_lossy(&png));
+    let cli_png = dir.path().join("r.png");
+    let out = Command::new(env!("CARGO_BIN_EXE_pistex"))
+        .arg("render")
+        .arg(&cli_model)
+        .args([
+            "--size", "96x64", "--scale", "0.3", "--origin", "5,-7", "-o",
+        ])
+        .arg(&cli_png)
+        .output()
+        .expect("cli");
+    assert!(out.status.success(), "cli render");
+    let api_img = image::load_from_memory(&png).expect("PNG").to_rgb8();
+    let cli_img = image::open(&cli_png).expect("PNG").to_rgb8();
+    assert_eq!(api_img.dimensions(), (96, 64));
+    assert!(
+        api_img == cli_img,
+        "/api/render must render as `pistex render`"
+    );
+    let (status, glsl) = post(
+        &agent,
+        &format!("{}/api/shader", server.url),
+        &[],
+        format!(r#"{{"texture":{{"model":{model_text}}},"lang":"glsl-es"}}"#).as_bytes(),
+    );
+    assert_eq!(status, 200, "{}", String::from_utf8_lossy(&glsl));
+    let cli_glsl = dir.path().join("s.frag");
+    let out = Command::new(env!("CARGO_BIN_EXE_pistex"))
+        .arg("shader")
+        .arg(&cli_model)
+        .args(["--lang", "glsl-es", "-o"])
+        .arg(&cli_glsl)
+        .output()
+        .expect("cli");
+    assert!(out.status.success(), "cli shader");
+    assert!(
+        glsl == std::fs::read(&cli_glsl).expect("shader"),
+        "/api/shader must export as `pistex shader`"
+    );
+
+    // A truncated PNG: 400 with the message the CLI prints for the same file.
+    let broken = dir.path().join("broken.png");
+    std::fs::write(&broken, &photo[..photo.len() / 3]).expect("write");
+    let out = Command::new(env!("CARGO_BIN_EXE_pistex"))
+        .arg("analyze")
+        .arg(&broken)
+        .arg("-o")
+        .arg(dir.path().join("x.json"))
+        .output()
+        .expect("cli");
+    let cli_line = String::from_utf8_lossy(&out.stderr)
+        .lines()
+        .next()
+        .unwrap_or_default()
+        .to_owned();
+    let cli_message = cli_line
+        .strip_prefix("pistex: ")
+        .expect("cli error line")
+        .replace(&broken.display().to_string(), "broken.png");
+    let (status, body) = post(
+        &agent,
+        &url,
+        &[("x-filename", "broken.png")],
+        &photo[..photo.len() / 3],
+    );
+    assert_eq!(status, 400);
+    assert_eq!(error_of(&body), cli_message);
+
+    // Not an image, too small an image, an empty upload, a multipart without the field.
+    for (name, data, needle) in [
+        (
+            "notes.png",
+            b"hello, this is not a picture".to_vec(),
+            "failed to read photo notes.png",
+        ),
+        ("empty.png", Vec::new(), "failed to read photo empty.png"),
+    ] {
+        let (status, body) = post(&agent, &url, &[("x-filename", name)], &data);
+        assert_eq!(status, 400, "{name}");
+        assert!(
+            error_of(&body).contains(needle),
+            "{name}: {}",
+            error_of(&body)
+        );
+    }
+    let tiny = {
+        let mut png = Vec::new();
+        image::RgbImage::new(8, 8)
+            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .expect("encode");
+        png
+    };
+    let (status, body) = post(&agent, &url, &[("x-filename", "tiny.png")], &tiny);
+    assert_eq!(status, 400);
+    assert!(error_of(&body).contains("tiny.png"), "{}", error_of(&body));
+    let (ct, body) = multipart("picture", "rock.png", &photo);
+    let (status, body) = post(&agent, &url, &[("content-type", &ct)], &body);
+    assert_eq!(status, 400);
+    assert!(error_of(&body).contains("photo"), "{}", error_of(&body));
+
+    // Over the limit, raw and multipart: 413 and a message that names the limit.
+    // (As curl and browsers do, announce the body: the server answers before it reads it.)
+    let big = vec![7u8; 5 << 20];
+    let expect = ("expect", "100-continue");
+    let (status, body) = post(&agent, &url, &[("x-filename", "big.png"), expect], &big);
+    assert_eq!(status, 413);
+    assert!(error_of(&body).contains("4 MiB"), "{}", error_of(&body));
+    let (ct, body) = multipart("photo", "big.png", &big);
+    let (status, body) = post(&agent, &url, &[("content-type", &ct), expect], &body);
+    assert_eq!(status, 413);
+    assert!(error_of(&body).contains("4 MiB"), "{}", error_of(&body));
+
+    // Malformed JSON and models.
+    for body in [
+        "{".to_owned(),
+        r#"{"texture":{"model":{"format":1}}}"#.to_owned(),
+        format!(
+            r#"{{"texture":{{"model":{}}},"scale":-1}}"#,
+            String::from_utf8_lossy(&raw)
+        ),
+    ] {
+        let (status, answer) = post(
+            &agent,
+            &format!("{}/api/view", server.url),
+            &[("content-type", "application/json")],
+            body.as_bytes(),
+        );
+        assert_eq!(status, 400, "{body:.60}");
+        assert!(!error_of(&answer).is_empty());
+    }
+    let (status, _) = post(
+        &agent,
+        &format!("{}/api/render", server.url),
+        &[],
+        format!(
+            r#"{{"texture":{{"model":{}}},"width":100000,"height":100000}}"#,
+            String::from_utf8_lossy(&raw)
+        )
+        .as_bytes(),
+    );
+    assert_eq!(status, 400, "a 10-gigapixel render must be refused");
+    server.assert_wrote_nothing();
+}
+
+#[test]
+fn fifty_concurrent_analyses_complete() {
+    let server = Server::start(&[]);
+    let photo = std::fs::read(testdata("gravel_skimage.png")).expect("photo");
+    let url = format!("{}/api/analyze", server.url);
+    let start = Instant::now();
+    let answers: Vec<(u16, Vec<u8>)> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..50)
+            .map(|_| {
+                let (url, photo) = (&url, &photo);
+                s.spawn(move || post(&agent(), url, &[("x-filename", "gravel.png")], photo))
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("thread"))
+            .collect()
+    });
+    eprintln!(
+        "50 concurrent analyses of a 512² photo: {:.1} s",
+        start.elapsed().as_secs_f64()
+    );
+    for (status, body) in &answers {
+        assert_eq!(*status, 200, "{}", String::from_utf8_lossy(body));
+        assert_eq!(
+            body, &answers[0].1,
+            "every analysis of one photo is the same"
+        );
+    }
+    server.assert_wrote_nothing();
+}
+
+/// Issue 8 §5: slow-loris clients, a slow upload, malformed multipart bodies and 200 requests at
+/// once; the server answers each correctly and stays up.
+#[test]
+fn server_survives_slow_malformed_and_many_clients() {
+    use std::io::{Read, Write};
+    let server = Server::start(&["--request-timeout", "2"]);
+    let addr = server.url.trim_start_matches("http://").to_owned();
+    let agent = agent();
+
+    // 100 slow-loris connections: headers one byte at a time, never finished.
+    let loris: Vec<std::net::TcpStream> = (0..100)
+        .map(|_| {
+            let mut s = std::net::TcpStream::connect(&addr).expect("connect");
+            s.write_all(b"POST /api/analyze HTTP/1.1\r\nHost: x\r\nX-Slow: ")
+                .expect("write");
+            s
+        })
+        .collect();
+
+    // A slow upload: complete headers, then the body one byte per 300 ms.
+    let mut slow = std::net::TcpStream::connect(&addr).expect("connect");
+    slow.write_all(b"POST /api/analyze HTTP/1.1\r\nHost: x\r\nContent-Length: 1000\r\n\r\n")
+        .expect("write");
+    let slow_thread = std::thread::spawn(move || {
+        for _ in 0..40 {
+            if slow.write_all(b"x").is_err() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(300));
+        }
+        let mut answer = String::new();
+        let _ = slow.read_to_string(&mut answer);
+        answer
+    });
+
+    // 200 requests at once while they hang on: every one answered correctly.
+    let tile_url = format!("{}/api/tile?seed=5&size=16", server.url);
+    let want: Vec<u8> = pistex::noise::Tile::shared(5, 16, pistex::noise::Dims::Two)
+        .expect("tile")
+        .data()
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    let start = Instant::now();
+    let ok = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..200)
+            .map(|_| {
+                let (url, agent) = (&tile_url, &agent);
+                s.spawn(move || {
+                    let mut r = agent.get(url).call().expect("request");
+                    let status = r.status().as_u16();
+                    (status, r.body_mut().read_to_vec().expect("body"))
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("thread"))
+            .filter(|(status, body)| *status == 200 && body == &want)
+            .count()
+    });
+    eprintln!(
+        "200 concurrent requests beside 100 slow-loris connections: {ok} correct in {:.2} s",
+        start.elapsed().as_secs_f64()
+    );
+    assert_eq!(ok, 200, "every request answered correctly");
+
+    // The slow upload is cut off with 408.
+    let answer = slow_thread.join().expect("slow client");
+    assert!(
+        answer.starts_with("HTTP/1.1 408"),
+        "slow upload: {answer:.80}"
+    );
+    // The slow-loris connections are closed by the header timeout.
+    for mut s in loris {
+        s.set_read_timeout(Some(Duration::from_secs(10)))
+            .expect("timeout");
+        let mut buf = Vec::new();
+        let closed = match s.read_to_end(&mut buf) {
+            Ok(_) => true,
+            Err(e) => !matches!(
+                e.kind(),
+                std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+            ),
+        };
+        assert!(closed, "a slow-loris connection stayed open");
+    }
+
+    // Malformed multipart bodies: 400 with a message.
+    let url = format!("{}/api/analyze", server.url);
+    for (ct, body) in [
+        ("multipart/form-data; boundary=XYZ", b"garbage without any boundary".to_vec()),
+        (
+            "multipart/form-data; boundary=XYZ",
+            b"--XYZ\r\nContent-Disposition: form-data; name=\"photo\"; filename=\"a.png\"\r\n\r\n\x89PNG".to_vec(),
+        ),
+        ("multipart/form-data", b"--XYZ--\r\n".to_vec()),
+    ] {
+        let (status, answer) = post(&agent, &url, &[("content-type", ct)], &body);
+        assert_eq!(status, 400, "{ct}: {}", String::from_utf8_lossy(&answer));
+        assert!(!error_of(&answer).is_empty());
+    }
+    // Still up.
+    let mut page = agent.get(&format!("{}/", server.url)).call().expect("page");
+    assert_eq!(page.status().as_u16(), 200);
+    assert!(
+        page.body_mut()
+            .read_to_string()
+            .expect("html")
+            .contains("pistex editor")
+    );
+    server.assert_wrote_nothing();
+}
+
+// ---- the page in a browser ---------------------------------------------------------------------
+
+/// A running chromedriver on a free port; killed on drop.
+struct Driver {
+    child: Child,
+    port: u16,
+}
+
+impl Drop for Driver {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("free port")
+        .port()
+}
+
+/// chromedriver and chromium, or `None` (skip) when either is missing and not required.
+fn browser() -> Option<(Driver, String)> {
+    let driver = std::env::var("PISTEX_CHROMEDRIVER").unwrap_or_else(|_| "chromedriver".into());
+    let chromium = std::env::var("PISTEX_CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
+    let required = std::env::var_os("PISTEX_REQUIRE_BROWSER").is_some();
+    let have_chromium = Path::new(&chromium).exists();
+    let port = free_port();
+    let child = Command::new(&driver)
+        .arg(format!("--port={port}"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn();
+    match (child, have_chromium) {
+        (Ok(child), true) => {
+            let d = Driver { child, port };
+            let start = Instant::now();
+            while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+                assert!(
+                    start.elapsed() < Duration::from_secs(30),
+                    "chromedriver did not start"
+                );
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            Some((d, chromium))
+        }
+        _ => {
+            assert!(
+                !required,
+                "chromium ({chromium}) and chromedriver ({driver}) are required here"
+            );
+            eprintln!(
+                "skipped: chromium or chromedriver missing (apt-get install chromium chromium-driver)"
+            );
+            None
+        }
+    }
+}
+
+type Client = fantoccini::Client;
+
+async fn js(c: &Client, script: &str) -> serde_json::Value {
+    c.execute(script, vec![]).await.expect("script")
+}
+
+/// Waits until the page is idle and has drawn more than `after` times; panics on an error status.
+async fn settle(c: &Client, after: u64) -> u64 {
+    let start = Instant::now();
+    loop {
+        let v = js(
+            c,
+            "return [window.pistex.idle(), window.pistex.drawn(), document.getElementById('status').dataset.state, window.pistex.status()];",
+        )
+        .await;
+        assert_ne!(v[2], "error", "page error: {}", v[3]);
+        let drawn = v[1].as_u64().unwrap_or(0);
+        if v[0] == true && drawn > after {
+            return drawn;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(240),
+            "page did not settle: {v}"
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+/// The canvas as RGB bytes (top row first) and its view.
+async fn canvas(c: &Client) -> (Vec<u8>, serde_json::Value) {
+    let b64 = js(c, "return window.pistex.pixels();").await;
+    let bytes = base64::engine::general_purpose::STANDARD
+        .decode(b64.as_str().expect("base64 string"))
+        .expect("base64");
+    (bytes, js(c, "return window.pistex.view();").await)
+}
+
+/// The CPU render of the page's current model and view, as 8-bit RGB.
+async fn cpu_render(c: &Client, view: &serde_json::Value) -> Vec<u8> {
+    let model = js(c, "return window.pistex.model();").await;
+    let t = Texture::from_json(model.as_str().expect("model text")).expect("model");
+    let f = |k: &str| view[k].as_f64().expect("number");
+    let mut frame = Frame::new(f("width") as u32, f("height") as u32)
+        .with_origin([
+            view["origin"][0].as_f64().expect("x"),
+            view["origin"][1].as_f64().expect("y"),
+        ])
+        .with_scale(f("scale"));
+    if view["mode"] == "slice" {
+        frame = frame.with_z(Some(f("z")));
+    }
+    t.render(&frame)
+        .expect("render")
+        .iter()
+        .flatten()
+        .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
+        .collect()
+}
+
+fn mean_abs(a: &[u8], b: &[u8]) -> f64 {
+    assert_eq!(a.len(), b.len(), "sizes differ");
+    a.iter()
+        .zip(b)
+        .map(|(&x, &y)| f64::from(x.abs_diff(y)))
+        .sum::<f64>()
+        / a.len() as f64
+}
+
+fn energies(rgb: &[u8], view: &serde_json::Value) -> Vec<f64> {
+    let px: Vec<[f32; 3]> = rgb
+        .chunks(3)
+        .map(|p| [p[0], p[1], p[2]].map(|v| f32::from(v) / 255.0))
+        .collect();
+    let w = view["width"].as_u64().expect("width") as u32;
+    let h = view["height"].as_u64().expect("height") as u32;
+    band_energies_db(&px, w, h).expect("size")
+}
+
+#[test]
+fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
+    let Some((driver, chromium)) = browser() else {
+        return;
+    };
+    let server = Server::start(&[]);
+    let profile = tempfile::tempdir().expect("profile dir");
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("runtime");
+    runtime.block_on(async {
+        let mut caps = serde_json::Map::new();
+        caps.insert(
+            "goog:chromeOptions".into(),
+            serde_json::json!({
+                "binary": chromium,
+                "args": [
+                    "--headless=new", "--no-sandbox", "--use-angle=swiftshader",
+                    "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist",
+                    "--disable-background-networking", "--disable-component-update",
+                    "--disable-sync", "--disable-quic", "--no-first-run", "--disable-default-apps",
+                    "--disable-dev-shm-usage", "--window-size=1500,1150",
+                    format!("--user-data-dir={}", profile.path().display()),
+                ],
+            }),
+        );
+        let connector = hyper_util::client::legacy::connect::HttpConnector::new();
+        let c = fantoccini::ClientBuilder::new(connector)
+            .capabilities(caps)
+            .connect(&format!("http://127.0.0.1:{}", driver.port))
+            .await
+            .expect("connect to chromedriver");
+        c.goto(&format!("{}/", server.url)).await.expect("open the page");
+        let input = c
+            .find(fantoccini::Locator::Id("photo-input"))
+            .await
+            .expect("file input");
+        let photo = testdata("rock_nexuiz.png").canonicalize().expect("photo path");
+        input
+            .send_keys(&photo.display().to_string())
+            .await
+            .expect("upload");
+        let mut drawn = settle(&c, 0).await;
+
+        // 1. Browser vs CPU at scale 1, zoomed out 8× (anti-aliased) and on a slice of the solid.
+        let mut report = Vec::new();
+        for (setup, what) in [
+            ("window.pistex.setView([37.5, -120.25], 1, 0);", "2D, scale 1"),
+            ("window.pistex.setView([-900, 400], 1 / 6, 0);", "2D, scale 1/6"),
+            (
+                "window.pistex.setMode('slice'); window.pistex.setView([12, 34], 1, 21);",
+                "solid slice z = 21",
+            ),
+        ] {
+            js(&c, setup).await;
+            drawn = settle(&c, drawn).await;
+            let (gpu, view) = canvas(&c).await;
+            let cpu = cpu_render(&c, &view).await;
+            let d = mean_abs(&gpu, &cpu);
+            let max = gpu.iter().zip(&cpu).map(|(a, b)| a.abs_diff(*b)).max().unwrap_or(0);
+            let differ = gpu.iter().zip(&cpu).filter(|(a, b)| a != b).count();
+            eprintln!(
+                "browser vs CPU, {what}: mean |diff| {d:.6}/255, max {max}/255, {differ} of {} values differ",
+                gpu.len()
+            );
+            report.push((what, d));
+            assert!(d <= 2.0, "{what}: browser differs from the CPU by {d:.3}/255 on average");
+        }
+
+        // 2. A band slider changes its band's energy, not the others'.
+        js(&c, "window.pistex.setMode('2d'); window.pistex.setView([0, 0], 1, 0);").await;
+        drawn = settle(&c, drawn).await;
+        let (before, view) = canvas(&c).await;
+        let band = 2;
+        js(
+            &c,
+            &format!(
+                "const s = document.getElementById('band-{band}'); s.value = '0.3'; s.dispatchEvent(new Event('input'));"
+            ),
+        )
+        .await;
+        drawn = settle(&c, drawn).await;
+        let (after, _) = canvas(&c).await;
+        let (e0, e1) = (energies(&before, &view), energies(&after, &view));
+        let change: Vec<f64> = e0.iter().zip(&e1).map(|(a, b)| b - a).collect();
+        eprintln!("band {band} gain 0.3: octave energy change (dB) {change:.2?}");
+        assert!(change[band] < -4.0, "band {band} must lose energy: {change:.2?}");
+        for (i, d) in change.iter().enumerate() {
+            if i.abs_diff(band) >= 2 && i < 6 {
+                assert!(d.abs() < 1.0, "band {i} must keep its energy: {change:.2?}");
+            }
+        }
+
+        // 3. Morph half way to a second model (a model file analysed by the CLI): still the CPU's
+        // render of the page's (morphed, edited) model.
+        let second = profile.path().join("sand.pistex.json");
+        let out = Command::new(env!("CARGO_BIN_EXE_pistex"))
+            .arg("analyze")
+            .arg(testdata("sand_etr.png"))
+            .arg("-o")
+            .arg(&second)
+            .output()
+            .expect("cli");
+        assert!(out.status.success(), "analyze sand");
+        c.find(fantoccini::Locator::Id("second-input"))
+            .await
+            .expect("second input")
+            .send_keys(&second.canonicalize().expect("path").display().to_string())
+            .await
+            .expect("upload the second model");
+        drawn = settle(&c, drawn).await;
+        js(
+            &c,
+            "const m = document.getElementById('morph'); m.value = '0.5'; m.dispatchEvent(new Event('input'));",
+        )
+        .await;
+        settle(&c, drawn).await;
+        let (gpu, view) = canvas(&c).await;
+        let model = js(&c, "return window.pistex.model();").await;
+        assert!(
+            model.as_str().is_some_and(|m| m.contains("sigma")),
+            "the morphed, edited model pins σ"
+        );
+        let d = mean_abs(&gpu, &cpu_render(&c, &view).await);
+        eprintln!("browser vs CPU, morph t = 0.5 with band 2 at 0.3: mean |diff| {d:.6}/255");
+        assert!(d <= 2.0, "morph: browser differs from the CPU by {d:.3}/255");
+
+        // 4. Compare and the sphere draw without errors; then the screenshot.
+        c.find(fantoccini::Locator::Id("compare"))
+            .await
+            .expect("compare button")
+            .click()
+            .await
+            .expect("click");
+        let start = Instant::now();
+        while js(&c, "return document.getElementById('stats').rows.length;").await == 0 {
+            assert!(start.elapsed() < Duration::from_secs(120), "no compare table");
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+        js(&c, "window.pistex.setMode('sphere');").await;
+        tokio::time::sleep(Duration::from_millis(1500)).await;
+        // Stop the rotation: SwiftShader takes long per frame, and the screenshot waits for one.
+        js(&c, "document.getElementById('spin').click();").await;
+        tokio::time::sleep(Duration::from_millis(1000)).await;
+        let state = js(&c, "return document.getElementById('status').dataset.state;").await;
+        assert_ne!(state, "error", "{}", js(&c, "return window.pistex.status();").await);
+        let png = c.screenshot().await.expect("screenshot");
+        let shot = image::load_from_memory(&png).expect("screenshot is a PNG");
+        assert!(shot.width() >= 1000, "screenshot {}x{}", shot.width(), shot.height());
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));
+        std::fs::write(dir.join("editor.png"), &png).expect("save screenshot");
+        if let Some(path) = std::env::var_os("PISTEX_SCREENSHOT") {
+            std::fs::write(path, &png).expect("save screenshot");
+        }
+        c.close().await.expect("close");
+    });
+    server.assert_wrote_nothing();
+}

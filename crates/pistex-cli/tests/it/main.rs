@@ -1,0 +1,7 @@
+//! The command-line tool's integration tests, in one binary (one link instead of three).
+
+mod common;
+
+mod cli;
+mod editor;
+mod reliability;

@@ -1,0 +1,111 @@
+//! The paper's fig. 4 experiment: noise made with known random weights, analysed again.
+
+use super::fit::{band_weights, leakage_weights};
+use super::leakage::leakage_matrix;
+use super::render::noise_image;
+use super::spectrum::{band_powers, natural_bands};
+use crate::error::{Error, Result};
+use crate::noise::{Dims, STREAM_VALIDATE, SplitMix64, Tile, Tiling};
+use crate::params::{AnalysisParams, Window};
+
+/// Smallest image edge of [`fig4`].
+pub const FIG4_MIN_SIZE: u32 = 16;
+/// Largest image edge of [`fig4`].
+pub const FIG4_MAX_SIZE: u32 = 4096;
+
+/// One band of a [`Fig4Report`].
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Fig4Band {
+    /// Band index, 0 the finest.
+    pub band: usize,
+    /// Mean over seeds of the true weight.
+    pub true_mean: f64,
+    /// Eq. 12 as written ([`crate::Estimator::Paper`]): mean over seeds of the estimated weight.
+    pub paper_mean: f64,
+    /// Eq. 12: mean over seeds of `|estimated − true| / true`.
+    pub paper_error: f64,
+    /// Leakage-corrected NNLS ([`crate::Estimator::Leakage`]): mean estimated weight.
+    pub leakage_mean: f64,
+    /// Leakage-corrected NNLS: mean absolute relative error.
+    pub leakage_error: f64,
+}
+
+/// Result of [`fig4`].
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Fig4Report {
+    /// Edge of the square noise images in pixels.
+    pub size: u32,
+    /// Number of seeds (realisations).
+    pub seeds: u32,
+    /// Tiling of the noise images.
+    pub tiling: Tiling,
+    /// Per band.
+    pub bands: Vec<Fig4Band>,
+}
+
+/// Runs the fig. 4 experiment: for seeds `0..seeds`, draw band weights uniformly in `[0.2, 1]`
+/// (stream [`STREAM_VALIDATE`] of the seed), render a `size × size` grey noise image at scale 1
+/// with the default tile and the given tiling, estimate the weights again by eq. 12 and by the
+/// leakage-corrected NNLS (leakage measured on noise of another seed), and compare.
+///
+/// # Errors
+/// [`Error::InvalidParam`] if `size` is outside [`FIG4_MIN_SIZE`]`..=`[`FIG4_MAX_SIZE`] or `seeds`
+/// is 0.
+pub fn fig4(size: u32, seeds: u32, tiling: Tiling) -> Result<Fig4Report> {
+    if !(FIG4_MIN_SIZE..=FIG4_MAX_SIZE).contains(&size) {
+        return Err(Error::InvalidParam {
+            name: "size",
+            value: f64::from(size),
+            range: "16..=4096",
+        });
+    }
+    if seeds == 0 {
+        return Err(Error::InvalidParam {
+            name: "seeds",
+            value: 0.0,
+            range: "1..",
+        });
+    }
+    let bands = natural_bands(size, size) as usize;
+    let tile_size = AnalysisParams::DEFAULT_TILE_SIZE;
+    let leakage = leakage_matrix(size, size, bands, tile_size, tiling, Window::None)?;
+    let mut sums = vec![[0.0; 5]; bands];
+    for seed in 0..u64::from(seeds) {
+        let mut rng = SplitMix64::new(seed, STREAM_VALIDATE);
+        let weights: Vec<f32> = (0..bands)
+            .map(|_| (0.2 + 0.8 * rng.next_f64()) as f32)
+            .collect();
+        let tile = Tile::shared(seed, tile_size, Dims::Two)?;
+        let values = noise_image(seed, &tile, tiling, &weights, size, size);
+        let powers = band_powers(&values, size as usize, size as usize, bands, Window::None)?;
+        let paper = band_weights(&powers, tile.variance());
+        let corrected = leakage_weights(&powers, &leakage, tile.variance())?;
+        for (b, s) in sums.iter_mut().enumerate() {
+            let t = f64::from(weights[b]);
+            let (e, l) = (f64::from(paper[b]), f64::from(corrected[b]));
+            s[0] += t;
+            s[1] += e;
+            s[2] += (e - t).abs() / t;
+            s[3] += l;
+            s[4] += (l - t).abs() / t;
+        }
+    }
+    let n = f64::from(seeds);
+    Ok(Fig4Report {
+        size,
+        seeds,
+        tiling,
+        bands: sums
+            .into_iter()
+            .enumerate()
+            .map(|(band, s)| Fig4Band {
+                band,
+                true_mean: s[0] / n,
+                paper_mean: s[1] / n,
+                paper_error: s[2] / n,
+                leakage_mean: s[3] / n,
+                leakage_error: s[4] / n,
+            })
+            .collect(),
+    })
+}

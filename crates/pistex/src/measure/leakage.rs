@@ -1,0 +1,200 @@
+//! The band-to-band leakage of our own noise (docs/METHOD.md §5.2).
+//!
+//! One wavelet-noise band puts only ~83% of its variance in its nominal octave. The leakage matrix
+//! `L[j][i]` is the expected share of band `i`'s variance that the measurement of band `j` receives,
+//! for a render of the example's size sampled at pixel centres, with the model's tile and tiling. It is
+//! measured by Monte Carlo on the noise itself, from a seed unrelated to the model's, analysed with
+//! the same spectral window as the example: bands `0..=REFERENCE_BAND` from one unit-weight render
+//! each; a coarser band `i`, of which a single render holds too few coefficients to be
+//! representative, from the `4^(i−REFERENCE_BAND)` sub-images of the reference band's render (the
+//! noise is self-similar: band `i` of a `w × h` image is band 3 of a `(w, h)/2^(i−3)` image),
+//! averaged.
+
+use std::sync::Arc;
+
+use super::render::{noise_image, slice_image};
+use super::spectrum::{band_powers, natural_bands};
+use crate::cache::Cache;
+use crate::error::{Error, Result};
+use crate::noise::{Dims, Tile, Tiling};
+use crate::params::Window;
+
+/// Bands up to this one are measured directly; coarser ones from sub-images of this band's render
+/// (docs/METHOD.md §5.2).
+pub const REFERENCE_BAND: usize = 3;
+/// Smallest sub-image edge for the self-similar measurement of coarse bands.
+pub const MIN_SUB_IMAGE: usize = 8;
+/// Seed of the leakage measurement's noise: fixed, so that analysis is deterministic, and unrelated
+/// to any model's seed (docs/METHOD.md §5.2).
+pub const LEAKAGE_SEED: u64 = 0x1EA4_A6E5;
+/// Depth (exemplar pixels) of the plane in which the slice leakage is measured.
+pub const SLICE_DEPTH: f32 = 17.3;
+/// Leakage matrices kept by the process-wide cache.
+pub const LEAKAGE_CACHE_SIZE: usize = 64;
+
+/// A leakage matrix: row `j` = measured band, column `i` = noise band.
+pub type Leakage = Arc<Vec<Vec<f64>>>;
+
+/// What is measured: 2D bands of a tile and tiling, or slices of 3D bands.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+enum Noise {
+    Plane { tile_size: u32, tiling: Tiling },
+    Slice { tile_size_3d: u32 },
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+struct Key {
+    size: [u32; 2],
+    bands: usize,
+    noise: Noise,
+    window: Window,
+}
+
+/// The leakage matrix for `bands` bands of a `width × height` render (row `j` = measured band,
+/// column `i` = noise band) with a `tile_size`² tile and `tiling`, normalised by σ_N². Cached per
+/// process.
+///
+/// # Errors
+/// [`Error::InvalidParam`] for a zero size, no bands, more bands than [`Model::MAX_BANDS`], or a
+/// tile size that is not valid.
+///
+/// [`Model::MAX_BANDS`]: crate::Model::MAX_BANDS
+pub fn leakage_matrix(
+    width: u32,
+    height: u32,
+    bands: usize,
+    tile_size: u32,
+    tiling: Tiling,
+    window: Window,
+) -> Result<Leakage> {
+    let noise = Noise::Plane { tile_size, tiling };
+    measure(Key {
+        size: [width, height],
+        bands,
+        noise,
+        window,
+    })
+}
+
+/// The leakage matrix of planar slices of the solid (3D) noise with a `tile_size_3d`³ tile: row `j`
+/// the 2D octave measured on a `size × size` slice at depth [`SLICE_DEPTH`], column `i` the 3D
+/// band. A slice of a 3D band holds its variance lower than a 2D band does (3D frequencies with a
+/// large `z` component project onto low 2D frequencies). Normalised per unit of the 3D band's
+/// variance σ_N²(3D). Cached per process.
+///
+/// # Errors
+/// As [`leakage_matrix`].
+pub fn slice_leakage_matrix(
+    size: u32,
+    bands: usize,
+    tile_size_3d: u32,
+    window: Window,
+) -> Result<Leakage> {
+    measure(Key {
+        size: [size, size],
+        bands,
+        noise: Noise::Slice { tile_size_3d },
+        window,
+    })
+}
+
+fn measure(key: Key) -> Result<Leakage> {
+    static CACHE: Cache<Key, Leakage> = Cache::new(LEAKAGE_CACHE_SIZE);
+    check(&key)?;
+    CACHE.get_or_try_insert(key, || {
+        let columns = columns(&key)?;
+        let bands = key.bands;
+        let matrix = (0..bands)
+            .map(|j| (0..bands).map(|i| columns[i][j]).collect())
+            .collect();
+        Ok(Arc::new(matrix))
+    })
+}
+
+fn check(key: &Key) -> Result<()> {
+    let invalid = |name, value: f64, range| Err(Error::InvalidParam { name, value, range });
+    if key.size.contains(&0) {
+        return invalid("size", 0.0, "1..");
+    }
+    if key.bands == 0 || key.bands > crate::Model::MAX_BANDS {
+        return invalid("bands", key.bands as f64, "1..=16");
+    }
+    let (size, dims) = match key.noise {
+        Noise::Plane { tile_size, .. } => (tile_size, Dims::Two),
+        Noise::Slice { tile_size_3d } => (tile_size_3d, Dims::Three),
+    };
+    if !dims.is_valid_tile_size(size) {
+        return invalid("tile_size", f64::from(size), dims.tile_sizes());
+    }
+    Ok(())
+}
+
+/// Column `i` of the matrix: the band powers of unit-weight band `i`, per unit of its variance.
+fn columns(key: &Key) -> Result<Vec<Vec<f64>>> {
+    let [width, height] = key.size;
+    let (w, h) = (width as usize, height as usize);
+    let bands = key.bands;
+    let reference = REFERENCE_BAND.min(bands - 1);
+    let mut columns: Vec<Vec<f64>> = Vec::with_capacity(bands);
+    let mut reference_render = None;
+    for i in 0..bands {
+        let k = i.saturating_sub(reference);
+        let (sw, sh) = (w >> k, h >> k);
+        if i <= reference || sw < MIN_SUB_IMAGE || sh < MIN_SUB_IMAGE {
+            let (values, sigma2) = render_band(key, i)?;
+            let p = band_powers(&values, w, h, bands, key.window)?;
+            columns.push(p.into_iter().map(|v| v / sigma2).collect());
+            if i == reference {
+                reference_render = Some((values, sigma2));
+            }
+        } else if let Some((values, sigma2)) = &reference_render {
+            columns.push(self_similar_column(key, values, *sigma2, k)?);
+        }
+    }
+    Ok(columns)
+}
+
+/// Band `i` of a `w × h` image is band `reference` of a `(w, h)/2^k` image: the powers of the
+/// reference render's sub-images, averaged, their bands mapped up by `k`.
+fn self_similar_column(key: &Key, values: &[f64], sigma2: f64, k: usize) -> Result<Vec<f64>> {
+    let (w, h) = (key.size[0] as usize, key.size[1] as usize);
+    let (sw, sh) = (w >> k, h >> k);
+    let bands = key.bands;
+    let sub_bands = (bands - k).min(natural_bands(sw as u32, sh as u32) as usize);
+    let mut acc = vec![0.0; bands];
+    let mut count = 0.0;
+    let mut sub = vec![0.0; sw * sh];
+    for by in 0..h / sh {
+        for bx in 0..w / sw {
+            for y in 0..sh {
+                let row = (by * sh + y) * w + bx * sw;
+                sub[y * sw..(y + 1) * sw].copy_from_slice(&values[row..row + sw]);
+            }
+            let p = band_powers(&sub, sw, sh, sub_bands, key.window)?;
+            for (j, v) in p.into_iter().enumerate() {
+                acc[j + k] += v / sigma2;
+            }
+            count += 1.0;
+        }
+    }
+    Ok(acc.into_iter().map(|v| v / count).collect())
+}
+
+/// The render of unit-weight band `i` and the variance that normalises it (σ_N² of the tile).
+fn render_band(key: &Key, i: usize) -> Result<(Vec<f64>, f64)> {
+    let [w, h] = key.size;
+    Ok(match key.noise {
+        Noise::Plane { tile_size, tiling } => {
+            let tile = Tile::shared(LEAKAGE_SEED, tile_size, Dims::Two)?;
+            let mut weights = vec![0.0f32; i + 1];
+            weights[i] = 1.0;
+            let values = noise_image(LEAKAGE_SEED, &tile, tiling, &weights, w, h);
+            (values, tile.variance())
+        }
+        Noise::Slice { tile_size_3d } => {
+            let tile = Tile::shared(LEAKAGE_SEED, tile_size_3d, Dims::Three)?;
+            let values = slice_image(LEAKAGE_SEED, &tile, i, SLICE_DEPTH, w, h);
+            (values, tile.variance())
+        }
+    })
+}

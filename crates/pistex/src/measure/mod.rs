@@ -1,0 +1,28 @@
+//! Measurement: power spectra and their octave bands, the band-to-band leakage of our own noise,
+//! the weight fits (eq. 12 and NNLS), the solid-gain refit, the quality statistics of a render
+//! against its photo, and the paper's fig. 4 experiment (docs/METHOD.md §4, §5, §10, §14).
+//!
+//! Everything here works on pixel values and on the [`crate::noise`] building blocks; nothing needs
+//! a [`crate::Texture`], which is built on these measurements.
+
+mod fft;
+mod fig4;
+mod fit;
+mod leakage;
+mod quality;
+mod render;
+mod solid;
+mod spectrum;
+
+pub use fig4::{FIG4_MAX_SIZE, FIG4_MIN_SIZE, Fig4Band, Fig4Report, fig4};
+pub use fit::{COARSE_RIDGE, MIN_OWN_SHARE, band_weights, leakage_weights, nnls};
+pub use leakage::{
+    LEAKAGE_CACHE_SIZE, LEAKAGE_SEED, Leakage, MIN_SUB_IMAGE, REFERENCE_BAND, SLICE_DEPTH,
+    leakage_matrix, slice_leakage_matrix,
+};
+pub use quality::{
+    Comparison, LUMA, PERIODICITY_BLUR_RADIUS, PERIODICITY_MIN_LAG, band_energies_db, channel_255,
+    compare, covariance, covariance_error, luminance, periodicity, wasserstein_1,
+};
+pub use solid::{SOLID_FIT_BANDS, SolidNoise, solid_gains};
+pub use spectrum::{band_of, band_powers, natural_bands, wraps_around};

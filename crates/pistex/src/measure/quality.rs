@@ -1,0 +1,367 @@
+//! Statistics that compare a candidate image with an example (docs/QUALITY.md).
+
+use rustfft::num_complex::Complex;
+
+use super::fft::forward;
+use super::spectrum::{band_powers, natural_bands};
+use crate::error::{Error, Result};
+use crate::params::Window;
+
+/// Checks that `pixels` holds a `width × height` image with at least one pixel.
+fn check_size(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<()> {
+    let expected = u64::from(width) * u64::from(height);
+    if pixels.is_empty() || pixels.len() as u64 != expected {
+        return Err(Error::ExampleSize {
+            width,
+            height,
+            len: pixels.len(),
+            expected: usize::try_from(expected).unwrap_or(usize::MAX),
+        });
+    }
+    Ok(())
+}
+
+/// Rec. 709 luma weights applied to the stored (encoded) values.
+pub const LUMA: [f64; 3] = [0.2126, 0.7152, 0.0722];
+
+/// Luminance of every pixel.
+#[must_use]
+pub fn luminance(pixels: &[[f32; 3]]) -> Vec<f64> {
+    pixels
+        .iter()
+        .map(|p| LUMA[0] * f64::from(p[0]) + LUMA[1] * f64::from(p[1]) + LUMA[2] * f64::from(p[2]))
+        .collect()
+}
+
+/// Power of the luminance in each octave band (Hann-windowed), in dB (`10·log10`), bands 0 to
+/// `floor(log2(max(w, h))) − 1`. A band with no power reads −300 dB; a 1×1 image has no bands.
+///
+/// # Errors
+/// [`Error::ExampleSize`] if `pixels` does not hold `width · height` pixels (at least one).
+pub fn band_energies_db(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<Vec<f64>> {
+    check_size(pixels, width, height)?;
+    let bands = natural_bands(width, height) as usize;
+    if bands == 0 {
+        return Ok(Vec::new());
+    }
+    let lum = luminance(pixels);
+    let powers = band_powers(&lum, width as usize, height as usize, bands, Window::Hann)?;
+    Ok(powers.into_iter().map(to_db).collect())
+}
+
+/// Shortest lag, in pixels, that [`periodicity`] considers.
+pub const PERIODICITY_MIN_LAG: f64 = 8.0;
+/// Radius in pixels of the box blur whose residual is the high-passed luminance of [`periodicity`].
+pub const PERIODICITY_BLUR_RADIUS: usize = 4;
+
+/// Periodicity: the largest normalized autocorrelation of the high-passed luminance at lags of at
+/// least [`PERIODICITY_MIN_LAG`] px and at most half the image on each axis. 1 means exact
+/// repetition; a random texture gives a few hundredths.
+///
+/// High pass: luminance minus its box blur of radius [`PERIODICITY_BLUR_RADIUS`] (edges clamped).
+/// Autocorrelation: linear (zero-padded FFT), each lag divided by its overlap area, then by the
+/// lag-0 value.
+///
+/// # Errors
+/// [`Error::ExampleSize`] if `pixels` does not hold `width · height` pixels (at least one).
+pub fn periodicity(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<f64> {
+    check_size(pixels, width, height)?;
+    let (w, h) = (width as usize, height as usize);
+    let lum = luminance(pixels);
+    let r = PERIODICITY_BLUR_RADIUS;
+    let blur = blur_rows_transposed(&blur_rows_transposed(&lum, w, h, r), h, w, r);
+    let hp: Vec<f32> = lum.iter().zip(&blur).map(|(a, b)| (a - b) as f32).collect();
+    let acf = autocorrelation(&hp, w, h);
+    let (pw, ph) = (2 * w, 2 * h);
+    let zero = f64::from(acf[0]) / (w * h) as f64;
+    if zero <= 0.0 {
+        return Ok(0.0);
+    }
+    let mut best = 0.0f64;
+    let (mx, my) = (w as i64 / 2, h as i64 / 2);
+    for dy in -my..=my {
+        for dx in -mx..=mx {
+            if ((dx * dx + dy * dy) as f64).sqrt() < PERIODICITY_MIN_LAG {
+                continue;
+            }
+            let ix = dx.rem_euclid(pw as i64) as usize;
+            let iy = dy.rem_euclid(ph as i64) as usize;
+            let overlap = ((w as i64 - dx.abs()) * (h as i64 - dy.abs())) as f64;
+            let r = f64::from(acf[iy * pw + ix]) / overlap / zero;
+            best = best.max(r);
+        }
+    }
+    Ok(best)
+}
+
+/// Blurs each row of the `w × h` image with a box of radius `r` (clamped) and returns the result
+/// transposed (`h × w`), so that two calls blur both axes and restore the layout.
+fn blur_rows_transposed(v: &[f64], w: usize, h: usize, r: usize) -> Vec<f64> {
+    let mut out = vec![0.0; w * h];
+    for y in 0..h {
+        let row = &v[y * w..(y + 1) * w];
+        let mut prefix = vec![0.0; w + 1];
+        for x in 0..w {
+            prefix[x + 1] = prefix[x] + row[x];
+        }
+        for x in 0..w {
+            let a = x.saturating_sub(r);
+            let b = (x + r + 1).min(w);
+            out[x * h + y] = (prefix[b] - prefix[a]) / (b - a) as f64;
+        }
+    }
+    out
+}
+
+/// Linear autocorrelation of a `w × h` image: the `2w × 2h` circular autocorrelation of the
+/// zero-padded image (unnormalized; lag `(dx, dy)` at index `(dy mod 2h)·2w + (dx mod 2w)`).
+fn autocorrelation(v: &[f32], w: usize, h: usize) -> Vec<f32> {
+    let (pw, ph) = (2 * w, 2 * h);
+    let mut spectrum = forward::<f32>(pw, ph, |y, row| {
+        row.fill(0.0);
+        if y < h {
+            row[..w].copy_from_slice(&v[y * w..(y + 1) * w]);
+        }
+    });
+    for c in &mut spectrum.bins {
+        *c = Complex::new(c.norm_sqr(), 0.0);
+    }
+    let scale = 1.0 / (pw * ph) as f32;
+    let mut out = spectrum.inverse();
+    for v in &mut out {
+        *v *= scale;
+    }
+    out
+}
+
+/// Luminance band energies (dB) of `pixels` measured on `crop`-sized tiles (at most 16, in raster
+/// order, powers averaged); the whole image if it is smaller than `crop`.
+fn crop_band_energies_db(pixels: &[[f32; 3]], size: [u32; 2], crop: [u32; 2]) -> Result<Vec<f64>> {
+    if size[0] < crop[0] || size[1] < crop[1] {
+        return band_energies_db(pixels, size[0], size[1]);
+    }
+    let (w, cw, ch) = (size[0] as usize, crop[0] as usize, crop[1] as usize);
+    let bands = natural_bands(crop[0], crop[1]) as usize;
+    let mut acc = vec![0.0; bands];
+    let mut count = 0.0;
+    let mut tile = vec![[0.0f32; 3]; cw * ch];
+    'tiles: for ty in 0..size[1] as usize / ch {
+        for tx in 0..w / cw {
+            if count >= 16.0 {
+                break 'tiles;
+            }
+            for y in 0..ch {
+                let row = (ty * ch + y) * w + tx * cw;
+                tile[y * cw..(y + 1) * cw].copy_from_slice(&pixels[row..row + cw]);
+            }
+            let p = band_powers(&luminance(&tile), cw, ch, bands, Window::Hann)?;
+            for (a, v) in acc.iter_mut().zip(p) {
+                *a += v;
+            }
+            count += 1.0;
+        }
+    }
+    Ok(acc.into_iter().map(|p| to_db(p / count)).collect())
+}
+
+/// Power in dB; a band with no power reads −300 dB.
+pub(crate) fn to_db(p: f64) -> f64 {
+    if p > 0.0 { 10.0 * p.log10() } else { -300.0 }
+}
+
+/// 1-Wasserstein distance between the value distributions of `a` and `b`:
+/// `∫₀¹ |F_a⁻¹(u) − F_b⁻¹(u)| du`, exact for the empirical distributions (sizes may differ).
+#[must_use]
+pub fn wasserstein_1(a: &[f64], b: &[f64]) -> f64 {
+    let mut a = a.to_vec();
+    let mut b = b.to_vec();
+    a.sort_by(f64::total_cmp);
+    b.sort_by(f64::total_cmp);
+    let (na, nb) = (a.len() as f64, b.len() as f64);
+    let (mut i, mut j) = (0usize, 0usize);
+    let mut u = 0.0;
+    let mut total = 0.0;
+    while i < a.len() && j < b.len() {
+        let next_a = (i + 1) as f64 / na;
+        let next_b = (j + 1) as f64 / nb;
+        let next = next_a.min(next_b);
+        total += (next - u) * (a[i] - b[j]).abs();
+        u = next;
+        if next_a <= next {
+            i += 1;
+        }
+        if next_b <= next {
+            j += 1;
+        }
+    }
+    total
+}
+
+/// 3×3 covariance of RGB pixels (`f64`).
+#[must_use]
+pub fn covariance(pixels: &[[f32; 3]]) -> [[f64; 3]; 3] {
+    let n = pixels.len() as f64;
+    let mut mean = [0.0; 3];
+    for p in pixels {
+        for k in 0..3 {
+            mean[k] += f64::from(p[k]) / n;
+        }
+    }
+    let mut c = [[0.0; 3]; 3];
+    for p in pixels {
+        for r in 0..3 {
+            for s in 0..3 {
+                c[r][s] += (f64::from(p[r]) - mean[r]) * (f64::from(p[s]) - mean[s]) / n;
+            }
+        }
+    }
+    c
+}
+
+/// Relative Frobenius error `‖C_b − C_a‖ / ‖C_a‖` of the RGB covariances (0 if both are zero).
+#[must_use]
+pub fn covariance_error(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
+    let (ca, cb) = (covariance(a), covariance(b));
+    let mut num = 0.0;
+    let mut den = 0.0;
+    for r in 0..3 {
+        for s in 0..3 {
+            num += (cb[r][s] - ca[r][s]).powi(2);
+            den += ca[r][s].powi(2);
+        }
+    }
+    if den == 0.0 {
+        if num == 0.0 { 0.0 } else { f64::INFINITY }
+    } else {
+        (num / den).sqrt()
+    }
+}
+
+/// The quality report of [`compare`]: every statistic is 0 for a perfect match (docs/QUALITY.md).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Comparison {
+    /// Per octave band of the photo, candidate minus photo luminance energy in dB.
+    pub band_error_db: Vec<f64>,
+    /// Mean of `|band_error_db|`.
+    pub mean_band_error_db: f64,
+    /// Per RGB channel, 1-Wasserstein distance of the value histograms in 0–255 units.
+    pub wasserstein: [f64; 3],
+    /// Mean of `wasserstein`.
+    pub mean_wasserstein: f64,
+    /// Relative Frobenius error of the RGB covariance.
+    pub covariance_error: f64,
+    /// [`periodicity`] of the photo.
+    pub periodicity_photo: f64,
+    /// [`periodicity`] of the candidate.
+    pub periodicity_candidate: f64,
+}
+
+/// Compares a candidate image (any size) with a photo. Band energies are per-pixel powers in
+/// frequency bands defined in cycles per pixel; a candidate at least as large as the photo is
+/// measured on photo-sized crops (at most 16, non-overlapping, averaged), so that both are measured
+/// through the same window and the same finite extent; a smaller one is measured whole.
+///
+/// # Errors
+/// [`Error::ExampleSize`] if an image does not hold its size's pixels (at least one).
+pub fn compare(
+    photo: &[[f32; 3]],
+    photo_size: [u32; 2],
+    candidate: &[[f32; 3]],
+    candidate_size: [u32; 2],
+) -> Result<Comparison> {
+    check_size(photo, photo_size[0], photo_size[1])?;
+    check_size(candidate, candidate_size[0], candidate_size[1])?;
+    let a = band_energies_db(photo, photo_size[0], photo_size[1])?;
+    let b = crop_band_energies_db(candidate, candidate_size, photo_size)?;
+    let n = a.len().min(b.len());
+    let band_error_db: Vec<f64> = (0..n).map(|i| b[i] - a[i]).collect();
+    let wasserstein =
+        [0, 1, 2].map(|k| wasserstein_1(&channel_255(photo, k), &channel_255(candidate, k)));
+    Ok(Comparison {
+        mean_band_error_db: band_error_db.iter().map(|e| e.abs()).sum::<f64>() / n.max(1) as f64,
+        band_error_db,
+        mean_wasserstein: wasserstein.iter().sum::<f64>() / 3.0,
+        wasserstein,
+        covariance_error: covariance_error(photo, candidate),
+        periodicity_photo: periodicity(photo, photo_size[0], photo_size[1])?,
+        periodicity_candidate: periodicity(candidate, candidate_size[0], candidate_size[1])?,
+    })
+}
+
+/// Channel `k` of RGB pixels in 0–255 units.
+#[must_use]
+pub fn channel_255(pixels: &[[f32; 3]], k: usize) -> Vec<f64> {
+    pixels.iter().map(|p| f64::from(p[k]) * 255.0).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wasserstein_of_constant_offset_is_the_offset() {
+        let a: Vec<f64> = (0..1000).map(|i| f64::from(i % 97)).collect();
+        let b: Vec<f64> = a.iter().map(|v| v + 3.5).collect();
+        assert!((wasserstein_1(&a, &b) - 3.5).abs() < 1e-9, "offset W1");
+        let c: Vec<f64> = a.iter().step_by(3).map(|v| v + 1.0).collect();
+        let w = wasserstein_1(&a, &c);
+        assert!((w - 1.0).abs() < 0.2, "subsample W1 {w}");
+        assert!(wasserstein_1(&a, &a).abs() < 1e-12, "self W1");
+    }
+
+    fn noise_image(w: usize, h: usize, period: Option<usize>) -> Vec<[f32; 3]> {
+        let mut rng = crate::noise::SplitMix64::new(0x5EED, 21);
+        let base: Vec<f32> = (0..w * h).map(|_| rng.next_gaussian() as f32).collect();
+        (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                let j = match period {
+                    Some(p) => (y % p) * w + (x % p),
+                    None => i,
+                };
+                [0.5 + 0.1 * base[j]; 3]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn periodicity_of_repeated_and_random_images() {
+        let repeated = noise_image(128, 128, Some(40));
+        let p = periodicity(&repeated, 128, 128).expect("size");
+        assert!(p > 0.97, "a 40 px repeat must score about 1, got {p}");
+        let random = noise_image(128, 128, None);
+        let q = periodicity(&random, 128, 128).expect("size");
+        // Measured 0.09 on this 128² white noise: the maximum over ~4000 noisy lags.
+        assert!(q < 0.15, "white noise periodicity {q}");
+    }
+
+    #[test]
+    fn white_noise_band_energies_follow_the_band_areas() {
+        // White noise of variance σ² spreads its power evenly over the frequency square, and band i
+        // covers 3/4 · 4^-i of it: 10·log10(σ² · 3/4 · 4^-i) dB (Hann-windowed, normalised so that
+        // white noise keeps its power).
+        let a = noise_image(128, 128, None);
+        let e = band_energies_db(&a, 128, 128).expect("size");
+        for (i, &db) in e.iter().take(3).enumerate() {
+            let want = 10.0 * (0.01 * 0.75 * 0.25f64.powi(i as i32)).log10();
+            // Bands 0–2 hold 12 288, 3 072 and 768 bins: measured within 0.1 dB.
+            assert!((db - want).abs() < 0.3, "band {i}: {db:.2} dB vs {want:.2}");
+        }
+    }
+
+    #[test]
+    fn covariance_error_of_scaled_copy() {
+        let a: Vec<[f32; 3]> = (0..500)
+            .map(|i| {
+                let v = (i as f32 * 0.37).sin();
+                [v, 0.5 * v, 0.2 * (i as f32).cos()]
+            })
+            .collect();
+        let b: Vec<[f32; 3]> = a.iter().map(|p| p.map(|v| v * 1.1)).collect();
+        // Covariance scales by 1.21: relative error 0.21.
+        assert!(
+            (covariance_error(&a, &b) - 0.21).abs() < 1e-5,
+            "scaled copy"
+        );
+    }
+}

@@ -1,0 +1,93 @@
+//! Bare noise rendered for the measurements (leakage, fig. 4), without a `Texture`, so that the
+//! texture can be built on these measurements (docs/METHOD.md §5.2).
+//!
+//! Each render samples pixel centres of a `width × height` frame at origin 0 and scale 1 and
+//! evaluates the noise exactly as `Texture::eval` evaluates channel 0 of a grey Gaussian model of
+//! mean 0 (`Model::noise`): the same cells, offsets, blending and order of additions.
+
+use crate::noise::{
+    BandOffsets, Dims, SAMPLE_PHASE, Tile, Tiling, band_offsets, blend_corners, blended_taps, cell,
+    taps_2d, taps_3d,
+};
+
+/// `M(x) = Σ_i w_i N_i(x)` of channel 0 of `seed` on the 2D `tile` with `tiling`, one value per
+/// pixel, row-major.
+pub(crate) fn noise_image(
+    seed: u64,
+    tile: &Tile,
+    tiling: Tiling,
+    weights: &[f32],
+    width: u32,
+    height: u32,
+) -> Vec<f64> {
+    let n = tile.size();
+    let offsets: Vec<BandOffsets> = (0..weights.len())
+        .map(|i| band_offsets(seed, 0, i, n, n))
+        .collect();
+    let data = tile.data();
+    rows(width, height, |x, y| {
+        let mut z = 0.0f32;
+        let mut s = 1.0f32;
+        for (&w, o) in weights.iter().zip(&offsets) {
+            if w != 0.0 {
+                let u = [(x - 0.5) * s, (y - 0.5) * s];
+                let (cx, cy) = (cell(u[0] + SAMPLE_PHASE, n), cell(u[1] + SAMPLE_PHASE, n));
+                z += w * match tiling {
+                    Tiling::Blend => {
+                        blended_taps(data, n, &blend_corners(u), &cx, &cy, o.tile_2d, o.key)
+                    }
+                    Tiling::Periodic => taps_2d(data, n, &cx, &cy, o.tile_2d),
+                };
+            }
+            s *= 0.5;
+        }
+        f64::from(z)
+    })
+}
+
+/// Band `band` (unit weight) of channel 0 of `seed` on the 3D `tile`, in the plane at depth `z`:
+/// what a planar slice of the solid texture holds of that band.
+pub(crate) fn slice_image(
+    seed: u64,
+    tile: &Tile,
+    band: usize,
+    z: f32,
+    width: u32,
+    height: u32,
+) -> Vec<f64> {
+    debug_assert_eq!(tile.dims(), Dims::Three, "a slice needs a 3D tile");
+    let n = tile.size();
+    // The 2D tile edge only sizes the 2D offsets, drawn before the 3D ones from the same stream.
+    let o = band_offsets(seed, 0, band, n, n).tile_3d;
+    let s = 0.5f32.powi(band as i32);
+    let cz = cell((z - 0.5) * s + SAMPLE_PHASE, n);
+    let data = tile.data();
+    rows(width, height, |x, y| {
+        let cells = [
+            cell((x - 0.5) * s + SAMPLE_PHASE, n),
+            cell((y - 0.5) * s + SAMPLE_PHASE, n),
+            cz,
+        ];
+        f64::from(taps_3d(data, n, &cells, o))
+    })
+}
+
+/// `f(x, y)` at every pixel centre of a `width × height` frame, rows in parallel with `rayon`.
+fn rows(width: u32, height: u32, f: impl Fn(f32, f32) -> f64 + Sync) -> Vec<f64> {
+    let w = width as usize;
+    let mut out = vec![0.0; w * height as usize];
+    let row = |(r, line): (usize, &mut [f64])| {
+        let y = (r as f64 + 0.5) as f32;
+        for (i, v) in line.iter_mut().enumerate() {
+            *v = f((i as f64 + 0.5) as f32, y);
+        }
+    };
+    #[cfg(feature = "rayon")]
+    {
+        use rayon::prelude::*;
+        out.par_chunks_mut(w.max(1)).enumerate().for_each(row);
+    }
+    #[cfg(not(feature = "rayon"))]
+    out.chunks_mut(w.max(1)).enumerate().for_each(row);
+    out
+}

@@ -1,0 +1,190 @@
+//! Tiling and blending of a band's tile (Heitz & Neyret 2018; docs/METHOD.md §9): the triangle
+//! lattice, its corners' hashed tile offsets, and the variance-preserving blend.
+
+use super::band::taps_2d;
+use super::spline::{Cell, cell};
+use super::wavelet::Tile;
+
+/// How each 2D band's periodic tile covers the plane.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum Tiling {
+    /// The tile repeats exactly (Cook & DeRose; the paper): band `i` repeats every
+    /// `tile_size · 2^i` pixels. One lookup per band.
+    Periodic,
+    /// Tiling and blending (Heitz & Neyret 2018): triangles of [`BLEND_CELL`] coefficients, each
+    /// corner reading the tile at its own random offset, blended with variance kept. No repetition;
+    /// three lookups per band. The solid (3D) texture stays periodic.
+    #[default]
+    Blend,
+}
+
+/// Edge of the blending triangles, in tile coefficients of the band.
+pub const BLEND_CELL: f32 = 16.0;
+
+/// `1/√3` as the shaders write it (`INV_SQRT3` in `pistex.wgsl`).
+pub(crate) const INV_SQRT3: f32 = 0.577_350_26;
+
+/// The skew that maps the triangle lattice onto halves of unit squares, `x` part: lattice
+/// coordinates `a = u / BLEND_CELL` go to `s_x = a_x − a_y/√3`.
+#[inline]
+pub(crate) fn skew_x(ax: f32, ay: f32) -> f32 {
+    ax - ay * INV_SQRT3
+}
+
+/// The skew's `y` part: `s_y = 2 a_y/√3`.
+#[inline]
+pub(crate) fn skew_y(ay: f32) -> f32 {
+    ay * (2.0 * INV_SQRT3)
+}
+
+/// The 32-bit integer hash used for blending corners ("lowbias32", C. Wellons 2018): part of the
+/// model format, and cheap in a shader.
+#[must_use]
+pub fn hash32(mut x: u32) -> u32 {
+    x ^= x >> 16;
+    x = x.wrapping_mul(0x7FEB_352D);
+    x ^= x >> 15;
+    x = x.wrapping_mul(0x846C_A68B);
+    x ^= x >> 16;
+    x
+}
+
+/// The three corners of the blending triangle around a point, with barycentric weights.
+///
+/// The plane (in band coordinates divided by [`BLEND_CELL`]) is cut into equilateral triangles by
+/// the skew `s = (u_x − u_y/√3, 2u_y/√3)`, which maps them onto the halves of unit squares
+/// (Heitz & Neyret 2018). Each corner gets its own random tile offset; the blend
+/// `Σ w_k N(q + h_k) / sqrt(Σ w_k²)` keeps the band's variance and breaks its periodicity.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BlendCorners {
+    /// Integer lattice ids of the corners.
+    pub ids: [[i32; 2]; 3],
+    /// Barycentric weights, summing to 1.
+    pub weights: [f32; 3],
+    /// `1 / sqrt(Σ w_k²)`.
+    pub norm: f32,
+}
+
+/// Blending corners at band coordinates `u` (tile coefficients, before any tile offset).
+#[must_use]
+pub fn blend_corners(u: [f32; 2]) -> BlendCorners {
+    let (ax, ay) = (u[0] / BLEND_CELL, u[1] / BLEND_CELL);
+    let (sx, sy) = (skew_x(ax, ay), skew_y(ay));
+    let (bx, by) = (sx.floor(), sy.floor());
+    let (fx, fy) = (sx - bx, sy - by);
+    let (bx, by) = (bx as i64 as i32, by as i64 as i32);
+    let z = 1.0 - fx - fy;
+    let (ids, weights) = if z > 0.0 {
+        (
+            [[bx, by], [bx, by.wrapping_add(1)], [bx.wrapping_add(1), by]],
+            [z, fy, fx],
+        )
+    } else {
+        (
+            [
+                [bx.wrapping_add(1), by.wrapping_add(1)],
+                [bx.wrapping_add(1), by],
+                [bx, by.wrapping_add(1)],
+            ],
+            [-z, 1.0 - fy, 1.0 - fx],
+        )
+    };
+    let ss = weights[0] * weights[0] + weights[1] * weights[1] + weights[2] * weights[2];
+    BlendCorners {
+        ids,
+        weights,
+        norm: 1.0 / ss.sqrt(),
+    }
+}
+
+/// Tile offset of blending corner `id` for a band whose salt hashes to `key = hash32(salt)`, on a
+/// tile of edge `n`: `h = hash32(id_x ^ hash32(id_y ^ key))`, offset `(h mod n, (h >> 16) mod n)`.
+///
+/// `n = 0` is treated as 1.
+#[must_use]
+pub fn corner_offset(id: [i32; 2], key: u32, n: u32) -> [u32; 2] {
+    let n = n.max(1);
+    let h = hash32(id[0] as u32 ^ hash32(id[1] as u32 ^ key));
+    [h % n, (h >> 16) % n]
+}
+
+/// One band of 2D wavelet noise with tiling and blending: three tile lookups at the corners'
+/// offsets, blended so that the variance is kept; 27 taps.
+///
+/// `v = u + φ` are the band coordinates plus the sampling phase (the corners were found for `u`),
+/// `offset` the band's own integer tile offset, `key = hash32(salt)` of the band.
+///
+/// A 3D tile is read as its first plane.
+#[must_use]
+pub fn band_2d_blended(
+    tile: &Tile,
+    corners: &BlendCorners,
+    v: [f32; 2],
+    offset: [u32; 2],
+    key: u32,
+) -> f32 {
+    let n = tile.size();
+    let (cx, cy) = (cell(v[0], n), cell(v[1], n));
+    blended_taps(tile.data(), n, corners, &cx, &cy, offset, key)
+}
+
+/// [`band_2d_blended`] at precomputed cells.
+#[inline]
+pub(crate) fn blended_taps(
+    data: &[f32],
+    n: u32,
+    corners: &BlendCorners,
+    cx: &Cell,
+    cy: &Cell,
+    offset: [u32; 2],
+    key: u32,
+) -> f32 {
+    let mut sum = 0.0;
+    for (id, w) in corners.ids.iter().zip(corners.weights) {
+        if w == 0.0 {
+            continue;
+        }
+        let h = corner_offset(*id, key, n);
+        let o = [(offset[0] + h[0]) % n, (offset[1] + h[1]) % n];
+        sum += w * taps_2d(data, n, cx, cy, o);
+    }
+    sum * corners.norm
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::noise::Dims;
+
+    const TEST_SEED: u64 = 0x5EED;
+
+    #[test]
+    fn blended_band_is_continuous_and_keeps_variance() {
+        let tile = Tile::new(TEST_SEED, 64, Dims::Two).expect("tile");
+        let at = |x: f32, y: f32| {
+            let c = blend_corners([x, y]);
+            band_2d_blended(&tile, &c, [x + 0.2597, y + 0.2597], [0, 0], 77)
+        };
+        let mut prev = at(-50.0, 3.3);
+        for i in 1..20_000 {
+            let x = -50.0 + i as f32 * 0.005;
+            let v = at(x, 3.3);
+            assert!((v - prev).abs() < 0.05, "jump at x = {x}: {prev} → {v}");
+            prev = v;
+        }
+        let n = 256 * 256;
+        let var: f64 = (0..n)
+            .map(|i| f64::from(at((i % 256) as f32 + 0.5, (i / 256) as f32 + 0.5)).powi(2))
+            .sum::<f64>()
+            / f64::from(n);
+        let ratio = var / tile.variance();
+        // Measured 0.99 (one 256² realisation over 16²-coefficient triangles).
+        assert!(
+            (ratio - 1.0).abs() < 0.08,
+            "blended variance / σ_N² = {ratio}"
+        );
+    }
+}

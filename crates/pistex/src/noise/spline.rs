@@ -1,0 +1,100 @@
+//! The periodic quadratic B-spline that evaluates a tile (docs/METHOD.md §1.3): where a coordinate
+//! falls on the coefficient grid, and the weights of its three taps.
+
+/// Where a coordinate falls on the tile grid of one axis: the cell `mid = ceil(v − 0.5)` (not yet
+/// wrapped) and the three quadratic B-spline weights of the taps `mid − 1, mid, mid + 1`.
+///
+/// Integer tile offsets are added to `mid`, not to `v`, so that every caller (point evaluation, the
+/// raster path, shaders) rounds the same `f32` and gets the same weights.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cell {
+    /// Cell index before wrapping into the tile.
+    pub mid: i64,
+    /// Weights of the taps `mid − 1`, `mid`, `mid + 1`.
+    pub w: [f32; 3],
+}
+
+/// Coordinates beyond this magnitude are reduced modulo the tile edge first.
+pub(crate) const EXACT_LIMIT: f32 = 16_777_216.0;
+
+/// The [`Cell`] of coordinate `v` (tile coefficients) on a tile of edge `n`.
+///
+/// Below 2^24 every `f32` is exact relative to the integer grid and the cell index is wrapped as an
+/// integer; beyond, `v` is first reduced modulo `n` (a float remainder), which keeps any finite
+/// coordinate, however large or negative, on the same periodic noise. A non-finite `v` gives a cell
+/// of weights NaN; `n = 0` is treated as 1.
+#[inline]
+#[must_use]
+pub fn cell(v: f32, n: u32) -> Cell {
+    let q = if v.abs() < EXACT_LIMIT {
+        v
+    } else {
+        v.rem_euclid(n.max(1) as f32)
+    };
+    let mid = (q - 0.5).ceil();
+    Cell {
+        mid: mid as i64,
+        w: spline_weights(mid - (q - 0.5)),
+    }
+}
+
+/// The quadratic B-spline weights of the taps `mid − 1, mid, mid + 1` at `t = mid − (v − 0.5)`,
+/// `t ∈ (0, 1]`: `w0 = t²/2`, `w2 = (1 − t)²/2`, `w1 = 1 − w0 − w2` (so they sum to one in `f32`
+/// exactly as the shaders compute them).
+#[inline]
+#[must_use]
+pub fn spline_weights(t: f32) -> [f32; 3] {
+    let w0 = 0.5 * t * t;
+    let w2 = 0.5 * (1.0 - t) * (1.0 - t);
+    [w0, 1.0 - w0 - w2, w2]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The quadratic B-spline `B(s)` (support `|s| < 1.5`), written from its textbook pieces.
+    fn b_spline(s: f64) -> f64 {
+        let a = s.abs();
+        if a < 0.5 {
+            0.75 - a * a
+        } else if a < 1.5 {
+            0.5 * (1.5 - a) * (1.5 - a)
+        } else {
+            0.0
+        }
+    }
+
+    #[test]
+    fn cell_weights_are_the_b_spline_at_the_tap_distances() {
+        // Tap k of a cell sits at coefficient k; its weight must be B(v − k) for every k, so the taps
+        // outside mid − 1..=mid + 1 carry nothing.
+        for i in 0..2000 {
+            let v = -7.3 + f64::from(i) * 0.00731;
+            let c = cell(v as f32, 64);
+            for (j, &w) in c.w.iter().enumerate() {
+                let k = c.mid as f64 + j as f64 - 1.0;
+                let want = b_spline(v - k);
+                assert!(
+                    (f64::from(w) - want).abs() < 2e-6,
+                    "v = {v}, tap {k}: {w} vs {want}"
+                );
+            }
+            for k in [c.mid - 2, c.mid + 2] {
+                assert!(
+                    b_spline(v - k as f64) < 1e-6,
+                    "tap {k} of v = {v} has weight"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn huge_coordinates_stay_on_the_periodic_grid() {
+        // 2^25 + 4 (exact in f32, whose spacing there is 4) reduces modulo 8 to 4.
+        let far = cell(33_554_436.0, 8);
+        let near = cell(4.0, 8);
+        assert_eq!(far.w, near.w, "weights");
+        assert_eq!(far.mid.rem_euclid(8), near.mid.rem_euclid(8), "cell");
+    }
+}

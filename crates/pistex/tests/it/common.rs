@@ -1,0 +1,20 @@
+//! What the test modules share: the shipped photos and their default textures.
+
+use pistex::{AnalysisParams, Example, Texture};
+
+/// A photo of `testdata/` (`name` without `.png`).
+pub(crate) fn photo(name: &str) -> Example {
+    let path = format!("{}/../../testdata/{name}.png", env!("CARGO_MANIFEST_DIR"));
+    let image = image::open(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    Example::from_image(&image).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+/// The texture of `testdata/{name}.png` analysed with `params`.
+pub(crate) fn texture_with(name: &str, params: &AnalysisParams) -> Texture {
+    pistex::analyze_with(&photo(name), params).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// The texture of `testdata/{name}.png` with the default analysis.
+pub(crate) fn texture(name: &str) -> Texture {
+    texture_with(name, &AnalysisParams::default())
+}

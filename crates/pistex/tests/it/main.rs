@@ -1,0 +1,15 @@
+//! The library's integration tests, in one binary: one link instead of one per file, which is most
+//! of what building the tests costs.
+
+mod common;
+
+mod antialias;
+mod edit;
+mod fidelity;
+mod model;
+mod robustness;
+mod roundtrip;
+#[cfg(feature = "shader")]
+mod shader;
+mod solid;
+mod statistics;

@@ -1,0 +1,174 @@
+//! The WGSL shader: naga validation of every export, and the GPU renderer against the CPU on a real
+//! Vulkan driver (Mesa's llvmpipe in CI).
+
+use pistex::noise::Tiling;
+use pistex::shader::{Binding, Entry, Lang, export, validate, wgsl};
+use pistex::{Frame, Model, Texture};
+
+fn rock() -> Texture {
+    crate::common::texture("rock_nexuiz")
+}
+
+const LANGS: [Lang; 6] = [
+    Lang::Wgsl,
+    Lang::Glsl,
+    Lang::GlslEs,
+    Lang::Hlsl,
+    Lang::Msl,
+    Lang::Spv,
+];
+
+/// Every language × entry × binding that can exist is written by naga after validation; the ones
+/// that cannot (GLSL or SPIR-V without an entry point, GLSL ES compute) fail with a clear message.
+#[test]
+fn every_export_is_valid() {
+    let t = rock();
+    for binding in [Binding::Baked, Binding::Bound] {
+        for entry in [
+            Entry::Fragment,
+            Entry::Solid,
+            Entry::Compute,
+            Entry::Function,
+        ] {
+            validate(&wgsl(&t, binding, entry)).expect("WGSL module validates");
+            for lang in LANGS {
+                let impossible = matches!(
+                    (lang, entry),
+                    (Lang::Glsl | Lang::GlslEs | Lang::Spv, Entry::Function)
+                        | (Lang::GlslEs, Entry::Compute)
+                );
+                match export(&t, lang, entry, binding) {
+                    Ok(code) => {
+                        assert!(!impossible, "{lang:?} {entry:?} should be refused");
+                        assert!(
+                            code.len() > 1000,
+                            "{lang:?} {entry:?}: {} bytes",
+                            code.len()
+                        );
+                    }
+                    Err(e) => assert!(impossible, "{lang:?} {entry:?} {binding:?}: {e}"),
+                }
+            }
+        }
+    }
+}
+
+/// The exported WGSL is WGSL naga reads back, and the GLSL passes glslangValidator where it is
+/// installed (Debian's glslang-tools; CI installs it and sets `PISTEX_REQUIRE_TOOLS=1`).
+#[test]
+fn exports_pass_external_validators() {
+    let t = rock();
+    let text = export(&t, Lang::Wgsl, Entry::Fragment, Binding::Baked).expect("wgsl");
+    validate(std::str::from_utf8(&text).expect("utf-8")).expect("exported WGSL reparses");
+    let required = std::env::var_os("PISTEX_REQUIRE_TOOLS").is_some();
+    let have = std::process::Command::new("glslangValidator")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !have {
+        assert!(
+            !required,
+            "glslangValidator is required here but not installed"
+        );
+        eprintln!("skipped: glslangValidator not installed (apt-get install glslang-tools)");
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    for (lang, entry, ext) in [
+        (Lang::Glsl, Entry::Fragment, "frag"),
+        (Lang::Glsl, Entry::Compute, "comp"),
+        (Lang::GlslEs, Entry::Fragment, "frag"),
+        (Lang::GlslEs, Entry::Solid, "frag"),
+        (Lang::Glsl, Entry::Solid, "frag"),
+    ] {
+        for binding in [Binding::Baked, Binding::Bound] {
+            let path = dir
+                .path()
+                .join(format!("{lang:?}-{entry:?}-{binding:?}.{ext}"));
+            std::fs::write(&path, export(&t, lang, entry, binding).expect("export"))
+                .expect("write");
+            let out = std::process::Command::new("glslangValidator")
+                .arg(&path)
+                .output()
+                .expect("run glslangValidator");
+            assert!(
+                out.status.success(),
+                "glslangValidator rejects {lang:?} {entry:?} {binding:?}: {}",
+                String::from_utf8_lossy(&out.stdout)
+            );
+        }
+    }
+}
+
+#[test]
+fn shader_words_hold_the_model() {
+    let t = rock();
+    let w = t.shader_words();
+    assert_eq!(w.len(), pistex::MODEL_WORDS, "layout size");
+    assert_eq!(&w[0..4], &[3, 9, 128, 64], "channels, bands, tile edges");
+    assert_eq!(w[4], 1, "blend tiling");
+}
+
+/// wgpu on the machine's adapter (llvmpipe in CI) against the CPU raster path: 256², a colour model
+/// with histogram matching, both tilings, 2D and a solid slice.
+#[cfg(feature = "gpu")]
+#[test]
+fn gpu_render_matches_cpu() {
+    let blend = rock();
+    let periodic = Texture::from_model(Model {
+        tiling: Tiling::Periodic,
+        ..blend.model().clone()
+    })
+    .expect("model");
+    let required = std::env::var_os("PISTEX_REQUIRE_GPU").is_some();
+    for t in [&blend, &periodic] {
+        let gpu = match pistex::gpu::GpuRenderer::new(t) {
+            Ok(g) => g,
+            Err(e) => {
+                assert!(!required, "PISTEX_REQUIRE_GPU is set but: {e}");
+                eprintln!("skipped: {e}");
+                return;
+            }
+        };
+        eprintln!("adapter: {}", gpu.adapter());
+        for frame in [
+            Frame::new(256, 256),
+            Frame::new(256, 256)
+                .with_origin([-100.5, 37.25])
+                .with_scale(0.5),
+            Frame::new(256, 256).with_z(Some(11.3)),
+        ] {
+            let cpu = t.render(&frame).expect("cpu");
+            let gpu_px = gpu.render(&frame).expect("gpu");
+            let worst = cpu
+                .iter()
+                .zip(&gpu_px)
+                .flat_map(|(a, b)| (0..3).map(move |c| (a[c] - b[c]).abs()))
+                .fold(0.0f32, f32::max);
+            eprintln!(
+                "{:?} {frame:?}: max |gpu − cpu| = {worst:e}",
+                t.model().tiling
+            );
+            assert!(
+                worst <= 2e-3,
+                "GPU differs from CPU by {worst} on {frame:?}"
+            );
+        }
+    }
+}
+
+/// The WGSL snippet of docs/SHADERS.md, after the function export, validates.
+#[test]
+fn doc_snippets_validate() {
+    let doc = include_str!("../../../../docs/SHADERS.md");
+    let start = doc.find("```wgsl\n").expect("wgsl snippet") + 8;
+    let end = start + doc[start..].find("```").expect("snippet end");
+    let t = rock();
+    let functions = export(&t, Lang::Wgsl, Entry::Function, Binding::Baked).expect("export");
+    let source = format!(
+        "{}\n{}",
+        std::str::from_utf8(&functions).expect("utf-8"),
+        &doc[start..end]
+    );
+    validate(&source).expect("docs snippet validates");
+}

@@ -1,0 +1,113 @@
+//! Statistical checks of the noise and of the paper's fig. 4 experiment.
+
+use pistex::measure::{band_powers, fig4};
+use pistex::noise::Tiling;
+use pistex::{Frame, Model, Texture, Window};
+
+const TEST_SEED: u64 = 0x5EED;
+
+fn grey_model(seed: u64, weights: Vec<f32>, tiling: Tiling) -> Model {
+    Model::noise(seed, 128, tiling, weights)
+}
+
+fn render_grey(texture: &Texture, size: u32) -> Vec<f64> {
+    texture
+        .render(&Frame::new(size, size))
+        .expect("valid frame")
+        .iter()
+        .map(|p| f64::from(p[0]))
+        .collect()
+}
+
+fn variance(v: &[f64]) -> f64 {
+    let m = v.iter().sum::<f64>() / v.len() as f64;
+    v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64
+}
+
+#[test]
+fn band_0_pixel_variance_matches_sigma() {
+    // METHOD §8: with pixel-centre sampling and an integer offset band 0 comes out ~2 dB low; at
+    // SAMPLE_PHASE its grid variance is σ_N². A 128² render covers the tile once.
+    let mut ratios = Vec::new();
+    for seed in 0..8 {
+        let model = grey_model(TEST_SEED + seed, vec![1.0], Tiling::Periodic);
+        let texture = Texture::from_model(model).expect("valid");
+        let v = variance(&render_grey(&texture, 128));
+        ratios.push(v / texture.noise_variance());
+    }
+    for r in &ratios {
+        // Measured 0.998–1.002 (the tile's mean is ~0; the rest is the grid-vs-mean match).
+        assert!(
+            (r - 1.0).abs() < 0.02,
+            "band 0 variance / σ_N² = {ratios:?}"
+        );
+    }
+    // Blending keeps it, up to the realisation's spread over a 512² render.
+    let mut blended = Vec::new();
+    for seed in 0..4 {
+        let model = grey_model(TEST_SEED + seed, vec![1.0], Tiling::Blend);
+        let texture = Texture::from_model(model).expect("valid");
+        blended.push(variance(&render_grey(&texture, 512)) / texture.noise_variance());
+    }
+    for r in &blended {
+        assert!(
+            (r - 1.0).abs() < 0.05,
+            "blended band 0 variance / σ_N² = {blended:?}"
+        );
+    }
+}
+
+#[test]
+fn one_band_keeps_most_energy_in_its_octave() {
+    // METHOD §1: ~83% of a band's energy in its own octave.
+    for tiling in [Tiling::Periodic, Tiling::Blend] {
+        for band in [0usize, 1, 2] {
+            let mut weights = vec![0.0; band + 1];
+            weights[band] = 1.0;
+            let model = grey_model(TEST_SEED, weights, tiling);
+            let texture = Texture::from_model(model).expect("valid");
+            let values = render_grey(&texture, 512);
+            let p = band_powers(&values, 512, 512, 9, Window::None).expect("valid input");
+            let share = p[band] / p.iter().sum::<f64>();
+            assert!(
+                share >= 0.75,
+                "{tiling:?} band {band}: share {share:.3} of {p:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn fig4_estimators() {
+    // Issue 2's bar for eq. 12 as written: mean absolute relative error ≤ 20% for bands 0–5 at
+    // 512², 20 seeds (measured 8.4, 9.4, 8.9, 13.1, 15.7, 18.7%).
+    // Issue 3's bar for the leakage fit: at least 2× lower on bands 1–4 (measured 1.1, 0.7, 2.6,
+    // 5.6%), and no band worse than eq. 12 by more than a third.
+    let report = fig4(512, 20, Tiling::Periodic).expect("valid input");
+    for b in &report.bands[..6] {
+        assert!(
+            b.paper_error <= 0.20,
+            "band {}: eq. 12 error {:.3} ({report:?})",
+            b.band,
+            b.paper_error
+        );
+    }
+    for b in &report.bands[1..5] {
+        assert!(
+            b.leakage_error * 2.0 <= b.paper_error,
+            "band {}: leakage {:.3} vs eq. 12 {:.3}",
+            b.band,
+            b.leakage_error,
+            b.paper_error
+        );
+    }
+    for b in &report.bands {
+        assert!(
+            b.leakage_error <= b.paper_error * 4.0 / 3.0,
+            "band {}: leakage {:.3} worse than eq. 12 {:.3} by over a third",
+            b.band,
+            b.leakage_error,
+            b.paper_error
+        );
+    }
+}
