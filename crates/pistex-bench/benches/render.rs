@@ -41,12 +41,21 @@ fn render(c: &mut Criterion) {
             b.iter(|| pool.install(|| texture.render(black_box(&f)).expect("render")));
         });
     }
-    let small = Frame::new(256, 256);
     group.throughput(Throughput::Elements(256 * 256));
-    for (name, f) in [("blend", small.clone()), ("solid", small.with_z(Some(3.0)))] {
+    // The point path as a user's own loop calls it: one eval (or eval_3d) per pixel centre.
+    for (name, solid) in [("blend", false), ("solid", true)] {
         let mut out = vec![[0.0f32; 3]; 256 * 256];
         group.bench_function(format!("{name}-pointwise-1-thread/256x256"), |b| {
-            b.iter(|| pool.install(|| texture.render_rows_pointwise(black_box(&f), 0, &mut out)));
+            b.iter(|| {
+                for (i, px) in out.iter_mut().enumerate() {
+                    let (x, y) = ((i % 256) as f32 + 0.5, (i / 256) as f32 + 0.5);
+                    *px = if solid {
+                        texture.eval_3d(black_box([x, y, 3.0]))
+                    } else {
+                        texture.eval(black_box([x, y]))
+                    };
+                }
+            });
         });
     }
     group.finish();

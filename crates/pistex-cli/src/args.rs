@@ -4,7 +4,9 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
+use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, Parser, Subcommand};
+use pistex::shader::{Entry, Lang};
 
 use crate::cmd;
 use crate::output::Depth;
@@ -60,14 +62,16 @@ struct ServeArgs {
     /// Open the editor in the default browser.
     #[arg(long)]
     open: bool,
-    /// Largest accepted upload (photo or model), in MiB.
-    #[arg(long, default_value_t = 32, value_name = "MIB")]
+    /// Largest accepted upload (photo or model), in MiB, 1..=4096.
+    #[arg(long, default_value_t = 32, value_name = "MIB",
+          value_parser = clap::value_parser!(u32).range(1..=4096))]
     max_upload_mb: u32,
-    /// Largest render the API makes, in megapixels.
-    #[arg(long, default_value_t = 64, value_name = "MP")]
+    /// Largest render the API makes, in megapixels (at least 1).
+    #[arg(long, default_value_t = 64, value_name = "MP",
+          value_parser = clap::value_parser!(u32).range(1..))]
     max_megapixels: u32,
-    /// Seconds a client may take to send a request's headers, and again its body.
-    #[arg(long, default_value_t = 30.0, value_name = "S")]
+    /// Seconds a client may take to send a request's headers, and again its body, 0.1..=86400.
+    #[arg(long, default_value_t = 30.0, value_name = "S", value_parser = timeout)]
     request_timeout: f64,
 }
 
@@ -79,11 +83,11 @@ struct SceneArgs {
     /// Output image (.png or .exr).
     #[arg(short, long, value_name = "OUT")]
     output: PathBuf,
-    /// Image size in pixels.
-    #[arg(long, default_value = "640x480", value_name = "W[xH]")]
-    size: String,
-    /// Exemplar pixels per scene unit (the sphere's radius is 1).
-    #[arg(long, default_value_t = 160.0, value_name = "PX")]
+    /// Image size in pixels, at most 64 megapixels.
+    #[arg(long, default_value = "640x480", value_name = "W[xH]", value_parser = scene_size)]
+    size: [u32; 2],
+    /// Exemplar pixels per scene unit (the sphere's radius is 1), > 0.
+    #[arg(long, default_value_t = 160.0, value_name = "PX", value_parser = positive)]
     texture_scale: f64,
 }
 
@@ -95,8 +99,8 @@ struct EditArgs {
     #[arg(short, long, value_name = "OUT")]
     output: PathBuf,
     /// Band gains, e.g. `0=0.5,1=0.7` (band 0 the finest; gain >= 0 scales the band's amplitude).
-    #[arg(long, value_name = "B=G,...")]
-    band_gain: Option<String>,
+    #[arg(long, value_name = "B=G,...", value_parser = band_gains)]
+    band_gain: Option<BandGains>,
     /// Keep band B and coarser ones (zero the finer bands).
     #[arg(long, value_name = "B")]
     lowpass: Option<usize>,
@@ -104,11 +108,12 @@ struct EditArgs {
     #[arg(long, value_name = "B")]
     highpass: Option<usize>,
     /// Scale the histogram's spread around its median by C (> 0).
-    #[arg(long, value_name = "C", allow_hyphen_values = true)]
+    #[arg(long, value_name = "C", allow_hyphen_values = true, value_parser = positive_f32)]
     contrast: Option<f32>,
 }
 
 #[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("mode").required(true).args(["t", "frames"])))]
 struct MorphArgs {
     /// The model at t = 0.
     a: PathBuf,
@@ -122,14 +127,15 @@ struct MorphArgs {
         short,
         value_name = "T",
         allow_hyphen_values = true,
-        conflicts_with = "frames"
+        value_parser = unit_interval
     )]
     t: Option<f32>,
     /// Number of frames of a strip from A to B, 2..=64.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(2..=64))]
     frames: Option<u32>,
-    /// Edge of each frame of the strip in pixels.
-    #[arg(long, default_value_t = 256, value_name = "PX")]
+    /// Edge of each frame of the strip in pixels, 1..=4096.
+    #[arg(long, default_value_t = 256, value_name = "PX",
+          value_parser = clap::value_parser!(u32).range(1..=4096))]
     frame_size: u32,
 }
 
@@ -138,36 +144,19 @@ struct ShaderArgs {
     /// The model file.
     texture: PathBuf,
     /// Shading language.
-    #[arg(long, value_name = "LANG")]
-    lang: LangArg,
+    #[arg(long, value_name = "LANG", value_parser = names::<Lang>(&Lang::NAMES))]
+    lang: Lang,
     /// Output shader file; the noise tiles go beside it as OUT.tile2d.f32 and OUT.tile3d.f32.
     #[arg(short, long, value_name = "OUT")]
     output: PathBuf,
     /// Entry point: a fragment shader (2D, or `solid` for surfaces in the solid texture), a compute
     /// shader, or the functions alone.
-    #[arg(long, default_value = "fragment", value_name = "ENTRY")]
-    entry: EntryArg,
+    #[arg(long, default_value = "fragment", value_name = "ENTRY",
+          value_parser = names::<Entry>(&Entry::NAMES))]
+    entry: Entry,
     /// Read the model from a uniform buffer (group 0, binding 0) instead of baking its numbers in.
     #[arg(long)]
     bind: bool,
-}
-
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-enum LangArg {
-    Wgsl,
-    Glsl,
-    GlslEs,
-    Hlsl,
-    Msl,
-    Spv,
-}
-
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-enum EntryArg {
-    Fragment,
-    Solid,
-    Compute,
-    Function,
 }
 
 #[derive(Debug, Args)]
@@ -187,16 +176,16 @@ struct AnalysisFlags {
     #[arg(long)]
     no_histogram: bool,
     /// Number of octave bands, 1..=16 [default: all the photo supports, 9 for 512×512].
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=16))]
     bands: Option<u32>,
     /// Quantile samples per channel, 2..=64 [default: 10].
-    #[arg(long, value_name = "K")]
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(2..=64))]
     quantiles: Option<u32>,
     /// Seed of the noise [default: 1].
     #[arg(long, value_name = "S")]
     seed: Option<u64>,
     /// Edge of the 2D noise tile in coefficients, even, 8..=2048 [default: 128].
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = tile_size)]
     tile_size: Option<u32>,
     /// How band tiles cover the plane: `blend` (no repetition) or `periodic` (the paper; faster)
     /// [default: blend].
@@ -208,7 +197,7 @@ struct AnalysisFlags {
     estimator: Option<EstimatorArg>,
     /// Experimental: fixed-point iterations correcting the weights for the histogram map, 0..=8
     /// [default: 0, off].
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(0..=8))]
     histogram_iterations: Option<u32>,
     /// Do not window the photo's spectrum (the paper); by default a Hann window keeps a
     /// non-periodic photo's border jump out of the spectrum.
@@ -267,15 +256,28 @@ struct AnalyzeArgs {
 #[derive(Debug, Args)]
 struct RasterFlags {
     /// Output size in pixels: `W` or `WxH`, each 1..=65536 [default: the photo's size].
-    #[arg(long, value_name = "W[xH]")]
-    size: Option<String>,
+    #[arg(long, value_name = "W[xH]", value_parser = size)]
+    size: Option<[u32; 2]>,
     /// Bits per channel of PNG output: 8 or 16.
-    #[arg(long, default_value_t = 8, value_name = "BITS")]
-    depth: u8,
-    /// Largest output in megapixels (guards against typos such as --size 1000000).
-    #[arg(long, default_value_t = 1100, value_name = "MPX")]
+    #[arg(long, default_value = "8", value_name = "BITS")]
+    depth: DepthArg,
+    /// Largest output in megapixels (guards against typos such as --size 1000000), at least 1.
+    #[arg(long, default_value_t = 1100, value_name = "MPX",
+          value_parser = clap::value_parser!(u32).range(1..))]
     max_megapixels: u32,
 }
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum DepthArg {
+    #[value(name = "8")]
+    Eight,
+    #[value(name = "16")]
+    Sixteen,
+}
+
+/// The value of `--band-gain`: `(band, gain)` pairs.
+#[derive(Clone, Debug)]
+struct BandGains(Vec<(usize, f32)>);
 
 #[derive(Debug, Args)]
 struct RenderArgs {
@@ -287,13 +289,13 @@ struct RenderArgs {
     #[command(flatten)]
     raster: RasterFlags,
     /// Exemplar coordinates of the top-left corner, in exemplar pixels [default: 0,0].
-    #[arg(long, value_name = "X,Y", allow_hyphen_values = true)]
-    origin: Option<String>,
+    #[arg(long, value_name = "X,Y", allow_hyphen_values = true, value_parser = origin)]
+    origin: Option<[f64; 2]>,
     /// Output pixels per exemplar pixel, > 0; below 1 zooms out [default: 1].
-    #[arg(long, value_name = "S", allow_hyphen_values = true)]
+    #[arg(long, value_name = "S", allow_hyphen_values = true, value_parser = positive)]
     scale: Option<f64>,
     /// Render the slice at depth Z (exemplar pixels) of the solid (3D) texture.
-    #[arg(long, value_name = "Z", allow_hyphen_values = true)]
+    #[arg(long, value_name = "Z", allow_hyphen_values = true, value_parser = coordinate)]
     z: Option<f64>,
     /// Render on the GPU (wgpu compute shader); same image as the CPU up to rounding.
     #[arg(long)]
@@ -326,10 +328,10 @@ struct SynthArgs {
 #[derive(Debug, Args)]
 struct ValidateArgs {
     /// Edge of the noise images in pixels, 16..=4096.
-    #[arg(long, default_value_t = 512)]
+    #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(16..=4096))]
     size: u32,
     /// Number of random weight sets, 1..=1000.
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u32).range(1..=1000))]
     seeds: u32,
     /// Tiling of the noise: blend or periodic.
     #[arg(long, default_value = "periodic", value_name = "MODE")]
@@ -361,146 +363,98 @@ impl Cli {
                 params: a.analysis.into_params()?,
                 verbose,
             }),
-            Command::Render(r) => {
-                let origin = match r.origin {
-                    Some(s) => parse_origin(&s)?,
-                    None => [0.0, 0.0],
-                };
-                cmd::Command::Render(cmd::render::Config {
-                    texture: r.texture,
-                    output: r.output,
-                    raster: r.raster.into_config()?,
-                    origin,
-                    scale: r.scale.unwrap_or(1.0),
-                    z: r.z,
-                    gpu: r.gpu,
-                    antialias: !r.no_aa,
-                    tileable: r.tileable,
-                    verbose,
-                })
-            }
+            Command::Render(r) => cmd::Command::Render(r.into_config(verbose)),
             Command::Synth(s) => cmd::Command::Synth(cmd::synth::Config {
                 photo: s.photo,
                 output: s.output,
                 model: s.model,
-                raster: s.raster.into_config()?,
+                raster: s.raster.into_config(),
                 params: s.analysis.into_params()?,
                 verbose,
             }),
-            Command::Validate(v) => {
-                if !(16..=4096).contains(&v.size) {
-                    bail!("--size {} is outside 16..=4096", v.size);
-                }
-                if !(1..=1000).contains(&v.seeds) {
-                    bail!("--seeds {} is outside 1..=1000", v.seeds);
-                }
-                cmd::Command::Validate(cmd::validate::Config {
-                    size: v.size,
-                    seeds: v.seeds,
-                    tiling: v.tiling.into(),
-                    json: v.json,
-                })
-            }
+            Command::Validate(v) => cmd::Command::Validate(cmd::validate::Config {
+                size: v.size,
+                seeds: v.seeds,
+                tiling: v.tiling.into(),
+                json: v.json,
+            }),
             Command::Info(i) => cmd::Command::Info(cmd::info::Config { texture: i.texture }),
             Command::Compare(c) => cmd::Command::Compare(cmd::compare::Config {
                 photo: c.photo,
                 candidate: c.candidate,
                 json: c.json,
             }),
-            Command::Scene(s) => {
-                let size = parse_size(&s.size)?;
-                if u64::from(size[0]) * u64::from(size[1]) > 64 << 20 || size.contains(&0) {
-                    bail!("--size {} is outside 1..=64 megapixels", s.size);
-                }
-                if !(s.texture_scale.is_finite() && s.texture_scale > 0.0) {
-                    bail!(
-                        "--texture-scale {} is not a finite number > 0",
-                        s.texture_scale
-                    );
-                }
-                cmd::Command::Scene(cmd::scene::Config {
-                    textures: s.textures,
-                    output: s.output,
-                    size,
-                    texture_scale: s.texture_scale,
-                })
-            }
+            Command::Scene(s) => cmd::Command::Scene(cmd::scene::Config {
+                textures: s.textures,
+                output: s.output,
+                size: s.size,
+                texture_scale: s.texture_scale,
+            }),
             Command::Edit(e) => cmd::Command::Edit(cmd::edit::Config {
                 texture: e.texture,
                 output: e.output,
                 edit: pistex::edit::Edit {
-                    band_gains: match e.band_gain {
-                        Some(s) => parse_band_gains(&s)?,
-                        None => Vec::new(),
-                    },
+                    band_gains: e.band_gain.map(|g| g.0).unwrap_or_default(),
                     lowpass: e.lowpass,
                     highpass: e.highpass,
                     contrast: e.contrast,
                 },
             }),
-            Command::Morph(m) => cmd::Command::Morph(cmd::morph::Config {
-                a: m.a,
-                b: m.b,
-                output: m.output,
-                mode: match (m.t, m.frames) {
-                    (Some(t), None) => cmd::morph::Mode::At(t),
-                    (None, Some(frames)) => {
-                        if !(1..=4096).contains(&m.frame_size) {
-                            bail!("--frame-size {} is outside 1..=4096", m.frame_size);
-                        }
-                        cmd::morph::Mode::Strip {
-                            frames,
-                            size: m.frame_size,
-                        }
-                    }
-                    _ => bail!("give either -t T (a model) or --frames N (a strip)"),
-                },
+            Command::Morph(m) => cmd::Command::Morph(m.into_config()?),
+            Command::Serve(s) => cmd::Command::Serve(cmd::serve::Config {
+                addr: std::net::SocketAddr::new(s.host, s.port),
+                open: s.open,
+                max_upload: (s.max_upload_mb as usize) << 20,
+                max_render_pixels: u64::from(s.max_megapixels) * 1_000_000,
+                request_timeout: std::time::Duration::from_secs_f64(s.request_timeout),
             }),
-            Command::Serve(s) => {
-                if s.max_upload_mb == 0 || s.max_upload_mb > 4096 {
-                    bail!("--max-upload-mb {} must be in 1..=4096", s.max_upload_mb);
-                }
-                if s.max_megapixels == 0 {
-                    bail!("--max-megapixels must be at least 1");
-                }
-                if !(s.request_timeout.is_finite() && (0.1..=86400.0).contains(&s.request_timeout))
-                {
-                    bail!(
-                        "--request-timeout {} must be within 0.1..=86400 seconds",
-                        s.request_timeout
-                    );
-                }
-                cmd::Command::Serve(cmd::serve::Config {
-                    addr: std::net::SocketAddr::new(s.host, s.port),
-                    open: s.open,
-                    max_upload: (s.max_upload_mb as usize) << 20,
-                    max_render_pixels: u64::from(s.max_megapixels) * 1_000_000,
-                    request_timeout: std::time::Duration::from_secs_f64(s.request_timeout),
-                })
-            }
             Command::Shader(s) => cmd::Command::Shader(cmd::shader::Config {
                 texture: s.texture,
                 output: s.output,
-                lang: match s.lang {
-                    LangArg::Wgsl => pistex::shader::Lang::Wgsl,
-                    LangArg::Glsl => pistex::shader::Lang::Glsl,
-                    LangArg::GlslEs => pistex::shader::Lang::GlslEs,
-                    LangArg::Hlsl => pistex::shader::Lang::Hlsl,
-                    LangArg::Msl => pistex::shader::Lang::Msl,
-                    LangArg::Spv => pistex::shader::Lang::Spv,
-                },
-                entry: match s.entry {
-                    EntryArg::Fragment => pistex::shader::Entry::Fragment,
-                    EntryArg::Solid => pistex::shader::Entry::Solid,
-                    EntryArg::Compute => pistex::shader::Entry::Compute,
-                    EntryArg::Function => pistex::shader::Entry::Function,
-                },
+                lang: s.lang,
+                entry: s.entry,
                 binding: if s.bind {
                     pistex::shader::Binding::Bound
                 } else {
                     pistex::shader::Binding::Baked
                 },
             }),
+        })
+    }
+}
+
+impl RenderArgs {
+    fn into_config(self, verbose: bool) -> cmd::render::Config {
+        cmd::render::Config {
+            texture: self.texture,
+            output: self.output,
+            raster: self.raster.into_config(),
+            origin: self.origin.unwrap_or([0.0, 0.0]),
+            scale: self.scale.unwrap_or(1.0),
+            z: self.z,
+            gpu: self.gpu,
+            antialias: !self.no_aa,
+            tileable: self.tileable,
+            verbose,
+        }
+    }
+}
+
+impl MorphArgs {
+    fn into_config(self) -> Result<cmd::morph::Config> {
+        let mode = match (self.t, self.frames) {
+            (Some(t), None) => cmd::morph::Mode::At(t),
+            (None, Some(frames)) => cmd::morph::Mode::Strip {
+                frames,
+                size: self.frame_size,
+            },
+            _ => bail!("give either -t T (a model) or --frames N (a strip)"),
+        };
+        Ok(cmd::morph::Config {
+            a: self.a,
+            b: self.b,
+            output: self.output,
+            mode,
         })
     }
 }
@@ -564,88 +518,158 @@ impl AnalysisFlags {
 }
 
 impl RasterFlags {
-    fn into_config(self) -> Result<cmd::RasterConfig> {
-        let size = match &self.size {
-            Some(s) => Some(parse_size(s)?),
-            None => None,
-        };
-        let depth = match self.depth {
-            8 => Depth::Eight,
-            16 => Depth::Sixteen,
-            d => bail!("--depth {d} is not 8 or 16"),
-        };
-        if self.max_megapixels == 0 {
-            bail!("--max-megapixels must be at least 1");
-        }
-        Ok(cmd::RasterConfig {
-            size,
-            depth,
+    fn into_config(self) -> cmd::RasterConfig {
+        cmd::RasterConfig {
+            size: self.size,
+            depth: match self.depth {
+                DepthArg::Eight => Depth::Eight,
+                DepthArg::Sixteen => Depth::Sixteen,
+            },
             max_pixels: u64::from(self.max_megapixels) * 1_000_000,
-        })
+        }
     }
 }
 
-/// `512` or `512x256`, each side 1..=65536.
-/// `B=G,B=G,…` of `--band-gain`.
-fn parse_band_gains(s: &str) -> Result<Vec<(usize, f32)>> {
-    s.split(',')
-        .map(|item| {
-            let (b, g) = item
-                .split_once('=')
-                .with_context(|| format!("--band-gain {item:?}: expected BAND=GAIN"))?;
-            let band = b
-                .trim()
-                .parse()
-                .with_context(|| format!("--band-gain {item:?}: band {b:?} is not a number"))?;
-            let gain = g
-                .trim()
-                .parse()
-                .with_context(|| format!("--band-gain {item:?}: gain {g:?} is not a number"))?;
-            Ok((band, gain))
-        })
-        .collect()
+// Value parsers: clap calls them on the flag's text, so a malformed or out-of-range value is a
+// usage error (exit 2) with clap's message, like any other.
+
+/// A value parser that accepts the `names` of a type with `FromStr` (the shader's languages and
+/// entries), listing them in `--help`.
+fn names<T>(names: &'static [&'static str]) -> impl TypedValueParser<Value = T>
+where
+    T: std::str::FromStr + Clone + Send + Sync + 'static,
+    T::Err: std::fmt::Display,
+{
+    PossibleValuesParser::new(names).try_map(|s| s.parse::<T>().map_err(|e| e.to_string()))
 }
 
-fn parse_size(s: &str) -> Result<[u32; 2]> {
+/// `512` or `512x256`, each side 1..=65536.
+fn size(s: &str) -> Result<[u32; 2], String> {
     let parts: Vec<&str> = s.split(['x', 'X']).collect();
-    let parse = |p: &str| -> Result<u32> {
+    let side = |p: &str| -> Result<u32, String> {
         let v: u64 = p
             .trim()
             .parse()
-            .with_context(|| format!("--size {s:?} is not W or WxH in pixels"))?;
+            .map_err(|_| format!("{s:?} is not W or WxH in pixels"))?;
         if !(1..=65536).contains(&v) {
-            bail!("--size {s}: each side must be within 1..=65536 px");
+            return Err(format!("{s}: each side must be within 1..=65536 px"));
         }
         Ok(v as u32)
     };
     match parts.as_slice() {
-        [w] => {
-            let w = parse(w)?;
-            Ok([w, w])
-        }
-        [w, h] => Ok([parse(w)?, parse(h)?]),
-        _ => bail!("--size {s:?} is not W or WxH in pixels"),
+        [w] => side(w).map(|w| [w, w]),
+        [w, h] => Ok([side(w)?, side(h)?]),
+        _ => Err(format!("{s:?} is not W or WxH in pixels")),
     }
 }
 
-/// `X,Y` in exemplar pixels, finite.
-fn parse_origin(s: &str) -> Result<[f64; 2]> {
+/// [`size`] of at most 64 megapixels (the scene).
+fn scene_size(s: &str) -> Result<[u32; 2], String> {
+    let v = size(s)?;
+    if u64::from(v[0]) * u64::from(v[1]) > 64 << 20 {
+        return Err(format!("{s} is more than 64 megapixels"));
+    }
+    Ok(v)
+}
+
+/// `X,Y` in exemplar pixels, each a [`coordinate`].
+fn origin(s: &str) -> Result<[f64; 2], String> {
     let parts: Vec<&str> = s.split(',').collect();
-    if parts.len() != 2 {
-        bail!("--origin {s:?} is not X,Y");
+    let [x, y] = parts.as_slice() else {
+        return Err(format!("{s:?} is not X,Y"));
+    };
+    Ok([coordinate(x)?, coordinate(y)?])
+}
+
+/// A finite number within ±1e30 (exemplar pixels).
+fn coordinate(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number"))?;
+    if !(v.is_finite() && v.abs() <= pistex::Frame::MAX_COORDINATE) {
+        return Err(format!("{s} is not a finite number within ±1e30"));
     }
-    let mut out = [0.0; 2];
-    for (o, p) in out.iter_mut().zip(&parts) {
-        let v: f64 = p
-            .trim()
-            .parse()
-            .with_context(|| format!("--origin {s:?} is not X,Y"))?;
-        if !v.is_finite() {
-            bail!("--origin {s}: coordinates must be finite numbers");
-        }
-        *o = v;
+    Ok(v)
+}
+
+/// A finite number > 0.
+fn positive(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number"))?;
+    if !(v.is_finite() && v > 0.0) {
+        return Err(format!("{s} is not a finite number > 0"));
     }
-    Ok(out)
+    Ok(v)
+}
+
+/// [`positive`] as `f32`.
+fn positive_f32(s: &str) -> Result<f32, String> {
+    let v = positive(s)?;
+    if v > f64::from(f32::MAX) {
+        return Err(format!("{s} is too large"));
+    }
+    Ok(v as f32)
+}
+
+/// A number in `0..=1`.
+fn unit_interval(s: &str) -> Result<f32, String> {
+    let v: f32 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number"))?;
+    if !(0.0..=1.0).contains(&v) {
+        return Err(format!("{s} is outside 0..=1"));
+    }
+    Ok(v)
+}
+
+/// Seconds within 0.1..=86400.
+fn timeout(s: &str) -> Result<f64, String> {
+    let v = positive(s)?;
+    if !(0.1..=86400.0).contains(&v) {
+        return Err(format!("{s} is outside 0.1..=86400 seconds"));
+    }
+    Ok(v)
+}
+
+/// An even tile edge in 8..=2048.
+fn tile_size(s: &str) -> Result<u32, String> {
+    let v: u32 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a whole number"))?;
+    let dims = pistex::noise::Dims::Two;
+    if !dims.is_valid_tile_size(v) {
+        return Err(format!("{v} is not one of the {}", dims.tile_sizes()));
+    }
+    Ok(v)
+}
+
+/// `B=G,B=G,…`: band indices and gains ≥ 0.
+fn band_gains(s: &str) -> Result<BandGains, String> {
+    s.split(',')
+        .map(|item| {
+            let (b, g) = item
+                .split_once('=')
+                .ok_or_else(|| format!("{item:?}: expected BAND=GAIN"))?;
+            let band = b
+                .trim()
+                .parse()
+                .map_err(|_| format!("{item:?}: band {b:?} is not a whole number"))?;
+            let gain: f32 = g
+                .trim()
+                .parse()
+                .map_err(|_| format!("{item:?}: gain {g:?} is not a number"))?;
+            if !(gain.is_finite() && gain >= 0.0) {
+                return Err(format!("{item:?}: gain {gain} is not a finite number >= 0"));
+            }
+            Ok((band, gain))
+        })
+        .collect::<Result<_, _>>()
+        .map(BandGains)
 }
 
 #[cfg(test)]
@@ -660,12 +684,46 @@ mod tests {
 
     #[test]
     fn sizes_and_origins_parse() {
-        assert_eq!(parse_size("512").ok(), Some([512, 512]), "square");
-        assert_eq!(parse_size("640x480").ok(), Some([640, 480]), "rectangle");
-        assert!(parse_size("0").is_err(), "zero");
-        assert!(parse_size("1000000x2").is_err(), "absurd");
-        assert!(parse_size("12x").is_err(), "half");
-        assert_eq!(parse_origin("-3.5,2").ok(), Some([-3.5, 2.0]), "origin");
-        assert!(parse_origin("nan,0").is_err(), "nan origin");
+        assert_eq!(size("512").ok(), Some([512, 512]), "square");
+        assert_eq!(size("640x480").ok(), Some([640, 480]), "rectangle");
+        assert!(size("0").is_err(), "zero");
+        assert!(size("1000000x2").is_err(), "absurd");
+        assert!(size("12x").is_err(), "half");
+        assert_eq!(origin("-3.5,2").ok(), Some([-3.5, 2.0]), "origin");
+        assert!(origin("nan,0").is_err(), "nan origin");
+        assert!(origin("x,1").is_err(), "not a number");
+        assert!(positive("-2").is_err() && positive("nan").is_err(), "scale");
+        assert!(scene_size("10000x10000").is_err(), "scene over 64 MP");
+    }
+
+    #[test]
+    fn malformed_flags_are_usage_errors() {
+        for args in [
+            &["pistex", "render", "m.json", "-o", "o.png", "--size", "0"][..],
+            &["pistex", "render", "m.json", "-o", "o.png", "--size", "abc"],
+            &[
+                "pistex", "render", "m.json", "-o", "o.png", "--origin", "x,1",
+            ],
+            &[
+                "pistex", "render", "m.json", "-o", "o.png", "--scale", "nan",
+            ],
+            &["pistex", "render", "m.json", "-o", "o.png", "--scale", "-2"],
+            &["pistex", "render", "m.json", "-o", "o.png", "--depth", "12"],
+            &[
+                "pistex",
+                "analyze",
+                "p.png",
+                "-o",
+                "m.json",
+                "--tile-size",
+                "7",
+            ],
+            &["pistex", "shader", "m.json", "-o", "s", "--lang", "cuda"],
+            &["pistex", "morph", "a", "b", "-o", "m", "-t", "1.5"],
+            &["pistex", "edit", "a", "-o", "m", "--band-gain", "0=-1"],
+        ] {
+            let err = Cli::try_parse_from(args).expect_err("must be refused");
+            assert_eq!(err.exit_code(), 2, "{args:?}: {err}");
+        }
     }
 }

@@ -70,7 +70,7 @@ pub fn analysis(data: &[u8]) {
 pub fn shader(data: &[u8]) {
     let Some(t) = texture(data) else { return };
     for binding in [Binding::Bound, Binding::Baked] {
-        let source = wgsl(&t, binding, Entry::Fragment);
+        let source = wgsl(&t, binding, Entry::Fragment).expect("the shader's layout reads");
         if let Err(e) = validate(&source) {
             panic!("invalid WGSL for a valid model ({binding:?}): {e}");
         }

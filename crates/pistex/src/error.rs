@@ -93,8 +93,14 @@ pub enum Error {
     #[error("shader: {0}")]
     Shader(String),
     /// The GPU renderer failed (no adapter, device lost, …).
-    #[error("GPU: {0}")]
-    Gpu(String),
+    #[error("GPU: {what}")]
+    Gpu {
+        /// What failed.
+        what: String,
+        /// The error wgpu reported, where there is one.
+        #[source]
+        source: Option<Box<dyn std::error::Error + Send + Sync>>,
+    },
 }
 
 /// Result with the crate's [`Error`].

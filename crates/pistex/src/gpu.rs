@@ -4,13 +4,21 @@
 //! textures; each call renders a band of rows into a storage buffer that is read back. The result is
 //! the same image as [`Texture::render`] up to `f32` rounding on the GPU (the test on Mesa's
 //! llvmpipe Vulkan driver allows 2e-3; docs/SHADERS.md has the measured figures).
+//!
+//! The bind group layout and the workgroup size are read from the shader (naga reflection of the
+//! compute entry), and the frame's uniform is the Rust twin of the shader's `FrameParams`, checked
+//! against it by a test: nothing here repeats the shader's layout by hand.
 
 use crate::error::{Error, Result};
-use crate::shader::{Binding, Entry, wgsl};
+use crate::noise::Tile;
+use crate::shader::{Binding, Entry, FrameParams, Resource, compute_resources, wgsl};
 use crate::{Frame, Texture};
 
 /// Rows per dispatch are chosen so that one read-back buffer stays below this many bytes.
 const MAX_CHUNK_BYTES: u64 = 64 << 20;
+
+/// Bytes per output pixel in the storage buffer (`vec4<f32>`).
+const PIXEL_BYTES: u64 = 16;
 
 /// A texture uploaded to a GPU, ready to render frames.
 pub struct GpuRenderer {
@@ -18,6 +26,9 @@ pub struct GpuRenderer {
     queue: wgpu::Queue,
     pipeline: wgpu::ComputePipeline,
     layout: wgpu::BindGroupLayout,
+    /// The compute entry's resources: (binding, variable name, kind).
+    resources: Vec<(u32, String, Resource)>,
+    workgroup: [u32; 3],
     model: wgpu::Buffer,
     tile_2d: wgpu::TextureView,
     tile_3d: wgpu::TextureView,
@@ -34,30 +45,35 @@ impl std::fmt::Debug for GpuRenderer {
     }
 }
 
-fn gpu_error(what: impl std::fmt::Display) -> Error {
-    Error::Gpu(what.to_string())
+fn gpu_error(what: impl Into<String>) -> Error {
+    Error::Gpu {
+        what: what.into(),
+        source: None,
+    }
 }
 
-/// Uploads `data` as an r32float texture of `size` (depth 1 for 2D).
-fn tile_texture(
-    device: &wgpu::Device,
-    queue: &wgpu::Queue,
-    data: &[f32],
-    n: u32,
-    dims: u32,
-) -> wgpu::TextureView {
-    let depth = if dims == 3 { n } else { 1 };
+fn gpu_source(what: impl Into<String>, e: impl std::error::Error + Send + Sync + 'static) -> Error {
+    Error::Gpu {
+        what: what.into(),
+        source: Some(Box::new(e)),
+    }
+}
+
+/// Uploads a tile as an r32float texture (`n × n`, or `n × n × n` for a 3D tile).
+fn tile_texture(device: &wgpu::Device, queue: &wgpu::Queue, tile: &Tile) -> wgpu::TextureView {
+    let n = tile.size();
+    let solid = tile.dims() == crate::noise::Dims::Three;
     let size = wgpu::Extent3d {
         width: n,
         height: n,
-        depth_or_array_layers: depth,
+        depth_or_array_layers: if solid { n } else { 1 },
     };
     let texture = device.create_texture(&wgpu::TextureDescriptor {
         label: Some("pistex tile"),
         size,
         mip_level_count: 1,
         sample_count: 1,
-        dimension: if dims == 3 {
+        dimension: if solid {
             wgpu::TextureDimension::D3
         } else {
             wgpu::TextureDimension::D2
@@ -66,7 +82,6 @@ fn tile_texture(
         usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
         view_formats: &[],
     });
-    let bytes: Vec<u8> = data.iter().flat_map(|v| v.to_le_bytes()).collect();
     queue.write_texture(
         wgpu::TexelCopyTextureInfo {
             texture: &texture,
@@ -74,7 +89,7 @@ fn tile_texture(
             origin: wgpu::Origin3d::ZERO,
             aspect: wgpu::TextureAspect::All,
         },
-        &bytes,
+        bytemuck::cast_slice(tile.data()),
         wgpu::TexelCopyBufferLayout {
             offset: 0,
             bytes_per_row: Some(4 * n),
@@ -85,6 +100,56 @@ fn tile_texture(
     texture.create_view(&wgpu::TextureViewDescriptor::default())
 }
 
+/// The bind group layout entry of a resource the shader declares.
+fn layout_entry(binding: u32, resource: Resource) -> wgpu::BindGroupLayoutEntry {
+    let ty = match resource {
+        Resource::Uniform => wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        Resource::Storage { read_only } => wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        Resource::Texture { dims } => wgpu::BindingType::Texture {
+            sample_type: wgpu::TextureSampleType::Float { filterable: false },
+            view_dimension: if dims == 3 {
+                wgpu::TextureViewDimension::D3
+            } else {
+                wgpu::TextureViewDimension::D2
+            },
+            multisampled: false,
+        },
+    };
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty,
+        count: None,
+    }
+}
+
+/// The high-performance adapter and its device.
+fn open_device() -> Result<(wgpu::Adapter, wgpu::Device, wgpu::Queue)> {
+    let instance =
+        wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+    let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+        power_preference: wgpu::PowerPreference::HighPerformance,
+        force_fallback_adapter: false,
+        compatible_surface: None,
+    }))
+    .map_err(|e| gpu_source("no GPU adapter found", e))?;
+    let name = adapter.get_info().name;
+    let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+        label: Some("pistex"),
+        ..Default::default()
+    }))
+    .map_err(|e| gpu_source(format!("cannot open {name}"), e))?;
+    Ok((adapter, device, queue))
+}
+
 impl GpuRenderer {
     /// Finds a GPU adapter (high performance preferred), compiles the shader and uploads the
     /// texture's model and tiles.
@@ -93,58 +158,22 @@ impl GpuRenderer {
     /// [`Error::Gpu`] when no adapter or device is available, [`Error::Shader`] if the shader is
     /// rejected.
     pub fn new(texture: &Texture) -> Result<Self> {
-        let instance =
-            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            force_fallback_adapter: false,
-            compatible_surface: None,
-        }))
-        .map_err(|e| gpu_error(format!("no GPU adapter found ({e})")))?;
+        let (adapter, device, queue) = open_device()?;
         let info = adapter.get_info();
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("pistex"),
-            ..Default::default()
-        }))
-        .map_err(|e| gpu_error(format!("cannot open {}: {e}", info.name)))?;
-        let source = wgsl(texture, Binding::Bound, Entry::Compute);
+        let source = wgsl(texture, Binding::Bound, Entry::Compute)?;
         crate::shader::validate(&source)?;
+        let (resources, workgroup) = compute_resources()?;
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("pistex"),
             source: wgpu::ShaderSource::Wgsl(source.into()),
         });
-        let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty,
-            count: None,
-        };
-        let uniform = wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Uniform,
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        };
-        let tile = |view_dimension| wgpu::BindingType::Texture {
-            sample_type: wgpu::TextureSampleType::Float { filterable: false },
-            view_dimension,
-            multisampled: false,
-        };
+        let entries: Vec<_> = resources
+            .iter()
+            .map(|&(b, _, r)| layout_entry(b, r))
+            .collect();
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("pistex"),
-            entries: &[
-                entry(0, uniform),
-                entry(1, tile(wgpu::TextureViewDimension::D2)),
-                entry(2, tile(wgpu::TextureViewDimension::D3)),
-                entry(3, uniform),
-                entry(
-                    4,
-                    wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Storage { read_only: false },
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                ),
-            ],
+            entries: &entries,
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("pistex"),
@@ -159,24 +188,21 @@ impl GpuRenderer {
             compilation_options: wgpu::PipelineCompilationOptions::default(),
             cache: None,
         });
-        let words = texture.shader_words();
         let model = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("pistex model"),
-            size: (words.len() * 4) as u64,
+            size: size_of::<crate::ShaderModel>() as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
-        queue.write_buffer(&model, 0, &bytes);
-        let t2 = texture.tile();
-        let tile_2d = tile_texture(&device, &queue, t2.data(), t2.size(), 2);
-        let t3 = texture.tile_3d();
-        let tile_3d = tile_texture(&device, &queue, t3.data(), t3.size(), 3);
+        let tile_2d = tile_texture(&device, &queue, texture.tile());
+        let tile_3d = tile_texture(&device, &queue, texture.tile_3d());
         Ok(Self {
             device,
             queue,
             pipeline,
             layout,
+            resources,
+            workgroup,
             model,
             tile_2d,
             tile_3d,
@@ -201,9 +227,18 @@ impl GpuRenderer {
     /// Renders `frame` into a new buffer of RGB values, row-major, as [`Texture::render`].
     ///
     /// # Errors
-    /// [`Error::InvalidParam`] for an invalid frame, [`Error::Gpu`] if the device fails.
+    /// [`Error::InvalidParam`] for an invalid frame or one beyond [`Frame::MAX_BUFFER_PIXELS`],
+    /// [`Error::Gpu`] if the device fails.
     pub fn render(&self, frame: &Frame) -> Result<Vec<[f32; 3]>> {
         frame.validate()?;
+        let pixels = u64::from(frame.width) * u64::from(frame.height);
+        if pixels > Frame::MAX_BUFFER_PIXELS {
+            return Err(Error::InvalidParam {
+                name: "frame",
+                value: pixels as f64,
+                range: "at most 2^28 pixels in one buffer (render_rows streams larger frames)",
+            });
+        }
         let mut out = vec![[0.0f32; 3]; frame.width as usize * frame.height as usize];
         self.render_rows(frame, 0, &mut out)?;
         Ok(out)
@@ -213,14 +248,29 @@ impl GpuRenderer {
     /// [`Texture::render_rows`]: the building block of streaming renders.
     ///
     /// # Errors
+    /// [`Error::InvalidParam`] for an invalid frame or an `out` that is not whole rows,
     /// [`Error::Gpu`] if the device fails.
-    ///
-    /// # Panics
-    /// If `out.len()` is not a multiple of the frame's width.
     pub fn render_rows(&self, frame: &Frame, first_row: u32, out: &mut [[f32; 3]]) -> Result<()> {
+        frame.validate()?;
         let w = frame.width as usize;
-        assert_eq!(out.len() % w, 0, "out must hold whole rows");
-        let rows_per_chunk = (MAX_CHUNK_BYTES / (w as u64 * 16)).max(1) as usize;
+        if !out.len().is_multiple_of(w) {
+            return Err(Error::InvalidParam {
+                name: "out",
+                value: out.len() as f64,
+                range: "whole rows of the frame's width",
+            });
+        }
+        if out.is_empty() {
+            return Ok(());
+        }
+        // The model as this frame sees it (anti-aliasing when zooming out), as on the CPU.
+        let words = match self.texture.for_frame(frame) {
+            Some(t) => t.shader_words(),
+            None => self.texture.shader_words(),
+        };
+        self.queue
+            .write_buffer(&self.model, 0, bytemuck::cast_slice(&words));
+        let rows_per_chunk = (MAX_CHUNK_BYTES / (w as u64 * PIXEL_BYTES)).max(1) as usize;
         for (k, chunk) in out.chunks_mut(w * rows_per_chunk).enumerate() {
             let first = first_row + (k * rows_per_chunk) as u32;
             self.dispatch(frame, first, chunk)?;
@@ -230,73 +280,22 @@ impl GpuRenderer {
 
     /// One dispatch: the rows of `out` from frame row `first` on.
     fn dispatch(&self, frame: &Frame, first: u32, out: &mut [[f32; 3]]) -> Result<()> {
-        let (w, z) = (frame.width, frame.z);
-        let rows = (out.len() / w as usize) as u32;
-        // The model as this frame sees it (anti-aliasing when zooming out), as on the CPU.
-        let words = match self.texture.for_frame(frame) {
-            Some(t) => t.shader_words(),
-            None => self.texture.shader_words(),
+        let rows = (out.len() / frame.width as usize) as u32;
+        let params = FrameParams {
+            origin: [frame.origin[0] as f32, frame.origin[1] as f32],
+            scale: frame.scale as f32,
+            depth: frame.z.unwrap_or(0.0) as f32,
+            size: [frame.width, rows],
+            solid: u32::from(frame.z.is_some()),
+            first_row: first,
         };
-        let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
-        self.queue.write_buffer(&self.model, 0, &bytes);
-        let mut params = Vec::with_capacity(32);
-        for v in [
-            frame.origin[0] as f32,
-            frame.origin[1] as f32,
-            frame.scale as f32,
-            z.unwrap_or(0.0) as f32,
-        ] {
-            params.extend(v.to_le_bytes());
-        }
-        for v in [w, rows, u32::from(z.is_some()), first] {
-            params.extend(v.to_le_bytes());
-        }
-        let frame_buf = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("pistex frame"),
-            size: params.len() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        self.queue.write_buffer(&frame_buf, 0, &params);
-        let size = u64::from(w) * u64::from(rows) * 16;
-        let pixels = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("pistex pixels"),
-            size,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
-        let readback = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("pistex readback"),
-            size,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let bind = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("pistex"),
-            layout: &self.layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: self.model.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(&self.tile_2d),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: wgpu::BindingResource::TextureView(&self.tile_3d),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 3,
-                    resource: frame_buf.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 4,
-                    resource: pixels.as_entire_binding(),
-                },
-            ],
-        });
+        let frame_buf = self.buffer("pistex frame", size_of::<FrameParams>() as u64, UNIFORM);
+        self.queue
+            .write_buffer(&frame_buf, 0, bytemuck::bytes_of(&params));
+        let size = u64::from(frame.width) * u64::from(rows) * PIXEL_BYTES;
+        let pixels = self.buffer("pistex pixels", size, STORAGE);
+        let readback = self.buffer("pistex readback", size, READBACK);
+        let bind = self.bind_group(&frame_buf, &pixels)?;
         let mut encoder = self
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
@@ -304,10 +303,55 @@ impl GpuRenderer {
             let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor::default());
             pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, &bind, &[]);
-            pass.dispatch_workgroups(w.div_ceil(8), rows.div_ceil(8), 1);
+            pass.dispatch_workgroups(
+                frame.width.div_ceil(self.workgroup[0]),
+                rows.div_ceil(self.workgroup[1]),
+                1,
+            );
         }
         encoder.copy_buffer_to_buffer(&pixels, 0, &readback, 0, size);
         self.queue.submit([encoder.finish()]);
+        self.read_back(&readback, out)
+    }
+
+    fn buffer(&self, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
+        self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage,
+            mapped_at_creation: false,
+        })
+    }
+
+    /// The bind group of one dispatch: each resource the shader declares, found by its name.
+    fn bind_group(&self, frame: &wgpu::Buffer, pixels: &wgpu::Buffer) -> Result<wgpu::BindGroup> {
+        let entries = self
+            .resources
+            .iter()
+            .map(|(binding, name, _)| {
+                let resource = match name.as_str() {
+                    "model" => self.model.as_entire_binding(),
+                    "tile_2d" => wgpu::BindingResource::TextureView(&self.tile_2d),
+                    "tile_3d" => wgpu::BindingResource::TextureView(&self.tile_3d),
+                    "frame" => frame.as_entire_binding(),
+                    "pixels" => pixels.as_entire_binding(),
+                    other => return Err(gpu_error(format!("the shader binds an unknown {other}"))),
+                };
+                Ok(wgpu::BindGroupEntry {
+                    binding: *binding,
+                    resource,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("pistex"),
+            layout: &self.layout,
+            entries: &entries,
+        }))
+    }
+
+    /// Waits for the dispatch and copies the RGB of every pixel of `readback` into `out`.
+    fn read_back(&self, readback: &wgpu::Buffer, out: &mut [[f32; 3]]) -> Result<()> {
         let slice = readback.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
@@ -315,20 +359,23 @@ impl GpuRenderer {
         });
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(gpu_error)?;
+            .map_err(|e| gpu_source("the device failed", e))?;
         rx.recv()
-            .map_err(gpu_error)?
-            .map_err(|e| gpu_error(format!("read-back failed: {e}")))?;
+            .map_err(|e| gpu_source("read-back never completed", e))?
+            .map_err(|e| gpu_source("read-back failed", e))?;
         {
             let data = slice.get_mapped_range();
-            for (o, px) in out.iter_mut().zip(data.chunks_exact(16)) {
-                let f = |i: usize| {
-                    f32::from_le_bytes([px[4 * i], px[4 * i + 1], px[4 * i + 2], px[4 * i + 3]])
-                };
-                *o = [f(0), f(1), f(2)];
+            let texels: &[[f32; 4]] = bytemuck::cast_slice(&data);
+            for (o, px) in out.iter_mut().zip(texels) {
+                *o = [px[0], px[1], px[2]];
             }
         }
         readback.unmap();
         Ok(())
     }
 }
+
+const UNIFORM: wgpu::BufferUsages = wgpu::BufferUsages::UNIFORM.union(wgpu::BufferUsages::COPY_DST);
+const STORAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE.union(wgpu::BufferUsages::COPY_SRC);
+const READBACK: wgpu::BufferUsages =
+    wgpu::BufferUsages::MAP_READ.union(wgpu::BufferUsages::COPY_DST);

@@ -82,7 +82,10 @@ pub use histogram::{Z_MAX, quantile_levels};
 pub use model::{Channel, FORMAT, Model, Transfer};
 pub use params::{AnalysisParams, Estimator, Window};
 pub use progress::{Progress, Stage};
-pub use texture::{Frame, MODEL_WORDS, SHADER_MAX_BANDS, SHADER_MAX_INTERVALS, Texture, band_fade};
+pub use texture::{
+    Frame, MODEL_WORDS, SHADER_MAX_BANDS, SHADER_MAX_INTERVALS, ShaderChannel, ShaderModel,
+    Texture, band_fade,
+};
 
 /// The `image` crate, whose types [`Example::from_image`] and [`Error::Image`] use.
 #[cfg(feature = "image")]

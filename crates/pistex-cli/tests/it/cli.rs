@@ -6,7 +6,7 @@ use predicates::prelude::*;
 
 #[cfg(target_os = "linux")]
 use crate::common::peak_rss;
-use crate::common::{assert_fails, files_in, pistex, testdata};
+use crate::common::{assert_fails, assert_usage, files_in, pistex, testdata};
 
 /// Runs `pistex analyze PHOTO -o MODEL` and expects success.
 fn analyze(photo: &Path, model: &Path) {
@@ -179,7 +179,7 @@ fn validate_prints_table_and_json() {
         .success();
     let v: serde_json::Value = serde_json::from_slice(&out.get_output().stdout).expect("json");
     assert_eq!(v["bands"].as_array().unwrap().len(), 6, "64 px → 6 bands");
-    assert_fails(pistex().args(["validate", "--seeds", "0"]), &["--seeds"]);
+    assert_usage(pistex().args(["validate", "--seeds", "0"]), &["--seeds"]);
 }
 
 #[test]
@@ -358,17 +358,23 @@ fn bad_outputs_and_options() {
         &["m.json", "does not exist"],
     );
     let out = d.join("out.png");
+    // Malformed or out-of-range flags are usage errors (exit 2, clap's message) ...
     for (args, needle) in [
         (&["--size", "0"][..], "--size"),
         (&["--size", "1000000x1000000"], "--size"),
-        (&["--size", "60000x60000"], "megapixels"),
         (&["--size", "12xq"], "--size"),
-        (&["--scale", "-1"], "scale"),
-        (&["--scale", "0"], "scale"),
+        (&["--size", "abc"], "--size"),
+        (&["--scale", "-1"], "--scale"),
+        (&["--scale", "-2"], "--scale"),
+        (&["--scale", "0"], "--scale"),
+        (&["--scale", "nan"], "--scale"),
         (&["--origin", "nan,0"], "--origin"),
+        (&["--origin", "x,1"], "--origin"),
         (&["--depth", "12"], "--depth"),
+        (&["--depth", "abc"], "--depth"),
+        (&["--z", "inf"], "--z"),
     ] {
-        assert_fails(
+        assert_usage(
             pistex()
                 .arg("render")
                 .arg(&model)
@@ -378,6 +384,16 @@ fn bad_outputs_and_options() {
             &[needle],
         );
     }
+    // ... and a well-formed but impossible request is a failure (exit 1).
+    assert_fails(
+        pistex()
+            .arg("render")
+            .arg(&model)
+            .arg("-o")
+            .arg(&out)
+            .args(["--size", "60000x60000"]),
+        &["megapixels"],
+    );
     assert_fails(
         pistex()
             .arg("render")
@@ -387,23 +403,34 @@ fn bad_outputs_and_options() {
         &["out.jpg", ".png or .exr"],
     );
     for (args, needle) in [
-        (&["--bands", "0"][..], "bands"),
-        (&["--bands", "12"], "bands"),
-        (&["--quantiles", "1"], "quantiles"),
-        (&["--tile-size", "99"], "tile_size"),
+        (&["--bands", "0"][..], "--bands"),
+        (&["--quantiles", "1"], "--quantiles"),
+        (&["--tile-size", "99"], "--tile-size"),
     ] {
-        assert_fails(
+        assert_usage(
             pistex()
                 .args([
                     "analyze",
                     testdata("walnut_gimp.png").to_str().unwrap(),
                     "-o",
+                    d.join("m.json").to_str().unwrap(),
                 ])
-                .arg(d.join("x.json"))
                 .args(args),
             &[needle],
         );
     }
+    // 12 bands is well-formed but more than a 128² photo supports: a failure, not a usage error.
+    assert_fails(
+        pistex()
+            .args([
+                "analyze",
+                testdata("walnut_gimp.png").to_str().unwrap(),
+                "-o",
+            ])
+            .arg(d.join("x.json"))
+            .args(["--bands", "12"]),
+        &["bands"],
+    );
     assert_eq!(
         files_in(d),
         ["m.pistex.json"],
@@ -559,7 +586,7 @@ fn edit_and_morph() {
         serde_json::from_str(&std::fs::read_to_string(&edited).expect("read")).expect("json");
     assert!(m["channels"][0]["sigma"].is_number(), "σ pinned: {m}");
     let bad = dir.path().join("bad.pistex.json");
-    assert_fails(
+    assert_usage(
         pistex()
             .args(["edit", "--band-gain", "0:5", "-o"])
             .arg(&bad)
@@ -592,7 +619,7 @@ fn edit_and_morph() {
         .success();
     let img = image::open(&strip).expect("strip");
     assert_eq!((img.width(), img.height()), (128, 32), "4 frames of 32 px");
-    assert_fails(
+    assert_usage(
         pistex()
             .args(["morph", "-o"])
             .arg(&bad)
@@ -600,13 +627,13 @@ fn edit_and_morph() {
             .arg(&sand),
         &["-t", "--frames"],
     );
-    assert_fails(
+    assert_usage(
         pistex()
             .args(["morph", "-t", "2", "-o"])
             .arg(&bad)
             .arg(&rock)
             .arg(&sand),
-        &["t", "0..=1"],
+        &["-t", "0..=1"],
     );
 }
 
@@ -657,7 +684,7 @@ fn scene_renders_solid_textures() {
     assert!(spread(&row(0)) <= 2, "sky is smooth");
     assert!(spread(&row(50)) > 20, "ground is textured");
     let bad = dir.path().join("bad.png");
-    assert_fails(
+    assert_usage(
         pistex()
             .args(["scene", "--size", "0", "-o"])
             .arg(&bad)
@@ -665,4 +692,43 @@ fn scene_renders_solid_textures() {
         &["--size"],
     );
     assert!(!bad.exists(), "no output after errors");
+}
+
+/// Like ripgrep: when the reader of stdout goes away (`pistex info M | head -1`), the command stops
+/// quietly with success, without a panic or a message.
+#[test]
+fn closed_pipe_exits_quietly() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let model = dir.path().join("m.pistex.json");
+    analyze(&testdata("walnut_gimp.png"), &model);
+    let photo = testdata("walnut_gimp.png");
+    let runs: [Vec<std::ffi::OsString>; 3] = [
+        vec!["info".into(), model.clone().into()],
+        vec!["compare".into(), photo.clone().into(), photo.into()],
+        vec![
+            "validate".into(),
+            "--size".into(),
+            "32".into(),
+            "--seeds".into(),
+            "1".into(),
+        ],
+    ];
+    for args in runs {
+        let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("pistex"))
+            .args(&args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("spawn");
+        // Close the read end before the command writes anything.
+        drop(child.stdout.take());
+        let out = child.wait_with_output().expect("wait");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            out.status.success(),
+            "{args:?}: {:?}, stderr {stderr}",
+            out.status
+        );
+        assert!(stderr.is_empty(), "{args:?} printed {stderr:?}");
+    }
 }

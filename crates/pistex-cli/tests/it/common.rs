@@ -36,6 +36,17 @@ pub(crate) fn assert_fails(cmd: &mut Command, needles: &[&str]) {
     }
 }
 
+/// Runs `cmd` and checks that clap refused it as a usage error: exit 2, `error:` first, and
+/// every needle in the message.
+pub(crate) fn assert_usage(cmd: &mut Command, needles: &[&str]) {
+    let out = cmd.assert().failure().code(2);
+    let stderr = String::from_utf8_lossy(&out.get_output().stderr).into_owned();
+    assert!(stderr.starts_with("error:"), "{stderr}");
+    for n in needles {
+        assert!(stderr.contains(n), "{stderr:?} should mention {n:?}");
+    }
+}
+
 /// Peak resident memory (`VmHWM`, bytes) of `pistex ARGS…`, polled from /proc while it runs.
 #[cfg(target_os = "linux")]
 pub(crate) fn peak_rss(args: &[&std::ffi::OsStr]) -> u64 {

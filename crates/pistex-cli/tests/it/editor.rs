@@ -314,6 +314,198 @@ fn api_analyzes_and_refuses_bad_uploads_with_the_cli_message() {
     server.assert_wrote_nothing();
 }
 
+/// Every API route with hostile parameters (negative, zero, huge, malformed, missing) answers
+/// 4xx with a message, never 5xx, and the server keeps serving.
+#[test]
+fn every_route_refuses_hostile_parameters_with_4xx() {
+    let server = Server::start(&["--max-megapixels", "1"]);
+    let agent = agent();
+    let photo = std::fs::read(testdata("walnut_gimp.png")).expect("photo");
+    let (status, model) = post(&agent, &format!("{}/api/analyze", server.url), &[], &photo);
+    assert_eq!(status, 200, "analysis");
+    let model = String::from_utf8(model).expect("utf-8");
+    let texture = |extra: &str| format!(r#"{{"model": {model}{extra}}}"#);
+    let json = [("content-type", "application/json")];
+    let posts: Vec<(&str, String)> = vec![
+        (
+            "render",
+            format!(
+                r#"{{"texture": {}, "width": 64, "height": 64, "scale": -1}}"#,
+                texture("")
+            ),
+        ),
+        (
+            "render",
+            format!(
+                r#"{{"texture": {}, "width": 64, "height": 64, "scale": 0}}"#,
+                texture("")
+            ),
+        ),
+        (
+            "render",
+            format!(
+                r#"{{"texture": {}, "width": 64, "height": 64, "scale": 1e-300}}"#,
+                texture("")
+            ),
+        ),
+        (
+            "render",
+            format!(
+                r#"{{"texture": {}, "width": 64, "height": 64, "origin": [1e308, 0]}}"#,
+                texture("")
+            ),
+        ),
+        (
+            "render",
+            format!(
+                r#"{{"texture": {}, "width": 64, "height": 64, "z": -1e300}}"#,
+                texture("")
+            ),
+        ),
+        (
+            "render",
+            format!(
+                r#"{{"texture": {}, "width": 0, "height": 64}}"#,
+                texture("")
+            ),
+        ),
+        (
+            "render",
+            format!(
+                r#"{{"texture": {}, "width": 4294967295, "height": 4294967295}}"#,
+                texture("")
+            ),
+        ),
+        (
+            "render",
+            format!(
+                r#"{{"texture": {}, "width": -3, "height": 64}}"#,
+                texture("")
+            ),
+        ),
+        (
+            "render",
+            r#"{"texture": {"model": {"format": 1}}, "width": 8, "height": 8}"#.to_owned(),
+        ),
+        (
+            "view",
+            format!(r#"{{"texture": {}, "scale": -1}}"#, texture("")),
+        ),
+        (
+            "view",
+            format!(r#"{{"texture": {}, "scale": 0}}"#, texture("")),
+        ),
+        (
+            "view",
+            format!(
+                r#"{{"texture": {}}}"#,
+                texture(r#", "band_gains": [-1, 2]"#)
+            ),
+        ),
+        (
+            "view",
+            format!(r#"{{"texture": {}}}"#, texture(r#", "band_gains": [1e39]"#)),
+        ),
+        (
+            "view",
+            format!(r#"{{"texture": {}}}"#, texture(r#", "contrast": -2"#)),
+        ),
+        (
+            "view",
+            format!(r#"{{"texture": {}}}"#, texture(r#", "contrast": 0"#)),
+        ),
+        (
+            "view",
+            format!(
+                r#"{{"texture": {}}}"#,
+                texture(&format!(r#", "morph": {{"model": {model}, "t": 2}}"#))
+            ),
+        ),
+        (
+            "view",
+            format!(
+                r#"{{"texture": {}}}"#,
+                texture(r#", "morph": {"model": {"format": 9}, "t": 0.5}"#)
+            ),
+        ),
+        (
+            "shader",
+            format!(r#"{{"texture": {}, "lang": "cuda"}}"#, texture("")),
+        ),
+        (
+            "shader",
+            format!(
+                r#"{{"texture": {}, "lang": "wgsl", "entry": "main"}}"#,
+                texture("")
+            ),
+        ),
+        (
+            "shader",
+            format!(
+                r#"{{"texture": {}, "lang": "glsl-es", "entry": "compute"}}"#,
+                texture("")
+            ),
+        ),
+        (
+            "shader",
+            format!(
+                r#"{{"texture": {}, "lang": "spv", "entry": "function"}}"#,
+                texture("")
+            ),
+        ),
+        ("shader", "{}".to_owned()),
+        ("render", "not json".to_owned()),
+    ];
+    for (route, body) in &posts {
+        let url = format!("{}/api/{route}", server.url);
+        let (status, reply) = post(&agent, &url, &json, body.as_bytes());
+        assert!(
+            (400..500).contains(&status),
+            "{route} {body:.120}: {status} {}",
+            String::from_utf8_lossy(&reply)
+        );
+        assert!(!error_of(&reply).is_empty(), "{route}: a message");
+    }
+    for (route, body) in [
+        ("analyze", &b""[..]),
+        ("analyze", b"garbage"),
+        ("compare", b"garbage"),
+    ] {
+        let url = format!("{}/api/{route}", server.url);
+        let (status, reply) = post(&agent, &url, &[], body);
+        assert!(
+            (400..500).contains(&status),
+            "{route}: {status} {}",
+            String::from_utf8_lossy(&reply)
+        );
+    }
+    for query in [
+        "seed=1&size=7",
+        "seed=1&size=4096&dims=3",
+        "seed=1&size=16&dims=5",
+        "seed=-1&size=16",
+        "size=16",
+        "seed=1&size=99999999999",
+    ] {
+        let url = format!("{}/api/tile?{query}", server.url);
+        let mut resp = agent.get(&url).call().expect("request");
+        let status = resp.status().as_u16();
+        let _ = resp.body_mut().read_to_vec();
+        assert!((400..500).contains(&status), "tile {query}: {status}");
+    }
+    for route in ["render", "view", "shader", "compare", "analyze"] {
+        let url = format!("{}/api/{route}", server.url);
+        let mut resp = agent.get(&url).call().expect("request");
+        assert!((400..500).contains(&resp.status().as_u16()), "GET {route}");
+        let _ = resp.body_mut().read_to_vec();
+    }
+    let (status, _) = post(&agent, &format!("{}/api/analyze", server.url), &[], &photo);
+    assert_eq!(
+        status, 200,
+        "the server still serves after the hostile requests"
+    );
+}
+
 #[test]
 fn fifty_concurrent_analyses_complete() {
     let server = Server::start(&[]);

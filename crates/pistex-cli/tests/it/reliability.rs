@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use assert_cmd::Command;
 
-use crate::common::{assert_fails, files_in, pistex, testdata};
+use crate::common::{assert_fails, assert_usage, files_in, pistex, testdata};
 
 /// A working directory with one good model (`m.pistex.json`, the walnut photo's).
 struct Dir {
@@ -79,6 +79,21 @@ impl Dir {
     }
 
     /// `pistex render MODEL -o out.png ARGS` fails with one line, and writes nothing.
+    /// A render refused by clap (exit 2), with nothing written.
+    fn render_usage(&self, model: &Path, args: &[&str], needles: &[&str]) {
+        let before = files_in(self.dir.path());
+        assert_usage(
+            pistex()
+                .arg("render")
+                .arg(model)
+                .arg("-o")
+                .arg(self.path("out.png"))
+                .args(args),
+            needles,
+        );
+        assert_eq!(files_in(self.dir.path()), before, "no output after errors");
+    }
+
     fn render_fails(&self, model: &Path, args: &[&str], needles: &[&str]) {
         let before = files_in(self.dir.path());
         assert_fails(
@@ -338,11 +353,11 @@ fn reverse_first_quantiles(text: &str) -> String {
 fn bad_options_o1_to_o5() {
     let d = Dir::new();
     let m = d.model();
-    // O1 --size 0, O2 --size 1000000x1000000, O3 --scale -1, O4 --origin nan,0
-    d.render_fails(&m, &["--size", "0"], &["--size"]);
-    d.render_fails(&m, &["--size", "1000000x1000000"], &["--size"]);
-    d.render_fails(&m, &["--scale", "-1"], &["scale"]);
-    d.render_fails(&m, &["--origin", "nan,0"], &["--origin"]);
+    // O1 --size 0, O2 --size 1000000x1000000, O3 --scale -1, O4 --origin nan,0: usage errors.
+    d.render_usage(&m, &["--size", "0"], &["--size"]);
+    d.render_usage(&m, &["--size", "1000000x1000000"], &["--size"]);
+    d.render_usage(&m, &["--scale", "-1"], &["--scale"]);
+    d.render_usage(&m, &["--origin", "nan,0"], &["--origin"]);
     // O5 above the render-size cap (1100 megapixels by default), with the flag that raises it.
     d.render_fails(
         &m,

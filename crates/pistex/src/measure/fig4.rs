@@ -12,6 +12,8 @@ use crate::params::{AnalysisParams, Window};
 pub const FIG4_MIN_SIZE: u32 = 16;
 /// Largest image edge of [`fig4`].
 pub const FIG4_MAX_SIZE: u32 = 4096;
+/// Most seeds (realisations) of [`fig4`].
+pub const FIG4_MAX_SEEDS: u32 = 1000;
 
 /// One band of a [`Fig4Report`].
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -44,13 +46,13 @@ pub struct Fig4Report {
 }
 
 /// Runs the fig. 4 experiment: for seeds `0..seeds`, draw band weights uniformly in `[0.2, 1]`
-/// (stream [`STREAM_VALIDATE`] of the seed), render a `size × size` grey noise image at scale 1
+/// (stream 4 of the seed, docs/FORMAT.md §1), render a `size × size` grey noise image at scale 1
 /// with the default tile and the given tiling, estimate the weights again by eq. 12 and by the
 /// leakage-corrected NNLS (leakage measured on noise of another seed), and compare.
 ///
 /// # Errors
 /// [`Error::InvalidParam`] if `size` is outside [`FIG4_MIN_SIZE`]`..=`[`FIG4_MAX_SIZE`] or `seeds`
-/// is 0.
+/// is outside `1..=`[`FIG4_MAX_SEEDS`].
 pub fn fig4(size: u32, seeds: u32, tiling: Tiling) -> Result<Fig4Report> {
     if !(FIG4_MIN_SIZE..=FIG4_MAX_SIZE).contains(&size) {
         return Err(Error::InvalidParam {
@@ -59,11 +61,11 @@ pub fn fig4(size: u32, seeds: u32, tiling: Tiling) -> Result<Fig4Report> {
             range: "16..=4096",
         });
     }
-    if seeds == 0 {
+    if !(1..=FIG4_MAX_SEEDS).contains(&seeds) {
         return Err(Error::InvalidParam {
             name: "seeds",
-            value: 0.0,
-            range: "1..",
+            value: f64::from(seeds),
+            range: "1..=1000",
         });
     }
     let bands = natural_bands(size, size) as usize;

@@ -5,19 +5,32 @@ use crate::error::{Error, Result};
 /// Weights `w_i = sqrt(P_i / σ_N²)` (paper eq. 12): band `i` of unit-weight noise has variance σ_N²,
 /// so weight `w_i` gives it the measured power `P_i`.
 ///
-/// `sigma2` is the noise variance σ_N²; a zero or negative power gives weight 0.
+/// `sigma2` is the noise variance σ_N²; a zero or negative power gives weight 0, and weights are
+/// at most [`Model::MAX_VALUE`] (what a model file accepts).
+///
+/// [`Model::MAX_VALUE`]: crate::Model::MAX_VALUE
 #[must_use]
 pub fn band_weights(powers: &[f64], sigma2: f64) -> Vec<f32> {
     powers
         .iter()
         .map(|&p| {
             if p > 0.0 && sigma2 > 0.0 {
-                (p / sigma2).sqrt() as f32
+                weight(p / sigma2)
             } else {
                 0.0
             }
         })
         .collect()
+}
+
+/// `sqrt(v)` as a weight: 0 for NaN or negative `v`, at most [`crate::Model::MAX_VALUE`].
+fn weight(v: f64) -> f32 {
+    let w = v.max(0.0).sqrt();
+    if w.is_nan() {
+        0.0
+    } else {
+        w.min(f64::from(crate::Model::MAX_VALUE)) as f32
+    }
 }
 
 /// Non-negative least squares: `argmin_{x ≥ 0} ‖A x − b‖²` for a small dense `A` (rows × cols,
@@ -108,7 +121,8 @@ pub const COARSE_RIDGE: f64 = 1.0;
 /// below [`MIN_OWN_SHARE`] on, the coarse bands are too entangled to be solved for alone (their
 /// columns are nearly parallel, and the inversion amplifies realisation noise): a ridge term of
 /// weight [`COARSE_RIDGE`] pulls each towards its eq. 12 value `v_i = P_i`, in the same relative
-/// units as the fit. Bands without power are left out of the fit.
+/// units as the fit. Bands without power are left out of the fit; weights are at most
+/// [`crate::Model::MAX_VALUE`].
 ///
 /// # Errors
 /// [`Error::InvalidParam`] if `leakage` is not `n × n` for `n = powers.len()`.
@@ -151,7 +165,7 @@ pub fn leakage_weights(powers: &[f64], leakage: &[Vec<f64>], sigma2: f64) -> Res
     }
     Ok(nnls(&a, rows.len() + extra, n, &b)?
         .into_iter()
-        .map(|x| (x.max(0.0) / sigma2).sqrt() as f32)
+        .map(|x| weight(x / sigma2))
         .collect())
 }
 

@@ -29,6 +29,8 @@ pub const MIN_SUB_IMAGE: usize = 8;
 pub const LEAKAGE_SEED: u64 = 0x1EA4_A6E5;
 /// Depth (exemplar pixels) of the plane in which the slice leakage is measured.
 pub const SLICE_DEPTH: f32 = 17.3;
+/// Largest render (pixels) a leakage matrix is measured on.
+pub const MAX_LEAKAGE_PIXELS: u64 = 1 << 28;
 /// Leakage matrices kept by the process-wide cache.
 pub const LEAKAGE_CACHE_SIZE: usize = 64;
 
@@ -55,7 +57,7 @@ struct Key {
 /// process.
 ///
 /// # Errors
-/// [`Error::InvalidParam`] for a zero size, no bands, more bands than [`Model::MAX_BANDS`], or a
+/// [`Error::InvalidParam`] for a zero size or one beyond [`MAX_LEAKAGE_PIXELS`], no bands, more bands than [`Model::MAX_BANDS`], or a
 /// tile size that is not valid.
 ///
 /// [`Model::MAX_BANDS`]: crate::Model::MAX_BANDS
@@ -80,7 +82,7 @@ pub fn leakage_matrix(
 /// the 2D octave measured on a `size × size` slice at depth [`SLICE_DEPTH`], column `i` the 3D
 /// band. A slice of a 3D band holds its variance lower than a 2D band does (3D frequencies with a
 /// large `z` component project onto low 2D frequencies). Normalised per unit of the 3D band's
-/// variance σ_N²(3D). Cached per process.
+/// variance `σ_N²(3D)`. Cached per process.
 ///
 /// # Errors
 /// As [`leakage_matrix`].
@@ -113,8 +115,9 @@ fn measure(key: Key) -> Result<Leakage> {
 
 fn check(key: &Key) -> Result<()> {
     let invalid = |name, value: f64, range| Err(Error::InvalidParam { name, value, range });
-    if key.size.contains(&0) {
-        return invalid("size", 0.0, "1..");
+    let pixels = u64::from(key.size[0]) * u64::from(key.size[1]);
+    if pixels == 0 || pixels > MAX_LEAKAGE_PIXELS {
+        return invalid("size", pixels as f64, "1..=2^28 pixels");
     }
     if key.bands == 0 || key.bands > crate::Model::MAX_BANDS {
         return invalid("bands", key.bands as f64, "1..=16");

@@ -14,11 +14,11 @@ mod render;
 mod solid;
 mod spectrum;
 
-pub use fig4::{FIG4_MAX_SIZE, FIG4_MIN_SIZE, Fig4Band, Fig4Report, fig4};
+pub use fig4::{FIG4_MAX_SEEDS, FIG4_MAX_SIZE, FIG4_MIN_SIZE, Fig4Band, Fig4Report, fig4};
 pub use fit::{COARSE_RIDGE, MIN_OWN_SHARE, band_weights, leakage_weights, nnls};
 pub use leakage::{
-    LEAKAGE_CACHE_SIZE, LEAKAGE_SEED, Leakage, MIN_SUB_IMAGE, REFERENCE_BAND, SLICE_DEPTH,
-    leakage_matrix, slice_leakage_matrix,
+    LEAKAGE_CACHE_SIZE, LEAKAGE_SEED, Leakage, MAX_LEAKAGE_PIXELS, MIN_SUB_IMAGE, REFERENCE_BAND,
+    SLICE_DEPTH, leakage_matrix, slice_leakage_matrix,
 };
 pub use quality::{
     Comparison, LUMA, PERIODICITY_BLUR_RADIUS, PERIODICITY_MIN_LAG, band_energies_db, channel_255,

@@ -42,15 +42,15 @@ pub fn wraps_around(values: &[f64], width: usize, height: usize) -> bool {
 
 /// Octave band of frequency `(f_x, f_y)` in cycles per pixel (paper eq. 13):
 /// `i = floor(log2(1 / max(|f_x|, |f_y|))) − 1`, band 0 the finest (`1/4 < |f|∞ ≤ 1/2`).
-/// `None` for DC.
+/// `None` for DC and for non-finite frequencies.
 #[must_use]
 pub fn band_of(fx: f64, fy: f64) -> Option<usize> {
     let m = fx.abs().max(fy.abs());
-    if m <= 0.0 {
+    if !(m > 0.0 && m.is_finite()) {
         return None;
     }
-    let i = (1.0 / m).log2().floor() as i64 - 1;
-    Some(i.max(0) as usize)
+    let i = (1.0 / m).log2().floor() - 1.0;
+    Some(i.clamp(0.0, 1e9) as usize)
 }
 
 /// Number of octave bands a `width × height` image resolves: `floor(log2(max(width, height)))`

@@ -24,7 +24,7 @@ pub enum Tiling {
 /// Edge of the blending triangles, in tile coefficients of the band.
 pub const BLEND_CELL: f32 = 16.0;
 
-/// `1/√3` as the shaders write it (`INV_SQRT3` in `pistex.wgsl`).
+/// `1/√3` in `f32`, as the shaders get it (`shader::prelude`).
 pub(crate) const INV_SQRT3: f32 = 0.577_350_26;
 
 /// The skew that maps the triangle lattice onto halves of unit squares, `x` part: lattice

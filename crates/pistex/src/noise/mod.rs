@@ -13,6 +13,8 @@ mod wavelet;
 
 pub use band::{SAMPLE_PHASE, band_2d, band_3d};
 pub(crate) use band::{taps_2d, taps_3d, wrap3};
+#[cfg(feature = "shader")]
+pub(crate) use blend::INV_SQRT3;
 pub use blend::{
     BLEND_CELL, BlendCorners, Tiling, band_2d_blended, blend_corners, corner_offset, hash32,
 };
@@ -20,6 +22,8 @@ pub(crate) use blend::{blended_taps, skew_x, skew_y};
 pub use offsets::{BandOffsets, band_offsets};
 pub(crate) use rng::STREAM_VALIDATE;
 pub use rng::SplitMix64;
+#[cfg(feature = "shader")]
+pub(crate) use spline::EXACT_LIMIT;
 pub use spline::{Cell, cell, spline_weights};
 pub use wavelet::{
     ANALYSIS, Dims, MAX_TILE_SIZE_2D, MAX_TILE_SIZE_3D, MIN_TILE_SIZE, REFINE, TILE_CACHE_SIZE,

@@ -75,7 +75,7 @@ impl Dims {
     /// [`Self::max_tile_size`].
     #[must_use]
     pub const fn is_valid_tile_size(self, size: u32) -> bool {
-        size % 2 == 0 && size >= MIN_TILE_SIZE && size <= self.max_tile_size()
+        size.is_multiple_of(2) && size >= MIN_TILE_SIZE && size <= self.max_tile_size()
     }
 }
 

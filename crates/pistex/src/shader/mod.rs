@@ -14,12 +14,17 @@
 //!
 //! [`Tile::data`]: crate::noise::Tile::data
 
-use std::fmt::Write as _;
+mod layout;
 
-use crate::Texture;
 use crate::error::{Error, Result};
+use crate::noise::{BLEND_CELL, EXACT_LIMIT, INV_SQRT3, SAMPLE_PHASE};
+use crate::{SHADER_MAX_BANDS, SHADER_MAX_INTERVALS, Texture};
 
-/// The WGSL source of the evaluation functions (no bindings, no entry point).
+#[cfg(feature = "gpu")]
+pub(crate) use layout::{FrameParams, Resource, compute_resources};
+
+/// The WGSL source of the evaluation functions (no constants, bindings or entry point: see
+/// [`prelude`] and [`wgsl`]).
 pub const SOURCE: &str = include_str!("pistex.wgsl");
 
 /// Where the model's numbers come from.
@@ -33,7 +38,7 @@ pub enum Binding {
 }
 
 /// The entry point of a shader module.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Entry {
     /// `@fragment fn fragment(@location(0) p: vec2<f32>)`: the texture at `p` (exemplar pixels),
     /// anti-aliased by the pixel footprint from screen-space derivatives.
@@ -50,7 +55,7 @@ pub enum Entry {
 }
 
 /// Shading languages naga writes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Lang {
     /// WGSL (wgpu, Bevy, WebGPU).
     Wgsl,
@@ -66,66 +71,107 @@ pub enum Lang {
     Spv,
 }
 
+/// The constants the source uses, written from the Rust constants of the same meaning, so that
+/// the shader cannot drift from the CPU: the layout's array sizes, the sampling phase, the blending
+/// lattice and the coordinate beyond which cells are reduced modulo the tile.
+#[must_use]
+pub fn prelude() -> String {
+    format!(
+        "const MAX_BANDS: u32 = {}u;\n\
+         const MAX_INTERVALS: u32 = {}u;\n\
+         const SAMPLE_PHASE: f32 = {:?};\n\
+         const BLEND_CELL: f32 = {:?};\n\
+         const INV_SQRT3: f32 = {:?};\n\
+         const EXACT_LIMIT: f32 = {:?};\n",
+        SHADER_MAX_BANDS, SHADER_MAX_INTERVALS, SAMPLE_PHASE, BLEND_CELL, INV_SQRT3, EXACT_LIMIT,
+    )
+}
+
 /// The header that declares `model` and the tiles.
-fn header(texture: &Texture, binding: Binding) -> String {
-    let mut s = String::new();
+fn header(texture: &Texture, binding: Binding) -> Result<String> {
+    let mut s = prelude();
     match binding {
         Binding::Bound => s.push_str("@group(0) @binding(0) var<uniform> model: Model;\n"),
         Binding::Baked => {
             s.push_str("var<private> model: Model = ");
-            s.push_str(&baked_model(&texture.shader_words()));
+            s.push_str(&layout::constructor(
+                "Model",
+                bytemuck::cast_slice(&[texture.shader_model()]),
+            )?);
             s.push_str(";\n");
         }
     }
     s.push_str("@group(0) @binding(1) var tile_2d: texture_2d<f32>;\n");
     s.push_str("@group(0) @binding(2) var tile_3d: texture_3d<f32>;\n");
-    s
+    Ok(s)
 }
 
-/// The `Model(...)` constructor of a model's words.
-fn baked_model(words: &[u32]) -> String {
-    let vec4u = |w: &[u32]| format!("vec4<u32>({}u, {}u, {}u, {}u)", w[0], w[1], w[2], w[3]);
-    let vec4f = |w: &[u32]| {
-        let f = |i: usize| format!("{:?}f", f32::from_bits(w[i]));
-        format!("vec4<f32>({}, {}, {}, {})", f(0), f(1), f(2), f(3))
-    };
-    let array = |kind: &str, n: usize, w: &[u32], each: &dyn Fn(&[u32]) -> String| {
-        let items: Vec<String> = w.chunks(4).take(n).map(each).collect();
-        format!("array<{kind}, {n}>({})", items.join(", "))
-    };
-    let mut s = format!(
-        "Model({}, {}, array<Channel, 3>(",
-        vec4u(&words[0..4]),
-        vec4u(&words[4..8])
-    );
-    let per = (words.len() - 8) / 3;
-    for c in 0..3 {
-        let w = &words[8 + c * per..8 + (c + 1) * per];
-        let mut at = 0;
-        let mut take = |n: usize| {
-            let part = &w[at..at + 4 * n];
-            at += 4 * n;
-            part
-        };
-        let axis = vec4f(take(1));
-        let curve = vec4f(take(1));
-        let tails = vec4f(take(1));
-        let kind = vec4u(take(1));
-        let gains = array("vec4<f32>", 4, take(4), &vec4f);
-        let gains_3d = array("vec4<f32>", 4, take(4), &vec4f);
-        let offsets = array("vec4<u32>", 16, take(16), &vec4u);
-        let offsets_3d = array("vec4<u32>", 16, take(16), &vec4u);
-        let cubics = array("vec4<f32>", 63, take(63), &vec4f);
-        if c > 0 {
-            s.push_str(", ");
-        }
-        let _ = write!(
-            s,
-            "Channel({axis}, {curve}, {tails}, {kind}, {gains}, {gains_3d}, {offsets}, {offsets_3d}, {cubics})"
-        );
+impl Lang {
+    /// Every language, in the order of [`Self::NAMES`].
+    pub const ALL: [Self; 6] = [
+        Self::Wgsl,
+        Self::Glsl,
+        Self::GlslEs,
+        Self::Hlsl,
+        Self::Msl,
+        Self::Spv,
+    ];
+    /// The names [`FromStr`](std::str::FromStr) reads and [`Self::name`] writes.
+    pub const NAMES: [&'static str; 6] = ["wgsl", "glsl", "glsl-es", "hlsl", "msl", "spv"];
+
+    /// The language's name, as `pistex shader --lang` spells it.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        Self::NAMES[Self::ALL.iter().position(|&l| l == self).unwrap_or(0)]
     }
-    s.push_str("))");
-    s
+}
+
+impl Entry {
+    /// Every entry, in the order of [`Self::NAMES`].
+    pub const ALL: [Self; 4] = [Self::Fragment, Self::Solid, Self::Compute, Self::Function];
+    /// The names [`FromStr`](std::str::FromStr) reads and [`Self::name`] writes.
+    pub const NAMES: [&'static str; 4] = ["fragment", "solid", "compute", "function"];
+
+    /// The entry's name, as `pistex shader --entry` spells it.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        Self::NAMES[Self::ALL.iter().position(|&e| e == self).unwrap_or(0)]
+    }
+}
+
+/// Finds `s` among `names` (the `NAMES` of `all`).
+fn parse_name<T: Copy>(s: &str, all: &[T], names: &[&str], what: &str) -> Result<T> {
+    names
+        .iter()
+        .position(|n| *n == s)
+        .map(|i| all[i])
+        .ok_or_else(|| shader_error(format!("unknown {what} {s:?}; one of {}", names.join(", "))))
+}
+
+impl std::str::FromStr for Lang {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        parse_name(s, &Self::ALL, &Self::NAMES, "shading language")
+    }
+}
+
+impl std::str::FromStr for Entry {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        parse_name(s, &Self::ALL, &Self::NAMES, "shader entry")
+    }
+}
+
+impl std::fmt::Display for Lang {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::fmt::Display for Entry {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 /// The WGSL of an entry point.
@@ -185,13 +231,16 @@ fn render(@builtin(global_invocation_id) id: vec3<u32>) {
 }
 
 /// The complete WGSL module for `texture` with `binding` and `entry`.
-#[must_use]
-pub fn wgsl(texture: &Texture, binding: Binding, entry: Entry) -> String {
-    format!(
+///
+/// # Errors
+/// [`Error::Shader`] if the shader's own `Model` struct cannot be read (a bug, caught by the
+/// layout test).
+pub fn wgsl(texture: &Texture, binding: Binding, entry: Entry) -> Result<String> {
+    Ok(format!(
         "{}\n{SOURCE}\n{}",
-        header(texture, binding),
+        header(texture, binding)?,
         entry_source(entry)
-    )
+    ))
 }
 
 fn shader_error(what: impl std::fmt::Display) -> Error {
@@ -220,21 +269,9 @@ pub fn validate(source: &str) -> Result<(naga::Module, naga::valid::ModuleInfo)>
 /// [`Error::Shader`] when naga rejects the module, or for an entry the language cannot have
 /// (GLSL and SPIR-V need an entry point; GLSL ES 3.00 has no compute shaders).
 pub fn export(texture: &Texture, lang: Lang, entry: Entry, binding: Binding) -> Result<Vec<u8>> {
-    let source = wgsl(texture, binding, entry);
+    let source = wgsl(texture, binding, entry)?;
     let (module, info) = validate(&source)?;
-    let stage_name = match entry {
-        Entry::Fragment => Some((naga::ShaderStage::Fragment, "fragment")),
-        Entry::Solid => Some((naga::ShaderStage::Fragment, "fragment_solid")),
-        Entry::Compute => Some((naga::ShaderStage::Compute, "render")),
-        Entry::Function => None,
-    };
-    let needs_entry = |lang: &str| {
-        stage_name.ok_or_else(|| {
-            shader_error(format!(
-                "{lang} needs an entry point; use --entry fragment or compute"
-            ))
-        })
-    };
+    let stage = stage_of(entry);
     match lang {
         Lang::Wgsl => naga::back::wgsl::write_string(
             &module,
@@ -243,57 +280,8 @@ pub fn export(texture: &Texture, lang: Lang, entry: Entry, binding: Binding) -> 
         )
         .map(String::into_bytes)
         .map_err(shader_error),
-        Lang::Glsl | Lang::GlslEs => {
-            let (stage, name) = needs_entry("GLSL")?;
-            let version = if lang == Lang::Glsl {
-                naga::back::glsl::Version::Desktop(450)
-            } else {
-                if stage == naga::ShaderStage::Compute {
-                    return Err(shader_error(
-                        "GLSL ES 3.00 has no compute shaders; use --entry fragment",
-                    ));
-                }
-                naga::back::glsl::Version::Embedded {
-                    version: 300,
-                    is_webgl: true,
-                }
-            };
-            let options = naga::back::glsl::Options {
-                version,
-                ..Default::default()
-            };
-            let pipeline = naga::back::glsl::PipelineOptions {
-                shader_stage: stage,
-                entry_point: name.to_owned(),
-                multiview: None,
-            };
-            let mut out = String::new();
-            naga::back::glsl::Writer::new(
-                &mut out,
-                &module,
-                &info,
-                &options,
-                &pipeline,
-                naga::proc::BoundsCheckPolicies::default(),
-            )
-            .and_then(|mut w| w.write().map(|_| ()))
-            .map_err(shader_error)?;
-            Ok(out.into_bytes())
-        }
-        Lang::Hlsl => {
-            let options = naga::back::hlsl::Options {
-                shader_model: naga::back::hlsl::ShaderModel::V5_1,
-                ..Default::default()
-            };
-            let pipeline = naga::back::hlsl::PipelineOptions {
-                entry_point: stage_name.map(|(s, n)| (s, n.to_owned())),
-            };
-            let mut out = String::new();
-            naga::back::hlsl::Writer::new(&mut out, &options, &pipeline)
-                .write(&module, &info, None)
-                .map_err(shader_error)?;
-            Ok(out.into_bytes())
-        }
+        Lang::Glsl | Lang::GlslEs => glsl(&module, &info, lang, needs_entry(stage, lang)?),
+        Lang::Hlsl => hlsl(&module, &info, stage),
         Lang::Msl => {
             let options = naga::back::msl::Options {
                 lang_version: (2, 1),
@@ -308,20 +296,107 @@ pub fn export(texture: &Texture, lang: Lang, entry: Entry, binding: Binding) -> 
             .map(|(s, _)| s.into_bytes())
             .map_err(shader_error)
         }
-        Lang::Spv => {
-            let (stage, name) = needs_entry("SPIR-V")?;
-            let pipeline = naga::back::spv::PipelineOptions {
-                shader_stage: stage,
-                entry_point: name.to_owned(),
-            };
-            naga::back::spv::write_vec(
-                &module,
-                &info,
-                &naga::back::spv::Options::default(),
-                Some(&pipeline),
-            )
-            .map(|words| words.iter().flat_map(|w| w.to_le_bytes()).collect())
-            .map_err(shader_error)
-        }
+        Lang::Spv => spirv(&module, &info, needs_entry(stage, lang)?),
     }
+}
+
+/// A shader stage and its entry point's name.
+type Stage = (naga::ShaderStage, &'static str);
+
+/// The stage of `entry` (none for the functions alone).
+fn stage_of(entry: Entry) -> Option<Stage> {
+    match entry {
+        Entry::Fragment => Some((naga::ShaderStage::Fragment, "fragment")),
+        Entry::Solid => Some((naga::ShaderStage::Fragment, "fragment_solid")),
+        Entry::Compute => Some((naga::ShaderStage::Compute, "render")),
+        Entry::Function => None,
+    }
+}
+
+fn needs_entry(stage: Option<Stage>, lang: Lang) -> Result<Stage> {
+    stage.ok_or_else(|| {
+        shader_error(format!(
+            "{lang} needs an entry point: the fragment, solid or compute entry"
+        ))
+    })
+}
+
+fn glsl(
+    module: &naga::Module,
+    info: &naga::valid::ModuleInfo,
+    lang: Lang,
+    (stage, name): Stage,
+) -> Result<Vec<u8>> {
+    let version = if lang == Lang::Glsl {
+        naga::back::glsl::Version::Desktop(450)
+    } else {
+        if stage == naga::ShaderStage::Compute {
+            return Err(shader_error(
+                "GLSL ES 3.00 has no compute shaders; use the fragment or solid entry",
+            ));
+        }
+        naga::back::glsl::Version::Embedded {
+            version: 300,
+            is_webgl: true,
+        }
+    };
+    let options = naga::back::glsl::Options {
+        version,
+        ..Default::default()
+    };
+    let pipeline = naga::back::glsl::PipelineOptions {
+        shader_stage: stage,
+        entry_point: name.to_owned(),
+        multiview: None,
+    };
+    let mut out = String::new();
+    naga::back::glsl::Writer::new(
+        &mut out,
+        module,
+        info,
+        &options,
+        &pipeline,
+        naga::proc::BoundsCheckPolicies::default(),
+    )
+    .and_then(|mut w| w.write().map(|_| ()))
+    .map_err(shader_error)?;
+    Ok(out.into_bytes())
+}
+
+fn hlsl(
+    module: &naga::Module,
+    info: &naga::valid::ModuleInfo,
+    stage: Option<Stage>,
+) -> Result<Vec<u8>> {
+    let options = naga::back::hlsl::Options {
+        shader_model: naga::back::hlsl::ShaderModel::V5_1,
+        ..Default::default()
+    };
+    let pipeline = naga::back::hlsl::PipelineOptions {
+        entry_point: stage.map(|(s, n)| (s, n.to_owned())),
+    };
+    let mut out = String::new();
+    naga::back::hlsl::Writer::new(&mut out, &options, &pipeline)
+        .write(module, info, None)
+        .map_err(shader_error)?;
+    Ok(out.into_bytes())
+}
+
+fn spirv(
+    module: &naga::Module,
+    info: &naga::valid::ModuleInfo,
+    (stage, name): Stage,
+) -> Result<Vec<u8>> {
+    let pipeline = naga::back::spv::PipelineOptions {
+        shader_stage: stage,
+        entry_point: name.to_owned(),
+    };
+    naga::back::spv::write_vec(
+        module,
+        info,
+        &naga::back::spv::Options::default(),
+        Some(&pipeline),
+    )
+    .map(|words| words.iter().flat_map(|w| w.to_le_bytes()).collect())
+    .map_err(shader_error)
 }

@@ -1,6 +1,7 @@
 // pistex: evaluation of a procedural texture model (docs/FORMAT.md), the one shader source.
 //
-// Every function here has a Rust twin in the pistex crate, of the same name where Rust has a free
+// The Model and Channel structs are `pistex::ShaderModel` and `pistex::ShaderChannel` (a test checks
+// every member's offset). Every function here has a Rust twin in the pistex crate, of the same name where Rust has a free
 // function or method (`cell`, `wrap3`, `taps_2d`, `taps_3d`, `hash32`, `corner_offset`,
 // `blend_corners`, `blended_taps`, `band_fade`, `eval`, `eval_filtered`, `eval_3d`); `transfer` is
 // `TransferCurve::eval` (or `mean + z`), `finish` the private `Texture::finish`. Tests compare them. The model's numbers are in `model` (a uniform buffer,
@@ -9,11 +10,8 @@
 //
 // Exported through naga to GLSL, GLSL ES, HLSL, MSL and SPIR-V; no hand-written second copy.
 
-const MAX_BANDS: u32 = 16u;
-const MAX_INTERVALS: u32 = 63u;
-const SAMPLE_PHASE: f32 = 0.2597;
-const BLEND_CELL: f32 = 16.0;
-const INV_SQRT3: f32 = 0.57735026;
+// The constants MAX_BANDS, MAX_INTERVALS, SAMPLE_PHASE, BLEND_CELL, INV_SQRT3 and EXACT_LIMIT are
+// written before this source from the Rust constants of the same meaning (`pistex::shader::prelude`).
 
 struct Channel {
     // RGB axis of the channel (w unused).
@@ -25,15 +23,15 @@ struct Channel {
     // x: 0 = quantiles, 1 = Gaussian; y: the channel's band count.
     kind: vec4<u32>,
     // Gain of each band on the 2D tile (w_i/σ_M, or w_i for a Gaussian channel), 4 per vec4.
-    gains: array<vec4<f32>, 4>,
+    gains: array<vec4<f32>, MAX_BANDS / 4u>,
     // Gain of each band on the 3D tile.
-    gains_3d: array<vec4<f32>, 4>,
+    gains_3d: array<vec4<f32>, MAX_BANDS / 4u>,
     // Per band: 2D tile offset x, y, the blending key hash32(salt), 0.
-    offsets: array<vec4<u32>, 16>,
+    offsets: array<vec4<u32>, MAX_BANDS>,
     // Per band: 3D tile offset x, y, z, 0.
-    offsets_3d: array<vec4<u32>, 16>,
+    offsets_3d: array<vec4<u32>, MAX_BANDS>,
     // Per interval j of the transfer curve: c0 + t(c1 + t(c2 + t·c3)).
-    cubics: array<vec4<f32>, 63>,
+    cubics: array<vec4<f32>, MAX_INTERVALS>,
 }
 
 struct Model {
@@ -63,7 +61,7 @@ fn rem_euclid(a: i32, n: i32) -> i32 {
 // Where `v` falls on the tile grid of one axis (tile of edge n).
 fn cell(v_in: f32, n: u32) -> Cell {
     var v = v_in;
-    if (abs(v) >= 16777216.0) {
+    if (abs(v) >= EXACT_LIMIT) {
         let nf = f32(n);
         v = v - nf * floor(v / nf);
     }
@@ -217,6 +215,9 @@ fn finish(z: vec3<f32>) -> vec3<f32> {
 // Band i's share under a pixel footprint of `footprint` exemplar pixels (0: no filtering): kept
 // whole up to one tile coefficient per pixel (2^i px), faded out linearly by two.
 fn band_fade(i: u32, footprint: f32) -> f32 {
+    if (!(footprint > 0.0)) {
+        return 1.0;
+    }
     let spacing = exp2(f32(i));
     return clamp(2.0 - footprint / spacing, 0.0, 1.0);
 }

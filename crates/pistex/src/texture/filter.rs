@@ -7,9 +7,13 @@ use super::{Frame, Output, Texture, active_bands};
 
 /// The share of band `i` kept for a pixel footprint of `footprint` exemplar pixels (0: no
 /// filtering): whole while the footprint is at most one tile coefficient of the band (`2^i` px),
-/// fading linearly to nothing at two. The rule of [`Texture::eval_filtered`] and of the shader.
+/// fading linearly to nothing at two. The rule of [`Texture::eval_filtered`] and of the shader. A
+/// negative or NaN footprint filters nothing (1); an infinite one removes every band (0).
 #[must_use]
 pub fn band_fade(i: u32, footprint: f32) -> f32 {
+    if footprint.is_nan() || footprint <= 0.0 {
+        return 1.0;
+    }
     let spacing = (1u32 << i.min(31)) as f32;
     (2.0 - footprint / spacing).clamp(0.0, 1.0)
 }

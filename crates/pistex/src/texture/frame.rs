@@ -19,7 +19,7 @@ pub struct Frame {
     /// `Some(z)` renders the plane at depth `z` (exemplar pixels) of the solid texture.
     pub z: Option<f64>,
     /// Anti-aliasing by frequency clamping when zooming out (`scale < 1`): see
-    /// [`Texture::filtered`]. On by default.
+    /// [`crate::Texture::filtered`]. On by default.
     pub antialias: bool,
 }
 
@@ -64,6 +64,9 @@ impl Frame {
         self.z = z;
         self
     }
+
+    /// Largest frame [`crate::Texture::render`] renders into one buffer (3 GiB of RGB `f32`).
+    pub const MAX_BUFFER_PIXELS: u64 = 1 << 28;
 
     /// Largest exemplar coordinate a frame may reach (origin, far corner, depth): beyond it `f32`
     /// coordinates overflow.

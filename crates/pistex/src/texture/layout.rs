@@ -1,78 +1,120 @@
-//! The model as the shaders read it: the `Model` struct of `shader/pistex.wgsl`, as 32-bit words.
+//! The model as the shaders read it: [`ShaderModel`], the `Model` struct of `shader/pistex.wgsl`.
+//!
+//! This struct is the one description of the GPU layout: [`Texture::shader_words`] is its bytes,
+//! the shader module's constants are written from the Rust constants, and a test checks every
+//! member's offset against the WGSL struct as naga lays it out.
+
+use bytemuck::{Pod, Zeroable};
 
 use super::{Output, Texture};
 use crate::histogram::Z_MAX;
+use crate::model::Model;
 use crate::noise::Tiling;
 
-/// `vec4` slots of one channel: axis, curve, tails, kind, 4 + 4 gains, 16 + 16 offsets, 63 cubics.
-pub(super) const CHANNEL_VEC4S: usize = 4 + 4 + 4 + 16 + 16 + 63;
-/// Words of the whole `Model` struct (`info`, `flags`, three channels).
-pub const MODEL_WORDS: usize = 4 * (2 + 3 * CHANNEL_VEC4S);
-/// Bands and transfer intervals the shader layout holds.
-pub const SHADER_MAX_BANDS: usize = 16;
+/// Bands the shader layout holds: [`Model::MAX_BANDS`].
+pub const SHADER_MAX_BANDS: usize = Model::MAX_BANDS;
 /// Transfer intervals (quantiles − 1) the shader layout holds.
-pub const SHADER_MAX_INTERVALS: usize = 63;
+pub const SHADER_MAX_INTERVALS: usize = Model::MAX_QUANTILES - 1;
+/// Words (`u32`) of a [`ShaderModel`].
+pub const MODEL_WORDS: usize = size_of::<ShaderModel>() / 4;
+
+/// One channel of [`ShaderModel`]: the WGSL `Channel` struct. Every member is a `vec4` or an array
+/// of them, so that the uniform and storage layouts agree and there is no padding.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct ShaderChannel {
+    /// RGB axis of the channel (w unused).
+    pub axis: [f32; 4],
+    /// Transfer curve: `z0`, `1/step`, `step`, number of intervals (`K − 1`).
+    pub curve: [f32; 4],
+    /// Tails: `q_0`, `m_0`, `q_{K−1}`, `m_{K−1}`; for a Gaussian channel `x` is the mean.
+    pub tails: [f32; 4],
+    /// `x`: 0 = quantiles, 1 = Gaussian; `y`: the channel's band count.
+    pub kind: [u32; 4],
+    /// Gain of each band on the 2D tile, 4 per `vec4`.
+    pub gains: [[f32; 4]; SHADER_MAX_BANDS / 4],
+    /// Gain of each band on the 3D tile.
+    pub gains_3d: [[f32; 4]; SHADER_MAX_BANDS / 4],
+    /// Per band: 2D tile offset `x`, `y`, the blending key `hash32(salt)`, 0.
+    pub offsets: [[u32; 4]; SHADER_MAX_BANDS],
+    /// Per band: 3D tile offset `x`, `y`, `z`, 0.
+    pub offsets_3d: [[u32; 4]; SHADER_MAX_BANDS],
+    /// Per interval `j` of the transfer curve: `c0 + t(c1 + t(c2 + t·c3))`.
+    pub cubics: [[f32; 4]; SHADER_MAX_INTERVALS],
+}
+
+/// The model as the shaders read it (uniform buffer at group 0, binding 0): the WGSL `Model`
+/// struct.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct ShaderModel {
+    /// Channels, bands (the largest count), tile edge `n`, 3D tile edge `n3`.
+    pub info: [u32; 4],
+    /// `x`: tiling (0 periodic, 1 blend).
+    pub flags: [u32; 4],
+    /// Up to three channels; unused ones are zero.
+    pub channels: [ShaderChannel; 3],
+}
 
 impl Texture {
-    /// The model in the layout of the WGSL `Model` struct (every member a `vec4` or an array of
-    /// them, so the uniform and storage layouts agree): [`MODEL_WORDS`] words, floats as their bits.
-    /// Builds the 3D tile if needed (its gains are part of the layout).
+    /// The model in the layout of the WGSL `Model` struct. Builds the 3D tile if needed (its gains
+    /// are part of the layout).
     #[must_use]
-    pub fn shader_words(&self) -> Vec<u32> {
+    pub fn shader_model(&self) -> ShaderModel {
         let solid = self.solid();
-        let mut w = Vec::with_capacity(MODEL_WORDS);
-        let f = |v: f32| v.to_bits();
-        w.extend([
+        let mut m = ShaderModel::zeroed();
+        m.info = [
             self.channels.len() as u32,
             self.bands as u32,
             self.model.tile_size,
             self.model.tile_size_3d,
-        ]);
-        w.extend([u32::from(self.model.tiling == Tiling::Blend), 0, 0, 0]);
-        for c in 0..3 {
-            let start = w.len();
-            if let Some(ch) = self.channels.get(c) {
-                let axis = self.model.channels[c].axis;
-                w.extend([f(axis[0]), f(axis[1]), f(axis[2]), 0]);
-                let (curve, tails, kind, cubics): ([f32; 4], [f32; 4], u32, &[[f32; 4]]) =
-                    match &ch.output {
-                        Output::Curve(t) => {
-                            let v = t.values();
-                            let m = t.slopes();
-                            let k = v.len();
-                            (
-                                [-Z_MAX, 1.0 / t.step(), t.step(), (k - 1) as f32],
-                                [v[0], m[0], v[k - 1], m[k - 1]],
-                                0,
-                                t.cubics(),
-                            )
-                        }
-                        Output::Gaussian(mean) => ([0.0; 4], [*mean, 0.0, 0.0, 0.0], 1, &[]),
-                    };
-                w.extend(curve.map(f));
-                w.extend(tails.map(f));
-                w.extend([kind, ch.gains.len() as u32, 0, 0]);
-                for gains in [&ch.gains, &solid.gains[c]] {
-                    w.extend(
-                        (0..SHADER_MAX_BANDS).map(|i| f(gains.get(i).copied().unwrap_or(0.0))),
-                    );
+        ];
+        m.flags[0] = u32::from(self.model.tiling == Tiling::Blend);
+        for (c, (ch, out)) in self.channels.iter().zip(&mut m.channels).enumerate() {
+            let axis = self.model.channels[c].axis;
+            out.axis = [axis[0], axis[1], axis[2], 0.0];
+            match &ch.output {
+                Output::Curve(t) => {
+                    let (v, s) = (t.values(), t.slopes());
+                    let k = v.len();
+                    out.curve = [-Z_MAX, 1.0 / t.step(), t.step(), (k - 1) as f32];
+                    out.tails = [v[0], s[0], v[k - 1], s[k - 1]];
+                    for (dst, src) in out.cubics.iter_mut().zip(t.cubics()) {
+                        *dst = *src;
+                    }
                 }
-                for i in 0..SHADER_MAX_BANDS {
-                    let o = ch.off.get(i).copied().unwrap_or([0; 2]);
-                    let key = ch.key.get(i).copied().unwrap_or(0);
-                    w.extend([o[0], o[1], key, 0]);
-                }
-                for i in 0..SHADER_MAX_BANDS {
-                    let o = solid.off[c].get(i).copied().unwrap_or([0; 3]);
-                    w.extend([o[0], o[1], o[2], 0]);
-                }
-                for j in 0..SHADER_MAX_INTERVALS {
-                    w.extend(cubics.get(j).copied().unwrap_or([0.0; 4]).map(f));
+                Output::Gaussian(mean) => {
+                    out.tails[0] = *mean;
+                    out.kind[0] = 1;
                 }
             }
-            w.resize(start + 4 * CHANNEL_VEC4S, 0);
+            out.kind[1] = ch.gains.len() as u32;
+            for (i, &g) in ch.gains.iter().enumerate().take(SHADER_MAX_BANDS) {
+                out.gains[i / 4][i % 4] = g;
+            }
+            for (i, &g) in solid.gains[c].iter().enumerate().take(SHADER_MAX_BANDS) {
+                out.gains_3d[i / 4][i % 4] = g;
+            }
+            for (i, (o, key)) in ch
+                .off
+                .iter()
+                .zip(&ch.key)
+                .enumerate()
+                .take(SHADER_MAX_BANDS)
+            {
+                out.offsets[i] = [o[0], o[1], *key, 0];
+            }
+            for (i, o) in solid.off[c].iter().enumerate().take(SHADER_MAX_BANDS) {
+                out.offsets_3d[i] = [o[0], o[1], o[2], 0];
+            }
         }
-        debug_assert_eq!(w.len(), MODEL_WORDS, "layout size");
-        w
+        m
+    }
+
+    /// [`Self::shader_model`] as [`MODEL_WORDS`] 32-bit words (floats as their bits): what a uniform
+    /// or storage buffer of the shader's `Model` holds.
+    #[must_use]
+    pub fn shader_words(&self) -> Vec<u32> {
+        bytemuck::cast_slice(&[self.shader_model()]).to_vec()
     }
 }

@@ -20,7 +20,7 @@ mod solid;
 
 pub use filter::band_fade;
 pub use frame::Frame;
-pub use layout::{MODEL_WORDS, SHADER_MAX_BANDS, SHADER_MAX_INTERVALS};
+pub use layout::{MODEL_WORDS, SHADER_MAX_BANDS, SHADER_MAX_INTERVALS, ShaderChannel, ShaderModel};
 use solid::Solid;
 
 /// A procedural texture: a [`Model`] with its noise tiles built, ready to evaluate.
@@ -319,7 +319,8 @@ impl Texture {
     /// Renders `frame` into a new buffer of `width · height` RGB values, row-major.
     ///
     /// # Errors
-    /// [`Error::InvalidParam`] if the frame is not valid (see [`Frame::validate`]).
+    /// [`Error::InvalidParam`] if the frame is not valid (see [`Frame::validate`]) or holds more
+    /// than [`Frame::MAX_BUFFER_PIXELS`] pixels (stream larger frames with [`Self::render_rows`]).
     pub fn render(&self, frame: &Frame) -> Result<Vec<[f32; 3]>> {
         self.render_with_progress(frame, &mut ())
     }
@@ -334,6 +335,14 @@ impl Texture {
         progress: &mut dyn Progress,
     ) -> Result<Vec<[f32; 3]>> {
         frame.validate()?;
+        let pixels = u64::from(frame.width) * u64::from(frame.height);
+        if pixels > Frame::MAX_BUFFER_PIXELS {
+            return Err(Error::InvalidParam {
+                name: "frame",
+                value: pixels as f64,
+                range: "at most 2^28 pixels in one buffer (render_rows streams larger frames)",
+            });
+        }
         let (w, h) = (frame.width as usize, frame.height as usize);
         let mut out = vec![[0.0f32; 3]; w * h];
         let block = 32;
@@ -364,6 +373,9 @@ impl Texture {
                 value: out.len() as f64,
                 range: "whole rows of the frame's width",
             });
+        }
+        if out.is_empty() {
+            return Ok(());
         }
         let filtered = self.for_frame(frame);
         let t = filtered.as_ref().unwrap_or(self);

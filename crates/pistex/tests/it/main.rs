@@ -6,6 +6,7 @@ mod common;
 mod antialias;
 mod edit;
 mod fidelity;
+mod hostile;
 mod model;
 mod robustness;
 mod roundtrip;

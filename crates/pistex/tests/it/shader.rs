@@ -30,7 +30,7 @@ fn every_export_is_valid() {
             Entry::Compute,
             Entry::Function,
         ] {
-            validate(&wgsl(&t, binding, entry)).expect("WGSL module validates");
+            validate(&wgsl(&t, binding, entry).expect("layout")).expect("WGSL module validates");
             for lang in LANGS {
                 let impossible = matches!(
                     (lang, entry),

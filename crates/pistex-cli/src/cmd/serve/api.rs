@@ -360,6 +360,7 @@ pub(crate) async fn render(State(shared): State<Arc<Shared>>, req: Request) -> A
             .with_origin(r.origin)
             .with_scale(r.scale)
             .with_z(r.z);
+        frame.validate()?;
         let mut out = Vec::new();
         write_png(
             &crate::output::Rows::Cpu(&t),
@@ -393,24 +394,8 @@ fn fragment() -> String {
 pub(crate) async fn shader(State(shared): State<Arc<Shared>>, req: Request) -> ApiResult<Response> {
     let r: ShaderRequest = json_body(&shared, req).await?;
     let code = work(&shared, move || {
-        let lang = match r.lang.as_str() {
-            "wgsl" => Lang::Wgsl,
-            "glsl" => Lang::Glsl,
-            "glsl-es" => Lang::GlslEs,
-            "hlsl" => Lang::Hlsl,
-            "msl" => Lang::Msl,
-            "spv" => Lang::Spv,
-            other => bail!(
-                "unknown shader language `{other}`; use wgsl, glsl, glsl-es, hlsl, msl or spv"
-            ),
-        };
-        let entry = match r.entry.as_str() {
-            "fragment" => Entry::Fragment,
-            "solid" => Entry::Solid,
-            "compute" => Entry::Compute,
-            "function" => Entry::Function,
-            other => bail!("unknown entry `{other}`; use fragment, solid, compute or function"),
-        };
+        let lang: Lang = r.lang.parse()?;
+        let entry: Entry = r.entry.parse()?;
         let binding = if r.bind {
             Binding::Bound
         } else {
