@@ -1,4 +1,4 @@
-//! Analysis benchmarks: `cargo bench -p pistex --bench analyze`.
+//! Analysis benchmarks: `cargo bench -p pistex-bench --bench analyze`.
 //!
 //! - `analyze`: a 512² RGB photo, one thread, default and paper configurations;
 //! - `spectrum`: the band powers alone.

@@ -1,4 +1,4 @@
-//! GPU rendering speed: `cargo bench -p pistex --features gpu --bench gpu_render`.
+//! GPU rendering speed: `cargo bench -p pistex-bench --features gpu --bench gpu_render`.
 //!
 //! 4096² RGB, 9 bands (the rock photo's model), through wgpu on the machine's adapter, including
 //! the read-back to the CPU; with the CPU raster path (all threads) in the same run. Without an

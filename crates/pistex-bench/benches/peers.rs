@@ -1,4 +1,4 @@
-//! pistex against the procedural noise crates, in the same run: `cargo bench -p pistex --bench peers`.
+//! pistex against the procedural noise crates, in the same run: `cargo bench -p pistex-bench --bench peers`.
 //!
 //! The same 1024² grid of RGB values, one thread each: pistex (the rock photo's model, 9 bands ×
 //! 3 channels, both tilings), noise-rs `Fbm<Perlin>` (9 octaves, one generator per channel) and

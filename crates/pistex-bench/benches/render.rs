@@ -1,4 +1,4 @@
-//! Rendering and evaluation benchmarks: `cargo bench -p pistex --bench render`.
+//! Rendering and evaluation benchmarks: `cargo bench -p pistex-bench --bench render`.
 //!
 //! - `render`: 1024² RGB, 9 bands (the rock photo's model), raster path, one thread and all threads,
 //!   both tilings and a solid slice; the point path (one `eval` per pixel) at 256² for comparison.

@@ -1,4 +1,4 @@
-//! The whole by-example job against Embark's texture-synthesis: `cargo bench -p pistex --bench
+//! The whole by-example job against Embark's texture-synthesis: `cargo bench -p pistex-bench --bench
 //! synthesis_job`.
 //!
 //! A 256² crop of a photo in, a 512² texture out: pistex analyses and renders (default settings, all

@@ -1,4 +1,4 @@
-//! Runs the real `pistex` binary: every command, and every bad input of issue 2.
+//! Runs the real `pistex` binary: every command, and its bad inputs.
 
 use std::path::Path;
 
@@ -440,7 +440,7 @@ fn bad_outputs_and_options() {
     pistex().args(["render"]).assert().code(2);
 }
 
-/// Streaming: a render 32 times taller needs no more memory (issue 4; a 2048×16384 RGB8 image is
+/// Streaming: a render 32 times taller needs no more memory (a 2048×16384 RGB8 image is
 /// 100 MB in memory).
 #[cfg(target_os = "linux")]
 #[test]

@@ -538,7 +538,7 @@ fn fifty_concurrent_analyses_complete() {
     server.assert_wrote_nothing();
 }
 
-/// Issue 8 §5: slow-loris clients, a slow upload, malformed multipart bodies and 200 requests at
+/// Slow-loris clients, a slow upload, malformed multipart bodies and 200 requests at
 /// once; the server answers each correctly and stays up.
 #[test]
 fn server_survives_slow_malformed_and_many_clients() {

@@ -175,6 +175,46 @@ fn floor_small(x: f32) -> f32 {
     if t > x { t - 1.0 } else { t }
 }
 
+/// Where each pixel of a row (lattice row coordinate `ay`, fractional part `fy` of its skewed `y`)
+/// falls on the blending lattice: its triangle index `k = 2·cell + upper` (`scratch.k`), the
+/// fractional skewed `x` (`scratch.fx`), the weight norm `1/sqrt(Σ w²)` (`scratch.norm`), and the
+/// runs of pixels that share a triangle (`scratch.runs`: `(k, first, end)`). Branch-free per pixel,
+/// so that it vectorises.
+fn lattice_row(band: &Band, ay: f32, fy: f32, scratch: &mut Scratch) {
+    let w = band.cols.len();
+    let Scratch {
+        k, fx, norm, runs, ..
+    } = scratch;
+    k.resize(w, 0);
+    fx.resize(w, 0.0);
+    norm.resize(w, 0.0);
+    for (((col, k), fx), norm) in band
+        .cols
+        .iter()
+        .zip(k.iter_mut())
+        .zip(fx.iter_mut())
+        .zip(norm.iter_mut())
+    {
+        let sx = skew_x(col.a, ay);
+        let bx = floor_small(sx);
+        let f = sx - bx;
+        let t = 1.0 - f - fy;
+        let upper = t <= 0.0;
+        let (b, c) = if upper { (1.0 - fy, 1.0 - f) } else { (fy, f) };
+        *k = 2 * (bx as i32) + i32::from(upper);
+        *fx = f;
+        *norm = 1.0 / (t * t + b * b + c * c).sqrt();
+    }
+    runs.clear();
+    let mut start = 0;
+    for x in 1..=w {
+        if x == w || k[x] != k[start] {
+            runs.push((k[start], start, x));
+            start = x;
+        }
+    }
+}
+
 impl Texture {
     /// Per-band column tables for `frame` (2D, or 3D at the frame's depth).
     fn plan(&self, frame: &Frame) -> Vec<Band> {
@@ -380,50 +420,19 @@ impl Texture {
         let uy = (y - 0.5) * band.scale;
         let cy = cell(uy + SAMPLE_PHASE, n);
         // The same arithmetic as `blend_corners`, split into its row and column parts.
-        let ay = uy / BLEND_CELL;
-        let sy = skew_y(ay);
+        let sy = skew_y(uy / BLEND_CELL);
         let by_f = sy.floor();
         let fy = sy - by_f;
         let by = by_f as i64 as i32;
-        let w = band.cols.len();
+        lattice_row(band, uy / BLEND_CELL, fy, scratch);
         let Scratch {
             z,
             corners,
-            k,
             fx,
             norm,
             runs,
             ..
         } = scratch;
-        k.resize(w, 0);
-        fx.resize(w, 0.0);
-        norm.resize(w, 0.0);
-        // Branch-free so that it vectorises: lattice cell, triangle and weight norm per pixel.
-        for (((col, k), fx), norm) in band
-            .cols
-            .iter()
-            .zip(k.iter_mut())
-            .zip(fx.iter_mut())
-            .zip(norm.iter_mut())
-        {
-            let sx = skew_x(col.a, ay);
-            let bx = floor_small(sx);
-            let f = sx - bx;
-            let t = 1.0 - f - fy;
-            let upper = t <= 0.0;
-            let (b, c) = if upper { (1.0 - fy, 1.0 - f) } else { (fy, f) };
-            *k = 2 * (bx as i32) + i32::from(upper);
-            *fx = f;
-            *norm = 1.0 / (t * t + b * b + c * c).sqrt();
-        }
-        runs.clear();
-        let mut start = 0;
-        for x in 1..=w {
-            if x == w || k[x] != k[start] {
-                runs.push((k[start], start, x));
-                start = x;
-            }
-        }
         // Corner `a` covers the runs with k in a..=a+2: even a is the lower corner (a/2 + 1, by),
         // odd a the upper corner ((a + 1)/2, by + 1). Run k uses corners k, k − 1, k − 2.
         for slot in corners.iter_mut() {

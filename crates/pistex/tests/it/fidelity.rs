@@ -1,4 +1,4 @@
-//! Issue 3: no visible repetition, border-robust weights.
+//! No visible repetition, border-robust weights.
 
 use pistex::measure::periodicity;
 use pistex::measure::{band_powers, leakage_matrix, leakage_weights};

@@ -61,7 +61,7 @@ fn isotropic_photos_round_trip() {
             )
         })
         .collect();
-    // The bars (means over the photos); measured through the CLI (8-bit PNG) with the
+    // The bars (means over the photos); measured through the CLI (8-bit PNG) with the
     // defaults W1 1.48, cov 0.032, band 1.06 dB (with --paper: W1 1.17, cov 0.016, band 1.38 dB).
     assert!(w1 <= 3.0, "mean W1 {w1:.2}: {detail:#?}");
     assert!(cov <= 0.15, "mean covariance error {cov:.3}: {detail:#?}");

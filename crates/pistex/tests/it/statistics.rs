@@ -26,7 +26,7 @@ fn variance(v: &[f64]) -> f64 {
 
 #[test]
 fn band_0_pixel_variance_matches_sigma() {
-    // METHOD §8: with pixel-centre sampling and an integer offset band 0 comes out ~2 dB low; at
+    // docs/METHOD.md §3.2: with pixel-centre sampling and an integer offset band 0 comes out ~2 dB low; at
     // SAMPLE_PHASE its grid variance is σ_N². A 128² render covers the tile once.
     let mut ratios = Vec::new();
     for seed in 0..8 {
@@ -59,7 +59,7 @@ fn band_0_pixel_variance_matches_sigma() {
 
 #[test]
 fn one_band_keeps_most_energy_in_its_octave() {
-    // METHOD §1: ~83% of a band's energy in its own octave.
+    // docs/METHOD.md §1.4: ~83% of a band's energy in its own octave.
     for tiling in [Tiling::Periodic, Tiling::Blend] {
         for band in [0usize, 1, 2] {
             let mut weights = vec![0.0; band + 1];
@@ -79,9 +79,9 @@ fn one_band_keeps_most_energy_in_its_octave() {
 
 #[test]
 fn fig4_estimators() {
-    // Issue 2's bar for eq. 12 as written: mean absolute relative error ≤ 20% for bands 0–5 at
+    // The bar for eq. 12 as written: mean absolute relative error ≤ 20% for bands 0–5 at
     // 512², 20 seeds (measured 8.4, 9.4, 8.9, 13.1, 15.7, 18.7%).
-    // Issue 3's bar for the leakage fit: at least 2× lower on bands 1–4 (measured 1.1, 0.7, 2.6,
+    // The bar for the leakage fit: at least 2× lower on bands 1–4 (measured 1.1, 0.7, 2.6,
     // 5.6%), and no band worse than eq. 12 by more than a third.
     let report = fig4(512, 20, Tiling::Periodic).expect("valid input");
     for b in &report.bands[..6] {
