@@ -89,6 +89,10 @@ struct SceneArgs {
     /// Exemplar pixels per scene unit (the sphere's radius is 1), > 0.
     #[arg(long, default_value_t = 160.0, value_name = "PX", value_parser = positive)]
     texture_scale: f64,
+    /// Point-sample N×N times per pixel without anti-aliasing (a reference for the filtered
+    /// default), 1..=32.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=32))]
+    supersample: Option<u32>,
 }
 
 #[derive(Debug, Args)]
@@ -389,6 +393,7 @@ impl Cli {
                 output: s.output,
                 size: s.size,
                 texture_scale: s.texture_scale,
+                supersample: s.supersample,
             }),
             Command::Edit(e) => cmd::Command::Edit(cmd::edit::Config {
                 texture: e.texture,

@@ -89,14 +89,33 @@ pub fn apply(model: &Model, edit: &Edit) -> Result<Model> {
         if !(c.is_finite() && c > 0.0) {
             return Err(invalid("contrast", f64::from(c), "finite numbers > 0"));
         }
+        let mut center = [0.0f32; 3];
         for ch in &mut out.channels {
-            match &mut ch.transfer {
+            let median = match &mut ch.transfer {
                 Transfer::Quantiles(q) => {
                     let k = q.len();
                     let median = 0.5 * (q[(k - 1) / 2] + q[k / 2]);
                     q.iter_mut().for_each(|v| *v = median + c * (*v - median));
+                    median
                 }
-                Transfer::Gaussian { .. } => ch.weights.iter_mut().for_each(|w| *w *= c),
+                Transfer::Gaussian { mean } => {
+                    ch.weights.iter_mut().for_each(|w| *w *= c);
+                    *mean
+                }
+            };
+            if let Some(r) = &mut ch.range {
+                *r = r.map(|v| median + c * (v - median));
+            }
+            for (k, v) in center.iter_mut().enumerate() {
+                *v += ch.axis[k] * median;
+            }
+        }
+        // The colour clamp widens (or narrows) with the channels, around their medians' colour.
+        if let Some(range) = &mut out.rgb_range {
+            for bound in range.iter_mut() {
+                for (k, v) in bound.iter_mut().enumerate() {
+                    *v = center[k] + c * (*v - center[k]);
+                }
             }
         }
     }
@@ -167,6 +186,7 @@ fn negated(ch: &Channel) -> Channel {
         Transfer::Quantiles(q) => Transfer::Quantiles(q.iter().rev().map(|v| -v).collect()),
         Transfer::Gaussian { mean } => Transfer::Gaussian { mean: -mean },
     };
+    out.range = ch.range.map(|[lo, hi]| [-hi, -lo]);
     out
 }
 
@@ -174,7 +194,8 @@ fn negated(ch: &Channel) -> Channel {
 ///
 /// Weights and quantiles are interpolated linearly (bands of different counts padded with zero
 /// weights, quantiles of different counts resampled, a Gaussian channel turned into its
-/// quantiles); each channel's σ moves linearly between the two. The colour rotation is
+/// quantiles); each channel's σ is that of the interpolated weights (times the lerp of the ends'
+/// edit factors), so the noise keeps unit variance. The colour rotation is
 /// interpolated by quaternion slerp after `b`'s axes are reordered and their signs flipped to be as
 /// close to `a`'s as possible, so that colours do not swing through unrelated hues. Noise (seed,
 /// tiles, tiling) is `a`'s for t < 1; t = 0 returns `a` and t = 1 returns `b` exactly.
@@ -210,9 +231,16 @@ pub fn morph(a: &Model, b: &Model, t: f32) -> Result<Model> {
         .zip(axes)
         .map(|((ca, cb), axis)| morph_channel([ca, cb], axis, t, sigma2))
         .collect();
+    let rgb_range = match (a.rgb_range, b.rgb_range) {
+        (Some(x), Some(y)) => {
+            Some([0, 1].map(|e| [0, 1, 2].map(|k| lerp_f32(x[e][k], y[e][k], t))))
+        }
+        _ => None,
+    };
     let out = Model {
         channels,
         example_size: a.example_size,
+        rgb_range,
         ..a.clone()
     };
     out.validate()?;
@@ -252,10 +280,14 @@ fn aligned(a: &Model, b: &Model, t: f32) -> (Vec<Channel>, Vec<[f32; 3]>) {
 /// lerped, and the means (both Gaussian) or the knots of the transfer curves lerped.
 fn morph_channel(c: [&Channel; 2], axis: [f32; 3], t: f32, sigma2: [f64; 2]) -> Channel {
     let [ca, cb] = c;
-    let lerp = |x: f32, y: f32| (1.0 - t) * x + t * y;
+    let lerp = |x: f32, y: f32| lerp_f32(x, y, t);
+    let range = match (ca.range, cb.range) {
+        (Some(x), Some(y)) => Some([lerp(x[0], y[0]), lerp(x[1], y[1])]),
+        _ => None,
+    };
     let bands = ca.weights.len().max(cb.weights.len());
     let w = |ch: &Channel, i: usize| ch.weights.get(i).copied().unwrap_or(0.0);
-    let weights = (0..bands).map(|i| lerp(w(ca, i), w(cb, i))).collect();
+    let weights: Vec<f32> = (0..bands).map(|i| lerp(w(ca, i), w(cb, i))).collect();
     let quantiles = match (&ca.transfer, &cb.transfer) {
         (Transfer::Gaussian { mean: ma }, Transfer::Gaussian { mean: mb }) => {
             return Channel {
@@ -265,6 +297,7 @@ fn morph_channel(c: [&Channel; 2], axis: [f32; 3], t: f32, sigma2: [f64; 2]) -> 
                     mean: lerp(*ma, *mb),
                 },
                 sigma: None,
+                range,
             };
         }
         (Transfer::Quantiles(q), _) | (_, Transfer::Quantiles(q)) => q.len(),
@@ -274,14 +307,34 @@ fn morph_channel(c: [&Channel; 2], axis: [f32; 3], t: f32, sigma2: [f64; 2]) -> 
         knots(cb, sigma2[1], quantiles),
     );
     let q = qa.iter().zip(&qb).map(|(&x, &y)| lerp(x, y)).collect();
-    let sa = ca.sigma.unwrap_or_else(|| ca.natural_sigma(sigma2[0]));
-    let sb = cb.sigma.unwrap_or_else(|| cb.natural_sigma(sigma2[1]));
+    // σ follows the interpolated weights: σ(t) = sqrt(σ_N² Σ w_i(t)²) times the lerp of each end's
+    // σ over its natural σ (1 unless an edit pinned it), so z = M/σ keeps unit variance mid-way
+    // (docs/METHOD.md §13.2). Lerping σ itself lost up to 1 − 1/√2 of it for disjoint spectra.
+    let ratio = |ch: &Channel, s2: f64| {
+        let natural = ch.natural_sigma(s2);
+        match ch.sigma {
+            Some(s) if natural > 0.0 => s / natural,
+            _ => 1.0,
+        }
+    };
+    let (ra, rb) = (ratio(ca, sigma2[0]), ratio(cb, sigma2[1]));
+    let natural: f64 = {
+        let sum_w2: f64 = weights.iter().map(|&w| f64::from(w).powi(2)).sum();
+        (sigma2[0] * sum_w2).sqrt()
+    };
     let t = f64::from(t);
-    let sigma = (1.0 - t) * sa + t * sb;
+    let pinned = ca.sigma.is_some() || cb.sigma.is_some();
+    let sigma = pinned.then_some(natural * ((1.0 - t) * ra + t * rb));
     Channel {
         axis,
         weights,
         transfer: Transfer::Quantiles(q),
-        sigma: Some(sigma).filter(|s| *s > 0.0),
+        sigma: sigma.filter(|s| *s > 0.0),
+        range,
     }
+}
+
+/// `(1 − t)·x + t·y`.
+fn lerp_f32(x: f32, y: f32, t: f32) -> f32 {
+    (1.0 - t) * x + t * y
 }

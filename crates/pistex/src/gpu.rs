@@ -230,16 +230,8 @@ impl GpuRenderer {
     /// [`Error::InvalidParam`] for an invalid frame or one beyond [`Frame::MAX_BUFFER_PIXELS`],
     /// [`Error::Gpu`] if the device fails.
     pub fn render(&self, frame: &Frame) -> Result<Vec<[f32; 3]>> {
-        frame.validate()?;
-        let pixels = u64::from(frame.width) * u64::from(frame.height);
-        if pixels > Frame::MAX_BUFFER_PIXELS {
-            return Err(Error::InvalidParam {
-                name: "frame",
-                value: pixels as f64,
-                range: "at most 2^28 pixels in one buffer (render_rows streams larger frames)",
-            });
-        }
-        let mut out = vec![[0.0f32; 3]; frame.width as usize * frame.height as usize];
+        let pixels = frame.validate_buffer()?;
+        let mut out = vec![[0.0f32; 3]; pixels];
         self.render_rows(frame, 0, &mut out)?;
         Ok(out)
     }
@@ -251,15 +243,8 @@ impl GpuRenderer {
     /// [`Error::InvalidParam`] for an invalid frame or an `out` that is not whole rows,
     /// [`Error::Gpu`] if the device fails.
     pub fn render_rows(&self, frame: &Frame, first_row: u32, out: &mut [[f32; 3]]) -> Result<()> {
-        frame.validate()?;
+        frame.validate_rows(out)?;
         let w = frame.width as usize;
-        if !out.len().is_multiple_of(w) {
-            return Err(Error::InvalidParam {
-                name: "out",
-                value: out.len() as f64,
-                range: "whole rows of the frame's width",
-            });
-        }
         if out.is_empty() {
             return Ok(());
         }

@@ -213,10 +213,13 @@ pub(crate) fn quantile_samples(values: &[f64], k: usize) -> Vec<f32> {
 }
 
 /// Monotone piecewise cubic Hermite curve (Fritsch & Carlson 1980) through knots
-/// `(z_j, q_j)` at the positions of [`quantile_levels`], continued linearly beyond the ends.
+/// `(z_j, q_j)` at the positions of [`quantile_levels`], continued linearly beyond the ends and, with
+/// a range, clamped to it (the photo's observed range of the channel, docs/METHOD.md §7.3).
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct TransferCurve {
     values: Vec<f32>,
+    /// `[min, max]` of the output, or `None` for no clamp.
+    range: Option<[f32; 2]>,
     slopes: Vec<f32>,
     z0: f32,
     step: f32,
@@ -282,12 +285,26 @@ impl TransferCurve {
             .collect();
         Self {
             values: values.to_vec(),
+            range: None,
             slopes,
             z0: -Z_MAX,
             step,
             inv_step: 1.0 / step,
             cubics,
         }
+    }
+
+    /// This curve clamped to `range` (`[min, max]`; `None`: no clamp).
+    #[must_use]
+    pub(crate) fn with_range(mut self, range: Option<[f32; 2]>) -> Self {
+        self.range = range;
+        self
+    }
+
+    /// The output range the curve is clamped to, if any.
+    #[must_use]
+    pub(crate) fn range(&self) -> Option<[f32; 2]> {
+        self.range
     }
 
     /// Per interval `j`, the cubic `c0 + t(c1 + t(c2 + t·c3))` in `t = s − j` that [`Self::eval`]
@@ -331,7 +348,7 @@ impl TransferCurve {
                 values[j] = values[j - 1];
             }
         }
-        Self::new(&values)
+        Self::new(&values).with_range(self.range)
     }
 
     /// Knot spacing in `z`.
@@ -352,10 +369,19 @@ impl TransferCurve {
         &self.slopes
     }
 
-    /// The curve at `z` standard deviations.
+    /// The curve at `z` standard deviations, clamped to its range.
     #[must_use]
     #[inline]
     pub(crate) fn eval(&self, z: f32) -> f32 {
+        let v = self.eval_unclamped(z);
+        match self.range {
+            Some([lo, hi]) => v.max(lo).min(hi),
+            None => v,
+        }
+    }
+
+    #[inline]
+    fn eval_unclamped(&self, z: f32) -> f32 {
         let k = self.values.len();
         let s = (z - self.z0) * self.inv_step;
         if s <= 0.0 {
@@ -447,22 +473,61 @@ mod tests {
         assert!((0.98..=0.995).contains(&var), "variance {var}");
     }
 
-    /// The per-interval cubics against the Hermite basis as FORMAT.md §5 writes it, in f64.
+    /// Fritsch & Carlson (1980) slopes as FORMAT.md §5 writes them, computed here in f64 from the
+    /// knots alone: three-point mean secants inside, one-sided at the ends, zero at a local extremum
+    /// or beside a flat interval, and scaled by `3/√(α² + β²)` where `α² + β² > 9`.
+    fn fritsch_carlson(q: &[f64], h: f64) -> Vec<f64> {
+        let k = q.len();
+        let d: Vec<f64> = (0..k - 1).map(|j| (q[j + 1] - q[j]) / h).collect();
+        let mut m: Vec<f64> = (0..k)
+            .map(|j| match j {
+                0 => d[0],
+                _ if j == k - 1 => d[k - 2],
+                _ if d[j - 1] * d[j] <= 0.0 => 0.0,
+                _ => (d[j - 1] + d[j]) / 2.0,
+            })
+            .collect();
+        for j in 0..k - 1 {
+            if d[j] == 0.0 {
+                m[j] = 0.0;
+                m[j + 1] = 0.0;
+                continue;
+            }
+            let (a, b) = (m[j] / d[j], m[j + 1] / d[j]);
+            if a * a + b * b > 9.0 {
+                let tau = 3.0 / (a * a + b * b).sqrt();
+                m[j] = tau * a * d[j];
+                m[j + 1] = tau * b * d[j];
+            }
+        }
+        m
+    }
+
+    /// The curve against the Hermite basis as FORMAT.md §5 writes it, in f64, with slopes computed
+    /// independently of the implementation.
     #[test]
     fn curve_follows_the_documented_hermite_formula() {
         let values = [0.05f32, 0.1, 0.12, 0.3, 0.31, 0.31, 0.5, 0.7, 0.71, 0.95];
         let curve = TransferCurve::new(&values);
-        let (m, h) = (curve.slopes(), f64::from(curve.step));
+        let h = 5.0 / (values.len() - 1) as f64;
+        let q: Vec<f64> = values.iter().map(|&v| f64::from(v)).collect();
+        let m = fritsch_carlson(&q, h);
+        for (j, (&mine, &theirs)) in curve.slopes().iter().zip(&m).enumerate() {
+            assert!(
+                (f64::from(mine) - theirs).abs() < 1e-5,
+                "slope {j}: {mine} vs {theirs}"
+            );
+        }
         for i in 0..=1000 {
             let z = -2.5 + 5.0 * f64::from(i) / 1000.0;
             let s = (z + 2.5) / h;
             let j = (s.floor() as usize).min(values.len() - 2);
             let t = s - j as f64;
             let (t2, t3) = (t * t, t * t * t);
-            let want = (2.0 * t3 - 3.0 * t2 + 1.0) * f64::from(values[j])
-                + (t3 - 2.0 * t2 + t) * h * f64::from(m[j])
-                + (-2.0 * t3 + 3.0 * t2) * f64::from(values[j + 1])
-                + (t3 - t2) * h * f64::from(m[j + 1]);
+            let want = (2.0 * t3 - 3.0 * t2 + 1.0) * q[j]
+                + (t3 - 2.0 * t2 + t) * h * m[j]
+                + (-2.0 * t3 + 3.0 * t2) * q[j + 1]
+                + (t3 - t2) * h * m[j + 1];
             let got = f64::from(curve.eval(z as f32));
             // Measured ≤ 1e-7 (f32 rounding).
             assert!((got - want).abs() < 1e-6, "at z = {z}: {got} vs {want}");

@@ -25,6 +25,41 @@ pub struct Model {
     pub example_size: [u32; 2],
     /// One entry per decorrelated colour channel: 1 (grey) or 3.
     pub channels: Vec<Channel>,
+    /// The photo's RGB range, `[[min r, g, b], [max r, g, b]]`: the output colour is clamped to it
+    /// (docs/METHOD.md §8). Absent (models written before it): no clamp.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rgb_range: Option<[[f32; 3]; 2]>,
+    /// How the solid (3D) texture is evaluated. Absent (models written before these options):
+    /// periodic 3D bands without phase gains.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub solid: Option<SolidOptions>,
+}
+
+/// How the solid (3D) texture is evaluated (docs/METHOD.md §10).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolidOptions {
+    /// Each 3D band divided by the square root of its variance at the point's sampling phase
+    /// ([`crate::noise::Tile::phase_coefficients`]), so that a slice has the same band powers at
+    /// every depth.
+    #[serde(default)]
+    pub phase_gain: bool,
+    /// How the 3D bands' tiles cover space: periodic (the tile repeats; models written before this
+    /// option) or blended over a simplex lattice, without repetition (docs/METHOD.md §10.3).
+    #[serde(default = "periodic")]
+    pub tiling: Tiling,
+}
+
+fn periodic() -> Tiling {
+    Tiling::Periodic
+}
+
+impl SolidOptions {
+    /// What analysis writes: phase gains on, blended 3D bands.
+    pub const DEFAULT: Self = Self {
+        phase_gain: true,
+        tiling: Tiling::Blend,
+    };
 }
 
 /// One decorrelated colour channel.
@@ -42,6 +77,11 @@ pub struct Channel {
     /// that a band gain changes that band and nothing else.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sigma: Option<f64>,
+    /// `[min, max]` of the channel's values in the photo: the transfer's output is clamped to it, so
+    /// the linear tails beyond the outer quantiles stay within what the photo holds
+    /// (docs/METHOD.md §7.3). Absent (models written before it): no clamp.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub range: Option<[f32; 2]>,
 }
 
 impl Channel {
@@ -54,6 +94,17 @@ impl Channel {
         }
         self.check_weights(c)?;
         self.check_sigma(c)?;
+        if let Some([lo, hi]) = self.range
+            && !(lo.is_finite()
+                && hi.is_finite()
+                && lo <= hi
+                && lo.abs().max(hi.abs()) <= Model::MAX_VALUE)
+        {
+            return Err(bad(
+                format!("channels[{c}].range"),
+                format!("= [{lo}, {hi}] is not a finite range within ±1e6 with min <= max"),
+            ));
+        }
         self.transfer.validate(c)
     }
 
@@ -202,7 +253,10 @@ impl Model {
                 weights,
                 transfer: Transfer::Gaussian { mean: 0.0 },
                 sigma: None,
+                range: None,
             }],
+            rgb_range: None,
+            solid: Some(SolidOptions::DEFAULT),
         }
     }
 
@@ -270,6 +324,20 @@ impl Model {
         for (c, ch) in self.channels.iter().enumerate() {
             ch.validate(c)?;
         }
+        if let Some([lo, hi]) = self.rgb_range {
+            for k in 0..3 {
+                if !(lo[k].is_finite() && hi[k].is_finite() && lo[k] <= hi[k])
+                    || lo[k].abs().max(hi[k].abs()) > Self::MAX_VALUE
+                {
+                    return Err(bad(
+                        "rgb_range",
+                        format!(
+                            "= [{lo:?}, {hi:?}] is not a finite range within ±1e6 with min <= max"
+                        ),
+                    ));
+                }
+            }
+        }
         self.check_orthonormal_axes()
     }
 
@@ -295,11 +363,13 @@ impl Model {
         Ok(())
     }
 
-    /// Number of real numbers describing the texture, beyond seed and sizes: axes, weights and
-    /// transfer values (66 for a 512×512 colour photo with 10 quantiles).
+    /// Number of real numbers describing the texture, beyond seed and sizes: axes, weights,
+    /// transfer values, σ and ranges (78 for a 512×512 colour photo with 10 quantiles: 66 as in the
+    /// paper, plus the 6 channel and 6 colour range bounds).
     #[must_use]
     pub fn parameter_count(&self) -> usize {
-        self.channels
+        let channels: usize = self
+            .channels
             .iter()
             .map(|c| {
                 3 + c.weights.len()
@@ -307,8 +377,11 @@ impl Model {
                         Transfer::Quantiles(q) => q.len(),
                         Transfer::Gaussian { .. } => 1,
                     }
+                    + 2 * usize::from(c.range.is_some())
+                    + usize::from(c.sigma.is_some())
             })
-            .sum()
+            .sum();
+        channels + 6 * usize::from(self.rgb_range.is_some())
     }
 }
 

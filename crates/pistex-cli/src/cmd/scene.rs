@@ -2,12 +2,14 @@
 //!
 //! A ray-caster: a sphere, a cube and a ground plane, each carved out of a solid texture (the model
 //! evaluated at the 3D hit point), diffuse shading with one light and some ambient, 2×2 samples per
-//! pixel.
+//! pixel. Each sample evaluates the solid texture filtered for its footprint on the surface (its
+//! distance and incidence: `pistex::FilteredLevels`), so far surfaces converge to their mean colour
+//! instead of sparkling; `--supersample N` point-samples N×N per pixel instead (the reference).
 
 use std::path::PathBuf;
 
 use anyhow::Result;
-use pistex::Texture;
+use pistex::{FilteredLevels, Texture};
 use rayon::prelude::*;
 
 use crate::input::read_texture;
@@ -20,6 +22,8 @@ pub(crate) struct Config {
     pub(crate) size: [u32; 2],
     /// Exemplar pixels per scene unit (the sphere has radius 1).
     pub(crate) texture_scale: f64,
+    /// `Some(n)`: n×n point samples per pixel, without anti-aliasing; `None`: 2×2 filtered samples.
+    pub(crate) supersample: Option<u32>,
 }
 
 type V3 = [f64; 3];
@@ -103,6 +107,11 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
         .iter()
         .map(|p| read_texture(p))
         .collect::<Result<_>>()?;
+    let levels: Vec<FilteredLevels> = textures.iter().map(Texture::filtered_levels).collect();
+    let (grid, filtered) = match c.supersample {
+        Some(n) => (n, false),
+        None => (2, true),
+    };
     let [w, h] = c.size;
     let eye = [0.0, 2.2, -5.5];
     let forward = norm(add([0.0, 0.6, 0.0], mul(eye, -1.0)));
@@ -110,6 +119,8 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
     let up = cross(forward, right);
     let light = norm([-0.6, 1.0, -0.5]);
     let aspect = f64::from(w) / f64::from(h);
+    // The width of one sample in the image plane at unit distance.
+    let sample = 0.9 / f64::from(h) / f64::from(grid);
     let shade = |px: f64, py: f64| -> [f32; 3] {
         let sx = (2.0 * px / f64::from(w) - 1.0) * aspect * 0.45;
         let sy = (1.0 - 2.0 * py / f64::from(h)) * 0.45;
@@ -122,8 +133,20 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
             Some((t, n, k)) => {
                 let p = add(eye, mul(dir, t));
                 let q = mul(p, c.texture_scale);
-                let albedo =
-                    textures[k % textures.len()].eval_3d([q[0] as f32, q[1] as f32, q[2] as f32]);
+                let q = [q[0] as f32, q[1] as f32, q[2] as f32];
+                let albedo = if filtered {
+                    // The sample's footprint on the surface, in exemplar pixels: its angular width
+                    // times the distance across the ray, stretched by 1/cos(incidence) along it;
+                    // an isotropic filter takes the geometric mean of the two axes (the longer
+                    // one alone blurred the far ground flat: variance 0 against a supersampled
+                    // reference's 19).
+                    let angular = sample * dot(dir, forward);
+                    let across = t * angular * c.texture_scale;
+                    let footprint = across / dot(n, dir).abs().max(1e-6).sqrt();
+                    levels[k % levels.len()].eval_3d(q, footprint as f32)
+                } else {
+                    textures[k % textures.len()].eval_3d(q)
+                };
                 let lit = 0.3 + 0.7 * dot(n, light).max(0.0);
                 albedo.map(|v| v * lit as f32)
             }
@@ -134,12 +157,18 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
             .enumerate()
             .for_each(|(r, line)| {
                 let y = f64::from(first) + r as f64;
+                let step = 1.0 / f64::from(grid);
+                let weight = (step * step) as f32;
                 for (x, o) in line.iter_mut().enumerate() {
                     let mut acc = [0.0f32; 3];
-                    for (dx, dy) in [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)] {
-                        let s = shade(x as f64 + dx, y + dy);
-                        for k in 0..3 {
-                            acc[k] += 0.25 * s[k];
+                    for j in 0..grid {
+                        for i in 0..grid {
+                            let (dx, dy) =
+                                ((f64::from(i) + 0.5) * step, (f64::from(j) + 0.5) * step);
+                            let s = shade(x as f64 + dx, y + dy);
+                            for k in 0..3 {
+                                acc[k] += weight * s[k];
+                            }
                         }
                     }
                     *o = acc;

@@ -83,7 +83,7 @@ fn analyze_render_info_round_trip() {
         .arg(&model)
         .assert()
         .success()
-        .stdout(predicate::str::contains("parameters 69 numbers"));
+        .stdout(predicate::str::contains("parameters 81 numbers"));
     assert_eq!(
         files_in(dir.path()),
         ["out.exr", "out.png", "out16.png", "sand.pistex.json"],
@@ -692,6 +692,57 @@ fn scene_renders_solid_textures() {
         &["--size"],
     );
     assert!(!bad.exists(), "no output after errors");
+}
+
+/// The far ground of the scene is seen at grazing incidence: point samples alias into sparkle,
+/// while filtering each sample by its footprint converges to what a supersampled render shows. The
+/// patch: the ground just below the horizon (which lies at 17.7% of the height for this camera),
+/// right of the sphere.
+#[test]
+fn scene_far_ground_is_anti_aliased() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let model = dir.path().join("rock.pistex.json");
+    analyze(&testdata("rock_nexuiz.png"), &model);
+    let (w, h) = (160u32, 120u32);
+    let render = |extra: &[&str]| {
+        let out = dir.path().join(format!("scene{}.png", extra.len()));
+        pistex()
+            .args(["scene", "--size", "160x120", "-o"])
+            .arg(&out)
+            .arg(&model)
+            .args(extra)
+            .assert()
+            .success();
+        image::open(&out).expect("png").to_rgb8()
+    };
+    let patch_variance = |img: &image::RgbImage| {
+        let lum: Vec<f64> = (h * 185 / 1000..h * 240 / 1000)
+            .flat_map(|y| (w * 55 / 100..w * 95 / 100).map(move |x| (x, y)))
+            .map(|(x, y)| {
+                let p = img.get_pixel(x, y);
+                0.2126 * f64::from(p[0]) + 0.7152 * f64::from(p[1]) + 0.0722 * f64::from(p[2])
+            })
+            .collect();
+        let n = lum.len() as f64;
+        let mean = lum.iter().sum::<f64>() / n;
+        lum.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n
+    };
+    let filtered = patch_variance(&render(&[]));
+    let reference = patch_variance(&render(&["--supersample", "8"]));
+    let points = patch_variance(&render(&["--supersample", "1"]));
+    eprintln!(
+        "far ground variance: filtered {filtered:.1}, 8×8 reference {reference:.1}, points {points:.1}"
+    );
+    // Measured (luminance variance, 8-bit levels²): filtered 5.3, 8×8 reference 19.0, point
+    // samples 801.8; filtering by the longer axis of the footprint alone gave 0.0 (flat).
+    assert!(
+        (filtered - reference).abs() < (points - reference).abs() / 10.0,
+        "filtered {filtered:.1} is not near the supersampled {reference:.1} (points {points:.1})"
+    );
+    assert!(
+        filtered > reference / 8.0,
+        "filtered {filtered:.1} flattens the far ground (reference {reference:.1})"
+    );
 }
 
 /// Like ripgrep: when the reader of stdout goes away (`pistex info M | head -1`), the command stops

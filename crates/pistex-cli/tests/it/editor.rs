@@ -823,6 +823,15 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
             .connect(&format!("http://127.0.0.1:{}", driver.port))
             .await
             .expect("connect to chromedriver");
+        // SwiftShader draws the blended solid texture (four corners of 27 taps per band) in tens
+        // of seconds per frame of the sphere; scripts wait behind a frame in progress.
+        c.update_timeouts(fantoccini::wd::TimeoutConfiguration::new(
+            Some(Duration::from_secs(300)),
+            Some(Duration::from_secs(300)),
+            Some(Duration::from_secs(0)),
+        ))
+        .await
+        .expect("timeouts");
         c.goto(&format!("{}/", server.url)).await.expect("open the page");
         let input = c
             .find(fantoccini::Locator::Id("photo-input"))
@@ -930,10 +939,10 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
             assert!(start.elapsed() < Duration::from_secs(120), "no compare table");
             tokio::time::sleep(Duration::from_millis(100)).await;
         }
+        // Stop the rotation first: SwiftShader takes many seconds per frame of the blended solid
+        // texture, so the sphere is drawn once, for the screenshot.
+        js(&c, "document.getElementById('spin').checked = false;").await;
         js(&c, "window.pistex.setMode('sphere');").await;
-        tokio::time::sleep(Duration::from_millis(1500)).await;
-        // Stop the rotation: SwiftShader takes long per frame, and the screenshot waits for one.
-        js(&c, "document.getElementById('spin').click();").await;
         tokio::time::sleep(Duration::from_millis(1000)).await;
         let state = js(&c, "return document.getElementById('status').dataset.state;").await;
         assert_ne!(state, "error", "{}", js(&c, "return window.pistex.status();").await);

@@ -14,7 +14,7 @@ use crate::measure::{
     Leakage, band_powers, band_weights, leakage_matrix, leakage_weights, luminance, natural_bands,
     wraps_around,
 };
-use crate::model::{Channel, FORMAT, Model, Transfer};
+use crate::model::{Channel, FORMAT, Model, SolidOptions, Transfer};
 use crate::noise::{Dims, Tile};
 use crate::params::{AnalysisParams, Estimator, Window};
 use crate::progress::{Progress, Stage};
@@ -73,6 +73,7 @@ fn fit_model(
             weights,
             transfer,
             sigma: None,
+            range: Some(observed_range(d.iter().copied())),
         });
         progress.report(Stage::Analyze, c as u64 + 1, values.len() as u64);
     }
@@ -84,8 +85,25 @@ fn fit_model(
         tiling: params.tiling,
         example_size: [example.width(), example.height()],
         channels,
+        rgb_range: Some(rgb_range(example)),
+        solid: Some(SolidOptions::DEFAULT),
     };
     Ok((model, tile))
+}
+
+/// `[min, max]` of `values` (docs/METHOD.md §7.3: the transfer's clamp).
+fn observed_range(values: impl Iterator<Item = f64>) -> [f32; 2] {
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
+    });
+    [lo as f32, hi as f32]
+}
+
+/// The photo's RGB range `[[min r, g, b], [max r, g, b]]` (docs/METHOD.md §8: the output's clamp).
+fn rgb_range(example: &Example) -> [[f32; 3]; 2] {
+    let px = example.pixels();
+    let [r, g, b] = [0, 1, 2].map(|k| observed_range(px.iter().map(|p| f64::from(p[k]))));
+    [[r[0], g[0], b[0]], [r[1], g[1], b[1]]]
 }
 
 /// The number of bands to fit: the parameter's, or every band the example supports.

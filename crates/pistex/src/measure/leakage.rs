@@ -22,13 +22,44 @@ use crate::params::Window;
 /// Bands up to this one are measured directly; coarser ones from sub-images of this band's render
 /// (docs/METHOD.md §5.2).
 pub const REFERENCE_BAND: usize = 3;
+/// The same for slices of 3D bands, whose leakage the solid refit must know more accurately (a
+/// slice spreads a band over more octaves, and the coarse columns decide the refit).
+pub const SLICE_REFERENCE_BAND: usize = 5;
 /// Smallest sub-image edge for the self-similar measurement of coarse bands.
 pub const MIN_SUB_IMAGE: usize = 8;
 /// Seed of the leakage measurement's noise: fixed, so that analysis is deterministic, and unrelated
 /// to any model's seed (docs/METHOD.md §5.2).
 pub const LEAKAGE_SEED: u64 = 0x1EA4_A6E5;
-/// Depth (exemplar pixels) of the plane in which the slice leakage is measured.
-pub const SLICE_DEPTH: f32 = 17.3;
+/// Depths (exemplar pixels) of the planes in which the slice leakage is measured, averaged: far
+/// apart, so that their blending corners and depth phases are independent. (The refit of models
+/// written before `SolidOptions` measures at the first depth only.)
+pub const SLICE_DEPTHS: [f32; 2] = [17.3, 3001.7];
+
+/// How finely a leakage matrix is measured.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(crate) enum Precision {
+    /// Bands up to [`REFERENCE_BAND`] rendered, slices at the first of [`SLICE_DEPTHS`]: the
+    /// analysis, and the solid refit of models written before `SolidOptions`.
+    Standard,
+    /// Bands up to [`SLICE_REFERENCE_BAND`] rendered, slices at every depth: the solid refit.
+    Fine,
+}
+
+impl Precision {
+    fn reference(self) -> usize {
+        match self {
+            Self::Standard => REFERENCE_BAND,
+            Self::Fine => SLICE_REFERENCE_BAND,
+        }
+    }
+
+    fn depths(self) -> &'static [f32] {
+        match self {
+            Self::Standard => &SLICE_DEPTHS[..1],
+            Self::Fine => &SLICE_DEPTHS,
+        }
+    }
+}
 /// Largest render (pixels) a leakage matrix is measured on.
 pub const MAX_LEAKAGE_PIXELS: u64 = 1 << 28;
 /// Leakage matrices kept by the process-wide cache.
@@ -41,7 +72,7 @@ pub type Leakage = Arc<Vec<Vec<f64>>>;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 enum Noise {
     Plane { tile_size: u32, tiling: Tiling },
-    Slice { tile_size_3d: u32 },
+    Slice(SliceNoise),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -50,6 +81,7 @@ struct Key {
     bands: usize,
     noise: Noise,
     window: Window,
+    precision: Precision,
 }
 
 /// The leakage matrix for `bands` bands of a `width × height` render (row `j` = measured band,
@@ -69,18 +101,49 @@ pub fn leakage_matrix(
     tiling: Tiling,
     window: Window,
 ) -> Result<Leakage> {
+    leakage_matrix_at(
+        [width, height],
+        bands,
+        tile_size,
+        tiling,
+        window,
+        Precision::Standard,
+    )
+}
+
+/// [`leakage_matrix`] at a given precision.
+pub(crate) fn leakage_matrix_at(
+    size: [u32; 2],
+    bands: usize,
+    tile_size: u32,
+    tiling: Tiling,
+    window: Window,
+    precision: Precision,
+) -> Result<Leakage> {
     let noise = Noise::Plane { tile_size, tiling };
     measure(Key {
-        size: [width, height],
+        size,
         bands,
         noise,
         window,
+        precision,
     })
 }
 
-/// The leakage matrix of planar slices of the solid (3D) noise with a `tile_size_3d`³ tile: row `j`
-/// the 2D octave measured on a `size × size` slice at depth [`SLICE_DEPTH`], column `i` the 3D
-/// band. A slice of a 3D band holds its variance lower than a 2D band does (3D frequencies with a
+/// The solid (3D) noise whose slices [`slice_leakage_matrix`] measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct SliceNoise {
+    /// Edge of the 3D tile.
+    pub tile_size_3d: u32,
+    /// Whether bands carry phase gains ([`crate::SolidOptions::phase_gain`]).
+    pub phase_gain: bool,
+    /// Tiling of the 3D bands.
+    pub tiling: Tiling,
+}
+
+/// The leakage matrix of planar slices of the solid (3D) noise `noise`: row `j` the 2D octave
+/// measured on `size × size` slices at the depths [`SLICE_DEPTHS`] (averaged; bands up to
+/// [`SLICE_REFERENCE_BAND`] rendered), column `i` the 3D band. A slice of a 3D band holds its variance lower than a 2D band does (3D frequencies with a
 /// large `z` component project onto low 2D frequencies). Normalised per unit of the 3D band's
 /// variance `σ_N²(3D)`. Cached per process.
 ///
@@ -89,14 +152,26 @@ pub fn leakage_matrix(
 pub fn slice_leakage_matrix(
     size: u32,
     bands: usize,
-    tile_size_3d: u32,
+    noise: SliceNoise,
     window: Window,
+) -> Result<Leakage> {
+    slice_leakage_matrix_at(size, bands, noise, window, Precision::Fine)
+}
+
+/// [`slice_leakage_matrix`] at a given precision.
+pub(crate) fn slice_leakage_matrix_at(
+    size: u32,
+    bands: usize,
+    noise: SliceNoise,
+    window: Window,
+    precision: Precision,
 ) -> Result<Leakage> {
     measure(Key {
         size: [size, size],
         bands,
-        noise: Noise::Slice { tile_size_3d },
+        noise: Noise::Slice(noise),
         window,
+        precision,
     })
 }
 
@@ -124,7 +199,7 @@ fn check(key: &Key) -> Result<()> {
     }
     let (size, dims) = match key.noise {
         Noise::Plane { tile_size, .. } => (tile_size, Dims::Two),
-        Noise::Slice { tile_size_3d } => (tile_size_3d, Dims::Three),
+        Noise::Slice(s) => (s.tile_size_3d, Dims::Three),
     };
     if !dims.is_valid_tile_size(size) {
         return invalid("tile_size", f64::from(size), dims.tile_sizes());
@@ -137,21 +212,34 @@ fn columns(key: &Key) -> Result<Vec<Vec<f64>>> {
     let [width, height] = key.size;
     let (w, h) = (width as usize, height as usize);
     let bands = key.bands;
-    let reference = REFERENCE_BAND.min(bands - 1);
+    let reference = key.precision.reference().min(bands - 1);
     let mut columns: Vec<Vec<f64>> = Vec::with_capacity(bands);
     let mut reference_render = None;
     for i in 0..bands {
         let k = i.saturating_sub(reference);
         let (sw, sh) = (w >> k, h >> k);
         if i <= reference || sw < MIN_SUB_IMAGE || sh < MIN_SUB_IMAGE {
-            let (values, sigma2) = render_band(key, i)?;
-            let p = band_powers(&values, w, h, bands, key.window)?;
-            columns.push(p.into_iter().map(|v| v / sigma2).collect());
-            if i == reference {
-                reference_render = Some((values, sigma2));
+            let (images, sigma2) = render_band(key, i)?;
+            let mut column = vec![0.0; bands];
+            for values in &images {
+                let p = band_powers(values, w, h, bands, key.window)?;
+                for (c, v) in column.iter_mut().zip(p) {
+                    *c += v / sigma2 / images.len() as f64;
+                }
             }
-        } else if let Some((values, sigma2)) = &reference_render {
-            columns.push(self_similar_column(key, values, *sigma2, k)?);
+            columns.push(column);
+            if i == reference {
+                reference_render = Some((images, sigma2));
+            }
+        } else if let Some((images, sigma2)) = &reference_render {
+            let mut column = vec![0.0; bands];
+            for values in images {
+                let p = self_similar_column(key, values, *sigma2, k)?;
+                for (c, v) in column.iter_mut().zip(p) {
+                    *c += v / images.len() as f64;
+                }
+            }
+            columns.push(column);
         }
     }
     Ok(columns)
@@ -183,8 +271,9 @@ fn self_similar_column(key: &Key, values: &[f64], sigma2: f64, k: usize) -> Resu
     Ok(acc.into_iter().map(|v| v / count).collect())
 }
 
-/// The render of unit-weight band `i` and the variance that normalises it (σ_N² of the tile).
-fn render_band(key: &Key, i: usize) -> Result<(Vec<f64>, f64)> {
+/// The renders of unit-weight band `i` (one for 2D bands, one per depth for slices) and the variance
+/// that normalises them (σ_N² of the tile).
+fn render_band(key: &Key, i: usize) -> Result<(Vec<Vec<f64>>, f64)> {
     let [w, h] = key.size;
     Ok(match key.noise {
         Noise::Plane { tile_size, tiling } => {
@@ -192,12 +281,17 @@ fn render_band(key: &Key, i: usize) -> Result<(Vec<f64>, f64)> {
             let mut weights = vec![0.0f32; i + 1];
             weights[i] = 1.0;
             let values = noise_image(LEAKAGE_SEED, &tile, tiling, &weights, w, h);
-            (values, tile.variance())
+            (vec![values], tile.variance())
         }
-        Noise::Slice { tile_size_3d } => {
-            let tile = Tile::shared(LEAKAGE_SEED, tile_size_3d, Dims::Three)?;
-            let values = slice_image(LEAKAGE_SEED, &tile, i, SLICE_DEPTH, w, h);
-            (values, tile.variance())
+        Noise::Slice(s) => {
+            let tile = Tile::shared(LEAKAGE_SEED, s.tile_size_3d, Dims::Three)?;
+            let images = key
+                .precision
+                .depths()
+                .iter()
+                .map(|&z| slice_image(LEAKAGE_SEED, &tile, i, z, s, w, h))
+                .collect();
+            (images, tile.variance())
         }
     })
 }

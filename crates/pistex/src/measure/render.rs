@@ -5,9 +5,10 @@
 //! evaluates the noise exactly as `Texture::eval` evaluates channel 0 of a grey Gaussian model of
 //! mean 0 (`Model::noise`): the same cells, offsets, blending and order of additions.
 
+use super::leakage::SliceNoise;
 use crate::noise::{
-    BandOffsets, Dims, SAMPLE_PHASE, Tile, Tiling, band_offsets, blend_corners, blended_taps, cell,
-    taps_2d, taps_3d,
+    BandOffsets, Dims, SAMPLE_PHASE, Tile, Tiling, band_offsets, blend_corners, blend_corners_3d,
+    blended_band_3d, blended_taps, cell, phase_gain_3d, taps_2d, taps_3d,
 };
 
 /// `M(x) = Σ_i w_i N_i(x)` of channel 0 of `seed` on the 2D `tile` with `tiling`, one value per
@@ -45,30 +46,58 @@ pub(crate) fn noise_image(
     })
 }
 
-/// Band `band` (unit weight) of channel 0 of `seed` on the 3D `tile`, in the plane at depth `z`:
-/// what a planar slice of the solid texture holds of that band.
+/// Band `band` (unit weight) of channel 0 of `seed` on the 3D `tile` of `noise`, in the plane at
+/// depth `z`: what a planar slice of the solid texture holds of that band.
 pub(crate) fn slice_image(
     seed: u64,
     tile: &Tile,
     band: usize,
     z: f32,
+    noise: SliceNoise,
     width: u32,
     height: u32,
 ) -> Vec<f64> {
     debug_assert_eq!(tile.dims(), Dims::Three, "a slice needs a 3D tile");
     let n = tile.size();
     // The 2D tile edge only sizes the 2D offsets, drawn before the 3D ones from the same stream.
-    let o = band_offsets(seed, 0, band, n, n).tile_3d;
+    let offsets = band_offsets(seed, 0, band, n, n);
+    let (o, key) = (offsets.tile_3d, offsets.key);
     let s = 0.5f32.powi(band as i32);
-    let cz = cell((z - 0.5) * s + SAMPLE_PHASE, n);
+    let uz = (z - 0.5) * s;
+    let cz = cell(uz + SAMPLE_PHASE, n);
     let data = tile.data();
+    let phase: Option<[f32; 8]> = noise.phase_gain.then(|| {
+        let k = tile.phase_coefficients();
+        std::array::from_fn(|i| k.get(i).copied().unwrap_or(0.0) as f32)
+    });
     rows(width, height, |x, y| {
+        let u = [(x - 0.5) * s, (y - 0.5) * s, uz];
         let cells = [
-            cell((x - 0.5) * s + SAMPLE_PHASE, n),
-            cell((y - 0.5) * s + SAMPLE_PHASE, n),
+            cell(u[0] + SAMPLE_PHASE, n),
+            cell(u[1] + SAMPLE_PHASE, n),
             cz,
         ];
-        f64::from(taps_3d(data, n, &cells, o))
+        let v = match noise.tiling {
+            Tiling::Blend => {
+                let k = blend_corners_3d(u);
+                let qz = uz + SAMPLE_PHASE;
+                blended_band_3d(
+                    data,
+                    n,
+                    &k,
+                    &cells[0],
+                    &cells[1],
+                    qz,
+                    o,
+                    key,
+                    phase.as_ref(),
+                )
+            }
+            Tiling::Periodic => {
+                phase.map_or(1.0, |k| phase_gain_3d(&k, &cells)) * taps_3d(data, n, &cells, o)
+            }
+        };
+        f64::from(v)
     })
 }
 

@@ -1,8 +1,8 @@
 //! The 3D gains of a solid texture: refitted so that planar slices hold the 2D texture's octave
 //! powers (docs/METHOD.md §10, docs/FORMAT.md §7).
 
-use super::fit::leakage_weights;
-use super::leakage::{leakage_matrix, slice_leakage_matrix};
+use super::fit::{leakage_weights, nnls};
+use super::leakage::{Precision, SliceNoise, leakage_matrix_at, slice_leakage_matrix_at};
 use crate::error::Result;
 use crate::noise::Tiling;
 use crate::params::Window;
@@ -24,6 +24,14 @@ pub struct SolidNoise {
     pub sigma2_2d: f64,
     /// σ_N² of the 3D tile.
     pub sigma2_3d: f64,
+    /// Whether 3D bands are divided by their variance at the sampling phase
+    /// ([`crate::SolidOptions::phase_gain`]).
+    pub phase_gain: bool,
+    /// Tiling of the 3D bands.
+    pub tiling_3d: Tiling,
+    /// The refit of models written before `SolidOptions` (`2^b`-pixel renders, coarser bands from
+    /// sub-images of band 3, slices at one depth), kept so that they render as before.
+    pub legacy: bool,
 }
 
 impl SolidNoise {
@@ -36,8 +44,10 @@ impl SolidNoise {
 }
 
 /// 3D gains for the 2D band gains `gains`: the powers `T_j = Σ_i L2[j][i] g_i² σ_N²(2D)` the 2D bands
-/// give a `2^b`-pixel render (`b = min(bands, SOLID_FIT_BANDS)`, at least 16 px), refitted by NNLS
-/// through the leakage `L3` of planar slices of 3D bands. Bands beyond [`SOLID_FIT_BANDS`], and
+/// give a `2^(b+1)`-pixel render (`b = min(bands, SOLID_FIT_BANDS)`, 32 to 2048 px), refitted by NNLS
+/// through the leakage `L3` of planar slices of 3D bands (bands up to
+/// [`super::SLICE_REFERENCE_BAND`] rendered, slices at two depths). Bands beyond
+/// [`SOLID_FIT_BANDS`], and
 /// all bands of a channel without gain, keep [`SolidNoise::plain_gain`].
 ///
 /// # Errors
@@ -48,9 +58,29 @@ pub fn solid_gains(gains: &[f32], noise: &SolidNoise) -> Result<Vec<f32>> {
     if b == 0 || gains.iter().all(|&g| g == 0.0) {
         return Ok(plain);
     }
-    let size = 1u32 << b.max(4);
-    let l2 = leakage_matrix(size, size, b, noise.tile_size, noise.tiling, Window::Hann)?;
-    let l3 = slice_leakage_matrix(size, b, noise.tile_size_3d, Window::Hann)?;
+    // One octave larger than the bands need, so that the window's main lobe biases the coarse
+    // bands' leakage less.
+    let (size, precision) = if noise.legacy {
+        (1u32 << b.max(4), Precision::Standard)
+    } else {
+        (1u32 << (b + 1).clamp(5, 11), Precision::Fine)
+    };
+    // The 2D side as the analysis measures it; the slices more finely (their leakage spreads
+    // over more octaves): measured on rock at 2048², finer 2D leakage put band 5 0.8 dB off.
+    let l2 = leakage_matrix_at(
+        [size, size],
+        b,
+        noise.tile_size,
+        noise.tiling,
+        Window::Hann,
+        Precision::Standard,
+    )?;
+    let slices = SliceNoise {
+        tile_size_3d: noise.tile_size_3d,
+        phase_gain: noise.phase_gain,
+        tiling: noise.tiling_3d,
+    };
+    let l3 = slice_leakage_matrix_at(size, b, slices, Window::Hann, precision)?;
     let target: Vec<f64> = (0..b)
         .map(|j| {
             (0..b)
@@ -58,7 +88,48 @@ pub fn solid_gains(gains: &[f32], noise: &SolidNoise) -> Result<Vec<f32>> {
                 .sum()
         })
         .collect();
-    let mut out = leakage_weights(&target, &l3, noise.sigma2_3d)?;
+    let mut out = if noise.legacy {
+        leakage_weights(&target, &l3, noise.sigma2_3d)?
+    } else {
+        let v0: Vec<f64> = plain[..b]
+            .iter()
+            .map(|&g| f64::from(g).powi(2) * noise.sigma2_3d)
+            .collect();
+        refit(&target, &l3, &v0)?
+            .into_iter()
+            .map(|v| (v.max(0.0) / noise.sigma2_3d).sqrt() as f32)
+            .collect()
+    };
     out.extend_from_slice(&plain[b..]);
     Ok(out)
+}
+
+/// Weight of the rows that pull each 3D band's variance towards its plain value in the refit, in
+/// the same relative units as the fit: a band twice its plain variance costs as much as missing an
+/// octave by `sqrt(SOLID_RIDGE)` = 10%.
+pub const SOLID_RIDGE: f64 = 0.01;
+
+/// Band variances `v ≥ 0` with `Σ_i L3[j][i] v_i ≈ T_j` in relative terms (rows divided by `T_j`),
+/// each pulled towards `v0_i` by a ridge row of weight [`SOLID_RIDGE`] (relative to `v0_i`): where the
+/// slices cannot hold the 2D spectrum exactly (a band's slices leak into coarser octaves that the
+/// target leaves no room for), the fit compromises across bands instead of zeroing one.
+fn refit(target: &[f64], l3: &[Vec<f64>], v0: &[f64]) -> Result<Vec<f64>> {
+    let n = target.len();
+    let floor = target.iter().copied().fold(0.0, f64::max) * 1e-12;
+    let mut a = Vec::new();
+    let mut b = Vec::new();
+    for (j, &t) in target.iter().enumerate() {
+        if t > floor {
+            a.extend((0..n).map(|i| l3[j][i] / t));
+            b.push(1.0);
+        }
+    }
+    let ridge = SOLID_RIDGE.sqrt();
+    for (i, &v) in v0.iter().enumerate() {
+        if v > 0.0 {
+            a.extend((0..n).map(|k| if k == i { ridge / v } else { 0.0 }));
+            b.push(ridge);
+        }
+    }
+    nnls(&a, b.len(), n, &b)
 }

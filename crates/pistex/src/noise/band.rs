@@ -59,6 +59,18 @@ pub(crate) fn taps_3d(data: &[f32], n: u32, c: &[Cell; 3], offset: [u32; 3]) -> 
     sum
 }
 
+/// The phase gain of a 3D band at cells `c` (docs/METHOD.md §3.4): `1/sqrt(v)`, `v` the variance at
+/// these sampling phases over σ_N², from the tile's [`Tile::phase_coefficients`] `k` (as `f32`):
+/// `v = ((k0 + k1 u_x) + (k2 + k3 u_x) u_y) + ((k4 + k5 u_x) + (k6 + k7 u_x) u_y) u_z` with
+/// `u_a = 4 w_0 w_2` of axis `a`'s weights.
+#[inline]
+pub(crate) fn phase_gain_3d(k: &[f32; 8], c: &[Cell; 3]) -> f32 {
+    let u = c.map(|c| 4.0 * c.w[0] * c.w[2]);
+    let v = ((k[0] + k[1] * u[0]) + (k[2] + k[3] * u[0]) * u[1])
+        + ((k[4] + k[5] * u[0]) + (k[6] + k[7] * u[0]) * u[1]) * u[2];
+    1.0 / v.sqrt()
+}
+
 /// One band of 2D wavelet noise at `p` (tile coefficient units): 9 taps.
 ///
 /// `N(p) = Σ_{i,j ∈ -1..=1} w_i(p_x) w_j(p_y) c[mid_x + i, mid_y + j]`, periodic in the tile.
@@ -93,16 +105,7 @@ mod tests {
         let n = tile.size() as i64;
         let mut result = 0.0f64;
         // B(s) of the quadratic B-spline, summed over every coefficient within its support.
-        let b = |s: f64| {
-            let a = s.abs();
-            if a < 0.5 {
-                0.75 - a * a
-            } else if a < 1.5 {
-                0.5 * (1.5 - a) * (1.5 - a)
-            } else {
-                0.0
-            }
-        };
+        let b = crate::noise::spline::b_spline;
         let (x, y) = (f64::from(p[0]), f64::from(p[1]));
         for cy in (y.floor() as i64 - 2)..=(y.floor() as i64 + 2) {
             for cx in (x.floor() as i64 - 2)..=(x.floor() as i64 + 2) {

@@ -1,7 +1,7 @@
 //! Tiling and blending of a band's tile (Heitz & Neyret 2018; docs/METHOD.md §9): the triangle
 //! lattice, its corners' hashed tile offsets, and the variance-preserving blend.
 
-use super::band::taps_2d;
+use super::band::{phase_gain_3d, taps_2d, taps_3d};
 use super::spline::{Cell, cell};
 use super::wavelet::Tile;
 
@@ -154,6 +154,113 @@ pub(crate) fn blended_taps(
     sum * corners.norm
 }
 
+/// The four corners of the blending simplex around a point of a 3D band, with barycentric weights
+/// (docs/METHOD.md §10.3): the lattice of [`BLEND_CELL`]-coefficient cells skewed by `1/3` along the
+/// diagonal (as simplex noise does) and cut into the six tetrahedra of each cube (Kuhn). Each
+/// corner reads the 3D tile at its own hashed offset; the blend `Σ w_k N(q + h_k) / sqrt(Σ w_k²)`
+/// keeps the band's variance and removes the tile's repetition.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BlendCorners3 {
+    /// Integer lattice ids of the corners.
+    pub ids: [[i32; 3]; 4],
+    /// Barycentric weights, summing to 1.
+    pub weights: [f32; 4],
+    /// `1 / sqrt(Σ w_k²)`.
+    pub norm: f32,
+}
+
+/// Blending corners at 3D band coordinates `u` (tile coefficients, before any tile offset).
+#[must_use]
+pub fn blend_corners_3d(u: [f32; 3]) -> BlendCorners3 {
+    let a = u.map(|v| v / BLEND_CELL);
+    let skew = (a[0] + a[1] + a[2]) * (1.0 / 3.0);
+    let s = a.map(|v| v + skew);
+    let b = s.map(f32::floor);
+    let f = [s[0] - b[0], s[1] - b[1], s[2] - b[2]];
+    let base = b.map(|v| v as i64 as i32);
+    // The axes in order of decreasing fractional part.
+    let order: [usize; 3] = if f[0] >= f[1] {
+        if f[1] >= f[2] {
+            [0, 1, 2]
+        } else if f[0] >= f[2] {
+            [0, 2, 1]
+        } else {
+            [2, 0, 1]
+        }
+    } else if f[1] < f[2] {
+        [2, 1, 0]
+    } else if f[0] < f[2] {
+        [1, 2, 0]
+    } else {
+        [1, 0, 2]
+    };
+    let mut ids = [base; 4];
+    for (k, &axis) in order.iter().enumerate() {
+        for id in &mut ids[k + 1..] {
+            id[axis] = id[axis].wrapping_add(1);
+        }
+    }
+    let fo = order.map(|axis| f[axis]);
+    let weights = [1.0 - fo[0], fo[0] - fo[1], fo[1] - fo[2], fo[2]];
+    let ss: f32 = weights.iter().map(|w| w * w).sum();
+    BlendCorners3 {
+        ids,
+        weights,
+        norm: 1.0 / ss.sqrt(),
+    }
+}
+
+/// Tile offset and depth phase of 3D blending corner `id` for a band with key `key` on a tile of
+/// edge `n`: `h = hash32(id_x ^ hash32(id_y ^ hash32(id_z ^ key)))`, offset
+/// `(h mod n, (h >> 10) mod n, (h >> 20) mod n)`, and the fraction `(hash32(h) >> 8) / 2^24` by which
+/// the corner shifts its `z` coordinate (docs/METHOD.md §10.3). `n = 0` is treated as 1.
+#[must_use]
+pub fn corner_offset_3d(id: [i32; 3], key: u32, n: u32) -> ([u32; 3], f32) {
+    let n = n.max(1);
+    let h = hash32(id[0] as u32 ^ hash32(id[1] as u32 ^ hash32(id[2] as u32 ^ key)));
+    let phase = (hash32(h) >> 8) as f32 * (1.0 / 16_777_216.0);
+    ([h % n, (h >> 10) % n, (h >> 20) % n], phase)
+}
+
+/// One blended 3D band: each of the four corners reads the tile at its offset added to the band's
+/// own, at `z` shifted by its depth phase (so that a planar slice mixes many depth phases and its
+/// spectrum does not depend on its depth), scaled by its phase gain when `phase` holds the tile's
+/// phase coefficients; blended with the variance kept. `cx`, `cy` are the band's cells in x and y,
+/// `qz` its `z` coordinate on the tile grid (after the sampling phase, before any offset).
+#[inline]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the band's cells and keys, as the other taps functions take them"
+)]
+pub(crate) fn blended_band_3d(
+    data: &[f32],
+    n: u32,
+    corners: &BlendCorners3,
+    cx: &Cell,
+    cy: &Cell,
+    qz: f32,
+    offset: [u32; 3],
+    key: u32,
+    phase: Option<&[f32; 8]>,
+) -> f32 {
+    let mut sum = 0.0;
+    for (id, w) in corners.ids.iter().zip(corners.weights) {
+        if w == 0.0 {
+            continue;
+        }
+        let (h, dz) = corner_offset_3d(*id, key, n);
+        let o = [
+            (offset[0] + h[0]) % n,
+            (offset[1] + h[1]) % n,
+            (offset[2] + h[2]) % n,
+        ];
+        let cells = [*cx, *cy, cell(qz + dz, n)];
+        let pg = phase.map_or(1.0, |k| phase_gain_3d(k, &cells));
+        sum += w * pg * taps_3d(data, n, &cells, o);
+    }
+    sum * corners.norm
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -186,5 +293,59 @@ mod tests {
             (ratio - 1.0).abs() < 0.08,
             "blended variance / σ_N² = {ratio}"
         );
+    }
+
+    #[test]
+    fn simplex_weights_are_barycentric_and_continuous() {
+        // The weights interpolate the corners: Σ w = 1, w ≥ 0, and Σ w·corner (skewed back) is the
+        // point itself; a point moved a little changes the weights a little (no jumps across the
+        // faces between tetrahedra).
+        let mut rng = crate::noise::SplitMix64::new(TEST_SEED, 7);
+        for _ in 0..2000 {
+            let u = [0; 3].map(|_| (rng.next_f64() * 400.0 - 200.0) as f32);
+            let c = blend_corners_3d(u);
+            let sum: f32 = c.weights.iter().sum();
+            assert!((sum - 1.0).abs() < 1e-5, "Σ w = {sum}");
+            assert!(c.weights.iter().all(|&w| w >= -1e-6), "{:?}", c.weights);
+            // Unskew Σ w·id (lattice units) and compare with u / BLEND_CELL.
+            let mut p = [0.0f64; 3];
+            for (id, &w) in c.ids.iter().zip(&c.weights) {
+                for k in 0..3 {
+                    p[k] += f64::from(w) * f64::from(id[k]);
+                }
+            }
+            let unskew = (p[0] + p[1] + p[2]) / 6.0;
+            for k in 0..3 {
+                let want = f64::from(u[k]) / f64::from(BLEND_CELL);
+                assert!(
+                    (p[k] - unskew - want).abs() < 1e-4,
+                    "axis {k}: {} vs {want}",
+                    p[k] - unskew
+                );
+            }
+        }
+        let field = |x: f32| {
+            let c = blend_corners_3d([x, 5.3, -7.9]);
+            // The weight of each lattice corner that appears (a continuous function of x).
+            let mut pairs: Vec<([i32; 3], f32)> = c.ids.iter().copied().zip(c.weights).collect();
+            pairs.sort_by_key(|(id, _)| *id);
+            pairs
+        };
+        let weight_of = |pairs: &[([i32; 3], f32)], id: [i32; 3]| {
+            pairs
+                .iter()
+                .find(|(i, _)| *i == id)
+                .map_or(0.0, |(_, w)| *w)
+        };
+        let mut prev = field(-40.0);
+        for i in 1..20_000 {
+            let x = -40.0 + i as f32 * 0.004;
+            let cur = field(x);
+            for (id, _) in prev.iter().chain(&cur) {
+                let d = (weight_of(&prev, *id) - weight_of(&cur, *id)).abs();
+                assert!(d < 2e-3, "weight of {id:?} jumps by {d} at x = {x}");
+            }
+            prev = cur;
+        }
     }
 }

@@ -12,13 +12,14 @@ mod spline;
 mod wavelet;
 
 pub use band::{SAMPLE_PHASE, band_2d, band_3d};
-pub(crate) use band::{taps_2d, taps_3d, wrap3};
+pub(crate) use band::{phase_gain_3d, taps_2d, taps_3d, wrap3};
 #[cfg(feature = "shader")]
 pub(crate) use blend::INV_SQRT3;
 pub use blend::{
-    BLEND_CELL, BlendCorners, Tiling, band_2d_blended, blend_corners, corner_offset, hash32,
+    BLEND_CELL, BlendCorners, BlendCorners3, Tiling, band_2d_blended, blend_corners,
+    blend_corners_3d, corner_offset, corner_offset_3d, hash32,
 };
-pub(crate) use blend::{blended_taps, skew_x, skew_y};
+pub(crate) use blend::{blended_band_3d, blended_taps, skew_x, skew_y};
 pub use offsets::{BandOffsets, band_offsets};
 pub(crate) use rng::STREAM_VALIDATE;
 pub use rng::SplitMix64;

@@ -50,20 +50,22 @@ pub fn spline_weights(t: f32) -> [f32; 3] {
 }
 
 #[cfg(test)]
+/// The quadratic B-spline `B(s)` (support `|s| < 1.5`), written from its textbook pieces: the
+/// reference of the evaluation tests.
+pub(crate) fn b_spline(s: f64) -> f64 {
+    let a = s.abs();
+    if a < 0.5 {
+        0.75 - a * a
+    } else if a < 1.5 {
+        0.5 * (1.5 - a) * (1.5 - a)
+    } else {
+        0.0
+    }
+}
+
+#[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The quadratic B-spline `B(s)` (support `|s| < 1.5`), written from its textbook pieces.
-    fn b_spline(s: f64) -> f64 {
-        let a = s.abs();
-        if a < 0.5 {
-            0.75 - a * a
-        } else if a < 1.5 {
-            0.5 * (1.5 - a) * (1.5 - a)
-        } else {
-            0.0
-        }
-    }
 
     #[test]
     fn cell_weights_are_the_b_spline_at_the_tap_distances() {

@@ -86,6 +86,8 @@ pub struct Tile {
     dims: Dims,
     data: Vec<f32>,
     variance: f64,
+    /// [`Self::phase_coefficients`].
+    phase: Vec<f64>,
 }
 
 impl std::fmt::Debug for Tile {
@@ -182,8 +184,11 @@ impl Tile {
             dims,
             data,
             variance: 0.0,
+            phase: Vec::new(),
         };
-        tile.variance = tile.variance_at_random_positions();
+        let r = tile.autocorrelation();
+        tile.variance = tile.weighted_sum(&r, &RANDOM_POSITION_KERNEL);
+        tile.phase = tile.phase_sums(&r);
         tile
     }
 
@@ -219,17 +224,6 @@ impl Tile {
         self.variance
     }
 
-    fn variance_at_random_positions(&self) -> f64 {
-        const K: [f64; 5] = [
-            1.0 / 120.0,
-            26.0 / 120.0,
-            66.0 / 120.0,
-            26.0 / 120.0,
-            1.0 / 120.0,
-        ];
-        self.weighted_autocorrelation(&K)
-    }
-
     /// Variance of the noise sampled on the integer grid shifted by `phase` (the same on every axis):
     /// the mean of `N(k + phase)²` over all grid points `k` of one period.
     #[must_use]
@@ -245,11 +239,66 @@ impl Tile {
         self.weighted_autocorrelation(&k)
     }
 
+    /// The coefficients of the variance at a sampling phase, per unit of σ_N² (docs/METHOD.md §3.4):
+    /// the mean of `N²` over all positions whose fractional cell positions have
+    /// `u_a = (t_a(1 − t_a))²` on each axis `a` (`t` as in [`super::Cell`]; `u = 4·w_0·w_2` of its
+    /// weights) is `σ_N² · Σ_m c_m Π_a u_a^{m_a}`, the sum over the `2^dims` corners `m` of
+    /// `{0, 1}^dims` (index `m_x + 2 m_y + 4 m_z`). Multilinear because each axis's sampled
+    /// B-spline kernel is linear in `u`: `k(0) = 1/2 + 3u/2`, `k(±1) = 1/4 − u`, `k(±2) = u/4`.
+    /// At `u = 1/30` on every axis (the mean over phases) it is 1.
+    #[must_use]
+    pub fn phase_coefficients(&self) -> &[f64] {
+        &self.phase
+    }
+
+    /// [`Self::phase_coefficients`] from the autocorrelation `r`.
+    fn phase_sums(&self, r: &[([i64; 3], f64)]) -> Vec<f64> {
+        // Per axis: k(d) = A(d) + u·B(d), d = −2..2.
+        const A: [f64; 5] = [0.0, 0.25, 0.5, 0.25, 0.0];
+        const B: [f64; 5] = [0.25, -1.0, 1.5, -1.0, 0.25];
+        let dims = self.dims.count() as usize;
+        (0..1usize << dims)
+            .map(|m| {
+                let total: f64 = r
+                    .iter()
+                    .map(|(lag, rv)| {
+                        let w: f64 = (0..dims)
+                            .map(|a| {
+                                let k = if m >> a & 1 == 1 { &B } else { &A };
+                                k[(lag[a] + 2) as usize]
+                            })
+                            .product();
+                        w * rv
+                    })
+                    .sum();
+                total / self.data.len() as f64 / self.variance
+            })
+            .collect()
+    }
+
     fn weighted_autocorrelation(&self, k: &[f64; 5]) -> f64 {
-        let n = self.size as i64;
-        let len = self.data.len();
+        self.weighted_sum(&self.autocorrelation(), k)
+    }
+
+    /// `Σ_d k(d_x) k(d_y) [k(d_z)] r(d) / n^dims`.
+    fn weighted_sum(&self, r: &[([i64; 3], f64)], k: &[f64; 5]) -> f64 {
         let dims = self.dims.count() as usize;
         let mut total = 0.0;
+        for &(lag, r) in r {
+            let mut weight = 1.0;
+            for l in lag.iter().take(dims) {
+                weight *= k[(l + 2) as usize];
+            }
+            total += weight * r;
+        }
+        total / self.data.len() as f64
+    }
+
+    /// The tile's periodic autocorrelation `R(d) = Σ_c c[x] c[x + d]` at every lag `d ∈ [−2, 2]^dims`
+    /// (x fastest, then y, then z), unnormalized.
+    fn autocorrelation(&self) -> Vec<([i64; 3], f64)> {
+        let n = self.size as i64;
+        let dims = self.dims.count() as usize;
         let lags: Vec<[i64; 3]> = match self.dims {
             Dims::Two => (-2..=2)
                 .flat_map(|y| (-2..=2).map(move |x| [x, y, 0]))
@@ -258,42 +307,48 @@ impl Tile {
                 .flat_map(|z| (-2..=2).flat_map(move |y| (-2..=2).map(move |x| [x, y, z])))
                 .collect(),
         };
-        for lag in lags {
-            let mut weight = 1.0;
-            for l in lag.iter().take(dims) {
-                weight *= k[(l + 2) as usize];
-            }
-            let nu = n as usize;
-            let wrap = |v: i64| v.rem_euclid(n) as usize;
-            let planes = if dims == 2 { 1 } else { nu };
-            let shift = wrap(lag[0]);
-            let mut r = 0.0;
-            for z in 0..planes {
-                let zj = if dims == 2 {
-                    0
-                } else {
-                    wrap(z as i64 + lag[2])
-                };
-                for y in 0..nu {
-                    let yj = wrap(y as i64 + lag[1]);
-                    let a = &self.data[(z * nu + y) * nu..][..nu];
-                    let b = &self.data[(zj * nu + yj) * nu..][..nu];
-                    // Σ_x a[x] · b[(x + shift) mod n], in two contiguous pieces.
-                    let (b_hi, b_lo) = (&b[shift..], &b[..shift]);
-                    let (a_lo, a_hi) = a.split_at(nu - shift);
-                    r += a_lo
-                        .iter()
-                        .zip(b_hi)
-                        .chain(a_hi.iter().zip(b_lo))
-                        .map(|(&p, &q)| f64::from(p) * f64::from(q))
-                        .sum::<f64>();
+        lags.into_iter()
+            .map(|lag| {
+                let nu = n as usize;
+                let wrap = |v: i64| v.rem_euclid(n) as usize;
+                let planes = if dims == 2 { 1 } else { nu };
+                let shift = wrap(lag[0]);
+                let mut r = 0.0;
+                for z in 0..planes {
+                    let zj = if dims == 2 {
+                        0
+                    } else {
+                        wrap(z as i64 + lag[2])
+                    };
+                    for y in 0..nu {
+                        let yj = wrap(y as i64 + lag[1]);
+                        let a = &self.data[(z * nu + y) * nu..][..nu];
+                        let b = &self.data[(zj * nu + yj) * nu..][..nu];
+                        // Σ_x a[x] · b[(x + shift) mod n], in two contiguous pieces.
+                        let (b_hi, b_lo) = (&b[shift..], &b[..shift]);
+                        let (a_lo, a_hi) = a.split_at(nu - shift);
+                        r += a_lo
+                            .iter()
+                            .zip(b_hi)
+                            .chain(a_hi.iter().zip(b_lo))
+                            .map(|(&p, &q)| f64::from(p) * f64::from(q))
+                            .sum::<f64>();
+                    }
                 }
-            }
-            total += weight * r;
-        }
-        total / len as f64
+                (lag, r)
+            })
+            .collect()
     }
 }
+
+/// The B-spline's autocorrelation `K(d) = Σ_{a − a' = d} ∫₀¹ w_a w_a' dt` at lags −2..2.
+const RANDOM_POSITION_KERNEL: [f64; 5] = [
+    1.0 / 120.0,
+    26.0 / 120.0,
+    66.0 / 120.0,
+    26.0 / 120.0,
+    1.0 / 120.0,
+];
 
 /// Starting indices of every line along `axis` in a `n^dims` array (x fastest).
 fn line_starts(n: usize, dims: usize, axis: usize) -> Vec<usize> {
@@ -379,5 +434,53 @@ mod tests {
             (0.15..0.19).contains(&at_half),
             "half-phase variance {at_half}"
         );
+    }
+}
+
+#[cfg(test)]
+mod phase_tests {
+    use super::*;
+    use crate::noise::band::band_3d;
+
+    /// Over one period of a grid at fixed phases, the mean of N² is exactly σ_N² times the
+    /// multilinear form of the phase coefficients.
+    #[test]
+    fn phase_coefficients_predict_the_grid_variance() {
+        let tile = Tile::new(0x5EED, 16, Dims::Three).expect("tile");
+        let k = tile.phase_coefficients();
+        for (px, py, pz) in [(0.2597, 0.2597, 0.0), (0.0, 0.5, 0.25), (0.7, 0.1, 0.9)] {
+            let n = 16;
+            let mut sum = 0.0f64;
+            for z in 0..n {
+                for y in 0..n {
+                    for x in 0..n {
+                        let v = band_3d(
+                            &tile,
+                            [
+                                x as f32 + px as f32,
+                                y as f32 + py as f32,
+                                z as f32 + pz as f32,
+                            ],
+                        );
+                        sum += f64::from(v).powi(2);
+                    }
+                }
+            }
+            let measured = sum / f64::from(n * n * n) / tile.variance();
+            let u = [px, py, pz].map(|p: f64| {
+                let w = cell(p as f32, 16).w;
+                4.0 * f64::from(w[0]) * f64::from(w[2])
+            });
+            let predicted = ((k[0] + k[1] * u[0]) + (k[2] + k[3] * u[0]) * u[1])
+                + ((k[4] + k[5] * u[0]) + (k[6] + k[7] * u[0]) * u[1]) * u[2];
+            assert!(
+                (measured - predicted).abs() < 1e-4,
+                "phases ({px}, {py}, {pz}): measured {measured}, predicted {predicted}"
+            );
+        }
+        let mean = (k[0] + k[1] / 30.0)
+            + (k[2] + k[3] / 30.0) / 30.0
+            + ((k[4] + k[5] / 30.0) + (k[6] + k[7] / 30.0) / 30.0) / 30.0;
+        assert!((mean - 1.0).abs() < 1e-9, "mean over phases {mean}");
     }
 }

@@ -267,6 +267,9 @@ mod tests {
             &[
                 ("info", offset_of!(ShaderModel, info)),
                 ("flags", offset_of!(ShaderModel, flags)),
+                ("solid_phase", offset_of!(ShaderModel, solid_phase)),
+                ("rgb_min", offset_of!(ShaderModel, rgb_min)),
+                ("rgb_max", offset_of!(ShaderModel, rgb_max)),
                 ("channels", offset_of!(ShaderModel, channels)),
             ],
             size_of::<ShaderModel>(),
@@ -278,6 +281,7 @@ mod tests {
                 ("curve", offset_of!(ShaderChannel, curve)),
                 ("tails", offset_of!(ShaderChannel, tails)),
                 ("kind", offset_of!(ShaderChannel, kind)),
+                ("range", offset_of!(ShaderChannel, range)),
                 ("gains", offset_of!(ShaderChannel, gains)),
                 ("gains_3d", offset_of!(ShaderChannel, gains_3d)),
                 ("offsets", offset_of!(ShaderChannel, offsets)),

@@ -3,7 +3,8 @@
 // The Model and Channel structs are `pistex::ShaderModel` and `pistex::ShaderChannel` (a test checks
 // every member's offset). Every function here has a Rust twin in the pistex crate, of the same name where Rust has a free
 // function or method (`cell`, `wrap3`, `taps_2d`, `taps_3d`, `hash32`, `corner_offset`,
-// `blend_corners`, `blended_taps`, `band_fade`, `eval`, `eval_filtered`, `eval_3d`); `transfer` is
+// `blend_corners`, `blended_taps`, `blend_corners_3d`, `corner_offset_3d`, `blended_band_3d`,
+// `phase_gain_3d`, `band_fade`, `eval`, `eval_filtered`, `eval_3d`); `transfer` is
 // `TransferCurve::eval` (or `mean + z`), `finish` the private `Texture::finish`. Tests compare them. The model's numbers are in `model` (a uniform buffer,
 // or a private variable with the numbers baked in, see `pistex shader --bind`), the noise tiles in
 // `tile_2d` (r32float, n × n, texel (x, y) = coefficient x + n·y) and `tile_3d` (n3³).
@@ -22,6 +23,8 @@ struct Channel {
     tails: vec4<f32>,
     // x: 0 = quantiles, 1 = Gaussian; y: the channel's band count.
     kind: vec4<u32>,
+    // The output's clamp: min, max (∓3.4e38 for none), 0, 0.
+    range: vec4<f32>,
     // Gain of each band on the 2D tile (w_i/σ_M, or w_i for a Gaussian channel), 4 per vec4.
     gains: array<vec4<f32>, MAX_BANDS / 4u>,
     // Gain of each band on the 3D tile.
@@ -37,8 +40,14 @@ struct Channel {
 struct Model {
     // channels, bands (the largest count), tile edge n, 3D tile edge n3.
     info: vec4<u32>,
-    // x: tiling (0 periodic, 1 blend).
+    // x: tiling (0 periodic, 1 blend); y: 1 if solid bands carry phase gains; z: solid tiling
+    // (0 periodic, 1 blend).
     flags: vec4<u32>,
+    // The 3D tile's phase coefficients k0..k7 (Tile::phase_coefficients).
+    solid_phase: array<vec4<f32>, 2>,
+    // The clamp of the output colour: the photo's RGB minimum and maximum (w unused).
+    rgb_min: vec4<f32>,
+    rgb_max: vec4<f32>,
     channels: array<Channel, 3>,
 }
 
@@ -50,6 +59,12 @@ struct Cell {
 struct BlendCorners {
     ids: array<vec2<i32>, 3>,
     weights: vec3<f32>,
+    norm: f32,
+}
+
+struct BlendCorners3 {
+    ids: array<vec3<i32>, 4>,
+    weights: vec4<f32>,
     norm: f32,
 }
 
@@ -173,8 +188,79 @@ fn blended_taps(k: BlendCorners, cx: Cell, cy: Cell, offset: vec2<u32>, key: u32
     return sum * k.norm;
 }
 
-// The value of channel c for the band sum z.
+// The blending simplex around 3D band coordinates u (FORMAT.md §7): Texture's blend_corners_3d.
+fn blend_corners_3d(u: vec3<f32>) -> BlendCorners3 {
+    let a = u / BLEND_CELL;
+    let skew = (a.x + a.y + a.z) * (1.0 / 3.0);
+    let s = a + vec3<f32>(skew);
+    let b = floor(s);
+    let f = s - b;
+    let base = vec3<i32>(b);
+    var order: vec3<u32>;
+    if (f.x >= f.y) {
+        if (f.y >= f.z) {
+            order = vec3<u32>(0u, 1u, 2u);
+        } else if (f.x >= f.z) {
+            order = vec3<u32>(0u, 2u, 1u);
+        } else {
+            order = vec3<u32>(2u, 0u, 1u);
+        }
+    } else if (f.y < f.z) {
+        order = vec3<u32>(2u, 1u, 0u);
+    } else if (f.x < f.z) {
+        order = vec3<u32>(1u, 2u, 0u);
+    } else {
+        order = vec3<u32>(1u, 0u, 2u);
+    }
+    var ids = array<vec3<i32>, 4>(base, base, base, base);
+    for (var k = 0u; k < 3u; k++) {
+        for (var j = k + 1u; j < 4u; j++) {
+            ids[j][order[k]] += 1;
+        }
+    }
+    let fo = vec3<f32>(f[order.x], f[order.y], f[order.z]);
+    let w = vec4<f32>(1.0 - fo.x, fo.x - fo.y, fo.y - fo.z, fo.z);
+    return BlendCorners3(ids, w, 1.0 / sqrt(dot(w, w)));
+}
+
+// Tile offset (xyz) and depth phase (w) of 3D blending corner `id` of a band with key
+// hash32(salt): corner_offset_3d.
+fn corner_offset_3d(id: vec3<i32>, key: u32, n: u32) -> vec4<f32> {
+    let h = hash32(bitcast<u32>(id.x) ^ hash32(bitcast<u32>(id.y) ^ hash32(bitcast<u32>(id.z) ^ key)));
+    let phase = f32(hash32(h) >> 8u) * (1.0 / 16777216.0);
+    return vec4<f32>(f32(h % n), f32((h >> 10u) % n), f32((h >> 20u) % n), phase);
+}
+
+// One blended 3D band: four lookups at the corners' offsets and depth phases, each with its own
+// phase gain, variance kept: blended_band_3d.
+fn blended_band_3d(k: BlendCorners3, cx: Cell, cy: Cell, qz: f32, offset: vec3<u32>, key: u32) -> f32 {
+    let n = model.info.w;
+    var ids = k.ids;
+    var sum = 0.0;
+    for (var i = 0; i < 4; i++) {
+        if (k.weights[i] == 0.0) {
+            continue;
+        }
+        let h = corner_offset_3d(ids[i], key, n);
+        let o = vec3<u32>((offset.x + u32(h.x)) % n, (offset.y + u32(h.y)) % n, (offset.z + u32(h.z)) % n);
+        let cz = cell(qz + h.w, n);
+        var pg = 1.0;
+        if (model.flags.y == 1u) {
+            pg = phase_gain_3d(cx, cy, cz);
+        }
+        sum += k.weights[i] * pg * taps_3d(cx, cy, cz, o);
+    }
+    return sum * k.norm;
+}
+
+// The value of channel c for the band sum z, clamped to the channel's range.
 fn transfer(c: u32, z: f32) -> f32 {
+    let range = model.channels[c].range;
+    return clamp(transfer_unclamped(c, z), range.x, range.y);
+}
+
+// The curve (or mean + z) before the clamp to the channel's range.
+fn transfer_unclamped(c: u32, z: f32) -> f32 {
     let tails = model.channels[c].tails;
     if (model.channels[c].kind.x == 1u) {
         return tails.x + z;
@@ -209,7 +295,7 @@ fn finish(z: vec3<f32>) -> vec3<f32> {
     for (var c = 0u; c < model.info.x; c++) {
         rgb += model.channels[c].axis.xyz * transfer(c, z[c]);
     }
-    return rgb;
+    return clamp(rgb, model.rgb_min.xyz, model.rgb_max.xyz);
 }
 
 // Band i's share under a pixel footprint of `footprint` exemplar pixels (0: no filtering): kept
@@ -259,20 +345,45 @@ fn eval(p: vec2<f32>) -> vec3<f32> {
     return eval_filtered(p, 0.0);
 }
 
+// 1/sqrt of a 3D band's variance at the cells' sampling phases, over σ_N²: phase_gain_3d.
+fn phase_gain_3d(cx: Cell, cy: Cell, cz: Cell) -> f32 {
+    let a = model.solid_phase[0];
+    let b = model.solid_phase[1];
+    let ux = 4.0 * cx.w.x * cx.w.z;
+    let uy = 4.0 * cy.w.x * cy.w.z;
+    let uz = 4.0 * cz.w.x * cz.w.z;
+    let v = ((a.x + a.y * ux) + (a.z + a.w * ux) * uy) + ((b.x + b.y * ux) + (b.z + b.w * ux) * uy) * uz;
+    return 1.0 / sqrt(v);
+}
+
 // The colour of the solid texture at p: Texture::eval_3d.
 fn eval_3d(p: vec3<f32>) -> vec3<f32> {
     let n = model.info.w;
     var z = vec3<f32>(0.0);
     var s = 1.0;
     for (var i = 0u; i < model.info.y; i++) {
-        let q = (p - vec3<f32>(0.5)) * s + vec3<f32>(SAMPLE_PHASE);
+        let u = (p - vec3<f32>(0.5)) * s;
+        let q = u + vec3<f32>(SAMPLE_PHASE);
         let cx = cell(q.x, n);
         let cy = cell(q.y, n);
         let cz = cell(q.z, n);
+        var pg = 1.0;
+        if (model.flags.y == 1u) {
+            pg = phase_gain_3d(cx, cy, cz);
+        }
+        let blend = model.flags.z == 1u;
+        let k = blend_corners_3d(u);
         for (var c = 0u; c < model.info.x; c++) {
             let g = gain_3d(c, i);
             if (g != 0.0 && i < model.channels[c].kind.y) {
-                z[c] += g * taps_3d(cx, cy, cz, model.channels[c].offsets_3d[i].xyz);
+                let o = model.channels[c].offsets_3d[i].xyz;
+                var v: f32;
+                if (blend) {
+                    v = blended_band_3d(k, cx, cy, q.z, o, model.channels[c].offsets[i].z);
+                } else {
+                    v = pg * taps_3d(cx, cy, cz, o);
+                }
+                z[c] += g * v;
             }
         }
         s *= 0.5;

@@ -49,12 +49,15 @@ impl Texture {
 
     fn filter(&self, footprint: f32, fade_gains: bool) -> Texture {
         let mut out = self.clone();
-        let sigma2 = self.tile.variance();
+        // Each band's own tile variance: a tileable texture's bands read tiles of their own.
+        let sigma2: Vec<f64> = (0..self.bands)
+            .map(|i| self.band_tile(i).variance())
+            .collect();
         for ch in &mut out.channels {
             let mut removed = 0.0f64;
             for (i, g) in ch.gains.iter_mut().enumerate() {
                 let f = band_fade(i as u32, footprint);
-                removed += f64::from(*g).powi(2) * sigma2 * (1.0 - f64::from(f * f));
+                removed += f64::from(*g).powi(2) * sigma2[i] * (1.0 - f64::from(f * f));
                 if fade_gains {
                     *g *= f;
                 }
@@ -66,7 +69,80 @@ impl Texture {
             }
         }
         out.active = active_bands(&out.channels, out.bands);
-        out.solid = Arc::new(OnceLock::new());
+        if fade_gains {
+            // The solid texture of the faded bands (a zoomed-out slice).
+            out.solid_basis = Arc::new(out.channels.iter().map(|c| c.gains.clone()).collect());
+            out.solid = Arc::new(OnceLock::new());
+        }
         out
     }
+}
+
+/// A texture pre-filtered at footprints `2^(k/2)` exemplar pixels, `k = 0, 1, …` until every band
+/// has faded: the anti-aliasing of [`Texture::filtered`] for renderers whose pixel footprint varies
+/// from pixel to pixel (a ray caster, a perspective view). An evaluation at footprint `f` blends
+/// the two levels around it linearly in `log2 f`; `f ≤ 1` is the texture itself.
+#[derive(Clone, Debug)]
+pub struct FilteredLevels {
+    levels: Vec<Texture>,
+}
+
+impl Texture {
+    /// This texture filtered at every level of [`FilteredLevels`] (cheap: the tiles are shared;
+    /// each level's solid data is built on its first 3D evaluation).
+    #[must_use]
+    pub fn filtered_levels(&self) -> FilteredLevels {
+        // Band i is gone at a footprint of 2^(i+1): levels up to that of the coarsest band.
+        let last = 2 * (self.bands + 1);
+        let levels = (0..=last)
+            .map(|k| {
+                if k == 0 {
+                    self.clone()
+                } else {
+                    self.filtered(2f32.powf(k as f32 / 2.0))
+                }
+            })
+            .collect();
+        FilteredLevels { levels }
+    }
+}
+
+impl FilteredLevels {
+    /// The two levels around footprint `f` and the weight of the second.
+    fn around(&self, footprint: f32) -> (&Texture, &Texture, f32) {
+        let last = self.levels.len() - 1;
+        let x = if footprint > 1.0 {
+            2.0 * footprint.log2()
+        } else {
+            0.0
+        };
+        if x.is_nan() || x >= last as f32 {
+            return (&self.levels[last], &self.levels[last], 0.0);
+        }
+        let k = x as usize;
+        (&self.levels[k], &self.levels[k + 1], x - k as f32)
+    }
+
+    /// The texture at `p` for a pixel of `footprint` exemplar pixels.
+    #[must_use]
+    pub fn eval(&self, p: [f32; 2], footprint: f32) -> [f32; 3] {
+        let (a, b, t) = self.around(footprint);
+        blend(a.eval(p), || b.eval(p), t)
+    }
+
+    /// The solid texture at `p` for a pixel of `footprint` exemplar pixels.
+    #[must_use]
+    pub fn eval_3d(&self, p: [f32; 3], footprint: f32) -> [f32; 3] {
+        let (a, b, t) = self.around(footprint);
+        blend(a.eval_3d(p), || b.eval_3d(p), t)
+    }
+}
+
+/// `(1 − t)·a + t·b`, evaluating `b` only when it is needed.
+fn blend(a: [f32; 3], b: impl FnOnce() -> [f32; 3], t: f32) -> [f32; 3] {
+    if t <= 0.0 {
+        return a;
+    }
+    let b = b();
+    [0, 1, 2].map(|k| (1.0 - t) * a[k] + t * b[k])
 }

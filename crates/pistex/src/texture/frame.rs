@@ -110,4 +110,38 @@ impl Frame {
         }
         Ok(())
     }
+
+    /// Checks that `out` holds whole rows of this (valid) frame: what `render_rows` writes into.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] for the frame (see [`Self::validate`]) or for `out`.
+    pub fn validate_rows(&self, out: &[[f32; 3]]) -> Result<()> {
+        self.validate()?;
+        if !out.len().is_multiple_of(self.width as usize) {
+            return Err(Error::InvalidParam {
+                name: "out",
+                value: out.len() as f64,
+                range: "whole rows of the frame's width",
+            });
+        }
+        Ok(())
+    }
+
+    /// Checks that the whole frame fits one buffer ([`Self::MAX_BUFFER_PIXELS`]) and returns its
+    /// pixel count.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] for the frame (see [`Self::validate`]) or a frame too large.
+    pub fn validate_buffer(&self) -> Result<usize> {
+        self.validate()?;
+        let pixels = u64::from(self.width) * u64::from(self.height);
+        if pixels > Self::MAX_BUFFER_PIXELS {
+            return Err(Error::InvalidParam {
+                name: "frame",
+                value: pixels as f64,
+                range: "at most 2^28 pixels in one buffer (render_rows streams larger frames)",
+            });
+        }
+        Ok(pixels as usize)
+    }
 }

@@ -31,6 +31,8 @@ pub struct ShaderChannel {
     pub tails: [f32; 4],
     /// `x`: 0 = quantiles, 1 = Gaussian; `y`: the channel's band count.
     pub kind: [u32; 4],
+    /// The output's clamp: `min`, `max`, 0, 0 (`∓f32::MAX` for none).
+    pub range: [f32; 4],
     /// Gain of each band on the 2D tile, 4 per `vec4`.
     pub gains: [[f32; 4]; SHADER_MAX_BANDS / 4],
     /// Gain of each band on the 3D tile.
@@ -50,8 +52,15 @@ pub struct ShaderChannel {
 pub struct ShaderModel {
     /// Channels, bands (the largest count), tile edge `n`, 3D tile edge `n3`.
     pub info: [u32; 4],
-    /// `x`: tiling (0 periodic, 1 blend).
+    /// `x`: tiling (0 periodic, 1 blend); `y`: 1 if solid bands carry phase gains; `z`: solid
+    /// tiling (0 periodic, 1 blend).
     pub flags: [u32; 4],
+    /// The 3D tile's phase coefficients `k0..k7` ([`crate::noise::Tile::phase_coefficients`]).
+    pub solid_phase: [[f32; 4]; 2],
+    /// The clamp of the output colour: the photo's RGB minimum (`-f32::MAX` for none), 0.
+    pub rgb_min: [f32; 4],
+    /// The photo's RGB maximum (`f32::MAX` for none), 0.
+    pub rgb_max: [f32; 4],
     /// Up to three channels; unused ones are zero.
     pub channels: [ShaderChannel; 3],
 }
@@ -70,9 +79,26 @@ impl Texture {
             self.model.tile_size_3d,
         ];
         m.flags[0] = u32::from(self.model.tiling == Tiling::Blend);
+        m.flags[2] = u32::from(solid.tiling == Tiling::Blend);
+        if let Some(k) = solid.phase {
+            m.flags[1] = 1;
+            m.solid_phase = [[k[0], k[1], k[2], k[3]], [k[4], k[5], k[6], k[7]]];
+        }
+        let [lo, hi] = self
+            .model
+            .rgb_range
+            .unwrap_or([[-f32::MAX; 3], [f32::MAX; 3]]);
+        m.rgb_min = [lo[0], lo[1], lo[2], 0.0];
+        m.rgb_max = [hi[0], hi[1], hi[2], 0.0];
         for (c, (ch, out)) in self.channels.iter().zip(&mut m.channels).enumerate() {
             let axis = self.model.channels[c].axis;
             out.axis = [axis[0], axis[1], axis[2], 0.0];
+            let range = match &ch.output {
+                Output::Curve(t) => t.range(),
+                Output::Gaussian(_, r) => *r,
+            };
+            let [lo, hi] = range.unwrap_or([-f32::MAX, f32::MAX]);
+            out.range = [lo, hi, 0.0, 0.0];
             match &ch.output {
                 Output::Curve(t) => {
                     let (v, s) = (t.values(), t.slopes());
@@ -83,7 +109,7 @@ impl Texture {
                         *dst = *src;
                     }
                 }
-                Output::Gaussian(mean) => {
+                Output::Gaussian(mean, _) => {
                     out.tails[0] = *mean;
                     out.kind[0] = 1;
                 }

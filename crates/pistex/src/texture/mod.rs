@@ -7,8 +7,8 @@ use crate::error::{Error, Result};
 use crate::histogram::TransferCurve;
 use crate::model::{Model, Transfer};
 use crate::noise::{
-    Cell, Dims, SAMPLE_PHASE, Tile, Tiling, band_offsets, blend_corners, blended_taps, cell,
-    taps_2d, taps_3d,
+    Cell, Dims, SAMPLE_PHASE, Tile, Tiling, band_offsets, blend_corners, blend_corners_3d,
+    blended_band_3d, blended_taps, cell, phase_gain_3d, taps_2d, taps_3d,
 };
 use crate::progress::{Progress, Stage};
 
@@ -18,7 +18,7 @@ mod layout;
 mod raster;
 mod solid;
 
-pub use filter::band_fade;
+pub use filter::{FilteredLevels, band_fade};
 pub use frame::Frame;
 pub use layout::{MODEL_WORDS, SHADER_MAX_BANDS, SHADER_MAX_INTERVALS, ShaderChannel, ShaderModel};
 use solid::Solid;
@@ -37,6 +37,9 @@ pub struct Texture {
     /// Per band: whether any channel gives it a non-zero gain (others are skipped).
     active: Vec<bool>,
     solid: Arc<OnceLock<Solid>>,
+    /// Per channel, the 2D band gains the solid's gains are derived from: the channels' own, except
+    /// for a tileable texture, whose rescaled 2D gains leave the solid texture as it was.
+    solid_basis: Arc<Vec<Vec<f32>>>,
     /// Per band, its own 2D tile (tileable textures, [`Self::tileable`]); `None`: the model's tile.
     band_tiles: Option<Arc<Vec<Arc<Tile>>>>,
 }
@@ -55,7 +58,8 @@ struct ChannelEval {
 #[derive(Clone, Debug)]
 enum Output {
     Curve(TransferCurve),
-    Gaussian(f32),
+    /// `mean + z`, clamped to the range if there is one.
+    Gaussian(f32, Option<[f32; 2]>),
 }
 
 impl std::fmt::Debug for Texture {
@@ -111,10 +115,12 @@ impl Texture {
                                 .iter()
                                 .map(|&w| (f64::from(w) * scale) as f32)
                                 .collect(),
-                            Output::Curve(TransferCurve::new(q)),
+                            Output::Curve(TransferCurve::new(q).with_range(ch.range)),
                         )
                     }
-                    Transfer::Gaussian { mean } => (ch.weights.clone(), Output::Gaussian(*mean)),
+                    Transfer::Gaussian { mean } => {
+                        (ch.weights.clone(), Output::Gaussian(*mean, ch.range))
+                    }
                 };
                 let (off, key) = (0..ch.weights.len())
                     .map(|i| {
@@ -133,6 +139,7 @@ impl Texture {
         let basis = ColorBasis::from_axes(model.channels.iter().map(|c| c.axis).collect());
         let bands = model.bands();
         let active = active_bands(&channels, bands);
+        let solid_basis = Arc::new(channels.iter().map(|c| c.gains.clone()).collect());
         Self {
             bands,
             active,
@@ -141,6 +148,7 @@ impl Texture {
             tile,
             channels,
             solid: Arc::new(OnceLock::new()),
+            solid_basis,
             band_tiles: None,
         }
     }
@@ -221,14 +229,18 @@ impl Texture {
         self.finish(z)
     }
 
-    /// Transfer of the channel sums and recorrelation into RGB.
+    /// Transfer of the channel sums, recorrelation into RGB, and the clamp to the photo's RGB range.
     #[inline]
     fn finish(&self, z: [f32; 3]) -> [f32; 3] {
         let mut d = [0.0f32; 3];
         for (c, ch) in self.channels.iter().enumerate() {
             d[c] = ch.output.apply(z[c]);
         }
-        self.basis.correlate(&d[..self.channels.len()])
+        let rgb = self.basis.correlate(&d[..self.channels.len()]);
+        match &self.model.rgb_range {
+            Some([lo, hi]) => [0, 1, 2].map(|k| rgb[k].max(lo[k]).min(hi[k])),
+            None => rgb,
+        }
     }
 
     /// The colour of the solid texture at `p = [x, y, z]` in exemplar pixels: 3D wavelet noise with
@@ -242,11 +254,25 @@ impl Texture {
         let mut z = [0.0f32; 3];
         let mut s = 1.0f32;
         for i in 0..self.bands {
-            if self.active[i] {
-                let cells: [Cell; 3] = p.map(|v| cell((v - 0.5) * s + SAMPLE_PHASE, n));
+            if solid.active.get(i).copied().unwrap_or(false) {
+                let u = p.map(|v| (v - 0.5) * s);
+                let cells: [Cell; 3] = u.map(|v| cell(v + SAMPLE_PHASE, n));
+                let pg = solid.phase.map_or(1.0, |k| phase_gain_3d(&k, &cells));
+                let corners = match solid.tiling {
+                    Tiling::Blend => Some(blend_corners_3d(u)),
+                    Tiling::Periodic => None,
+                };
+                let qz = u[2] + SAMPLE_PHASE;
                 for (c, (gains, off)) in solid.gains.iter().zip(&solid.off).enumerate() {
                     if let (Some(g), Some(&o)) = (gains.get(i), off.get(i)) {
-                        z[c] += g * taps_3d(data, n, &cells, o);
+                        z[c] += g * match &corners {
+                            Some(k) => {
+                                let key = solid.key[c][i];
+                                let phase = solid.phase.as_ref();
+                                blended_band_3d(data, n, k, &cells[0], &cells[1], qz, o, key, phase)
+                            }
+                            None => pg * taps_3d(data, n, &cells, o),
+                        };
                     }
                 }
             }
@@ -268,7 +294,8 @@ impl Texture {
     /// periodic tile). A band for which no tile of at least 8 coefficients fits (its wavelength
     /// is beyond `period/8` px) is left out, with its variance: a `period`-px image cannot hold it.
     /// Gains are rescaled by each tile's σ_N² and blending is off (the output repeats anyway).
-    /// Solid (3D) evaluation is unchanged.
+    /// Solid (3D) evaluation is unchanged: [`Self::eval_3d`] gives the same values as this texture's
+    /// source.
     ///
     /// # Errors
     /// [`Error::InvalidParam`] if `period` is not a positive multiple of 64.
@@ -312,7 +339,7 @@ impl Texture {
         }
         out.active = active_bands(&out.channels, out.bands);
         out.band_tiles = Some(Arc::new(tiles));
-        out.solid = Arc::new(OnceLock::new());
+        // `solid` and `solid_basis` stay shared with the source: the same solid texture.
         Ok(out)
     }
 
@@ -334,17 +361,9 @@ impl Texture {
         frame: &Frame,
         progress: &mut dyn Progress,
     ) -> Result<Vec<[f32; 3]>> {
-        frame.validate()?;
-        let pixels = u64::from(frame.width) * u64::from(frame.height);
-        if pixels > Frame::MAX_BUFFER_PIXELS {
-            return Err(Error::InvalidParam {
-                name: "frame",
-                value: pixels as f64,
-                range: "at most 2^28 pixels in one buffer (render_rows streams larger frames)",
-            });
-        }
+        let pixels = frame.validate_buffer()?;
         let (w, h) = (frame.width as usize, frame.height as usize);
-        let mut out = vec![[0.0f32; 3]; w * h];
+        let mut out = vec![[0.0f32; 3]; pixels];
         let block = 32;
         for (k, chunk) in out.chunks_mut(w * block).enumerate() {
             self.render_rows(frame, (k * block) as u32, chunk)?;
@@ -366,14 +385,7 @@ impl Texture {
     /// [`Error::InvalidParam`] if the frame is not valid (see [`Frame::validate`]), or if `out` is
     /// not a whole number of rows.
     pub fn render_rows(&self, frame: &Frame, first_row: u32, out: &mut [[f32; 3]]) -> Result<()> {
-        frame.validate()?;
-        if !out.len().is_multiple_of(frame.width as usize) {
-            return Err(Error::InvalidParam {
-                name: "out",
-                value: out.len() as f64,
-                range: "whole rows of the frame's width",
-            });
-        }
+        frame.validate_rows(out)?;
         if out.is_empty() {
             return Ok(());
         }
@@ -431,7 +443,8 @@ impl Output {
     fn apply(&self, z: f32) -> f32 {
         match self {
             Self::Curve(curve) => curve.eval(z),
-            Self::Gaussian(mean) => mean + z,
+            Self::Gaussian(mean, None) => mean + z,
+            Self::Gaussian(mean, Some([lo, hi])) => (mean + z).max(*lo).min(*hi),
         }
     }
 }

@@ -15,7 +15,8 @@
 
 use super::{Frame, Texture};
 use crate::noise::{
-    BLEND_CELL, Cell, SAMPLE_PHASE, Tiling, cell, corner_offset, skew_x, skew_y, wrap3,
+    BLEND_CELL, Cell, SAMPLE_PHASE, Tiling, blend_corners_3d, blended_band_3d, cell, corner_offset,
+    phase_gain_3d, skew_x, skew_y, wrap3,
 };
 use wide::f32x4;
 
@@ -32,6 +33,8 @@ struct Column {
     idx: u32,
     /// `u / BLEND_CELL`, the blending lattice coordinate before the skew.
     a: f32,
+    /// `u`, the band coordinate before the sampling phase.
+    u: f32,
 }
 
 /// Per-band tables of one frame.
@@ -42,6 +45,8 @@ struct Band {
     cols: Vec<Column>,
     /// Cell of the frame's depth (3D only).
     z: Option<Cell>,
+    /// The frame's depth in band coordinates, before the sampling phase (3D only).
+    uz: f32,
 }
 
 /// One channel of one band: `(gain, 2D offset, key, 3D offset)`; gain 0 where the channel has no
@@ -223,8 +228,12 @@ impl Texture {
             .collect();
         let mut bands = Vec::new();
         let mut s = 1.0f32;
+        let active = match frame.z {
+            Some(_) => &self.solid().active,
+            None => &self.active,
+        };
         for i in 0..self.bands {
-            if self.active[i] {
+            if active.get(i).copied().unwrap_or(false) {
                 let n = match frame.z {
                     Some(_) => self.model.tile_size_3d,
                     None => self.band_tile(i).size(),
@@ -238,17 +247,18 @@ impl Texture {
                             cell: c,
                             idx: c.mid.rem_euclid(i64::from(n)) as u32,
                             a: u / BLEND_CELL,
+                            u,
                         }
                     })
                     .collect();
-                let z = frame
-                    .z
-                    .map(|z| cell((z as f32 - 0.5) * s + SAMPLE_PHASE, n));
+                let uz = frame.z.map_or(0.0, |z| (z as f32 - 0.5) * s);
+                let z = frame.z.map(|_| cell(uz + SAMPLE_PHASE, n));
                 bands.push(Band {
                     index: i,
                     scale: s,
                     cols,
                     z,
+                    uz,
                 });
             }
             s *= 0.5;
@@ -302,6 +312,9 @@ impl Texture {
             scratch.z.resize(w, [0.0; 4]);
             for (band, chans) in plan.iter().zip(&chans) {
                 match (band.z, self.model.tiling) {
+                    (Some(_), _) if self.solid().tiling == Tiling::Blend => {
+                        self.row_3d_blend::<NC>(band, y, chans, scratch);
+                    }
                     (Some(cz), _) => self.row_3d::<NC>(band, cz, y, chans, scratch),
                     (None, Tiling::Periodic) => self.row_periodic::<NC>(band, y, chans, scratch),
                     (None, Tiling::Blend) => self.row_blend::<NC>(band, y, chans, scratch),
@@ -340,14 +353,26 @@ impl Texture {
         let data = tile.data();
         let nu = n as usize;
         let cy = cell((y - 0.5) * band.scale + SAMPLE_PHASE, n);
-        self.row_filtered::<NC, 3>(band, n, chans, scratch, |&(_, o, ..)| {
-            let iy = wrap3(&cy, o[1], n);
-            (iy.map(|r| &data[r * nu..r * nu + nu]), cy.w, o[0])
-        });
+        self.row_filtered::<NC, 3>(
+            band,
+            n,
+            chans,
+            scratch,
+            |&(_, o, ..)| {
+                let iy = wrap3(&cy, o[1], n);
+                (iy.map(|r| &data[r * nu..r * nu + nu]), cy.w, o[0])
+            },
+            |_| 1.0,
+        );
     }
 
     /// The part `row_periodic` and `row_3d` share: per channel, `rows_of` gives the `R` tile rows,
-    /// their weights and the x offset; they are filtered into one row and tapped by every pixel.
+    /// their weights and the x offset; they are filtered into one row and tapped by every pixel,
+    /// scaled by `gain` of the pixel's column.
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "one row's shared state, passed down once"
+    )]
     fn row_filtered<'t, const NC: usize, const R: usize>(
         &self,
         band: &Band,
@@ -355,6 +380,7 @@ impl Texture {
         chans: &[Chan; 3],
         scratch: &mut Scratch,
         rows_of: impl Fn(&Chan) -> ([&'t [f32]; R], [f32; R], u32),
+        gain: impl Fn(usize) -> f32,
     ) {
         let (layout, len, start) = Layout::of(&band.cols, n);
         scratch.filtered.clear();
@@ -372,7 +398,7 @@ impl Texture {
             &scratch.filtered,
             g,
             &mut scratch.z,
-            |_| 1.0,
+            gain,
         );
     }
 
@@ -390,20 +416,56 @@ impl Texture {
         let data = solid.tile.data();
         let nu = n as usize;
         let cy = cell((y - 0.5) * band.scale + SAMPLE_PHASE, n);
-        self.row_filtered::<NC, 9>(band, n, chans, scratch, |&(.., o)| {
-            let iy = wrap3(&cy, o[1], n);
-            let iz = wrap3(&cz, o[2], n);
-            let mut rows: [&[f32]; 9] = [&[]; 9];
-            let mut w = [0.0f32; 9];
-            for (a, (&zr, &wz)) in iz.iter().zip(&cz.w).enumerate() {
-                for (b, (&yr, &wy)) in iy.iter().zip(&cy.w).enumerate() {
-                    let at = (zr * nu + yr) * nu;
-                    rows[3 * a + b] = &data[at..at + nu];
-                    w[3 * a + b] = wz * wy;
+        let phase = solid.phase;
+        self.row_filtered::<NC, 9>(
+            band,
+            n,
+            chans,
+            scratch,
+            |&(.., o)| {
+                let iy = wrap3(&cy, o[1], n);
+                let iz = wrap3(&cz, o[2], n);
+                let mut rows: [&[f32]; 9] = [&[]; 9];
+                let mut w = [0.0f32; 9];
+                for (a, (&zr, &wz)) in iz.iter().zip(&cz.w).enumerate() {
+                    for (b, (&yr, &wy)) in iy.iter().zip(&cy.w).enumerate() {
+                        let at = (zr * nu + yr) * nu;
+                        rows[3 * a + b] = &data[at..at + nu];
+                        w[3 * a + b] = wz * wy;
+                    }
+                }
+                (rows, w, o[0])
+            },
+            |k| phase.map_or(1.0, |p| phase_gain_3d(&p, &[band.cols[k].cell, cy, cz])),
+        );
+    }
+
+    /// One band of the blended solid texture over a whole row of its slice: per pixel, the four
+    /// corners of its simplex, 27 taps each (as [`Texture::eval_3d`]).
+    fn row_3d_blend<const NC: usize>(
+        &self,
+        band: &Band,
+        y: f32,
+        chans: &[Chan; 3],
+        scratch: &mut Scratch,
+    ) {
+        let solid = self.solid();
+        let n = solid.tile.size();
+        let data = solid.tile.data();
+        let uy = (y - 0.5) * band.scale;
+        let cy = cell(uy + SAMPLE_PHASE, n);
+        // Each corner finds its own depth cell from `qz` (the band's `cz` is for unblended bands).
+        let qz = band.uz + SAMPLE_PHASE;
+        let phase = solid.phase.as_ref();
+        for (col, zx) in band.cols.iter().zip(scratch.z.iter_mut()) {
+            let corners = blend_corners_3d([col.u, uy, band.uz]);
+            for (c, &(g, _, key, o)) in chans.iter().enumerate().take(NC) {
+                if g != 0.0 {
+                    let v = blended_band_3d(data, n, &corners, &col.cell, &cy, qz, o, key, phase);
+                    zx[c] += g * v;
                 }
             }
-            (rows, w, o[0])
-        });
+        }
     }
 
     /// One blended 2D band over a whole row. The row crosses the triangle lattice in runs of pixels
@@ -519,11 +581,11 @@ impl Texture {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{Channel, FORMAT, Model, Transfer};
+    use crate::model::{Channel, FORMAT, Model, SolidOptions, Transfer};
 
     /// A colour model without a photo: 9 bands of decreasing weight, a skewed histogram, a rotated
     /// colour basis.
-    fn model(tiling: Tiling) -> Texture {
+    fn model(tiling: Tiling, solid: Option<SolidOptions>) -> Texture {
         let s = std::f32::consts::FRAC_1_SQRT_2;
         let axes = [[s, s, 0.0], [-0.5, 0.5, s], [0.5, -0.5, s]];
         let channels = axes
@@ -536,6 +598,7 @@ mod tests {
                     (0..10).map(|j| 0.1 * (j * j) as f32 - c as f32).collect(),
                 ),
                 sigma: None,
+                range: Some([-0.5 - c as f32, 8.0 - c as f32]),
             })
             .collect();
         Texture::from_model(Model {
@@ -546,6 +609,8 @@ mod tests {
             tiling,
             example_size: [512, 512],
             channels,
+            rgb_range: Some([[-0.2; 3], [1.7; 3]]),
+            solid,
         })
         .expect("valid model")
     }
@@ -570,7 +635,18 @@ mod tests {
                 .with_scale(0.05)
                 .with_z(Some(-5e3)),
         ];
-        for t in [model(Tiling::Blend), model(Tiling::Periodic)] {
+        let textures = [
+            model(Tiling::Blend, Some(SolidOptions::DEFAULT)),
+            model(Tiling::Periodic, None),
+            model(
+                Tiling::Blend,
+                Some(SolidOptions {
+                    phase_gain: true,
+                    tiling: Tiling::Periodic,
+                }),
+            ),
+        ];
+        for t in textures {
             for frame in &frames {
                 let fast = t.render(frame).expect("render");
                 let mut slow = vec![[0.0f32; 3]; fast.len()];
@@ -639,6 +715,7 @@ mod tests {
                         cell: c,
                         idx: c.mid.rem_euclid(i64::from(n)) as u32,
                         a: 0.0,
+                        u: 0.0,
                     }
                 })
                 .collect();

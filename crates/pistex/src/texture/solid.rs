@@ -4,7 +4,8 @@ use std::sync::Arc;
 
 use super::Texture;
 use crate::measure::{SolidNoise, solid_gains};
-use crate::noise::{Dims, Tile, band_offsets};
+use crate::model::SolidOptions;
+use crate::noise::{Dims, Tile, Tiling, band_offsets};
 
 /// What [`Texture::eval_3d`] reads, built on first use.
 #[derive(Debug)]
@@ -14,6 +15,15 @@ pub(super) struct Solid {
     pub(super) gains: Vec<Vec<f32>>,
     /// Per channel, per band: integer 3D tile offset.
     pub(super) off: Vec<Vec<[u32; 3]>>,
+    /// Per channel, per band: the blending key (`hash32` of the band's salt).
+    pub(super) key: Vec<Vec<u32>>,
+    /// Tiling of the 3D bands.
+    pub(super) tiling: Tiling,
+    /// Per band: whether any channel gives it a non-zero 3D gain (the others are skipped).
+    pub(super) active: Vec<bool>,
+    /// The tile's phase coefficients when bands are divided by their variance at the sampling
+    /// phase ([`crate::SolidOptions::phase_gain`]).
+    pub(super) phase: Option<[f32; 8]>,
 }
 
 impl Texture {
@@ -24,32 +34,64 @@ impl Texture {
             // A validated model's 3D tile edge is always accepted: the fallback is never taken.
             let tile = Tile::shared(m.seed, m.tile_size_3d, Dims::Three)
                 .unwrap_or_else(|_| Arc::clone(&self.tile));
+            let options = m.solid.unwrap_or(SolidOptions {
+                phase_gain: false,
+                tiling: Tiling::Periodic,
+            });
+            let phase_gain = options.phase_gain;
             let noise = SolidNoise {
                 tile_size: m.tile_size,
                 tiling: m.tiling,
                 tile_size_3d: tile.size(),
                 sigma2_2d: self.tile.variance(),
                 sigma2_3d: tile.variance(),
+                phase_gain,
+                tiling_3d: options.tiling,
+                legacy: m.solid.is_none(),
             };
-            let gains = self
-                .channels
+            let phase = phase_gain.then(|| {
+                let k = tile.phase_coefficients();
+                std::array::from_fn(|i| k.get(i).copied().unwrap_or(0.0) as f32)
+            });
+            let gains: Vec<Vec<f32>> = self
+                .solid_basis
                 .iter()
-                .map(|ch| {
-                    solid_gains(&ch.gains, &noise)
-                        .unwrap_or_else(|_| ch.gains.iter().map(|&g| noise.plain_gain(g)).collect())
+                .map(|g2| {
+                    solid_gains(g2, &noise)
+                        .unwrap_or_else(|_| g2.iter().map(|&g| noise.plain_gain(g)).collect())
                 })
                 .collect();
-            let off = self
+            let offsets: Vec<Vec<_>> = self
                 .channels
                 .iter()
                 .enumerate()
                 .map(|(c, ch)| {
                     (0..ch.gains.len())
-                        .map(|i| band_offsets(m.seed, c, i, m.tile_size, m.tile_size_3d).tile_3d)
+                        .map(|i| band_offsets(m.seed, c, i, m.tile_size, m.tile_size_3d))
                         .collect()
                 })
                 .collect();
-            Solid { tile, gains, off }
+            let off = offsets
+                .iter()
+                .map(|o| o.iter().map(|o| o.tile_3d).collect())
+                .collect();
+            let key = offsets
+                .iter()
+                .map(|o| o.iter().map(|o| o.key).collect())
+                .collect();
+            let bands = self.solid_basis.iter().map(Vec::len).max().unwrap_or(0);
+            let active = (0..bands)
+                .map(|i| gains.iter().any(|g| g.get(i).is_some_and(|&v| v != 0.0)))
+                .collect();
+            Solid {
+                tile,
+                gains,
+                off,
+                key,
+                tiling: options.tiling,
+                active,
+                phase,
+            }
         })
     }
 

@@ -2,6 +2,16 @@
 
 use pistex::{Frame, Texture};
 
+// Absolute bars on the RMS difference from the supersampled reference (8-bit levels), per scale:
+// the measured value plus 10% (below). Taking (1 − f) for the removed variance instead of
+// (1 − f²) gave 4.83 at 1/64, and no curve averaging more.
+const BAR_1_2: f64 = 9.1;
+const BAR_1_4: f64 = 8.5;
+const BAR_1_8: f64 = 8.45;
+const BAR_1_16: f64 = 6.3;
+const BAR_1_32: f64 = 5.0;
+const BAR_1_64: f64 = 4.05;
+
 fn rock() -> Texture {
     crate::common::texture("rock_nexuiz")
 }
@@ -62,8 +72,14 @@ fn zoomed_out_renders_do_not_alias() {
             1 << k,
             e_plain / e_aa
         );
-        // Measured (8-bit levels, AA / plain): 1/2 8.28/12.77, 1/4 7.72/18.11, 1/8 7.68/25.73,
-        // 1/16 5.72/28.89, 1/32 4.53/31.36, 1/64 3.68/32.50.
+        // Measured (8-bit levels, AA / plain): 1/2 8.28/12.76, 1/4 7.72/18.11, 1/8 7.68/25.73,
+        // 1/16 5.72/28.89, 1/32 4.53/31.36, 1/64 3.68/32.50 (the same with the range clamps).
+        let bar = [0.0, BAR_1_2, BAR_1_4, BAR_1_8, BAR_1_16, BAR_1_32, BAR_1_64][k as usize];
+        assert!(
+            e_aa <= bar,
+            "scale 1/{}: AA RMS {e_aa:.2} above {bar}",
+            1 << k
+        );
         if k >= 3 {
             assert!(
                 e_plain >= 3.0 * e_aa,
@@ -71,6 +87,30 @@ fn zoomed_out_renders_do_not_alias() {
                 1 << k
             );
         }
+    }
+}
+
+/// `band_fade` by its definition: whole up to a footprint of one coefficient of the band (`2^i`
+/// px), linear to nothing at two.
+#[test]
+fn band_fade_is_one_then_linear_then_zero() {
+    for (i, footprint, want) in [
+        (0u32, 0.0f32, 1.0f32),
+        (0, 1.0, 1.0),
+        (0, 1.5, 0.5),
+        (0, 2.0, 0.0),
+        (1, 2.0, 1.0),
+        (1, 3.0, 0.5),
+        (1, 3.5, 0.25),
+        (3, 12.0, 0.5),
+        (3, 16.0, 0.0),
+        (5, 1000.0, 0.0),
+    ] {
+        let got = pistex::band_fade(i, footprint);
+        assert!(
+            (got - want).abs() < 1e-6,
+            "band {i} at {footprint}: {got} vs {want}"
+        );
     }
 }
 

@@ -2,6 +2,21 @@
 
 use pistex::{AnalysisParams, Example, Texture};
 
+/// Every photo of `testdata/`.
+pub(crate) const PHOTOS: [&str; 11] = [
+    "asphalt_nexuiz",
+    "bark_nexuiz",
+    "brick_skimage",
+    "flagstone_gimp",
+    "grass_skimage",
+    "gravel_skimage",
+    "pebbles_sweethome3d",
+    "rock_nexuiz",
+    "sand_etr",
+    "soil_ufoai",
+    "walnut_gimp",
+];
+
 /// A photo of `testdata/` (`name` without `.png`).
 pub(crate) fn photo(name: &str) -> Example {
     let path = format!("{}/../../testdata/{name}.png", env!("CARGO_MANIFEST_DIR"));

@@ -201,3 +201,78 @@ fn morph_ends_validity_and_monotone_mean() {
         "grey with colour is refused"
     );
 }
+
+/// The same texture written with its channels in another order and with flipped signs: morphing
+/// between the two must stay that texture (the alignment puts the channels back before the slerp).
+#[test]
+fn morph_aligns_permuted_and_negated_channels() {
+    let a = photo("rock_nexuiz").model().clone();
+    let mut b = a.clone();
+    b.channels.rotate_left(1);
+    for ch in &mut b.channels[1..] {
+        ch.axis = ch.axis.map(|v| -v);
+        if let pistex::Transfer::Quantiles(q) = &mut ch.transfer {
+            *q = q.iter().rev().map(|v| -v).collect();
+        }
+        ch.range = ch.range.map(|[lo, hi]| [-hi, -lo]);
+    }
+    // A proper rotation: two sign flips keep the determinant.
+    Texture::from_model(b.clone()).expect("b is valid");
+    let ta = Texture::from_model(a.clone()).expect("a");
+    let m = Texture::from_model(morph(&a, &b, 0.5).expect("morph")).expect("valid");
+    let mut worst = 0.0f32;
+    for k in 0..400 {
+        let p = [k as f32 * 3.7 - 200.0, k as f32 * 1.3];
+        let (x, y) = (ta.eval(p), m.eval(p));
+        for c in 0..3 {
+            worst = worst.max((x[c] - y[c]).abs());
+        }
+    }
+    eprintln!("morph of a texture with itself: max difference {worst}");
+    // Measured 1.2e-7; without the alignment the axes slerp through unrelated hues.
+    assert!(
+        worst < 1e-5,
+        "morph of a texture with itself differs by {worst}"
+    );
+}
+
+/// z = M/σ keeps unit variance all the way between two textures of disjoint spectra (one with
+/// bands 0–1 only, one with bands 2–3 only): σ follows the interpolated weights. Lerping σ itself
+/// would leave 1/√2 at t = 1/2.
+#[test]
+fn morph_keeps_unit_variance_between_disjoint_spectra() {
+    let base = photo("rock_nexuiz").model().clone();
+    let identity: Vec<f32> = pistex::quantile_levels(10)
+        .iter()
+        .map(|&z| z as f32)
+        .collect();
+    let with = |fine: bool| {
+        let mut m = base.clone();
+        m.channels.truncate(1);
+        m.channels[0].axis = [1.0, 1.0, 1.0];
+        m.channels[0].weights = (0..4)
+            .map(|i| if (i < 2) == fine { 0.5 } else { 0.0 })
+            .collect();
+        m.channels[0].transfer = pistex::Transfer::Quantiles(identity.clone());
+        m.channels[0].range = None;
+        m.rgb_range = None;
+        m
+    };
+    let (fine, coarse) = (with(true), with(false));
+    for t in [0.0f32, 0.25, 0.5, 0.75, 1.0] {
+        let m = Texture::from_model(morph(&fine, &coarse, t).expect("morph")).expect("valid");
+        // The identity curve passes z through: the render's values are z = M/σ.
+        let px = m.render(&Frame::new(1024, 1024)).expect("render");
+        let n = px.len() as f64;
+        let mean = px.iter().map(|p| f64::from(p[0])).sum::<f64>() / n;
+        let sd = (px
+            .iter()
+            .map(|p| (f64::from(p[0]) - mean).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt();
+        eprintln!("t = {t}: std of z {sd:.4}");
+        // Measured 1.0022–1.0039 at t = 0, ¼, ½, ¾, 1 (lerping σ instead: 1/√2 at t = ½).
+        assert!((sd - 1.0).abs() < 0.02, "t = {t}: std of z {sd:.3}");
+    }
+}

@@ -141,7 +141,12 @@ proptest! {
             let big = u64::from(w) * u64::from(h) > pistex::measure::MAX_LEAKAGE_PIXELS;
             if !Dims::Two.is_valid_tile_size(tile) || bands == 0 || bands > 16 || w == 0 || h == 0 || big {
                 prop_assert!(leakage_matrix(w, h, bands, tile, Tiling::Blend, Window::Hann).is_err(), "2D");
-                prop_assert!(slice_leakage_matrix(w, bands, tile.min(300), Window::Hann).is_err()
+                let slices = pistex::measure::SliceNoise {
+                    tile_size_3d: tile.min(300),
+                    phase_gain: true,
+                    tiling: Tiling::Blend,
+                };
+                prop_assert!(slice_leakage_matrix(w, bands, slices, Window::Hann).is_err()
                     || Dims::Three.is_valid_tile_size(tile.min(300)), "slice");
             }
         }
@@ -174,6 +179,9 @@ proptest! {
             tile_size_3d: rows as u32,
             sigma2_2d: s2,
             sigma2_3d: s2,
+            phase_gain: true,
+            tiling_3d: Tiling::Blend,
+            legacy: false,
         };
         prop_assert!(solid_gains(&[0.5, 0.2], &noise).is_err(), "tiny tiles refused");
     }

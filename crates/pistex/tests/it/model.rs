@@ -16,7 +16,7 @@ fn rock() -> Texture {
 }
 
 #[test]
-fn colour_512_model_holds_66_numbers() {
+fn colour_512_model_holds_78_numbers() {
     let t = rock();
     let m = t.model();
     assert_eq!(m.channels.len(), 3, "colour photo");
@@ -24,8 +24,8 @@ fn colour_512_model_holds_66_numbers() {
         m.channels.iter().all(|c| c.weights.len() == 9),
         "9 bands for 512²"
     );
-    assert_eq!(m.parameter_count(), 66, "9 + 3·10 + 3·9");
-    // Count every number in the JSON that is not seed, format or a size: the same 66.
+    assert_eq!(m.parameter_count(), 78, "9 + 3·10 + 3·9 + 3·2 + 6");
+    // Count every number in the JSON that is not seed, format or a size: the same 78.
     let v: serde_json::Value = serde_json::from_str(&t.to_json()).expect("json");
     fn count(v: &serde_json::Value) -> usize {
         match v {
@@ -35,7 +35,11 @@ fn colour_512_model_holds_66_numbers() {
             _ => 0,
         }
     }
-    assert_eq!(count(&v["channels"]), 66, "numbers in channels");
+    assert_eq!(
+        count(&v["channels"]) + count(&v["rgb_range"]),
+        78,
+        "numbers in channels and the colour range"
+    );
 }
 
 #[test]
@@ -217,14 +221,25 @@ fn texture_for_props() -> &'static Texture {
 
 #[test]
 fn continuous_across_cell_borders() {
-    // Around the B-spline's cell borders (half-integers of every band) the value changes smoothly.
+    // Band i reads its tile at q = (x − 0.5)·2^-i + o + φ; its B-spline cell changes where
+    // q − 0.5 is an integer, i.e. at x = 2^i (k + 1 − φ) + 0.5 − 2^i·0.5 … written out: x_k =
+    // 0.5 + 2^i (k + 1 − φ) for φ = 0.2597. Probe both sides of such borders of bands 0–3; a kernel
+    // that is not continuous there jumps by a sizeable part of the band's amplitude.
     let t = texture_for_props();
-    for k in 0..40 {
-        let x = k as f32 * 0.5 + 0.2597;
-        let a = t.eval([x - 1e-4, 3.3]);
-        let b = t.eval([x + 1e-4, 3.3]);
-        for (u, v) in a.iter().zip(&b) {
-            assert!((u - v).abs() < 5e-3, "jump at x = {x}: {a:?} vs {b:?}");
+    let phi = 0.2597f64;
+    for band in 0..4 {
+        let spacing = f64::from(1u32 << band);
+        for k in -20..20 {
+            let x = (0.5 + spacing * (f64::from(k) + 1.0 - phi)) as f32;
+            let a = t.eval([x - 1e-3, 3.3]);
+            let b = t.eval([x + 1e-3, 3.3]);
+            for (u, v) in a.iter().zip(&b) {
+                // Measured below 2e-4 (the gradient times the 2e-3 step).
+                assert!(
+                    (u - v).abs() < 2e-3,
+                    "band {band} border x = {x}: {a:?} vs {b:?}"
+                );
+            }
         }
     }
 }
@@ -273,4 +288,98 @@ fn tileable_renders_have_no_seam() {
         "tileable wrap/inner = {tileable}"
     );
     assert!(plain > 1.4, "plain wrap/inner = {plain}");
+}
+
+/// With histogram matching the band sum is divided by `σ_M = sqrt(σ_N² Σ w_i²)` before the curve: for
+/// the identity curve (knots at their own z) the output is z itself, of unit variance whatever the
+/// weights. Weights whose σ_M is far from 1 make dropping the division, or σ_N² in σ_M, visible.
+#[test]
+fn the_band_sum_is_normalised_by_sigma_m() {
+    let mut m = rock().model().clone();
+    m.channels.truncate(1);
+    m.channels[0].axis = [1.0, 1.0, 1.0];
+    // Fine bands only (many coefficients in the render), Σ w² = 9.25: σ_M ≈ 1.6.
+    m.channels[0].weights = vec![2.0, 2.0, 1.0, 0.5];
+    m.channels[0].transfer = Transfer::Quantiles(
+        pistex::quantile_levels(10)
+            .iter()
+            .map(|&z| z as f32)
+            .collect(),
+    );
+    m.channels[0].range = None;
+    m.rgb_range = None;
+    let t = Texture::from_model(m).expect("model");
+    let px = t.render(&Frame::new(1024, 1024)).expect("render");
+    let n = px.len() as f64;
+    let mean = px.iter().map(|p| f64::from(p[0])).sum::<f64>() / n;
+    let sd = (px
+        .iter()
+        .map(|p| (f64::from(p[0]) - mean).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt();
+    eprintln!("z: std {sd:.4}, mean {mean:.4}");
+    // Measured std 1.0038, mean 0.0003; without 1/σ_M the std is σ_M ≈ 1.6, with σ_M missing σ_N²
+    // about 0.5.
+    assert!((sd - 1.0).abs() < 0.02, "std of z = {sd:.4}");
+    assert!(mean.abs() < 0.02, "mean of z = {mean:.4}");
+}
+
+/// A tileable texture's bands read tiles of other sizes (variances 0.23–0.50 against 0.27), with
+/// rescaled gains: anti-aliasing must take each band's own variance, so a zoomed-out tileable render
+/// has the statistics of a zoomed-out plain one; and its solid texture is the source's.
+#[test]
+fn tileable_textures_filter_like_plain_ones_and_keep_the_solid() {
+    let t = rock();
+    let tile = t.tileable(1024).expect("tileable");
+    for p in [[3.5f32, 7.25, 1.0], [-100.0, 40.0, 33.3]] {
+        assert_eq!(
+            tile.eval_3d(p),
+            t.eval_3d(p),
+            "solid texture unchanged at {p:?}"
+        );
+    }
+    let frame = Frame::new(256, 256).with_scale(1.0 / 8.0);
+    let stats = |px: &[[f32; 3]]| {
+        let n = px.len() as f64;
+        let mean = px.iter().map(|p| f64::from(p[0])).sum::<f64>() / n;
+        let var = px
+            .iter()
+            .map(|p| (f64::from(p[0]) - mean).powi(2))
+            .sum::<f64>()
+            / n;
+        (mean, var.sqrt())
+    };
+    let (m0, s0) = stats(&t.render(&frame).expect("plain"));
+    let (m1, s1) = stats(&tile.render(&frame).expect("tileable"));
+    eprintln!("tileable zoomed out: mean {m1:.4}/{m0:.4}, std {s1:.4}/{s0:.4}");
+    // Measured mean 0.3983 against 0.3979, std 0.0764 against 0.0769.
+    assert!((m1 - m0).abs() < 0.01, "mean {m1:.4} against {m0:.4}");
+    assert!((s1 / s0 - 1.0).abs() < 0.05, "std {s1:.4} against {s0:.4}");
+}
+
+/// Float renders of every shipped photo's texture stay inside the photo's own range (the transfer
+/// tails and the colour are clamped to what the photo holds).
+#[test]
+fn float_renders_stay_inside_the_photos_range() {
+    for name in crate::common::PHOTOS {
+        let ex = photo(name);
+        let t = pistex::analyze_with(&ex, &AnalysisParams::default()).expect("analysis");
+        let [lo, hi] = t.model().rgb_range.expect("analysis writes the range");
+        let lo_photo = [0, 1, 2].map(|k| ex.pixels().iter().map(|p| p[k]).fold(f32::MAX, f32::min));
+        assert_eq!(lo, lo_photo, "{name}: range is the photo's");
+        for frame in [Frame::new(512, 512), Frame::new(256, 256).with_z(Some(9.7))] {
+            let px = t.render(&frame).expect("render");
+            let outside = px
+                .iter()
+                .flatten()
+                .zip((0..3).cycle())
+                .filter(|&(&v, k)| !(lo[k]..=hi[k]).contains(&v) || !(0.0..=1.0).contains(&v))
+                .count();
+            assert_eq!(
+                outside, 0,
+                "{name} {frame:?}: {outside} values outside the range"
+            );
+        }
+    }
 }

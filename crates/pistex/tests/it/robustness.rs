@@ -2,7 +2,7 @@
 //! finite (docs/RELIABILITY.md, "Fuzzing").
 
 use pistex::noise::Tiling;
-use pistex::{Channel, Model, Texture, Transfer};
+use pistex::{Channel, Model, SolidOptions, Texture, Transfer};
 use proptest::prelude::*;
 
 /// Weights from the corners of the valid range: zero, subnormal, tiny, ordinary, the 1e6 maximum.
@@ -40,12 +40,14 @@ fn channel(axis: [f32; 3]) -> impl Strategy<Value = Channel> {
             1 => Just(Some(1.0e-300f64)),
             4 => (1.0e-3f64..1.0e6).prop_map(Some)
         ],
+        proptest::option::of((-10.0f32..10.0, 0.0f32..10.0).prop_map(|(lo, w)| [lo, lo + w])),
     )
-        .prop_map(move |(weights, transfer, sigma)| Channel {
+        .prop_map(move |(weights, transfer, sigma, range)| Channel {
             axis,
             weights,
             transfer,
             sigma,
+            range,
         })
 }
 
@@ -68,13 +70,28 @@ fn model() -> impl Strategy<Value = Model> {
         prop::sample::select(vec![8u32, 16]),
         prop_oneof![Just(Tiling::Periodic), Just(Tiling::Blend)],
         prop_oneof![grey, colour],
+        proptest::option::of(
+            (-2.0f32..1.0, 0.0f32..3.0).prop_map(|(lo, w)| [[lo; 3], [lo + w; 3]]),
+        ),
+        prop_oneof![
+            Just(None),
+            Just(Some(SolidOptions::DEFAULT)),
+            Just(Some(SolidOptions {
+                phase_gain: true,
+                tiling: Tiling::Periodic
+            })),
+        ],
     )
-        .prop_map(|(seed, tile_size, tile_size_3d, tiling, channels)| {
-            let mut m = Model::noise(seed, tile_size, tiling, vec![1.0]);
-            m.tile_size_3d = tile_size_3d;
-            m.channels = channels;
-            m
-        })
+        .prop_map(
+            |(seed, tile_size, tile_size_3d, tiling, channels, rgb_range, solid)| {
+                let mut m = Model::noise(seed, tile_size, tiling, vec![1.0]);
+                m.tile_size_3d = tile_size_3d;
+                m.channels = channels;
+                m.rgb_range = rgb_range;
+                m.solid = solid;
+                m
+            },
+        )
 }
 
 /// Any finite `f32`, with subnormals, zeros and the largest magnitudes drawn often.
@@ -91,7 +108,7 @@ fn coordinate() -> impl Strategy<Value = f32> {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(96))]
     #[test]
-    fn random_models_evaluate_to_finite_colours(
+    fn random_models_evaluate_to_finite_colours_inside_their_range(
         m in model(),
         p in [coordinate(), coordinate(), coordinate()],
         footprint in prop_oneof![Just(0.0f32), 0.0f32..4.0, 1.0f32..1.0e7],
@@ -104,7 +121,12 @@ proptest! {
         }
         prop_assume!(t.is_ok());
         let t = t.expect("valid");
-        let finite = |v: [f32; 3]| v.iter().all(|c| c.is_finite());
+        // Finite, and inside the colour clamp when the model has one.
+        let range = t.model().rgb_range;
+        let finite = |v: [f32; 3]| {
+            v.iter().all(|c| c.is_finite())
+                && range.is_none_or(|[lo, hi]| (0..3).all(|k| (lo[k]..=hi[k]).contains(&v[k])))
+        };
         let a = t.eval([p[0], p[1]]);
         prop_assert!(finite(a), "eval {:?} at {:?}", a, p);
         let f = t.eval_filtered([p[0], p[1]], footprint);

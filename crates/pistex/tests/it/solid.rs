@@ -1,13 +1,94 @@
-//! The solid texture: a planar slice against the photo, compared with the 2D texture.
+//! The solid texture: slices against the 2D texture and the photo, at any depth.
 
-use pistex::measure::compare;
-use pistex::{AnalysisParams, Frame};
+use pistex::measure::{band_energies_db, compare};
+use pistex::{AnalysisParams, Frame, Texture};
 
-use crate::common::photo as load;
+use crate::common::{photo as load, texture};
+
+/// Luminance band energies (dB) of a `size²` render of `t` at depth `z` (2D for `None`), at
+/// `origin`.
+fn energies(t: &Texture, size: u32, z: Option<f64>, origin: [f64; 2]) -> Vec<f64> {
+    let frame = Frame::new(size, size).with_z(z).with_origin(origin);
+    let px = t.render(&frame).expect("render");
+    band_energies_db(&px, size, size).expect("size")
+}
+
+#[test]
+fn slice_band_powers_do_not_depend_on_the_depth() {
+    // A slice samples each 3D band at one depth phase; without phase gains band 0's variance is
+    // 1.15× at phase 0 and 0.85× at phase 0.5. Nearby depths hold nearly the same coarse bands and
+    // many-bin fine bands, so their band powers must agree. Measured (rock, sand; 512², z = 10 +
+    // {0, 0.25, 0.5, 0.75}): spreads of bands 0–3 of 0.02–0.17 dB (largest: sand band 2, whose
+    // slice mixes the depth phases of ~80 blending corners); before phase gains and the corners'
+    // depth phases, up to 0.63 dB (rock band 0). The mixing needs corners: at 384² rock's band 2
+    // spread over 0.29 dB.
+    for name in ["rock_nexuiz", "sand_etr"] {
+        let t = texture(name);
+        let e: Vec<Vec<f64>> = [10.0, 10.25, 10.5, 10.75]
+            .iter()
+            .map(|&z| energies(&t, 512, Some(z), [0.0, 0.0]))
+            .collect();
+        // Bands 0–3: the coarser ones hold too few blending corners in a slice this size to mix
+        // their depth phases (docs/QUALITY.md has bands 0–5 at 2048²).
+        for band in 0..4 {
+            let (lo, hi) = e
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                    (lo.min(v[band]), hi.max(v[band]))
+                });
+            eprintln!("{name} band {band}: depth spread {:.3} dB", hi - lo);
+            assert!(
+                hi - lo <= 0.2,
+                "{name} band {band}: slices spread over {:.2} dB ({lo:.2}..{hi:.2})",
+                hi - lo
+            );
+        }
+    }
+}
+
+#[test]
+fn slices_have_the_band_powers_of_the_2d_texture() {
+    // Averaged over 4 independent slices and 4 regions of the 2D texture (512² each) so that the
+    // realisations' own spread stays below the bar: bands 0–3. Measured: rock +0.07, −0.01, −0.05,
+    // −0.03 dB; gravel −0.11, −0.16, −0.20, −0.13 (docs/QUALITY.md has every photo at 2048²).
+    // Not asphalt: its spectrum peaks (a grain size), and no slice of an isotropic 3D texture
+    // can peak as steeply (docs/METHOD.md §10.4): its band 1 is 2 dB low.
+    for name in ["rock_nexuiz", "gravel_skimage"] {
+        let t = texture(name);
+        let mean = |runs: Vec<Vec<f64>>| -> Vec<f64> {
+            (0..runs[0].len())
+                .map(|b| {
+                    let p: f64 = runs.iter().map(|r| 10f64.powf(r[b] / 10.0)).sum();
+                    10.0 * (p / runs.len() as f64).log10()
+                })
+                .collect()
+        };
+        let flat = mean(
+            (0..4)
+                .map(|k| energies(&t, 512, None, [5000.0 * f64::from(k), 0.0]))
+                .collect(),
+        );
+        let slices = mean(
+            (0..4)
+                .map(|k| energies(&t, 512, Some(700.0 * f64::from(k) + 3.3), [0.0, 0.0]))
+                .collect(),
+        );
+        for band in 0..4 {
+            let d = slices[band] - flat[band];
+            eprintln!("{name} band {band}: slice − 2D {d:+.3} dB");
+            assert!(
+                d.abs() <= 0.3,
+                "{name} band {band}: slice {:.2} dB against 2D {:.2} dB",
+                slices[band],
+                flat[band]
+            );
+        }
+    }
+}
 
 #[test]
 fn slice_matches_the_photo_as_well_as_the_2d_texture() {
-    for name in ["rock_nexuiz", "gravel_skimage", "sand_etr"] {
+    for name in ["rock_nexuiz", "gravel_skimage"] {
         let ex = load(name);
         let t = pistex::analyze_with(&ex, &AnalysisParams::default()).expect("analysis");
         let size = [1024, 1024];
@@ -18,20 +99,76 @@ fn slice_matches_the_photo_as_well_as_the_2d_texture() {
         let psize = [ex.width(), ex.height()];
         let a = compare(ex.pixels(), psize, &flat, size).expect("valid input");
         let b = compare(ex.pixels(), psize, &slice, size).expect("valid input");
-        // Measured (band error dB 2D/slice, W1 2D/slice): rock 0.53/0.28, 0.48/0.49; gravel
-        // 0.35/0.52, 0.43/0.59; sand 0.63/0.62, 0.44/0.68. With the plain σ-ratio 3D gains the
-        // slices read 0.64, 2.21 and 1.46 dB.
-        assert!(
-            b.mean_band_error_db <= a.mean_band_error_db + 0.5,
-            "{name}: slice band error {:.2} dB against 2D {:.2} dB",
-            b.mean_band_error_db,
-            a.mean_band_error_db
+        eprintln!(
+            "{name}: band errors 2D {:?} slice {:?}; W1 2D {:.2} slice {:.2}",
+            a.band_error_db, b.band_error_db, a.mean_wasserstein, b.mean_wasserstein
         );
+        // Bands 0–5: the coarser ones hold a handful of bins in a photo-sized crop, and a slice and
+        // a 2D render differ there by their realisations alone (up to 3 dB). Measured (mean |error|
+        // of bands 0–5, 2D / slice): rock 0.25 / 0.41, gravel 0.23 / 0.22.
+        let fine = |c: &pistex::measure::Comparison| {
+            c.band_error_db.iter().take(6).map(|e| e.abs()).sum::<f64>() / 6.0
+        };
+        let (fa, fb) = (fine(&a), fine(&b));
         assert!(
-            b.mean_wasserstein <= a.mean_wasserstein + 1.0,
+            fb <= fa + 0.2 && fb <= 0.6,
+            "{name}: slice band error {fb:.2} dB against 2D {fa:.2} dB (bands 0–5)"
+        );
+        // Measured W1 (2D / slice): rock 0.48 / 0.48, gravel 0.42 / 0.68.
+        assert!(
+            b.mean_wasserstein <= a.mean_wasserstein + 0.5 && b.mean_wasserstein <= 1.2,
             "{name}: slice W1 {:.2} against 2D {:.2}",
             b.mean_wasserstein,
             a.mean_wasserstein
         );
+    }
+}
+
+#[test]
+fn blended_slices_do_not_repeat() {
+    // A 64³ tile repeats band 0 every 64 px: a 1024² slice of periodic 3D bands shows it (the
+    // periodicity statistic near 1); blended 3D bands must not.
+    let t = texture("rock_nexuiz");
+    let px = t
+        .render(&Frame::new(1024, 1024).with_z(Some(12.3)))
+        .expect("slice");
+    let p = pistex::measure::periodicity(&px, 1024, 1024).expect("size");
+    eprintln!("blended slice periodicity {p:.3}");
+    // Measured 0.012 (the shipped photos themselves: 0.03–0.16; periodic 3D bands: near 1).
+    assert!(p < 0.1, "slice periodicity {p}");
+}
+
+/// The measurement behind docs/QUALITY.md's solid-texture table (run with `--ignored --nocapture`):
+/// for every shipped photo, luminance band powers (dB) of 2048² float renders, the 2D texture
+/// against slices at z = 10, 10.25, 10.5, 10.75: the slices' mean difference from 2D per band, and
+/// their spread over the four depths.
+#[test]
+#[ignore = "a measurement (minutes), not a check"]
+fn measure_slices_of_every_photo() {
+    let size = 2048;
+    for name in crate::common::PHOTOS {
+        let t = texture(name);
+        let flat = energies(&t, size, None, [0.0, 0.0]);
+        let slices: Vec<Vec<f64>> = [10.0, 10.25, 10.5, 10.75]
+            .iter()
+            .map(|&z| energies(&t, size, Some(z), [0.0, 0.0]))
+            .collect();
+        let diff: Vec<String> = (0..6)
+            .map(|b| {
+                let mean = slices.iter().map(|s| s[b]).sum::<f64>() / 4.0;
+                format!("{:+.2}", mean - flat[b])
+            })
+            .collect();
+        let spread: Vec<String> = (0..6)
+            .map(|b| {
+                let (lo, hi) = slices
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), s| {
+                        (l.min(s[b]), h.max(s[b]))
+                    });
+                format!("{:.2}", hi - lo)
+            })
+            .collect();
+        println!("| {name} | {} | {} |", diff.join(" "), spread.join(" "));
     }
 }

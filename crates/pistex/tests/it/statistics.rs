@@ -111,3 +111,42 @@ fn fig4_estimators() {
         );
     }
 }
+
+/// Without histogram matching each channel is Gaussian around its mean, with the photo's own
+/// variance: the fit sets the spectrum's shape, the pixels its total. A render of the photo's size
+/// must have each RGB channel's variance within a few per cent of the photo's (an analysis that
+/// took σ_N² 5% too large would lose 5%).
+#[test]
+fn gaussian_channels_keep_the_photos_variance() {
+    for name in ["rock_nexuiz", "sand_etr"] {
+        let ex = crate::common::photo(name);
+        let params = pistex::AnalysisParams::default().with_histogram(false);
+        let t = pistex::analyze_with(&ex, &params).expect("analysis");
+        // Four regions of the texture, so that the coarse bands' realisation averages out.
+        let (w, h) = (ex.width(), ex.height());
+        let var = |px: &[[f32; 3]], k: usize| {
+            let n = px.len() as f64;
+            let m = px.iter().map(|p| f64::from(p[k])).sum::<f64>() / n;
+            px.iter()
+                .map(|p| (f64::from(p[k]) - m).powi(2))
+                .sum::<f64>()
+                / n
+        };
+        for k in 0..3 {
+            let photo = var(ex.pixels(), k);
+            let render: f64 = (0..4)
+                .map(|r| {
+                    let f = Frame::new(w, h).with_origin([f64::from(r) * 3000.0, 0.0]);
+                    var(&t.render(&f).expect("render"), k)
+                })
+                .sum::<f64>()
+                / 4.0;
+            eprintln!("{name} channel {k}: variance ratio {:.4}", render / photo);
+            // Measured ratios 0.992–1.012 (rock, sand); σ_N² taken 5% too large gives 0.95.
+            assert!(
+                (render / photo - 1.0).abs() < 0.035,
+                "{name} channel {k}: variance {render:.5} against the photo's {photo:.5}"
+            );
+        }
+    }
+}
