@@ -195,6 +195,10 @@ struct AnalysisFlags {
     /// [default: blend].
     #[arg(long, value_name = "MODE")]
     tiling: Option<TilingArg>,
+    /// Noise bands: `isotropic` (round bands, no axis-aligned streaks) or `cook-derose` (the
+    /// paper's wavelet noise) [default: isotropic].
+    #[arg(long, value_name = "KIND")]
+    noise: Option<NoiseArg>,
     /// Band weight estimator: `leakage` (NNLS against our noise's band leakage) or `paper` (eq. 12)
     /// [default: leakage].
     #[arg(long, value_name = "E")]
@@ -207,8 +211,8 @@ struct AnalysisFlags {
     /// non-periodic photo's border jump out of the spectrum.
     #[arg(long)]
     no_window: bool,
-    /// The paper exactly as written: periodic tiles, eq. 12, no window, no histogram correction
-    /// (other flags still override).
+    /// The paper exactly as written: periodic Cook–DeRose tiles, eq. 12, no window, no histogram
+    /// correction (other flags still override).
     #[arg(long)]
     paper: bool,
     /// Analysis parameters from a TOML file (fields of `AnalysisParams`); flags override it.
@@ -227,6 +231,21 @@ impl From<EstimatorArg> for pistex::Estimator {
         match e {
             EstimatorArg::Leakage => Self::Leakage,
             EstimatorArg::Paper => Self::Paper,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum NoiseArg {
+    Isotropic,
+    CookDerose,
+}
+
+impl From<NoiseArg> for pistex::noise::NoiseKind {
+    fn from(n: NoiseArg) -> Self {
+        match n {
+            NoiseArg::Isotropic => Self::Isotropic,
+            NoiseArg::CookDerose => Self::CookDeRose,
         }
     }
 }
@@ -340,6 +359,9 @@ struct ValidateArgs {
     /// Tiling of the noise: blend or periodic.
     #[arg(long, default_value = "periodic", value_name = "MODE")]
     tiling: TilingArg,
+    /// Noise bands: isotropic or cook-derose (the paper's).
+    #[arg(long, default_value = "cook-derose", value_name = "KIND")]
+    noise: NoiseArg,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
@@ -380,6 +402,7 @@ impl Cli {
                 size: v.size,
                 seeds: v.seeds,
                 tiling: v.tiling.into(),
+                noise: v.noise.into(),
                 json: v.json,
             }),
             Command::Info(i) => cmd::Command::Info(cmd::info::Config { texture: i.texture }),
@@ -507,6 +530,9 @@ impl AnalysisFlags {
         }
         if let Some(t) = self.tiling {
             p.tiling = t.into();
+        }
+        if let Some(n) = self.noise {
+            p.noise = n.into();
         }
         if let Some(e) = self.estimator {
             p.estimator = e.into();

@@ -29,7 +29,7 @@ fn invalid(name: &'static str, value: f64, range: &'static str) -> Error {
 
 /// σ_N² of the model's 2D tile.
 fn tile_variance(model: &Model) -> Result<f64> {
-    Ok(Tile::shared(model.seed, model.tile_size, Dims::Two)?.variance())
+    Ok(Tile::shared(model.seed, model.tile_size, Dims::Two, model.noise)?.variance())
 }
 
 /// Fixes each quantile channel's σ at its current value, so that later weight changes scale the
@@ -215,6 +215,18 @@ pub fn morph(a: &Model, b: &Model, t: f32) -> Result<Model> {
             b.channels.len() as f64,
             "the same channel count in both models (grey with grey, colour with colour)",
         ));
+    }
+    if a.noise != b.noise {
+        // The bands of the two kinds are different functions: no interpolation between them keeps
+        // the band powers (docs/METHOD.md §13.2).
+        return Err(Error::InvalidModel {
+            field: "noise".into(),
+            problem: format!(
+                "= {:?} in the second model, {:?} in the first: morphing needs the same noise",
+                b.noise.name(),
+                a.noise.name()
+            ),
+        });
     }
     if t == 0.0 {
         return Ok(a.clone());

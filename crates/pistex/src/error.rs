@@ -72,7 +72,7 @@ pub enum Error {
     #[error("model file is not valid")]
     Model(#[from] serde_json::Error),
     /// The model declares a format this version cannot read.
-    #[error("model format {found} is not supported (this pistex reads format {supported})")]
+    #[error("model format {found} is not supported (this pistex reads formats 1 to {supported})")]
     UnsupportedFormat {
         /// The `format` field found.
         found: u32,

@@ -79,12 +79,12 @@ pub use analysis::{MIN_EXAMPLE_SIZE, analyze, analyze_with, analyze_with_progres
 pub use error::{Error, Result};
 pub use example::{Example, MAX_PHOTO_ALLOC, MAX_PHOTO_SIDE};
 pub use histogram::{Z_MAX, quantile_levels};
-pub use model::{Channel, FORMAT, Model, SolidOptions, Transfer};
+pub use model::{Channel, FORMAT, MIN_FORMAT, Model, SolidOptions, Transfer};
 pub use params::{AnalysisParams, Estimator, Window};
 pub use progress::{Progress, Stage};
 pub use texture::{
-    FilteredLevels, Frame, MODEL_WORDS, SHADER_MAX_BANDS, SHADER_MAX_INTERVALS, ShaderChannel,
-    ShaderModel, Texture, band_fade,
+    FilteredLevels, Frame, MAX_EVAL_COORDINATE, MODEL_WORDS, SHADER_MAX_BANDS,
+    SHADER_MAX_INTERVALS, ShaderChannel, ShaderModel, Texture, band_fade,
 };
 
 /// The `image` crate, whose types [`Example::from_image`] and [`Error::Image`] use.

@@ -1,10 +1,12 @@
 //! The model file: the few numbers that make a procedural texture (docs/FORMAT.md).
 
 use crate::error::{Error, Result};
-use crate::noise::{Dims, Tiling};
+use crate::noise::{Dims, NoiseKind, Tiling};
 
-/// The model format this version reads and writes.
-pub const FORMAT: u32 = 1;
+/// The model format this version writes. It reads this one and every earlier one ([`MIN_FORMAT`]).
+pub const FORMAT: u32 = 2;
+/// The oldest model format this version reads: format 1 (no `noise` field, Cook–DeRose tiles).
+pub const MIN_FORMAT: u32 = 1;
 
 /// A procedural texture as stored in a `.pistex.json` file; see docs/FORMAT.md for the meaning of
 /// every field and how to evaluate it in another language.
@@ -21,6 +23,9 @@ pub struct Model {
     pub tile_size_3d: u32,
     /// How each band's tile covers the plane.
     pub tiling: Tiling,
+    /// How the noise tiles are made (format 2). Absent (format 1): Cook–DeRose wavelet noise.
+    #[serde(default)]
+    pub noise: NoiseKind,
     /// Width and height of the analysed example in pixels (informative; evaluation does not use it).
     pub example_size: [u32; 2],
     /// One entry per decorrelated colour channel: 1 (grey) or 3.
@@ -247,6 +252,7 @@ impl Model {
             tile_size,
             tile_size_3d: 8,
             tiling,
+            noise: NoiseKind::CookDeRose,
             example_size: [0, 0],
             channels: vec![Channel {
                 axis: [1.0, 1.0, 1.0],
@@ -268,7 +274,7 @@ impl Model {
     pub fn from_json(text: &str) -> Result<Self> {
         let value: serde_json::Value = serde_json::from_str(text)?;
         match value.get("format").and_then(serde_json::Value::as_u64) {
-            Some(f) if f == u64::from(FORMAT) => {}
+            Some(f) if (u64::from(MIN_FORMAT)..=u64::from(FORMAT)).contains(&f) => {}
             Some(f) => {
                 return Err(Error::UnsupportedFormat {
                     found: u32::try_from(f).unwrap_or(u32::MAX),
@@ -295,11 +301,20 @@ impl Model {
     /// # Errors
     /// [`Error::InvalidModel`] naming the first bad field.
     pub fn validate(&self) -> Result<()> {
-        if self.format != FORMAT {
+        if !(MIN_FORMAT..=FORMAT).contains(&self.format) {
             return Err(Error::UnsupportedFormat {
                 found: self.format,
                 supported: FORMAT,
             });
+        }
+        if self.format < 2 && self.noise != NoiseKind::CookDeRose {
+            return Err(bad(
+                "noise",
+                format!(
+                    "= {:?} needs format 2 (format 1 files have Cook–DeRose noise)",
+                    self.noise.name()
+                ),
+            ));
         }
         for (name, size, dims) in [
             ("tile_size", self.tile_size, Dims::Two),

@@ -2,7 +2,7 @@
 
 use crate::error::{Error, Result};
 use crate::model::Model;
-use crate::noise::{Dims, Tiling};
+use crate::noise::{Dims, NoiseKind, Tiling};
 
 /// Spectral window applied before the FFT of the photo (docs/METHOD.md §4.3).
 #[derive(
@@ -57,6 +57,8 @@ pub struct AnalysisParams {
     pub tile_size: u32,
     /// How each band's tile covers the plane; default [`Tiling::Blend`] (no repetition).
     pub tiling: Tiling,
+    /// How the noise tiles are made (default: isotropic bands; the paper: Cook–DeRose).
+    pub noise: NoiseKind,
     /// How band weights are computed; default [`Estimator::Leakage`].
     pub estimator: Estimator,
     /// Spectral window for the example's band powers; default [`Window::Hann`]. It keeps a
@@ -131,11 +133,20 @@ impl AnalysisParams {
         self
     }
 
-    /// The paper exactly as written: periodic 128² tile, eq. 12, no window, no histogram correction.
+    /// Sets [`Self::noise`].
+    #[must_use]
+    pub fn with_noise(mut self, noise: NoiseKind) -> Self {
+        self.noise = noise;
+        self
+    }
+
+    /// The paper exactly as written: periodic 128² Cook–DeRose tile, eq. 12, no window, no
+    /// histogram correction.
     #[must_use]
     pub fn paper() -> Self {
         Self {
             tiling: Tiling::Periodic,
+            noise: NoiseKind::CookDeRose,
             estimator: Estimator::Paper,
             window: Window::None,
             histogram_iterations: 0,
@@ -201,6 +212,7 @@ impl Default for AnalysisParams {
             tile_size: Self::DEFAULT_TILE_SIZE,
             tile_size_3d: Self::DEFAULT_TILE_SIZE_3D,
             tiling: Tiling::Blend,
+            noise: NoiseKind::Isotropic,
             estimator: Estimator::Leakage,
             window: Window::Hann,
             histogram_iterations: Self::DEFAULT_HISTOGRAM_ITERATIONS,

@@ -70,5 +70,16 @@ pub(crate) fn run(c: &Config) -> Result<()> {
         "periodicity photo / candidate          {:.3} / {:.3}",
         r.periodicity_photo, r.periodicity_candidate
     )?;
+    let rings = |v: &[f64; 4]| v.map(|e| format!("{e:+.2}")).join(" ");
+    writeln!(
+        out,
+        "axis/diagonal (dB, 4 rings) photo      {}",
+        rings(&r.anisotropy_photo_db)
+    )?;
+    writeln!(
+        out,
+        "axis/diagonal (dB, 4 rings) candidate  {}",
+        rings(&r.anisotropy_candidate_db)
+    )?;
     Ok(())
 }

@@ -32,8 +32,8 @@ pub(crate) fn run(c: &Config) -> Result<()> {
     )?;
     writeln!(
         out,
-        "noise      seed {}, 2D tile {}² ({:?}), 3D tile {}³, σ_N² = {sigma2:.4}",
-        m.seed, m.tile_size, m.tiling, m.tile_size_3d
+        "noise      {} (format {}), seed {}, 2D tile {}² ({:?}), 3D tile {}³, σ_N² = {sigma2:.4}",
+        m.noise, m.format, m.seed, m.tile_size, m.tiling, m.tile_size_3d
     )?;
     writeln!(
         out,

@@ -10,11 +10,12 @@ pub(crate) struct Config {
     pub(crate) size: u32,
     pub(crate) seeds: u32,
     pub(crate) tiling: pistex::noise::Tiling,
+    pub(crate) noise: pistex::noise::NoiseKind,
     pub(crate) json: bool,
 }
 
 pub(crate) fn run(c: &Config) -> Result<()> {
-    let report = fig4(c.size, c.seeds, c.tiling)?;
+    let report = fig4(c.size, c.seeds, c.tiling, c.noise)?;
     let mut out = std::io::stdout().lock();
     if c.json {
         writeln!(out, "{}", serde_json::to_string(&report)?)?;
@@ -22,8 +23,8 @@ pub(crate) fn run(c: &Config) -> Result<()> {
     }
     writeln!(
         out,
-        "fig. 4: {} seeds, {}x{} noise ({:?} tiling), random weights in [0.2, 1]",
-        report.seeds, report.size, report.size, report.tiling
+        "fig. 4: {} seeds, {}x{} {} noise ({:?} tiling), random weights in [0.2, 1]",
+        report.seeds, report.size, report.size, report.noise, report.tiling
     )?;
     writeln!(
         out,

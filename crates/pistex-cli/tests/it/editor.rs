@@ -575,12 +575,17 @@ fn server_survives_slow_malformed_and_many_clients() {
 
     // 200 requests at once while they hang on: every one answered correctly.
     let tile_url = format!("{}/api/tile?seed=5&size=16", server.url);
-    let want: Vec<u8> = pistex::noise::Tile::shared(5, 16, pistex::noise::Dims::Two)
-        .expect("tile")
-        .data()
-        .iter()
-        .flat_map(|v| v.to_le_bytes())
-        .collect();
+    let want: Vec<u8> = pistex::noise::Tile::shared(
+        5,
+        16,
+        pistex::noise::Dims::Two,
+        pistex::noise::NoiseKind::CookDeRose,
+    )
+    .expect("tile")
+    .data()
+    .iter()
+    .flat_map(|v| v.to_le_bytes())
+    .collect();
     let start = Instant::now();
     let ok = std::thread::scope(|s| {
         let handles: Vec<_> = (0..200)

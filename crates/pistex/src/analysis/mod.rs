@@ -11,8 +11,8 @@ use crate::error::{Error, Result};
 use crate::example::Example;
 use crate::histogram::{Ranked, TransferCurve};
 use crate::measure::{
-    Leakage, band_powers, band_weights, leakage_matrix, leakage_weights, luminance, natural_bands,
-    wraps_around,
+    Leakage, PlaneNoise, band_powers, band_weights, leakage_matrix, leakage_weights, luminance,
+    natural_bands, wraps_around,
 };
 use crate::model::{Channel, FORMAT, Model, SolidOptions, Transfer};
 use crate::noise::{Dims, Tile};
@@ -61,7 +61,7 @@ fn fit_model(
 ) -> Result<(Model, Arc<Tile>)> {
     params.validate()?;
     let bands = band_count(example, params)?;
-    let tile = Tile::shared(params.seed, params.tile_size, Dims::Two)?;
+    let tile = Tile::shared(params.seed, params.tile_size, Dims::Two, params.noise)?;
     let basis = ColorBasis::fit(example.pixels());
     let values = decorrelated_channels(example, &basis);
     let fit = Fit::new(example, params, bands, tile.variance())?;
@@ -83,6 +83,7 @@ fn fit_model(
         tile_size: params.tile_size,
         tile_size_3d: params.tile_size_3d,
         tiling: params.tiling,
+        noise: params.noise,
         example_size: [example.width(), example.height()],
         channels,
         rgb_range: Some(rgb_range(example)),
@@ -182,8 +183,11 @@ impl<'a> Fit<'a> {
                 w,
                 h,
                 bands,
-                params.tile_size,
-                params.tiling,
+                PlaneNoise {
+                    tile_size: params.tile_size,
+                    tiling: params.tiling,
+                    kind: params.noise,
+                },
                 window,
             )?),
         };
@@ -263,12 +267,15 @@ impl<'a> Fit<'a> {
         let resolvable = (natural_bands(rw, rh) as usize).min(self.bands);
         let curve = TransferCurve::new(quantiles);
         for _ in 0..self.params.histogram_iterations {
-            let model = Model::noise(
-                self.params.seed ^ (0xC0_55EC7 + channel as u64),
-                self.params.tile_size,
-                self.params.tiling,
-                weights.clone(),
-            );
+            let model = Model {
+                noise: self.params.noise,
+                ..Model::noise(
+                    self.params.seed ^ (0xC0_55EC7 + channel as u64),
+                    self.params.tile_size,
+                    self.params.tiling,
+                    weights.clone(),
+                )
+            };
             let image = Texture::from_model(model)?.render(&Frame::new(rw, rh))?;
             let sigma_m =
                 (self.sigma2 * weights.iter().map(|&w| f64::from(w).powi(2)).sum::<f64>()).sqrt();

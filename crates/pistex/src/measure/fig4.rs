@@ -1,11 +1,11 @@
 //! The paper's fig. 4 experiment: noise made with known random weights, analysed again.
 
 use super::fit::{band_weights, leakage_weights};
-use super::leakage::leakage_matrix;
+use super::leakage::{PlaneNoise, leakage_matrix};
 use super::render::noise_image;
 use super::spectrum::{band_powers, natural_bands};
 use crate::error::{Error, Result};
-use crate::noise::{Dims, STREAM_VALIDATE, SplitMix64, Tile, Tiling};
+use crate::noise::{Dims, NoiseKind, STREAM_VALIDATE, SplitMix64, Tile, Tiling};
 use crate::params::{AnalysisParams, Window};
 
 /// Smallest image edge of [`fig4`].
@@ -41,19 +41,21 @@ pub struct Fig4Report {
     pub seeds: u32,
     /// Tiling of the noise images.
     pub tiling: Tiling,
+    /// How the noise tiles are made.
+    pub noise: NoiseKind,
     /// Per band.
     pub bands: Vec<Fig4Band>,
 }
 
 /// Runs the fig. 4 experiment: for seeds `0..seeds`, draw band weights uniformly in `[0.2, 1]`
 /// (stream 4 of the seed, docs/FORMAT.md §1), render a `size × size` grey noise image at scale 1
-/// with the default tile and the given tiling, estimate the weights again by eq. 12 and by the
+/// with the default tile of `noise` and the given tiling, estimate the weights again by eq. 12 and by the
 /// leakage-corrected NNLS (leakage measured on noise of another seed), and compare.
 ///
 /// # Errors
 /// [`Error::InvalidParam`] if `size` is outside [`FIG4_MIN_SIZE`]`..=`[`FIG4_MAX_SIZE`] or `seeds`
 /// is outside `1..=`[`FIG4_MAX_SEEDS`].
-pub fn fig4(size: u32, seeds: u32, tiling: Tiling) -> Result<Fig4Report> {
+pub fn fig4(size: u32, seeds: u32, tiling: Tiling, noise: NoiseKind) -> Result<Fig4Report> {
     if !(FIG4_MIN_SIZE..=FIG4_MAX_SIZE).contains(&size) {
         return Err(Error::InvalidParam {
             name: "size",
@@ -70,14 +72,19 @@ pub fn fig4(size: u32, seeds: u32, tiling: Tiling) -> Result<Fig4Report> {
     }
     let bands = natural_bands(size, size) as usize;
     let tile_size = AnalysisParams::DEFAULT_TILE_SIZE;
-    let leakage = leakage_matrix(size, size, bands, tile_size, tiling, Window::None)?;
+    let plane = PlaneNoise {
+        tile_size,
+        tiling,
+        kind: noise,
+    };
+    let leakage = leakage_matrix(size, size, bands, plane, Window::None)?;
     let mut sums = vec![[0.0; 5]; bands];
     for seed in 0..u64::from(seeds) {
         let mut rng = SplitMix64::new(seed, STREAM_VALIDATE);
         let weights: Vec<f32> = (0..bands)
             .map(|_| (0.2 + 0.8 * rng.next_f64()) as f32)
             .collect();
-        let tile = Tile::shared(seed, tile_size, Dims::Two)?;
+        let tile = Tile::shared(seed, tile_size, Dims::Two, noise)?;
         let values = noise_image(seed, &tile, tiling, &weights, size, size);
         let powers = band_powers(&values, size as usize, size as usize, bands, Window::None)?;
         let paper = band_weights(&powers, tile.variance());
@@ -97,6 +104,7 @@ pub fn fig4(size: u32, seeds: u32, tiling: Tiling) -> Result<Fig4Report> {
         size,
         seeds,
         tiling,
+        noise,
         bands: sums
             .into_iter()
             .enumerate()

@@ -16,7 +16,7 @@ use super::render::{noise_image, slice_image};
 use super::spectrum::{band_powers, natural_bands};
 use crate::cache::Cache;
 use crate::error::{Error, Result};
-use crate::noise::{Dims, Tile, Tiling};
+use crate::noise::{Dims, NoiseKind, Tile, Tiling};
 use crate::params::Window;
 
 /// Bands up to this one are measured directly; coarser ones from sub-images of this band's render
@@ -68,10 +68,21 @@ pub const LEAKAGE_CACHE_SIZE: usize = 64;
 /// A leakage matrix: row `j` = measured band, column `i` = noise band.
 pub type Leakage = Arc<Vec<Vec<f64>>>;
 
+/// The planar (2D) noise whose bands [`leakage_matrix`] measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct PlaneNoise {
+    /// Edge of the 2D tile.
+    pub tile_size: u32,
+    /// Tiling of the bands.
+    pub tiling: Tiling,
+    /// How the tile is made.
+    pub kind: NoiseKind,
+}
+
 /// What is measured: 2D bands of a tile and tiling, or slices of 3D bands.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 enum Noise {
-    Plane { tile_size: u32, tiling: Tiling },
+    Plane(PlaneNoise),
     Slice(SliceNoise),
 }
 
@@ -85,8 +96,7 @@ struct Key {
 }
 
 /// The leakage matrix for `bands` bands of a `width × height` render (row `j` = measured band,
-/// column `i` = noise band) with a `tile_size`² tile and `tiling`, normalised by σ_N². Cached per
-/// process.
+/// column `i` = noise band) of `noise`, normalised by σ_N². Cached per process.
 ///
 /// # Errors
 /// [`Error::InvalidParam`] for a zero size or one beyond [`MAX_LEAKAGE_PIXELS`], no bands, more bands than [`Model::MAX_BANDS`], or a
@@ -97,34 +107,24 @@ pub fn leakage_matrix(
     width: u32,
     height: u32,
     bands: usize,
-    tile_size: u32,
-    tiling: Tiling,
+    noise: PlaneNoise,
     window: Window,
 ) -> Result<Leakage> {
-    leakage_matrix_at(
-        [width, height],
-        bands,
-        tile_size,
-        tiling,
-        window,
-        Precision::Standard,
-    )
+    leakage_matrix_at([width, height], bands, noise, window, Precision::Standard)
 }
 
 /// [`leakage_matrix`] at a given precision.
 pub(crate) fn leakage_matrix_at(
     size: [u32; 2],
     bands: usize,
-    tile_size: u32,
-    tiling: Tiling,
+    noise: PlaneNoise,
     window: Window,
     precision: Precision,
 ) -> Result<Leakage> {
-    let noise = Noise::Plane { tile_size, tiling };
     measure(Key {
         size,
         bands,
-        noise,
+        noise: Noise::Plane(noise),
         window,
         precision,
     })
@@ -139,6 +139,8 @@ pub struct SliceNoise {
     pub phase_gain: bool,
     /// Tiling of the 3D bands.
     pub tiling: Tiling,
+    /// How the 3D tile is made.
+    pub kind: NoiseKind,
 }
 
 /// The leakage matrix of planar slices of the solid (3D) noise `noise`: row `j` the 2D octave
@@ -198,7 +200,7 @@ fn check(key: &Key) -> Result<()> {
         return invalid("bands", key.bands as f64, "1..=16");
     }
     let (size, dims) = match key.noise {
-        Noise::Plane { tile_size, .. } => (tile_size, Dims::Two),
+        Noise::Plane(p) => (p.tile_size, Dims::Two),
         Noise::Slice(s) => (s.tile_size_3d, Dims::Three),
     };
     if !dims.is_valid_tile_size(size) {
@@ -276,15 +278,15 @@ fn self_similar_column(key: &Key, values: &[f64], sigma2: f64, k: usize) -> Resu
 fn render_band(key: &Key, i: usize) -> Result<(Vec<Vec<f64>>, f64)> {
     let [w, h] = key.size;
     Ok(match key.noise {
-        Noise::Plane { tile_size, tiling } => {
-            let tile = Tile::shared(LEAKAGE_SEED, tile_size, Dims::Two)?;
+        Noise::Plane(p) => {
+            let tile = Tile::shared(LEAKAGE_SEED, p.tile_size, Dims::Two, p.kind)?;
             let mut weights = vec![0.0f32; i + 1];
             weights[i] = 1.0;
-            let values = noise_image(LEAKAGE_SEED, &tile, tiling, &weights, w, h);
+            let values = noise_image(LEAKAGE_SEED, &tile, p.tiling, &weights, w, h);
             (vec![values], tile.variance())
         }
         Noise::Slice(s) => {
-            let tile = Tile::shared(LEAKAGE_SEED, s.tile_size_3d, Dims::Three)?;
+            let tile = Tile::shared(LEAKAGE_SEED, s.tile_size_3d, Dims::Three, s.kind)?;
             let images = key
                 .precision
                 .depths()

@@ -17,12 +17,14 @@ mod spectrum;
 pub use fig4::{FIG4_MAX_SEEDS, FIG4_MAX_SIZE, FIG4_MIN_SIZE, Fig4Band, Fig4Report, fig4};
 pub use fit::{COARSE_RIDGE, MIN_OWN_SHARE, band_weights, leakage_weights, nnls};
 pub use leakage::{
-    LEAKAGE_CACHE_SIZE, LEAKAGE_SEED, Leakage, MAX_LEAKAGE_PIXELS, MIN_SUB_IMAGE, REFERENCE_BAND,
-    SLICE_DEPTHS, SLICE_REFERENCE_BAND, SliceNoise, leakage_matrix, slice_leakage_matrix,
+    LEAKAGE_CACHE_SIZE, LEAKAGE_SEED, Leakage, MAX_LEAKAGE_PIXELS, MIN_SUB_IMAGE, PlaneNoise,
+    REFERENCE_BAND, SLICE_DEPTHS, SLICE_REFERENCE_BAND, SliceNoise, leakage_matrix,
+    slice_leakage_matrix,
 };
 pub use quality::{
-    Comparison, LUMA, PERIODICITY_BLUR_RADIUS, PERIODICITY_MIN_LAG, band_energies_db, channel_255,
-    compare, covariance, covariance_error, luminance, periodicity, wasserstein_1,
+    ANISOTROPY_RINGS, ANISOTROPY_SECTOR_DEGREES, Comparison, LUMA, PERIODICITY_BLUR_RADIUS,
+    PERIODICITY_MIN_LAG, anisotropy_db, band_energies_db, channel_255, compare, covariance,
+    covariance_error, luminance, periodicity, wasserstein_1,
 };
 pub use solid::{SOLID_FIT_BANDS, SOLID_RIDGE, SolidNoise, solid_gains};
 pub use spectrum::{band_of, band_powers, natural_bands, wraps_around};

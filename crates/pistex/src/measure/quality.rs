@@ -2,8 +2,8 @@
 
 use rustfft::num_complex::Complex;
 
-use super::fft::forward;
-use super::spectrum::{band_powers, natural_bands};
+use super::fft::{forward, signed};
+use super::spectrum::{band_powers, hann, natural_bands};
 use crate::error::{Error, Result};
 use crate::params::Window;
 
@@ -92,6 +92,61 @@ pub fn periodicity(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<f64> 
         }
     }
     Ok(best)
+}
+
+/// The radial rings of [`anisotropy_db`], `[low, high)` in cycles per pixel.
+pub const ANISOTROPY_RINGS: [[f64; 2]; 4] = [[0.03, 0.06], [0.06, 0.12], [0.12, 0.25], [0.25, 0.5]];
+/// Half-width in degrees of the sectors around the axes and the diagonals of [`anisotropy_db`].
+pub const ANISOTROPY_SECTOR_DEGREES: f64 = 11.25;
+
+/// Axis/diagonal ratio of the luminance power spectrum per ring of [`ANISOTROPY_RINGS`], in dB
+/// (docs/QUALITY.md): `10·log10(mean power within 11.25° of the axes / mean power within 11.25°
+/// of the diagonals)` over the DFT bins of each ring, after removing the mean and applying a 2D
+/// Hann window. 0 for an isotropic texture; positive where detail lines up with x and y. A ring
+/// with no bins in a sector or no power (tiny images) reads NaN.
+///
+/// # Errors
+/// [`Error::ExampleSize`] if `pixels` does not hold `width · height` pixels (at least one).
+pub fn anisotropy_db(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<[f64; 4]> {
+    check_size(pixels, width, height)?;
+    let (w, h) = (width as usize, height as usize);
+    let lum = luminance(pixels);
+    let mean = lum.iter().sum::<f64>() / lum.len() as f64;
+    let (hx, hy) = (hann(w), hann(h));
+    let spectrum = forward::<f64>(w, h, |y, row| {
+        for (x, v) in row.iter_mut().enumerate() {
+            *v = (lum[y * w + x] - mean) * hx[x] * hy[y];
+        }
+    });
+    // Per ring: [axis power, axis bins, diagonal power, diagonal bins].
+    let mut acc = [[0.0f64; 4]; 4];
+    let sector = ANISOTROPY_SECTOR_DEGREES;
+    for ky in 0..h {
+        let fy = signed(ky, h) / h as f64;
+        for kx in 0..spectrum.half {
+            let fx = kx as f64 / w as f64;
+            let r = fx.hypot(fy);
+            let Some(ring) = ANISOTROPY_RINGS.iter().position(|b| r >= b[0] && r < b[1]) else {
+                continue;
+            };
+            let angle = fy.abs().atan2(fx).to_degrees();
+            let p = spectrum.bins[ky * spectrum.half + kx].norm_sqr();
+            if angle <= sector || angle >= 90.0 - sector {
+                acc[ring][0] += p;
+                acc[ring][1] += 1.0;
+            } else if (angle - 45.0).abs() <= sector {
+                acc[ring][2] += p;
+                acc[ring][3] += 1.0;
+            }
+        }
+    }
+    Ok(acc.map(|[ap, an, dp, dn]| {
+        if an == 0.0 || dn == 0.0 || ap <= 0.0 || dp <= 0.0 {
+            f64::NAN
+        } else {
+            10.0 * ((ap / an) / (dp / dn)).log10()
+        }
+    }))
 }
 
 /// Blurs each row of the `w × h` image with a box of radius `r` (clamped) and returns the result
@@ -254,6 +309,10 @@ pub struct Comparison {
     pub periodicity_photo: f64,
     /// [`periodicity`] of the candidate.
     pub periodicity_candidate: f64,
+    /// [`anisotropy_db`] of the photo, per ring.
+    pub anisotropy_photo_db: [f64; 4],
+    /// [`anisotropy_db`] of the candidate, per ring.
+    pub anisotropy_candidate_db: [f64; 4],
 }
 
 /// Compares a candidate image (any size) with a photo. Band energies are per-pixel powers in
@@ -285,6 +344,8 @@ pub fn compare(
         covariance_error: covariance_error(photo, candidate),
         periodicity_photo: periodicity(photo, photo_size[0], photo_size[1])?,
         periodicity_candidate: periodicity(candidate, candidate_size[0], candidate_size[1])?,
+        anisotropy_photo_db: anisotropy_db(photo, photo_size[0], photo_size[1])?,
+        anisotropy_candidate_db: anisotropy_db(candidate, candidate_size[0], candidate_size[1])?,
     })
 }
 

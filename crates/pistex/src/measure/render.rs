@@ -28,7 +28,7 @@ pub(crate) fn noise_image(
     let data = tile.data();
     rows(width, height, |x, y| {
         let mut z = 0.0f32;
-        let mut s = 1.0f32;
+        let mut s = tile.band_scale(0);
         for (&w, o) in weights.iter().zip(&offsets) {
             if w != 0.0 {
                 let u = [(x - 0.5) * s, (y - 0.5) * s];
@@ -62,7 +62,7 @@ pub(crate) fn slice_image(
     // The 2D tile edge only sizes the 2D offsets, drawn before the 3D ones from the same stream.
     let offsets = band_offsets(seed, 0, band, n, n);
     let (o, key) = (offsets.tile_3d, offsets.key);
-    let s = 0.5f32.powi(band as i32);
+    let s = tile.band_scale(band);
     let uz = (z - 0.5) * s;
     let cz = cell(uz + SAMPLE_PHASE, n);
     let data = tile.data();

@@ -2,9 +2,10 @@
 //! powers (docs/METHOD.md §10, docs/FORMAT.md §7).
 
 use super::fit::{leakage_weights, nnls};
+use super::leakage::PlaneNoise;
 use super::leakage::{Precision, SliceNoise, leakage_matrix_at, slice_leakage_matrix_at};
 use crate::error::Result;
-use crate::noise::Tiling;
+use crate::noise::{NoiseKind, Tiling};
 use crate::params::Window;
 
 /// Bands beyond this count keep the plain 3D gains (their slices hold too few coefficients to
@@ -18,6 +19,8 @@ pub struct SolidNoise {
     pub tile_size: u32,
     /// Tiling of the 2D bands.
     pub tiling: Tiling,
+    /// How the 2D and 3D tiles are made.
+    pub kind: NoiseKind,
     /// Edge of the 3D tile.
     pub tile_size_3d: u32,
     /// σ_N² of the 2D tile.
@@ -70,8 +73,11 @@ pub fn solid_gains(gains: &[f32], noise: &SolidNoise) -> Result<Vec<f32>> {
     let l2 = leakage_matrix_at(
         [size, size],
         b,
-        noise.tile_size,
-        noise.tiling,
+        PlaneNoise {
+            tile_size: noise.tile_size,
+            tiling: noise.tiling,
+            kind: noise.kind,
+        },
         Window::Hann,
         Precision::Standard,
     )?;
@@ -79,6 +85,7 @@ pub fn solid_gains(gains: &[f32], noise: &SolidNoise) -> Result<Vec<f32>> {
         tile_size_3d: noise.tile_size_3d,
         phase_gain: noise.phase_gain,
         tiling: noise.tiling_3d,
+        kind: noise.kind,
     };
     let l3 = slice_leakage_matrix_at(size, b, slices, Window::Hann, precision)?;
     let target: Vec<f64> = (0..b)

@@ -137,7 +137,8 @@ pub fn band_powers(
     Ok(out)
 }
 
-fn hann(n: usize) -> Vec<f64> {
+/// The Hann window `sin²(π(i + ½)/n)`.
+pub(crate) fn hann(n: usize) -> Vec<f64> {
     (0..n)
         .map(|i| {
             let s = (std::f64::consts::PI * (i as f64 + 0.5) / n as f64).sin();

@@ -97,6 +97,7 @@ pub fn band_3d(tile: &Tile, p: [f32; 3]) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::noise::NoiseKind;
 
     const TEST_SEED: u64 = 0x5EED;
 
@@ -118,7 +119,7 @@ mod tests {
 
     #[test]
     fn band_matches_direct_summation() {
-        let tile = Tile::new(TEST_SEED, 32, Dims::Two).expect("tile");
+        let tile = Tile::new(TEST_SEED, 32, Dims::Two, NoiseKind::CookDeRose).expect("tile");
         for i in 0..500 {
             let p = [i as f32 * 0.377 - 40.0, i as f32 * -0.191 + 7.5];
             let a = band_2d(&tile, p);
@@ -129,7 +130,7 @@ mod tests {
 
     #[test]
     fn band_is_periodic_in_the_tile() {
-        let tile = Tile::new(TEST_SEED, 32, Dims::Two).expect("tile");
+        let tile = Tile::new(TEST_SEED, 32, Dims::Two, NoiseKind::CookDeRose).expect("tile");
         for i in 0..100 {
             let p = [i as f32 * 0.61, i as f32 * 0.23];
             let a = band_2d(&tile, p);
@@ -140,7 +141,7 @@ mod tests {
 
     #[test]
     fn band_3d_is_continuous() {
-        let tile = Tile::new(TEST_SEED, 16, Dims::Three).expect("tile");
+        let tile = Tile::new(TEST_SEED, 16, Dims::Three, NoiseKind::CookDeRose).expect("tile");
         let mut prev = band_3d(&tile, [0.0, 0.3, 0.7]);
         for i in 1..2000 {
             let x = i as f32 * 0.001;

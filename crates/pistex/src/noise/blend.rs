@@ -264,13 +264,13 @@ pub(crate) fn blended_band_3d(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::noise::Dims;
+    use crate::noise::{Dims, NoiseKind};
 
     const TEST_SEED: u64 = 0x5EED;
 
     #[test]
     fn blended_band_is_continuous_and_keeps_variance() {
-        let tile = Tile::new(TEST_SEED, 64, Dims::Two).expect("tile");
+        let tile = Tile::new(TEST_SEED, 64, Dims::Two, NoiseKind::CookDeRose).expect("tile");
         let at = |x: f32, y: f32| {
             let c = blend_corners([x, y]);
             band_2d_blended(&tile, &c, [x + 0.2597, y + 0.2597], [0, 0], 77)

@@ -1,11 +1,12 @@
-//! Wavelet noise (Cook & DeRose 2005): tiles, their generator, single-band evaluation, and the
-//! tiling and blending of bands (docs/METHOD.md §1, §2, §9).
+//! Noise: wavelet noise (Cook & DeRose 2005) and isotropic tiles, their generator, single-band
+//! evaluation, and the tiling and blending of bands (docs/METHOD.md §1, §2, §9).
 //!
 //! These are the building blocks of [`crate::Texture`]; they are public so that other tools can
 //! reproduce, inspect or upload the exact tile of a model.
 
 mod band;
 mod blend;
+mod isotropic;
 mod offsets;
 mod rng;
 mod spline;
@@ -20,6 +21,9 @@ pub use blend::{
     blend_corners_3d, corner_offset, corner_offset_3d, hash32,
 };
 pub(crate) use blend::{blended_band_3d, blended_taps, skew_x, skew_y};
+pub use isotropic::{
+    ISOTROPIC_BAND_LOW, ISOTROPIC_SHOULDER, NoiseKind, isotropic_band, spline_response,
+};
 pub use offsets::{BandOffsets, band_offsets};
 pub(crate) use rng::STREAM_VALIDATE;
 pub use rng::SplitMix64;

@@ -1,4 +1,5 @@
-//! Wavelet-noise tiles (Cook & DeRose 2005), in 2D and 3D.
+//! Noise tiles in 2D and 3D: wavelet noise (Cook & DeRose 2005) and isotropic bands
+//! ([`super::isotropic`]).
 //!
 //! docs/METHOD.md §1.2: fill a periodic tile with Gaussian values, subtract the part that the next coarser
 //! scale can represent (analysis filter down, quadratic B-spline refinement up, along each axis in
@@ -7,6 +8,7 @@
 
 use std::sync::Arc;
 
+use super::isotropic::{NoiseKind, filter};
 use super::rng::{STREAM_TILE_2D, STREAM_TILE_3D, SplitMix64};
 use super::spline::cell;
 use crate::cache::Cache;
@@ -79,11 +81,12 @@ impl Dims {
     }
 }
 
-/// A periodic wavelet-noise tile of `size^dims` coefficients.
+/// A periodic noise tile of `size^dims` coefficients.
 #[derive(Clone, PartialEq)]
 pub struct Tile {
     size: u32,
     dims: Dims,
+    kind: NoiseKind,
     data: Vec<f32>,
     variance: f64,
     /// [`Self::phase_coefficients`].
@@ -95,17 +98,18 @@ impl std::fmt::Debug for Tile {
         f.debug_struct("Tile")
             .field("size", &self.size)
             .field("dims", &self.dims)
+            .field("kind", &self.kind)
             .field("variance", &self.variance)
             .finish_non_exhaustive()
     }
 }
 
 impl Tile {
-    /// Builds the tile of edge `size` and `dims` axes for `seed` (docs/FORMAT.md §2).
+    /// Builds the tile of edge `size` and `dims` axes of `kind` for `seed` (docs/FORMAT.md §2).
     ///
     /// # Errors
     /// [`Error::InvalidParam`] if `size` is not [`Dims::is_valid_tile_size`].
-    pub fn new(seed: u64, size: u32, dims: Dims) -> Result<Self> {
+    pub fn new(seed: u64, size: u32, dims: Dims, kind: NoiseKind) -> Result<Self> {
         if !dims.is_valid_tile_size(size) {
             return Err(Error::InvalidParam {
                 name: "tile_size",
@@ -113,7 +117,7 @@ impl Tile {
                 range: dims.tile_sizes(),
             });
         }
-        Ok(Self::generate(seed, size, dims))
+        Ok(Self::generate(seed, size, dims, kind))
     }
 
     /// [`Self::new`] from a process-wide cache: textures with the same seed (an analysis and its
@@ -122,14 +126,14 @@ impl Tile {
     ///
     /// # Errors
     /// As [`Self::new`].
-    pub fn shared(seed: u64, size: u32, dims: Dims) -> Result<Arc<Self>> {
-        static CACHE: Cache<(u64, u32, Dims), Arc<Tile>> = Cache::new(TILE_CACHE_SIZE);
-        CACHE.get_or_try_insert((seed, size, dims), || {
-            Self::new(seed, size, dims).map(Arc::new)
+    pub fn shared(seed: u64, size: u32, dims: Dims, kind: NoiseKind) -> Result<Arc<Self>> {
+        static CACHE: Cache<(u64, u32, Dims, NoiseKind), Arc<Tile>> = Cache::new(TILE_CACHE_SIZE);
+        CACHE.get_or_try_insert((seed, size, dims, kind), || {
+            Self::new(seed, size, dims, kind).map(Arc::new)
         })
     }
 
-    fn generate(seed: u64, size: u32, dims: Dims) -> Self {
+    fn generate(seed: u64, size: u32, dims: Dims, kind: NoiseKind) -> Self {
         let n = size as usize;
         let stream = match dims {
             Dims::Two => STREAM_TILE_2D,
@@ -140,48 +144,14 @@ impl Tile {
         let mut rng = SplitMix64::new(seed, stream);
         // Step 1: Gaussian values in storage order (x fastest, then y, then z).
         let noise: Vec<f64> = (0..len).map(|_| rng.next_gaussian()).collect();
-        // Steps 2–3: coarse = up(down(·)) along x, then y (then z); subtract it.
-        let mut coarse = noise.clone();
-        let mut line = vec![0.0; n];
-        let mut down = vec![0.0; n / 2];
-        for axis in 0..dims_n as usize {
-            let stride = n.pow(axis as u32);
-            for start in line_starts(n, dims_n as usize, axis) {
-                for (k, v) in line.iter_mut().enumerate() {
-                    *v = coarse[start + k * stride];
-                }
-                downsample(&line, &mut down);
-                for (k, v) in line.iter_mut().enumerate() {
-                    *v = upsample_at(&down, k);
-                }
-                for (k, v) in line.iter().enumerate() {
-                    coarse[start + k * stride] = *v;
-                }
-            }
-        }
-        let band: Vec<f64> = noise.iter().zip(&coarse).map(|(a, b)| a - b).collect();
-        // Step 4: add a copy shifted by an odd offset on every axis.
-        let offset = if (n / 2).is_multiple_of(2) {
-            n / 2 + 1
-        } else {
-            n / 2
+        let data = match kind {
+            NoiseKind::CookDeRose => cook_derose(&noise, n, dims_n),
+            NoiseKind::Isotropic => filter(&noise, n, dims_n),
         };
-        let mut data = vec![0.0f32; len];
-        for (i, out) in data.iter_mut().enumerate() {
-            let mut j = 0;
-            let mut rest = i;
-            let mut stride = 1;
-            for _ in 0..dims_n {
-                let c = rest % n;
-                rest /= n;
-                j += ((c + offset) % n) * stride;
-                stride *= n;
-            }
-            *out = (band[i] + band[j]) as f32;
-        }
         let mut tile = Self {
             size,
             dims,
+            kind,
             data,
             variance: 0.0,
             phase: Vec::new(),
@@ -196,6 +166,19 @@ impl Tile {
     #[must_use]
     pub fn size(&self) -> u32 {
         self.size
+    }
+
+    /// How the tile was made.
+    #[must_use]
+    pub fn kind(&self) -> NoiseKind {
+        self.kind
+    }
+
+    /// The scale at which band `i` reads this tile: `density · 2^−i` coefficients per exemplar
+    /// pixel ([`NoiseKind::density`]).
+    #[must_use]
+    pub fn band_scale(&self, i: usize) -> f32 {
+        self.kind.density() * 0.5f32.powi(i.min(64) as i32)
     }
 
     /// Number of axes.
@@ -350,8 +333,53 @@ const RANDOM_POSITION_KERNEL: [f64; 5] = [
     1.0 / 120.0,
 ];
 
+/// Steps 2–4 of a Cook–DeRose tile (docs/FORMAT.md §2) from its Gaussian values `noise`.
+fn cook_derose(noise: &[f64], n: usize, dims_n: u32) -> Vec<f32> {
+    let len = noise.len();
+    // Steps 2–3: coarse = up(down(·)) along x, then y (then z); subtract it.
+    let mut coarse = noise.to_vec();
+    let mut line = vec![0.0; n];
+    let mut down = vec![0.0; n / 2];
+    for axis in 0..dims_n as usize {
+        let stride = n.pow(axis as u32);
+        for start in line_starts(n, dims_n as usize, axis) {
+            for (k, v) in line.iter_mut().enumerate() {
+                *v = coarse[start + k * stride];
+            }
+            downsample(&line, &mut down);
+            for (k, v) in line.iter_mut().enumerate() {
+                *v = upsample_at(&down, k);
+            }
+            for (k, v) in line.iter().enumerate() {
+                coarse[start + k * stride] = *v;
+            }
+        }
+    }
+    let band: Vec<f64> = noise.iter().zip(&coarse).map(|(a, b)| a - b).collect();
+    // Step 4: add a copy shifted by an odd offset on every axis.
+    let offset = if (n / 2).is_multiple_of(2) {
+        n / 2 + 1
+    } else {
+        n / 2
+    };
+    let mut data = vec![0.0f32; len];
+    for (i, out) in data.iter_mut().enumerate() {
+        let mut j = 0;
+        let mut rest = i;
+        let mut stride = 1;
+        for _ in 0..dims_n {
+            let c = rest % n;
+            rest /= n;
+            j += ((c + offset) % n) * stride;
+            stride *= n;
+        }
+        *out = (band[i] + band[j]) as f32;
+    }
+    data
+}
+
 /// Starting indices of every line along `axis` in a `n^dims` array (x fastest).
-fn line_starts(n: usize, dims: usize, axis: usize) -> Vec<usize> {
+pub(super) fn line_starts(n: usize, dims: usize, axis: usize) -> Vec<usize> {
     let len = n.pow(dims as u32);
     let stride = n.pow(axis as u32);
     (0..len)
@@ -402,7 +430,7 @@ mod tests {
     #[test]
     fn tile_has_zero_mean_and_expected_variance_2d() {
         for seed in [TEST_SEED, 1, 2] {
-            let tile = Tile::new(seed, 128, Dims::Two).expect("tile");
+            let tile = Tile::new(seed, 128, Dims::Two, NoiseKind::CookDeRose).expect("tile");
             let mean: f64 =
                 tile.data().iter().map(|&v| f64::from(v)).sum::<f64>() / tile.data().len() as f64;
             assert!(mean.abs() < 1e-3, "tile mean {mean}");
@@ -414,7 +442,7 @@ mod tests {
 
     #[test]
     fn tile_variance_3d_is_about_0_2() {
-        let v = Tile::new(TEST_SEED, 32, Dims::Three)
+        let v = Tile::new(TEST_SEED, 32, Dims::Three, NoiseKind::CookDeRose)
             .expect("tile")
             .variance();
         assert!((0.17..=0.23).contains(&v), "3D σ_N² = {v}");
@@ -423,7 +451,7 @@ mod tests {
     #[test]
     fn grid_variance_depends_on_phase() {
         // docs/METHOD.md §3.2: at integer positions ≈ 0.363, at half-integers ≈ 0.171 (n = 128).
-        let tile = Tile::new(TEST_SEED, 128, Dims::Two).expect("tile");
+        let tile = Tile::new(TEST_SEED, 128, Dims::Two, NoiseKind::CookDeRose).expect("tile");
         let at_int = tile.variance_at_phase(0.0);
         let at_half = tile.variance_at_phase(0.5);
         assert!(
@@ -446,7 +474,7 @@ mod phase_tests {
     /// multilinear form of the phase coefficients.
     #[test]
     fn phase_coefficients_predict_the_grid_variance() {
-        let tile = Tile::new(0x5EED, 16, Dims::Three).expect("tile");
+        let tile = Tile::new(0x5EED, 16, Dims::Three, NoiseKind::CookDeRose).expect("tile");
         let k = tile.phase_coefficients();
         for (px, py, pz) in [(0.2597, 0.2597, 0.0), (0.0, 0.5, 0.25), (0.7, 0.1, 0.9)] {
             let n = 16;

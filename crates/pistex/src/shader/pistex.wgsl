@@ -41,7 +41,7 @@ struct Model {
     // channels, bands (the largest count), tile edge n, 3D tile edge n3.
     info: vec4<u32>,
     // x: tiling (0 periodic, 1 blend); y: 1 if solid bands carry phase gains; z: solid tiling
-    // (0 periodic, 1 blend).
+    // (0 periodic, 1 blend); w: tile coefficients per pixel in band 0 (1 Cook–DeRose, 2 isotropic).
     flags: vec4<u32>,
     // The 3D tile's phase coefficients k0..k7 (Tile::phase_coefficients).
     solid_phase: array<vec4<f32>, 2>,
@@ -313,7 +313,7 @@ fn eval_filtered(p: vec2<f32>, footprint: f32) -> vec3<f32> {
     let n = model.info.z;
     let blend = model.flags.x == 1u;
     var z = vec3<f32>(0.0);
-    var s = 1.0;
+    var s = f32(model.flags.w);
     for (var i = 0u; i < model.info.y; i++) {
         let fade = band_fade(i, footprint);
         if (fade > 0.0) {
@@ -360,7 +360,7 @@ fn phase_gain_3d(cx: Cell, cy: Cell, cz: Cell) -> f32 {
 fn eval_3d(p: vec3<f32>) -> vec3<f32> {
     let n = model.info.w;
     var z = vec3<f32>(0.0);
-    var s = 1.0;
+    var s = f32(model.flags.w);
     for (var i = 0u; i < model.info.y; i++) {
         let u = (p - vec3<f32>(0.5)) * s;
         let q = u + vec3<f32>(SAMPLE_PHASE);

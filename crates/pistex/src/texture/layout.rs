@@ -53,7 +53,8 @@ pub struct ShaderModel {
     /// Channels, bands (the largest count), tile edge `n`, 3D tile edge `n3`.
     pub info: [u32; 4],
     /// `x`: tiling (0 periodic, 1 blend); `y`: 1 if solid bands carry phase gains; `z`: solid
-    /// tiling (0 periodic, 1 blend).
+    /// tiling (0 periodic, 1 blend); `w`: tile coefficients per pixel in band 0
+    /// ([`crate::noise::NoiseKind::density`]: 1 Cook–DeRose, 2 isotropic).
     pub flags: [u32; 4],
     /// The 3D tile's phase coefficients `k0..k7` ([`crate::noise::Tile::phase_coefficients`]).
     pub solid_phase: [[f32; 4]; 2],
@@ -80,6 +81,7 @@ impl Texture {
         ];
         m.flags[0] = u32::from(self.model.tiling == Tiling::Blend);
         m.flags[2] = u32::from(solid.tiling == Tiling::Blend);
+        m.flags[3] = self.model.noise.density() as u32;
         if let Some(k) = solid.phase {
             m.flags[1] = 1;
             m.solid_phase = [[k[0], k[1], k[2], k[3]], [k[4], k[5], k[6], k[7]]];

@@ -82,6 +82,16 @@ fn active_bands(channels: &[ChannelEval], bands: usize) -> Vec<bool> {
         .collect()
 }
 
+/// Largest coordinate magnitude the point evaluation distinguishes: beyond it a coordinate is
+/// evaluated at ±this limit, so that band coordinates (`D·(x − ½)`, docs/FORMAT.md §4) stay
+/// finite in `f32`. (At such magnitudes an `f32` no longer resolves the noise anyway.)
+pub const MAX_EVAL_COORDINATE: f32 = 1.0e38;
+
+#[inline]
+fn limit_coordinate(v: f32) -> f32 {
+    v.clamp(-MAX_EVAL_COORDINATE, MAX_EVAL_COORDINATE)
+}
+
 impl Texture {
     /// Builds the texture of a model: validates it, generates its 2D tile, derives the band gains.
     ///
@@ -89,7 +99,7 @@ impl Texture {
     /// [`Error::InvalidModel`] or [`Error::UnsupportedFormat`] if the model is not valid.
     pub fn from_model(model: Model) -> Result<Self> {
         model.validate()?;
-        let tile = Tile::shared(model.seed, model.tile_size, Dims::Two)?;
+        let tile = Tile::shared(model.seed, model.tile_size, Dims::Two, model.noise)?;
         Ok(Self::with_tile(model, tile))
     }
 
@@ -186,7 +196,8 @@ impl Texture {
     }
 
     /// The colour at `p = [x, y]` in exemplar pixels (x right, y down; pixel `(i, j)` covers
-    /// `[i, i+1) × [j, j+1)`). Defined for every finite coordinate; 3 channels × bands × 9 taps.
+    /// `[i, i+1) × [j, j+1)`). Defined for every finite coordinate (beyond ±[`MAX_EVAL_COORDINATE`]
+    /// it is evaluated at that limit); 3 channels × bands × 9 taps.
     #[must_use]
     pub fn eval(&self, p: [f32; 2]) -> [f32; 3] {
         self.eval_filtered(p, 0.0)
@@ -199,8 +210,9 @@ impl Texture {
     /// [`Self::filtered`] does for a whole frame.
     #[must_use]
     pub fn eval_filtered(&self, p: [f32; 2], footprint: f32) -> [f32; 3] {
+        let p = p.map(limit_coordinate);
         let mut z = [0.0f32; 3];
-        let mut s = 1.0f32;
+        let mut s = self.model.noise.density();
         for i in 0..self.bands {
             let fade = band_fade(i as u32, footprint);
             if self.active[i] && fade > 0.0 {
@@ -248,11 +260,12 @@ impl Texture {
     /// octave powers ([`Self::solid_gains`], docs/METHOD.md §10). 3 channels × bands × 27 taps.
     #[must_use]
     pub fn eval_3d(&self, p: [f32; 3]) -> [f32; 3] {
+        let p = p.map(limit_coordinate);
         let solid = self.solid();
         let n = solid.tile.size();
         let data = solid.tile.data();
         let mut z = [0.0f32; 3];
-        let mut s = 1.0f32;
+        let mut s = self.model.noise.density();
         for i in 0..self.bands {
             if solid.active.get(i).copied().unwrap_or(false) {
                 let u = p.map(|v| (v - 0.5) * s);
@@ -324,7 +337,7 @@ impl Texture {
                 .find(|d| d % 2 == 0 && span.is_multiple_of(*d));
             let (tile, scale) = match edge {
                 Some(d) => {
-                    let t = Tile::shared(self.model.seed, d, Dims::Two)?;
+                    let t = Tile::shared(self.model.seed, d, Dims::Two, self.model.noise)?;
                     let scale = (sigma2 / t.variance()).sqrt() as f32;
                     (t, scale)
                 }

@@ -227,7 +227,7 @@ impl Texture {
             .map(|i| (frame.origin[0] + (f64::from(i) + 0.5) / frame.scale) as f32)
             .collect();
         let mut bands = Vec::new();
-        let mut s = 1.0f32;
+        let mut s = self.model.noise.density();
         let active = match frame.z {
             Some(_) => &self.solid().active,
             None => &self.active,
@@ -607,6 +607,7 @@ mod tests {
             tile_size: 64,
             tile_size_3d: 16,
             tiling,
+            noise: crate::noise::NoiseKind::CookDeRose,
             example_size: [512, 512],
             channels,
             rgb_range: Some([[-0.2; 3], [1.7; 3]]),

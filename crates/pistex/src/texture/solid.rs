@@ -32,7 +32,7 @@ impl Texture {
         self.solid.get_or_init(|| {
             let m = &self.model;
             // A validated model's 3D tile edge is always accepted: the fallback is never taken.
-            let tile = Tile::shared(m.seed, m.tile_size_3d, Dims::Three)
+            let tile = Tile::shared(m.seed, m.tile_size_3d, Dims::Three, m.noise)
                 .unwrap_or_else(|_| Arc::clone(&self.tile));
             let options = m.solid.unwrap_or(SolidOptions {
                 phase_gain: false,
@@ -42,6 +42,7 @@ impl Texture {
             let noise = SolidNoise {
                 tile_size: m.tile_size,
                 tiling: m.tiling,
+                kind: m.noise,
                 tile_size_3d: tile.size(),
                 sigma2_2d: self.tile.variance(),
                 sigma2_3d: tile.variance(),

@@ -2,8 +2,8 @@
 
 use pistex::edit::morph;
 use pistex::edit::{Edit, apply};
-use pistex::measure::{band_energies_db, leakage_matrix};
-use pistex::noise::Tiling;
+use pistex::measure::{PlaneNoise, band_energies_db, leakage_matrix};
+use pistex::noise::{NoiseKind, Tiling};
 use pistex::{Frame, Model, Texture, Window};
 
 use crate::common::texture as photo;
@@ -33,8 +33,18 @@ fn band_gain_changes_that_band_by_the_expected_db() {
     .expect("edit");
     assert_eq!(after.channels[0].weights[2], 0.5, "weight scaled");
     let (e0, e1) = (energies(&before, size), energies(&after, size));
-    let l =
-        leakage_matrix(size, size, 8, 128, Tiling::Periodic, Window::Hann).expect("valid input");
+    let l = leakage_matrix(
+        size,
+        size,
+        8,
+        PlaneNoise {
+            tile_size: 128,
+            tiling: Tiling::Periodic,
+            kind: NoiseKind::CookDeRose,
+        },
+        Window::Hann,
+    )
+    .expect("valid input");
     for j in 0..5 {
         let w2 = |i: usize| {
             f64::from(weights[i]).powi(2) * if i == 2 { f64::from(gain).powi(2) } else { 1.0 }

@@ -1,8 +1,8 @@
 //! No visible repetition, border-robust weights.
 
 use pistex::measure::periodicity;
-use pistex::measure::{band_powers, leakage_matrix, leakage_weights};
-use pistex::noise::Tiling;
+use pistex::measure::{PlaneNoise, band_powers, leakage_matrix, leakage_weights};
+use pistex::noise::{NoiseKind, Tiling};
 use pistex::{AnalysisParams, Frame, Model, Texture, Window};
 
 use crate::common::photo as load;
@@ -56,8 +56,18 @@ fn hann_window_keeps_border_energy_out_of_fine_bands() {
         let values: Vec<f64> = image.iter().map(|p| f64::from(p[0])).collect();
         for (e, window) in errors.iter_mut().zip([Window::None, Window::Hann]) {
             let powers = band_powers(&values, 256, 256, bands, window).expect("valid input");
-            let leak =
-                leakage_matrix(256, 256, bands, 128, Tiling::Blend, window).expect("valid input");
+            let leak = leakage_matrix(
+                256,
+                256,
+                bands,
+                PlaneNoise {
+                    tile_size: 128,
+                    tiling: Tiling::Blend,
+                    kind: NoiseKind::Isotropic,
+                },
+                window,
+            )
+            .expect("valid input");
             let est = leakage_weights(&powers, &leak, sigma2).expect("valid input");
             // Fine bands 0–2, where the border cross matters: error in dB of the band variance.
             for i in 0..3 {

@@ -3,11 +3,13 @@
 //! panics (proptest reports a panic as a failure).
 
 use pistex::measure::{
-    band_energies_db, band_of, band_powers, band_weights, compare, covariance_error, fig4,
-    leakage_matrix, leakage_weights, natural_bands, nnls, periodicity, slice_leakage_matrix,
+    PlaneNoise, band_energies_db, band_of, band_powers, band_weights, compare, covariance_error,
+    fig4, leakage_matrix, leakage_weights, natural_bands, nnls, periodicity, slice_leakage_matrix,
     solid_gains, wasserstein_1, wraps_around,
 };
-use pistex::noise::{Dims, SplitMix64, Tile, Tiling, band_2d, band_3d, cell, corner_offset};
+use pistex::noise::{
+    Dims, NoiseKind, SplitMix64, Tile, Tiling, band_2d, band_3d, cell, corner_offset,
+};
 use pistex::{Example, Frame, Model, Texture, Window, band_fade, quantile_levels};
 use proptest::prelude::*;
 
@@ -107,7 +109,7 @@ proptest! {
     fn noise_building_blocks_refuse_bad_tiles(seed in any::<u64>(), size in nasty_u32(), v in nasty_f64()) {
         for dims in [Dims::Two, Dims::Three] {
             let small = size <= 64;
-            match Tile::new(seed, size, dims) {
+            match Tile::new(seed, size, dims, if seed % 2 == 0 { NoiseKind::CookDeRose } else { NoiseKind::Isotropic }) {
                 Ok(tile) => {
                     prop_assert!(dims.is_valid_tile_size(size), "accepted only valid sizes");
                     let _ = band_2d(&tile, [v as f32, 1.0]);
@@ -140,11 +142,12 @@ proptest! {
         if !(cheap && Dims::Two.is_valid_tile_size(tile) && bands > 0 && w > 0 && h > 0) {
             let big = u64::from(w) * u64::from(h) > pistex::measure::MAX_LEAKAGE_PIXELS;
             if !Dims::Two.is_valid_tile_size(tile) || bands == 0 || bands > 16 || w == 0 || h == 0 || big {
-                prop_assert!(leakage_matrix(w, h, bands, tile, Tiling::Blend, Window::Hann).is_err(), "2D");
+                prop_assert!(leakage_matrix(w, h, bands, PlaneNoise { tile_size: tile, tiling: Tiling::Blend, kind: NoiseKind::Isotropic }, Window::Hann).is_err(), "2D");
                 let slices = pistex::measure::SliceNoise {
                     tile_size_3d: tile.min(300),
                     phase_gain: true,
                     tiling: Tiling::Blend,
+                    kind: NoiseKind::Isotropic,
                 };
                 prop_assert!(slice_leakage_matrix(w, bands, slices, Window::Hann).is_err()
                     || Dims::Three.is_valid_tile_size(tile.min(300)), "slice");
@@ -156,7 +159,7 @@ proptest! {
             prop_assert!(periodicity(&pixels, w, h).is_err(), "periodicity");
             prop_assert!(compare(&pixels, [w, h], &pixels, [4, 4]).is_err(), "compare");
         }
-        prop_assert!(fig4(w.max(4097), 1, Tiling::Periodic).is_err(), "fig4 size");
+        prop_assert!(fig4(w.max(4097), 1, Tiling::Periodic, NoiseKind::Isotropic).is_err(), "fig4 size");
     }
 
     #[test]
@@ -176,6 +179,7 @@ proptest! {
         let noise = pistex::measure::SolidNoise {
             tile_size: cols as u32,
             tiling: Tiling::Periodic,
+            kind: NoiseKind::Isotropic,
             tile_size_3d: rows as u32,
             sigma2_2d: s2,
             sigma2_3d: s2,

@@ -7,6 +7,7 @@ mod antialias;
 mod edit;
 mod fidelity;
 mod hostile;
+mod isotropy;
 mod model;
 mod robustness;
 mod roundtrip;

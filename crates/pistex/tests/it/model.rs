@@ -156,7 +156,13 @@ fn small_and_odd_sizes() {
 fn bad_models_are_rejected_with_the_field() {
     let json = rock().to_json();
     let cases = [
-        ("\"format\": 1", "\"format\": 2", "format 2"),
+        ("\"format\": 2", "\"format\": 3", "format 3"),
+        ("\"format\": 2", "\"format\": 1", "needs format 2"),
+        (
+            "\"noise\": \"isotropic\"",
+            "\"noise\": \"round\"",
+            "not valid",
+        ),
         ("\"tile_size\": 128", "\"tile_size\": 0", "tile_size"),
         ("\"tile_size\": 128", "\"tile_size\": 127", "tile_size"),
     ];
@@ -381,5 +387,48 @@ fn float_renders_stay_inside_the_photos_range() {
                 "{name} {frame:?}: {outside} values outside the range"
             );
         }
+    }
+}
+
+/// A format-1 model file and three 16-bit renders of it, all written by the last build before
+/// format 2 (`testdata/format1/`): this build must read the file and render the same images.
+#[test]
+fn format_1_files_render_as_before() {
+    let dir = format!("{}/../../testdata/format1", env!("CARGO_MANIFEST_DIR"));
+    let json = std::fs::read_to_string(format!("{dir}/rock_nexuiz.pistex.json")).expect("model");
+    let t = Texture::from_json(&json).expect("a format-1 file loads");
+    assert_eq!(t.model().format, 1, "the file is format 1");
+    assert_eq!(
+        t.model().noise,
+        pistex::noise::NoiseKind::CookDeRose,
+        "format 1 means Cook–DeRose noise"
+    );
+    let frames = [
+        ("flat.png", Frame::new(96, 96).with_origin([-37.5, 91.0])),
+        ("slice.png", Frame::new(96, 96).with_z(Some(7.5))),
+        (
+            "zoomed.png",
+            Frame::new(64, 64)
+                .with_scale(0.125)
+                .with_origin([1000.0, -300.0]),
+        ),
+    ];
+    for (file, frame) in frames {
+        let want = image::open(format!("{dir}/{file}"))
+            .expect("reference")
+            .to_rgb16();
+        let have = t.render(&frame).expect("render");
+        let mut worst = 0i32;
+        for (p, q) in have.iter().zip(want.pixels()) {
+            for k in 0..3 {
+                let v = (p[k].clamp(0.0, 1.0) * 65535.0).round() as i32;
+                worst = worst.max((v - i32::from(q.0[k])).abs());
+            }
+        }
+        // Equal up to the last bit of a 16-bit level where a value lies on a rounding boundary.
+        assert!(
+            worst <= 1,
+            "{file}: differs by up to {worst}/65535 from the format-1 build"
+        );
     }
 }

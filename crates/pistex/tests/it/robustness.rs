@@ -1,7 +1,7 @@
 //! Random valid models at random coordinates (huge, negative, subnormal): evaluation is always
 //! finite (docs/RELIABILITY.md, "Fuzzing").
 
-use pistex::noise::Tiling;
+use pistex::noise::{NoiseKind, Tiling};
 use pistex::{Channel, Model, SolidOptions, Texture, Transfer};
 use proptest::prelude::*;
 
@@ -68,7 +68,10 @@ fn model() -> impl Strategy<Value = Model> {
         any::<u64>(),
         prop::sample::select(vec![8u32, 16, 32]),
         prop::sample::select(vec![8u32, 16]),
-        prop_oneof![Just(Tiling::Periodic), Just(Tiling::Blend)],
+        (
+            prop_oneof![Just(Tiling::Periodic), Just(Tiling::Blend)],
+            prop_oneof![Just(NoiseKind::CookDeRose), Just(NoiseKind::Isotropic)],
+        ),
         prop_oneof![grey, colour],
         proptest::option::of(
             (-2.0f32..1.0, 0.0f32..3.0).prop_map(|(lo, w)| [[lo; 3], [lo + w; 3]]),
@@ -83,8 +86,9 @@ fn model() -> impl Strategy<Value = Model> {
         ],
     )
         .prop_map(
-            |(seed, tile_size, tile_size_3d, tiling, channels, rgb_range, solid)| {
+            |(seed, tile_size, tile_size_3d, (tiling, noise), channels, rgb_range, solid)| {
                 let mut m = Model::noise(seed, tile_size, tiling, vec![1.0]);
+                m.noise = noise;
                 m.tile_size_3d = tile_size_3d;
                 m.channels = channels;
                 m.rgb_range = rgb_range;

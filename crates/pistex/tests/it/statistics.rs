@@ -1,7 +1,7 @@
 //! Statistical checks of the noise and of the paper's fig. 4 experiment.
 
 use pistex::measure::{band_powers, fig4};
-use pistex::noise::Tiling;
+use pistex::noise::{NoiseKind, Tiling};
 use pistex::{Frame, Model, Texture, Window};
 
 const TEST_SEED: u64 = 0x5EED;
@@ -83,7 +83,7 @@ fn fig4_estimators() {
     // 512², 20 seeds (measured 8.4, 9.4, 8.9, 13.1, 15.7, 18.7%).
     // The bar for the leakage fit: at least 2× lower on bands 1–4 (measured 1.1, 0.7, 2.6,
     // 5.6%), and no band worse than eq. 12 by more than a third.
-    let report = fig4(512, 20, Tiling::Periodic).expect("valid input");
+    let report = fig4(512, 20, Tiling::Periodic, NoiseKind::CookDeRose).expect("valid input");
     for b in &report.bands[..6] {
         assert!(
             b.paper_error <= 0.20,

@@ -11,7 +11,7 @@ use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use pistex::edit::{Edit, apply};
 use pistex::measure::compare as quality;
-use pistex::noise::{Dims, Tile};
+use pistex::noise::{Dims, NoiseKind, Tile};
 use pistex::shader::{Binding, Entry, Lang, export};
 use pistex::{AnalysisParams, Example, Frame, Model, Texture};
 use serde::Deserialize;
@@ -319,6 +319,7 @@ pub(crate) async fn view(State(shared): State<Arc<Shared>>, req: Request) -> Api
             "seed": m.seed.to_string(),
             "tile_size": m.tile_size,
             "tile_size_3d": m.tile_size_3d,
+            "noise": m.noise.name(),
             "bands": m.bands(),
             "channels": m.channels.len(),
         });
@@ -419,13 +420,15 @@ pub(crate) struct TileQuery {
     size: u32,
     #[serde(default = "two")]
     dims: u32,
+    #[serde(default)]
+    noise: NoiseKind,
 }
 
 fn two() -> u32 {
     2
 }
 
-/// `GET /api/tile?seed=S&size=N[&dims=3]`: the noise tile as little-endian `f32`, texel (x, y, z)
+/// `GET /api/tile?seed=S&size=N[&dims=3][&noise=isotropic]`: the noise tile as little-endian `f32`, texel (x, y, z)
 /// at `x + n·(y + n·z)` (the files `pistex shader` writes beside a shader).
 pub(crate) async fn tile(
     State(shared): State<Arc<Shared>>,
@@ -454,7 +457,7 @@ pub(crate) async fn tile(
         ));
     }
     let bytes = work(&shared, move || {
-        let t = Tile::shared(q.seed, q.size, dims)?;
+        let t = Tile::shared(q.seed, q.size, dims, q.noise)?;
         Ok(t.data()
             .iter()
             .flat_map(|v| v.to_le_bytes())

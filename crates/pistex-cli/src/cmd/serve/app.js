@@ -185,9 +185,9 @@ function floatTexture(target, n, data) {
 }
 
 async function ensureTiles(v) {
-  const key2 = v.seed + "/" + v.tile_size, key3 = v.seed + "/" + v.tile_size_3d;
+  const key2 = v.seed + "/" + v.tile_size + "/" + v.noise, key3 = v.seed + "/" + v.tile_size_3d + "/" + v.noise;
   const get = async (size, dims) =>
-    new Float32Array(await (await api(`/api/tile?seed=${v.seed}&size=${size}&dims=${dims}`)).arrayBuffer());
+    new Float32Array(await (await api(`/api/tile?seed=${v.seed}&size=${size}&dims=${dims}&noise=${v.noise}`)).arrayBuffer());
   if (gpu.tileKey2d !== key2) {
     const data = await get(v.tile_size, 2);
     if (gpu.tile2d) gl.deleteTexture(gpu.tile2d);
@@ -532,7 +532,7 @@ $("dl-tiles").addEventListener("click", async () => {
   const v = state.view;
   if (!v) return;
   for (const [size, dims] of [[v.tile_size, 2], [v.tile_size_3d, 3]]) {
-    const r = await api(`/api/tile?seed=${v.seed}&size=${size}&dims=${dims}`);
+    const r = await api(`/api/tile?seed=${v.seed}&size=${size}&dims=${dims}&noise=${v.noise}`);
     download(await r.blob(), `${baseName()}.tile${dims}d.f32`);
   }
 });

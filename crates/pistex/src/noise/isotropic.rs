@@ -1,0 +1,287 @@
+//! Isotropic noise tiles: white noise filtered in frequency by a radial band-pass (docs/METHOD.md
+//! §1.5, docs/FORMAT.md §2b).
+//!
+//! A Cook–DeRose band is square: its refinement removes the square `|f_x|, |f_y| < 1/4` of low
+//! frequencies, not a disc, so a sum of bands has more power along the axes than along the
+//! diagonals. This tile is made in the frequency domain instead: the tile's Gaussian values (the
+//! same as the first step of a Cook–DeRose tile), their DFT multiplied by `G(f) = H(|f|) / B(f)`,
+//! the inverse DFT. `H` is a raised-cosine band-pass in `log2 |f|` (one octave, half-octave
+//! shoulders) and `B` the quadratic B-spline's frequency response, so that the *evaluated* noise has
+//! the round spectrum `H²`. The band sits at `[1/8, 1/4]` cycles per coefficient (one octave below
+//! the coefficient grid's Nyquist, whose square would clip a round band), so textures read these
+//! tiles with two coefficients per pixel in band 0 ([`NoiseKind::density`]): the same taps per
+//! pixel as a Cook–DeRose band, a tile that spans half as many pixels.
+
+use rustfft::FftPlanner;
+
+use super::wavelet::line_starts;
+use rustfft::num_complex::Complex;
+
+/// Lower edge of the band's nominal octave, in cycles per coefficient (the upper edge is twice it).
+pub const ISOTROPIC_BAND_LOW: f64 = 0.125;
+/// Half-width of the band's two raised-cosine shoulders, in octaves: the band's amplitude rises
+/// from 0 at `log2(f/low) = −S` to 1 at `+S`, and falls from 1 at `1 − S` to 0 at `1 + S`.
+pub const ISOTROPIC_SHOULDER: f64 = 0.25;
+
+/// How a model's noise tiles are made (the model's `noise` field, docs/FORMAT.md §2).
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum NoiseKind {
+    /// The paper's wavelet noise (Cook & DeRose 2005): a square band at `1/4 < |f|∞ < 1/2` cycles
+    /// per coefficient, read with one coefficient per pixel in band 0. What files without the
+    /// field (format 1) use.
+    #[default]
+    CookDeRose,
+    /// A round band ([`isotropic_band`]) at `[1/8, 1/4]` cycles per coefficient, read with two
+    /// coefficients per pixel in band 0. What new analyses use.
+    Isotropic,
+}
+
+impl NoiseKind {
+    /// Every kind's name as the model file and the command line spell it.
+    pub const NAMES: [&'static str; 2] = ["cook-derose", "isotropic"];
+
+    /// The name as the model file spells it.
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::CookDeRose => "cook-derose",
+            Self::Isotropic => "isotropic",
+        }
+    }
+
+    /// Tile coefficients per exemplar pixel in band 0: band `i` reads its tile at
+    /// `(x − ½)·density·2^−i + o_i + φ` (docs/FORMAT.md §3). 1 for Cook–DeRose, 2 for isotropic.
+    #[must_use]
+    pub const fn density(self) -> f32 {
+        match self {
+            Self::CookDeRose => 1.0,
+            Self::Isotropic => 2.0,
+        }
+    }
+}
+
+impl std::fmt::Display for NoiseKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for NoiseKind {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "cook-derose" => Ok(Self::CookDeRose),
+            "isotropic" => Ok(Self::Isotropic),
+            _ => Err(format!(
+                "unknown noise {s:?}; expected one of {}",
+                Self::NAMES.join(", ")
+            )),
+        }
+    }
+}
+
+/// The band's amplitude `H(f)` at radius `f` cycles per coefficient (docs/METHOD.md §1.5): a
+/// raised cosine in `t = log2(f / ISOTROPIC_BAND_LOW)`, so that bands an octave apart overlap in
+/// their shoulders with `H_i² + H_{i+1}² = 1` there.
+#[must_use]
+pub fn isotropic_band(f: f64) -> f64 {
+    if f <= 0.0 {
+        return 0.0;
+    }
+    let s = ISOTROPIC_SHOULDER;
+    let t = (f / ISOTROPIC_BAND_LOW).log2();
+    let quarter = std::f64::consts::FRAC_PI_2;
+    if t <= -s || t >= 1.0 + s {
+        0.0
+    } else if t < s {
+        (quarter * (t + s) / (2.0 * s)).sin()
+    } else if t <= 1.0 - s {
+        1.0
+    } else {
+        (quarter * (t - (1.0 - s)) / (2.0 * s)).cos()
+    }
+}
+
+/// The quadratic B-spline's frequency response `sinc³(f) = (sin(πf)/(πf))³` on one axis, `f` in
+/// cycles per coefficient.
+#[must_use]
+pub fn spline_response(f: f64) -> f64 {
+    if f == 0.0 {
+        return 1.0;
+    }
+    let x = std::f64::consts::PI * f;
+    (x.sin() / x).powi(3)
+}
+
+/// The filtered tile of edge `n` on `dims` axes from `white` (`n^dims` values, x fastest): the
+/// real part of `IDFT(DFT(white) · G) / n^dims`, rounded to `f32`.
+pub(super) fn filter(white: &[f64], n: usize, dims: u32) -> Vec<f32> {
+    let mut data: Vec<Complex<f64>> = white.iter().map(|&v| Complex::new(v, 0.0)).collect();
+    let mut planner = FftPlanner::<f64>::new();
+    let forward = planner.plan_fft_forward(n);
+    let inverse = planner.plan_fft_inverse(n);
+    along_axes(&mut data, n, dims, |line| forward.process(line));
+    // Frequency of index k on one axis, in cycles per coefficient, in [−1/2, 1/2).
+    let freq = |k: usize| {
+        if 2 * k >= n {
+            k as f64 / n as f64 - 1.0
+        } else {
+            k as f64 / n as f64
+        }
+    };
+    let axes = dims as usize;
+    for (i, v) in data.iter_mut().enumerate() {
+        let mut rest = i;
+        let mut r2 = 0.0;
+        let mut response = 1.0;
+        for _ in 0..axes {
+            let f = freq(rest % n);
+            rest /= n;
+            r2 += f * f;
+            response *= spline_response(f);
+        }
+        *v *= isotropic_band(r2.sqrt()) / response;
+    }
+    along_axes(&mut data, n, dims, |line| inverse.process(line));
+    let norm = 1.0 / data.len() as f64;
+    data.iter().map(|v| (v.re * norm) as f32).collect()
+}
+
+/// Applies `fft` to every line of `data` (`n^dims`, x fastest) along every axis in turn.
+fn along_axes(
+    data: &mut [Complex<f64>],
+    n: usize,
+    dims: u32,
+    mut fft: impl FnMut(&mut [Complex<f64>]),
+) {
+    let mut line = vec![Complex::new(0.0, 0.0); n];
+    for axis in 0..dims {
+        let stride = n.pow(axis);
+        for start in line_starts(n, dims as usize, axis as usize) {
+            for (k, v) in line.iter_mut().enumerate() {
+                *v = data[start + k * stride];
+            }
+            fft(&mut line);
+            for (k, v) in line.iter().enumerate() {
+                data[start + k * stride] = *v;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shoulders_of_neighbouring_bands_sum_to_one_in_power() {
+        // H_i(f) = H(f·2^i): band i+1 is band i an octave lower. In the overlap their squares sum
+        // to 1; elsewhere at most one of them is non-zero inside the band's support.
+        for k in 0..200 {
+            let f = 0.09 + 0.002 * f64::from(k);
+            let (a, b) = (isotropic_band(f), isotropic_band(2.0 * f));
+            if a > 0.0 && b > 0.0 {
+                assert!((a * a + b * b - 1.0).abs() < 1e-12, "f = {f}: {a}² + {b}²");
+            }
+        }
+        // The flat top and the support, from the definition in closed form.
+        assert_eq!(
+            isotropic_band(0.125 * 2f64.powf(0.5)),
+            1.0,
+            "middle of the octave"
+        );
+        assert_eq!(
+            isotropic_band(0.125 * 2f64.powf(-0.26)),
+            0.0,
+            "below the lower shoulder"
+        );
+        assert_eq!(
+            isotropic_band(0.25 * 2f64.powf(0.26)),
+            0.0,
+            "above the upper shoulder"
+        );
+        let edge = isotropic_band(0.125);
+        assert!(
+            (edge * edge - 0.5).abs() < 1e-12,
+            "half power at the octave's edge: {edge}"
+        );
+    }
+
+    #[test]
+    fn spline_response_is_the_transform_of_the_quadratic_b_spline() {
+        // Reference: numerical Fourier integral of the quadratic B-spline (support [−1.5, 1.5]).
+        let b = |x: f64| {
+            let a = x.abs();
+            if a < 0.5 {
+                0.75 - a * a
+            } else if a < 1.5 {
+                0.5 * (1.5 - a).powi(2)
+            } else {
+                0.0
+            }
+        };
+        for f in [0.0, 0.1, 0.25, 0.4, 0.5] {
+            let steps = 30_000;
+            let h = 3.0 / f64::from(steps);
+            let integral: f64 = (0..steps)
+                .map(|k| {
+                    let x = -1.5 + (f64::from(k) + 0.5) * h;
+                    b(x) * (2.0 * std::f64::consts::PI * f * x).cos() * h
+                })
+                .sum();
+            assert!(
+                (integral - spline_response(f)).abs() < 1e-6,
+                "f = {f}: integral {integral}, sinc³ {}",
+                spline_response(f)
+            );
+        }
+    }
+
+    #[test]
+    fn filter_matches_a_naive_dft_on_a_small_tile() {
+        // A separate, naive O(N²) DFT of an 8² tile against the axis-by-axis FFT.
+        let n = 8usize;
+        let white: Vec<f64> = (0..n * n)
+            .map(|i| ((i * 37 % 11) as f64 - 5.0) / 3.0)
+            .collect();
+        let got = filter(&white, n, 2);
+        let freq = |k: usize| {
+            if 2 * k >= n {
+                k as f64 / n as f64 - 1.0
+            } else {
+                k as f64 / n as f64
+            }
+        };
+        let tau = 2.0 * std::f64::consts::PI;
+        for y in 0..n {
+            for x in 0..n {
+                let mut acc = 0.0;
+                for ky in 0..n {
+                    for kx in 0..n {
+                        let (fx, fy) = (freq(kx), freq(ky));
+                        let g = isotropic_band((fx * fx + fy * fy).sqrt())
+                            / (spline_response(fx) * spline_response(fy));
+                        // Σ_p w(p) e^{−iτk·p/n}, then e^{+iτk·x/n}: real part of the product.
+                        let (mut re, mut im) = (0.0, 0.0);
+                        for py in 0..n {
+                            for px in 0..n {
+                                let a = -tau * (kx * px + ky * py) as f64 / n as f64;
+                                re += white[py * n + px] * a.cos();
+                                im += white[py * n + px] * a.sin();
+                            }
+                        }
+                        let b = tau * (kx * x + ky * y) as f64 / n as f64;
+                        acc += g * (re * b.cos() - im * b.sin());
+                    }
+                }
+                let want = acc / (n * n) as f64;
+                let have = f64::from(got[y * n + x]);
+                assert!((want - have).abs() < 1e-6, "({x}, {y}): {have} vs {want}");
+            }
+        }
+    }
+}
