@@ -49,7 +49,8 @@ fn analyze_render_info_round_trip() {
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
     assert_eq!(json["seed"], 7, "seed flag");
-    assert_eq!(json["format"], 1, "format");
+    assert_eq!(json["format"], 2, "format");
+    assert_eq!(json["noise"], "isotropic", "noise kind");
     let q = json["channels"][0]["transfer"]["quantiles"]
         .as_array()
         .unwrap();
@@ -300,7 +301,7 @@ fn bad_models() {
         ),
         (
             "format.json",
-            text.replacen("\"format\": 1", "\"format\": 7", 1),
+            text.replacen("\"format\": 2", "\"format\": 7", 1),
             &["format 7"],
         ),
         (

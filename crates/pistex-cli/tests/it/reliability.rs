@@ -311,7 +311,7 @@ fn bad_models_m1_to_m10() {
         // M7 unknown format
         (
             "format.json",
-            text.replacen("\"format\": 1", "\"format\": 99", 1),
+            text.replacen("\"format\": 2", "\"format\": 99", 1),
             &["format 99"],
         ),
         // M9 truncated JSON, M10 empty file

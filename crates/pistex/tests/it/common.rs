@@ -33,3 +33,15 @@ pub(crate) fn texture_with(name: &str, params: &AnalysisParams) -> Texture {
 pub(crate) fn texture(name: &str) -> Texture {
     texture_with(name, &AnalysisParams::default())
 }
+
+/// Mean and standard deviation of channel 0 of rendered pixels.
+pub(crate) fn mean_std_0(px: &[[f32; 3]]) -> (f64, f64) {
+    let n = px.len() as f64;
+    let mean = px.iter().map(|p| f64::from(p[0])).sum::<f64>() / n;
+    let var = px
+        .iter()
+        .map(|p| (f64::from(p[0]) - mean).powi(2))
+        .sum::<f64>()
+        / n;
+    (mean, var.sqrt())
+}

@@ -273,14 +273,7 @@ fn morph_keeps_unit_variance_between_disjoint_spectra() {
         let m = Texture::from_model(morph(&fine, &coarse, t).expect("morph")).expect("valid");
         // The identity curve passes z through: the render's values are z = M/σ.
         let px = m.render(&Frame::new(1024, 1024)).expect("render");
-        let n = px.len() as f64;
-        let mean = px.iter().map(|p| f64::from(p[0])).sum::<f64>() / n;
-        let sd = (px
-            .iter()
-            .map(|p| (f64::from(p[0]) - mean).powi(2))
-            .sum::<f64>()
-            / n)
-            .sqrt();
+        let (_, sd) = crate::common::mean_std_0(&px);
         eprintln!("t = {t}: std of z {sd:.4}");
         // Measured 1.0022–1.0039 at t = 0, ¼, ½, ¾, 1 (lerping σ instead: 1/√2 at t = ½).
         assert!((sd - 1.0).abs() < 0.02, "t = {t}: std of z {sd:.3}");

@@ -316,14 +316,7 @@ fn the_band_sum_is_normalised_by_sigma_m() {
     m.rgb_range = None;
     let t = Texture::from_model(m).expect("model");
     let px = t.render(&Frame::new(1024, 1024)).expect("render");
-    let n = px.len() as f64;
-    let mean = px.iter().map(|p| f64::from(p[0])).sum::<f64>() / n;
-    let sd = (px
-        .iter()
-        .map(|p| (f64::from(p[0]) - mean).powi(2))
-        .sum::<f64>()
-        / n)
-        .sqrt();
+    let (mean, sd) = crate::common::mean_std_0(&px);
     eprintln!("z: std {sd:.4}, mean {mean:.4}");
     // Measured std 1.0038, mean 0.0003; without 1/σ_M the std is σ_M ≈ 1.6, with σ_M missing σ_N²
     // about 0.5.
