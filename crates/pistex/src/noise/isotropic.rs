@@ -4,8 +4,8 @@
 //! A Cook–DeRose band is square: its refinement removes the square `|f_x|, |f_y| < 1/4` of low
 //! frequencies, not a disc, so a sum of bands has more power along the axes than along the
 //! diagonals. This tile is made in the frequency domain instead: the tile's Gaussian values (the
-//! same as the first step of a Cook–DeRose tile), their DFT multiplied by `G(f) = H(|f|) / B(f)`,
-//! the inverse DFT. `H` is a raised-cosine band-pass in `log2 |f|` (one octave, half-octave
+//! same as the first step of a Cook–DeRose tile), their DFT reduced to unit magnitude (the noise's
+//! phases) and multiplied by `G(f) = H(|f|) / B(f)`, the inverse DFT. `H` is a raised-cosine band-pass in `log2 |f|` (one octave, half-octave
 //! shoulders) and `B` the quadratic B-spline's frequency response, so that the *evaluated* noise has
 //! the round spectrum `H²`. The band sits at `[1/8, 1/4]` cycles per coefficient (one octave below
 //! the coefficient grid's Nyquist, whose square would clip a round band), so textures read these
@@ -118,7 +118,7 @@ pub fn spline_response(f: f64) -> f64 {
 }
 
 /// The filtered tile of edge `n` on `dims` axes from `white` (`n^dims` values, x fastest): the
-/// real part of `IDFT(DFT(white) · G) / n^dims`, rounded to `f32`.
+/// real part of `IDFT(phase(DFT(white)) · G) / n^dims`, rounded to `f32`, where `phase(F) = F/|F|`.
 pub(super) fn filter(white: &[f64], n: usize, dims: u32) -> Vec<f32> {
     let mut data: Vec<Complex<f64>> = white.iter().map(|&v| Complex::new(v, 0.0)).collect();
     let mut planner = FftPlanner::<f64>::new();
@@ -144,7 +144,13 @@ pub(super) fn filter(white: &[f64], n: usize, dims: u32) -> Vec<f32> {
             r2 += f * f;
             response *= spline_response(f);
         }
-        *v *= isotropic_band(r2.sqrt()) / response;
+        // Unit magnitude, the white noise's phase: every tile then has exactly the spectrum `G²`,
+        // with no realisation noise in its amplitudes (a random-phase tile). One tile serves every
+        // band, so its amplitudes' fluctuations would not average out over a render: with them,
+        // seed 1's tile read up to +0.9 dB axis/diagonal (docs/METHOD.md §1.5).
+        let magnitude = v.norm();
+        let unit = if magnitude > 0.0 { *v / magnitude } else { *v };
+        *v = unit * (isotropic_band(r2.sqrt()) / response);
     }
     along_axes(&mut data, n, dims, |line| inverse.process(line));
     let norm = 1.0 / data.len() as f64;
@@ -245,9 +251,8 @@ mod tests {
     fn filter_matches_a_naive_dft_on_a_small_tile() {
         // A separate, naive O(N²) DFT of an 8² tile against the axis-by-axis FFT.
         let n = 8usize;
-        let white: Vec<f64> = (0..n * n)
-            .map(|i| ((i * 37 % 11) as f64 - 5.0) / 3.0)
-            .collect();
+        let mut rng = crate::noise::SplitMix64::new(0x5EED, 1);
+        let white: Vec<f64> = (0..n * n).map(|_| rng.next_gaussian()).collect();
         let got = filter(&white, n, 2);
         let freq = |k: usize| {
             if 2 * k >= n {
@@ -274,6 +279,8 @@ mod tests {
                                 im += white[py * n + px] * a.sin();
                             }
                         }
+                        let m = re.hypot(im);
+                        let (re, im) = if m > 0.0 { (re / m, im / m) } else { (re, im) };
                         let b = tau * (kx * x + ky * y) as f64 / n as f64;
                         acc += g * (re * b.cos() - im * b.sin());
                     }

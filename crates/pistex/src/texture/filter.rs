@@ -146,3 +146,41 @@ fn blend(a: [f32; 3], b: impl FnOnce() -> [f32; 3], t: f32) -> [f32; 3] {
     let b = b();
     [0, 1, 2].map(|k| (1.0 - t) * a[k] + t * b[k])
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::Output;
+    use crate::histogram::TransferCurve;
+    use crate::model::{Model, Transfer};
+    use crate::noise::Tiling;
+    use crate::texture::Texture;
+
+    #[test]
+    fn removed_variance_is_that_of_the_faded_amplitudes() {
+        // Footprint 6 px: bands 0 and 1 (1 and 2 px per coefficient) go, band 2 (4 px) is faded to
+        // amplitude 2 − 6/4 = 0.5 and so loses 1 − 0.5² of its variance, band 3 (8 px) stays
+        // (docs/METHOD.md §11). The curve must be averaged over exactly that much variance, in z.
+        // Taking 1 − f instead of 1 − f² moves the curve by 1.2e-4 at z = −2.9.
+        let q = [0.0f32, 0.05, 0.2, 0.5, 0.9, 1.6];
+        let mut m = Model::noise(3, 32, Tiling::Periodic, vec![1.0, 0.8, 0.6, 0.4]);
+        m.channels[0].transfer = Transfer::Quantiles(q.to_vec());
+        let t = Texture::from_model(m).expect("valid model");
+        let s2 = t.noise_variance();
+        let sigma_m2 = s2 * (1.0 + 0.64 + 0.36 + 0.16);
+        let removed = s2 * (1.0 + 0.64 + 0.36 * (1.0 - 0.25)) / sigma_m2;
+        let want = TransferCurve::new(&q).smoothed(removed);
+        let f = t.filtered(6.0);
+        let Output::Curve(have) = &f.channels[0].output else {
+            panic!("a quantile channel keeps a curve");
+        };
+        for k in -30..=30 {
+            let z = k as f32 * 0.1;
+            assert!(
+                (have.eval(z) - want.eval(z)).abs() < 1e-5,
+                "z = {z}: {} against {}",
+                have.eval(z),
+                want.eval(z)
+            );
+        }
+    }
+}

@@ -2,15 +2,25 @@
 
 use pistex::{Frame, Texture};
 
-// Absolute bars on the RMS difference from the supersampled reference (8-bit levels), per scale:
-// the measured value plus 10% (below). Taking (1 − f) for the removed variance instead of
-// (1 − f²) gave 4.83 at 1/64, and no curve averaging more.
-const BAR_1_2: f64 = 9.1;
-const BAR_1_4: f64 = 8.5;
-const BAR_1_8: f64 = 8.45;
-const BAR_1_16: f64 = 6.3;
-const BAR_1_32: f64 = 5.0;
-const BAR_1_64: f64 = 4.05;
+// Absolute bars on the RMS difference from the supersampled reference (8-bit levels), per zoom-out
+// factor: the measured value plus 10%. Measured (isotropic noise, 64² renders of rock at origin
+// (−37, 91); RMS with AA / without): 1/2 7.39/12.75, 1/4 7.38/21.75, 1/8 6.75/26.70, 1/16
+// 5.26/30.11, 1/32 4.66/31.68, 1/64 3.47/33.01, 1/3 4.56/18.34, 1/6 4.44/25.11, 1/12 3.67/28.34,
+// 1/24 3.03/31.17. With no curve averaging: 6.14, 5.80, 5.02 at 1/16, 1/32, 1/64, above those
+// bars. The factors 3, 6, 12 and 24 leave one band half faded; the amount of variance that removes
+// is checked exactly by the unit test `removed_variance_is_that_of_the_faded_amplitudes`.
+const BARS: [(u32, f64); 10] = [
+    (2, 8.13),
+    (4, 8.12),
+    (8, 7.43),
+    (16, 5.79),
+    (32, 5.13),
+    (64, 3.82),
+    (3, 5.02),
+    (6, 4.88),
+    (12, 4.04),
+    (24, 3.33),
+];
 
 fn rock() -> Texture {
     crate::common::texture("rock_nexuiz")
@@ -56,8 +66,8 @@ fn reference(t: &Texture, frame: &Frame) -> Vec<[f32; 3]> {
 #[test]
 fn zoomed_out_renders_do_not_alias() {
     let t = rock();
-    for k in 1..=6 {
-        let scale = 0.5f64.powi(k);
+    for (k, bar) in BARS {
+        let scale = 1.0 / f64::from(k);
         let frame = Frame::new(64, 64)
             .with_origin([-37.0, 91.0])
             .with_scale(scale);
@@ -68,23 +78,14 @@ fn zoomed_out_renders_do_not_alias() {
             .expect("plain");
         let (e_aa, e_plain) = (rms(&aa, &reference), rms(&plain, &reference));
         eprintln!(
-            "scale 1/{}: RMS vs reference {e_aa:.2} with AA, {e_plain:.2} without ({:.1}×)",
-            1 << k,
+            "scale 1/{k}: RMS vs reference {e_aa:.2} with AA, {e_plain:.2} without ({:.1}×)",
             e_plain / e_aa
         );
-        // Measured (8-bit levels, AA / plain): 1/2 8.28/12.76, 1/4 7.72/18.11, 1/8 7.68/25.73,
-        // 1/16 5.72/28.89, 1/32 4.53/31.36, 1/64 3.68/32.50 (the same with the range clamps).
-        let bar = [0.0, BAR_1_2, BAR_1_4, BAR_1_8, BAR_1_16, BAR_1_32, BAR_1_64][k as usize];
-        assert!(
-            e_aa <= bar,
-            "scale 1/{}: AA RMS {e_aa:.2} above {bar}",
-            1 << k
-        );
-        if k >= 3 {
+        assert!(e_aa <= bar, "scale 1/{k}: AA RMS {e_aa:.2} above {bar}");
+        if k >= 8 {
             assert!(
                 e_plain >= 3.0 * e_aa,
-                "scale 1/{}: AA {e_aa:.2} is not 3× closer than {e_plain:.2}",
-                1 << k
+                "scale 1/{k}: AA {e_aa:.2} is not 3× closer than {e_plain:.2}"
             );
         }
     }

@@ -33,6 +33,18 @@ fn single_bands_are_round_and_cook_derose_bands_are_square() {
         let iso = mean_anisotropy(NoiseKind::Isotropic, &weights, 512, 4)[ring];
         let cd = mean_anisotropy(NoiseKind::CookDeRose, &weights, 512, 4)[ring];
         eprintln!("band {band} (ring {ring}): isotropic {iso:+.2} dB, cook-derose {cd:+.2} dB");
+        // Measured (4 seeds, 512², blended): isotropic +0.38 (band 0: its upper shoulder crosses
+        // the pixel Nyquist and folds back along the axes), +0.00, +0.17, −0.13; Cook–DeRose
+        // +1.99, +1.71, +1.93, +2.27. A white-noise image of this size reads within ±0.3 dB.
+        let bar = if band == 0 { 0.6 } else { 0.35 };
+        assert!(
+            iso.abs() <= bar,
+            "isotropic band {band}: {iso:+.2} dB in its ring"
+        );
+        assert!(
+            cd >= 1.2,
+            "the metric must see the square Cook–DeRose band {band}: {cd:+.2} dB"
+        );
     }
 }
 
@@ -42,4 +54,17 @@ fn band_sums_are_isotropic_in_every_ring() {
     let iso = mean_anisotropy(NoiseKind::Isotropic, &weights, 512, 4);
     let cd = mean_anisotropy(NoiseKind::CookDeRose, &weights, 512, 4);
     eprintln!("sum: isotropic {iso:+.2?} dB, cook-derose {cd:+.2?} dB");
+    // Measured: isotropic −0.23, −0.05, +0.04, +0.37; Cook–DeRose +2.09, +1.82, +1.63, +1.68.
+    for ring in 0..4 {
+        assert!(
+            iso[ring].abs() <= 0.5,
+            "isotropic sum, ring {ring}: {:+.2} dB",
+            iso[ring]
+        );
+        assert!(
+            cd[ring] >= 1.2,
+            "Cook–DeRose sum, ring {ring}: {:+.2} dB",
+            cd[ring]
+        );
+    }
 }

@@ -227,16 +227,17 @@ fn texture_for_props() -> &'static Texture {
 
 #[test]
 fn continuous_across_cell_borders() {
-    // Band i reads its tile at q = (x − 0.5)·2^-i + o + φ; its B-spline cell changes where
-    // q − 0.5 is an integer, i.e. at x = 2^i (k + 1 − φ) + 0.5 − 2^i·0.5 … written out: x_k =
-    // 0.5 + 2^i (k + 1 − φ) for φ = 0.2597. Probe both sides of such borders of bands 0–3; a kernel
-    // that is not continuous there jumps by a sizeable part of the band's amplitude.
+    // Band i reads its tile at q = (x − 0.5)·D·2^-i + o + φ (D coefficients per pixel in band 0);
+    // its B-spline cell changes where q − 0.5 is an integer: at x_k = 0.5 + (k + 0.5 − φ)·2^i/D.
+    // Probe both sides of such borders of bands 0–3; a kernel that is not continuous there jumps
+    // by a sizeable part of the band's amplitude.
     let t = texture_for_props();
-    let phi = 0.2597f64;
+    let phi = f64::from(pistex::noise::SAMPLE_PHASE);
+    let d = f64::from(t.model().noise.density());
     for band in 0..4 {
-        let spacing = f64::from(1u32 << band);
+        let spacing = f64::from(1u32 << band) / d;
         for k in -20..20 {
-            let x = (0.5 + spacing * (f64::from(k) + 1.0 - phi)) as f32;
+            let x = (0.5 + spacing * (f64::from(k) + 0.5 - phi)) as f32;
             let a = t.eval([x - 1e-3, 3.3]);
             let b = t.eval([x + 1e-3, 3.3]);
             for (u, v) in a.iter().zip(&b) {

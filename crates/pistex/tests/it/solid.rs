@@ -48,11 +48,11 @@ fn slice_band_powers_do_not_depend_on_the_depth() {
 
 #[test]
 fn slices_have_the_band_powers_of_the_2d_texture() {
-    // Averaged over 4 independent slices and 4 regions of the 2D texture (512² each) so that the
-    // realisations' own spread stays below the bar: bands 0–3. Measured: rock +0.07, −0.01, −0.05,
-    // −0.03 dB; gravel −0.11, −0.16, −0.20, −0.13 (docs/QUALITY.md has every photo at 2048²).
-    // Not asphalt: its spectrum peaks (a grain size), and no slice of an isotropic 3D texture
-    // can peak as steeply (docs/METHOD.md §10.4): its band 1 is 2 dB low.
+    // Averaged over 8 independent slices and 8 regions of the 2D texture (512² each) so that the
+    // realisations' own spread stays below the bar: bands 0–3. Measured (isotropic bands): rock
+    // +0.08, +0.06, +0.07, −0.02 dB; gravel −0.06, −0.11, +0.06, −0.21 (with 4 of each, gravel's
+    // band 3 read −0.38: the spread of 4 realisations). Not asphalt: its spectrum peaks (a grain
+    // size), and no slice of an isotropic 3D texture can peak as steeply (docs/METHOD.md §10.4).
     for name in ["rock_nexuiz", "gravel_skimage"] {
         let t = texture(name);
         let mean = |runs: Vec<Vec<f64>>| -> Vec<f64> {
@@ -64,12 +64,12 @@ fn slices_have_the_band_powers_of_the_2d_texture() {
                 .collect()
         };
         let flat = mean(
-            (0..4)
+            (0..8)
                 .map(|k| energies(&t, 512, None, [5000.0 * f64::from(k), 0.0]))
                 .collect(),
         );
         let slices = mean(
-            (0..4)
+            (0..8)
                 .map(|k| energies(&t, 512, Some(700.0 * f64::from(k) + 3.3), [0.0, 0.0]))
                 .collect(),
         );
