@@ -33,6 +33,7 @@ pub enum NoiseKind {
     /// per coefficient, read with one coefficient per pixel in band 0. What files without the
     /// field (format 1) use.
     #[default]
+    #[serde(rename = "cook-derose")]
     CookDeRose,
     /// A round band ([`isotropic_band`]) at `[1/8, 1/4]` cycles per coefficient, read with two
     /// coefficients per pixel in band 0. What new analyses use.
@@ -182,6 +183,23 @@ fn along_axes(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn names_are_the_model_files() {
+        for kind in [NoiseKind::CookDeRose, NoiseKind::Isotropic] {
+            let json = serde_json::to_string(&kind).expect("serializes");
+            assert_eq!(
+                json,
+                format!("\"{}\"", kind.name()),
+                "serde name of {kind:?}"
+            );
+            assert_eq!(
+                kind.name().parse::<NoiseKind>(),
+                Ok(kind),
+                "FromStr of {kind:?}"
+            );
+        }
+    }
 
     #[test]
     fn shoulders_of_neighbouring_bands_sum_to_one_in_power() {

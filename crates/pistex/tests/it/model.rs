@@ -414,9 +414,9 @@ fn format_1_files_render_as_before() {
         let have = t.render(&frame).expect("render");
         let mut worst = 0i32;
         for (p, q) in have.iter().zip(want.pixels()) {
-            for k in 0..3 {
-                let v = (p[k].clamp(0.0, 1.0) * 65535.0).round() as i32;
-                worst = worst.max((v - i32::from(q.0[k])).abs());
+            for (&v, &r) in p.iter().zip(&q.0) {
+                let v = (v.clamp(0.0, 1.0) * 65535.0).round() as i32;
+                worst = worst.max((v - i32::from(r)).abs());
             }
         }
         // Equal up to the last bit of a 16-bit level where a value lies on a rounding boundary.
