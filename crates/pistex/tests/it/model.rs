@@ -340,16 +340,7 @@ fn tileable_textures_filter_like_plain_ones_and_keep_the_solid() {
         );
     }
     let frame = Frame::new(256, 256).with_scale(1.0 / 8.0);
-    let stats = |px: &[[f32; 3]]| {
-        let n = px.len() as f64;
-        let mean = px.iter().map(|p| f64::from(p[0])).sum::<f64>() / n;
-        let var = px
-            .iter()
-            .map(|p| (f64::from(p[0]) - mean).powi(2))
-            .sum::<f64>()
-            / n;
-        (mean, var.sqrt())
-    };
+    let stats = crate::common::mean_std_0;
     let (m0, s0) = stats(&t.render(&frame).expect("plain"));
     let (m1, s1) = stats(&tile.render(&frame).expect("tileable"));
     eprintln!("tileable zoomed out: mean {m1:.4}/{m0:.4}, std {s1:.4}/{s0:.4}");
