@@ -302,7 +302,8 @@ impl Texture {
 
     /// A version of this texture whose 2D renders repeat every `period` pixels in x and y without
     /// a seam (`period` a multiple of 64). Each band reads a tile of its own whose period divides
-    /// the band's share of the period, `period/2^i` coefficients: the largest even divisor of it up
+    /// the band's share of the period, `period·D/2^i` coefficients (`D` coefficients per pixel in
+    /// band 0, [`crate::noise::NoiseKind::density`]): the largest even divisor of it up
     /// to the model's tile edge (so fine bands repeat inside the period, as with the paper's
     /// periodic tile). A band for which no tile of at least 8 coefficients fits (its wavelength
     /// is beyond `period/8` px) is left out, with its variance: a `period`-px image cannot hold it.
@@ -325,10 +326,12 @@ impl Texture {
         let sigma2 = self.tile.variance();
         let max = self.model.tile_size;
         let mut tiles = Vec::with_capacity(self.bands);
+        // Coefficients of band i per `period` px: period·D/2^i (D per pixel in band 0).
+        let coefficients = u64::from(period) * self.model.noise.density() as u64;
         for i in 0..self.bands {
-            let step = 1u32 << i.min(31);
-            let span = if period.is_multiple_of(step) {
-                period / step
+            let step = 1u64 << i.min(63);
+            let span = if coefficients.is_multiple_of(step) {
+                u32::try_from(coefficients / step).unwrap_or(0)
             } else {
                 0
             };
