@@ -1,4 +1,4 @@
-//! Round trip on real photos (testdata/, copied from ../shared/textures): analysis then a render of
+//! Round trip on real photos (testdata/, with their sources in testdata/SOURCES.md): analysis then a render of
 //! the photo's size must reproduce the photo's histograms, colour covariance and band energies.
 
 use pistex::measure::{band_energies_db, channel_255, covariance_error, wasserstein_1};
