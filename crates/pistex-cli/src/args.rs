@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, Parser, Subcommand};
+use pistex::noise::NoiseKind;
 use pistex::shader::{Entry, Lang};
 
 use crate::cmd;
@@ -197,8 +198,8 @@ struct AnalysisFlags {
     tiling: Option<TilingArg>,
     /// Noise bands: `isotropic` (round bands, no axis-aligned streaks) or `cook-derose` (the
     /// paper's wavelet noise) [default: isotropic].
-    #[arg(long, value_name = "KIND")]
-    noise: Option<NoiseArg>,
+    #[arg(long, value_name = "KIND", value_parser = names::<NoiseKind>(&NoiseKind::NAMES))]
+    noise: Option<NoiseKind>,
     /// Band weight estimator: `leakage` (NNLS against our noise's band leakage) or `paper` (eq. 12)
     /// [default: leakage].
     #[arg(long, value_name = "E")]
@@ -231,21 +232,6 @@ impl From<EstimatorArg> for pistex::Estimator {
         match e {
             EstimatorArg::Leakage => Self::Leakage,
             EstimatorArg::Paper => Self::Paper,
-        }
-    }
-}
-
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-enum NoiseArg {
-    Isotropic,
-    CookDerose,
-}
-
-impl From<NoiseArg> for pistex::noise::NoiseKind {
-    fn from(n: NoiseArg) -> Self {
-        match n {
-            NoiseArg::Isotropic => Self::Isotropic,
-            NoiseArg::CookDerose => Self::CookDeRose,
         }
     }
 }
@@ -360,8 +346,9 @@ struct ValidateArgs {
     #[arg(long, default_value = "periodic", value_name = "MODE")]
     tiling: TilingArg,
     /// Noise bands: isotropic or cook-derose (the paper's).
-    #[arg(long, default_value = "cook-derose", value_name = "KIND")]
-    noise: NoiseArg,
+    #[arg(long, default_value = "cook-derose", value_name = "KIND",
+          value_parser = names::<NoiseKind>(&NoiseKind::NAMES))]
+    noise: NoiseKind,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
@@ -402,7 +389,7 @@ impl Cli {
                 size: v.size,
                 seeds: v.seeds,
                 tiling: v.tiling.into(),
-                noise: v.noise.into(),
+                noise: v.noise,
                 json: v.json,
             }),
             Command::Info(i) => cmd::Command::Info(cmd::info::Config { texture: i.texture }),
@@ -532,7 +519,7 @@ impl AnalysisFlags {
             p.tiling = t.into();
         }
         if let Some(n) = self.noise {
-            p.noise = n.into();
+            p.noise = n;
         }
         if let Some(e) = self.estimator {
             p.estimator = e.into();
