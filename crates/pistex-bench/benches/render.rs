@@ -2,14 +2,15 @@
 //!
 //! - `render`: 1024² RGB, 9 bands (the rock photo's model), raster path, one thread and all threads,
 //!   both tilings and a solid slice; the point path (one `eval` per pixel) at 256² for comparison.
+//! - `render_noise`: isotropic against Cook–DeRose tiles, the same photo and path, and their ratio.
 //! - `render_scaling`: one thread, blended tiling, cost against output size, band count and channel
 //!   count (3 points each, docs/PERFORMANCE.md).
 //! - `eval`: random-access points, 2D and 3D.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use pistex::noise::Tiling;
-use pistex::{Frame, Model, Texture};
-use pistex_bench::{one_thread, rock};
+use pistex::noise::{NoiseKind, Tiling};
+use pistex::{AnalysisParams, Frame, Model, Texture};
+use pistex_bench::{median_ns, one_thread, photo, rock};
 use std::hint::black_box;
 
 fn render(c: &mut Criterion) {
@@ -59,6 +60,32 @@ fn render(c: &mut Criterion) {
         });
     }
     group.finish();
+}
+
+/// The two noise kinds on the same photo and path (1024², one thread, blended bands): the
+/// isotropic tiles (the default) against the paper's Cook–DeRose tiles, analysed alike. Prints
+/// their ratio, measured in this run.
+fn render_noise(c: &mut Criterion) {
+    let mut group = c.benchmark_group("render_noise");
+    group.sample_size(10);
+    let pool = one_thread();
+    let frame = Frame::new(1024, 1024);
+    group.throughput(Throughput::Elements(1024 * 1024));
+    for kind in [NoiseKind::Isotropic, NoiseKind::CookDeRose] {
+        let params = AnalysisParams::default().with_noise(kind);
+        let texture = pistex::analyze_with(&photo("rock_nexuiz"), &params).expect("analysis");
+        group.bench_function(format!("{kind}-1-thread/1024x1024"), |b| {
+            b.iter(|| pool.install(|| texture.render(black_box(&frame)).expect("render")));
+        });
+    }
+    group.finish();
+    let id = |kind: NoiseKind| format!("{kind}-1-thread/1024x1024");
+    if let (Some(iso), Some(cd)) = (
+        median_ns("render_noise", &id(NoiseKind::Isotropic)),
+        median_ns("render_noise", &id(NoiseKind::CookDeRose)),
+    ) {
+        println!("render_noise: isotropic / cook-derose = {:.3}", iso / cd);
+    }
 }
 
 /// `model` with only its first `bands` bands and `channels` active channels (the format has 1 or 3
@@ -134,5 +161,5 @@ fn eval(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, render, render_scaling, eval);
+criterion_group!(benches, render, render_noise, render_scaling, eval);
 criterion_main!(benches);

@@ -81,7 +81,7 @@ struct SceneArgs {
     /// One to three model files: the sphere's, the cube's and the ground's (reused in turn).
     #[arg(required = true, num_args = 1..=3)]
     textures: Vec<PathBuf>,
-    /// Output image (.png or .exr).
+    /// Output image (.png, .exr or .npy).
     #[arg(short, long, value_name = "OUT")]
     output: PathBuf,
     /// Image size in pixels, at most 64 megapixels.
@@ -292,7 +292,7 @@ struct BandGains(Vec<(usize, f32)>);
 struct RenderArgs {
     /// The model file.
     texture: PathBuf,
-    /// Output image: .png, or .exr for 32-bit float; `-` writes PNG to stdout.
+    /// Output image: .png, .exr (32-bit float) or .npy (NumPy f32 array); `-` writes PNG to stdout.
     #[arg(short, long, value_name = "OUT")]
     output: PathBuf,
     #[command(flatten)]
@@ -322,7 +322,7 @@ struct RenderArgs {
 struct SynthArgs {
     /// The photo.
     photo: PathBuf,
-    /// Output image (.png or .exr).
+    /// Output image (.png, .exr or .npy).
     #[arg(short, long, value_name = "OUT")]
     output: PathBuf,
     /// Also save the model file here.

@@ -92,6 +92,7 @@ pub(crate) fn write_atomic(path: &Path, fill: impl FnOnce(&mut File) -> Result<(
 enum Kind {
     Png,
     Exr,
+    Npy,
 }
 
 fn kind_of(path: &Path) -> Result<Kind> {
@@ -106,8 +107,9 @@ fn kind_of(path: &Path) -> Result<Kind> {
     {
         Some("png") => Ok(Kind::Png),
         Some("exr") => Ok(Kind::Exr),
+        Some("npy") => Ok(Kind::Npy),
         _ => bail!(
-            "cannot write {}: the output must end in .png or .exr",
+            "cannot write {}: the output must end in .png, .exr or .npy",
             path.display()
         ),
     }
@@ -194,7 +196,42 @@ pub(crate) fn write_render(
             Ok(())
         }),
         Kind::Exr => write_atomic(path, |file| write_exr(texture, frame, file, bar)),
+        Kind::Npy => write_atomic(path, |file| {
+            let mut out = BufWriter::new(file);
+            write_npy(texture, frame, &mut out, bar)?;
+            out.flush()?;
+            Ok(())
+        }),
     }
+}
+
+/// Streams a NumPy `.npy` file (format 1.0): a little-endian `f32` array of shape
+/// `(height, width, 3)`, RGB, the unquantised values (`numpy.load` reads it).
+fn write_npy<W: Write>(texture: &Rows<'_>, frame: &Frame, out: &mut W, bar: &Bar) -> Result<()> {
+    let dict = format!(
+        "{{'descr': '<f4', 'fortran_order': False, 'shape': ({}, {}, 3), }}",
+        frame.height, frame.width
+    );
+    // Magic (6) + version (2) + length (2) + the dictionary, padded with spaces and ended by a
+    // newline to a multiple of 64 bytes, so that the data is aligned.
+    let unpadded = 10 + dict.len() + 1;
+    let len = dict.len() + 1 + (64 - unpadded % 64) % 64;
+    let header_len = u16::try_from(len).context("npy header too long")?;
+    out.write_all(b"\x93NUMPY\x01\x00")?;
+    out.write_all(&header_len.to_le_bytes())?;
+    out.write_all(format!("{dict:<width$}\n", width = len - 1).as_bytes())?;
+    let mut buf = Vec::new();
+    let mut bytes = Vec::new();
+    for y0 in (0..frame.height).step_by(BLOCK_ROWS as usize) {
+        let rows = BLOCK_ROWS.min(frame.height - y0);
+        buf.resize((rows * frame.width) as usize, [0.0; 3]);
+        texture.render(frame, y0, &mut buf)?;
+        bytes.clear();
+        bytes.extend(buf.iter().flatten().flat_map(|v| v.to_le_bytes()));
+        out.write_all(&bytes)?;
+        bar.set(u64::from(y0 + rows));
+    }
+    Ok(())
 }
 
 /// Streams an OpenEXR file (RGB `f32`, scan lines in increasing order): the encoder asks for pixels

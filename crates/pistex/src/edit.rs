@@ -84,6 +84,9 @@ pub fn apply(model: &Model, edit: &Edit) -> Result<Model> {
         for (w, g) in ch.weights.iter_mut().zip(&gains) {
             *w *= g;
         }
+        // The solid's weights come from a refit of the 2D ones: refitted again on first 3D use
+        // (or by `Texture::with_weights_3d`).
+        ch.weights_3d = None;
     }
     if let Some(c) = edit.contrast {
         if !(c.is_finite() && c > 0.0) {
@@ -305,6 +308,7 @@ fn morph_channel(c: [&Channel; 2], axis: [f32; 3], t: f32, sigma2: [f64; 2]) -> 
             return Channel {
                 axis,
                 weights,
+                weights_3d: None,
                 transfer: Transfer::Gaussian {
                     mean: lerp(*ma, *mb),
                 },
@@ -340,6 +344,7 @@ fn morph_channel(c: [&Channel; 2], axis: [f32; 3], t: f32, sigma2: [f64; 2]) -> 
     Channel {
         axis,
         weights,
+        weights_3d: None,
         transfer: Transfer::Quantiles(q),
         sigma: sigma.filter(|s| *s > 0.0),
         range,

@@ -75,6 +75,12 @@ pub struct Channel {
     pub axis: [f32; 3],
     /// Band weights `w_i` (paper eq. 12), band 0 the finest; 1 to 16 of them.
     pub weights: Vec<f32>,
+    /// The solid texture's band weights (docs/FORMAT.md §7): band `i` has the gain
+    /// `weights_3d[i]/σ_M` on the 3D tile, as many entries as [`Self::weights`]. Written by the
+    /// command-line tool (they come from a measured refit, [`crate::Texture::with_weights_3d`]).
+    /// Absent (older files, edits and morphs made with the library): refitted on first 3D use.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weights_3d: Option<Vec<f32>>,
     /// How the Gaussian noise becomes the channel's value.
     pub transfer: Transfer,
     /// The σ that divides the band sum before the histogram map (`z = M/σ`, quantile channels
@@ -124,13 +130,19 @@ impl Channel {
                 ),
             ));
         }
-        for (i, w) in self.weights.iter().enumerate() {
-            if !w.is_finite() || *w < 0.0 || *w > Model::MAX_VALUE {
+        check_values(&self.weights, || format!("channels[{c}].weights"))?;
+        if let Some(w3) = &self.weights_3d {
+            if w3.len() != self.weights.len() {
                 return Err(bad(
-                    format!("channels[{c}].weights[{i}]"),
-                    format!("= {w} is not a finite number in 0..=1e6"),
+                    format!("channels[{c}].weights_3d"),
+                    format!(
+                        "has {} entries; as many as weights ({}) expected",
+                        w3.len(),
+                        self.weights.len()
+                    ),
                 ));
             }
+            check_values(w3, || format!("channels[{c}].weights_3d"))?;
         }
         Ok(())
     }
@@ -163,6 +175,20 @@ impl Channel {
     pub fn natural_sigma(&self, sigma2: f64) -> f64 {
         let sum_w2: f64 = self.weights.iter().map(|&w| f64::from(w).powi(2)).sum();
         (sigma2 * sum_w2).sqrt()
+    }
+}
+
+/// Checks that every entry of the weights `w` (named by `name`) is finite in `0..=1e6`.
+fn check_values(w: &[f32], name: impl Fn() -> String) -> Result<()> {
+    match w
+        .iter()
+        .position(|w| !w.is_finite() || *w < 0.0 || *w > Model::MAX_VALUE)
+    {
+        Some(i) => Err(bad(
+            format!("{}[{i}]", name()),
+            format!("= {} is not a finite number in 0..=1e6", w[i]),
+        )),
+        None => Ok(()),
     }
 }
 
@@ -257,6 +283,7 @@ impl Model {
             channels: vec![Channel {
                 axis: [1.0, 1.0, 1.0],
                 weights,
+                weights_3d: None,
                 transfer: Transfer::Gaussian { mean: 0.0 },
                 sigma: None,
                 range: None,

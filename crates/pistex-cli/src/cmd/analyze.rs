@@ -39,10 +39,12 @@ pub(crate) fn analyze(
     Ok(texture)
 }
 
-/// Writes a model file atomically.
+/// Writes a model file atomically, with the solid texture's `weights_3d` (docs/FORMAT.md §7), so
+/// that the file alone defines its 3D slices.
 pub(crate) fn save_model(texture: &pistex::Texture, path: &std::path::Path) -> Result<()> {
+    let json = texture.with_weights_3d().to_json();
     write_atomic(path, |f| {
-        f.write_all(texture.to_json().as_bytes())?;
+        f.write_all(json.as_bytes())?;
         Ok(())
     })
 }

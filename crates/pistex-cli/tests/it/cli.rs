@@ -31,6 +31,36 @@ fn render(model: &Path, out: &Path, args: &[&str]) {
         .success();
 }
 
+/// Reads a `.npy` file of little-endian `f32` (format 1.0): its shape and values. Checks the
+/// parts of the header NumPy needs: magic, version, a 64-byte aligned header ending in a newline.
+pub(crate) fn read_npy(path: &Path) -> (Vec<usize>, Vec<f32>) {
+    let bytes = std::fs::read(path).expect("read npy");
+    assert_eq!(
+        &bytes[..8],
+        b"\x93NUMPY\x01\x00",
+        "npy magic and version 1.0"
+    );
+    let len = usize::from(u16::from_le_bytes([bytes[8], bytes[9]]));
+    assert_eq!((10 + len) % 64, 0, "npy data aligned to 64 bytes");
+    let header = std::str::from_utf8(&bytes[10..10 + len]).expect("ascii header");
+    assert!(header.ends_with('\n'), "npy header ends with a newline");
+    assert!(
+        header.contains("'descr': '<f4'") && header.contains("'fortran_order': False"),
+        "npy header {header}"
+    );
+    let dims = &header[header.find("'shape': (").expect("shape") + 10..];
+    let shape = dims[..dims.find(')').expect("shape end")]
+        .split(',')
+        .filter(|d| !d.trim().is_empty())
+        .map(|d| d.trim().parse().expect("dimension"))
+        .collect();
+    let values = bytes[10 + len..]
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
+    (shape, values)
+}
+
 fn write_png(path: &Path, w: u32, h: u32, f: impl Fn(u32, u32) -> [u8; 3]) {
     let img = image::RgbImage::from_fn(w, h, |x, y| image::Rgb(f(x, y)));
     img.save(path).expect("save test png");
@@ -55,6 +85,13 @@ fn analyze_render_info_round_trip() {
         .as_array()
         .unwrap();
     assert_eq!(q.len(), 12, "quantiles flag");
+    for ch in json["channels"].as_array().unwrap() {
+        assert_eq!(
+            ch["weights_3d"].as_array().map(Vec::len),
+            ch["weights"].as_array().map(Vec::len),
+            "analyze writes the solid's weights, one per band"
+        );
+    }
 
     let out = dir.path().join("out.png");
     render(
@@ -78,6 +115,11 @@ fn analyze_render_info_round_trip() {
     render(&model, &exr, &["--size", "40x20"]);
     let img = image::open(&exr).expect("exr").to_rgb32f();
     assert_eq!(img.dimensions(), (40, 20), "exr size");
+    let npy = dir.path().join("out.npy");
+    render(&model, &npy, &["--size", "40x20"]);
+    let (shape, values) = read_npy(&npy);
+    assert_eq!(shape, [20, 40, 3], "npy shape (height, width, RGB)");
+    assert_eq!(values, img.into_raw(), "npy holds the EXR's f32 values");
 
     pistex()
         .arg("info")
@@ -87,7 +129,13 @@ fn analyze_render_info_round_trip() {
         .stdout(predicate::str::contains("parameters 81 numbers"));
     assert_eq!(
         files_in(dir.path()),
-        ["out.exr", "out.png", "out16.png", "sand.pistex.json"],
+        [
+            "out.exr",
+            "out.npy",
+            "out.png",
+            "out16.png",
+            "sand.pistex.json"
+        ],
         "no stray files"
     );
 }
@@ -401,7 +449,7 @@ fn bad_outputs_and_options() {
             .arg(&model)
             .arg("-o")
             .arg(d.join("out.jpg")),
-        &["out.jpg", ".png or .exr"],
+        &["out.jpg", ".png, .exr or .npy"],
     );
     for (args, needle) in [
         (&["--bands", "0"][..], "--bands"),

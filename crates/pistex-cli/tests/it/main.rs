@@ -4,4 +4,5 @@ mod common;
 
 mod cli;
 mod editor;
+mod format_check;
 mod reliability;

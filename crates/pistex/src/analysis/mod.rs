@@ -71,6 +71,7 @@ fn fit_model(
         channels.push(Channel {
             axis: basis.axes()[c],
             weights,
+            weights_3d: None,
             transfer,
             sigma: None,
             range: Some(observed_range(d.iter().copied())),

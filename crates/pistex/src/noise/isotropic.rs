@@ -119,7 +119,10 @@ pub fn spline_response(f: f64) -> f64 {
 }
 
 /// The filtered tile of edge `n` on `dims` axes from `white` (`n^dims` values, x fastest): the
-/// real part of `IDFT(phase(DFT(white)) · G) / n^dims`, rounded to `f32`, where `phase(F) = F/|F|`.
+/// real part of `IDFT(phase(DFT(white)) · G) / sqrt(n^dims)` (unnormalised transforms), rounded to
+/// `f32`, where `phase(F) = F/|F|`. The `sqrt(n^dims)` is the typical magnitude of a unit white
+/// noise's DFT bin, so the tile's variance is the mean of `G²` over the bins (about 0.2 in 2D),
+/// of the order of a Cook–DeRose tile's, and band weights of the two kinds are alike.
 pub(super) fn filter(white: &[f64], n: usize, dims: u32) -> Vec<f32> {
     let mut data: Vec<Complex<f64>> = white.iter().map(|&v| Complex::new(v, 0.0)).collect();
     let mut planner = FftPlanner::<f64>::new();
@@ -154,7 +157,7 @@ pub(super) fn filter(white: &[f64], n: usize, dims: u32) -> Vec<f32> {
         *v = unit * (isotropic_band(r2.sqrt()) / response);
     }
     along_axes(&mut data, n, dims, |line| inverse.process(line));
-    let norm = 1.0 / data.len() as f64;
+    let norm = 1.0 / (data.len() as f64).sqrt();
     data.iter().map(|v| (v.re * norm) as f32).collect()
 }
 
@@ -303,7 +306,7 @@ mod tests {
                         acc += g * (re * b.cos() - im * b.sin());
                     }
                 }
-                let want = acc / (n * n) as f64;
+                let want = acc / n as f64;
                 let have = f64::from(got[y * n + x]);
                 assert!((want - have).abs() < 1e-6, "({x}, {y}): {have} vs {want}");
             }

@@ -70,8 +70,15 @@ impl Texture {
         }
         out.active = active_bands(&out.channels, out.bands);
         if fade_gains {
-            // The solid texture of the faded bands (a zoomed-out slice).
-            out.solid_basis = Arc::new(out.channels.iter().map(|c| c.gains.clone()).collect());
+            // The solid texture of the faded bands (a zoomed-out slice): stored 3D gains faded
+            // alike, or the refit of the faded 2D gains (docs/FORMAT.md §7b).
+            let mut basis = (*self.solid_basis).clone();
+            for source in &mut basis {
+                for (i, g) in source.gains_mut().iter_mut().enumerate() {
+                    *g *= band_fade(i as u32, footprint);
+                }
+            }
+            out.solid_basis = Arc::new(basis);
             out.solid = Arc::new(OnceLock::new());
         }
         out

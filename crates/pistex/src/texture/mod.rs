@@ -37,9 +37,10 @@ pub struct Texture {
     /// Per band: whether any channel gives it a non-zero gain (others are skipped).
     active: Vec<bool>,
     solid: Arc<OnceLock<Solid>>,
-    /// Per channel, the 2D band gains the solid's gains are derived from: the channels' own, except
-    /// for a tileable texture, whose rescaled 2D gains leave the solid texture as it was.
-    solid_basis: Arc<Vec<Vec<f32>>>,
+    /// Per channel, where the solid's gains come from: the model's `weights_3d`, or the 2D gains
+    /// they are refitted from (the channels' own, except for a tileable texture, whose rescaled 2D
+    /// gains leave the solid texture as it was).
+    solid_basis: Arc<Vec<SolidSource>>,
     /// Per band, its own 2D tile (tileable textures, [`Self::tileable`]); `None`: the model's tile.
     band_tiles: Option<Arc<Vec<Arc<Tile>>>>,
 }
@@ -48,6 +49,8 @@ pub struct Texture {
 struct ChannelEval {
     /// Gain of each band on the 2D tile: `w_i/σ_M` with histogram matching, `w_i` without.
     gains: Vec<f32>,
+    /// What turns a weight into a gain: `1/σ_M` with histogram matching, 1 without.
+    scale: f64,
     /// Integer tile offset `o_i` per band, per axis (2D).
     off: Vec<[u32; 2]>,
     /// `hash32` of the blending salt, per band.
@@ -69,6 +72,34 @@ impl std::fmt::Debug for Texture {
             .field("noise_variance", &self.tile.variance())
             .finish_non_exhaustive()
     }
+}
+
+/// Where a channel's solid (3D) gains come from (docs/FORMAT.md §7).
+#[derive(Clone, Debug)]
+enum SolidSource {
+    /// The model's `weights_3d`, as gains.
+    Stored(Vec<f32>),
+    /// Refitted from these 2D gains on first 3D use.
+    Refit(Vec<f32>),
+}
+
+impl SolidSource {
+    fn gains_mut(&mut self) -> &mut Vec<f32> {
+        match self {
+            Self::Stored(g) | Self::Refit(g) => g,
+        }
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            Self::Stored(g) | Self::Refit(g) => g.len(),
+        }
+    }
+}
+
+/// The weights `w` times `scale`, as `f32` gains.
+fn scaled(w: &[f32], scale: f64) -> Vec<f32> {
+    w.iter().map(|&w| (f64::from(w) * scale) as f32).collect()
 }
 
 /// Per band: whether any channel gives it a non-zero gain.
@@ -117,21 +148,14 @@ impl Texture {
             .enumerate()
             .map(|(c, ch)| {
                 let sigma_m = ch.sigma.unwrap_or_else(|| ch.natural_sigma(sigma2));
-                let (gains, output) = match &ch.transfer {
-                    Transfer::Quantiles(q) => {
-                        let scale = if sigma_m > 0.0 { 1.0 / sigma_m } else { 0.0 };
-                        (
-                            ch.weights
-                                .iter()
-                                .map(|&w| (f64::from(w) * scale) as f32)
-                                .collect(),
-                            Output::Curve(TransferCurve::new(q).with_range(ch.range)),
-                        )
-                    }
-                    Transfer::Gaussian { mean } => {
-                        (ch.weights.clone(), Output::Gaussian(*mean, ch.range))
-                    }
+                let (scale, output) = match &ch.transfer {
+                    Transfer::Quantiles(q) => (
+                        if sigma_m > 0.0 { 1.0 / sigma_m } else { 0.0 },
+                        Output::Curve(TransferCurve::new(q).with_range(ch.range)),
+                    ),
+                    Transfer::Gaussian { mean } => (1.0, Output::Gaussian(*mean, ch.range)),
                 };
+                let gains = scaled(&ch.weights, scale);
                 let (off, key) = (0..ch.weights.len())
                     .map(|i| {
                         let o = band_offsets(model.seed, c, i, model.tile_size, model.tile_size_3d);
@@ -140,6 +164,7 @@ impl Texture {
                     .unzip();
                 ChannelEval {
                     gains,
+                    scale,
                     off,
                     key,
                     output,
@@ -149,7 +174,17 @@ impl Texture {
         let basis = ColorBasis::from_axes(model.channels.iter().map(|c| c.axis).collect());
         let bands = model.bands();
         let active = active_bands(&channels, bands);
-        let solid_basis = Arc::new(channels.iter().map(|c| c.gains.clone()).collect());
+        let solid_basis = Arc::new(
+            model
+                .channels
+                .iter()
+                .zip(&channels)
+                .map(|(ch, eval)| match &ch.weights_3d {
+                    Some(w3) => SolidSource::Stored(scaled(w3, eval.scale)),
+                    None => SolidSource::Refit(eval.gains.clone()),
+                })
+                .collect(),
+        );
         Self {
             bands,
             active,

@@ -594,6 +594,7 @@ mod tests {
             .map(|(c, &axis)| Channel {
                 axis,
                 weights: (0..9).map(|i| 0.1 + 0.05 * ((i + c) % 4) as f32).collect(),
+                weights_3d: None,
                 transfer: Transfer::Quantiles(
                     (0..10).map(|j| 0.1 * (j * j) as f32 - c as f32).collect(),
                 ),

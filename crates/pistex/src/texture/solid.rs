@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use super::Texture;
+use super::{SolidSource, Texture};
 use crate::measure::{SolidNoise, solid_gains};
 use crate::model::SolidOptions;
 use crate::noise::{Dims, Tile, Tiling, band_offsets};
@@ -57,9 +57,10 @@ impl Texture {
             let gains: Vec<Vec<f32>> = self
                 .solid_basis
                 .iter()
-                .map(|g2| {
-                    solid_gains(g2, &noise)
-                        .unwrap_or_else(|_| g2.iter().map(|&g| noise.plain_gain(g)).collect())
+                .map(|source| match source {
+                    SolidSource::Stored(g3) => g3.clone(),
+                    SolidSource::Refit(g2) => solid_gains(g2, &noise)
+                        .unwrap_or_else(|_| g2.iter().map(|&g| noise.plain_gain(g)).collect()),
                 })
                 .collect();
             let offsets: Vec<Vec<_>> = self
@@ -80,7 +81,12 @@ impl Texture {
                 .iter()
                 .map(|o| o.iter().map(|o| o.key).collect())
                 .collect();
-            let bands = self.solid_basis.iter().map(Vec::len).max().unwrap_or(0);
+            let bands = self
+                .solid_basis
+                .iter()
+                .map(SolidSource::len)
+                .max()
+                .unwrap_or(0);
             let active = (0..bands)
                 .map(|i| gains.iter().any(|g| g.get(i).is_some_and(|&v| v != 0.0)))
                 .collect();
@@ -102,10 +108,40 @@ impl Texture {
         &self.solid().tile
     }
 
-    /// The gains of the solid texture's bands, per channel (built on first use): the 2D gains
-    /// refitted so that planar slices have the 2D texture's octave powers.
+    /// The gains of the solid texture's bands, per channel (built on first use): the model's
+    /// `weights_3d` over σ_M, or the 2D gains refitted so that planar slices have the 2D texture's
+    /// octave powers.
     #[must_use]
     pub fn solid_gains(&self) -> &[Vec<f32>] {
         &self.solid().gains
+    }
+
+    /// The model with every channel's `weights_3d` filled in (docs/FORMAT.md §7): the solid gains
+    /// this texture evaluates, times σ_M, so that another implementation (or a later pistex)
+    /// evaluates the same solid texture without refitting. What the command-line tool writes;
+    /// costs the refit (seconds) when the model has no `weights_3d` yet.
+    #[must_use]
+    pub fn with_weights_3d(&self) -> crate::Model {
+        let mut model = self.model.clone();
+        for ((ch, eval), g3) in model
+            .channels
+            .iter_mut()
+            .zip(&self.channels)
+            .zip(self.solid_gains())
+        {
+            if ch.weights_3d.is_none() {
+                let unscale = if eval.scale > 0.0 {
+                    1.0 / eval.scale
+                } else {
+                    0.0
+                };
+                ch.weights_3d = Some(
+                    g3.iter()
+                        .map(|&g| (f64::from(g) * unscale) as f32)
+                        .collect(),
+                );
+            }
+        }
+        model
     }
 }

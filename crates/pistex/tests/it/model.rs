@@ -54,6 +54,45 @@ fn json_round_trip_gives_the_same_texture() {
 }
 
 #[test]
+fn stored_solid_weights_give_the_refitted_solid() {
+    // A model without `weights_3d` refits its solid gains on first 3D use; with the weights that
+    // refit wrote, the file alone gives the same slices (docs/FORMAT.md §7), zoomed in or out.
+    let t = rock();
+    assert!(
+        t.model().channels.iter().all(|c| c.weights_3d.is_none()),
+        "the library's analysis leaves the refit to first use"
+    );
+    let stored = t.with_weights_3d();
+    let back = Texture::from_json(&stored.to_json()).expect("reload");
+    assert_eq!(back.model(), &stored, "weights_3d survive JSON");
+    for (a, b) in back.solid_gains().iter().zip(t.solid_gains()) {
+        for (x, y) in a.iter().zip(b) {
+            assert!((x - y).abs() <= 1e-6 * y.abs(), "gain {x} against {y}");
+        }
+    }
+    for i in 0..100 {
+        let p = [i as f32 * 3.7 - 100.0, i as f32 * -1.3, 0.37 * i as f32];
+        let (a, b) = (back.eval_3d(p), t.eval_3d(p));
+        for k in 0..3 {
+            assert!((a[k] - b[k]).abs() <= 1e-5, "eval_3d at {p:?}: {a:?} {b:?}");
+        }
+    }
+    // An edit changes the 2D weights: it drops the stored ones rather than keep a stale solid.
+    let edited = pistex::edit::apply(
+        &stored,
+        &pistex::edit::Edit {
+            band_gains: vec![(2, 0.5)],
+            ..Default::default()
+        },
+    )
+    .expect("edit");
+    assert!(
+        edited.channels.iter().all(|c| c.weights_3d.is_none()),
+        "edits refit the solid"
+    );
+}
+
+#[test]
 fn render_is_identical_for_any_thread_count() {
     let t = rock();
     let frame = Frame::new(96, 80)
@@ -177,6 +216,17 @@ fn bad_models_are_rejected_with_the_field() {
     m.channels[1].weights[2] = f32::NAN;
     assert!(Texture::from_model(m.clone()).is_err(), "NaN weight");
     m.channels[1].weights[2] = 0.5;
+    m.channels[2].weights_3d = Some(vec![0.1; 8]);
+    let err = Texture::from_model(m.clone())
+        .expect_err("short")
+        .to_string();
+    assert!(err.contains("channels[2].weights_3d"), "{err}");
+    m.channels[2].weights_3d = Some(vec![0.1, 0.2, -0.3, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]);
+    let err = Texture::from_model(m.clone())
+        .expect_err("negative")
+        .to_string();
+    assert!(err.contains("channels[2].weights_3d[2]"), "{err}");
+    m.channels[2].weights_3d = None;
     m.channels[0].transfer = Transfer::Quantiles(vec![0.5, 0.4, 0.6]);
     let err = Texture::from_model(m).expect_err("decreasing").to_string();
     assert!(err.contains("quantiles[1]"), "{err}");

@@ -44,6 +44,8 @@ fn channel(axis: [f32; 3]) -> impl Strategy<Value = Channel> {
     )
         .prop_map(move |(weights, transfer, sigma, range)| Channel {
             axis,
+            // Stored solid weights on half of the channels (the others refit).
+            weights_3d: (weights.len() % 2 == 0).then(|| weights.iter().map(|w| 0.8 * w).collect()),
             weights,
             transfer,
             sigma,

@@ -213,7 +213,9 @@ pub(crate) async fn analyze(
         let example = read_photo_bytes(&bytes, &name)?;
         let texture = pistex::analyze_with(&example, &AnalysisParams::default())
             .with_context(|| format!("cannot analyse {name}"))?;
-        Ok(texture.to_json())
+        // As the CLI writes it: with the solid's weights (the leakage they are fitted from is
+        // measured once per server and configuration, then cached).
+        Ok(texture.with_weights_3d().to_json())
     })
     .await?;
     Ok(([(header::CONTENT_TYPE, "application/json")], json).into_response())
