@@ -79,7 +79,8 @@ fn render_noise(c: &mut Criterion) {
         });
     }
     group.finish();
-    let id = |kind: NoiseKind| format!("{kind}-1-thread/1024x1024");
+    // Criterion stores `a/b` as the directory `a_b`.
+    let id = |kind: NoiseKind| format!("{kind}-1-thread_1024x1024");
     if let (Some(iso), Some(cd)) = (
         median_ns("render_noise", &id(NoiseKind::Isotropic)),
         median_ns("render_noise", &id(NoiseKind::CookDeRose)),

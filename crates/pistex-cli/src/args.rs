@@ -292,7 +292,7 @@ struct BandGains(Vec<(usize, f32)>);
 struct RenderArgs {
     /// The model file.
     texture: PathBuf,
-    /// Output image: .png, .exr (32-bit float) or .npy (NumPy f32 array); `-` writes PNG to stdout.
+    /// Output image: .png, .exr (32-bit float) or .npy (numpy f32 array); `-` writes PNG to stdout.
     #[arg(short, long, value_name = "OUT")]
     output: PathBuf,
     #[command(flatten)]

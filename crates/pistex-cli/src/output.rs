@@ -205,7 +205,7 @@ pub(crate) fn write_render(
     }
 }
 
-/// Streams a NumPy `.npy` file (format 1.0): a little-endian `f32` array of shape
+/// Streams a numpy `.npy` file (format 1.0): a little-endian `f32` array of shape
 /// `(height, width, 3)`, RGB, the unquantised values (`numpy.load` reads it).
 fn write_npy<W: Write>(texture: &Rows<'_>, frame: &Frame, out: &mut W, bar: &Bar) -> Result<()> {
     let dict = format!(

@@ -32,7 +32,7 @@ fn render(model: &Path, out: &Path, args: &[&str]) {
 }
 
 /// Reads a `.npy` file of little-endian `f32` (format 1.0): its shape and values. Checks the
-/// parts of the header NumPy needs: magic, version, a 64-byte aligned header ending in a newline.
+/// parts of the header numpy needs: magic, version, a 64-byte aligned header ending in a newline.
 pub(crate) fn read_npy(path: &Path) -> (Vec<usize>, Vec<f32>) {
     let bytes = std::fs::read(path).expect("read npy");
     assert_eq!(

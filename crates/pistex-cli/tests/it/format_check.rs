@@ -1,5 +1,5 @@
 //! docs/FORMAT.md is complete: `docs/format_check.py`, an evaluator written from FORMAT.md alone
-//! (Python and NumPy, no pistex code), renders what `pistex render` renders.
+//! (Python and numpy, no pistex code), renders what `pistex render` renders.
 
 use std::path::{Path, PathBuf};
 use std::process::Command as Process;
@@ -10,7 +10,7 @@ use crate::common::{pistex, testdata};
 /// different order of operations, and FFTs of different libraries for the isotropic tiles.
 const TOLERANCE: &str = "1e-5";
 
-/// The Python interpreter with NumPy (`PISTEX_PYTHON`, else `python3`), or `None` where there is
+/// The Python interpreter with numpy (`PISTEX_PYTHON`, else `python3`), or `None` where there is
 /// none (then the test is skipped, except in CI, which sets `PISTEX_REQUIRE_TOOLS`).
 fn python() -> Option<PathBuf> {
     let python = std::env::var_os("PISTEX_PYTHON").map_or_else(|| "python3".into(), PathBuf::from);

@@ -111,7 +111,7 @@ fn shape(name: &'static str, len: usize, range: &'static str) -> Error {
 pub const MIN_OWN_SHARE: f64 = 0.5;
 
 /// Weight of the ridge term that keeps weak (coarse) bands near their eq. 12 value.
-pub const COARSE_RIDGE: f64 = 1.0;
+pub const COARSE_RIDGE: f64 = 0.1;
 
 /// Leakage-corrected band weights: find band variances `v_i = w_i² σ_N² ≥ 0` with
 /// `Σ_i L[j][i] v_i ≈ P_j` in relative terms (each row divided by `P_j`), by [`nnls`].
