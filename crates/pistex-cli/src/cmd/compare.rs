@@ -81,5 +81,18 @@ pub(crate) fn run(c: &Config) -> Result<()> {
         "axis/diagonal (dB, 4 rings) candidate  {}",
         rings(&r.anisotropy_candidate_db)
     )?;
+    writeln!(
+        out,
+        "angular spectrum error (4 rings × 8)   {:.2} dB",
+        r.angular_error_db
+    )?;
+    writeln!(
+        out,
+        "direction photo / candidate (deg)      {:.1} / {:.1}  (directionality {:.2} / {:.2})",
+        r.direction_photo_deg,
+        r.direction_candidate_deg,
+        r.directionality_photo,
+        r.directionality_candidate
+    )?;
     Ok(())
 }

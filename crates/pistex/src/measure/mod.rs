@@ -22,9 +22,10 @@ pub use leakage::{
     slice_leakage_matrix,
 };
 pub use quality::{
-    ANISOTROPY_RINGS, ANISOTROPY_SECTOR_DEGREES, Comparison, LUMA, PERIODICITY_BLUR_RADIUS,
-    PERIODICITY_MIN_LAG, anisotropy_db, band_energies_db, channel_255, compare, covariance,
-    covariance_error, luminance, periodicity, wasserstein_1,
+    ANGULAR_SECTORS, ANISOTROPY_RINGS, ANISOTROPY_SECTOR_DEGREES, AngularSpectrum, Comparison,
+    LUMA, PERIODICITY_BLUR_RADIUS, PERIODICITY_MIN_LAG, angular_error_db, angular_spectrum,
+    anisotropy_db, band_energies_db, channel_255, compare, covariance, covariance_error,
+    direction_difference_deg, luminance, periodicity, wasserstein_1,
 };
 pub use solid::{SOLID_FIT_BANDS, SOLID_RIDGE, SolidNoise, solid_gains};
 pub use spectrum::{band_of, band_powers, natural_bands, wraps_around};

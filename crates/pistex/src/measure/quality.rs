@@ -108,6 +108,39 @@ pub const ANISOTROPY_SECTOR_DEGREES: f64 = 11.25;
 /// # Errors
 /// [`Error::ExampleSize`] if `pixels` does not hold `width · height` pixels (at least one).
 pub fn anisotropy_db(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<[f64; 4]> {
+    // Per ring: [axis power, axis bins, diagonal power, diagonal bins].
+    let mut acc = [[0.0f64; 4]; 4];
+    let sector = ANISOTROPY_SECTOR_DEGREES;
+    ring_bins(pixels, width, height, |ring, angle, p| {
+        // The angle folded into [0°, 90°]: 0 and 90 are the axes, 45 the diagonals.
+        let a = if angle > 90.0 { 180.0 - angle } else { angle };
+        if a <= sector || a >= 90.0 - sector {
+            acc[ring][0] += p;
+            acc[ring][1] += 1.0;
+        } else if (a - 45.0).abs() <= sector {
+            acc[ring][2] += p;
+            acc[ring][3] += 1.0;
+        }
+    })?;
+    Ok(acc.map(|[ap, an, dp, dn]| {
+        if an == 0.0 || dn == 0.0 || ap <= 0.0 || dp <= 0.0 {
+            f64::NAN
+        } else {
+            10.0 * ((ap / an) / (dp / dn)).log10()
+        }
+    }))
+}
+
+/// Calls `f(ring, angle, power)` for every DFT bin of the luminance power spectrum (mean removed,
+/// 2D Hann window) that falls in a ring of [`ANISOTROPY_RINGS`]: `angle` in `[0°, 180°)` is the
+/// frequency's direction, `atan2(f_y, f_x)` with `y` down as in the image (the half-plane
+/// `f_x ≥ 0` of the real spectrum, which holds every direction once).
+fn ring_bins(
+    pixels: &[[f32; 3]],
+    width: u32,
+    height: u32,
+    mut f: impl FnMut(usize, f64, f64),
+) -> Result<()> {
     check_size(pixels, width, height)?;
     let (w, h) = (width as usize, height as usize);
     let lum = luminance(pixels);
@@ -118,9 +151,6 @@ pub fn anisotropy_db(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<[f6
             *v = (lum[y * w + x] - mean) * hx[x] * hy[y];
         }
     });
-    // Per ring: [axis power, axis bins, diagonal power, diagonal bins].
-    let mut acc = [[0.0f64; 4]; 4];
-    let sector = ANISOTROPY_SECTOR_DEGREES;
     for ky in 0..h {
         let fy = signed(ky, h) / h as f64;
         for kx in 0..spectrum.half {
@@ -129,24 +159,99 @@ pub fn anisotropy_db(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<[f6
             let Some(ring) = ANISOTROPY_RINGS.iter().position(|b| r >= b[0] && r < b[1]) else {
                 continue;
             };
-            let angle = fy.abs().atan2(fx).to_degrees();
-            let p = spectrum.bins[ky * spectrum.half + kx].norm_sqr();
-            if angle <= sector || angle >= 90.0 - sector {
-                acc[ring][0] += p;
-                acc[ring][1] += 1.0;
-            } else if (angle - 45.0).abs() <= sector {
-                acc[ring][2] += p;
-                acc[ring][3] += 1.0;
+            let angle = fy.atan2(fx).to_degrees().rem_euclid(180.0);
+            f(
+                ring,
+                angle,
+                spectrum.bins[ky * spectrum.half + kx].norm_sqr(),
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Direction sectors of [`angular_spectrum`] over `[0°, 180°)`, 22.5° each.
+pub const ANGULAR_SECTORS: usize = 8;
+
+/// The luminance power spectrum by ring and direction (docs/QUALITY.md, "Direction"): per ring of
+/// [`ANISOTROPY_RINGS`], the mean power of the bins in each of [`ANGULAR_SECTORS`] sectors of the
+/// frequency direction, divided by the sum over the sectors (so a ring's total is 1 and only its
+/// angular shape is left), and the texture's dominant direction.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct AngularSpectrum {
+    /// `[ring][sector]`: normalised mean power; sector `s` holds frequency directions
+    /// `[22.5°·s, 22.5°·(s + 1))`. NaN for a ring without bins in every sector.
+    pub rings: [[f64; ANGULAR_SECTORS]; 4],
+    /// Direction of the texture's streaks in degrees in `[0, 180)`, from `+x` towards `+y` (down
+    /// in the image): perpendicular to the mean direction of its spectral power.
+    pub direction_deg: f64,
+    /// How directional: `|mean over rings of Σ P e^{2iθ} / Σ P|`, 0 (no preferred direction) to 1
+    /// (all power along one direction).
+    pub directionality: f64,
+}
+
+/// The [`AngularSpectrum`] of an image.
+///
+/// # Errors
+/// [`Error::ExampleSize`] if `pixels` does not hold `width · height` pixels (at least one).
+pub fn angular_spectrum(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<AngularSpectrum> {
+    let sector = 180.0 / ANGULAR_SECTORS as f64;
+    // Per ring and sector: power, bins; per ring: Σ P cos 2θ, Σ P sin 2θ, Σ P.
+    let mut acc = [[[0.0f64; 2]; ANGULAR_SECTORS]; 4];
+    let mut moment = [[0.0f64; 3]; 4];
+    ring_bins(pixels, width, height, |ring, angle, p| {
+        let s = ((angle / sector) as usize).min(ANGULAR_SECTORS - 1);
+        acc[ring][s][0] += p;
+        acc[ring][s][1] += 1.0;
+        let t = (2.0 * angle).to_radians();
+        moment[ring][0] += p * t.cos();
+        moment[ring][1] += p * t.sin();
+        moment[ring][2] += p;
+    })?;
+    let rings = acc.map(|r| {
+        let means = r.map(|[p, n]| if n > 0.0 { p / n } else { f64::NAN });
+        let total: f64 = means.iter().sum();
+        means.map(|m| if total > 0.0 { m / total } else { f64::NAN })
+    });
+    let (mut c, mut s, mut n) = (0.0, 0.0, 0.0);
+    for [mc, ms, mp] in moment {
+        if mp > 0.0 {
+            c += mc / mp;
+            s += ms / mp;
+            n += 1.0;
+        }
+    }
+    let (c, s) = if n > 0.0 { (c / n, s / n) } else { (0.0, 0.0) };
+    let spectral = 0.5 * s.atan2(c).to_degrees();
+    Ok(AngularSpectrum {
+        rings,
+        direction_deg: (spectral + 90.0).rem_euclid(180.0),
+        directionality: c.hypot(s),
+    })
+}
+
+/// The angular spectrum error of `b` against `a` (docs/QUALITY.md): the mean over rings and
+/// sectors of `|10·log10(b / a)|` of the normalised powers, in dB; sectors without power in
+/// either are left out (NaN if none is left).
+#[must_use]
+pub fn angular_error_db(a: &AngularSpectrum, b: &AngularSpectrum) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for (ra, rb) in a.rings.iter().zip(&b.rings) {
+        for (&pa, &pb) in ra.iter().zip(rb) {
+            if pa > 0.0 && pb > 0.0 {
+                sum += (10.0 * (pb / pa).log10()).abs();
+                n += 1;
             }
         }
     }
-    Ok(acc.map(|[ap, an, dp, dn]| {
-        if an == 0.0 || dn == 0.0 || ap <= 0.0 || dp <= 0.0 {
-            f64::NAN
-        } else {
-            10.0 * ((ap / an) / (dp / dn)).log10()
-        }
-    }))
+    if n == 0 { f64::NAN } else { sum / n as f64 }
+}
+
+/// The smallest angle in degrees between two directions of period 180°.
+#[must_use]
+pub fn direction_difference_deg(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(180.0);
+    d.min(180.0 - d)
 }
 
 /// Blurs each row of the `w × h` image with a box of radius `r` (clamped) and returns the result
@@ -313,6 +418,16 @@ pub struct Comparison {
     pub anisotropy_photo_db: [f64; 4],
     /// [`anisotropy_db`] of the candidate, per ring.
     pub anisotropy_candidate_db: [f64; 4],
+    /// [`angular_error_db`] of the candidate against the photo.
+    pub angular_error_db: f64,
+    /// [`AngularSpectrum::direction_deg`] of the photo.
+    pub direction_photo_deg: f64,
+    /// [`AngularSpectrum::direction_deg`] of the candidate.
+    pub direction_candidate_deg: f64,
+    /// [`AngularSpectrum::directionality`] of the photo.
+    pub directionality_photo: f64,
+    /// [`AngularSpectrum::directionality`] of the candidate.
+    pub directionality_candidate: f64,
 }
 
 /// Compares a candidate image (any size) with a photo. Band energies are per-pixel powers in
@@ -336,7 +451,14 @@ pub fn compare(
     let band_error_db: Vec<f64> = (0..n).map(|i| b[i] - a[i]).collect();
     let wasserstein =
         [0, 1, 2].map(|k| wasserstein_1(&channel_255(photo, k), &channel_255(candidate, k)));
+    let angular_photo = angular_spectrum(photo, photo_size[0], photo_size[1])?;
+    let angular_candidate = angular_spectrum(candidate, candidate_size[0], candidate_size[1])?;
     Ok(Comparison {
+        angular_error_db: angular_error_db(&angular_photo, &angular_candidate),
+        direction_photo_deg: angular_photo.direction_deg,
+        direction_candidate_deg: angular_candidate.direction_deg,
+        directionality_photo: angular_photo.directionality,
+        directionality_candidate: angular_candidate.directionality,
         mean_band_error_db: band_error_db.iter().map(|e| e.abs()).sum::<f64>() / n.max(1) as f64,
         band_error_db,
         mean_wasserstein: wasserstein.iter().sum::<f64>() / 3.0,
@@ -358,6 +480,94 @@ pub fn channel_255(pixels: &[[f32; 3]], k: usize) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A `size²` grey image of gratings whose streaks run along `deg` (from `+x` towards `+y`),
+    /// one per ring of [`ANISOTROPY_RINGS`], at unrelated phases.
+    fn streaks(size: u32, deg: f64) -> Vec<[f32; 3]> {
+        let (s, c) = deg.to_radians().sin_cos();
+        (0..size * size)
+            .map(|i| {
+                let (x, y) = (f64::from(i % size), f64::from(i / size));
+                // Along the streaks' normal (−sin, cos) the intensity varies.
+                let t = -s * x + c * y;
+                let v: f64 = [(0.045, 0.3), (0.09, 1.7), (0.18, 2.9), (0.35, 4.1)]
+                    .iter()
+                    .map(|&(f, phase)| (std::f64::consts::TAU * f * t + phase).sin())
+                    .sum();
+                [(0.5 + 0.1 * v) as f32; 3]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn angular_spectrum_finds_the_direction_of_streaks() {
+        for deg in [0.0, 30.0, 75.0, 120.0, 167.0] {
+            let a = angular_spectrum(&streaks(256, deg), 256, 256).expect("size");
+            let d = direction_difference_deg(a.direction_deg, deg);
+            eprintln!(
+                "streaks at {deg}°: {:.3}°, directionality {:.3}",
+                a.direction_deg, a.directionality
+            );
+            assert!(d <= 1.0, "streaks at {deg}°: found {:.2}°", a.direction_deg);
+            assert!(
+                a.directionality > 0.8,
+                "directionality {}",
+                a.directionality
+            );
+            // Each ring's power sits in the sector of the streaks' normal.
+            let normal = ((deg + 90.0).rem_euclid(180.0) / 22.5) as usize;
+            for ring in &a.rings {
+                let top = (0..ANGULAR_SECTORS)
+                    .max_by(|&i, &j| ring[i].total_cmp(&ring[j]))
+                    .expect("sectors");
+                let near = [normal, (normal + 1) % 8, (normal + 7) % 8];
+                assert!(
+                    near.contains(&top),
+                    "{deg}°: peak in sector {top}, normal in {normal}"
+                );
+            }
+        }
+        // Rotating the streaks by 45° moves every ring's power by two sectors: the error is large.
+        let a = angular_spectrum(&streaks(256, 30.0), 256, 256).expect("size");
+        let b = angular_spectrum(&streaks(256, 75.0), 256, 256).expect("size");
+        assert!(
+            angular_error_db(&a, &b) > 5.0,
+            "{}",
+            angular_error_db(&a, &b)
+        );
+        assert_eq!(angular_error_db(&a, &a), 0.0, "an image against itself");
+    }
+
+    #[test]
+    fn white_noise_has_a_flat_angular_spectrum() {
+        let noise = |seed: u64| {
+            let mut rng = crate::noise::SplitMix64::new(seed, 7);
+            (0..512 * 512)
+                .map(|_| [rng.next_gaussian() as f32; 3])
+                .collect::<Vec<_>>()
+        };
+        // Realisations of white noise differ only by their realisation noise (measured over
+        // seeds 1–6 at 512²: error 0.23–0.37 dB between consecutive seeds, directionality
+        // 0.002–0.037; the coarsest ring holds the fewest bins).
+        let spectra: Vec<AngularSpectrum> = (1..=6)
+            .map(|seed| angular_spectrum(&noise(seed), 512, 512).expect("size"))
+            .collect();
+        for (k, pair) in spectra.windows(2).enumerate() {
+            let e = angular_error_db(&pair[0], &pair[1]);
+            eprintln!(
+                "white noise {} vs {}: {e:.3} dB, directionality {:.4}",
+                k + 1,
+                k + 2,
+                pair[0].directionality
+            );
+            assert!(e < 0.55, "white noise against white noise: {e} dB");
+            assert!(
+                pair[0].directionality < 0.06,
+                "directionality {}",
+                pair[0].directionality
+            );
+        }
+    }
 
     #[test]
     fn wasserstein_of_constant_offset_is_the_offset() {
