@@ -4,6 +4,7 @@
 mod common;
 
 mod antialias;
+mod direction;
 mod edit;
 mod fidelity;
 mod hostile;
