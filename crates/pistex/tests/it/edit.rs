@@ -21,45 +21,53 @@ fn energies(model: &Model, size: u32) -> Vec<f64> {
 fn band_gain_changes_that_band_by_the_expected_db() {
     let size = 256;
     let weights = vec![1.0f32; 8];
-    let before = Model::noise(3, 128, Tiling::Periodic, weights.clone());
-    let gain = 0.5f32;
-    let after = apply(
-        &before,
-        &Edit {
-            band_gains: vec![(2, gain)],
-            ..Edit::default()
-        },
-    )
-    .expect("edit");
-    assert_eq!(after.channels[0].weights[2], 0.5, "weight scaled");
-    let (e0, e1) = (energies(&before, size), energies(&after, size));
-    let l = leakage_matrix(
-        size,
-        size,
-        8,
-        PlaneNoise {
-            tile_size: 128,
-            tiling: Tiling::Periodic,
-            kind: NoiseKind::CookDeRose,
-        },
-        Window::Hann,
-    )
-    .expect("valid input");
-    for j in 0..5 {
-        let w2 = |i: usize| {
-            f64::from(weights[i]).powi(2) * if i == 2 { f64::from(gain).powi(2) } else { 1.0 }
+    for kind in [NoiseKind::CookDeRose, NoiseKind::Isotropic] {
+        let before = Model {
+            noise: kind,
+            ..Model::noise(3, 128, Tiling::Periodic, weights.clone())
         };
-        let num: f64 = (0..8).map(|i| l[j][i] * w2(i)).sum();
-        let den: f64 = (0..8)
-            .map(|i| l[j][i] * f64::from(weights[i]).powi(2))
-            .sum();
-        let expected = 10.0 * (num / den).log10();
-        let measured = e1[j] - e0[j];
-        // Measured (bands 0–4): −0.00/−0.00, −0.22/−0.20, −4.19/−4.31, −0.33/−0.60, +0.00/−0.00 dB.
-        assert!(
-            (measured - expected).abs() < 0.5,
-            "band {j}: measured {measured:+.2} dB, expected {expected:+.2} dB"
-        );
+        let gain = 0.5f32;
+        let after = apply(
+            &before,
+            &Edit {
+                band_gains: vec![(2, gain)],
+                ..Edit::default()
+            },
+        )
+        .expect("edit");
+        assert_eq!(after.channels[0].weights[2], 0.5, "weight scaled");
+        let (e0, e1) = (energies(&before, size), energies(&after, size));
+        let l = leakage_matrix(
+            size,
+            size,
+            8,
+            PlaneNoise {
+                tile_size: 128,
+                tiling: Tiling::Periodic,
+                kind,
+            },
+            Window::Hann,
+        )
+        .expect("valid input");
+        for j in 0..5 {
+            let w2 = |i: usize| {
+                f64::from(weights[i]).powi(2) * if i == 2 { f64::from(gain).powi(2) } else { 1.0 }
+            };
+            let num: f64 = (0..8).map(|i| l[j][i] * w2(i)).sum();
+            let den: f64 = (0..8)
+                .map(|i| l[j][i] * f64::from(weights[i]).powi(2))
+                .sum();
+            let expected = 10.0 * (num / den).log10();
+            let measured = e1[j] - e0[j];
+            eprintln!("{kind} band {j}: measured {measured:+.2} dB, expected {expected:+.2} dB");
+            // Measured (bands 0–4, measured/expected): Cook–DeRose −0.00/−0.00, −0.22/−0.20,
+            // −4.19/−4.31, −0.33/−0.60, +0.00/−0.00 dB; isotropic −0.00/−0.00, −0.07/−0.09,
+            // −4.59/−4.48, −0.44/−0.44, −0.00/−0.00 dB.
+            assert!(
+                (measured - expected).abs() < 0.5,
+                "{kind} band {j}: measured {measured:+.2} dB, expected {expected:+.2} dB"
+            );
+        }
     }
 }
 
