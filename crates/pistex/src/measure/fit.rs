@@ -110,8 +110,13 @@ fn shape(name: &'static str, len: usize, range: &'static str) -> Error {
 /// frequency or into the next band), keep eq. 12.
 pub const MIN_OWN_SHARE: f64 = 0.5;
 
-/// Weight of the ridge term that keeps weak (coarse) bands near their eq. 12 value.
+/// Weight of the ridge term that keeps weak (coarse) bands near their eq. 12 value (docs/METHOD.md
+/// §5.3: 0.1 measured better on the photos than 1.0 for both noise kinds).
 pub const COARSE_RIDGE: f64 = 0.1;
+
+/// The ridge weight before it was lowered to [`COARSE_RIDGE`]: the solid refit of models written
+/// before `SolidOptions` keeps it, so that they render as they did.
+pub(crate) const LEGACY_COARSE_RIDGE: f64 = 1.0;
 
 /// Leakage-corrected band weights: find band variances `v_i = w_i² σ_N² ≥ 0` with
 /// `Σ_i L[j][i] v_i ≈ P_j` in relative terms (each row divided by `P_j`), by [`nnls`].
@@ -127,6 +132,16 @@ pub const COARSE_RIDGE: f64 = 0.1;
 /// # Errors
 /// [`Error::InvalidParam`] if `leakage` is not `n × n` for `n = powers.len()`.
 pub fn leakage_weights(powers: &[f64], leakage: &[Vec<f64>], sigma2: f64) -> Result<Vec<f32>> {
+    leakage_weights_with(powers, leakage, sigma2, COARSE_RIDGE)
+}
+
+/// [`leakage_weights`] with the ridge weight `ridge` instead of [`COARSE_RIDGE`].
+pub(crate) fn leakage_weights_with(
+    powers: &[f64],
+    leakage: &[Vec<f64>],
+    sigma2: f64,
+    ridge: f64,
+) -> Result<Vec<f32>> {
     let n = powers.len();
     if leakage.len() != n {
         return Err(shape(
@@ -154,7 +169,7 @@ pub fn leakage_weights(powers: &[f64], leakage: &[Vec<f64>], sigma2: f64) -> Res
         b.push(1.0);
     }
     // Ridge rows: pull each weak band towards its eq. 12 value, `v_i ≈ P_i`.
-    let ridge = COARSE_RIDGE.sqrt();
+    let ridge = ridge.sqrt();
     let mut extra = 0;
     for (i, &p) in powers.iter().enumerate().skip(first_weak) {
         if p > floor {

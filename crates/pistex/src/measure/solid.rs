@@ -1,7 +1,7 @@
 //! The 3D gains of a solid texture: refitted so that planar slices hold the 2D texture's octave
 //! powers (docs/METHOD.md §10, docs/FORMAT.md §7).
 
-use super::fit::{leakage_weights, nnls};
+use super::fit::{LEGACY_COARSE_RIDGE, leakage_weights_with, nnls};
 use super::leakage::PlaneNoise;
 use super::leakage::{Precision, SliceNoise, leakage_matrix_at, slice_leakage_matrix_at};
 use crate::error::Result;
@@ -96,7 +96,7 @@ pub fn solid_gains(gains: &[f32], noise: &SolidNoise) -> Result<Vec<f32>> {
         })
         .collect();
     let mut out = if noise.legacy {
-        leakage_weights(&target, &l3, noise.sigma2_3d)?
+        leakage_weights_with(&target, &l3, noise.sigma2_3d, LEGACY_COARSE_RIDGE)?
     } else {
         let v0: Vec<f64> = plain[..b]
             .iter()
