@@ -10,23 +10,29 @@ use crate::common::{pistex, testdata};
 /// different order of operations, and FFTs of different libraries for the isotropic tiles.
 const TOLERANCE: &str = "1e-5";
 
-/// The Python interpreter with numpy (`PISTEX_PYTHON`, else `python3`), or `None` where there is
-/// none (then the test is skipped, except in CI, which sets `PISTEX_REQUIRE_TOOLS`).
+/// A Python interpreter with numpy: `PISTEX_PYTHON`, else the first of `python3` and
+/// `/usr/bin/python3` (Debian's, where `apt-get install python3-numpy` puts numpy even when another
+/// `python3` comes first on the PATH) that imports it; `None` where there is none (then the test is
+/// skipped, except in CI, which sets `PISTEX_REQUIRE_TOOLS`).
 fn python() -> Option<PathBuf> {
-    let python = std::env::var_os("PISTEX_PYTHON").map_or_else(|| "python3".into(), PathBuf::from);
-    let ok = Process::new(&python)
-        .args(["-c", "import numpy"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if ok {
-        return Some(python);
+    let candidates: Vec<PathBuf> = match std::env::var_os("PISTEX_PYTHON") {
+        Some(p) => vec![PathBuf::from(p)],
+        None => vec!["python3".into(), "/usr/bin/python3".into()],
+    };
+    let found = candidates.into_iter().find(|python| {
+        Process::new(python)
+            .args(["-c", "import numpy"])
+            .output()
+            .is_ok_and(|o| o.status.success())
+    });
+    if found.is_none() {
+        assert!(
+            std::env::var_os("PISTEX_REQUIRE_TOOLS").is_none(),
+            "python3 with numpy is required here but not installed (apt-get install python3-numpy)"
+        );
+        eprintln!("skipped: python3 with numpy not installed (apt-get install python3-numpy)");
     }
-    assert!(
-        std::env::var_os("PISTEX_REQUIRE_TOOLS").is_none(),
-        "python3 with numpy is required here but not installed (apt-get install python3-numpy)"
-    );
-    eprintln!("skipped: python3 with numpy not installed (apt-get install python3-numpy)");
-    None
+    found
 }
 
 fn script() -> PathBuf {
