@@ -220,6 +220,21 @@ fn write_npy<W: Write>(texture: &Rows<'_>, frame: &Frame, out: &mut W, bar: &Bar
     out.write_all(b"\x93NUMPY\x01\x00")?;
     out.write_all(&header_len.to_le_bytes())?;
     out.write_all(format!("{dict:<width$}\n", width = len - 1).as_bytes())?;
+    stream_blocks(texture, frame, bar, |block, bytes| {
+        bytes.extend(block.iter().flatten().flat_map(|v| v.to_le_bytes()));
+        out.write_all(bytes)?;
+        Ok(())
+    })
+}
+
+/// Renders `frame` in blocks of [`BLOCK_ROWS`] rows, in order, and hands each block to `emit`
+/// with an emptied byte buffer to encode it into (reused from block to block); advances `bar`.
+fn stream_blocks(
+    texture: &Rows<'_>,
+    frame: &Frame,
+    bar: &Bar,
+    mut emit: impl FnMut(&[[f32; 3]], &mut Vec<u8>) -> Result<()>,
+) -> Result<()> {
     let mut buf = Vec::new();
     let mut bytes = Vec::new();
     for y0 in (0..frame.height).step_by(BLOCK_ROWS as usize) {
@@ -227,8 +242,7 @@ fn write_npy<W: Write>(texture: &Rows<'_>, frame: &Frame, out: &mut W, bar: &Bar
         buf.resize((rows * frame.width) as usize, [0.0; 3]);
         texture.render(frame, y0, &mut buf)?;
         bytes.clear();
-        bytes.extend(buf.iter().flatten().flat_map(|v| v.to_le_bytes()));
-        out.write_all(&bytes)?;
+        emit(&buf, &mut bytes)?;
         bar.set(u64::from(y0 + rows));
     }
     Ok(())
@@ -296,29 +310,24 @@ pub(crate) fn write_png<W: Write>(
     });
     let mut writer = encoder.write_header()?;
     let mut stream = writer.stream_writer()?;
-    let mut buf = Vec::new();
-    let mut bytes = Vec::new();
-    for y0 in (0..frame.height).step_by(BLOCK_ROWS as usize) {
-        let rows = BLOCK_ROWS.min(frame.height - y0);
-        buf.resize((rows * frame.width) as usize, [0.0; 3]);
-        texture.render(frame, y0, &mut buf)?;
-        bytes.clear();
+    stream_blocks(texture, frame, bar, |block, bytes| {
         match depth {
             Depth::Eight => bytes.extend(
-                buf.iter()
+                block
+                    .iter()
                     .flatten()
                     .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8),
             ),
             Depth::Sixteen => {
-                for v in buf.iter().flatten() {
+                for v in block.iter().flatten() {
                     let q = (v.clamp(0.0, 1.0) * 65535.0).round() as u16;
                     bytes.extend(q.to_be_bytes());
                 }
             }
         }
-        stream.write_all(&bytes)?;
-        bar.set(u64::from(y0 + rows));
-    }
+        stream.write_all(bytes)?;
+        Ok(())
+    })?;
     stream.finish()?;
     Ok(())
 }
