@@ -42,7 +42,7 @@ enum Command {
     Compare(CompareArgs),
     /// Export a shader that evaluates a model: WGSL, GLSL, GLSL ES, HLSL, MSL or SPIR-V (docs/SHADERS.md).
     Shader(ShaderArgs),
-    /// Edit a model's bands and contrast (frequency-based editing) into a new model file.
+    /// Edit a model's bands, contrast and orientation (frequency-based editing) into a new model file.
     Edit(EditArgs),
     /// Morph between two models: one model at -t, or a strip of --frames renders.
     Morph(MorphArgs),
@@ -115,6 +115,14 @@ struct EditArgs {
     /// Scale the histogram's spread around its median by C (> 0).
     #[arg(long, value_name = "C", allow_hyphen_values = true, value_parser = positive_f32)]
     contrast: Option<f32>,
+    /// Turn the texture's orientation by DEG degrees (from +x towards +y, y down; directional
+    /// models only).
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true, value_parser = finite_f64)]
+    rotate: Option<f64>,
+    /// Scale the direction contrast (in dB) by S >= 0: 0 isotropic, 1 as fitted, 2 doubled
+    /// (directional models only).
+    #[arg(long, value_name = "S", allow_hyphen_values = true, value_parser = non_negative_f32)]
+    anisotropy: Option<f32>,
 }
 
 #[derive(Debug, Args)]
@@ -200,6 +208,13 @@ struct AnalysisFlags {
     /// paper's wavelet noise) [default: isotropic].
     #[arg(long, value_name = "KIND", value_parser = names::<NoiseKind>(&NoiseKind::NAMES))]
     noise: Option<NoiseKind>,
+    /// Highest even harmonic of each band's fitted angular profile (directional textures), 0..=16;
+    /// harmonics within the photo's estimation noise are dropped [default: 6].
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(0..=16))]
+    harmonics: Option<u32>,
+    /// Fit no angular profile: an isotropic model (the paper's class), as `--harmonics 0`.
+    #[arg(long, conflicts_with = "harmonics")]
+    isotropic: bool,
     /// Band weight estimator: `leakage` (NNLS against our noise's band leakage) or `paper` (eq. 12)
     /// [default: leakage].
     #[arg(long, value_name = "E")]
@@ -413,6 +428,8 @@ impl Cli {
                     lowpass: e.lowpass,
                     highpass: e.highpass,
                     contrast: e.contrast,
+                    anisotropy: e.anisotropy,
+                    rotate: e.rotate,
                 },
             }),
             Command::Morph(m) => cmd::Command::Morph(m.into_config()?),
@@ -524,6 +541,12 @@ impl AnalysisFlags {
         if let Some(e) = self.estimator {
             p.estimator = e.into();
         }
+        if let Some(k) = self.harmonics {
+            p.harmonics = k;
+        }
+        if self.isotropic {
+            p.harmonics = 0;
+        }
         if let Some(n) = self.histogram_iterations {
             p.histogram_iterations = n;
         }
@@ -628,6 +651,27 @@ fn positive_f32(s: &str) -> Result<f32, String> {
     let v = positive(s)?;
     if v > f64::from(f32::MAX) {
         return Err(format!("{s} is too large"));
+    }
+    Ok(v as f32)
+}
+
+/// A finite number.
+fn finite_f64(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number"))?;
+    if !v.is_finite() {
+        return Err(format!("{s} is not finite"));
+    }
+    Ok(v)
+}
+
+/// A finite number >= 0 that fits an `f32`.
+fn non_negative_f32(s: &str) -> Result<f32, String> {
+    let v = finite_f64(s)?;
+    if !(0.0..=f64::from(f32::MAX)).contains(&v) {
+        return Err(format!("{s} is outside 0..=3.4e38"));
     }
     Ok(v as f32)
 }

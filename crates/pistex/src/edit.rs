@@ -9,8 +9,8 @@ use crate::histogram::{TransferCurve, quantile_levels};
 use crate::model::{Channel, Model, Transfer};
 use crate::noise::{Dims, Tile};
 
-/// An edit of a model's bands and contrast. Operations apply in the order: band gains, low-pass,
-/// high-pass, contrast.
+/// An edit of a model's bands, contrast and orientation. Operations apply in the order: band
+/// gains, low-pass, high-pass, contrast, anisotropy strength, rotation.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Edit {
     /// `(band, gain)`: multiply band `band`'s weight by `gain` (≥ 0) in every channel.
@@ -21,6 +21,14 @@ pub struct Edit {
     pub highpass: Option<usize>,
     /// Scale every channel's deviation from its median by this factor (> 0).
     pub contrast: Option<f32>,
+    /// Scale the angular profiles' coefficients by this factor (≥ 0, docs/METHOD.md §11.4): 0
+    /// makes the texture isotropic, 1 leaves it, 2 doubles its direction contrast in dB. No effect
+    /// on an isotropic model.
+    pub anisotropy: Option<f32>,
+    /// Turn the texture's orientation by this many degrees (from `+x` towards `+y`, y down, as
+    /// `pistex compare` reports directions): the angular profiles rotate exactly. No effect on an
+    /// isotropic model.
+    pub rotate: Option<f64>,
 }
 
 fn invalid(name: &'static str, value: f64, range: &'static str) -> Error {
@@ -121,6 +129,21 @@ pub fn apply(model: &Model, edit: &Edit) -> Result<Model> {
                 }
             }
         }
+    }
+    if let Some(a) = edit.anisotropy {
+        if !(a.is_finite() && a >= 0.0) {
+            return Err(invalid("anisotropy", f64::from(a), "finite numbers >= 0"));
+        }
+        out.anisotropy = out
+            .anisotropy
+            .map(|p| p.scaled(f64::from(a)))
+            .filter(|p| !p.is_isotropic());
+    }
+    if let Some(deg) = edit.rotate {
+        if !deg.is_finite() {
+            return Err(invalid("rotate", deg, "finite angles in degrees"));
+        }
+        out.anisotropy = out.anisotropy.map(|p| p.rotated(deg));
     }
     out.validate()?;
     Ok(out)
@@ -252,10 +275,16 @@ pub fn morph(a: &Model, b: &Model, t: f32) -> Result<Model> {
         }
         _ => None,
     };
+    // The angular profiles' coefficients lerp: the log power of every direction moves linearly
+    // (an isotropic end counts as zeros, docs/METHOD.md §11.4).
+    let anisotropy =
+        crate::model::Anisotropy::lerp(a.anisotropy.as_ref(), b.anisotropy.as_ref(), f64::from(t))
+            .filter(|p| !p.is_isotropic());
     let out = Model {
         channels,
         example_size: a.example_size,
         rgb_range,
+        anisotropy,
         ..a.clone()
     };
     out.validate()?;

@@ -63,10 +63,23 @@ fn gpu_source(what: impl Into<String>, e: impl std::error::Error + Send + Sync +
 fn tile_texture(device: &wgpu::Device, queue: &wgpu::Queue, tile: &Tile) -> wgpu::TextureView {
     let n = tile.size();
     let solid = tile.dims() == crate::noise::Dims::Three;
+    texels_texture(device, queue, n, n, if solid { n } else { 1 }, tile.data())
+}
+
+/// Uploads `data` as an r32float texture `width × height` (× `depth` when `depth > 1`: 3D).
+fn texels_texture(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    width: u32,
+    height: u32,
+    depth: u32,
+    data: &[f32],
+) -> wgpu::TextureView {
+    let (n, solid) = (width, depth > 1);
     let size = wgpu::Extent3d {
-        width: n,
-        height: n,
-        depth_or_array_layers: if solid { n } else { 1 },
+        width,
+        height,
+        depth_or_array_layers: depth,
     };
     let texture = device.create_texture(&wgpu::TextureDescriptor {
         label: Some("pistex tile"),
@@ -89,11 +102,11 @@ fn tile_texture(device: &wgpu::Device, queue: &wgpu::Queue, tile: &Tile) -> wgpu
             origin: wgpu::Origin3d::ZERO,
             aspect: wgpu::TextureAspect::All,
         },
-        bytemuck::cast_slice(tile.data()),
+        bytemuck::cast_slice(data),
         wgpu::TexelCopyBufferLayout {
             offset: 0,
             bytes_per_row: Some(4 * n),
-            rows_per_image: Some(n),
+            rows_per_image: Some(height),
         },
         size,
     );
@@ -194,7 +207,18 @@ impl GpuRenderer {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let tile_2d = tile_texture(&device, &queue, texture.tile());
+        let (rows, texels) = texture.shader_tile_2d();
+        let n = texture.model().tile_size;
+        let most = device.limits().max_texture_dimension_2d;
+        if rows > most {
+            return Err(Error::Gpu {
+                what: format!(
+                    "the model's 2D tiles need a texture of {n}×{rows} texels, beyond this device's {most} (use a smaller --tile-size)"
+                ),
+                source: None,
+            });
+        }
+        let tile_2d = texels_texture(&device, &queue, n, rows, 1, &texels);
         let tile_3d = tile_texture(&device, &queue, texture.tile_3d());
         Ok(Self {
             device,

@@ -38,6 +38,150 @@ pub struct Model {
     /// periodic 3D bands without phase gains.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub solid: Option<SolidOptions>,
+    /// The angular power profile of each band (docs/FORMAT.md §2c): anisotropic textures. Absent:
+    /// an isotropic model, which renders exactly as before the field existed. Needs `noise` =
+    /// isotropic.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub anisotropy: Option<Anisotropy>,
+}
+
+/// The angular power profiles of an anisotropic model (docs/FORMAT.md §2c, docs/METHOD.md §11).
+///
+/// Band `i`'s noise has, at frequency direction `θ` (from `+x` towards `+y`, y down), its power
+/// times `exp(Σ_k a_k cos 2kθ + b_k sin 2kθ)` with `bands[i] = [a_1, b_1, …, a_K, b_K]`
+/// ([`crate::noise::angular_power`]), normalised so that the band keeps its variance. One profile
+/// per band, shared by the channels (each keeps its own band weights).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Anisotropy {
+    /// Per band, `2K` coefficients (natural-log power). Bands beyond the list are isotropic; a
+    /// band's list may be shorter than another's.
+    pub bands: Vec<Vec<f32>>,
+}
+
+impl Anisotropy {
+    /// Highest harmonic `K` a profile may have.
+    pub const MAX_HARMONICS: usize = 16;
+    /// Largest `Σ_k |a_k| + |b_k|` of a band: its profile's power then spans at most
+    /// `e^(2·24)` (208 dB) between directions, enough for any photo and finite in `f32`.
+    pub const MAX_LOG_RANGE: f64 = 24.0;
+
+    /// Whether every band is isotropic (every coefficient zero).
+    #[must_use]
+    pub fn is_isotropic(&self) -> bool {
+        self.bands.iter().flatten().all(|&v| v == 0.0)
+    }
+
+    /// Number of stored coefficients.
+    #[must_use]
+    pub fn parameter_count(&self) -> usize {
+        self.bands.iter().map(Vec::len).sum()
+    }
+
+    /// The profile of band `i` (empty: isotropic).
+    #[must_use]
+    pub fn band(&self, i: usize) -> &[f32] {
+        self.bands.get(i).map_or(&[], Vec::as_slice)
+    }
+
+    /// The profile of every band turned by `degrees` (the texture's orientation, from `+x`
+    /// towards `+y`): `P'(θ) = P(θ − φ)`, exactly, harmonic by harmonic.
+    #[must_use]
+    pub fn rotated(&self, degrees: f64) -> Self {
+        let phi = degrees.to_radians();
+        let bands = self
+            .bands
+            .iter()
+            .map(|b| {
+                b.chunks_exact(2)
+                    .enumerate()
+                    .flat_map(|(k, ab)| {
+                        let t = 2.0 * (k + 1) as f64 * phi;
+                        let (a, bb) = (f64::from(ab[0]), f64::from(ab[1]));
+                        [
+                            (a * t.cos() - bb * t.sin()) as f32,
+                            (a * t.sin() + bb * t.cos()) as f32,
+                        ]
+                    })
+                    .collect()
+            })
+            .collect();
+        Self { bands }
+    }
+
+    /// The profiles with every coefficient times `strength` (0: isotropic, 1: as fitted; in dB
+    /// the direction contrast scales by `strength`).
+    #[must_use]
+    pub fn scaled(&self, strength: f64) -> Self {
+        Self {
+            bands: self
+                .bands
+                .iter()
+                .map(|b| {
+                    b.iter()
+                        .map(|&v| (f64::from(v) * strength) as f32)
+                        .collect()
+                })
+                .collect(),
+        }
+    }
+
+    /// `(1 − t)·a + t·b` coefficient by coefficient, missing ones (an isotropic end, fewer bands
+    /// or harmonics) read as zero.
+    #[must_use]
+    pub fn lerp(a: Option<&Self>, b: Option<&Self>, t: f64) -> Option<Self> {
+        let empty = Self { bands: Vec::new() };
+        let (a, b) = (a.unwrap_or(&empty), b.unwrap_or(&empty));
+        let bands = a.bands.len().max(b.bands.len());
+        let out = Self {
+            bands: (0..bands)
+                .map(|i| {
+                    let (x, y) = (a.band(i), b.band(i));
+                    (0..x.len().max(y.len()))
+                        .map(|j| {
+                            let u = f64::from(x.get(j).copied().unwrap_or(0.0));
+                            let v = f64::from(y.get(j).copied().unwrap_or(0.0));
+                            ((1.0 - t) * u + t * v) as f32
+                        })
+                        .collect()
+                })
+                .collect(),
+        };
+        (!out.bands.is_empty()).then_some(out)
+    }
+
+    fn validate(&self, bands: usize) -> Result<()> {
+        if self.bands.len() > bands {
+            return Err(bad(
+                "anisotropy.bands",
+                format!("has {} profiles for {bands} bands", self.bands.len()),
+            ));
+        }
+        for (i, b) in self.bands.iter().enumerate() {
+            let field = || format!("anisotropy.bands[{i}]");
+            if b.len() % 2 != 0 || b.len() > 2 * Self::MAX_HARMONICS {
+                return Err(bad(
+                    field(),
+                    format!(
+                        "has {} coefficients; an even number up to {} expected",
+                        b.len(),
+                        2 * Self::MAX_HARMONICS
+                    ),
+                ));
+            }
+            let range: f64 = b.iter().map(|v| f64::from(v.abs())).sum();
+            if !range.is_finite() || range > Self::MAX_LOG_RANGE {
+                return Err(bad(
+                    field(),
+                    format!(
+                        "coefficients are not finite or sum to more than {} in magnitude",
+                        Self::MAX_LOG_RANGE
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// How the solid (3D) texture is evaluated (docs/METHOD.md §10).
@@ -290,6 +434,7 @@ impl Model {
             }],
             rgb_range: None,
             solid: Some(SolidOptions::DEFAULT),
+            anisotropy: None,
         }
     }
 
@@ -380,6 +525,18 @@ impl Model {
                 }
             }
         }
+        if let Some(a) = &self.anisotropy {
+            if self.noise != NoiseKind::Isotropic {
+                return Err(bad(
+                    "anisotropy",
+                    format!(
+                        "needs noise = \"isotropic\" (this model's is {:?})",
+                        self.noise.name()
+                    ),
+                ));
+            }
+            a.validate(self.bands())?;
+        }
         self.check_orthonormal_axes()
     }
 
@@ -423,7 +580,18 @@ impl Model {
                     + usize::from(c.sigma.is_some())
             })
             .sum();
-        channels + 6 * usize::from(self.rgb_range.is_some())
+        channels
+            + 6 * usize::from(self.rgb_range.is_some())
+            + self
+                .anisotropy
+                .as_ref()
+                .map_or(0, Anisotropy::parameter_count)
+    }
+
+    /// The angular profile of band `i` (empty for an isotropic model or band).
+    #[must_use]
+    pub fn band_profile(&self, i: usize) -> &[f32] {
+        self.anisotropy.as_ref().map_or(&[], |a| a.band(i))
     }
 }
 

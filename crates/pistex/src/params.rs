@@ -75,6 +75,11 @@ pub struct AnalysisParams {
     /// Edge of the 3D noise tile (solid textures) in coefficients. Even, range `8..=256`, default
     /// [`Self::DEFAULT_TILE_SIZE_3D`].
     pub tile_size_3d: u32,
+    /// Highest even harmonic of each band's angular power profile (docs/METHOD.md §11), `0..=16`,
+    /// default [`Self::DEFAULT_HARMONICS`]; 0 fits none (isotropic models, the paper's class).
+    /// The fit decides per band: harmonics within the estimate's noise are removed, so an
+    /// isotropic photo still gives an isotropic model. Only for isotropic noise.
+    pub harmonics: u32,
 }
 
 impl AnalysisParams {
@@ -88,6 +93,8 @@ impl AnalysisParams {
     pub const DEFAULT_TILE_SIZE_3D: u32 = 64;
     /// Default [`Self::histogram_iterations`].
     pub const DEFAULT_HISTOGRAM_ITERATIONS: u32 = 0;
+    /// Default [`Self::harmonics`]: 6 (12 numbers per band).
+    pub const DEFAULT_HARMONICS: u32 = 6;
     /// Largest number of bands: [`Model::MAX_BANDS`].
     pub const MAX_BANDS: u32 = Model::MAX_BANDS as u32;
 
@@ -150,8 +157,16 @@ impl AnalysisParams {
             estimator: Estimator::Paper,
             window: Window::None,
             histogram_iterations: 0,
+            harmonics: 0,
             ..Self::default()
         }
+    }
+
+    /// Sets [`Self::harmonics`] (0: an isotropic model).
+    #[must_use]
+    pub fn with_harmonics(mut self, harmonics: u32) -> Self {
+        self.harmonics = harmonics;
+        self
     }
 
     /// Sets [`Self::estimator`].
@@ -174,6 +189,9 @@ impl AnalysisParams {
         let quantiles = Model::MIN_QUANTILES as u32..=Model::MAX_QUANTILES as u32;
         if !quantiles.contains(&self.quantiles) {
             return Err(invalid("quantiles", self.quantiles, "2..=64"));
+        }
+        if self.harmonics > crate::model::Anisotropy::MAX_HARMONICS as u32 {
+            return Err(invalid("harmonics", self.harmonics, "0..=16"));
         }
         if self.histogram_iterations > 8 {
             return Err(invalid(
@@ -216,6 +234,7 @@ impl Default for AnalysisParams {
             estimator: Estimator::Leakage,
             window: Window::Hann,
             histogram_iterations: Self::DEFAULT_HISTOGRAM_ITERATIONS,
+            harmonics: Self::DEFAULT_HARMONICS,
         }
     }
 }

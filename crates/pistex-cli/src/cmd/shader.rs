@@ -40,7 +40,15 @@ pub(crate) fn run(c: &Config) -> Result<()> {
     write_atomic(&c.output, |file| {
         file.write_all(&code).context("write failed")
     })?;
-    write_f32(&beside(&c.output, ".tile2d.f32"), texture.tile().data())?;
+    let (rows, tile_2d) = texture.shader_tile_2d();
+    write_f32(&beside(&c.output, ".tile2d.f32"), &tile_2d)?;
+    if texture.is_anisotropic() {
+        eprintln!(
+            "{}: directional model: the 2D tile file holds one {n}×{n} tile per band, {n}×{rows} texels",
+            beside(&c.output, ".tile2d.f32").display(),
+            n = texture.model().tile_size
+        );
+    }
     write_f32(&beside(&c.output, ".tile3d.f32"), texture.tile_3d().data())?;
     Ok(())
 }

@@ -11,11 +11,11 @@ use crate::error::{Error, Result};
 use crate::example::Example;
 use crate::histogram::{Ranked, TransferCurve};
 use crate::measure::{
-    Leakage, PlaneNoise, band_powers, band_weights, leakage_matrix, leakage_weights, luminance,
-    natural_bands, wraps_around,
+    Leakage, PlaneNoise, band_powers, band_weights, fit_anisotropy, leakage_matrix,
+    leakage_weights, luminance, natural_bands, wraps_around,
 };
 use crate::model::{Channel, FORMAT, Model, SolidOptions, Transfer};
-use crate::noise::{Dims, Tile};
+use crate::noise::{Dims, NoiseKind, Tile};
 use crate::params::{AnalysisParams, Estimator, Window};
 use crate::progress::{Progress, Stage};
 use crate::texture::{Frame, Texture};
@@ -66,8 +66,14 @@ fn fit_model(
     let values = decorrelated_channels(example, &basis);
     let fit = Fit::new(example, params, bands, tile.variance())?;
     let mut channels = Vec::with_capacity(values.len());
+    let mut spectral = Vec::with_capacity(values.len());
     for (c, d) in values.iter().enumerate() {
-        let (weights, transfer) = fit.channel(c, d)?;
+        let (weights, transfer, z) = fit.channel(c, d)?;
+        // The profile is shared: each channel's spectrum counts by its variance in the photo,
+        // so that the Gaussianised (unit-variance) chroma channels do not dilute the luminance's
+        // directions (docs/METHOD.md §11.1).
+        let scale = variance(d).sqrt() / variance(&z).sqrt().max(f64::MIN_POSITIVE);
+        spectral.push(z.iter().map(|v| v * scale).collect());
         channels.push(Channel {
             axis: basis.axes()[c],
             weights,
@@ -78,6 +84,19 @@ fn fit_model(
         });
         progress.report(Stage::Analyze, c as u64 + 1, values.len() as u64);
     }
+    let anisotropy = if params.noise == NoiseKind::Isotropic {
+        fit_anisotropy(
+            &spectral,
+            example.width() as usize,
+            example.height() as usize,
+            bands,
+            f64::from(params.noise.density()),
+            fit.window,
+            params.harmonics as usize,
+        )?
+    } else {
+        None
+    };
     let model = Model {
         format: FORMAT,
         seed: params.seed,
@@ -89,8 +108,15 @@ fn fit_model(
         channels,
         rgb_range: Some(rgb_range(example)),
         solid: Some(SolidOptions::DEFAULT),
+        anisotropy,
     };
     Ok((model, tile))
+}
+
+/// The variance of `values`.
+fn variance(values: &[f64]) -> f64 {
+    let mean = values.iter().sum::<f64>() / values.len().max(1) as f64;
+    values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / values.len().max(1) as f64
 }
 
 /// `[min, max]` of `values` (docs/METHOD.md §7.3: the transfer's clamp).
@@ -202,8 +228,9 @@ impl<'a> Fit<'a> {
         })
     }
 
-    /// Weights and transfer of decorrelated channel `c` with values `d`.
-    fn channel(&self, c: usize, d: &[f64]) -> Result<(Vec<f32>, Transfer)> {
+    /// Weights and transfer of decorrelated channel `c` with values `d`, and the values whose
+    /// spectrum the weights were fitted to (Gaussianised with histogram matching, `d` without).
+    fn channel(&self, c: usize, d: &[f64]) -> Result<(Vec<f32>, Transfer, Vec<f64>)> {
         if self.params.histogram {
             let ranked = Ranked::new(d);
             let q = ranked.quantiles(self.params.quantiles as usize);
@@ -213,10 +240,10 @@ impl<'a> Fit<'a> {
                 let py = self.powers(d)?;
                 weights = self.histogram_correction(weights, &q, &py, c)?;
             }
-            return Ok((weights, Transfer::Quantiles(q)));
+            return Ok((weights, Transfer::Quantiles(q), z));
         }
         let mean = d.iter().sum::<f64>() / d.len() as f64;
-        let var = d.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / d.len() as f64;
+        let var = variance(d);
         let weights = self.weights(&self.powers(d)?)?;
         // The fit sets the spectrum's shape; its total comes from the pixels themselves, since a
         // window shifts a few per cent of a steep spectrum's power. (Without a window and with
@@ -231,7 +258,11 @@ impl<'a> Fit<'a> {
             .iter()
             .map(|&w| (f64::from(w) * scale) as f32)
             .collect();
-        Ok((weights, Transfer::Gaussian { mean: mean as f32 }))
+        Ok((
+            weights,
+            Transfer::Gaussian { mean: mean as f32 },
+            d.to_vec(),
+        ))
     }
 
     fn powers(&self, values: &[f64]) -> Result<Vec<f64>> {

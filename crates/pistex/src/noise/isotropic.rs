@@ -124,6 +124,15 @@ pub fn spline_response(f: f64) -> f64 {
 /// noise's DFT bin, so the tile's variance is the mean of `G²` over the bins (about 0.2 in 2D),
 /// of the order of a Cook–DeRose tile's, and band weights of the two kinds are alike.
 pub(super) fn filter(white: &[f64], n: usize, dims: u32) -> Vec<f32> {
+    filter_f64(white, n, dims, None)
+        .into_iter()
+        .map(|v| v as f32)
+        .collect()
+}
+
+/// [`filter`] before the rounding to `f32`, with `G` times `sqrt(angular_power(profile, θ))` when
+/// a profile is given (2D only; docs/FORMAT.md §2c).
+pub(super) fn filter_f64(white: &[f64], n: usize, dims: u32, profile: Option<&[f32]>) -> Vec<f64> {
     let mut data: Vec<Complex<f64>> = white.iter().map(|&v| Complex::new(v, 0.0)).collect();
     let mut planner = FftPlanner::<f64>::new();
     let forward = planner.plan_fft_forward(n);
@@ -142,23 +151,46 @@ pub(super) fn filter(white: &[f64], n: usize, dims: u32) -> Vec<f32> {
         let mut rest = i;
         let mut r2 = 0.0;
         let mut response = 1.0;
-        for _ in 0..axes {
+        let mut f2 = [0.0f64; 2];
+        for a in 0..axes {
             let f = freq(rest % n);
             rest /= n;
             r2 += f * f;
             response *= spline_response(f);
+            if a < 2 {
+                f2[a] = f;
+            }
         }
+        let band = isotropic_band(r2.sqrt());
+        let shape = match profile {
+            Some(p) if band > 0.0 => angular_power(p, f2[1].atan2(f2[0])).sqrt(),
+            _ => 1.0,
+        };
         // Unit magnitude, the white noise's phase: every tile then has exactly the spectrum `G²`,
         // with no realisation noise in its amplitudes (a random-phase tile). One tile serves every
         // band, so its amplitudes' fluctuations would not average out over a render: with them,
         // seed 1's tile read up to +0.9 dB axis/diagonal (docs/METHOD.md §1.5).
         let magnitude = v.norm();
         let unit = if magnitude > 0.0 { *v / magnitude } else { *v };
-        *v = unit * (isotropic_band(r2.sqrt()) / response);
+        *v = unit * (band * shape / response);
     }
     along_axes(&mut data, n, dims, |line| inverse.process(line));
     let norm = 1.0 / (data.len() as f64).sqrt();
-    data.iter().map(|v| (v.re * norm) as f32).collect()
+    data.iter().map(|v| v.re * norm).collect()
+}
+
+/// The angular power profile of a band (docs/FORMAT.md §2c): `exp(Σ_k a_k cos 2kθ + b_k sin 2kθ)`
+/// for `profile = [a_1, b_1, a_2, b_2, …]` at frequency direction `θ` (radians, from `+x` towards
+/// `+y`). 1 for an empty profile. Even harmonics only, so `θ` and `θ + π` (a real noise's `f` and
+/// `−f`) get the same power.
+#[must_use]
+pub fn angular_power(profile: &[f32], theta: f64) -> f64 {
+    let mut l = 0.0;
+    for (k, ab) in profile.chunks_exact(2).enumerate() {
+        let t = 2.0 * (k + 1) as f64 * theta;
+        l += f64::from(ab[0]) * t.cos() + f64::from(ab[1]) * t.sin();
+    }
+    l.exp()
 }
 
 /// Applies `fft` to every line of `data` (`n^dims`, x fastest) along every axis in turn.

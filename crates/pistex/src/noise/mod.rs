@@ -22,7 +22,8 @@ pub use blend::{
 };
 pub(crate) use blend::{blended_band_3d, blended_taps, skew_x, skew_y};
 pub use isotropic::{
-    ISOTROPIC_BAND_LOW, ISOTROPIC_SHOULDER, NoiseKind, isotropic_band, spline_response,
+    ISOTROPIC_BAND_LOW, ISOTROPIC_SHOULDER, NoiseKind, angular_power, isotropic_band,
+    spline_response,
 };
 pub use offsets::{BandOffsets, band_offsets};
 pub(crate) use rng::STREAM_VALIDATE;

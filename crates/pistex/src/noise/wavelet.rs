@@ -8,7 +8,7 @@
 
 use std::sync::Arc;
 
-use super::isotropic::{NoiseKind, filter};
+use super::isotropic::{NoiseKind, filter, filter_f64};
 use super::rng::{STREAM_TILE_2D, STREAM_TILE_3D, SplitMix64};
 use super::spline::cell;
 use crate::cache::Cache;
@@ -135,19 +135,69 @@ impl Tile {
 
     fn generate(seed: u64, size: u32, dims: Dims, kind: NoiseKind) -> Self {
         let n = size as usize;
-        let stream = match dims {
-            Dims::Two => STREAM_TILE_2D,
-            Dims::Three => STREAM_TILE_3D,
-        };
         let dims_n = dims.count();
-        let len = n.pow(dims_n);
-        let mut rng = SplitMix64::new(seed, stream);
-        // Step 1: Gaussian values in storage order (x fastest, then y, then z).
-        let noise: Vec<f64> = (0..len).map(|_| rng.next_gaussian()).collect();
+        let noise = white(seed, size, dims);
         let data = match kind {
             NoiseKind::CookDeRose => cook_derose(&noise, n, dims_n),
             NoiseKind::Isotropic => filter(&noise, n, dims_n),
         };
+        Self::from_data(size, dims, kind, data)
+    }
+
+    /// The tile of band `i` of an anisotropic model (docs/FORMAT.md §2c): the isotropic 2D tile of
+    /// `seed` with its band's amplitude times `sqrt(angular_power(profile, θ))`, scaled so that its
+    /// σ_N² is the isotropic tile's `sigma2` (up to `f32` rounding): the scale
+    /// `sqrt(sigma2 / σ²)` is applied to the filtered values before rounding, `σ²` being the
+    /// [`Self::variance`] of the unscaled values rounded to `f32`. An empty profile gives the
+    /// isotropic tile itself.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] if `size` is not a valid 2D tile edge.
+    pub fn anisotropic(seed: u64, size: u32, profile: &[f32], sigma2: f64) -> Result<Self> {
+        if !Dims::Two.is_valid_tile_size(size) {
+            return Err(Error::InvalidParam {
+                name: "tile_size",
+                value: f64::from(size),
+                range: Dims::Two.tile_sizes(),
+            });
+        }
+        let values = filter_f64(
+            &white(seed, size, Dims::Two),
+            size as usize,
+            2,
+            Some(profile),
+        );
+        let rounded: Vec<f32> = values.iter().map(|&v| v as f32).collect();
+        let unscaled = Self::from_data(size, Dims::Two, NoiseKind::Isotropic, rounded);
+        let scale = if unscaled.variance > 0.0 {
+            (sigma2 / unscaled.variance).sqrt()
+        } else {
+            0.0
+        };
+        let data = values.iter().map(|&v| (v * scale) as f32).collect();
+        Ok(Self::from_data(size, Dims::Two, NoiseKind::Isotropic, data))
+    }
+
+    /// [`Self::anisotropic`] from a process-wide cache keyed by seed, size, profile and σ².
+    ///
+    /// # Errors
+    /// As [`Self::anisotropic`].
+    pub fn shared_anisotropic(
+        seed: u64,
+        size: u32,
+        profile: &[f32],
+        sigma2: f64,
+    ) -> Result<Arc<Self>> {
+        type Key = (u64, u32, Vec<u32>, u64);
+        static CACHE: Cache<Key, Arc<Tile>> = Cache::new(TILE_CACHE_SIZE);
+        let bits = profile.iter().map(|v| v.to_bits()).collect();
+        CACHE.get_or_try_insert((seed, size, bits, sigma2.to_bits()), || {
+            Self::anisotropic(seed, size, profile, sigma2).map(Arc::new)
+        })
+    }
+
+    /// A tile of `data` with its variance and phase coefficients computed.
+    fn from_data(size: u32, dims: Dims, kind: NoiseKind, data: Vec<f32>) -> Self {
         let mut tile = Self {
             size,
             dims,
@@ -322,6 +372,18 @@ impl Tile {
             })
             .collect()
     }
+}
+
+/// Step 1 of every tile (docs/FORMAT.md §2): `size^dims` Gaussian values of `seed`'s tile stream, in
+/// storage order (x fastest, then y, then z).
+fn white(seed: u64, size: u32, dims: Dims) -> Vec<f64> {
+    let stream = match dims {
+        Dims::Two => STREAM_TILE_2D,
+        Dims::Three => STREAM_TILE_3D,
+    };
+    let len = (size as usize).pow(dims.count());
+    let mut rng = SplitMix64::new(seed, stream);
+    (0..len).map(|_| rng.next_gaussian()).collect()
 }
 
 /// The B-spline's autocorrelation `K(d) = Σ_{a − a' = d} ∫₀¹ w_a w_a' dt` at lags −2..2.

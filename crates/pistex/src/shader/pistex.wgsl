@@ -7,7 +7,8 @@
 // `phase_gain_3d`, `band_fade`, `eval`, `eval_filtered`, `eval_3d`); `transfer` is
 // `TransferCurve::eval` (or `mean + z`), `finish` the private `Texture::finish`. Tests compare them. The model's numbers are in `model` (a uniform buffer,
 // or a private variable with the numbers baked in, see `pistex shader --bind`), the noise tiles in
-// `tile_2d` (r32float, n × n, texel (x, y) = coefficient x + n·y) and `tile_3d` (n3³).
+// `tile_2d` (r32float, n wide; texel (x, y) = coefficient x + n·y; n rows, or for an anisotropic
+// model n rows per band, band i's tile from row offsets[i].w) and `tile_3d` (n3³).
 //
 // Exported through naga to GLSL, GLSL ES, HLSL, MSL and SPIR-V; no hand-written second copy.
 
@@ -29,7 +30,7 @@ struct Channel {
     gains: array<vec4<f32>, MAX_BANDS / 4u>,
     // Gain of each band on the 3D tile.
     gains_3d: array<vec4<f32>, MAX_BANDS / 4u>,
-    // Per band: 2D tile offset x, y, the blending key hash32(salt), 0.
+    // Per band: 2D tile offset x, y, the blending key hash32(salt), first row of its tile in tile_2d.
     offsets: array<vec4<u32>, MAX_BANDS>,
     // Per band: 3D tile offset x, y, z, 0.
     offsets_3d: array<vec4<u32>, MAX_BANDS>,
@@ -96,14 +97,14 @@ fn wrap3(c: Cell, offset: u32, n: u32) -> vec3<i32> {
     return vec3<i32>(below, m, above);
 }
 
-// One band of 2D wavelet noise: 9 taps.
-fn taps_2d(cx: Cell, cy: Cell, offset: vec2<u32>) -> f32 {
+// One band of 2D wavelet noise: 9 taps of the tile whose first row in tile_2d is `base`.
+fn taps_2d(cx: Cell, cy: Cell, offset: vec2<u32>, base: u32) -> f32 {
     let n = model.info.z;
     let ix = wrap3(cx, offset.x, n);
     let iy = wrap3(cy, offset.y, n);
     var sum = 0.0;
     for (var j = 0; j < 3; j++) {
-        let r = iy[j];
+        let r = iy[j] + i32(base);
         let row = cx.w.x * textureLoad(tile_2d, vec2<i32>(ix.x, r), 0).r
             + cx.w.y * textureLoad(tile_2d, vec2<i32>(ix.y, r), 0).r
             + cx.w.z * textureLoad(tile_2d, vec2<i32>(ix.z, r), 0).r;
@@ -176,14 +177,14 @@ fn blend_corners(u: vec2<f32>) -> BlendCorners {
 }
 
 // One blended band: three lookups at the corners' offsets, variance kept.
-fn blended_taps(k: BlendCorners, cx: Cell, cy: Cell, offset: vec2<u32>, key: u32) -> f32 {
+fn blended_taps(k: BlendCorners, cx: Cell, cy: Cell, offset: vec2<u32>, key: u32, base: u32) -> f32 {
     let n = model.info.z;
     var ids = k.ids;
     var sum = 0.0;
     for (var i = 0; i < 3; i++) {
         let h = corner_offset(ids[i], key, n);
         let o = vec2<u32>((offset.x + h.x) % n, (offset.y + h.y) % n);
-        sum += k.weights[i] * taps_2d(cx, cy, o);
+        sum += k.weights[i] * taps_2d(cx, cy, o, base);
     }
     return sum * k.norm;
 }
@@ -327,9 +328,9 @@ fn eval_filtered(p: vec2<f32>, footprint: f32) -> vec3<f32> {
                     let o = model.channels[c].offsets[i];
                     var v: f32;
                     if (blend) {
-                        v = blended_taps(k, cx, cy, o.xy, o.z);
+                        v = blended_taps(k, cx, cy, o.xy, o.z, o.w);
                     } else {
-                        v = taps_2d(cx, cy, o.xy);
+                        v = taps_2d(cx, cy, o.xy, o.w);
                     }
                     z[c] += fade * g * v;
                 }

@@ -37,7 +37,9 @@ pub struct ShaderChannel {
     pub gains: [[f32; 4]; SHADER_MAX_BANDS / 4],
     /// Gain of each band on the 3D tile.
     pub gains_3d: [[f32; 4]; SHADER_MAX_BANDS / 4],
-    /// Per band: 2D tile offset `x`, `y`, the blending key `hash32(salt)`, 0.
+    /// Per band: 2D tile offset `x`, `y`, the blending key `hash32(salt)`, and the first row of the
+    /// band's tile in the stacked 2D tile texture ([`Texture::shader_tile_2d`]: 0 for an isotropic
+    /// model, `i·n` for band `i` of an anisotropic one).
     pub offsets: [[u32; 4]; SHADER_MAX_BANDS],
     /// Per band: 3D tile offset `x`, `y`, `z`, 0.
     pub offsets_3d: [[u32; 4]; SHADER_MAX_BANDS],
@@ -130,13 +132,44 @@ impl Texture {
                 .enumerate()
                 .take(SHADER_MAX_BANDS)
             {
-                out.offsets[i] = [o[0], o[1], *key, 0];
+                out.offsets[i] = [o[0], o[1], *key, self.shader_tile_row(i)];
             }
             for (i, o) in solid.off[c].iter().enumerate().take(SHADER_MAX_BANDS) {
                 out.offsets_3d[i] = [o[0], o[1], o[2], 0];
             }
         }
         m
+    }
+
+    /// First row of band `i`'s tile in [`Self::shader_tile_2d`].
+    fn shader_tile_row(&self, i: usize) -> u32 {
+        if self.is_anisotropic() {
+            i as u32 * self.model.tile_size
+        } else {
+            0
+        }
+    }
+
+    /// The 2D tile texture the shader reads (binding 1, r32float, `n` wide): the model's tile
+    /// (`n` rows), or for an anisotropic model the tiles of its bands stacked from band 0 down
+    /// (`bands · n` rows; band `i` at rows `i·n..(i+1)·n`). Texel `(x, y)` is entry `x + n·y`.
+    /// Returns the row count and the texels.
+    #[must_use]
+    pub fn shader_tile_2d(&self) -> (u32, std::borrow::Cow<'_, [f32]>) {
+        if !self.is_anisotropic() {
+            return (
+                self.model.tile_size,
+                std::borrow::Cow::Borrowed(self.tile.data()),
+            );
+        }
+        let mut data = Vec::with_capacity(self.bands * self.tile.data().len());
+        for i in 0..self.bands {
+            data.extend_from_slice(self.band_tile(i).data());
+        }
+        (
+            self.bands as u32 * self.model.tile_size,
+            std::borrow::Cow::Owned(data),
+        )
     }
 
     /// [`Self::shader_model`] as [`MODEL_WORDS`] 32-bit words (floats as their bits): what a uniform

@@ -113,6 +113,30 @@ fn active_bands(channels: &[ChannelEval], bands: usize) -> Vec<bool> {
         .collect()
 }
 
+/// The per-band tiles of an anisotropic model (docs/FORMAT.md §2c), `None` for an isotropic one.
+/// Bands without a profile share the model's tile.
+fn anisotropic_tiles(model: &Model, tile: &Arc<Tile>) -> Option<Arc<Vec<Arc<Tile>>>> {
+    let a = model.anisotropy.as_ref().filter(|a| !a.is_isotropic())?;
+    let sigma2 = tile.variance();
+    let make = |i: usize| {
+        let profile = a.band(i);
+        if profile.iter().all(|&v| v == 0.0) {
+            return Arc::clone(tile);
+        }
+        // The model is validated, so the size is a valid 2D tile edge.
+        Tile::shared_anisotropic(model.seed, model.tile_size, profile, sigma2)
+            .unwrap_or_else(|_| Arc::clone(tile))
+    };
+    #[cfg(feature = "rayon")]
+    let tiles = {
+        use rayon::prelude::*;
+        (0..model.bands()).into_par_iter().map(make).collect()
+    };
+    #[cfg(not(feature = "rayon"))]
+    let tiles = (0..model.bands()).map(make).collect();
+    Some(Arc::new(tiles))
+}
+
 /// Largest coordinate magnitude the point evaluation distinguishes: beyond it a coordinate is
 /// evaluated at ±this limit, so that band coordinates (`D·(x − ½)`, docs/FORMAT.md §4) stay
 /// finite in `f32`. (At such magnitudes an `f32` no longer resolves the noise anyway.)
@@ -185,6 +209,7 @@ impl Texture {
                 })
                 .collect(),
         );
+        let band_tiles = anisotropic_tiles(&model, &tile);
         Self {
             bands,
             active,
@@ -194,8 +219,25 @@ impl Texture {
             channels,
             solid: Arc::new(OnceLock::new()),
             solid_basis,
-            band_tiles: None,
+            band_tiles,
         }
+    }
+
+    /// Whether the model has an angular profile (docs/FORMAT.md §2c): its bands read tiles of their
+    /// own, shaped by direction.
+    #[must_use]
+    pub fn is_anisotropic(&self) -> bool {
+        self.model
+            .anisotropy
+            .as_ref()
+            .is_some_and(|a| !a.is_isotropic())
+    }
+
+    /// The 2D tile band `i` reads: the model's tile, or for an anisotropic model (or a
+    /// [`Self::tileable`] texture) the band's own.
+    #[must_use]
+    pub fn band_tile_of(&self, i: usize) -> &Tile {
+        self.band_tile(i)
     }
 
     /// Parses and builds a texture from the JSON of a model file.
@@ -373,9 +415,14 @@ impl Texture {
             let edge = (8..=max.min(span))
                 .rev()
                 .find(|d| d % 2 == 0 && span.is_multiple_of(*d));
+            let profile = self.model.band_profile(i);
             let (tile, scale) = match edge {
                 Some(d) => {
-                    let t = Tile::shared(self.model.seed, d, Dims::Two, self.model.noise)?;
+                    let t = if profile.iter().any(|&v| v != 0.0) {
+                        Tile::shared_anisotropic(self.model.seed, d, profile, sigma2)?
+                    } else {
+                        Tile::shared(self.model.seed, d, Dims::Two, self.model.noise)?
+                    };
                     let scale = (sigma2 / t.variance()).sqrt() as f32;
                     (t, scale)
                 }

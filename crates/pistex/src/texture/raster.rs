@@ -552,8 +552,9 @@ impl Texture {
         chans: &[Chan; 3],
         slot: &mut CornerRow,
     ) {
-        let n = self.model.tile_size;
-        let data = self.tile.data();
+        let tile = self.band_tile(band.index);
+        let n = tile.size();
+        let data = tile.data();
         let nu = n as usize;
         let id = if a.rem_euclid(2) == 0 {
             [a.div_euclid(2) + 1, by]
@@ -586,6 +587,30 @@ mod tests {
     /// A colour model without a photo: 9 bands of decreasing weight, a skewed histogram, a rotated
     /// colour basis.
     fn model(tiling: Tiling, solid: Option<SolidOptions>) -> Texture {
+        model_with(tiling, solid, None)
+    }
+
+    /// [`model`] with isotropic noise and an angular profile per band (each band's own tile).
+    fn anisotropic(tiling: Tiling) -> Texture {
+        let bands = (0..9)
+            .map(|i| {
+                (0..4)
+                    .map(|k| 0.6 / (1 + k) as f32 * if (i + k) % 2 == 0 { 1.0 } else { -0.7 })
+                    .collect()
+            })
+            .collect();
+        model_with(
+            tiling,
+            Some(SolidOptions::DEFAULT),
+            Some(crate::model::Anisotropy { bands }),
+        )
+    }
+
+    fn model_with(
+        tiling: Tiling,
+        solid: Option<SolidOptions>,
+        anisotropy: Option<crate::model::Anisotropy>,
+    ) -> Texture {
         let s = std::f32::consts::FRAC_1_SQRT_2;
         let axes = [[s, s, 0.0], [-0.5, 0.5, s], [0.5, -0.5, s]];
         let channels = axes
@@ -608,11 +633,16 @@ mod tests {
             tile_size: 64,
             tile_size_3d: 16,
             tiling,
-            noise: crate::noise::NoiseKind::CookDeRose,
+            noise: if anisotropy.is_some() {
+                crate::noise::NoiseKind::Isotropic
+            } else {
+                crate::noise::NoiseKind::CookDeRose
+            },
             example_size: [512, 512],
             channels,
             rgb_range: Some([[-0.2; 3], [1.7; 3]]),
             solid,
+            anisotropy,
         })
         .expect("valid model")
     }
@@ -647,6 +677,8 @@ mod tests {
                     tiling: Tiling::Periodic,
                 }),
             ),
+            anisotropic(Tiling::Blend),
+            anisotropic(Tiling::Periodic),
         ];
         for t in textures {
             for frame in &frames {

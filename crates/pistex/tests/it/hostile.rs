@@ -227,8 +227,18 @@ proptest! {
             lowpass: Some(band),
             highpass: None,
             contrast: Some(g as f32),
+            anisotropy: None,
+            rotate: None,
         };
         let ok = apply(m, &edit).is_ok();
+        // Orientation edits: any finite angle, any finite strength >= 0; nothing else.
+        let turn = Edit { rotate: Some(g), anisotropy: Some(t as f32), ..Edit::default() };
+        let turn_ok = apply(m, &turn).is_ok();
+        prop_assert_eq!(
+            turn_ok,
+            g.is_finite() && (t as f32).is_finite() && t as f32 >= 0.0,
+            "rotate {} strength {}", g, t
+        );
         let valid_gain = g.is_finite() && g >= 0.0 && g as f32 >= 0.0 && (g as f32).is_finite();
         if !valid_gain || g <= 0.0 || band >= m.bands() {
             prop_assert!(!ok, "bad edit refused");

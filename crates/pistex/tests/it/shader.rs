@@ -110,7 +110,7 @@ fn shader_words_hold_the_model() {
 }
 
 /// wgpu on the machine's adapter (llvmpipe in CI) against the CPU raster path: 256², a colour model
-/// with histogram matching, both tilings, 2D and a solid slice.
+/// with histogram matching, directional (both tilings) and isotropic, 2D and a solid slice.
 #[cfg(feature = "gpu")]
 #[test]
 fn gpu_render_matches_cpu() {
@@ -120,8 +120,15 @@ fn gpu_render_matches_cpu() {
         ..blend.model().clone()
     })
     .expect("model");
+    // The default analysis of rock gives a directional model (a tile per band); this one has the
+    // single tile of an isotropic model.
+    let isotropic = crate::common::texture_with(
+        "rock_nexuiz",
+        &pistex::AnalysisParams::default().with_harmonics(0),
+    );
+    assert!(blend.is_anisotropic() && !isotropic.is_anisotropic());
     let required = std::env::var_os("PISTEX_REQUIRE_GPU").is_some();
-    for t in [&blend, &periodic] {
+    for t in [&blend, &periodic, &isotropic] {
         let gpu = match pistex::gpu::GpuRenderer::new(t) {
             Ok(g) => g,
             Err(e) => {

@@ -1,0 +1,259 @@
+//! The angular profile of each band of an example (docs/METHOD.md §11): how its power depends on
+//! the frequency's direction, fitted as a few even harmonics of the log power.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::fft::{forward, signed};
+use super::spectrum::hann;
+use crate::error::{Error, Result};
+use crate::model::Anisotropy;
+use crate::noise::isotropic_band;
+use crate::params::Window;
+
+/// Threshold of the profile's shrinkage (docs/METHOD.md §11.2): a harmonic of squared amplitude
+/// `r²` whose coefficients have the estimated variance `v` is scaled by `max(0, 1 − T·v/r²)`, so
+/// that one below `T·v` is removed. Under pure estimation noise `r²/v` is χ² with 2 degrees of freedom, so
+/// a harmonic survives by chance with probability `e^(−T/2)` (0.25 %).
+pub const SHRINK_THRESHOLD: f64 = 12.0;
+
+/// Variance inflation of a windowed periodogram's log power: the 2D Hann window's equivalent noise
+/// bandwidth (1.5 bins per axis) makes neighbouring bins correlated, so `n` bins carry about
+/// `n / 2.25` independent values.
+const HANN_INFLATION: f64 = 2.25;
+
+/// What the fit measured of one band: its direction-sector log powers and their weights, before
+/// and after the fit.
+#[derive(Clone, Debug)]
+pub struct BandProfile {
+    /// Per direction sector of [`profile_sectors`] (`None`: no DFT bin of the band in it): the
+    /// natural log of the band-weighted mean power and the effective number of bins.
+    pub sectors: Vec<Option<(f64, f64)>>,
+    /// The fitted coefficients `[a_1, b_1, …]` after shrinkage.
+    pub coefficients: Vec<f64>,
+    /// Per harmonic: the squared amplitude `r²` of the unshrunk fit and the estimated variance `v`
+    /// of its coefficients (`r²/v` is about χ²₂ for an isotropic photo).
+    pub harmonics: Vec<(f64, f64)>,
+}
+
+/// Number of direction sectors over `[0°, 180°)` the fit of `harmonics` harmonics uses: 5° each,
+/// or finer for more than 6 harmonics (six sectors per period of the highest one).
+#[must_use]
+pub fn profile_sectors(harmonics: usize) -> usize {
+    36.max(6 * harmonics)
+}
+
+/// Fits the angular profile of `bands` bands to the channels `values` (each `width × height`,
+/// row-major; the Gaussianised channels of the analysis): the channels' power spectra are summed
+/// (one shape per band, shared by the channels), each DFT bin of radius at most ½ cycle per pixel
+/// is given to band `i` with weight `H(r / s_i)²` (the band's radial amplitude, `s_i = density·2^−i`
+/// coefficients per pixel), and per band the log of the weighted mean power per direction sector is
+/// fitted by weighted least squares with `1, cos 2kθ, sin 2kθ` (`k ≤ harmonics`), each sector
+/// weighted by its effective number of bins; every harmonic is then shrunk by its estimated noise
+/// ([`SHRINK_THRESHOLD`]). `None` when every band comes out isotropic.
+///
+/// # Errors
+/// [`Error::InvalidParam`] if a channel does not hold `width · height` values.
+pub fn fit_anisotropy(
+    values: &[Vec<f64>],
+    width: usize,
+    height: usize,
+    bands: usize,
+    density: f64,
+    window: Window,
+    harmonics: usize,
+) -> Result<Option<Anisotropy>> {
+    if harmonics == 0 || bands == 0 {
+        return Ok(None);
+    }
+    let profiles = band_profiles(values, width, height, bands, density, window, harmonics)?;
+    let mut out = limit_range(Anisotropy {
+        bands: profiles
+            .iter()
+            .map(|p| p.coefficients.iter().map(|&v| v as f32).collect())
+            .collect(),
+    });
+    // Only what the fit kept: trailing removed harmonics and isotropic bands are left out.
+    for b in &mut out.bands {
+        while b.len() >= 2 && b[b.len() - 2..].iter().all(|&v| v == 0.0) {
+            b.truncate(b.len() - 2);
+        }
+    }
+    while out.bands.last().is_some_and(Vec::is_empty) {
+        out.bands.pop();
+    }
+    Ok((!out.is_isotropic()).then_some(out))
+}
+
+/// [`fit_anisotropy`]'s measurements and fits, band by band.
+///
+/// # Errors
+/// As [`fit_anisotropy`].
+pub fn band_profiles(
+    values: &[Vec<f64>],
+    width: usize,
+    height: usize,
+    bands: usize,
+    density: f64,
+    window: Window,
+    harmonics: usize,
+) -> Result<Vec<BandProfile>> {
+    if values.iter().any(|v| v.len() != width * height) || width * height == 0 {
+        return Err(Error::InvalidParam {
+            name: "values",
+            value: (width * height) as f64,
+            range: "width · height values per channel, at least one",
+        });
+    }
+    let (wx, wy, inflation) = if window == Window::None {
+        (vec![1.0; width], vec![1.0; height], 1.0)
+    } else {
+        (hann(width), hann(height), HANN_INFLATION)
+    };
+    // The channels' periodograms, summed, on the half plane k_x ≥ 0.
+    let half = width / 2 + 1;
+    let mut power = vec![0.0f64; half * height];
+    for v in values {
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        let spectrum = forward::<f64>(width, height, |y, row| {
+            for (x, r) in row.iter_mut().enumerate() {
+                *r = (v[y * width + x] - mean) * wx[x] * wy[y];
+            }
+        });
+        for (p, b) in power.iter_mut().zip(&spectrum.bins) {
+            *p += b.norm_sqr();
+        }
+    }
+    let sectors = profile_sectors(harmonics);
+    // Per band and sector: Σ w·P, Σ w, Σ w².
+    let mut acc = vec![vec![[0.0f64; 3]; sectors]; bands];
+    for ky in 0..height {
+        let fy = signed(ky, height) / height as f64;
+        for kx in 0..half {
+            let fx = kx as f64 / width as f64;
+            let r = fx.hypot(fy);
+            // The disc inside the pixel grid's Nyquist square: every direction sees the same radii.
+            if r == 0.0 || r > 0.5 {
+                continue;
+            }
+            // k_x = 0 with f_y < 0 is the twin of f_y > 0: count each direction once.
+            if kx == 0 && fy < 0.0 {
+                continue;
+            }
+            let theta = fy.atan2(fx).rem_euclid(std::f64::consts::PI);
+            let s = ((theta / std::f64::consts::PI * sectors as f64) as usize).min(sectors - 1);
+            let p = power[ky * half + kx];
+            let mut scale = density;
+            for band in acc.iter_mut() {
+                let h = isotropic_band(r / scale);
+                if h > 0.0 {
+                    let w = h * h;
+                    let a = &mut band[s];
+                    a[0] += w * p;
+                    a[1] += w;
+                    a[2] += w * w;
+                }
+                scale *= 0.5;
+            }
+        }
+    }
+    Ok(acc
+        .iter()
+        .map(|band| {
+            let sectors: Vec<Option<(f64, f64)>> = band
+                .iter()
+                .map(|&[wp, w, w2]| {
+                    (w > 0.0 && wp > 0.0).then(|| ((wp / w).ln(), w * w / w2 / inflation))
+                })
+                .collect();
+            let (coefficients, harmonics) = fit_harmonics(&sectors, harmonics);
+            BandProfile {
+                sectors,
+                coefficients,
+                harmonics,
+            }
+        })
+        .collect())
+}
+
+/// The weighted least-squares fit of `1, cos 2kθ, sin 2kθ` (`k ≤ harmonics`) to the sectors'
+/// log powers (each weighted by its effective count, the inverse of its log power's variance),
+/// then each harmonic's pair shrunk by `max(0, 1 − T·v/r²)` (`r²` its squared amplitude, `v` the
+/// mean variance of its two coefficients, `T` = [`SHRINK_THRESHOLD`]). Zeros where there are
+/// fewer sectors with bins than unknowns (the coarsest bands of a small photo).
+fn fit_harmonics(sectors: &[Option<(f64, f64)>], harmonics: usize) -> (Vec<f64>, Vec<(f64, f64)>) {
+    let unknowns = 1 + 2 * harmonics;
+    let rows: Vec<(f64, f64, f64)> = sectors
+        .iter()
+        .enumerate()
+        .filter_map(|(j, s)| {
+            s.map(|(l, n)| {
+                let theta = (j as f64 + 0.5) / sectors.len() as f64 * std::f64::consts::PI;
+                (theta, l, n)
+            })
+        })
+        .collect();
+    let zeros = (
+        vec![0.0; 2 * harmonics],
+        vec![(0.0, f64::INFINITY); harmonics],
+    );
+    if rows.len() < 2 * unknowns {
+        return zeros;
+    }
+    let basis = |theta: f64, c: usize| {
+        if c == 0 {
+            1.0
+        } else {
+            let k = (c + 1) / 2;
+            let t = 2.0 * k as f64 * theta;
+            if c % 2 == 1 { t.cos() } else { t.sin() }
+        }
+    };
+    let mut normal = DMatrix::<f64>::zeros(unknowns, unknowns);
+    let mut rhs = DVector::<f64>::zeros(unknowns);
+    for &(theta, l, n) in &rows {
+        let x: Vec<f64> = (0..unknowns).map(|c| basis(theta, c)).collect();
+        for a in 0..unknowns {
+            rhs[a] += n * x[a] * l;
+            for b in 0..unknowns {
+                normal[(a, b)] += n * x[a] * x[b];
+            }
+        }
+    }
+    let Some(chol) = normal.cholesky() else {
+        return zeros;
+    };
+    let beta = chol.solve(&rhs);
+    let cov = chol.inverse();
+    let mut stats = Vec::with_capacity(harmonics);
+    let coefficients = (0..harmonics)
+        .flat_map(|k| {
+            let (ia, ib) = (1 + 2 * k, 2 + 2 * k);
+            let (a, b) = (beta[ia], beta[ib]);
+            let r2 = a * a + b * b;
+            let v = 0.5 * (cov[(ia, ia)] + cov[(ib, ib)]);
+            stats.push((r2, v));
+            let keep = if r2 > 0.0 {
+                (1.0 - SHRINK_THRESHOLD * v / r2).max(0.0)
+            } else {
+                0.0
+            };
+            // `+ 0.0` turns a removed negative coefficient's −0 into 0.
+            [a * keep + 0.0, b * keep + 0.0]
+        })
+        .collect();
+    (coefficients, stats)
+}
+
+/// The profile with its coefficients scaled down, if need be, to [`Anisotropy::MAX_LOG_RANGE`].
+fn limit_range(mut a: Anisotropy) -> Anisotropy {
+    for b in &mut a.bands {
+        let range: f64 = b.iter().map(|v| f64::from(v.abs())).sum();
+        if range > Anisotropy::MAX_LOG_RANGE {
+            let s = Anisotropy::MAX_LOG_RANGE / range * 0.999;
+            for v in b.iter_mut() {
+                *v = (f64::from(*v) * s) as f32;
+            }
+        }
+    }
+    a
+}
