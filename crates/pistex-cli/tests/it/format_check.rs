@@ -76,11 +76,14 @@ fn an_independent_evaluator_renders_what_pistex_renders() {
         return;
     };
     let dir = tempfile::tempdir().expect("tmp");
-    // Colour and grey; isotropic and Cook–DeRose tiles; blended and periodic bands; a format-1
-    // file. Each with `weights_3d` (written by `analyze`), so that the slices are defined too.
+    // Colour and grey; directional (a tile per band, docs/FORMAT.md §2c), isotropic and
+    // Cook–DeRose tiles; blended and periodic bands; a format-1 file. Each with `weights_3d`
+    // (written by `analyze`), so that the slices are defined too.
     let mut models = Vec::new();
     for (photo, flags) in [
         ("rock_nexuiz.png", &[][..]),
+        ("wood_grain_straight_ufoai.png", &[][..]),
+        ("walnut_gimp.png", &["--isotropic"][..]),
         ("gravel_skimage.png", &["--tiling", "periodic"][..]),
         ("sand_etr.png", &["--paper"][..]),
         (
@@ -99,6 +102,15 @@ fn an_independent_evaluator_renders_what_pistex_renders() {
             .success();
         models.push(model);
     }
+    let directional = |m: &PathBuf| {
+        std::fs::read_to_string(m)
+            .expect("model")
+            .contains("\"anisotropy\"")
+    };
+    assert!(
+        directional(&models[0]) && directional(&models[1]) && !directional(&models[2]),
+        "the default analyses of rock and wood are directional, walnut --isotropic is not"
+    );
     let renders: [&[&str]; 7] = [
         &["--size", "64"],
         &["--size", "48x32", "--origin", "100000,-30000"],
