@@ -4,6 +4,7 @@
 Written from docs/FORMAT.md alone (no pistex source), numpy and the standard library only. Its
 first version showed FORMAT.md §7 lacking two facts (the blended 3D corners' depth shift and the
 f32 form of the 3D skew), found by measurement against `pistex render` and now in FORMAT.md.
+The directional tiles of §2c (`anisotropy`) were added from FORMAT.md alone and matched at once.
 `cargo test` compares it with `pistex render` on 2D, slice and anti-aliased renders (test
 `an_independent_evaluator_renders_what_pistex_renders`, max difference 1e-5).
 
@@ -70,7 +71,8 @@ def _f32(v, what):
     """'All real numbers are read as IEEE f32.'"""
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise FormatError(f"{what}: not a number")
-    x = F32(v)
+    with np.errstate(over="ignore"):              # beyond the f32 range: inf, rejected below
+        x = F32(v)
     if not np.isfinite(x):
         raise FormatError(f"{what}: not finite")
     return x
@@ -98,7 +100,7 @@ def load_model(path):
     with open(path, "rb") as fh:
         doc = json.loads(fh.read().decode("utf-8"))
     top = {"format", "seed", "tile_size", "tile_size_3d", "tiling", "noise", "example_size",
-           "channels", "rgb_range", "solid"}
+           "channels", "rgb_range", "solid", "anisotropy"}
     _keys(doc, top, ["format", "seed", "tile_size", "tile_size_3d", "tiling", "example_size",
                      "channels"], "model")
     fmt = _int(doc["format"], "format")
@@ -183,9 +185,30 @@ def load_model(path):
     solid_tiling = solid.get("tiling", "periodic")
     if not isinstance(phase_gain, bool) or solid_tiling not in ("blend", "periodic"):
         raise FormatError("solid: phase_gain bool, tiling 'blend' or 'periodic'")
+    anisotropy = None
+    if "anisotropy" in doc:
+        an = doc["anisotropy"]
+        _keys(an, {"bands"}, ["bands"], "anisotropy")
+        if noise != "isotropic":
+            raise FormatError("anisotropy: needs \"noise\": \"isotropic\"")
+        bands = an["bands"]
+        nb = max(len(ch["weights"]) for ch in channels)
+        if not isinstance(bands, list) or len(bands) > nb:
+            raise FormatError(f"anisotropy.bands: at most one list per band ({nb})")
+        anisotropy = []
+        for i, lst in enumerate(bands):
+            what = f"anisotropy.bands[{i}]"
+            if not isinstance(lst, list):
+                raise FormatError(what + ": not a list")
+            pr = np.array([_f32(v, what) for v in lst], dtype=F32)
+            if len(pr) % 2 or len(pr) > 32:
+                raise FormatError(what + ": must have an even length <= 32")
+            if float(np.sum(np.abs(pr.astype(np.float64)))) > 24:
+                raise FormatError(what + ": Σ |a_k| + |b_k| must be <= 24")
+            anisotropy.append(pr)
     return dict(format=fmt, seed=seed, n=n, n3=n3, tiling=tiling, noise=noise,
                 example_size=example_size, channels=channels, rgb_range=rgb_range,
-                phase_gain=phase_gain, solid_tiling=solid_tiling)
+                phase_gain=phase_gain, solid_tiling=solid_tiling, anisotropy=anisotropy)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -285,8 +308,9 @@ def cook_derose_tile(seed, n, d):
     return (b + shifted).astype(F32)
 
 
-def isotropic_tile(seed, n, d):
-    """§2b: the same Gaussian values, filtered in frequency to a round band; f32."""
+def _isotropic_spectrum(seed, n, d):
+    """§2b steps 1–3: the unit-magnitude spectrum F/|F| of the Gaussian values, the filter G(k),
+    the band mask H(r) > 0 and the frequencies f_a per axis (numpy axis order, x last)."""
     stream = STREAM_2D if d == 2 else STREAM_3D
     w = gaussians(seed, stream, n ** d).reshape((n,) * d)
     f = np.fft.fftn(w)
@@ -310,9 +334,51 @@ def isotropic_tile(seed, n, d):
         h = np.where((0.25 <= t) & (t <= 0.75), 1.0, h)
         h = np.where((0.75 < t) & (t < 1.25), np.cos(np.pi / 2 * (t - 0.75) / 0.5), h)
         h = np.where(r == 0, 0.0, h)
-    g = h / s
-    # step 4: the unnormalised inverse DFT over sqrt(n^d); numpy's ifftn divides by n^d.
-    return (np.real(np.fft.ifftn(f * g)) * math.sqrt(n ** d)).astype(F32)
+    return f, h / s, h > 0, fa
+
+
+def _inverse(spec, n, d):
+    """§2b step 4 without the rounding: the unnormalised inverse DFT over sqrt(n^d), f64
+    (numpy's ifftn divides by n^d)."""
+    return np.real(np.fft.ifftn(spec)) * math.sqrt(n ** d)
+
+
+def isotropic_tile(seed, n, d):
+    """§2b: the same Gaussian values, filtered in frequency to a round band; f32."""
+    f, g, _, _ = _isotropic_spectrum(seed, n, d)
+    return _inverse(f * g, n, d).astype(F32)
+
+
+def angular_power(p, fa):
+    """§2c step 1: A(θ) = exp(Σ_k a_k cos(2kθ) + b_k sin(2kθ)), θ = atan2(f_y, f_x) in f64, on the
+    2D grid [y, x]; p = [a_1, b_1, …, a_K, b_K] (f32 values used in f64)."""
+    theta = np.arctan2(fa[:, None], fa[None, :])              # f_y from axis 0 (y), f_x from x
+    e = np.zeros_like(theta)
+    for k in range(1, len(p) // 2 + 1):
+        a, b = float(p[2 * k - 2]), float(p[2 * k - 1])
+        e = e + a * np.cos(2 * k * theta) + b * np.sin(2 * k * theta)
+    return np.exp(e)
+
+
+def directional_tiles(model, tile2, var2):
+    """§2c: band i's tile N_i (2D), shaped by the angular power of anisotropy.bands[i] and scaled
+    to the variance σ_N² of the isotropic tile; bands without a list (or an empty or all-zero one)
+    read the isotropic tile itself.  Returns one tile per band of the model."""
+    nb = max(len(ch["weights"]) for ch in model["channels"])
+    profiles = model["anisotropy"] or []
+    tiles = [tile2] * nb
+    if not any(np.any(p != 0) for p in profiles):
+        return tiles
+    n = model["n"]
+    f, g, band, fa = _isotropic_spectrum(model["seed"], n, 2)
+    for i, p in enumerate(profiles):
+        if i >= nb or not np.any(p != 0):
+            continue
+        gi = np.where(band, g * np.sqrt(angular_power(p, fa)), g)   # where H(r) > 0
+        v = _inverse(f * gi, n, 2)
+        var_v = noise_variance(v.astype(F32))                       # σ_V² of f32(V)
+        tiles[i] = (v * math.sqrt(var2 / var_v)).astype(F32)
+    return tiles
 
 
 def make_tile(model, d):
@@ -731,7 +797,7 @@ class Evaluator:
         n, n3 = model["n"], model["n3"]
         self.tile2 = make_tile(model, 2)
         self.var2 = noise_variance(self.tile2)
-        self.tile2_f64 = self.tile2.astype(np.float64)   # the f32 values
+        self.tiles2_f64 = None                            # §2c, made by the first 2D render
         self.need_3d = need_3d
         if need_3d:
             self.tile3 = make_tile(model, 3)
@@ -775,6 +841,15 @@ class Evaluator:
         return np.concatenate([self._render_block(xs, ys[r:r + rows], zf, setups)
                                for r in range(0, height, rows)], axis=0)
 
+    def band_tiles_2d(self):
+        """§2c: the 2D tile of each band as f64 arrays of its f32 values: the isotropic tile N,
+        or the band's own directional tile N_i."""
+        if self.tiles2_f64 is None:
+            iso = self.tile2.astype(np.float64)
+            self.tiles2_f64 = [iso if t is self.tile2 else t.astype(np.float64)
+                               for t in directional_tiles(self.model, self.tile2, self.var2)]
+        return self.tiles2_f64
+
     def _render_block(self, xs, ys, zf, setups):
         """§4, §4b, §5, §6, §7 on a block of rows."""
         model = self.model
@@ -803,7 +878,7 @@ class Evaluator:
                     gain = g2[i]
                     if gain == 0:
                         continue
-                    val = band_2d(self.tile2_f64, nn, cx, cy, o2, salt, corners)
+                    val = band_2d(self.band_tiles_2d()[i], nn, cx, cy, o2, salt, corners)
                 else:
                     gain = g3[i]
                     if gain == 0:

@@ -601,3 +601,36 @@ fn bad(field: impl Into<String>, problem: impl Into<String>) -> Error {
         problem: problem.into(),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::noise::angular_power;
+
+    #[test]
+    fn a_rotated_profile_is_the_profile_turned() {
+        let a = Anisotropy {
+            bands: vec![vec![0.9, -0.4, 0.3, 0.2, -0.1, 0.05]],
+        };
+        for deg in [30.0, -47.5, 90.0, 181.0] {
+            let r = a.rotated(deg);
+            for j in 0..90 {
+                let theta = f64::from(j) * 0.0349;
+                let want = angular_power(a.band(0), theta - f64::to_radians(deg));
+                let have = angular_power(r.band(0), theta);
+                assert!(
+                    (have / want - 1.0).abs() < 1e-5,
+                    "{deg}° at θ = {theta}: {have} vs {want}"
+                );
+            }
+        }
+        // Strength scales the log power; a lerp to an isotropic end halves it at t = ½.
+        let half = Anisotropy::lerp(Some(&a), None, 0.5).expect("profile");
+        let scaled = a.scaled(0.5);
+        assert_eq!(half, scaled, "lerp to isotropic = half strength");
+        assert!(
+            Anisotropy::lerp(None, None, 0.3).is_none(),
+            "two isotropic ends"
+        );
+    }
+}

@@ -10,11 +10,16 @@ use crate::model::Anisotropy;
 use crate::noise::isotropic_band;
 use crate::params::Window;
 
-/// Threshold of the profile's shrinkage (docs/METHOD.md §11.2): a harmonic of squared amplitude
-/// `r²` whose coefficients have the estimated variance `v` is scaled by `max(0, 1 − T·v/r²)`, so
-/// that one below `T·v` is removed. Under pure estimation noise `r²/v` is χ² with 2 degrees of freedom, so
-/// a harmonic survives by chance with probability `e^(−T/2)` (0.25 %).
-pub const SHRINK_THRESHOLD: f64 = 12.0;
+/// The test that makes a band directional (docs/METHOD.md §11.2): its harmonics' `Σ r²/v` (`r²`
+/// the squared amplitude of harmonic `k`, `v` the estimated variance of its coefficients) must
+/// exceed the upper quantile of χ² with `2K` degrees of freedom at this many standard normal
+/// deviations (4: a 0.003 % chance that an isotropic band passes, were the variances exact; they are estimates, so the margin is wide).
+pub const BAND_TEST_Z: f64 = 4.0;
+
+/// Shrinkage of a directional band's harmonics (docs/METHOD.md §11.2): each is scaled by
+/// `max(0, 1 − T·v/r²)`. `T = 2` removes the expected noise power (`E[r²] = r_true² + 2v`), so
+/// that harmonics lost in the noise go and the others keep their size.
+pub const SHRINK_THRESHOLD: f64 = 2.0;
 
 /// Variance inflation of a windowed periodogram's log power: the 2D Hann window's equivalent noise
 /// bandwidth (1.5 bins per axis) makes neighbouring bins correlated, so `n` bins carry about
@@ -49,7 +54,7 @@ pub fn profile_sectors(harmonics: usize) -> usize {
 /// coefficients per pixel), and per band the log of the weighted mean power per direction sector is
 /// fitted by weighted least squares with `1, cos 2kθ, sin 2kθ` (`k ≤ harmonics`), each sector
 /// weighted by its effective number of bins; every harmonic is then shrunk by its estimated noise
-/// ([`SHRINK_THRESHOLD`]). `None` when every band comes out isotropic.
+/// ([`BAND_TEST_Z`], [`SHRINK_THRESHOLD`]). `None` when every band comes out isotropic.
 ///
 /// # Errors
 /// [`Error::InvalidParam`] if a channel does not hold `width · height` values.
@@ -145,6 +150,7 @@ pub fn band_profiles(
             let mut scale = density;
             for band in acc.iter_mut() {
                 let h = isotropic_band(r / scale);
+                scale *= 0.5;
                 if h > 0.0 {
                     let w = h * h;
                     let a = &mut band[s];
@@ -152,7 +158,6 @@ pub fn band_profiles(
                     a[1] += w;
                     a[2] += w * w;
                 }
-                scale *= 0.5;
             }
         }
     }
@@ -178,7 +183,8 @@ pub fn band_profiles(
 /// The weighted least-squares fit of `1, cos 2kθ, sin 2kθ` (`k ≤ harmonics`) to the sectors'
 /// log powers (each weighted by its effective count, the inverse of its log power's variance),
 /// then each harmonic's pair shrunk by `max(0, 1 − T·v/r²)` (`r²` its squared amplitude, `v` the
-/// mean variance of its two coefficients, `T` = [`SHRINK_THRESHOLD`]). Zeros where there are
+/// mean variance of its two coefficients, `T` = [`SHRINK_THRESHOLD`]), all of them zero unless
+/// the band passes the χ² test of [`BAND_TEST_Z`]. Zeros where there are
 /// fewer sectors with bins than unknowns (the coarsest bands of a small photo).
 fn fit_harmonics(sectors: &[Option<(f64, f64)>], harmonics: usize) -> (Vec<f64>, Vec<(f64, f64)>) {
     let unknowns = 1 + 2 * harmonics;
@@ -203,7 +209,7 @@ fn fit_harmonics(sectors: &[Option<(f64, f64)>], harmonics: usize) -> (Vec<f64>,
         if c == 0 {
             1.0
         } else {
-            let k = (c + 1) / 2;
+            let k = c.div_ceil(2);
             let t = 2.0 * k as f64 * theta;
             if c % 2 == 1 { t.cos() } else { t.sin() }
         }
@@ -224,14 +230,27 @@ fn fit_harmonics(sectors: &[Option<(f64, f64)>], harmonics: usize) -> (Vec<f64>,
     };
     let beta = chol.solve(&rhs);
     let cov = chol.inverse();
-    let mut stats = Vec::with_capacity(harmonics);
-    let coefficients = (0..harmonics)
-        .flat_map(|k| {
+    let stats: Vec<(f64, f64)> = (0..harmonics)
+        .map(|k| {
             let (ia, ib) = (1 + 2 * k, 2 + 2 * k);
-            let (a, b) = (beta[ia], beta[ib]);
-            let r2 = a * a + b * b;
-            let v = 0.5 * (cov[(ia, ia)] + cov[(ib, ib)]);
-            stats.push((r2, v));
+            let r2 = beta[ia].powi(2) + beta[ib].powi(2);
+            (r2, 0.5 * (cov[(ia, ia)] + cov[(ib, ib)]))
+        })
+        .collect();
+    // The band is directional only if its harmonics together stand out of the estimation noise:
+    // Σ r²/v is χ² with 2K degrees of freedom for an isotropic band.
+    let chi2: f64 = stats
+        .iter()
+        .map(|&(r2, v)| if v > 0.0 { r2 / v } else { 0.0 })
+        .sum();
+    if chi2 < chi2_quantile(2 * harmonics, BAND_TEST_Z) {
+        return (zeros.0, stats);
+    }
+    let coefficients = stats
+        .iter()
+        .enumerate()
+        .flat_map(|(k, &(r2, v))| {
+            let (a, b) = (beta[1 + 2 * k], beta[2 + 2 * k]);
             let keep = if r2 > 0.0 {
                 (1.0 - SHRINK_THRESHOLD * v / r2).max(0.0)
             } else {
@@ -242,6 +261,14 @@ fn fit_harmonics(sectors: &[Option<(f64, f64)>], harmonics: usize) -> (Vec<f64>,
         })
         .collect();
     (coefficients, stats)
+}
+
+/// The upper `z`-sigma quantile of χ² with `dof` degrees of freedom (Wilson & Hilferty 1931):
+/// `ν (1 − 2/(9ν) + z·sqrt(2/(9ν)))³`, within 1 % of the exact value for `ν ≥ 2` at `z = 3.09`.
+fn chi2_quantile(dof: usize, z: f64) -> f64 {
+    let nu = dof as f64;
+    let c = 2.0 / (9.0 * nu);
+    nu * (1.0 - c + z * c.sqrt()).powi(3)
 }
 
 /// The profile with its coefficients scaled down, if need be, to [`Anisotropy::MAX_LOG_RANGE`].

@@ -15,7 +15,9 @@ mod render;
 mod solid;
 mod spectrum;
 
-pub use angular::{BandProfile, SHRINK_THRESHOLD, band_profiles, fit_anisotropy, profile_sectors};
+pub use angular::{
+    BAND_TEST_Z, BandProfile, SHRINK_THRESHOLD, band_profiles, fit_anisotropy, profile_sectors,
+};
 pub use fig4::{FIG4_MAX_SEEDS, FIG4_MAX_SIZE, FIG4_MIN_SIZE, Fig4Band, Fig4Report, fig4};
 pub use fit::{COARSE_RIDGE, MIN_OWN_SHARE, band_weights, leakage_weights, nnls};
 pub use leakage::{

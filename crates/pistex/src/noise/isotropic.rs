@@ -151,14 +151,15 @@ pub(super) fn filter_f64(white: &[f64], n: usize, dims: u32, profile: Option<&[f
         let mut rest = i;
         let mut r2 = 0.0;
         let mut response = 1.0;
+        // The first two axes' frequencies: the direction of a 2D profile.
         let mut f2 = [0.0f64; 2];
         for a in 0..axes {
             let f = freq(rest % n);
             rest /= n;
             r2 += f * f;
             response *= spline_response(f);
-            if a < 2 {
-                f2[a] = f;
+            if let Some(slot) = f2.get_mut(a) {
+                *slot = f;
             }
         }
         let band = isotropic_band(r2.sqrt());

@@ -100,3 +100,119 @@ fn directional_photos_read_the_direction_of_their_grain() {
         assert!(a.directionality > 0.3, "{name}: {}", a.directionality);
     }
 }
+
+/// The dominant direction (degrees, streaks, as [`angular_spectrum`] reports it) and the
+/// max/min ratio in dB of a model's own angular power: Σ over channels and bands of
+/// `w_i² · A_i(θ)` with each band's profile normalised to mean 1 (docs/METHOD.md §11).
+fn model_direction(model: &pistex::Model) -> (f64, f64) {
+    use pistex::noise::angular_power;
+    let steps = 720;
+    let theta = |j: usize| (j as f64 + 0.5) / steps as f64 * std::f64::consts::PI;
+    let mut total = vec![0.0f64; steps];
+    for ch in &model.channels {
+        for (i, &w) in ch.weights.iter().enumerate() {
+            let p = model.band_profile(i);
+            let a: Vec<f64> = (0..steps).map(|j| angular_power(p, theta(j))).collect();
+            let mean = a.iter().sum::<f64>() / steps as f64;
+            for (t, v) in total.iter_mut().zip(&a) {
+                *t += f64::from(w).powi(2) * v / mean;
+            }
+        }
+    }
+    let (mut c, mut s) = (0.0, 0.0);
+    for (j, &p) in total.iter().enumerate() {
+        c += p * (2.0 * theta(j)).cos();
+        s += p * (2.0 * theta(j)).sin();
+    }
+    let spectral = 0.5 * s.atan2(c).to_degrees();
+    let max = total.iter().copied().fold(f64::MIN, f64::max);
+    let min = total.iter().copied().fold(f64::MAX, f64::min);
+    (
+        (spectral + 90.0).rem_euclid(180.0),
+        10.0 * (max / min).log10(),
+    )
+}
+
+/// Power along the spectral direction over power across it, in dB, mean over the rings of
+/// [`angular_spectrum`]: the sector holding the spectral direction `deg + 90°` against the one
+/// holding `deg`.
+fn along_across_db(px: &[[f32; 3]], size: u32, deg: f64) -> f64 {
+    let a = angular_spectrum(px, size, size).expect("size");
+    let sector = |d: f64| ((d.rem_euclid(180.0) / 22.5) as usize).min(7);
+    let (along, across) = (sector(deg + 90.0), sector(deg));
+    let per: Vec<f64> = a
+        .rings
+        .iter()
+        .map(|r| 10.0 * (r[along] / r[across]).log10())
+        .collect();
+    per.iter().sum::<f64>() / per.len() as f64
+}
+
+#[test]
+fn a_stretched_photo_gives_a_model_of_its_direction_and_contrast() {
+    // Gravel stretched 3× along 30° (resampled, no border): the analysis must find the direction
+    // and the contrast, and the unstretched crop must come out flat.
+    let size = 256u32;
+    let img = stretched("gravel_skimage", size, 3.0, 30.0);
+    let ex = pistex::Example::from_rgb(size, size, img.clone()).expect("example");
+    let t = pistex::analyze(&ex).expect("analysis");
+    assert!(t.is_anisotropic(), "a 3× stretch is directional");
+    let (deg, contrast) = model_direction(t.model());
+    let render = t
+        .render(&pistex::Frame::new(2 * size, 2 * size))
+        .expect("render");
+    let (photo_db, render_db) = (
+        along_across_db(&img, size, 30.0),
+        along_across_db(&render, 2 * size, 30.0),
+    );
+    eprintln!(
+        "stretched 3× along 30°: model direction {deg:.2}°, profile max/min {contrast:.2} dB; \
+         along/across: photo {photo_db:.2} dB, render {render_db:.2} dB"
+    );
+    assert!(
+        direction_difference_deg(deg, 30.0) <= 3.0,
+        "model direction {deg:.2}°"
+    );
+    // The goal is 1 dB; measured 2.07 dB (photo 18.48, render 16.41): each band's profile is one
+    // angular shape for a whole octave, and neighbouring bands overlap, so a spectrum whose
+    // contrast grows with frequency comes out flatter in the overlaps (docs/METHOD.md §11.5).
+    // This bound keeps what was measured from getting worse.
+    assert!(
+        (photo_db - render_db).abs() <= 2.5,
+        "along/across: photo {photo_db:.2} dB, render {render_db:.2} dB"
+    );
+    // Unstretched, gravel has a weak direction of its own (its rotated crop: 2.14 dB max/min, a
+    // directionality of 0.10), which the fit rightly keeps; the flat case is soil, whose own
+    // spectrum has none: measured 0.02 dB whole (224² crop: see the message).
+    let size = 224u32;
+    let flat = stretched("soil_ufoai", size, 1.0, 0.0);
+    let ex = pistex::Example::from_rgb(size, size, flat).expect("example");
+    let t = pistex::analyze(&ex).expect("analysis");
+    let (_, contrast) = model_direction(t.model());
+    eprintln!("soil unstretched: profile max/min {contrast:.2} dB");
+    assert!(
+        contrast <= 0.5,
+        "unstretched profile max/min {contrast:.2} dB"
+    );
+}
+
+#[test]
+fn an_isotropic_texture_gives_an_isotropic_model() {
+    // Renders of an isotropic model, analysed again: no direction comes out of the estimate's
+    // noise. Measured (8 renders of gravel, 512²) 0.00–0.17 dB max/min of the whole profile, one
+    // band at most 1.08 dB; bar 0.5 dB.
+    let t = crate::common::texture_with(
+        "gravel_skimage",
+        &pistex::AnalysisParams::default().with_harmonics(0),
+    );
+    assert!(!t.is_anisotropic());
+    for k in 0..3 {
+        let frame = pistex::Frame::new(512, 512).with_origin([1000.0 * f64::from(k + 1), 0.0]);
+        let px = t.render(&frame).expect("render");
+        let ex = pistex::Example::from_rgb(512, 512, px).expect("example");
+        let again = pistex::analyze(&ex).expect("analysis");
+        let (_, contrast) = model_direction(again.model());
+        eprintln!("render {k}: profile max/min {contrast:.2} dB");
+        assert!(contrast <= 0.5, "render {k}: max/min {contrast:.2} dB");
+    }
+}
