@@ -21,7 +21,7 @@ pub struct Edit {
     pub highpass: Option<usize>,
     /// Scale every channel's deviation from its median by this factor (> 0).
     pub contrast: Option<f32>,
-    /// Scale the angular profiles' coefficients by this factor (≥ 0, docs/METHOD.md §11.4): 0
+    /// Scale the angular profiles' coefficients by this factor (≥ 0, docs/METHOD.md §16.4): 0
     /// makes the texture isotropic, 1 leaves it, 2 doubles its direction contrast in dB. No effect
     /// on an isotropic model.
     pub anisotropy: Option<f32>,
@@ -276,7 +276,7 @@ pub fn morph(a: &Model, b: &Model, t: f32) -> Result<Model> {
         _ => None,
     };
     // The angular profiles' coefficients lerp: the log power of every direction moves linearly
-    // (an isotropic end counts as zeros, docs/METHOD.md §11.4).
+    // (an isotropic end counts as zeros, docs/METHOD.md §16.4).
     let anisotropy =
         crate::model::Anisotropy::lerp(a.anisotropy.as_ref(), b.anisotropy.as_ref(), f64::from(t))
             .filter(|p| !p.is_isotropic());

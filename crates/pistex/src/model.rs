@@ -45,7 +45,7 @@ pub struct Model {
     pub anisotropy: Option<Anisotropy>,
 }
 
-/// The angular power profiles of an anisotropic model (docs/FORMAT.md §2c, docs/METHOD.md §11).
+/// The angular power profiles of an anisotropic model (docs/FORMAT.md §2c, docs/METHOD.md §16).
 ///
 /// Band `i`'s noise has, at frequency direction `θ` (from `+x` towards `+y`, y down), its power
 /// times `exp(Σ_k a_k cos 2kθ + b_k sin 2kθ)` with `bands[i] = [a_1, b_1, …, a_K, b_K]`

@@ -75,7 +75,7 @@ pub struct AnalysisParams {
     /// Edge of the 3D noise tile (solid textures) in coefficients. Even, range `8..=256`, default
     /// [`Self::DEFAULT_TILE_SIZE_3D`].
     pub tile_size_3d: u32,
-    /// Highest even harmonic of each band's angular power profile (docs/METHOD.md §11), `0..=16`,
+    /// Highest even harmonic of each band's angular power profile (docs/METHOD.md §16), `0..=16`,
     /// default [`Self::DEFAULT_HARMONICS`]; 0 fits none (isotropic models, the paper's class).
     /// The fit decides per band: harmonics within the estimate's noise are removed, so an
     /// isotropic photo still gives an isotropic model. Only for isotropic noise.

@@ -71,7 +71,7 @@ fn fit_model(
         let (weights, transfer, z) = fit.channel(c, d)?;
         // The profile is shared: each channel's spectrum counts by its variance in the photo,
         // so that the Gaussianised (unit-variance) chroma channels do not dilute the luminance's
-        // directions (docs/METHOD.md §11.1).
+        // directions (docs/METHOD.md §16.1).
         let scale = variance(d).sqrt() / variance(&z).sqrt().max(f64::MIN_POSITIVE);
         spectral.push(z.iter().map(|v| v * scale).collect());
         channels.push(Channel {

@@ -1,4 +1,4 @@
-//! The angular profile of each band of an example (docs/METHOD.md §11): how its power depends on
+//! The angular profile of each band of an example (docs/METHOD.md §16): how its power depends on
 //! the frequency's direction, fitted as a few even harmonics of the log power.
 
 use nalgebra::{DMatrix, DVector};
@@ -10,13 +10,13 @@ use crate::model::Anisotropy;
 use crate::noise::isotropic_band;
 use crate::params::Window;
 
-/// The test that makes a band directional (docs/METHOD.md §11.2): its harmonics' `Σ r²/v` (`r²`
+/// The test that makes a band directional (docs/METHOD.md §16.2): its harmonics' `Σ r²/v` (`r²`
 /// the squared amplitude of harmonic `k`, `v` the estimated variance of its coefficients) must
 /// exceed the upper quantile of χ² with `2K` degrees of freedom at this many standard normal
 /// deviations (4: a 0.003 % chance that an isotropic band passes, were the variances exact; they are estimates, so the margin is wide).
 pub const BAND_TEST_Z: f64 = 4.0;
 
-/// Shrinkage of a directional band's harmonics (docs/METHOD.md §11.2): each is scaled by
+/// Shrinkage of a directional band's harmonics (docs/METHOD.md §16.2): each is scaled by
 /// `max(0, 1 − T·v/r²)`. `T = 2` removes the expected noise power (`E[r²] = r_true² + 2v`), so
 /// that harmonics lost in the noise go and the others keep their size.
 pub const SHRINK_THRESHOLD: f64 = 2.0;

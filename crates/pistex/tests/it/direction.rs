@@ -103,7 +103,7 @@ fn directional_photos_read_the_direction_of_their_grain() {
 
 /// The dominant direction (degrees, streaks, as [`angular_spectrum`] reports it) and the
 /// max/min ratio in dB of a model's own angular power: Σ over channels and bands of
-/// `w_i² · A_i(θ)` with each band's profile normalised to mean 1 (docs/METHOD.md §11).
+/// `w_i² · A_i(θ)` with each band's profile normalised to mean 1 (docs/METHOD.md §16).
 fn model_direction(model: &pistex::Model) -> (f64, f64) {
     use pistex::noise::angular_power;
     let steps = 720;
@@ -175,7 +175,7 @@ fn a_stretched_photo_gives_a_model_of_its_direction_and_contrast() {
     );
     // The goal is 1 dB; measured 2.07 dB (photo 18.48, render 16.41): each band's profile is one
     // angular shape for a whole octave, and neighbouring bands overlap, so a spectrum whose
-    // contrast grows with frequency comes out flatter in the overlaps (docs/METHOD.md §11.5).
+    // contrast grows with frequency comes out flatter in the overlaps (docs/METHOD.md §16.5).
     // This bound keeps what was measured from getting worse.
     assert!(
         (photo_db - render_db).abs() <= 2.5,
