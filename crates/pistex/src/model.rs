@@ -588,6 +588,46 @@ impl Model {
                 .map_or(0, Anisotropy::parameter_count)
     }
 
+    /// The texture's dominant direction and how strongly it shows, from the model's numbers
+    /// (docs/METHOD.md §16): the angular power `Σ_c Σ_i w_ci² · A_i(θ)/mean(A_i)` over 720 directions,
+    /// its direction of streaks in degrees in `[0, 180)` (from `+x` towards `+y`, y down;
+    /// perpendicular to the mean spectral direction, as `pistex compare` reads a photo) and its
+    /// max/min in dB. `None` for an isotropic model.
+    #[must_use]
+    pub fn direction(&self) -> Option<(f64, f64)> {
+        let a = self.anisotropy.as_ref().filter(|a| !a.is_isotropic())?;
+        let steps = 720;
+        let theta = |j: usize| (j as f64 + 0.5) / steps as f64 * std::f64::consts::PI;
+        let mut total = vec![0.0f64; steps];
+        for i in 0..self.bands() {
+            let p = a.band(i);
+            let power: f64 = self
+                .channels
+                .iter()
+                .map(|c| f64::from(c.weights.get(i).copied().unwrap_or(0.0)).powi(2))
+                .sum();
+            let shape: Vec<f64> = (0..steps)
+                .map(|j| crate::noise::angular_power(p, theta(j)))
+                .collect();
+            let mean = shape.iter().sum::<f64>() / steps as f64;
+            for (t, v) in total.iter_mut().zip(&shape) {
+                *t += power * v / mean;
+            }
+        }
+        let (mut c, mut s) = (0.0, 0.0);
+        for (j, &p) in total.iter().enumerate() {
+            c += p * (2.0 * theta(j)).cos();
+            s += p * (2.0 * theta(j)).sin();
+        }
+        let max = total.iter().copied().fold(f64::MIN, f64::max);
+        let min = total.iter().copied().fold(f64::MAX, f64::min);
+        let spectral = 0.5 * s.atan2(c).to_degrees();
+        Some((
+            (spectral + 90.0).rem_euclid(180.0),
+            10.0 * (max / min.max(f64::MIN_POSITIVE)).log10(),
+        ))
+    }
+
     /// The angular profile of band `i` (empty for an isotropic model or band).
     #[must_use]
     pub fn band_profile(&self, i: usize) -> &[f32] {

@@ -898,6 +898,40 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
             }
         }
 
+        // 2b. The rock's model is directional: the rotation slider turns it, the view shows it
+        // (a tile per band, fetched from /api/tile2d), still as the CPU renders it.
+        let direction = |m: &serde_json::Value| {
+            pistex::Model::from_json(m.as_str().expect("model text"))
+                .expect("model")
+                .direction()
+                .expect("a directional model")
+                .0
+        };
+        let before = direction(&js(&c, "return window.pistex.model();").await);
+        js(
+            &c,
+            "const r = document.getElementById('rotate'); r.value = '30'; r.dispatchEvent(new Event('input'));",
+        )
+        .await;
+        drawn = settle(&c, drawn).await;
+        let (gpu, view) = canvas(&c).await;
+        let after = direction(&js(&c, "return window.pistex.model();").await);
+        let d = mean_abs(&gpu, &cpu_render(&c, &view).await);
+        eprintln!(
+            "rotate 30°: model direction {before:.2}° → {after:.2}°; browser vs CPU mean |diff| {d:.6}/255"
+        );
+        assert!(
+            pistex::measure::direction_difference_deg(after, before + 30.0) < 0.5,
+            "rotation: {before}° → {after}°"
+        );
+        assert!(d <= 2.0, "rotated: browser differs from the CPU by {d:.3}/255");
+        js(
+            &c,
+            "const r = document.getElementById('rotate'); r.value = '0'; r.dispatchEvent(new Event('input'));",
+        )
+        .await;
+        drawn = settle(&c, drawn).await;
+
         // 3. Morph half way to a second model (a model file analysed by the CLI): still the CPU's
         // render of the page's (morphed, edited) model.
         let second = profile.path().join("sand.pistex.json");

@@ -101,36 +101,9 @@ fn directional_photos_read_the_direction_of_their_grain() {
     }
 }
 
-/// The dominant direction (degrees, streaks, as [`angular_spectrum`] reports it) and the
-/// max/min ratio in dB of a model's own angular power: Σ over channels and bands of
-/// `w_i² · A_i(θ)` with each band's profile normalised to mean 1 (docs/METHOD.md §16).
+/// [`pistex::Model::direction`], `(0, 0)` for an isotropic model.
 fn model_direction(model: &pistex::Model) -> (f64, f64) {
-    use pistex::noise::angular_power;
-    let steps = 720;
-    let theta = |j: usize| (j as f64 + 0.5) / steps as f64 * std::f64::consts::PI;
-    let mut total = vec![0.0f64; steps];
-    for ch in &model.channels {
-        for (i, &w) in ch.weights.iter().enumerate() {
-            let p = model.band_profile(i);
-            let a: Vec<f64> = (0..steps).map(|j| angular_power(p, theta(j))).collect();
-            let mean = a.iter().sum::<f64>() / steps as f64;
-            for (t, v) in total.iter_mut().zip(&a) {
-                *t += f64::from(w).powi(2) * v / mean;
-            }
-        }
-    }
-    let (mut c, mut s) = (0.0, 0.0);
-    for (j, &p) in total.iter().enumerate() {
-        c += p * (2.0 * theta(j)).cos();
-        s += p * (2.0 * theta(j)).sin();
-    }
-    let spectral = 0.5 * s.atan2(c).to_degrees();
-    let max = total.iter().copied().fold(f64::MIN, f64::max);
-    let min = total.iter().copied().fold(f64::MAX, f64::min);
-    (
-        (spectral + 90.0).rem_euclid(180.0),
-        10.0 * (max / min).log10(),
-    )
+    model.direction().unwrap_or((0.0, 0.0))
 }
 
 /// Power along the spectral direction over power across it, in dB, mean over the rings of

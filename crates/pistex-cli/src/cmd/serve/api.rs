@@ -233,6 +233,12 @@ pub(crate) struct Edited {
     band_gains: Vec<f32>,
     #[serde(default)]
     contrast: Option<f32>,
+    /// Turn of the texture's orientation in degrees (directional models).
+    #[serde(default)]
+    rotate: Option<f64>,
+    /// Direction contrast factor (directional models): 1 leaves it.
+    #[serde(default)]
+    anisotropy: Option<f32>,
 }
 
 #[derive(Deserialize)]
@@ -258,6 +264,8 @@ impl Edited {
                 .map(|(i, &g)| (i, g))
                 .collect(),
             contrast: self.contrast.filter(|&c| c != 1.0),
+            rotate: self.rotate.filter(|&r| r != 0.0),
+            anisotropy: self.anisotropy.filter(|&a| a != 1.0),
             ..Edit::default()
         };
         if edit != Edit::default() {
@@ -314,8 +322,22 @@ pub(crate) async fn view(State(shared): State<Arc<Shared>>, req: Request) -> Api
             t.shader_words()
         };
         let m = t.model();
+        let (tile_rows, _) = t.shader_tile_2d();
+        let direction = m.direction();
         let out = serde_json::json!({
             "model": t.to_json(),
+            // The 2D tile texture: `tile_size` wide, `tile_rows` high (a tile per band for a
+            // directional model: fetch it from /api/tile2d), and what identifies its content.
+            "tile_rows": tile_rows,
+            "tile_key": format!(
+                "{}/{}/{}/{}",
+                m.seed,
+                m.tile_size,
+                m.noise.name(),
+                m.anisotropy.as_ref().map_or(String::new(), |a| serde_json::to_string(a).unwrap_or_default())
+            ),
+            "direction_deg": direction.map(|d| d.0),
+            "direction_db": direction.map(|d| d.1),
             "words_2d": words_2d,
             "words_3d": t.shader_words(),
             "seed": m.seed.to_string(),
@@ -461,6 +483,28 @@ pub(crate) async fn tile(
     let bytes = work(&shared, move || {
         let t = Tile::shared(q.seed, q.size, dims, q.noise)?;
         Ok(t.data()
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect::<Vec<u8>>())
+    })
+    .await?;
+    Ok(([(header::CONTENT_TYPE, "application/octet-stream")], bytes).into_response())
+}
+
+#[derive(Deserialize)]
+struct Tile2dRequest {
+    texture: Edited,
+}
+
+/// `POST /api/tile2d`: an edited model → its 2D tile texture as little-endian `f32`
+/// (`tile_size` wide, `tile_rows` of `/api/view` high: one tile per band, stacked, for a
+/// directional model), as `pistex shader` writes it beside a shader.
+pub(crate) async fn tile2d(State(shared): State<Arc<Shared>>, req: Request) -> ApiResult<Response> {
+    let r: Tile2dRequest = json_body(&shared, req).await?;
+    let bytes = work(&shared, move || {
+        let t = r.texture.texture()?;
+        let (_, data) = t.shader_tile_2d();
+        Ok(data
             .iter()
             .flat_map(|v| v.to_le_bytes())
             .collect::<Vec<u8>>())

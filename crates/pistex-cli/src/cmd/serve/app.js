@@ -22,6 +22,8 @@ const state = {
   z: 0,
   gains: [],
   contrast: 1,
+  rotate: 0,
+  anisotropy: 1,
   t: 0,
   angle: 0,
   drawn: 0,
@@ -56,7 +58,10 @@ function postJson(path, body) {
 function textureJson() {
   let s = '{"model":' + state.model;
   if (state.second && state.t > 0) s += ',"morph":{"model":' + state.second + ',"t":' + state.t + "}";
-  return s + ',"band_gains":' + JSON.stringify(state.gains) + ',"contrast":' + state.contrast + "}";
+  return (
+    s + ',"band_gains":' + JSON.stringify(state.gains) + ',"contrast":' + state.contrast +
+    ',"rotate":' + state.rotate + ',"anisotropy":' + state.anisotropy + "}"
+  );
 }
 
 // ---- WebGL2 -------------------------------------------------------------------------------------
@@ -174,24 +179,28 @@ function buildSphere() {
   gpu.sphereCount = idx.length;
 }
 
-function floatTexture(target, n, data) {
+function floatTexture(target, n, data, rows) {
   const t = gl.createTexture();
   gl.bindTexture(target, t);
   gl.texParameteri(target, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
   gl.texParameteri(target, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
-  if (target === gl.TEXTURE_2D) gl.texImage2D(target, 0, gl.R32F, n, n, 0, gl.RED, gl.FLOAT, data);
+  if (target === gl.TEXTURE_2D) gl.texImage2D(target, 0, gl.R32F, n, rows || n, 0, gl.RED, gl.FLOAT, data);
   else gl.texImage3D(target, 0, gl.R32F, n, n, n, 0, gl.RED, gl.FLOAT, data);
   return t;
 }
 
 async function ensureTiles(v) {
-  const key2 = v.seed + "/" + v.tile_size + "/" + v.noise, key3 = v.seed + "/" + v.tile_size_3d + "/" + v.noise;
+  const key2 = v.tile_key, key3 = v.seed + "/" + v.tile_size_3d + "/" + v.noise;
   const get = async (size, dims) =>
     new Float32Array(await (await api(`/api/tile?seed=${v.seed}&size=${size}&dims=${dims}&noise=${v.noise}`)).arrayBuffer());
   if (gpu.tileKey2d !== key2) {
-    const data = await get(v.tile_size, 2);
+    // A directional model has a tile per band, made from its profiles: ask for the edited model's.
+    const data =
+      v.tile_rows === v.tile_size
+        ? await get(v.tile_size, 2)
+        : new Float32Array(await (await postJson("/api/tile2d", '{"texture":' + textureJson() + "}")).arrayBuffer());
     if (gpu.tile2d) gl.deleteTexture(gpu.tile2d);
-    gpu.tile2d = floatTexture(gl.TEXTURE_2D, v.tile_size, data);
+    gpu.tile2d = floatTexture(gl.TEXTURE_2D, v.tile_size, data, v.tile_rows);
     gpu.tileKey2d = key2;
   }
   if (gpu.tileKey3d !== key3) {
@@ -293,7 +302,9 @@ async function refresh() {
     syncBandSliders(v.bands);
     draw();
     state.drawn++;
-    setStatus("ready", `${v.channels} channel(s) × ${v.bands} bands · scale ${fmt(state.scale)}`);
+    const dir = v.direction_deg == null ? "isotropic" : `direction ${v.direction_deg.toFixed(1)}° (${v.direction_db.toFixed(1)} dB)`;
+    $("direction-out").textContent = dir;
+    setStatus("ready", `${v.channels} channel(s) × ${v.bands} bands · ${dir} · scale ${fmt(state.scale)}`);
   } catch (e) {
     if (my === state.seq) setStatus("error", e.message);
   } finally {
@@ -452,6 +463,16 @@ $("contrast").addEventListener("input", (e) => {
   $("contrast-out").textContent = state.contrast.toFixed(2);
   schedule();
 });
+$("rotate").addEventListener("input", (e) => {
+  state.rotate = Number(e.target.value);
+  $("rotate-out").textContent = state.rotate.toFixed(0) + "°";
+  schedule();
+});
+$("anisotropy").addEventListener("input", (e) => {
+  state.anisotropy = Number(e.target.value);
+  $("anisotropy-out").textContent = state.anisotropy.toFixed(2);
+  schedule();
+});
 $("morph").addEventListener("input", (e) => {
   state.t = Number(e.target.value);
   $("morph-out").textContent = state.t.toFixed(2);
@@ -472,6 +493,12 @@ $("reset-edits").addEventListener("click", () => {
   state.contrast = 1;
   $("contrast").value = 1;
   $("contrast-out").textContent = "1.00";
+  state.rotate = 0;
+  $("rotate").value = 0;
+  $("rotate-out").textContent = "0°";
+  state.anisotropy = 1;
+  $("anisotropy").value = 1;
+  $("anisotropy-out").textContent = "1.00";
   schedule();
 });
 

@@ -75,6 +75,7 @@ pub(crate) fn router(shared: Arc<Shared>) -> Router {
         .route("/api/shader", post(api::shader))
         .route("/api/compare", post(api::compare))
         .route("/api/tile", get(api::tile))
+        .route("/api/tile2d", post(api::tile2d))
         .fallback(|| async { api::ApiError::not_found().into_response() })
         .layer(DefaultBodyLimit::max(shared.max_upload))
         .with_state(shared)
