@@ -2,7 +2,7 @@
 //!
 //! - `render`: 1024² RGB, 9 bands (the rock photo's model), raster path, one thread and all threads,
 //!   both tilings and a solid slice; the point path (one `eval` per pixel) at 256² for comparison.
-//! - `render_noise`: isotropic against Cook–DeRose tiles, the same photo and path, and their ratio.
+//! - `render_noise`: directional, isotropic and Cook–DeRose tiles, the same photo and path, and their ratios.
 //! - `render_scaling`: one thread, blended tiling, cost against output size, band count and channel
 //!   count (3 points each, docs/PERFORMANCE.md).
 //! - `eval`: random-access points, 2D and 3D.
@@ -62,30 +62,85 @@ fn render(c: &mut Criterion) {
     group.finish();
 }
 
-/// The two noise kinds on the same photo and path (1024², one thread, blended bands): the
-/// isotropic tiles (the default) against the paper's Cook–DeRose tiles, analysed alike. Prints
-/// their ratio, measured in this run.
+/// The noise kinds on the same photo and path (1024², one thread, blended bands): the directional
+/// model of the default analysis (a tile per band, docs/METHOD.md §16), the same analysis
+/// isotropic (`harmonics` 0, one shared tile) and the paper's Cook–DeRose tiles. Prints the ratios
+/// measured in this run. Rock's default model is directional in 6 of its 9 bands; `all-directional`
+/// gives every band a profile of its own (the most tiles a 9-band model reads).
 fn render_noise(c: &mut Criterion) {
     let mut group = c.benchmark_group("render_noise");
     group.sample_size(10);
     let pool = one_thread();
     let frame = Frame::new(1024, 1024);
     group.throughput(Throughput::Elements(1024 * 1024));
-    for kind in [NoiseKind::Isotropic, NoiseKind::CookDeRose] {
-        let params = AnalysisParams::default().with_noise(kind);
-        let texture = pistex::analyze_with(&photo("rock_nexuiz"), &params).expect("analysis");
-        group.bench_function(format!("{kind}-1-thread/1024x1024"), |b| {
+    let analysed = |params: AnalysisParams| {
+        pistex::analyze_with(&photo("rock_nexuiz"), &params).expect("analysis")
+    };
+    let directional = analysed(AnalysisParams::default());
+    let mut every = directional.model().clone();
+    if let Some(a) = &mut every.anisotropy {
+        let fill = a.bands[0].clone();
+        a.bands
+            .resize(every.channels[0].weights.len(), fill.clone());
+        for b in &mut a.bands {
+            if b.is_empty() {
+                b.clone_from(&fill);
+            }
+        }
+    }
+    let variants = [
+        ("directional", directional),
+        (
+            "all-directional",
+            Texture::from_model(every).expect("model"),
+        ),
+        (
+            "isotropic",
+            analysed(AnalysisParams::default().with_harmonics(0)),
+        ),
+        (
+            "cook-derose",
+            analysed(AnalysisParams::default().with_noise(NoiseKind::CookDeRose)),
+        ),
+    ];
+    for (name, texture) in &variants {
+        group.bench_function(format!("{name}-1-thread/1024x1024"), |b| {
             b.iter(|| pool.install(|| texture.render(black_box(&frame)).expect("render")));
         });
     }
     group.finish();
+    // What loading costs: one band's directional tile (uncached) against the isotropic tile.
+    let profile = variants[0].1.model().band_profile(0).to_vec();
+    let sigma2 = variants[0].1.noise_variance();
+    let mut tiles = c.benchmark_group("tiles");
+    tiles.sample_size(10);
+    tiles.bench_function("directional-128", |b| {
+        b.iter(|| {
+            pistex::noise::Tile::anisotropic(1, 128, black_box(&profile), sigma2).expect("tile")
+        });
+    });
+    tiles.bench_function("isotropic-128", |b| {
+        b.iter(|| {
+            pistex::noise::Tile::new(
+                1,
+                black_box(128),
+                pistex::noise::Dims::Two,
+                NoiseKind::Isotropic,
+            )
+            .expect("tile")
+        });
+    });
+    tiles.finish();
     // Criterion stores `a/b` as the directory `a_b`.
-    let id = |kind: NoiseKind| format!("{kind}-1-thread_1024x1024");
-    if let (Some(iso), Some(cd)) = (
-        median_ns("render_noise", &id(NoiseKind::Isotropic)),
-        median_ns("render_noise", &id(NoiseKind::CookDeRose)),
-    ) {
-        println!("render_noise: isotropic / cook-derose = {:.3}", iso / cd);
+    let median = |name: &str| median_ns("render_noise", &format!("{name}-1-thread_1024x1024"));
+    for (a, b) in [
+        ("directional", "isotropic"),
+        ("all-directional", "isotropic"),
+        ("isotropic", "cook-derose"),
+    ] {
+        if let (Some(x), Some(y)) = (median(a), median(b)) {
+            println!("render_noise: {a} / {b} = {:.3}", x / y);
+        }
     }
 }
 

@@ -36,7 +36,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .into_iter()
             .enumerate()
         {
-            let params = AnalysisParams::default().with_noise(kind);
+            let params = AnalysisParams::default().with_noise(kind).with_harmonics(0);
             let texture = pistex::analyze_path(photo, &params)?;
             let render = texture.render(&Frame::new(size, size))?;
             let x0 = (k as u32 + 1) * (size + GAP);

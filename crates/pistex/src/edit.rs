@@ -45,8 +45,10 @@ fn tile_variance(model: &Model) -> Result<f64> {
 fn pin_sigma(model: &mut Model) -> Result<()> {
     let sigma2 = tile_variance(model)?;
     for ch in &mut model.channels {
-        if matches!(ch.transfer, Transfer::Quantiles(_)) && ch.sigma.is_none() {
-            ch.sigma = Some(ch.natural_sigma(sigma2));
+        let natural = ch.natural_sigma(sigma2);
+        // A channel without variance (all weights zero) has nothing to pin: σ must be > 0.
+        if matches!(ch.transfer, Transfer::Quantiles(_)) && ch.sigma.is_none() && natural > 0.0 {
+            ch.sigma = Some(natural);
         }
     }
     Ok(())

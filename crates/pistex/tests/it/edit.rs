@@ -271,6 +271,10 @@ fn morph_keeps_unit_variance_between_disjoint_spectra() {
         m.channels[0].weights = (0..4)
             .map(|i| if (i < 2) == fine { 0.5 } else { 0.0 })
             .collect();
+        // Rock's model is directional: the morph lerps the profiles of the 4 bands too.
+        if let Some(a) = &mut m.anisotropy {
+            a.bands.truncate(4);
+        }
         m.channels[0].transfer = pistex::Transfer::Quantiles(identity.clone());
         m.channels[0].range = None;
         m.rgb_range = None;

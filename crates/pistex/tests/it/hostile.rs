@@ -231,14 +231,18 @@ proptest! {
             rotate: None,
         };
         let ok = apply(m, &edit).is_ok();
-        // Orientation edits: any finite angle, any finite strength >= 0; nothing else.
+        // Orientation edits: a non-finite angle or a negative or non-finite strength is refused;
+        // any finite angle with a strength in 0..=1 is taken (a larger one may exceed the
+        // profile's range, docs/FORMAT.md §2c, and is refused then).
         let turn = Edit { rotate: Some(g), anisotropy: Some(t as f32), ..Edit::default() };
-        let turn_ok = apply(m, &turn).is_ok();
-        prop_assert_eq!(
-            turn_ok,
-            g.is_finite() && (t as f32).is_finite() && t as f32 >= 0.0,
-            "rotate {} strength {}", g, t
-        );
+        let turned = apply(m, &turn);
+        let turn_ok = turned.is_ok();
+        let strength = t as f32;
+        if !(g.is_finite() && strength.is_finite() && strength >= 0.0) {
+            prop_assert!(!turn_ok, "rotate {} strength {} refused", g, t);
+        } else if strength <= 1.0 {
+            prop_assert!(turn_ok, "rotate {} strength {} taken: {:?}", g, t, turned.err());
+        }
         let valid_gain = g.is_finite() && g >= 0.0 && g as f32 >= 0.0 && (g as f32).is_finite();
         if !valid_gain || g <= 0.0 || band >= m.bands() {
             prop_assert!(!ok, "bad edit refused");

@@ -24,7 +24,14 @@ fn colour_512_model_holds_78_numbers() {
         m.channels.iter().all(|c| c.weights.len() == 9),
         "9 bands for 512²"
     );
-    assert_eq!(m.parameter_count(), 78, "9 + 3·10 + 3·9 + 3·2 + 6");
+    // Rock is directional: its angular profiles add their coefficients (docs/METHOD.md §16).
+    let profile = m.anisotropy.as_ref().map_or(0, |a| a.parameter_count());
+    assert!(profile > 0 && profile <= 200, "{profile} profile numbers");
+    assert_eq!(
+        m.parameter_count(),
+        78 + profile,
+        "9 + 3·10 + 3·9 + 3·2 + 6, and the profiles"
+    );
     // Count every number in the JSON that is not seed, format or a size: the same 78.
     let v: serde_json::Value = serde_json::from_str(&t.to_json()).expect("json");
     fn count(v: &serde_json::Value) -> usize {
@@ -40,6 +47,7 @@ fn colour_512_model_holds_78_numbers() {
         78,
         "numbers in channels and the colour range"
     );
+    assert_eq!(count(&v["anisotropy"]), profile, "numbers of the profiles");
 }
 
 #[test]
@@ -357,6 +365,11 @@ fn the_band_sum_is_normalised_by_sigma_m() {
     m.channels[0].axis = [1.0, 1.0, 1.0];
     // Fine bands only (many coefficients in the render), Σ w² = 9.25: σ_M ≈ 1.6.
     m.channels[0].weights = vec![2.0, 2.0, 1.0, 0.5];
+    // The default model is directional: its first 4 bands keep their profiles (own tiles, whose
+    // variance is the isotropic tile's σ_N², docs/FORMAT.md §2c).
+    if let Some(a) = &mut m.anisotropy {
+        a.bands.truncate(4);
+    }
     m.channels[0].transfer = Transfer::Quantiles(
         pistex::quantile_levels(10)
             .iter()
