@@ -70,6 +70,20 @@ pub(crate) fn run(c: &Config) -> Result<()> {
             Transfer::Gaussian { mean } => writeln!(out, "  gaussian   mean {mean:.4}")?,
         }
     }
+    match (&m.anisotropy, m.direction()) {
+        (Some(a), Some((deg, db))) => {
+            let per_band: Vec<String> = (0..m.bands())
+                .map(|i| (a.band(i).len() / 2).to_string())
+                .collect();
+            writeln!(
+                out,
+                "direction  {deg:.1}° (streaks, from +x towards +y), {db:.1} dB max/min; harmonics per band {}; {} numbers",
+                per_band.join(" "),
+                a.parameter_count()
+            )?;
+        }
+        _ => writeln!(out, "direction  isotropic (no angular profile)")?,
+    }
     writeln!(
         out,
         "parameters {} numbers (+ seed and sizes)",
