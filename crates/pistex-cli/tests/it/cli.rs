@@ -121,12 +121,23 @@ fn analyze_render_info_round_trip() {
     assert_eq!(shape, [20, 40, 3], "npy shape (height, width, RGB)");
     assert_eq!(values, img.into_raw(), "npy holds the EXR's f32 values");
 
+    // 3 axes + 8 weights + 12 quantiles + 2 range bounds per channel, + 6 for the colour range =
+    // 81, plus every coefficient of the angular profiles (sand's default model has some).
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&model).expect("model")).expect("json");
+    let profile: usize = json["anisotropy"]["bands"].as_array().map_or(0, |b| {
+        b.iter().map(|l| l.as_array().map_or(0, Vec::len)).sum()
+    });
     pistex()
         .arg("info")
         .arg(&model)
         .assert()
         .success()
-        .stdout(predicate::str::contains("parameters 81 numbers"));
+        .stdout(predicate::str::contains(format!(
+            "parameters {} numbers",
+            81 + profile
+        )))
+        .stdout(predicate::str::contains(format!("{profile} numbers\n")));
     assert_eq!(
         files_in(dir.path()),
         [
@@ -545,9 +556,10 @@ fn shader_exports_and_tiles() {
             "{lang}"
         );
     }
-    // The tiles beside it: 128² and 64³ little-endian f32.
+    // The tiles beside it: 128² and 64³ little-endian f32; rock's default model is directional,
+    // so its 2D file holds one 128² tile per band, 9 bands (docs/FORMAT.md §8).
     let t2 = std::fs::metadata(dir.path().join("t.wgsl.tile2d.f32")).expect("tile");
-    assert_eq!(t2.len(), 128 * 128 * 4, "2D tile file");
+    assert_eq!(t2.len(), 9 * 128 * 128 * 4, "2D tile file");
     let t3 = std::fs::metadata(dir.path().join("t.wgsl.tile3d.f32")).expect("tile");
     assert_eq!(t3.len(), 64 * 64 * 64 * 4, "3D tile file");
     // GLSL ES has no compute shaders: a one-line error, nothing written.
