@@ -79,7 +79,7 @@ pub use analysis::{MIN_EXAMPLE_SIZE, analyze, analyze_with, analyze_with_progres
 pub use error::{Error, Result};
 pub use example::{Example, MAX_PHOTO_ALLOC, MAX_PHOTO_SIDE};
 pub use histogram::{Z_MAX, quantile_levels};
-pub use model::{Channel, FORMAT, MIN_FORMAT, Model, SolidOptions, Transfer};
+pub use model::{Anisotropy, Channel, FORMAT, MIN_FORMAT, Model, SolidOptions, Transfer};
 pub use params::{AnalysisParams, Estimator, Window};
 pub use progress::{Progress, Stage};
 pub use texture::{

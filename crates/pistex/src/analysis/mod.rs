@@ -11,7 +11,7 @@ use crate::error::{Error, Result};
 use crate::example::Example;
 use crate::histogram::{Ranked, TransferCurve};
 use crate::measure::{
-    Leakage, PlaneNoise, band_powers, band_weights, fit_anisotropy, leakage_matrix,
+    Leakage, PlaneNoise, band_powers, band_profiles, band_weights, fit_anisotropy, leakage_matrix,
     leakage_weights, luminance, natural_bands, wraps_around,
 };
 use crate::model::{Channel, FORMAT, Model, SolidOptions, Transfer};
@@ -84,8 +84,8 @@ fn fit_model(
         });
         progress.report(Stage::Analyze, c as u64 + 1, values.len() as u64);
     }
-    let anisotropy = if params.noise == NoiseKind::Isotropic {
-        fit_anisotropy(
+    let anisotropy = if params.noise == NoiseKind::Isotropic && params.harmonics > 0 {
+        fit_anisotropy(&band_profiles(
             &spectral,
             example.width() as usize,
             example.height() as usize,
@@ -93,7 +93,7 @@ fn fit_model(
             f64::from(params.noise.density()),
             fit.window,
             params.harmonics as usize,
-        )?
+        )?)
     } else {
         None
     };

@@ -47,30 +47,11 @@ pub fn profile_sectors(harmonics: usize) -> usize {
     36.max(6 * harmonics)
 }
 
-/// Fits the angular profile of `bands` bands to the channels `values` (each `width × height`,
-/// row-major; the Gaussianised channels of the analysis): the channels' power spectra are summed
-/// (one shape per band, shared by the channels), each DFT bin of radius at most ½ cycle per pixel
-/// is given to band `i` with weight `H(r / s_i)²` (the band's radial amplitude, `s_i = density·2^−i`
-/// coefficients per pixel), and per band the log of the weighted mean power per direction sector is
-/// fitted by weighted least squares with `1, cos 2kθ, sin 2kθ` (`k ≤ harmonics`), each sector
-/// weighted by its effective number of bins; every harmonic is then shrunk by its estimated noise
-/// ([`BAND_TEST_Z`], [`SHRINK_THRESHOLD`]). `None` when every band comes out isotropic.
-///
-/// # Errors
-/// [`Error::InvalidParam`] if a channel does not hold `width · height` values.
-pub fn fit_anisotropy(
-    values: &[Vec<f64>],
-    width: usize,
-    height: usize,
-    bands: usize,
-    density: f64,
-    window: Window,
-    harmonics: usize,
-) -> Result<Option<Anisotropy>> {
-    if harmonics == 0 || bands == 0 {
-        return Ok(None);
-    }
-    let profiles = band_profiles(values, width, height, bands, density, window, harmonics)?;
+/// The model's angular profiles from [`band_profiles`]: each band's kept coefficients as `f32`,
+/// scaled down if need be to [`Anisotropy::MAX_LOG_RANGE`], without trailing removed harmonics or
+/// isotropic bands. `None` when every band comes out isotropic.
+#[must_use]
+pub fn fit_anisotropy(profiles: &[BandProfile]) -> Option<Anisotropy> {
     let mut out = limit_range(Anisotropy {
         bands: profiles
             .iter()
@@ -86,13 +67,20 @@ pub fn fit_anisotropy(
     while out.bands.last().is_some_and(Vec::is_empty) {
         out.bands.pop();
     }
-    Ok((!out.is_isotropic()).then_some(out))
+    (!out.is_isotropic()).then_some(out)
 }
 
-/// [`fit_anisotropy`]'s measurements and fits, band by band.
+/// Measures and fits the angular profile of `bands` bands to the channels `values` (each `width × height`,
+/// row-major; the Gaussianised channels of the analysis): the channels' power spectra are summed
+/// (one shape per band, shared by the channels), each DFT bin of radius at most ½ cycle per pixel
+/// is given to band `i` with weight `H(r / s_i)²` (the band's radial amplitude, `s_i = density·2^−i`
+/// coefficients per pixel), and per band the log of the weighted mean power per direction sector is
+/// fitted by weighted least squares with `1, cos 2kθ, sin 2kθ` (`k ≤ harmonics`), each sector
+/// weighted by its effective number of bins; every harmonic is then shrunk by its estimated noise
+/// ([`BAND_TEST_Z`], [`SHRINK_THRESHOLD`]). [`fit_anisotropy`] turns the result into a model's profiles.
 ///
 /// # Errors
-/// As [`fit_anisotropy`].
+/// [`Error::InvalidParam`] if a channel does not hold `width · height` values.
 pub fn band_profiles(
     values: &[Vec<f64>],
     width: usize,

@@ -7,12 +7,11 @@
 //! | group 0 | what |
 //! |---|---|
 //! | binding 0 | `model: Model` (uniform buffer of [`Texture::shader_words`]; absent when baked) |
-//! | binding 1 | `tile_2d: texture_2d<f32>` (r32float, [`Tile::data`] row by row) |
+//! | binding 1 | `tile_2d: texture_2d<f32>` (r32float, [`Texture::shader_tile_2d`]: the tile row by row, or a directional model's band tiles stacked) |
 //! | binding 2 | `tile_3d: texture_3d<f32>` (r32float) |
 //! | binding 3 | `frame: FrameParams` (compute entry only) |
 //! | binding 4 | `pixels: array<vec4<f32>>` (compute entry only, storage, RGBA row-major) |
 //!
-//! [`Tile::data`]: crate::noise::Tile::data
 
 mod layout;
 

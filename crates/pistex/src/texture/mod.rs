@@ -120,7 +120,7 @@ fn anisotropic_tiles(model: &Model, tile: &Arc<Tile>) -> Option<Arc<Vec<Arc<Tile
     let sigma2 = tile.variance();
     let make = |i: usize| {
         let profile = a.band(i);
-        if profile.iter().all(|&v| v == 0.0) {
+        if is_flat(profile) {
             return Arc::clone(tile);
         }
         // The model is validated, so the size is a valid 2D tile edge.
@@ -135,6 +135,11 @@ fn anisotropic_tiles(model: &Model, tile: &Arc<Tile>) -> Option<Arc<Vec<Arc<Tile
     #[cfg(not(feature = "rayon"))]
     let tiles = (0..model.bands()).map(make).collect();
     Some(Arc::new(tiles))
+}
+
+/// Whether a band's angular profile is flat (empty or all zeros): the band reads the model's tile.
+fn is_flat(profile: &[f32]) -> bool {
+    profile.iter().all(|&v| v == 0.0)
 }
 
 /// Largest coordinate magnitude the point evaluation distinguishes: beyond it a coordinate is
@@ -231,13 +236,6 @@ impl Texture {
             .anisotropy
             .as_ref()
             .is_some_and(|a| !a.is_isotropic())
-    }
-
-    /// The 2D tile band `i` reads: the model's tile, or for an anisotropic model (or a
-    /// [`Self::tileable`] texture) the band's own.
-    #[must_use]
-    pub fn band_tile_of(&self, i: usize) -> &Tile {
-        self.band_tile(i)
     }
 
     /// Parses and builds a texture from the JSON of a model file.
@@ -371,9 +369,11 @@ impl Texture {
         self.finish(z)
     }
 
-    /// The 2D tile band `i` reads.
+    /// The 2D tile band `i` reads: the model's tile, or for an anisotropic model (or a
+    /// [`Self::tileable`] texture) the band's own. Panics for a band beyond the model's.
     #[inline]
-    fn band_tile(&self, i: usize) -> &Tile {
+    #[must_use]
+    pub fn band_tile(&self, i: usize) -> &Tile {
         self.band_tiles.as_ref().map_or(&self.tile, |t| &t[i])
     }
 
@@ -418,10 +418,10 @@ impl Texture {
             let profile = self.model.band_profile(i);
             let (tile, scale) = match edge {
                 Some(d) => {
-                    let t = if profile.iter().any(|&v| v != 0.0) {
-                        Tile::shared_anisotropic(self.model.seed, d, profile, sigma2)?
-                    } else {
+                    let t = if is_flat(profile) {
                         Tile::shared(self.model.seed, d, Dims::Two, self.model.noise)?
+                    } else {
+                        Tile::shared_anisotropic(self.model.seed, d, profile, sigma2)?
                     };
                     let scale = (sigma2 / t.variance()).sqrt() as f32;
                     (t, scale)
