@@ -206,6 +206,13 @@ fn eval(c: &mut Criterion) {
         });
     }
     let texture = rock(Tiling::Blend);
+    let pool = one_thread();
+    group.bench_function("2d-blend-many-1-thread/4096-points", |b| {
+        b.iter(|| pool.install(|| texture.eval_many(black_box(&points))));
+    });
+    group.bench_function("2d-blend-many-all-threads/4096-points", |b| {
+        b.iter(|| texture.eval_many(black_box(&points)));
+    });
     let _ = texture.eval_3d([0.0; 3]);
     group.bench_function("3d/4096-points", |b| {
         b.iter(|| {

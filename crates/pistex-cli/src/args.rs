@@ -10,7 +10,7 @@ use pistex::noise::NoiseKind;
 use pistex::shader::{Entry, Lang};
 
 use crate::cmd;
-use crate::output::Depth;
+use crate::output::{Compression, Depth, PngOptions};
 
 /// Turn a photo of an isotropic stochastic texture into a procedural texture, and render it.
 #[derive(Debug, Parser)]
@@ -285,10 +285,22 @@ struct RasterFlags {
     /// Bits per channel of PNG output: 8 or 16.
     #[arg(long, default_value = "8", value_name = "BITS")]
     depth: DepthArg,
+    /// PNG compression: `fast` (zlib level 1), `none`, `balanced` (level 6, 1% smaller, 5× slower)
+    /// or `high` (level 9). Rendered noise compresses little; see docs/PERFORMANCE.md.
+    #[arg(long, default_value = "fast", value_name = "LEVEL")]
+    compression: CompressionArg,
     /// Largest output in megapixels (guards against typos such as --size 1000000), at least 1.
     #[arg(long, default_value_t = 1100, value_name = "MPX",
           value_parser = clap::value_parser!(u32).range(1..))]
     max_megapixels: u32,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum CompressionArg {
+    None,
+    Fast,
+    Balanced,
+    High,
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -562,9 +574,17 @@ impl RasterFlags {
     fn into_config(self) -> cmd::RasterConfig {
         cmd::RasterConfig {
             size: self.size,
-            depth: match self.depth {
-                DepthArg::Eight => Depth::Eight,
-                DepthArg::Sixteen => Depth::Sixteen,
+            png: PngOptions {
+                depth: match self.depth {
+                    DepthArg::Eight => Depth::Eight,
+                    DepthArg::Sixteen => Depth::Sixteen,
+                },
+                compression: match self.compression {
+                    CompressionArg::None => Compression::None,
+                    CompressionArg::Fast => Compression::Fast,
+                    CompressionArg::Balanced => Compression::Balanced,
+                    CompressionArg::High => Compression::High,
+                },
             },
             max_pixels: u64::from(self.max_megapixels) * 1_000_000,
         }

@@ -19,6 +19,41 @@ pub(crate) enum Depth {
     Sixteen,
 }
 
+/// How hard the PNG encoder compresses (docs/PERFORMANCE.md, "PNG output"). A rendered texture is
+/// noise, which deflate shrinks little: `Fast` (zlib level 1) is the default because it encodes
+/// about five times faster than `Balanced` for files about 1% larger.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub(crate) enum Compression {
+    /// Stored blocks: no compression.
+    None,
+    /// zlib level 1. (The `png` crate's own fast mode, fdeflate, left these renders uncompressed
+    /// or larger: see docs/PERFORMANCE.md.)
+    #[default]
+    Fast,
+    /// zlib level 6 (the `png` crate's default).
+    Balanced,
+    /// zlib level 9.
+    High,
+}
+
+/// Options of PNG output.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct PngOptions {
+    /// Bits per channel.
+    pub(crate) depth: Depth,
+    /// Deflate effort.
+    pub(crate) compression: Compression,
+}
+
+impl Default for PngOptions {
+    fn default() -> Self {
+        Self {
+            depth: Depth::Eight,
+            compression: Compression::Fast,
+        }
+    }
+}
+
 /// Temporary output files are `.pistex-PID-RANDOM.tmp`.
 const TMP_PREFIX: &str = ".pistex-";
 
@@ -159,7 +194,7 @@ pub(crate) fn write_rows(
         &Rows::Func(rows),
         &Frame::new(size[0], size[1]),
         path,
-        Depth::Eight,
+        PngOptions::default(),
         &bar,
     )?;
     bar.finish();
@@ -175,7 +210,7 @@ pub(crate) fn write_render(
     texture: &Rows<'_>,
     frame: &Frame,
     path: &Path,
-    depth: Depth,
+    png: PngOptions,
     bar: &Bar,
 ) -> Result<()> {
     frame.validate()?;
@@ -183,7 +218,7 @@ pub(crate) fn write_render(
         Kind::Png if path.as_os_str() == "-" => {
             let stdout = std::io::stdout();
             let mut lock = stdout.lock();
-            write_png(texture, frame, &mut lock, depth, bar)?;
+            write_png(texture, frame, &mut lock, png, bar)?;
             lock.flush()?;
             Ok(())
         }
@@ -191,7 +226,7 @@ pub(crate) fn write_render(
             // Flush explicitly: a BufWriter dropped with data left ignores the write error (a full
             // disk), and the truncated file would be renamed into place.
             let mut out = BufWriter::new(file);
-            write_png(texture, frame, &mut out, depth, bar)?;
+            write_png(texture, frame, &mut out, png, bar)?;
             out.flush()?;
             Ok(())
         }),
@@ -229,23 +264,46 @@ fn write_npy<W: Write>(texture: &Rows<'_>, frame: &Frame, out: &mut W, bar: &Bar
 
 /// Renders `frame` in blocks of [`BLOCK_ROWS`] rows, in order, and hands each block to `emit`
 /// with an emptied byte buffer to encode it into (reused from block to block); advances `bar`.
+///
+/// Rendering runs on a thread of its own, one block ahead of `emit`, so that encoding (deflate is
+/// serial) overlaps the next block's render; at most three blocks are alive at once, so memory
+/// still does not grow with the height.
 fn stream_blocks(
     texture: &Rows<'_>,
     frame: &Frame,
     bar: &Bar,
     mut emit: impl FnMut(&[[f32; 3]], &mut Vec<u8>) -> Result<()>,
 ) -> Result<()> {
-    let mut buf = Vec::new();
-    let mut bytes = Vec::new();
-    for y0 in (0..frame.height).step_by(BLOCK_ROWS as usize) {
-        let rows = BLOCK_ROWS.min(frame.height - y0);
-        buf.resize((rows * frame.width) as usize, [0.0; 3]);
-        texture.render(frame, y0, &mut buf)?;
-        bytes.clear();
-        emit(&buf, &mut bytes)?;
-        bar.set(u64::from(y0 + rows));
-    }
-    Ok(())
+    type Block = Result<(u32, Vec<[f32; 3]>)>;
+    let (blocks, rendered) = std::sync::mpsc::sync_channel::<Block>(1);
+    let (recycle, spare) = std::sync::mpsc::channel::<Vec<[f32; 3]>>();
+    std::thread::scope(|scope| {
+        scope.spawn(move || {
+            for y0 in (0..frame.height).step_by(BLOCK_ROWS as usize) {
+                let rows = BLOCK_ROWS.min(frame.height - y0);
+                let mut buf = spare.try_recv().unwrap_or_default();
+                buf.resize((rows * frame.width) as usize, [0.0; 3]);
+                let block = texture
+                    .render(frame, y0, &mut buf)
+                    .map(|()| (y0 + rows, buf));
+                let failed = block.is_err();
+                // A closed channel: the encoder stopped on an error of its own.
+                if blocks.send(block).is_err() || failed {
+                    return;
+                }
+            }
+        });
+        let mut bytes = Vec::new();
+        for block in rendered {
+            let (end, buf) = block?;
+            bytes.clear();
+            emit(&buf, &mut bytes)?;
+            bar.set(u64::from(end));
+            // The renderer may have finished; then the buffer is simply dropped.
+            let _ = recycle.send(buf);
+        }
+        Ok(())
+    })
 }
 
 /// Streams an OpenEXR file (RGB `f32`, scan lines in increasing order): the encoder asks for pixels
@@ -299,14 +357,21 @@ pub(crate) fn write_png<W: Write>(
     texture: &Rows<'_>,
     frame: &Frame,
     out: W,
-    depth: Depth,
+    options: PngOptions,
     bar: &Bar,
 ) -> Result<()> {
+    let PngOptions { depth, compression } = options;
     let mut encoder = png::Encoder::new(out, frame.width, frame.height);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(match depth {
         Depth::Eight => png::BitDepth::Eight,
         Depth::Sixteen => png::BitDepth::Sixteen,
+    });
+    encoder.set_deflate_compression(match compression {
+        Compression::None => png::DeflateCompression::NoCompression,
+        Compression::Fast => png::DeflateCompression::Level(1),
+        Compression::Balanced => png::DeflateCompression::Level(6),
+        Compression::High => png::DeflateCompression::Level(9),
     });
     let mut writer = encoder.write_header()?;
     let mut stream = writer.stream_writer()?;

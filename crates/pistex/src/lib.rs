@@ -83,7 +83,7 @@ pub use model::{Anisotropy, Channel, FORMAT, MIN_FORMAT, Model, SolidOptions, Tr
 pub use params::{AnalysisParams, Estimator, Window};
 pub use progress::{Progress, Stage};
 pub use texture::{
-    FilteredLevels, Frame, MAX_EVAL_COORDINATE, MODEL_WORDS, SHADER_MAX_BANDS,
+    EVAL_BATCH, FilteredLevels, Frame, MAX_EVAL_COORDINATE, MODEL_WORDS, SHADER_MAX_BANDS,
     SHADER_MAX_INTERVALS, ShaderChannel, ShaderModel, Texture, band_fade,
 };
 

@@ -14,7 +14,7 @@ pub(crate) mod validate;
 
 use anyhow::{Result, bail};
 
-use crate::output::Depth;
+use crate::output::PngOptions;
 
 /// A parsed, validated command.
 pub(crate) enum Command {
@@ -54,8 +54,8 @@ impl Command {
 pub(crate) struct RasterConfig {
     /// Output size; `None` takes the analysed photo's size.
     pub(crate) size: Option<[u32; 2]>,
-    /// PNG bits per channel.
-    pub(crate) depth: Depth,
+    /// PNG bits per channel and compression.
+    pub(crate) png: PngOptions,
     /// Largest accepted output in pixels.
     pub(crate) max_pixels: u64,
 }

@@ -64,7 +64,7 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
         Rows::Cpu(&texture)
     };
     let bar = Bar::new(quiet, "render", u64::from(h));
-    write_render(&source, &frame, &c.output, c.raster.depth, &bar)?;
+    write_render(&source, &frame, &c.output, c.raster.png, &bar)?;
     bar.finish();
     Ok(())
 }

@@ -32,7 +32,7 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
         &crate::output::Rows::Cpu(&texture),
         &Frame::new(w, h),
         &c.output,
-        c.raster.depth,
+        c.raster.png,
         &bar,
     )?;
     bar.finish();

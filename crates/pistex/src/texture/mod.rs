@@ -152,6 +152,10 @@ fn limit_coordinate(v: f32) -> f32 {
     v.clamp(-MAX_EVAL_COORDINATE, MAX_EVAL_COORDINATE)
 }
 
+/// Points per parallel task of [`Texture::eval_many`]: enough to outweigh a task's overhead (about
+/// a microsecond) by far, few enough to share a few thousand points between the threads.
+pub const EVAL_BATCH: usize = 256;
+
 impl Texture {
     /// Builds the texture of a model: validates it, generates its 2D tile, derives the band gains.
     ///
@@ -276,6 +280,33 @@ impl Texture {
     #[must_use]
     pub fn eval(&self, p: [f32; 2]) -> [f32; 3] {
         self.eval_filtered(p, 0.0)
+    }
+
+    /// [`Self::eval`] at every point of `points`, in order: the same values, computed in parallel
+    /// (rayon, with the `rayon` feature) in batches of [`EVAL_BATCH`] points. For points on a
+    /// grid, [`Self::render`] is much faster (docs/PERFORMANCE.md).
+    #[must_use]
+    pub fn eval_many(&self, points: &[[f32; 2]]) -> Vec<[f32; 3]> {
+        let mut out = vec![[0.0f32; 3]; points.len()];
+        let batch = |(p, o): (&[[f32; 2]], &mut [[f32; 3]])| {
+            for (p, o) in p.iter().zip(o.iter_mut()) {
+                *o = self.eval(*p);
+            }
+        };
+        #[cfg(feature = "rayon")]
+        {
+            use rayon::prelude::*;
+            points
+                .par_chunks(EVAL_BATCH)
+                .zip(out.par_chunks_mut(EVAL_BATCH))
+                .for_each(batch);
+        }
+        #[cfg(not(feature = "rayon"))]
+        points
+            .chunks(EVAL_BATCH)
+            .zip(out.chunks_mut(EVAL_BATCH))
+            .for_each(batch);
+        out
     }
 
     /// [`Self::eval`] for a pixel that covers `footprint` exemplar pixels: bands finer than the

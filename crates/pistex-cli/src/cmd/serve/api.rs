@@ -19,7 +19,7 @@ use serde_json::value::RawValue;
 
 use super::Shared;
 use crate::input::read_photo_bytes;
-use crate::output::{Depth, write_png};
+use crate::output::{PngOptions, write_png};
 use crate::progress::Bar;
 
 /// An error answer: a status and one line.
@@ -391,7 +391,7 @@ pub(crate) async fn render(State(shared): State<Arc<Shared>>, req: Request) -> A
             &crate::output::Rows::Cpu(&t),
             &frame,
             &mut out,
-            Depth::Eight,
+            PngOptions::default(),
             &Bar::new(true, "render", 0),
         )?;
         Ok(out)
