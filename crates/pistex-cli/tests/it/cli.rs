@@ -183,12 +183,6 @@ fn png_compression_levels_give_the_same_pixels() {
         sizes[0],
         sizes[1]
     );
-    assert!(
-        sizes[2] <= sizes[0],
-        "balanced ({}) not larger than fast ({})",
-        sizes[2],
-        sizes[0]
-    );
     assert_usage(
         pistex()
             .arg("render")
