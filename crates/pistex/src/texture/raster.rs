@@ -37,48 +37,12 @@ struct Column {
     u: f32,
 }
 
-/// A band's tile filtered vertically with the weights `w` of one row's cell: entry `(m, x)` is
-/// `w0·T[m − 1][x] + w1·T[m][x] + w2·T[m + 1][x]` (rows wrapped), summed in the order [`fill`] sums
-/// them, so that every row whose cell has these weights reads its filtered tile rows from here,
-/// bit for bit as [`fill`] would combine them. Fine bands of a frame at scale 1 have one or two such
-/// weight sets for all their rows; combining the rows once per frame instead of once per row and
-/// corner removes most of their cost.
-#[derive(Debug)]
-struct Prefiltered {
-    w: [f32; 3],
-    data: Vec<f32>,
-}
-
-impl Prefiltered {
-    fn new(tile: &[f32], n: usize, w: [f32; 3]) -> Self {
-        let mut data = vec![0.0f32; n * n];
-        for m in 0..n {
-            let rows = [(m + n - 1) % n, m, (m + 1) % n].map(|r| &tile[r * n..r * n + n]);
-            for (x, o) in data[m * n..m * n + n].iter_mut().enumerate() {
-                let mut acc = 0.0;
-                for r in 0..3 {
-                    acc += w[r] * rows[r][x];
-                }
-                *o = acc;
-            }
-        }
-        Self { w, data }
-    }
-
-    /// The filtered row of tile row `m` (already wrapped and offset).
-    fn row(&self, m: usize, n: usize) -> &[f32] {
-        &self.data[m * n..m * n + n]
-    }
-}
-
 /// Per-band tables of one frame.
 #[derive(Debug)]
 struct Band {
     index: usize,
     scale: f32,
     cols: Vec<Column>,
-    /// Prefiltered tiles for the weight sets shared by many rows of this call (2D only).
-    pre: Vec<Prefiltered>,
     /// Cell of the frame's depth (3D only).
     z: Option<Cell>,
     /// The frame's depth in band coordinates, before the sampling phase (3D only).
@@ -293,7 +257,6 @@ impl Texture {
                     index: i,
                     scale: s,
                     cols,
-                    pre: Vec::new(),
                     z,
                     uz,
                 });
@@ -301,47 +264,6 @@ impl Texture {
             s *= 0.5;
         }
         bands
-    }
-
-    /// Builds the [`Prefiltered`] tiles of each 2D band whose rows `first_row..first_row + rows`
-    /// share few cell weight sets, where building them costs less than the row filtering they
-    /// save (`n²` per set against `3·s·width` entries per row, corner and channel).
-    fn prefilter(
-        &self,
-        plan: &mut [Band],
-        frame: &Frame,
-        first_row: u32,
-        rows: usize,
-        channels: usize,
-    ) {
-        /// Most weight sets a band prefilters (bands coarser than 1/4 coefficient per pixel have
-        /// more and cost little to filter row by row).
-        const MAX_SETS: usize = 4;
-        for band in plan.iter_mut() {
-            let tile = self.band_tile(band.index);
-            let n = tile.size();
-            let mut sets: Vec<([f32; 3], usize)> = Vec::new();
-            for r in 0..rows {
-                let y = (frame.origin[1] + (f64::from(first_row) + r as f64 + 0.5) / frame.scale)
-                    as f32;
-                let cy = cell((y - 0.5) * band.scale + SAMPLE_PHASE, n);
-                if let Some((_, count)) = sets.iter_mut().find(|(w, _)| *w == cy.w) {
-                    *count += 1;
-                } else if sets.len() < MAX_SETS {
-                    sets.push((cy.w, 1));
-                } else {
-                    sets.clear();
-                    break;
-                }
-            }
-            let nu = n as usize;
-            let per_row = 3.0 * f64::from(band.scale) * frame.width as f64 * channels as f64;
-            for (w, count) in sets {
-                if (nu * nu) as f64 <= count as f64 * per_row {
-                    band.pre.push(Prefiltered::new(tile.data(), nu, w));
-                }
-            }
-        }
     }
 
     /// Whether every coordinate of `frame` is small enough for the raster tables.
@@ -380,11 +302,8 @@ impl Texture {
 
     fn raster<const NC: usize>(&self, frame: &Frame, first_row: u32, out: &mut [[f32; 3]]) {
         let w = frame.width as usize;
-        let mut plan = self.plan(frame);
+        let plan = self.plan(frame);
         let solid = frame.z.is_some();
-        if !solid {
-            self.prefilter(&mut plan, frame, first_row, out.len() / w.max(1), NC);
-        }
         let chans: Vec<[Chan; 3]> = plan.iter().map(|b| self.chans(b.index, solid)).collect();
         let row = |scratch: &mut Scratch, (r, line): (usize, &mut [[f32; 3]])| {
             let y =
@@ -434,17 +353,6 @@ impl Texture {
         let data = tile.data();
         let nu = n as usize;
         let cy = cell((y - 0.5) * band.scale + SAMPLE_PHASE, n);
-        if let Some(pre) = band.pre.iter().find(|p| p.w == cy.w) {
-            self.row_filtered::<NC, 1>(
-                band,
-                n,
-                chans,
-                scratch,
-                |&(_, o, ..)| ([pre.row(wrap3(&cy, o[1], n)[1], nu)], [1.0], o[0]),
-                |_| 1.0,
-            );
-            return;
-        }
         self.row_filtered::<NC, 3>(
             band,
             n,
@@ -658,7 +566,6 @@ impl Texture {
         slot.layout = layout;
         slot.rows.clear();
         slot.rows.resize(len, [0.0; 4]);
-        let pre = band.pre.iter().find(|p| p.w == cy.w);
         for (c, &(g, o, key, _)) in chans.iter().enumerate().take(NC) {
             if g == 0.0 {
                 continue;
@@ -666,15 +573,8 @@ impl Texture {
             let h = corner_offset(id, key, n);
             let off = [(o[0] + h[0]) % n, (o[1] + h[1]) % n];
             let iy = wrap3(cy, off[1], n);
-            let start = first + i64::from(off[0]);
-            match pre {
-                // x · 1.0 + 0.0 is x: the same values as the three-row fill.
-                Some(pre) => fill(&mut slot.rows, c, [pre.row(iy[1], nu)], [1.0], start),
-                None => {
-                    let rows = iy.map(|r| &data[r * nu..r * nu + nu]);
-                    fill(&mut slot.rows, c, rows, cy.w, start);
-                }
-            }
+            let rows = iy.map(|r| &data[r * nu..r * nu + nu]);
+            fill(&mut slot.rows, c, rows, cy.w, first + i64::from(off[0]));
         }
     }
 }
@@ -751,7 +651,7 @@ mod tests {
     fn raster_matches_point_evaluation() {
         let frames = [
             Frame::new(200, 37),
-            // Scale 1 and 2 with many rows: the fine bands read prefiltered tiles.
+            // Scale 1 and 2, taller.
             Frame::new(96, 70).with_origin([17.0, -33.5]),
             Frame::new(64, 40).with_origin([-3.25, 8.0]).with_scale(2.0),
             Frame::new(150, 20)
@@ -794,8 +694,7 @@ mod tests {
                     .flat_map(|(a, b)| (0..3).map(move |c| (a[c] - b[c]).abs()))
                     .fold(0.0f32, f32::max);
                 // Measured ≤ 2.1e-6 on these models' values of up to 8 (about 2 ulp; the additions
-                // are ordered differently), the same before and after prefiltered tiles; a 0.1% error in one
-                // blending weight gives 3e-4.
+                // are ordered differently); a 0.1% error in one blending weight gives 3e-4.
                 assert!(
                     worst <= 1e-5,
                     "{:?} {frame:?}: raster differs from eval by {worst}",
@@ -816,29 +715,6 @@ mod tests {
             assert_eq!(many.len(), points.len(), "one value per point");
             for (p, v) in points.iter().zip(&many) {
                 assert_eq!(*v, t.eval(*p), "eval_many at {p:?}");
-            }
-        }
-    }
-
-    #[test]
-    fn prefiltered_rows_equal_the_three_row_fill() {
-        // The prefiltered tile must give bit for bit what `fill` makes of the three tile rows, or
-        // renders would depend on whether a row found a prefiltered tile.
-        let n = 16usize;
-        let tile: Vec<f32> = (0..n * n)
-            .map(|i| ((i * 7919) % 1013) as f32 / 97.0 - 5.0)
-            .collect();
-        let cy = cell(5.37, n as u32);
-        let pre = Prefiltered::new(&tile, n, cy.w);
-        for offset in [0u32, 3, 15] {
-            let iy = wrap3(&cy, offset, n as u32);
-            let rows = iy.map(|r| &tile[r * n..r * n + n]);
-            let mut want = vec![[0.0f32; 4]; 21];
-            let mut got = vec![[0.0f32; 4]; 21];
-            fill(&mut want, 1, rows, cy.w, -4);
-            fill(&mut got, 1, [pre.row(iy[1], n)], [1.0], -4);
-            for (j, (a, b)) in got.iter().zip(&want).enumerate() {
-                assert_eq!(a[1].to_bits(), b[1].to_bits(), "offset {offset}, entry {j}");
             }
         }
     }
