@@ -157,6 +157,10 @@ fn trimmed(model: &Model, bands: usize, channels: usize) -> Texture {
             ch.weights.iter_mut().for_each(|w| *w = 0.0);
         }
     }
+    // A directional model's profiles go with their bands.
+    if let Some(a) = &mut m.anisotropy {
+        a.bands.truncate(bands);
+    }
     Texture::from_model(m).expect("trimmed model")
 }
 

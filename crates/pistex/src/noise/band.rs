@@ -15,11 +15,29 @@ use super::wavelet::{Dims, Tile};
 /// `2^i` phases per coefficient and average out.
 pub const SAMPLE_PHASE: f32 = 0.2597;
 
+/// `x mod n` (Euclidean, `n ≥ 1`), with a mask instead of a division when `n` is a power of two, as
+/// the default tile edges are: a division costs tens of cycles and the point evaluation does
+/// hundreds of them per sample.
+#[inline]
+pub(crate) fn wrap_i64(x: i64, n: i64) -> i64 {
+    if n & (n - 1) == 0 {
+        x & (n - 1)
+    } else {
+        x.rem_euclid(n)
+    }
+}
+
+/// `x mod n` (`n ≥ 1`), as [`wrap_i64`].
+#[inline]
+pub(crate) fn wrap_u32(x: u32, n: u32) -> u32 {
+    if n & (n - 1) == 0 { x & (n - 1) } else { x % n }
+}
+
 /// Tile indices `(mid + offset + f) mod n` for `f = −1, 0, 1`.
 #[inline]
 pub(crate) fn wrap3(c: &Cell, offset: u32, n: u32) -> [usize; 3] {
     let n = i64::from(n);
-    let m = (c.mid + i64::from(offset)).rem_euclid(n);
+    let m = wrap_i64(c.mid + i64::from(offset), n);
     let below = if m == 0 { n - 1 } else { m - 1 };
     let above = if m + 1 == n { 0 } else { m + 1 };
     [below as usize, m as usize, above as usize]

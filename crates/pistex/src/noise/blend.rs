@@ -1,7 +1,7 @@
 //! Tiling and blending of a band's tile (Heitz & Neyret 2018; docs/METHOD.md §9): the triangle
 //! lattice, its corners' hashed tile offsets, and the variance-preserving blend.
 
-use super::band::{phase_gain_3d, taps_2d, taps_3d};
+use super::band::{phase_gain_3d, taps_2d, taps_3d, wrap_u32};
 use super::spline::{Cell, cell};
 use super::wavelet::Tile;
 
@@ -108,7 +108,7 @@ pub fn blend_corners(u: [f32; 2]) -> BlendCorners {
 pub fn corner_offset(id: [i32; 2], key: u32, n: u32) -> [u32; 2] {
     let n = n.max(1);
     let h = hash32(id[0] as u32 ^ hash32(id[1] as u32 ^ key));
-    [h % n, (h >> 16) % n]
+    [wrap_u32(h, n), wrap_u32(h >> 16, n)]
 }
 
 /// One band of 2D wavelet noise with tiling and blending: three tile lookups at the corners'
@@ -148,7 +148,7 @@ pub(crate) fn blended_taps(
             continue;
         }
         let h = corner_offset(*id, key, n);
-        let o = [(offset[0] + h[0]) % n, (offset[1] + h[1]) % n];
+        let o = [wrap_u32(offset[0] + h[0], n), wrap_u32(offset[1] + h[1], n)];
         sum += w * taps_2d(data, n, cx, cy, o);
     }
     sum * corners.norm
@@ -219,7 +219,10 @@ pub fn corner_offset_3d(id: [i32; 3], key: u32, n: u32) -> ([u32; 3], f32) {
     let n = n.max(1);
     let h = hash32(id[0] as u32 ^ hash32(id[1] as u32 ^ hash32(id[2] as u32 ^ key)));
     let phase = (hash32(h) >> 8) as f32 * (1.0 / 16_777_216.0);
-    ([h % n, (h >> 10) % n, (h >> 20) % n], phase)
+    (
+        [wrap_u32(h, n), wrap_u32(h >> 10, n), wrap_u32(h >> 20, n)],
+        phase,
+    )
 }
 
 /// One blended 3D band: each of the four corners reads the tile at its offset added to the band's
@@ -250,9 +253,9 @@ pub(crate) fn blended_band_3d(
         }
         let (h, dz) = corner_offset_3d(*id, key, n);
         let o = [
-            (offset[0] + h[0]) % n,
-            (offset[1] + h[1]) % n,
-            (offset[2] + h[2]) % n,
+            wrap_u32(offset[0] + h[0], n),
+            wrap_u32(offset[1] + h[1], n),
+            wrap_u32(offset[2] + h[2], n),
         ];
         let cells = [*cx, *cy, cell(qz + dz, n)];
         let pg = phase.map_or(1.0, |k| phase_gain_3d(k, &cells));

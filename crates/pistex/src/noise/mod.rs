@@ -13,7 +13,7 @@ mod spline;
 mod wavelet;
 
 pub use band::{SAMPLE_PHASE, band_2d, band_3d};
-pub(crate) use band::{phase_gain_3d, taps_2d, taps_3d, wrap3};
+pub(crate) use band::{phase_gain_3d, taps_2d, taps_3d, wrap_i64, wrap_u32, wrap3};
 #[cfg(feature = "shader")]
 pub(crate) use blend::INV_SQRT3;
 pub use blend::{

@@ -16,7 +16,7 @@
 use super::{Frame, Texture};
 use crate::noise::{
     BLEND_CELL, Cell, SAMPLE_PHASE, Tiling, blend_corners_3d, blended_band_3d, cell, corner_offset,
-    phase_gain_3d, skew_x, skew_y, wrap3,
+    phase_gain_3d, skew_x, skew_y, wrap_i64, wrap_u32, wrap3,
 };
 use wide::f32x4;
 
@@ -245,7 +245,7 @@ impl Texture {
                         let c = cell(u + SAMPLE_PHASE, n);
                         Column {
                             cell: c,
-                            idx: c.mid.rem_euclid(i64::from(n)) as u32,
+                            idx: wrap_i64(c.mid, i64::from(n)) as u32,
                             a: u / BLEND_CELL,
                             u,
                         }
@@ -571,7 +571,7 @@ impl Texture {
                 continue;
             }
             let h = corner_offset(id, key, n);
-            let off = [(o[0] + h[0]) % n, (o[1] + h[1]) % n];
+            let off = [wrap_u32(o[0] + h[0], n), wrap_u32(o[1] + h[1], n)];
             let iy = wrap3(cy, off[1], n);
             let rows = iy.map(|r| &data[r * nu..r * nu + nu]);
             fill(&mut slot.rows, c, rows, cy.w, first + i64::from(off[0]));
