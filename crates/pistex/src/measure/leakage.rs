@@ -181,13 +181,127 @@ fn measure(key: Key) -> Result<Leakage> {
     static CACHE: Cache<Key, Leakage> = Cache::new(LEAKAGE_CACHE_SIZE);
     check(&key)?;
     CACHE.get_or_try_insert(key, || {
-        let columns = columns(&key)?;
-        let bands = key.bands;
-        let matrix = (0..bands)
-            .map(|j| (0..bands).map(|i| columns[i][j]).collect())
-            .collect();
-        Ok(Arc::new(matrix))
+        if let Some(matrix) = table::lookup(&key) {
+            return Ok(matrix);
+        }
+        measure_uncached(&key)
     })
+}
+
+/// The matrix of `key` measured now (neither the cache nor the table).
+fn measure_uncached(key: &Key) -> Result<Leakage> {
+    let columns = columns(key)?;
+    let bands = key.bands;
+    let matrix = (0..bands)
+        .map(|j| (0..bands).map(|i| columns[i][j]).collect())
+        .collect();
+    Ok(Arc::new(matrix))
+}
+
+/// The leakage matrices of the default configuration, measured once and shipped with the crate
+/// (docs/METHOD.md §5.2): the photo sizes most often analysed and every matrix the solid refit of
+/// a default model needs, which a process would otherwise measure anew (seconds).
+mod table {
+    use std::collections::HashMap;
+    use std::sync::{Arc, OnceLock};
+
+    use super::{Key, Leakage};
+    #[cfg(test)]
+    use super::{Noise, PlaneNoise, Precision, SliceNoise};
+    #[cfg(test)]
+    use crate::model::SolidOptions;
+    #[cfg(test)]
+    use crate::params::{AnalysisParams, Window};
+
+    /// The table: for each entry a line with the key (`{key:?}`) and a line with the matrix's
+    /// `bands²` values, row-major, as Rust prints `f64` (shortest exact round trip).
+    pub(super) const TEXT: &str = include_str!("leakage_table.txt");
+
+    /// The entry of `key`, if the table has it.
+    pub(super) fn lookup(key: &Key) -> Option<Leakage> {
+        static TABLE: OnceLock<HashMap<String, Leakage>> = OnceLock::new();
+        TABLE
+            .get_or_init(|| parse(TEXT))
+            .get(&format!("{key:?}"))
+            .cloned()
+    }
+
+    /// The entries of `text`; lines starting with `#` are comments, and an entry whose values do
+    /// not parse or do not make a square matrix is left out (it is measured instead).
+    pub(super) fn parse(text: &str) -> HashMap<String, Leakage> {
+        let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+        let mut out = HashMap::new();
+        while let (Some(key), Some(values)) = (lines.next(), lines.next()) {
+            let values: Option<Vec<f64>> =
+                values.split(' ').map(|v| v.parse::<f64>().ok()).collect();
+            let Some(values) = values else { continue };
+            let n = values.len().isqrt();
+            if n == 0 || n * n != values.len() {
+                continue;
+            }
+            let matrix = values.chunks(n).map(<[f64]>::to_vec).collect();
+            out.insert(key.to_owned(), Arc::new(matrix));
+        }
+        out
+    }
+
+    /// The planar noise of [`AnalysisParams::default`].
+    #[cfg(test)]
+    pub(super) fn default_plane() -> PlaneNoise {
+        let p = AnalysisParams::default();
+        PlaneNoise {
+            tile_size: p.tile_size,
+            tiling: p.tiling,
+            kind: p.noise,
+        }
+    }
+
+    /// The keys the table holds: the analysis of square photos of 16 to 2048 px with all their
+    /// bands, with and without a window; and the solid refit of models analysed with
+    /// [`AnalysisParams::default`] and [`SolidOptions::DEFAULT`], for 1 to
+    /// [`crate::measure::SOLID_FIT_BANDS`] bands.
+    #[cfg(test)]
+    pub(super) fn keys() -> Vec<Key> {
+        let p = AnalysisParams::default();
+        let plane = default_plane();
+        let mut keys = Vec::new();
+        for window in [Window::Hann, Window::None] {
+            for k in 4..=11 {
+                keys.push(Key {
+                    size: [1 << k, 1 << k],
+                    bands: k,
+                    noise: Noise::Plane(plane),
+                    window,
+                    precision: Precision::Standard,
+                });
+            }
+        }
+        let slices = SliceNoise {
+            tile_size_3d: p.tile_size_3d,
+            phase_gain: SolidOptions::DEFAULT.phase_gain,
+            tiling: SolidOptions::DEFAULT.tiling,
+            kind: p.noise,
+        };
+        for b in 1..=crate::measure::SOLID_FIT_BANDS {
+            let size = super::super::solid::refit_size(b);
+            for (noise, precision) in [
+                (Noise::Plane(plane), Precision::Standard),
+                (Noise::Slice(slices), Precision::Fine),
+            ] {
+                let key = Key {
+                    size: [size, size],
+                    bands: b,
+                    noise,
+                    window: Window::Hann,
+                    precision,
+                };
+                if !keys.contains(&key) {
+                    keys.push(key);
+                }
+            }
+        }
+        keys
+    }
 }
 
 fn check(key: &Key) -> Result<()> {
@@ -296,4 +410,87 @@ fn render_band(key: &Key, i: usize) -> Result<(Vec<Vec<f64>>, f64)> {
             (images, tile.variance())
         }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Where the table lives in the source tree.
+    fn table_path() -> std::path::PathBuf {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src/measure/leakage_table.txt")
+    }
+
+    /// Regenerates the table: `PISTEX_BLESS=1 cargo test --release -p pistex --lib
+    /// write_leakage_table -- --ignored` (about a minute on two cores). Run it whenever the noise,
+    /// its rendering or the band powers change: `leakage_table_matches_measurement` then fails.
+    #[test]
+    #[ignore = "measures every entry of the table; run with PISTEX_BLESS=1 to rewrite it"]
+    fn write_leakage_table() {
+        if std::env::var_os("PISTEX_BLESS").is_none() {
+            return;
+        }
+        let mut text = String::from(
+            "# Leakage matrices of the default configuration (docs/METHOD.md §5.2, §10.1), measured by\n\
+             # `PISTEX_BLESS=1 cargo test --release -p pistex --lib write_leakage_table -- --ignored`.\n\
+             # Per entry: the key, then the matrix row-major (row = measured octave). Do not edit.\n",
+        );
+        for key in table::keys() {
+            let m = measure_uncached(&key).expect("a valid key");
+            let values: Vec<String> = m.iter().flatten().map(|v| format!("{v:?}")).collect();
+            text.push_str(&format!("{key:?}\n{}\n", values.join(" ")));
+        }
+        std::fs::write(table_path(), text).expect("write the table");
+    }
+
+    /// The shipped table is what the measurement gives today, for every entry cheap enough to
+    /// measure in a test (edges up to 128 px: all analysis entries up to 128², the solid refit's up
+    /// to 5 bands), and it holds every key it is meant to.
+    #[test]
+    fn leakage_table_matches_measurement() {
+        let entries = table::parse(table::TEXT);
+        let keys = table::keys();
+        assert_eq!(entries.len(), keys.len(), "one entry per key");
+        let mut checked = 0;
+        for key in keys {
+            let shipped = entries
+                .get(&format!("{key:?}"))
+                .unwrap_or_else(|| panic!("{key:?} is missing from the table"));
+            assert_eq!(shipped.len(), key.bands, "{key:?}: bands");
+            if key.size[0] > 128 {
+                continue;
+            }
+            let measured = measure_uncached(&key).expect("a valid key");
+            let scale = measured.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (a, b) in shipped.iter().flatten().zip(measured.iter().flatten()) {
+                // Measured: identical (difference 0) on x86-64; the bar allows for another
+                // platform's libm in the window and the FFT twiddles.
+                assert!(
+                    (a - b).abs() <= 1e-9 * scale,
+                    "{key:?}: shipped {a} vs measured {b}"
+                );
+            }
+            checked += 1;
+        }
+        assert!(checked >= 12, "only {checked} entries checked");
+    }
+
+    /// A key the table lacks is measured, and the table does not change a measurement it holds.
+    #[test]
+    fn lookup_falls_back_to_measuring() {
+        let key = Key {
+            size: [40, 24],
+            bands: 4,
+            noise: Noise::Plane(table::default_plane()),
+            window: Window::Hann,
+            precision: Precision::Standard,
+        };
+        assert!(table::lookup(&key).is_none(), "not a table size");
+        let a = measure(key).expect("measured");
+        let b = measure_uncached(&key).expect("measured");
+        assert_eq!(*a, *b, "same matrix");
+        let parsed = table::parse("# c\nk\n0.5 0.25 0.125 1\nbad\n1 x\nodd\n1 2 3\n");
+        assert_eq!(parsed.len(), 1, "only the square, parseable entry");
+        assert_eq!(*parsed["k"], vec![vec![0.5, 0.25], vec![0.125, 1.0]], "row-major");
+    }
 }

@@ -66,7 +66,7 @@ pub fn solid_gains(gains: &[f32], noise: &SolidNoise) -> Result<Vec<f32>> {
     let (size, precision) = if noise.legacy {
         (1u32 << b.max(4), Precision::Standard)
     } else {
-        (1u32 << (b + 1).clamp(5, 11), Precision::Fine)
+        (refit_size(b), Precision::Fine)
     };
     // The 2D side as the analysis measures it; the slices more finely (their leakage spreads
     // over more octaves): measured on rock at 2048², finer 2D leakage put band 5 0.8 dB off.
@@ -109,6 +109,12 @@ pub fn solid_gains(gains: &[f32], noise: &SolidNoise) -> Result<Vec<f32>> {
     };
     out.extend_from_slice(&plain[b..]);
     Ok(out)
+}
+
+/// Edge of the renders the leakage of a `b`-band refit is measured on: `2^(b+1)`, clamped to 32 …
+/// 2048 px (docs/METHOD.md §10.1).
+pub(super) fn refit_size(b: usize) -> u32 {
+    1u32 << (b + 1).clamp(5, 11)
 }
 
 /// Weight of the rows that pull each 3D band's variance towards its plain value in the refit, in
