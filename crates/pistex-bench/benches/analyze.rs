@@ -1,13 +1,14 @@
 //! Analysis benchmarks: `cargo bench -p pistex-bench --bench analyze`.
 //!
-//! - `analyze`: a 512² RGB photo, one thread, default and paper configurations;
+//! - `analyze`: a 512² RGB photo, one thread, default and paper configurations; a 12 MP camera
+//!   photo (4032×3024 JPEG, [`pistex_bench::camera_photo`]), default configuration, all threads;
 //! - `spectrum`: the band powers alone.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use pistex::AnalysisParams;
 use pistex::Window;
 use pistex::measure::band_powers;
-use pistex_bench::{one_thread, photo};
+use pistex_bench::{camera_photo, one_thread, photo};
 use std::hint::black_box;
 
 fn analyze(c: &mut Criterion) {
@@ -29,6 +30,15 @@ fn analyze(c: &mut Criterion) {
             });
         });
     }
+    // A camera photo: analysed from windows (docs/METHOD.md §4.4). The JPEG stays in the temp
+    // directory for timing the whole `pistex analyze` process on it (docs/PERFORMANCE.md).
+    let (camera, path) = camera_photo(&std::env::temp_dir());
+    eprintln!("camera photo: {}", path.display());
+    let params = AnalysisParams::default();
+    let _ = pistex::analyze_with(&camera, &params);
+    group.bench_function("default-all-threads/4032x3024", |b| {
+        b.iter(|| pistex::analyze_with(black_box(&camera), &params).expect("analysis"));
+    });
     group.finish();
 }
 

@@ -27,6 +27,33 @@ pub fn rock(tiling: Tiling) -> Texture {
     .expect("model")
 }
 
+/// Size of a 12-megapixel camera photo.
+pub const CAMERA_SIZE: [u32; 2] = [4032, 3024];
+
+/// A camera-sized photo ([`CAMERA_SIZE`]) with content at every scale up to its own: the default
+/// texture of `rock_nexuiz` rendered at that size (blended, so it does not repeat), stored as an
+/// 8-bit JPEG of quality 90 as a camera writes it, at `dir/pistex-camera-4032x3024.jpg`; returns
+/// that file decoded.
+pub fn camera_photo(dir: &std::path::Path) -> (Example, PathBuf) {
+    let [w, h] = CAMERA_SIZE;
+    let path = dir.join(format!("pistex-camera-{w}x{h}.jpg"));
+    if !path.exists() {
+        let pixels = rock(Tiling::Blend)
+            .render(&pistex::Frame::new(w, h))
+            .expect("render");
+        let bytes: Vec<u8> = pixels
+            .iter()
+            .flat_map(|p| p.map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8))
+            .collect();
+        let image = image::RgbImage::from_raw(w, h, bytes).expect("size");
+        let mut file = std::io::BufWriter::new(std::fs::File::create(&path).expect("create"));
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut file, 90)
+            .encode_image(&image)
+            .expect("encode");
+    }
+    (Example::open(&path).expect("decode"), path)
+}
+
 /// A one-thread rayon pool.
 pub fn one_thread() -> rayon::ThreadPool {
     rayon::ThreadPoolBuilder::new()

@@ -144,6 +144,16 @@ impl Example {
     /// # Errors
     /// [`Error::NonFinitePixel`] for a NaN or infinite value in a float image.
     pub fn from_image(image: &image::DynamicImage) -> Result<Self> {
+        // 8-bit RGB (every JPEG photo) straight to the pixels, as `to_rgb32f` converts it
+        // (`v / 255`), without a second full-size `f32` copy.
+        if let image::DynamicImage::ImageRgb8(rgb) = image {
+            let (w, h) = rgb.dimensions();
+            let pixels = rgb
+                .pixels()
+                .map(|p| p.0.map(|v| f32::from(v) / 255.0))
+                .collect();
+            return Self::from_rgb(w, h, pixels);
+        }
         let rgb = image.to_rgb32f();
         let (w, h) = rgb.dimensions();
         Self::from_rgb(w, h, rgb.pixels().map(|p| p.0).collect())
@@ -156,4 +166,23 @@ impl Example {
 fn jpeg_is_complete(bytes: &[u8]) -> bool {
     let last_scan = bytes.windows(2).rposition(|w| w == [0xFF, 0xDA]);
     last_scan.is_some_and(|s| bytes[s..].windows(2).any(|w| w == [0xFF, 0xD9]))
+}
+
+#[cfg(all(test, feature = "image"))]
+mod tests {
+    use super::*;
+
+    /// 8-bit RGB images skip `to_rgb32f`, and give exactly its values (every code, every channel).
+    #[test]
+    fn rgb8_pixels_are_what_to_rgb32f_gives() {
+        let rgb = image::RgbImage::from_fn(256, 2, |x, y| {
+            let v = x as u8;
+            image::Rgb([v, v.wrapping_add(85 * y as u8 + 1), 255 - v])
+        });
+        let image = image::DynamicImage::ImageRgb8(rgb);
+        let fast = Example::from_image(&image).expect("finite");
+        let slow: Vec<[f32; 3]> = image.to_rgb32f().pixels().map(|p| p.0).collect();
+        assert_eq!(fast.pixels(), &slow[..], "same values");
+        assert_eq!((fast.width(), fast.height()), (256, 2), "same size");
+    }
 }

@@ -52,7 +52,7 @@ pub(crate) fn normal_quantile(u: f64) -> f64 {
 
 /// Acklam's rational approximation of `Φ⁻¹` (relative error below 1.2e-9), without the refinement
 /// step: what ranks need.
-fn normal_quantile_approx(u: f64) -> f64 {
+pub(crate) fn normal_quantile_approx(u: f64) -> f64 {
     const A: [f64; 6] = [
         -3.969_683_028_665_376e1,
         2.209_460_984_245_205e2,

@@ -4,6 +4,8 @@
 //! (with histogram matching) → octave band powers of the channel (paper eq. 13) → band weights
 //! (paper eq. 12, or the leakage-corrected fit).
 
+mod large;
+
 use std::sync::Arc;
 
 use crate::color::ColorBasis;
@@ -11,8 +13,9 @@ use crate::error::{Error, Result};
 use crate::example::Example;
 use crate::histogram::{Ranked, TransferCurve};
 use crate::measure::{
-    Leakage, PlaneNoise, band_powers, band_profiles, band_weights, fit_anisotropy, leakage_matrix,
-    leakage_weights, luminance, natural_bands, wraps_around,
+    LargePlan, LargeSpectra, Leakage, PlaneNoise, band_powers, band_profiles, band_weights,
+    fit_anisotropy, large_band_profiles, leakage_matrix, leakage_weights, luminance, natural_bands,
+    wraps_around,
 };
 use crate::model::{Channel, FORMAT, Model, SolidOptions, Transfer};
 use crate::noise::{Dims, NoiseKind, Tile};
@@ -61,10 +64,29 @@ fn fit_model(
 ) -> Result<(Model, Arc<Tile>)> {
     params.validate()?;
     let bands = band_count(example, params)?;
+    let window = effective_window(example, params.window);
+    let plan = LargePlan::new(example.width(), example.height(), bands, window);
+    fit_planned(example, params, bands, window, plan, progress)
+}
+
+/// [`fit_model`] after validation, large photos measured by `plan` (docs/METHOD.md §4.4).
+fn fit_planned(
+    example: &Example,
+    params: &AnalysisParams,
+    bands: usize,
+    window: Window,
+    plan: Option<LargePlan>,
+    progress: &mut dyn Progress,
+) -> Result<(Model, Arc<Tile>)> {
     let tile = Tile::shared(params.seed, params.tile_size, Dims::Two, params.noise)?;
     let basis = ColorBasis::fit(example.pixels());
+    if let Some(plan) = plan {
+        let fit = Fit::new(example, params, bands, tile.variance(), window, Some(&plan))?;
+        let model = fit_large(example, &basis, &fit, &plan, progress)?;
+        return Ok((model, tile));
+    }
     let values = decorrelated_channels(example, &basis);
-    let fit = Fit::new(example, params, bands, tile.variance())?;
+    let fit = Fit::new(example, params, bands, tile.variance(), window, None)?;
     let mut channels = Vec::with_capacity(values.len());
     let mut spectral = Vec::with_capacity(values.len());
     for (c, d) in values.iter().enumerate() {
@@ -97,7 +119,17 @@ fn fit_model(
     } else {
         None
     };
-    let model = Model {
+    Ok((model(example, params, channels, anisotropy), tile))
+}
+
+/// The model of `example` analysed with `params` into `channels` and `anisotropy`.
+fn model(
+    example: &Example,
+    params: &AnalysisParams,
+    channels: Vec<Channel>,
+    anisotropy: Option<crate::model::Anisotropy>,
+) -> Model {
+    Model {
         format: FORMAT,
         seed: params.seed,
         tile_size: params.tile_size,
@@ -109,8 +141,85 @@ fn fit_model(
         rgb_range: Some(rgb_range(example)),
         solid: Some(SolidOptions::DEFAULT),
         anisotropy,
+    }
+}
+
+/// [`fit_model`]'s channels and profile for a photo measured by `plan` (docs/METHOD.md §4.4): the
+/// same steps, on the averaged periodograms of each channel instead of its full spectrum, one
+/// channel's `f32` values in memory at a time.
+fn fit_large(
+    example: &Example,
+    basis: &ColorBasis,
+    fit: &Fit<'_>,
+    plan: &LargePlan,
+    progress: &mut dyn Progress,
+) -> Result<Model> {
+    let params = fit.params;
+    let n = basis.channels();
+    let mut channels = Vec::with_capacity(n);
+    let mut spectral: Vec<(LargeSpectra, f64)> = Vec::with_capacity(n);
+    let ch = large::Channels::new(example, basis);
+    for c in 0..n {
+        let (mean, variance) = ch.moments[c];
+        let (weights, transfer, spectra, weight) = if params.histogram {
+            let (z, q) = ch.gaussianize(c, params.quantiles as usize);
+            let spectra = plan.spectra(&z);
+            let (_, var_z) = large::moments(&z);
+            drop(z);
+            let mut weights = fit.weights(&plan.band_powers(&spectra))?;
+            if params.histogram_iterations > 0 {
+                let py = plan.band_powers(&plan.spectra(&ch.values(c)));
+                weights = fit.histogram_correction(weights, &q, &py, c)?;
+            }
+            // As in `fit_model`: the profile counts each channel by its variance in the photo.
+            let weight = variance / var_z.sqrt().max(f64::MIN_POSITIVE).powi(2);
+            (weights, Transfer::Quantiles(q), spectra, weight)
+        } else {
+            let spectra = plan.spectra(&ch.values(c));
+            let weights = fit.weights(&plan.band_powers(&spectra))?;
+            let weights = scale_to_variance(&weights, variance, fit.sigma2);
+            let transfer = Transfer::Gaussian { mean: mean as f32 };
+            (weights, transfer, spectra, 1.0)
+        };
+        channels.push(Channel {
+            axis: basis.axes()[c],
+            weights,
+            weights_3d: None,
+            transfer,
+            sigma: None,
+            range: Some([ch.range[c][0] as f32, ch.range[c][1] as f32]),
+        });
+        spectral.push((spectra, weight));
+        progress.report(Stage::Analyze, c as u64 + 1, n as u64);
+    }
+    let anisotropy = if params.noise == NoiseKind::Isotropic && params.harmonics > 0 {
+        let pairs: Vec<(&LargeSpectra, f64)> = spectral.iter().map(|(s, w)| (s, *w)).collect();
+        fit_anisotropy(&large_band_profiles(
+            plan,
+            &pairs,
+            fit.bands,
+            f64::from(params.noise.density()),
+            params.harmonics as usize,
+        ))
+    } else {
+        None
     };
-    Ok((model, tile))
+    Ok(model(example, params, channels, anisotropy))
+}
+
+/// `weights` all scaled by one factor so that the model's variance `σ_N² Σ w²` is `var`
+/// (docs/METHOD.md §5.5).
+fn scale_to_variance(weights: &[f32], var: f64, sigma2: f64) -> Vec<f32> {
+    let model_var = sigma2 * weights.iter().map(|&w| f64::from(w).powi(2)).sum::<f64>();
+    let scale = if model_var > 0.0 {
+        (var / model_var).sqrt()
+    } else {
+        0.0
+    };
+    weights
+        .iter()
+        .map(|&w| (f64::from(w) * scale) as f32)
+        .collect()
 }
 
 /// The variance of `values`.
@@ -201,22 +310,19 @@ impl<'a> Fit<'a> {
         params: &'a AnalysisParams,
         bands: usize,
         sigma2: f64,
+        window: Window,
+        plan: Option<&LargePlan>,
     ) -> Result<Self> {
         let (w, h) = (example.width(), example.height());
-        let window = effective_window(example, params.window);
-        let leakage = match params.estimator {
-            Estimator::Paper => None,
-            Estimator::Leakage => Some(leakage_matrix(
-                w,
-                h,
-                bands,
-                PlaneNoise {
-                    tile_size: params.tile_size,
-                    tiling: params.tiling,
-                    kind: params.noise,
-                },
-                window,
-            )?),
+        let noise = PlaneNoise {
+            tile_size: params.tile_size,
+            tiling: params.tiling,
+            kind: params.noise,
+        };
+        let leakage = match (params.estimator, plan) {
+            (Estimator::Paper, _) => None,
+            (Estimator::Leakage, Some(plan)) => Some(plan.leakage(noise)?),
+            (Estimator::Leakage, None) => Some(leakage_matrix(w, h, bands, noise, window)?),
         };
         Ok(Self {
             params,
@@ -248,16 +354,7 @@ impl<'a> Fit<'a> {
         // The fit sets the spectrum's shape; its total comes from the pixels themselves, since a
         // window shifts a few per cent of a steep spectrum's power. (Without a window and with
         // eq. 12 this scale is exactly 1, by Parseval.)
-        let model_var = self.sigma2 * weights.iter().map(|&w| f64::from(w).powi(2)).sum::<f64>();
-        let scale = if model_var > 0.0 {
-            (var / model_var).sqrt()
-        } else {
-            0.0
-        };
-        let weights = weights
-            .iter()
-            .map(|&w| (f64::from(w) * scale) as f32)
-            .collect();
+        let weights = scale_to_variance(&weights, var, self.sigma2);
         Ok((
             weights,
             Transfer::Gaussian { mean: mean as f32 },
@@ -347,4 +444,47 @@ impl<'a> Fit<'a> {
 #[cfg(feature = "image")]
 pub fn analyze_path(path: impl AsRef<std::path::Path>, params: &AnalysisParams) -> Result<Texture> {
     analyze_with(&Example::open(path)?, params)
+}
+
+#[cfg(all(test, feature = "image"))]
+mod tests {
+    use super::*;
+
+    /// The windowed analysis of a large photo (docs/METHOD.md §4.4) fits nearly the weights of the
+    /// whole-photo analysis: on `rock_nexuiz` (512²) with 64² fine and 128² coarse windows (the
+    /// 12 MP photo's plan scaled down 4×; both sizes in the leakage table).
+    #[test]
+    fn windowed_analysis_fits_the_weights_of_the_whole_photo() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../testdata/rock_nexuiz.png"
+        );
+        let example = Example::open(path).expect("photo");
+        let params = AnalysisParams::default();
+        let bands = band_count(&example, &params).expect("bands");
+        let plan = LargePlan::with_windows(512, 512, bands, Window::Hann, 64, 128);
+        assert!(plan.is_some(), "a plan for 512² with these windows");
+        let (whole, _) =
+            fit_planned(&example, &params, bands, Window::Hann, None, &mut ()).expect("whole");
+        let (windowed, _) =
+            fit_planned(&example, &params, bands, Window::Hann, plan, &mut ()).expect("windowed");
+        for (c, (a, b)) in whole.channels.iter().zip(&windowed.channels).enumerate() {
+            let db: Vec<f64> = a
+                .weights
+                .iter()
+                .zip(&b.weights)
+                .map(|(x, y)| 20.0 * (f64::from(*y) / f64::from(*x)).log10())
+                .collect();
+            eprintln!("channel {c}: windowed − whole, dB per band: {db:.2?}");
+            let mean = db.iter().map(|v| v.abs()).sum::<f64>() / db.len() as f64;
+            let worst = db.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            // Measured: mean |Δ| 0.32 / 0.49 / 0.46 dB for the three channels, worst 1.80 dB
+            // (channel 1, band 6: coarse bands of one 128² window, fitted through a ridge).
+            // Windows 4× smaller than a camera photo's relative to the bands make this the
+            // harder case.
+            assert!(mean < 0.6 && worst < 2.5, "channel {c}: {db:.2?}");
+            assert_eq!(a.transfer, b.transfer, "channel {c}: same quantiles");
+            assert_eq!(a.range, b.range, "channel {c}: same range");
+        }
+    }
 }

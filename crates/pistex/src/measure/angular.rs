@@ -4,10 +4,11 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::fft::{forward, signed};
+use super::large::{LargePlan, LargeSpectra};
 use super::spectrum::hann;
 use crate::error::{Error, Result};
 use crate::model::Anisotropy;
-use crate::noise::isotropic_band;
+use crate::noise::{ISOTROPIC_BAND_LOW, ISOTROPIC_SHOULDER, isotropic_band};
 use crate::params::Window;
 
 /// The test that makes a band directional (docs/METHOD.md §16.2): its harmonics' `Σ r²/v` (`r²`
@@ -151,21 +152,86 @@ pub fn band_profiles(
     }
     Ok(acc
         .iter()
-        .map(|band| {
-            let sectors: Vec<Option<(f64, f64)>> = band
-                .iter()
-                .map(|&[wp, w, w2]| {
-                    (w > 0.0 && wp > 0.0).then(|| ((wp / w).ln(), w * w / w2 / inflation))
-                })
-                .collect();
-            let (coefficients, harmonics) = fit_harmonics(&sectors, harmonics);
-            BandProfile {
-                sectors,
-                coefficients,
-                harmonics,
-            }
-        })
+        .map(|band| finish(band, inflation, harmonics))
         .collect())
+}
+
+/// The profile of one band from its sectors' `[Σ w·P, Σ w, Σ w²]`: the effective count of a sector
+/// is `(Σ w)²/Σ w²` divided by `inflation` (times the number of independent periodograms averaged
+/// into `P`, folded into `inflation` by the caller).
+fn finish(band: &[[f64; 3]], inflation: f64, harmonics: usize) -> BandProfile {
+    let sectors: Vec<Option<(f64, f64)>> = band
+        .iter()
+        .map(|&[wp, w, w2]| (w > 0.0 && wp > 0.0).then(|| ((wp / w).ln(), w * w / w2 / inflation)))
+        .collect();
+    let (coefficients, harmonics) = fit_harmonics(&sectors, harmonics);
+    BandProfile {
+        sectors,
+        coefficients,
+        harmonics,
+    }
+}
+
+/// [`band_profiles`] of a large photo's channels (docs/METHOD.md §4.4, §16.1) from their averaged
+/// periodograms `spectra`, each with its weight (the square of the channel's scale): each band
+/// from the windows that measure its octave, bins at most at those windows' Nyquist radius, the
+/// sector counts multiplied by the number of independent windows averaged.
+pub(crate) fn large_band_profiles(
+    plan: &LargePlan,
+    spectra: &[(&LargeSpectra, f64)],
+    bands: usize,
+    density: f64,
+    harmonics: usize,
+) -> Vec<BandProfile> {
+    let sectors = profile_sectors(harmonics);
+    // Per spectrum (fine, coarse): each bin's radius, sector and summed power, once.
+    let geometry = |coarse: bool| {
+        let band = if coarse { plan.split() } else { 0 };
+        let (bins, count) = plan.profile_bins(band, spectra);
+        let nyquist = plan.nyquist(band);
+        let kept: Vec<(f64, usize, f64)> = bins
+            .into_iter()
+            .filter_map(|(fx, fy, p)| {
+                let r = fx.hypot(fy);
+                if r == 0.0 || r > nyquist || (fx == 0.0 && fy < 0.0) {
+                    return None;
+                }
+                let theta = fy.atan2(fx).rem_euclid(std::f64::consts::PI);
+                let s = ((theta / std::f64::consts::PI * sectors as f64) as usize).min(sectors - 1);
+                Some((r, s, p))
+            })
+            .collect();
+        (kept, count)
+    };
+    let fine = geometry(false);
+    let coarse = geometry(true);
+    // Band i's amplitude is zero outside these radii (per unit of its scale).
+    let (lo, hi) = (
+        ISOTROPIC_BAND_LOW * 2f64.powf(-ISOTROPIC_SHOULDER),
+        ISOTROPIC_BAND_LOW * 2f64.powf(1.0 + ISOTROPIC_SHOULDER),
+    );
+    (0..bands)
+        .map(|band| {
+            let (bins, count) = if band >= plan.split() { &coarse } else { &fine };
+            let scale = density * 0.5f64.powi(band as i32);
+            let mut acc = vec![[0.0f64; 3]; sectors];
+            for &(r, s, p) in bins {
+                let f = r / scale;
+                if f <= lo || f >= hi {
+                    continue;
+                }
+                let h = isotropic_band(f);
+                if h > 0.0 {
+                    let w = h * h;
+                    let a = &mut acc[s];
+                    a[0] += w * p;
+                    a[1] += w;
+                    a[2] += w * w;
+                }
+            }
+            finish(&acc, HANN_INFLATION / count.max(1.0), harmonics)
+        })
+        .collect()
 }
 
 /// The weighted least-squares fit of `1, cos 2kθ, sin 2kθ` (`k ≤ harmonics`) to the sectors'

@@ -461,7 +461,10 @@ mod tests {
                 continue;
             }
             let measured = measure_uncached(&key).expect("a valid key");
-            let scale = measured.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+            let scale = measured
+                .iter()
+                .flatten()
+                .fold(0.0f64, |m, v| m.max(v.abs()));
             for (a, b) in shipped.iter().flatten().zip(measured.iter().flatten()) {
                 // Measured: identical (difference 0) on x86-64; the bar allows for another
                 // platform's libm in the window and the FFT twiddles.
@@ -491,6 +494,10 @@ mod tests {
         assert_eq!(*a, *b, "same matrix");
         let parsed = table::parse("# c\nk\n0.5 0.25 0.125 1\nbad\n1 x\nodd\n1 2 3\n");
         assert_eq!(parsed.len(), 1, "only the square, parseable entry");
-        assert_eq!(*parsed["k"], vec![vec![0.5, 0.25], vec![0.125, 1.0]], "row-major");
+        assert_eq!(
+            *parsed["k"],
+            vec![vec![0.5, 0.25], vec![0.125, 1.0]],
+            "row-major"
+        );
     }
 }

@@ -9,17 +9,21 @@ mod angular;
 mod fft;
 mod fig4;
 mod fit;
+mod large;
 mod leakage;
 mod quality;
 mod render;
 mod solid;
 mod spectrum;
 
+pub(crate) use angular::large_band_profiles;
 pub use angular::{
     BAND_TEST_Z, BandProfile, SHRINK_THRESHOLD, band_profiles, fit_anisotropy, profile_sectors,
 };
 pub use fig4::{FIG4_MAX_SEEDS, FIG4_MAX_SIZE, FIG4_MIN_SIZE, Fig4Band, Fig4Report, fig4};
 pub use fit::{COARSE_RIDGE, MIN_OWN_SHARE, band_weights, leakage_weights, nnls};
+pub use large::{COARSE_WINDOW, FINE_WINDOW, LARGE_PHOTO_PIXELS};
+pub(crate) use large::{LargePlan, LargeSpectra};
 pub use leakage::{
     LEAKAGE_CACHE_SIZE, LEAKAGE_SEED, Leakage, MAX_LEAKAGE_PIXELS, MIN_SUB_IMAGE, PlaneNoise,
     REFERENCE_BAND, SLICE_DEPTHS, SLICE_REFERENCE_BAND, SliceNoise, leakage_matrix,

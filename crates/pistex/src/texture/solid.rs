@@ -1,11 +1,33 @@
 //! The solid texture's data: its 3D tile, gains and offsets (docs/METHOD.md §10).
 
+use std::borrow::Cow;
 use std::sync::Arc;
 
 use super::{SolidSource, Texture};
 use crate::measure::{SolidNoise, solid_gains};
 use crate::model::SolidOptions;
-use crate::noise::{Dims, Tile, Tiling, band_offsets};
+use crate::noise::{Dims, NoiseKind, Tile, Tiling, band_offsets};
+use crate::params::AnalysisParams;
+
+/// σ_N² of the 3D tiles of [`AnalysisParams::DEFAULT_SEED`] and
+/// [`AnalysisParams::DEFAULT_TILE_SIZE_3D`], of both kinds, as `f64` bits: all that the solid refit
+/// of a default model needs of its 3D tile, so that writing its `weights_3d` does not build the
+/// tile (docs/METHOD.md §10.1). Test `shipped_tile_variances_are_the_tiles`.
+const SHIPPED_VARIANCES_3D: [(NoiseKind, u64); 2] = [
+    (NoiseKind::Isotropic, 0x3fae_1650_a30e_d908),
+    (NoiseKind::CookDeRose, 0x3fc9_2a38_e236_5c6b),
+];
+
+/// The shipped σ_N² of the 3D tile `(seed, size, kind)`, if there is one.
+fn shipped_variance_3d(seed: u64, size: u32, kind: NoiseKind) -> Option<f64> {
+    if seed != AnalysisParams::DEFAULT_SEED || size != AnalysisParams::DEFAULT_TILE_SIZE_3D {
+        return None;
+    }
+    SHIPPED_VARIANCES_3D
+        .iter()
+        .find(|(k, _)| *k == kind)
+        .map(|&(_, bits)| f64::from_bits(bits))
+}
 
 /// What [`Texture::eval_3d`] reads, built on first use.
 #[derive(Debug)]
@@ -34,35 +56,14 @@ impl Texture {
             // A validated model's 3D tile edge is always accepted: the fallback is never taken.
             let tile = Tile::shared(m.seed, m.tile_size_3d, Dims::Three, m.noise)
                 .unwrap_or_else(|_| Arc::clone(&self.tile));
-            let options = m.solid.unwrap_or(SolidOptions {
-                phase_gain: false,
-                tiling: Tiling::Periodic,
-            });
+            let options = self.solid_options();
             let phase_gain = options.phase_gain;
-            let noise = SolidNoise {
-                tile_size: m.tile_size,
-                tiling: m.tiling,
-                kind: m.noise,
-                tile_size_3d: tile.size(),
-                sigma2_2d: self.tile.variance(),
-                sigma2_3d: tile.variance(),
-                phase_gain,
-                tiling_3d: options.tiling,
-                legacy: m.solid.is_none(),
-            };
+            let noise = self.solid_noise(tile.size(), tile.variance());
             let phase = phase_gain.then(|| {
                 let k = tile.phase_coefficients();
                 std::array::from_fn(|i| k.get(i).copied().unwrap_or(0.0) as f32)
             });
-            let gains: Vec<Vec<f32>> = self
-                .solid_basis
-                .iter()
-                .map(|source| match source {
-                    SolidSource::Stored(g3) => g3.clone(),
-                    SolidSource::Refit(g2) => solid_gains(g2, &noise)
-                        .unwrap_or_else(|_| g2.iter().map(|&g| noise.plain_gain(g)).collect()),
-                })
-                .collect();
+            let gains = self.gains_3d(&noise);
             let offsets: Vec<Vec<_>> = self
                 .channels
                 .iter()
@@ -102,6 +103,60 @@ impl Texture {
         })
     }
 
+    /// The model's solid options; models written before `SolidOptions` have neither phase gains
+    /// nor blended 3D bands.
+    fn solid_options(&self) -> SolidOptions {
+        self.model.solid.unwrap_or(SolidOptions {
+            phase_gain: false,
+            tiling: Tiling::Periodic,
+        })
+    }
+
+    /// The noise the solid's gains are refitted for, with a 3D tile of edge `size_3d` and
+    /// variance `sigma2_3d`.
+    fn solid_noise(&self, size_3d: u32, sigma2_3d: f64) -> SolidNoise {
+        let m = &self.model;
+        let options = self.solid_options();
+        SolidNoise {
+            tile_size: m.tile_size,
+            tiling: m.tiling,
+            kind: m.noise,
+            tile_size_3d: size_3d,
+            sigma2_2d: self.tile.variance(),
+            sigma2_3d,
+            phase_gain: options.phase_gain,
+            tiling_3d: options.tiling,
+            legacy: m.solid.is_none(),
+        }
+    }
+
+    /// Per channel, the solid's gains: stored, or refitted for `noise`.
+    fn gains_3d(&self, noise: &SolidNoise) -> Vec<Vec<f32>> {
+        self.solid_basis
+            .iter()
+            .map(|source| match source {
+                SolidSource::Stored(g3) => g3.clone(),
+                SolidSource::Refit(g2) => solid_gains(g2, noise)
+                    .unwrap_or_else(|_| g2.iter().map(|&g| noise.plain_gain(g)).collect()),
+            })
+            .collect()
+    }
+
+    /// [`Self::solid_gains`], without building the solid texture where it is not built yet and
+    /// the 3D tile's variance is shipped.
+    fn gains_3d_for_file(&self) -> Cow<'_, [Vec<f32>]> {
+        let m = &self.model;
+        match (
+            self.solid.get(),
+            shipped_variance_3d(m.seed, m.tile_size_3d, m.noise),
+        ) {
+            (None, Some(sigma2_3d)) => {
+                Cow::Owned(self.gains_3d(&self.solid_noise(m.tile_size_3d, sigma2_3d)))
+            }
+            _ => Cow::Borrowed(self.solid_gains()),
+        }
+    }
+
     /// The 3D noise tile (built on first use).
     #[must_use]
     pub fn tile_3d(&self) -> &Tile {
@@ -127,7 +182,7 @@ impl Texture {
             .channels
             .iter_mut()
             .zip(&self.channels)
-            .zip(self.solid_gains())
+            .zip(self.gains_3d_for_file().iter())
         {
             if ch.weights_3d.is_none() {
                 let unscale = if eval.scale > 0.0 {
@@ -143,5 +198,56 @@ impl Texture {
             }
         }
         model
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shipped variances are those of the tiles, to the bit.
+    #[test]
+    fn shipped_tile_variances_are_the_tiles() {
+        for (kind, bits) in SHIPPED_VARIANCES_3D {
+            let tile = Tile::shared(
+                AnalysisParams::DEFAULT_SEED,
+                AnalysisParams::DEFAULT_TILE_SIZE_3D,
+                Dims::Three,
+                kind,
+            )
+            .expect("valid tile");
+            assert_eq!(
+                tile.variance().to_bits(),
+                bits,
+                "{kind:?}: {:#x} ({})",
+                tile.variance().to_bits(),
+                tile.variance()
+            );
+        }
+    }
+
+    /// Writing `weights_3d` without the tile gives the gains the solid texture evaluates.
+    #[test]
+    fn weights_3d_without_the_tile_are_the_solid_gains() {
+        let mut model = crate::Model::noise(
+            AnalysisParams::DEFAULT_SEED,
+            AnalysisParams::DEFAULT_TILE_SIZE,
+            Tiling::Blend,
+            vec![0.3, 0.5, 0.2, 0.1],
+        );
+        model.solid = Some(SolidOptions::DEFAULT);
+        model.noise = NoiseKind::Isotropic;
+        let written = Texture::from_model(model.clone())
+            .expect("model")
+            .with_weights_3d();
+        let texture = Texture::from_model(model).expect("model");
+        let built = texture.solid_gains().to_vec();
+        let from_file = texture.with_weights_3d();
+        assert_eq!(
+            written, from_file,
+            "same file before and after building the solid"
+        );
+        let stored = written.channels[0].weights_3d.clone().expect("written");
+        assert_eq!(stored.len(), built[0].len(), "one per band");
     }
 }
