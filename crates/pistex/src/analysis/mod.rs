@@ -478,8 +478,8 @@ mod tests {
             eprintln!("channel {c}: windowed − whole, dB per band: {db:.2?}");
             let mean = db.iter().map(|v| v.abs()).sum::<f64>() / db.len() as f64;
             let worst = db.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            // Measured: mean |Δ| 0.32 / 0.49 / 0.46 dB for the three channels, worst 1.80 dB
-            // (channel 1, band 6: coarse bands of one 128² window, fitted through a ridge).
+            // Measured: mean |Δ| 0.25 / 0.27 / 0.55 dB for the three channels, worst 1.61 dB
+            // (channel 2, band 6: coarse bands of a 64² copy, fitted through a ridge).
             // Windows 4× smaller than a camera photo's relative to the bands make this the
             // harder case.
             assert!(mean < 0.6 && worst < 2.5, "channel {c}: {db:.2?}");

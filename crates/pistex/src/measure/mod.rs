@@ -22,7 +22,7 @@ pub use angular::{
 };
 pub use fig4::{FIG4_MAX_SEEDS, FIG4_MAX_SIZE, FIG4_MIN_SIZE, Fig4Band, Fig4Report, fig4};
 pub use fit::{COARSE_RIDGE, MIN_OWN_SHARE, band_weights, leakage_weights, nnls};
-pub use large::{COARSE_WINDOW, FINE_WINDOW, LARGE_PHOTO_PIXELS};
+pub use large::{COARSE_WINDOW, FINE_WINDOW, LARGE_PHOTO_PIXELS, WHOLE_EDGE};
 pub(crate) use large::{LargePlan, LargeSpectra};
 pub use leakage::{
     LEAKAGE_CACHE_SIZE, LEAKAGE_SEED, Leakage, MAX_LEAKAGE_PIXELS, MIN_SUB_IMAGE, PlaneNoise,
