@@ -9,7 +9,7 @@ use super::spectrum::{band_of, hann, natural_bands};
 use crate::error::Result;
 use crate::params::Window;
 
-/// Photos with more pixels than this (2048²) are analysed from windows ([`LargePlan`]).
+/// Photos with more pixels than this (2048²) are analysed from windows (docs/METHOD.md §4.4).
 pub const LARGE_PHOTO_PIXELS: u64 = 1 << 22;
 /// Edge of the windows of the photo itself, which give the fine octaves.
 pub const FINE_WINDOW: usize = 256;
