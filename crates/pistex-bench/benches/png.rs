@@ -50,14 +50,16 @@ fn png_levels(c: &mut Criterion) {
     let mut group = c.benchmark_group("png");
     group.sample_size(10);
     group.throughput(Throughput::Elements(u64::from(SIZE * SIZE)));
-    for (name, level) in LEVELS {
+    // Not a CLI level: the `png` crate's own fast mode, measured for the record (docs/PERFORMANCE.md).
+    let reference = ("fdeflate", png::DeflateCompression::FdeflateUltraFast);
+    for (name, level) in LEVELS.into_iter().chain([reference]) {
         group.bench_function(format!("{name}/1024x1024"), |b| {
             b.iter(|| encode(black_box(&pixels), level));
         });
     }
     group.finish();
     println!("\nsizes (of the raw {} bytes):", pixels.len());
-    for (name, level) in LEVELS {
+    for (name, level) in LEVELS.into_iter().chain([reference]) {
         let len = encode(&pixels, level).len();
         println!(
             "  {name}: {len} bytes, {:.3}",

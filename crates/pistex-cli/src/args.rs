@@ -288,19 +288,11 @@ struct RasterFlags {
     /// PNG compression: `fast` (zlib level 1), `none`, `balanced` (level 6, 1% smaller, 5× slower)
     /// or `high` (level 9). Rendered noise compresses little; see docs/PERFORMANCE.md.
     #[arg(long, default_value = "fast", value_name = "LEVEL")]
-    compression: CompressionArg,
+    compression: Compression,
     /// Largest output in megapixels (guards against typos such as --size 1000000), at least 1.
     #[arg(long, default_value_t = 1100, value_name = "MPX",
           value_parser = clap::value_parser!(u32).range(1..))]
     max_megapixels: u32,
-}
-
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-enum CompressionArg {
-    None,
-    Fast,
-    Balanced,
-    High,
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -579,12 +571,7 @@ impl RasterFlags {
                     DepthArg::Eight => Depth::Eight,
                     DepthArg::Sixteen => Depth::Sixteen,
                 },
-                compression: match self.compression {
-                    CompressionArg::None => Compression::None,
-                    CompressionArg::Fast => Compression::Fast,
-                    CompressionArg::Balanced => Compression::Balanced,
-                    CompressionArg::High => Compression::High,
-                },
+                compression: self.compression,
             },
             max_pixels: u64::from(self.max_megapixels) * 1_000_000,
         }

@@ -11,23 +11,25 @@ use pistex::{Frame, Texture};
 use crate::progress::Bar;
 
 /// Bits per channel of PNG output.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub(crate) enum Depth {
     /// 8-bit PNG.
+    #[default]
     Eight,
     /// 16-bit PNG.
     Sixteen,
 }
 
-/// How hard the PNG encoder compresses (docs/PERFORMANCE.md, "PNG output"). A rendered texture is
-/// noise, which deflate shrinks little: `Fast` (zlib level 1) is the default because it encodes
-/// about five times faster than `Balanced` for files about 1% larger.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+/// How hard the PNG encoder compresses (docs/PERFORMANCE.md, "The default path, measured again"). A
+/// rendered texture is noise, which deflate shrinks little: `Fast` (zlib level 1) is the default
+/// because it encodes about five times faster than `Balanced` for files about 1% larger. (The `png`
+/// crate's own fast mode, fdeflate, left these renders uncompressed or larger.) The variants' docs
+/// are `--compression`'s help.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
 pub(crate) enum Compression {
     /// Stored blocks: no compression.
     None,
-    /// zlib level 1. (The `png` crate's own fast mode, fdeflate, left these renders uncompressed
-    /// or larger: see docs/PERFORMANCE.md.)
+    /// zlib level 1.
     #[default]
     Fast,
     /// zlib level 6 (the `png` crate's default).
@@ -36,22 +38,13 @@ pub(crate) enum Compression {
     High,
 }
 
-/// Options of PNG output.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Options of PNG output (default: 8 bits, `Fast`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub(crate) struct PngOptions {
     /// Bits per channel.
     pub(crate) depth: Depth,
     /// Deflate effort.
     pub(crate) compression: Compression,
-}
-
-impl Default for PngOptions {
-    fn default() -> Self {
-        Self {
-            depth: Depth::Eight,
-            compression: Compression::Fast,
-        }
-    }
 }
 
 /// Temporary output files are `.pistex-PID-RANDOM.tmp`.

@@ -138,15 +138,8 @@ pub fn band_profiles(
             let p = power[ky * half + kx];
             let mut scale = density;
             for band in acc.iter_mut() {
-                let h = isotropic_band(r / scale);
+                add_bin(&mut band[s], isotropic_band(r / scale), p);
                 scale *= 0.5;
-                if h > 0.0 {
-                    let w = h * h;
-                    let a = &mut band[s];
-                    a[0] += w * p;
-                    a[1] += w;
-                    a[2] += w * w;
-                }
             }
         }
     }
@@ -159,6 +152,18 @@ pub fn band_profiles(
 /// The profile of one band from its sectors' `[Σ w·P, Σ w, Σ w²]`: the effective count of a sector
 /// is `(Σ w)²/Σ w²` divided by `inflation` (times the number of independent periodograms averaged
 /// into `P`, folded into `inflation` by the caller).
+/// Adds a bin of power `p` to a sector's sums `[Σ w·p, Σ w, Σ w²]`, weighted by the band's radial
+/// response `h` as `w = h²` (nothing where the band has no response).
+#[inline]
+fn add_bin(a: &mut [f64; 3], h: f64, p: f64) {
+    if h > 0.0 {
+        let w = h * h;
+        a[0] += w * p;
+        a[1] += w;
+        a[2] += w * w;
+    }
+}
+
 fn finish(band: &[[f64; 3]], inflation: f64, harmonics: usize) -> BandProfile {
     let sectors: Vec<Option<(f64, f64)>> = band
         .iter()
@@ -220,14 +225,7 @@ pub(crate) fn large_band_profiles(
                 if f <= lo || f >= hi {
                     continue;
                 }
-                let h = isotropic_band(f);
-                if h > 0.0 {
-                    let w = h * h;
-                    let a = &mut acc[s];
-                    a[0] += w * p;
-                    a[1] += w;
-                    a[2] += w * w;
-                }
+                add_bin(&mut acc[s], isotropic_band(f), p);
             }
             finish(&acc, HANN_INFLATION / count.max(1.0), harmonics)
         })
