@@ -380,6 +380,36 @@ impl TransferCurve {
         }
     }
 
+    /// [`Self::eval`] and its derivative in `z` (docs/METHOD.md §17.1): the cubic's derivative
+    /// inside, the end slopes outside, 0 where the range clamps.
+    #[must_use]
+    pub(crate) fn eval_with_slope(&self, z: f32) -> (f32, f32) {
+        let v = self.eval(z);
+        let k = self.values.len();
+        let s = (z - self.z0) * self.inv_step;
+        let last = (k - 1) as f32;
+        let slope = if s <= 0.0 {
+            self.slopes[0]
+        } else if s >= last {
+            self.slopes[k - 1]
+        } else {
+            let j = (s as usize).min(k - 2);
+            let t = s - j as f32;
+            let c = &self.cubics[j];
+            (c[1] + t * (2.0 * c[2] + t * 3.0 * c[3])) * self.inv_step
+        };
+        let clamped = self
+            .range
+            .is_some_and(|[lo, hi]| self.eval_unclamped(z) < lo || self.eval_unclamped(z) > hi);
+        (v, if clamped { 0.0 } else { slope })
+    }
+
+    /// The index of the knot interval that `z` falls in (below the first knot: negative).
+    #[cfg(test)]
+    pub(crate) fn interval(&self, z: f32) -> i64 {
+        ((z - self.z0) * self.inv_step).floor() as i64
+    }
+
     #[inline]
     fn eval_unclamped(&self, z: f32) -> f32 {
         let k = self.values.len();

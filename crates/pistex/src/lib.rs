@@ -83,8 +83,8 @@ pub use model::{Anisotropy, Channel, FORMAT, MIN_FORMAT, Model, SolidOptions, Tr
 pub use params::{AnalysisParams, Estimator, Window};
 pub use progress::{Progress, Stage};
 pub use texture::{
-    EVAL_BATCH, FilteredLevels, Frame, MAX_EVAL_COORDINATE, MODEL_WORDS, SHADER_MAX_BANDS,
-    SHADER_MAX_INTERVALS, ShaderChannel, ShaderModel, Texture, band_fade,
+    EVAL_BATCH, FilteredLevels, Frame, Gradient, MAX_EVAL_COORDINATE, MODEL_WORDS,
+    SHADER_MAX_BANDS, SHADER_MAX_INTERVALS, ShaderChannel, ShaderModel, Texture, band_fade,
 };
 
 /// The `image` crate, whose types [`Example::from_image`] and [`Error::Image`] use.

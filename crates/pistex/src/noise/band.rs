@@ -57,6 +57,32 @@ pub(crate) fn taps_2d(data: &[f32], n: u32, x: &Cell, y: &Cell, offset: [u32; 2]
     sum
 }
 
+/// [`taps_2d`] with its gradient: `[N, ∂N/∂v_x, ∂N/∂v_y]` for the weights' slopes `dx`, `dy`
+/// ([`super::cell_with_slopes`]). `N` is [`taps_2d`]'s value, bit for bit.
+#[inline]
+pub(crate) fn taps_2d_gradient(
+    data: &[f32],
+    n: u32,
+    x: (&Cell, &[f32; 3]),
+    y: (&Cell, &[f32; 3]),
+    offset: [u32; 2],
+) -> [f32; 3] {
+    let ((x, dx), (y, dy)) = (x, y);
+    let ix = wrap3(x, offset[0], n);
+    let iy = wrap3(y, offset[1], n);
+    let n = n as usize;
+    let [mut sum, mut gx, mut gy] = [0.0f32; 3];
+    for ((&r, &wy), &dwy) in iy.iter().zip(&y.w).zip(dy) {
+        let row = &data[r * n..r * n + n];
+        let h = x.w[0] * row[ix[0]] + x.w[1] * row[ix[1]] + x.w[2] * row[ix[2]];
+        let dh = dx[0] * row[ix[0]] + dx[1] * row[ix[1]] + dx[2] * row[ix[2]];
+        sum += wy * h;
+        gx += wy * dh;
+        gy += dwy * h;
+    }
+    [sum, gx, gy]
+}
+
 /// One band of 3D wavelet noise at cells `x`, `y`, `z` with integer tile offsets: 27 taps.
 #[inline]
 pub(crate) fn taps_3d(data: &[f32], n: u32, c: &[Cell; 3], offset: [u32; 3]) -> f32 {

@@ -1,7 +1,7 @@
 //! Tiling and blending of a band's tile (Heitz & Neyret 2018; docs/METHOD.md §9): the triangle
 //! lattice, its corners' hashed tile offsets, and the variance-preserving blend.
 
-use super::band::{phase_gain_3d, taps_2d, taps_3d, wrap_u32};
+use super::band::{phase_gain_3d, taps_2d, taps_2d_gradient, taps_3d, wrap_u32};
 use super::spline::{Cell, cell};
 use super::wavelet::Tile;
 
@@ -71,16 +71,30 @@ pub struct BlendCorners {
 /// Blending corners at band coordinates `u` (tile coefficients, before any tile offset).
 #[must_use]
 pub fn blend_corners(u: [f32; 2]) -> BlendCorners {
+    blend_corners_with_slopes(u).0
+}
+
+/// [`blend_corners`] with the derivatives of the weights with respect to `u`
+/// (`[corner][axis]`, docs/METHOD.md §17.1). Inside a triangle the weights are affine in `u`; on
+/// an edge these are the slopes of the triangle the point is assigned to.
+#[must_use]
+pub fn blend_corners_with_slopes(u: [f32; 2]) -> (BlendCorners, [[f32; 2]; 3]) {
     let (ax, ay) = (u[0] / BLEND_CELL, u[1] / BLEND_CELL);
     let (sx, sy) = (skew_x(ax, ay), skew_y(ay));
     let (bx, by) = (sx.floor(), sy.floor());
     let (fx, fy) = (sx - bx, sy - by);
     let (bx, by) = (bx as i64 as i32, by as i64 as i32);
+    // d(fx)/du and d(fy)/du of the skew.
+    let dfx = [1.0 / BLEND_CELL, -INV_SQRT3 / BLEND_CELL];
+    let dfy = [0.0, 2.0 * INV_SQRT3 / BLEND_CELL];
+    let dz = [-(dfx[0] + dfy[0]), -(dfx[1] + dfy[1])];
     let z = 1.0 - fx - fy;
-    let (ids, weights) = if z > 0.0 {
+    let neg = |d: [f32; 2]| [-d[0], -d[1]];
+    let (ids, weights, slopes) = if z > 0.0 {
         (
             [[bx, by], [bx, by.wrapping_add(1)], [bx.wrapping_add(1), by]],
             [z, fy, fx],
+            [dz, dfy, dfx],
         )
     } else {
         (
@@ -90,14 +104,16 @@ pub fn blend_corners(u: [f32; 2]) -> BlendCorners {
                 [bx, by.wrapping_add(1)],
             ],
             [-z, 1.0 - fy, 1.0 - fx],
+            [neg(dz), neg(dfy), neg(dfx)],
         )
     };
     let ss = weights[0] * weights[0] + weights[1] * weights[1] + weights[2] * weights[2];
-    BlendCorners {
+    let corners = BlendCorners {
         ids,
         weights,
         norm: 1.0 / ss.sqrt(),
-    }
+    };
+    (corners, slopes)
 }
 
 /// Tile offset of blending corner `id` for a band whose salt hashes to `key = hash32(salt)`, on a
@@ -152,6 +168,51 @@ pub(crate) fn blended_taps(
         sum += w * taps_2d(data, n, cx, cy, o);
     }
     sum * corners.norm
+}
+
+/// [`blended_taps`] with its gradient with respect to the band coordinates: `[N, ∂N/∂u_x,
+/// ∂N/∂u_y]` (docs/METHOD.md §17.1), for the cells' weight slopes `dx`, `dy` and the corners' weight
+/// slopes `dw` ([`blend_corners_with_slopes`]). `N` is [`blended_taps`]'s value, bit for bit.
+///
+/// With `S = Σ w_k T_k` and `norm = (Σ w_k²)^(−1/2)`: `∂N = norm·Σ (∂w_k T_k + w_k ∂T_k) −
+/// norm³ (Σ w_k ∂w_k) S`.
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the arguments of `blended_taps` and their slopes"
+)]
+#[inline]
+pub(crate) fn blended_taps_gradient(
+    data: &[f32],
+    n: u32,
+    corners: &BlendCorners,
+    dw: &[[f32; 2]; 3],
+    x: (&Cell, &[f32; 3]),
+    y: (&Cell, &[f32; 3]),
+    offset: [u32; 2],
+    key: u32,
+) -> [f32; 3] {
+    let mut sum = 0.0;
+    let mut dsum = [0.0f32; 2];
+    let mut dss = [0.0f32; 2];
+    for ((id, w), dw) in corners.ids.iter().zip(corners.weights).zip(dw) {
+        let h = corner_offset(*id, key, n);
+        let o = [wrap_u32(offset[0] + h[0], n), wrap_u32(offset[1] + h[1], n)];
+        let [t, tx, ty] = taps_2d_gradient(data, n, x, y, o);
+        if w != 0.0 {
+            sum += w * t;
+        }
+        dsum[0] += dw[0] * t + w * tx;
+        dsum[1] += dw[1] * t + w * ty;
+        dss[0] += w * dw[0];
+        dss[1] += w * dw[1];
+    }
+    let norm = corners.norm;
+    let norm3 = norm * norm * norm;
+    [
+        sum * norm,
+        norm * dsum[0] - norm3 * dss[0] * sum,
+        norm * dsum[1] - norm3 * dss[1] * sum,
+    ]
 }
 
 /// The four corners of the blending simplex around a point of a 3D band, with barycentric weights

@@ -13,14 +13,16 @@ mod spline;
 mod wavelet;
 
 pub use band::{SAMPLE_PHASE, band_2d, band_3d};
-pub(crate) use band::{phase_gain_3d, taps_2d, taps_3d, wrap_i64, wrap_u32, wrap3};
+pub(crate) use band::{
+    phase_gain_3d, taps_2d, taps_2d_gradient, taps_3d, wrap_i64, wrap_u32, wrap3,
+};
 #[cfg(feature = "shader")]
 pub(crate) use blend::INV_SQRT3;
 pub use blend::{
     BLEND_CELL, BlendCorners, BlendCorners3, Tiling, band_2d_blended, blend_corners,
-    blend_corners_3d, corner_offset, corner_offset_3d, hash32,
+    blend_corners_3d, blend_corners_with_slopes, corner_offset, corner_offset_3d, hash32,
 };
-pub(crate) use blend::{blended_band_3d, blended_taps, skew_x, skew_y};
+pub(crate) use blend::{blended_band_3d, blended_taps, blended_taps_gradient, skew_x, skew_y};
 pub use isotropic::{
     ISOTROPIC_BAND_LOW, ISOTROPIC_SHOULDER, NoiseKind, angular_power, isotropic_band,
     spline_response,
@@ -30,7 +32,7 @@ pub(crate) use rng::STREAM_VALIDATE;
 pub use rng::SplitMix64;
 #[cfg(feature = "shader")]
 pub(crate) use spline::EXACT_LIMIT;
-pub use spline::{Cell, cell, spline_weights};
+pub use spline::{Cell, cell, cell_with_slopes, spline_weights};
 pub use wavelet::{
     ANALYSIS, Dims, MAX_TILE_SIZE_2D, MAX_TILE_SIZE_3D, MIN_TILE_SIZE, REFINE, TILE_CACHE_SIZE,
     Tile,

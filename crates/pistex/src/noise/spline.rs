@@ -26,16 +26,38 @@ pub(crate) const EXACT_LIMIT: f32 = 16_777_216.0;
 #[inline]
 #[must_use]
 pub fn cell(v: f32, n: u32) -> Cell {
+    let (mid, t) = cell_position(v, n);
+    Cell {
+        mid: mid as i64,
+        w: spline_weights(t),
+    }
+}
+
+/// The unwrapped cell index `mid` of [`cell`] (as `f32`) and the spline parameter
+/// `t = mid − (v − 0.5)`.
+#[inline]
+fn cell_position(v: f32, n: u32) -> (f32, f32) {
     let q = if v.abs() < EXACT_LIMIT {
         v
     } else {
         v.rem_euclid(n.max(1) as f32)
     };
     let mid = (q - 0.5).ceil();
-    Cell {
+    (mid, mid - (q - 0.5))
+}
+
+/// [`cell`] with the derivatives of its weights with respect to `v` (docs/METHOD.md §17.1):
+/// `t = mid − (v − 0.5)` falls as `v` grows, so `d/dv [t²/2, 1 − t²/2 − (1 − t)²/2, (1 − t)²/2] =
+/// [−t, 2t − 1, 1 − t]`.
+#[inline]
+#[must_use]
+pub fn cell_with_slopes(v: f32, n: u32) -> (Cell, [f32; 3]) {
+    let (mid, t) = cell_position(v, n);
+    let c = Cell {
         mid: mid as i64,
-        w: spline_weights(mid - (q - 0.5)),
-    }
+        w: spline_weights(t),
+    };
+    (c, [-t, 2.0 * t - 1.0, 1.0 - t])
 }
 
 /// The quadratic B-spline weights of the taps `mid − 1, mid, mid + 1` at `t = mid − (v − 0.5)`,
@@ -86,6 +108,30 @@ mod tests {
                 assert!(
                     b_spline(v - k as f64) < 1e-6,
                     "tap {k} of v = {v} has weight"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn weight_slopes_are_the_weights_difference_quotients() {
+        // Central differences in f64 of the textbook B-spline, away from the cell boundaries
+        // (where `mid` jumps and the weights swap).
+        let h = 1e-4;
+        for i in 0..2000 {
+            let v = -7.3 + f64::from(i) * 0.00731;
+            let (c, d) = cell_with_slopes(v as f32, 64);
+            assert_eq!(c, cell(v as f32, 64), "the cell of v = {v}");
+            if cell((v - h) as f32, 64).mid != c.mid || cell((v + h) as f32, 64).mid != c.mid {
+                continue;
+            }
+            for (j, &dw) in d.iter().enumerate() {
+                let k = c.mid as f64 + j as f64 - 1.0;
+                let want = (b_spline(v + h - k) - b_spline(v - h - k)) / (2.0 * h);
+                // Measured: ≤ 4e-7 (the f32 rounding of v and t).
+                assert!(
+                    (f64::from(dw) - want).abs() < 1e-5,
+                    "v = {v}, tap {k}: {dw} vs {want}"
                 );
             }
         }

@@ -14,12 +14,14 @@ use crate::progress::{Progress, Stage};
 
 mod filter;
 mod frame;
+mod gradient;
 mod layout;
 mod raster;
 mod solid;
 
 pub use filter::{FilteredLevels, band_fade};
 pub use frame::Frame;
+pub use gradient::Gradient;
 pub use layout::{MODEL_WORDS, SHADER_MAX_BANDS, SHADER_MAX_INTERVALS, ShaderChannel, ShaderModel};
 use solid::Solid;
 
