@@ -69,6 +69,7 @@ pub struct BlendCorners {
 }
 
 /// Blending corners at band coordinates `u` (tile coefficients, before any tile offset).
+#[inline]
 #[must_use]
 pub fn blend_corners(u: [f32; 2]) -> BlendCorners {
     blend_corners_with_slopes(u).0
@@ -77,6 +78,7 @@ pub fn blend_corners(u: [f32; 2]) -> BlendCorners {
 /// [`blend_corners`] with the derivatives of the weights with respect to `u`
 /// (`[corner][axis]`, docs/METHOD.md §17.1). Inside a triangle the weights are affine in `u`; on
 /// an edge these are the slopes of the triangle the point is assigned to.
+#[inline]
 #[must_use]
 pub fn blend_corners_with_slopes(u: [f32; 2]) -> (BlendCorners, [[f32; 2]; 3]) {
     let (ax, ay) = (u[0] / BLEND_CELL, u[1] / BLEND_CELL);
