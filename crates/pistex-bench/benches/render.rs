@@ -5,7 +5,7 @@
 //! - `render_noise`: directional, isotropic and Cook–DeRose tiles, the same photo and path, and their ratios.
 //! - `render_scaling`: one thread, blended tiling, cost against output size, band count and channel
 //!   count (3 points each, docs/PERFORMANCE.md).
-//! - `eval`: random-access points, 2D and 3D.
+//! - `eval`: random-access points, 2D (with and without the gradient) and 3D.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use pistex::noise::{NoiseKind, Tiling};
@@ -210,6 +210,14 @@ fn eval(c: &mut Criterion) {
         });
     }
     let texture = rock(Tiling::Blend);
+    // The value and its analytic gradient (docs/METHOD.md §17), against `2d-blend` above.
+    group.bench_function("2d-blend-gradient/4096-points", |b| {
+        b.iter(|| {
+            for p in &points {
+                black_box(texture.eval_with_gradient(black_box(*p)));
+            }
+        });
+    });
     let pool = one_thread();
     group.bench_function("2d-blend-many-1-thread/4096-points", |b| {
         b.iter(|| pool.install(|| texture.eval_many(black_box(&points))));
