@@ -1,0 +1,19 @@
+"""The exceptions pistex raises.
+
+Every error of the library is a :class:`pistex.Error`, carrying the library's one-line message
+(which names the file or the parameter and the problem): :class:`InputError` (also a
+``ValueError``) for bad input, :class:`FileError` (also an ``OSError``, with ``errno`` and
+``filename``) for files that cannot be read or written.
+"""
+
+
+class Error(Exception):
+    """Base class of every pistex error."""
+
+
+class InputError(Error, ValueError):
+    """Bad input: an image that does not decode, an invalid model, a parameter out of range."""
+
+
+class FileError(Error, OSError):
+    """A file that cannot be read or written; ``errno`` and ``filename`` are set."""
