@@ -29,11 +29,11 @@ fn chain(err: &dyn std::error::Error) -> String {
 }
 
 /// The exception class of a library error: file access is an `OSError`, everything else (an image
-/// that does not decode, a model that does not parse, a parameter out of range) bad input.
+/// that does not decode, truncated ones included: the decoder reads bytes already in memory, a
+/// model that does not parse, a parameter out of range) bad input.
 fn kind_of(err: &pistex::Error) -> Kind {
     match err {
         pistex::Error::Io(e) => Kind::File(e.raw_os_error()),
-        pistex::Error::Image(pistex::image::ImageError::IoError(e)) => Kind::File(e.raw_os_error()),
         _ => Kind::Input,
     }
 }
@@ -47,11 +47,10 @@ pub(crate) fn raise(kind: Kind, message: String, filename: Option<&str>) -> PyEr
                 Kind::Input => (errors.getattr("InputError")?, None),
                 Kind::File(errno) => (errors.getattr("FileError")?, errno),
             };
-            let exc = class.call1((message.clone(),))?;
-            if matches!(kind, Kind::File(_)) {
-                exc.setattr("errno", errno)?;
-                exc.setattr("filename", filename)?;
-            }
+            let exc = match kind {
+                Kind::Input => class.call1((message.clone(),))?,
+                Kind::File(_) => class.call1((message.clone(), errno, filename))?,
+            };
             Ok(PyErr::from_value(exc))
         };
         make().unwrap_or_else(|e| e)

@@ -110,10 +110,10 @@ fn default_params(py: Python<'_>, paper: bool) -> PyResult<Bound<'_, PyAny>> {
 #[pyfunction]
 fn load(py: Python<'_>, source: &Bound<'_, PyAny>) -> PyResult<PyTexture> {
     if let Ok(s) = source.cast::<PyString>() {
-        let text = s.to_str()?;
+        let text: String = s.extract()?;
         if text.trim_start().starts_with('{') {
             let texture = py
-                .detach(|| Texture::from_json(text))
+                .detach(|| Texture::from_json(&text))
                 .map_err(|e| errors::library(&e, "failed to read model (JSON text)", None))?;
             return Ok(PyTexture::new(texture));
         }

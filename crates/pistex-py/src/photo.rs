@@ -1,6 +1,6 @@
-//! Photos from Python: a path, or a numpy array converted exactly as the image file of the same
-//! values would be decoded (`Example::from_image`), so that an array and a PNG of the same pixels
-//! give the same model.
+//! Photos from Python: a path, or a numpy array converted as an RGB image file of the same values
+//! is decoded (`Example::from_image`), so that an array and an RGB PNG of the same pixels give the
+//! same model.
 
 use std::path::PathBuf;
 
@@ -74,9 +74,19 @@ fn values<T: numpy::Element + Copy>(array: &Bound<'_, PyUntypedArray>) -> PyResu
     Ok(a.as_array().iter().copied().collect())
 }
 
-/// An image of the array's pixels, in the variant the image decoder gives for a file of the same
-/// type (8- and 16-bit grey, grey + alpha, RGB, RGBA; float RGB and RGBA, grey repeated in R, G, B
-/// as the decoder's `to_rgb32f` does for grey).
+/// The RGB values of `c`-channel pixels: grey repeated in R, G and B, alpha dropped.
+fn to_rgb<T: Copy>(v: Vec<T>, c: usize) -> Vec<T> {
+    match c {
+        3 => v,
+        1 => v.iter().flat_map(|&g| [g, g, g]).collect(),
+        2 => v.chunks_exact(2).flat_map(|p| [p[0], p[0], p[0]]).collect(),
+        _ => v.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect(),
+    }
+}
+
+/// An RGB image of the array's pixels (grey repeated, alpha dropped), so that every layout of
+/// the same values converts alike: 8-bit as `v / 255` in `f32` (the decoder's RGB path), 16-bit
+/// as the decoder converts 16-bit RGB, floats as given (`float64` rounded to `f32` once).
 fn to_image(array: &Bound<'_, PyUntypedArray>) -> Result<DynamicImage, String> {
     let (h, w, c) = image_shape(array.shape())?;
     let dtype = array.dtype().to_string();
@@ -84,25 +94,14 @@ fn to_image(array: &Bound<'_, PyUntypedArray>) -> Result<DynamicImage, String> {
     let short = || format!("{w}x{h}x{c} values do not fill the image");
     match dtype.as_str() {
         "uint8" => {
-            let v = values::<u8>(array).map_err(err)?;
-            Ok(match c {
-                1 => DynamicImage::ImageLuma8(ImageBuffer::from_raw(w, h, v).ok_or_else(short)?),
-                2 => DynamicImage::ImageLumaA8(ImageBuffer::from_raw(w, h, v).ok_or_else(short)?),
-                3 => DynamicImage::ImageRgb8(ImageBuffer::from_raw(w, h, v).ok_or_else(short)?),
-                _ => DynamicImage::ImageRgba8(ImageBuffer::from_raw(w, h, v).ok_or_else(short)?),
-            })
+            let v = to_rgb(values::<u8>(array).map_err(err)?, c);
+            Ok(DynamicImage::ImageRgb8(ImageBuffer::from_raw(w, h, v).ok_or_else(short)?))
         }
         "uint16" => {
-            let v = values::<u16>(array).map_err(err)?;
-            Ok(match c {
-                1 => DynamicImage::ImageLuma16(ImageBuffer::from_raw(w, h, v).ok_or_else(short)?),
-                2 => DynamicImage::ImageLumaA16(ImageBuffer::from_raw(w, h, v).ok_or_else(short)?),
-                3 => DynamicImage::ImageRgb16(ImageBuffer::from_raw(w, h, v).ok_or_else(short)?),
-                _ => DynamicImage::ImageRgba16(ImageBuffer::from_raw(w, h, v).ok_or_else(short)?),
-            })
+            let v = to_rgb(values::<u16>(array).map_err(err)?, c);
+            Ok(DynamicImage::ImageRgb16(ImageBuffer::from_raw(w, h, v).ok_or_else(short)?))
         }
         "float32" | "float64" => {
-            // float64 is rounded to float32 once, as the model and evaluation are f32.
             let v: Vec<f32> = if dtype == "float32" {
                 values::<f32>(array).map_err(err)?
             } else {
@@ -112,16 +111,8 @@ fn to_image(array: &Bound<'_, PyUntypedArray>) -> Result<DynamicImage, String> {
                     .map(|x| x as f32)
                     .collect()
             };
-            let rgb_like: Vec<f32> = match c {
-                1 => v.iter().flat_map(|&g| [g, g, g]).collect(),
-                2 => v.chunks_exact(2).flat_map(|p| [p[0], p[0], p[0]]).collect(),
-                _ => v,
-            };
-            Ok(if c == 4 {
-                DynamicImage::ImageRgba32F(ImageBuffer::from_raw(w, h, rgb_like).ok_or_else(short)?)
-            } else {
-                DynamicImage::ImageRgb32F(ImageBuffer::from_raw(w, h, rgb_like).ok_or_else(short)?)
-            })
+            let v = to_rgb(v, c);
+            Ok(DynamicImage::ImageRgb32F(ImageBuffer::from_raw(w, h, v).ok_or_else(short)?))
         }
         other => Err(format!(
             "dtype {other} is not supported; use uint8 (0-255), uint16 (0-65535), float32 or float64"

@@ -207,7 +207,8 @@ impl PyTexture {
         py.detach(|| texture.with_weights_3d().to_json())
     }
 
-    /// Writes to_json() to `path`.
+    /// Writes to_json() to `path` (str or os.PathLike), a model file `pistex.load` and
+    /// `pistex render` read. Raises FileError (an OSError) if the file cannot be written.
     fn save(&self, py: Python<'_>, path: std::path::PathBuf) -> PyResult<()> {
         let json = self.to_json(py);
         std::fs::write(&path, json).map_err(|e| {
@@ -305,13 +306,13 @@ impl PyTexture {
     /// A lazy dask array of shape (height, width, 3) float32: the frame `render` would give for
     /// this size, origin, scale, z and aa, rendered chunk by chunk by the workers (the model
     /// travels as its JSON). `shape` is (height, width); `chunks` as dask takes it (an int is a
-    /// square chunk edge). Each chunk equals the same region of a direct render. Needs dask.
-    #[pyo3(signature = (shape, chunks = 4096, origin = (0.0, 0.0), scale = 1.0, z = None, aa = true))]
+    /// square chunk edge; None: 4096). Each chunk equals the same region of a direct render. Needs dask.
+    #[pyo3(signature = (shape, chunks = None, origin = (0.0, 0.0), scale = 1.0, z = None, aa = true))]
     #[expect(clippy::too_many_arguments, reason = "Python keyword arguments")]
     fn to_dask<'py>(
         slf: &Bound<'py, Self>,
         shape: &Bound<'py, PyAny>,
-        chunks: &Bound<'py, PyAny>,
+        chunks: Option<&Bound<'py, PyAny>>,
         origin: (f64, f64),
         scale: f64,
         z: Option<f64>,

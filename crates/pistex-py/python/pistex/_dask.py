@@ -30,7 +30,7 @@ def _render_chunk(model_json, period, x0, y0, width, height, origin, scale, z, a
     return texture.render(width, height, origin=chunk_origin, scale=scale, z=z, aa=aa)
 
 
-def to_dask(texture, shape, chunks=4096, origin=(0.0, 0.0), scale=1.0, z=None, aa=True):
+def to_dask(texture, shape, chunks=None, origin=(0.0, 0.0), scale=1.0, z=None, aa=True):
     """A lazy (height, width, 3) float32 dask array of the frame; see Texture.to_dask."""
     import dask.array as da
     from dask.base import tokenize
@@ -44,6 +44,8 @@ def to_dask(texture, shape, chunks=4096, origin=(0.0, 0.0), scale=1.0, z=None, a
     origin = (float(origin[0]), float(origin[1]))
     scale = float(scale)
     z = None if z is None else float(z)
+    if chunks is None:
+        chunks = 4096
     if isinstance(chunks, tuple) and len(chunks) == 3:
         chunks = chunks[:2]
     rows, cols = da.core.normalize_chunks(chunks, shape=(height, width), dtype=np.float32)

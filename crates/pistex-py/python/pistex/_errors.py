@@ -16,4 +16,13 @@ class InputError(Error, ValueError):
 
 
 class FileError(Error, OSError):
-    """A file that cannot be read or written; ``errno`` and ``filename`` are set."""
+    """A file that cannot be read or written; ``errno`` (None when the OS gave none) and
+    ``filename`` are set, and ``str()`` is the library's message, which names the file."""
+
+    def __init__(self, message, errno=None, filename=None):
+        super().__init__(message)
+        self.errno = errno
+        self.filename = filename
+
+    def __str__(self):
+        return self.args[0]

@@ -6,6 +6,7 @@
 use std::fmt::Write as _;
 use std::sync::OnceLock;
 
+#[cfg(any(feature = "gpu", test))]
 use bytemuck::{Pod, Zeroable};
 use naga::{ArraySize, Module, ScalarKind, TypeInner, VectorSize};
 
