@@ -284,3 +284,28 @@ def test_every_public_callable_has_a_docstring_and_a_signature():
         assert f.__doc__ and len(f.__doc__) > 40, f
         inspect.signature(f)  # raises without a text signature
     assert "origin=(0.0, 0.0)" in str(inspect.signature(pistex.Texture.render))
+
+
+def test_the_notebook_example_runs(tmp_path):
+    """examples/python/texture_from_photo.py end to end, at 256² instead of 4096²."""
+    pytest.importorskip("matplotlib")
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    out = tmp_path / "tile.png"
+    script = ROOT / "examples" / "python" / "texture_from_photo.py"
+    done = subprocess.run([sys.executable, script, "--size", "256", "--out", out],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    from conftest import read_png
+
+    tile = read_png(out)[..., :3].astype(np.int16)
+    assert tile.shape == (256, 256, 3)
+    # Tileable: the seam between the right and left edges is no rougher than the image inside
+    # (measured 1.0×; a non-tileable render's seam is ~1.4×).
+    inside = np.abs(np.diff(tile, axis=1)).mean()
+    seam = np.abs(tile[:, -1] - tile[:, 0]).mean()
+    assert seam < 1.25 * inside, (seam, inside)
+    assert out.with_suffix(".comparison.png").is_file() and out.with_suffix(".pistex.json").is_file()

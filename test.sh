@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# The test command of the README: the Rust tests of the workspace, then the Python package's
+# tests (crates/pistex-py, outside the workspace) in a virtual environment of its own.
+#
+# The wheel is built with the workspace's dev profile into the workspace's target directory, so
+# that it reuses the dependencies `cargo test` compiled. PISTEX_VENV picks the environment's
+# folder (default target/pyvenv); PISTEX_SKIP_CARGO_TEST=1 runs the Python part alone.
+set -euo pipefail
+cd "$(dirname "$0")"
+ROOT="$(pwd)"
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$ROOT/target}"
+
+if [ "${PISTEX_SKIP_CARGO_TEST:-0}" != 1 ]; then
+    cargo test --workspace --all-features
+fi
+
+# The command-line tool the Python tests compare with, byte for byte (built by the tests above).
+cargo build -p pistex-cli
+export PISTEX_CLI="$CARGO_TARGET_DIR/debug/pistex"
+
+VENV="${PISTEX_VENV:-$CARGO_TARGET_DIR/pyvenv}"
+python3 -m venv "$VENV"
+"$VENV/bin/python" -m pip install -q --upgrade pip
+"$VENV/bin/python" -m pip install -q maturin numpy pytest pillow matplotlib "dask[array]" distributed zarr
+MATURIN_PEP517_ARGS="--profile dev" "$VENV/bin/python" -m pip install -q --no-build-isolation --force-reinstall --no-deps ./crates/pistex-py
+"$VENV/bin/python" -m pytest crates/pistex-py/tests -q -rs
