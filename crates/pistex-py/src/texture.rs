@@ -93,7 +93,10 @@ impl PyTexture {
     ///
     /// Raises InputError (a ValueError) for an invalid frame or one above 2^28 pixels (use
     /// to_dask for larger images).
-    #[pyo3(signature = (width, height, origin = (0.0, 0.0), scale = 1.0, z = None, aa = true, tileable = false))]
+    #[pyo3(
+        signature = (width, height, origin = (0.0, 0.0), scale = 1.0, z = None, aa = true, tileable = false),
+        text_signature = "(self, width, height, origin=(0.0, 0.0), scale=1.0, z=None, aa=True, tileable=False)"
+    )]
     #[expect(clippy::too_many_arguments, reason = "Python keyword arguments")]
     fn render<'py>(
         &self,
@@ -307,7 +310,10 @@ impl PyTexture {
     /// this size, origin, scale, z and aa, rendered chunk by chunk by the workers (the model
     /// travels as its JSON). `shape` is (height, width); `chunks` as dask takes it (an int is a
     /// square chunk edge; None: 4096). Each chunk equals the same region of a direct render. Needs dask.
-    #[pyo3(signature = (shape, chunks = None, origin = (0.0, 0.0), scale = 1.0, z = None, aa = true))]
+    #[pyo3(
+        signature = (shape, chunks = None, origin = (0.0, 0.0), scale = 1.0, z = None, aa = true),
+        text_signature = "(self, shape, chunks=None, origin=(0.0, 0.0), scale=1.0, z=None, aa=True)"
+    )]
     #[expect(clippy::too_many_arguments, reason = "Python keyword arguments")]
     fn to_dask<'py>(
         slf: &Bound<'py, Self>,

@@ -76,14 +76,16 @@ def test_compare_reports_what_the_cli_reports(cli, tmp_path, gravel):
 
 
 def test_edit_and_morph_write_what_the_cli_writes(cli, tmp_path, gravel):
+    """Both start from the same model file (whose weights_3d the edit carries along)."""
     model = _saved(gravel, tmp_path)
+    source = pistex.load(model)
     out = tmp_path / "edited.pistex.json"
     run(cli, "edit", model, "-o", out, "--band-gain", "0=0.5,2=1.5", "--contrast", "0.8")
-    edited = pistex.edit(gravel, band_gains={0: 0.5, 2: 1.5}, contrast=0.8)
+    edited = pistex.edit(source, band_gains={0: 0.5, 2: 1.5}, contrast=0.8)
     assert edited.to_json() == out.read_text()
     morphed = tmp_path / "morphed.pistex.json"
     run(cli, "morph", model, out, "-t", "0.25", "-o", morphed)
-    assert pistex.morph(gravel, edited, 0.25).to_json() == morphed.read_text()
+    assert pistex.morph(source, pistex.load(out), 0.25).to_json() == morphed.read_text()
 
 
 def _saved(texture, tmp_path):
