@@ -35,7 +35,11 @@ fn from_json_text<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny
 /// The analysis parameters: the library's defaults (or the paper's preset), overridden by the
 /// keyword arguments, checked by the model's own deserializer (unknown names and wrong types are
 /// errors) and later by `AnalysisParams::validate` (ranges).
-fn params(py: Python<'_>, paper: bool, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<AnalysisParams> {
+fn params(
+    py: Python<'_>,
+    paper: bool,
+    overrides: Option<&Bound<'_, PyDict>>,
+) -> PyResult<AnalysisParams> {
     let base = if paper {
         AnalysisParams::paper()
     } else {
@@ -47,7 +51,8 @@ fn params(py: Python<'_>, paper: bool, overrides: Option<&Bound<'_, PyDict>>) ->
     let bad = |e: String| errors::input(format!("invalid analysis parameters: {e}"));
     let mut value = serde_json_value(&base).map_err(bad)?;
     let given: serde_json::Map<String, serde_json::Value> =
-        serde_json::from_str(&to_json_text(py, overrides.as_any())?).map_err(|e| bad(e.to_string()))?;
+        serde_json::from_str(&to_json_text(py, overrides.as_any())?)
+            .map_err(|e| bad(e.to_string()))?;
     if let serde_json::Value::Object(map) = &mut value {
         map.extend(given);
     }
@@ -229,7 +234,11 @@ fn compare<'py>(
             )
         })
         .map_err(|e| {
-            errors::library(&e, &format!("cannot compare {} with {}", a.name, b.name), None)
+            errors::library(
+                &e,
+                &format!("cannot compare {} with {}", a.name, b.name),
+                None,
+            )
         })?;
     let text = serde_json::to_string(&report).map_err(|e| errors::input(e.to_string()))?;
     from_json_text(py, &text)

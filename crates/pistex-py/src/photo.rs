@@ -37,9 +37,9 @@ pub(crate) fn read(py: Python<'_>, photo: &Bound<'_, PyAny>, what: &str) -> PyRe
         ))
     })?;
     let shown = path.display().to_string();
-    let example = py
-        .detach(|| Example::open(&path))
-        .map_err(|e| errors::library(&e, &format!("failed to read {what} {shown}"), Some(&shown)))?;
+    let example = py.detach(|| Example::open(&path)).map_err(|e| {
+        errors::library(&e, &format!("failed to read {what} {shown}"), Some(&shown))
+    })?;
     Ok(Photo {
         name: format!("{what} {shown}"),
         example,
@@ -95,11 +95,15 @@ fn to_image(array: &Bound<'_, PyUntypedArray>) -> Result<DynamicImage, String> {
     match dtype.as_str() {
         "uint8" => {
             let v = to_rgb(values::<u8>(array).map_err(err)?, c);
-            Ok(DynamicImage::ImageRgb8(ImageBuffer::from_raw(w, h, v).ok_or_else(short)?))
+            Ok(DynamicImage::ImageRgb8(
+                ImageBuffer::from_raw(w, h, v).ok_or_else(short)?,
+            ))
         }
         "uint16" => {
             let v = to_rgb(values::<u16>(array).map_err(err)?, c);
-            Ok(DynamicImage::ImageRgb16(ImageBuffer::from_raw(w, h, v).ok_or_else(short)?))
+            Ok(DynamicImage::ImageRgb16(
+                ImageBuffer::from_raw(w, h, v).ok_or_else(short)?,
+            ))
         }
         "float32" | "float64" => {
             let v: Vec<f32> = if dtype == "float32" {
@@ -112,7 +116,9 @@ fn to_image(array: &Bound<'_, PyUntypedArray>) -> Result<DynamicImage, String> {
                     .collect()
             };
             let v = to_rgb(v, c);
-            Ok(DynamicImage::ImageRgb32F(ImageBuffer::from_raw(w, h, v).ok_or_else(short)?))
+            Ok(DynamicImage::ImageRgb32F(
+                ImageBuffer::from_raw(w, h, v).ok_or_else(short)?,
+            ))
         }
         other => Err(format!(
             "dtype {other} is not supported; use uint8 (0-255), uint16 (0-65535), float32 or float64"

@@ -49,6 +49,9 @@ impl PyTexture {
     }
 }
 
+/// What a texture pickles as: its model file and its tileable period.
+type Pickled = (String, Option<u32>);
+
 fn gcd(a: u32, b: u32) -> u32 {
     if b == 0 { a } else { gcd(b, a % b) }
 }
@@ -256,12 +259,20 @@ impl PyTexture {
     /// The noise tiles the shader samples, as float32 arrays: the 2D tile texture (rows, n) (a
     /// directional model stacks one n x n tile per band) and the 3D tile (n3, n3, n3). What
     /// `pistex shader` writes beside the shader as OUT.tile2d.f32 and OUT.tile3d.f32.
-    fn shader_tiles<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    fn shader_tiles<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
         let texture = &self.texture;
         let (rows, tile_2d, tile_3d, n3) = py.detach(|| {
             let (rows, t2) = texture.shader_tile_2d();
             let t3 = texture.tile_3d();
-            (rows, t2.into_owned(), t3.data().to_vec(), t3.size() as usize)
+            (
+                rows,
+                t2.into_owned(),
+                t3.data().to_vec(),
+                t3.size() as usize,
+            )
         });
         let n = self.texture.model().tile_size as usize;
         let a2 = PyArray1::from_vec(py, tile_2d).reshape([rows as usize, n])?;
@@ -314,7 +325,6 @@ impl PyTexture {
         signature = (shape, chunks = None, origin = (0.0, 0.0), scale = 1.0, z = None, aa = true),
         text_signature = "(self, shape, chunks=None, origin=(0.0, 0.0), scale=1.0, z=None, aa=True)"
     )]
-    #[expect(clippy::too_many_arguments, reason = "Python keyword arguments")]
     fn to_dask<'py>(
         slf: &Bound<'py, Self>,
         shape: &Bound<'py, PyAny>,
@@ -330,7 +340,7 @@ impl PyTexture {
             .call1((slf, shape, chunks, origin, scale, z, aa))
     }
 
-    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String, Option<u32>))> {
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Pickled)> {
         let restore = py.import("pistex._pistex")?.getattr("_restore")?;
         Ok((restore, (self.to_json(py), self.period)))
     }
