@@ -20,6 +20,8 @@ export PISTEX_CLI="$CARGO_TARGET_DIR/debug/pistex"
 
 VENV="${PISTEX_VENV:-$CARGO_TARGET_DIR/pyvenv}"
 python3 -m venv "$VENV"
+# The build backend runs the venv's `maturin`, so the venv comes first on PATH.
+export PATH="$VENV/bin:$PATH"
 "$VENV/bin/python" -m pip install -q --upgrade pip
 "$VENV/bin/python" -m pip install -q maturin numpy pytest pillow matplotlib "dask[array]" distributed zarr
 MATURIN_PEP517_ARGS="--profile dev" "$VENV/bin/python" -m pip install -q --no-build-isolation --force-reinstall --no-deps ./crates/pistex-py

@@ -16,8 +16,11 @@ distributed = pytest.importorskip("distributed")
 
 @pytest.fixture(scope="module")
 def client():
+    # One render thread per worker: the two processes share the cores instead of each spreading
+    # its render over all of them (1.7x faster on 2 cores, docs/PYTHON.md).
     cluster = distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+        env={"RAYON_NUM_THREADS": "1"},
     )
     with distributed.Client(cluster) as c:
         yield c
@@ -58,8 +61,9 @@ def test_a_tileable_texture_travels_with_its_period(client, gravel):
 def test_a_32768_zarr_render_completes_in_bounded_memory(client, tmp_path):
     """1.07 Gpx (12.9 GB as float32) rendered by two workers into Zarr as 8-bit RGB, 64 chunks of
     4096²: each worker holds a few chunks at a time, never the image. The fast model (periodic
-    tiling) keeps the test's time bounded: measured 75 s on the 2-core CI machine, peak RSS
-    0.9 GB per worker; the bar (2.5 GB) is far below the 12.9 GB of the float image or the 3.2 GB
+    tiling) keeps the test's time bounded: measured 141 s on the 2-core development machine with
+    another build running (load average 4), peak RSS 664 MB per worker, the same as for a 16384²
+    render (668 MB); the bar (2.5 GB) is far below the 12.9 GB of the float image or the 3.2 GB
     of the 8-bit one."""
     zarr = pytest.importorskip("zarr")
     texture = pistex.analyze(GRAVEL, seed=TEST_SEED, tiling="periodic")
