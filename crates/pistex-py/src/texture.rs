@@ -52,6 +52,17 @@ impl PyTexture {
 /// What a texture pickles as: its model file and its tileable period.
 type Pickled = (String, Option<u32>);
 
+/// A size argument as `u32`: an `InputError` naming the argument where it is negative or too large
+/// (PyO3 would raise `OverflowError`, which is not a `pistex.Error`).
+fn count(name: &str, v: i64) -> PyResult<u32> {
+    u32::try_from(v).map_err(|_| {
+        errors::input(format!(
+            "{name} {v} is out of range: it must be between 0 and {}",
+            u32::MAX
+        ))
+    })
+}
+
 fn gcd(a: u32, b: u32) -> u32 {
     if b == 0 { a } else { gcd(b, a % b) }
 }
@@ -82,6 +93,43 @@ fn points_array<'py>(
     })
 }
 
+/// `points` as float32 coordinates of `dims` each, `dims` one of `allowed`: `(N, dims)`, or
+/// `(dims,)` for a single point (`single`). Every coordinate must be finite.
+fn points_of<'py>(
+    py: Python<'py>,
+    points: &Bound<'py, PyAny>,
+    allowed: &[usize],
+) -> PyResult<(Vec<f32>, bool, usize)> {
+    let numpy = py.import("numpy")?;
+    let array = numpy
+        .call_method1("ascontiguousarray", (points, "float32"))
+        .map_err(|e| errors::input(format!("points are not a numeric array: {e}")))?;
+    let a: PyReadonlyArrayDyn<'py, f32> = array.extract()?;
+    let shape = a.shape().to_vec();
+    let shapes = allowed
+        .iter()
+        .map(|d| format!("(N, {d}) or ({d},)"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let (single, dims) = match shape[..] {
+        [d] if allowed.contains(&d) => (true, d),
+        [_, d] if allowed.contains(&d) => (false, d),
+        _ => {
+            return Err(errors::input(format!(
+                "points of shape {shape:?} are not {shapes}"
+            )));
+        }
+    };
+    let flat = a.as_slice().map_err(|e| errors::input(e.to_string()))?;
+    if let Some(k) = flat.iter().position(|v| !v.is_finite()) {
+        return Err(errors::input(format!(
+            "point {} has a coordinate that is not a finite number",
+            k / dims
+        )));
+    }
+    Ok((flat.to_vec(), single, dims))
+}
+
 #[pymethods]
 impl PyTexture {
     /// Renders a width x height frame as a (height, width, 3) float32 array.
@@ -104,14 +152,15 @@ impl PyTexture {
     fn render<'py>(
         &self,
         py: Python<'py>,
-        width: u32,
-        height: u32,
+        width: i64,
+        height: i64,
         origin: (f64, f64),
         scale: f64,
         z: Option<f64>,
         aa: bool,
         tileable: bool,
     ) -> PyResult<Bound<'py, PyAny>> {
+        let (width, height) = (count("width", width)?, count("height", height)?);
         let frame = Frame::new(width, height)
             .with_origin([origin.0, origin.1])
             .with_scale(scale)
@@ -158,28 +207,7 @@ impl PyTexture {
         py: Python<'py>,
         points: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let numpy = py.import("numpy")?;
-        let array = numpy
-            .call_method1("ascontiguousarray", (points, "float32"))
-            .map_err(|e| errors::input(format!("points are not a numeric array: {e}")))?;
-        let a: PyReadonlyArrayDyn<'py, f32> = array.extract()?;
-        let shape = a.shape().to_vec();
-        let (single, dims) = match shape[..] {
-            [d] if d == 2 || d == 3 => (true, d),
-            [_, d] if d == 2 || d == 3 => (false, d),
-            _ => {
-                return Err(errors::input(format!(
-                    "points of shape {shape:?} are not (N, 2), (N, 3), (2,) or (3,)"
-                )));
-            }
-        };
-        let flat = a.as_slice().map_err(|e| errors::input(e.to_string()))?;
-        if let Some(k) = flat.iter().position(|v| !v.is_finite()) {
-            return Err(errors::input(format!(
-                "point {} has a coordinate that is not a finite number",
-                k / dims
-            )));
-        }
+        let (flat, single, dims) = points_of(py, points, &[2, 3])?;
         let texture = &self.texture;
         let values = py.detach(|| {
             if dims == 2 {
@@ -198,11 +226,50 @@ impl PyTexture {
         points_array(py, values, single)
     }
 
+    /// The texture and its analytic gradient at 2D points (docs/METHOD.md §17 of the
+    /// repository): an (N, 2) array of (x, y) gives (values, gradients), values (N, 3) float32
+    /// equal to eval, gradients (N, 3, 2) float32 with [d/dx, d/dy] of each RGB channel per
+    /// exemplar pixel (a single point (2,) gives (3,) and (3, 2)). Exact, not finite differences:
+    /// on a blending triangle's edge the triangle eval uses decides, and a channel that its range
+    /// clamps has gradient 0. Parallel, without the GIL.
+    ///
+    /// Raises InputError for another shape or a coordinate that is not finite.
+    fn eval_with_gradient<'py>(
+        &self,
+        py: Python<'py>,
+        points: &Bound<'py, PyAny>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let (flat, single, _) = points_of(py, points, &[2])?;
+        let texture = &self.texture;
+        let out: Vec<pistex::Gradient> = py.detach(|| {
+            flat.par_chunks(2 * pistex::EVAL_BATCH)
+                .flat_map_iter(|batch| {
+                    batch
+                        .chunks_exact(2)
+                        .map(|c| texture.eval_with_gradient([c[0], c[1]]))
+                })
+                .collect()
+        });
+        let n = out.len();
+        let values: Vec<[f32; 3]> = out.iter().map(|g| g.value).collect();
+        let grads: Vec<f32> = out
+            .iter()
+            .flat_map(|g| g.gradient.into_iter().flatten())
+            .collect();
+        let grads = PyArray1::from_vec(py, grads);
+        let grads = if single {
+            grads.reshape([3, 2])?.into_any()
+        } else {
+            grads.reshape([n, 3, 2])?.into_any()
+        };
+        Ok((points_array(py, values, single)?, grads))
+    }
+
     /// A version of this texture whose 2D renders repeat every `period` pixels in x and y without
     /// a seam (`period` a positive multiple of 64). Solid (z) evaluation is unchanged. Its
     /// to_json() is the source's model; the period travels with pickling and to_dask.
-    fn tileable(&self, py: Python<'_>, period: u32) -> PyResult<Self> {
-        self.tileable_of(py, period)
+    fn tileable(&self, py: Python<'_>, period: i64) -> PyResult<Self> {
+        self.tileable_of(py, count("period", period)?)
     }
 
     /// The model file (JSON, docs/FORMAT.md) with the solid texture's weights_3d filled in, as

@@ -113,6 +113,34 @@ def test_eval_takes_single_points_and_any_numeric_dtype(gravel):
     assert gravel.eval(np.empty((0, 2))).shape == (0, 3)
 
 
+def test_eval_with_gradient_is_eval_and_its_slopes(gravel):
+    """Values equal eval exactly; gradients against central differences of eval (step 1/128 px)
+    at 2000 points. Within a step of a kink (a spline cell boundary, a transfer curve's knot, a
+    blending triangle's edge; 14-20% of the points in the Rust test, which finds and skips them)
+    the differences are off, so the bar is on the 80th percentile of the error."""
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(-40, 40, size=(2000, 2)).astype(np.float32)
+    values, grads = gravel.eval_with_gradient(pts)
+    assert values.shape == (2000, 3) and grads.shape == (2000, 3, 2) and grads.dtype == np.float32
+    assert np.array_equal(values, gravel.eval(pts))
+    h = np.float32(1 / 128)
+    fd = np.empty_like(grads, dtype=np.float64)
+    for axis in range(2):
+        step = np.zeros(2, dtype=np.float32)
+        step[axis] = h
+        diff = gravel.eval(pts + step).astype(np.float64) - gravel.eval(pts - step)
+        fd[:, :, axis] = diff / (2 * float(h))
+    rms = np.sqrt(np.mean(grads.astype(np.float64) ** 2))
+    err = np.abs(grads - fd).max(axis=(1, 2)) / rms
+    # Measured: median 3.7e-5, 80th percentile 6.8e-5, 95th 5.1e-4 of the RMS gradient; the worst
+    # (at a kink) 0.04.
+    assert np.percentile(err, 80) < 1e-3, np.percentile(err, [50, 80, 95])
+    one_value, one_grad = gravel.eval_with_gradient((3.0, 4.0))
+    assert one_value.shape == (3,) and one_grad.shape == (3, 2)
+    with pytest.raises(pistex.InputError):
+        gravel.eval_with_gradient(np.zeros((4, 3)))
+
+
 def test_a_sub_frame_is_the_same_region_of_the_whole_frame(gravel):
     whole = gravel.render(96, 64, origin=(10.0, -20.0))
     part = gravel.render(32, 16, origin=(10.0 + 40, -20.0 + 8))
@@ -260,6 +288,10 @@ def test_bad_frames_and_points_are_input_errors(gravel):
             gravel.render(8, 8, **kwargs)
     with pytest.raises(pistex.InputError, match="multiples of 64, not 100x64"):
         gravel.render(100, 64, tileable=True)
+    with pytest.raises(pistex.InputError, match="width -8 is out of range"):
+        gravel.render(-8, 8)
+    with pytest.raises(pistex.InputError, match="period -64 is out of range"):
+        gravel.tileable(-64)
     with pytest.raises(pistex.InputError, match="point 1 has a coordinate that is not a finite"):
         gravel.eval([[0.0, 0.0], [np.nan, 1.0]])
     with pytest.raises(pistex.InputError, match="are not \\(N, 2\\)"):
@@ -279,7 +311,7 @@ def test_bad_frames_and_points_are_input_errors(gravel):
 
 def test_every_public_callable_has_a_docstring_and_a_signature():
     names = ["analyze", "load", "edit", "morph", "compare", "default_params"]
-    methods = ["render", "eval", "tileable", "to_json", "save", "shader", "shader_tiles", "to_dask"]
+    methods = ["render", "eval", "eval_with_gradient", "tileable", "to_json", "save", "shader", "shader_tiles", "to_dask"]
     for f in [getattr(pistex, n) for n in names] + [getattr(pistex.Texture, m) for m in methods]:
         assert f.__doc__ and len(f.__doc__) > 40, f
         inspect.signature(f)  # raises without a text signature

@@ -41,6 +41,10 @@ class Texture:
         """A (height, width, 3) float32 render of the frame."""
     def eval(self, points: npt.ArrayLike) -> npt.NDArray[np.float32]:
         """(N, 2) or (N, 3) points -> (N, 3) values; (2,) or (3,) -> (3,)."""
+    def eval_with_gradient(
+        self, points: npt.ArrayLike
+    ) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+        """(N, 2) points -> values (N, 3) and gradients (N, 3, 2) [d/dx, d/dy]; (2,) -> (3,), (3, 2)."""
     def tileable(self, period: int) -> "Texture": ...
     def to_json(self) -> str: ...
     def save(self, path: PathLike) -> None: ...
