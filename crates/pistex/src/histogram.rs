@@ -384,7 +384,7 @@ impl TransferCurve {
     /// inside, the end slopes outside, 0 where the range clamps.
     #[must_use]
     pub(crate) fn eval_with_slope(&self, z: f32) -> (f32, f32) {
-        let v = self.eval(z);
+        let u = self.eval_unclamped(z);
         let k = self.values.len();
         let s = (z - self.z0) * self.inv_step;
         let last = (k - 1) as f32;
@@ -398,10 +398,12 @@ impl TransferCurve {
             let c = &self.cubics[j];
             (c[1] + t * (2.0 * c[2] + t * 3.0 * c[3])) * self.inv_step
         };
-        let clamped = self
-            .range
-            .is_some_and(|[lo, hi]| self.eval_unclamped(z) < lo || self.eval_unclamped(z) > hi);
-        (v, if clamped { 0.0 } else { slope })
+        // As `eval`: the unclamped value, clamped to the range; the slope is 0 where that clamps.
+        match self.range {
+            Some([lo, hi]) if u < lo || u > hi => (u.max(lo).min(hi), 0.0),
+            Some([lo, hi]) => (u.max(lo).min(hi), slope),
+            None => (u, slope),
+        }
     }
 
     /// The index of the knot interval that `z` falls in (below the first knot: negative).

@@ -149,9 +149,6 @@ pub fn band_profiles(
         .collect())
 }
 
-/// The profile of one band from its sectors' `[Σ w·P, Σ w, Σ w²]`: the effective count of a sector
-/// is `(Σ w)²/Σ w²` divided by `inflation` (times the number of independent periodograms averaged
-/// into `P`, folded into `inflation` by the caller).
 /// Adds a bin of power `p` to a sector's sums `[Σ w·p, Σ w, Σ w²]`, weighted by the band's radial
 /// response `h` as `w = h²` (nothing where the band has no response).
 #[inline]
@@ -164,6 +161,9 @@ fn add_bin(a: &mut [f64; 3], h: f64, p: f64) {
     }
 }
 
+/// The profile of one band from its sectors' `[Σ w·P, Σ w, Σ w²]`: the effective count of a sector
+/// is `(Σ w)²/Σ w²` divided by `inflation` (times the number of independent periodograms averaged
+/// into `P`, folded into `inflation` by the caller).
 fn finish(band: &[[f64; 3]], inflation: f64, harmonics: usize) -> BandProfile {
     let sectors: Vec<Option<(f64, f64)>> = band
         .iter()

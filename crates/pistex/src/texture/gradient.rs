@@ -25,7 +25,7 @@ impl Texture {
     /// computes (up to `f32` rounding): the texture is continuously differentiable except on the
     /// edges of the blending triangles (the blend weights are piecewise affine), where a pixel's
     /// triangle decides, and where a transfer curve or the RGB range clamps, where the gradient is
-    /// 0. Each band costs about twice its value's arithmetic.
+    /// 0. It costs 1.18× [`Self::eval`] (docs/PERFORMANCE.md, `eval/2d-blend-gradient`).
     #[must_use]
     pub fn eval_with_gradient(&self, p: [f32; 2]) -> Gradient {
         let (z, dz) = self.sums_with_gradient(p);
@@ -166,8 +166,9 @@ mod tests {
     /// boundary of a band's spline cells (where the second derivative jumps), or an edge of a
     /// band's blending triangles (where the first does).
     fn near_a_kink(t: &Texture, p: [f32; 2], h: f32) -> bool {
+        let steps = [[-h, 0.0], [h, 0.0], [0.0, -h], [0.0, h]].map(|d| [p[0] + d[0], p[1] + d[1]]);
+        let mut near = steps.iter().any(|&q| knots(t, q) != knots(t, p));
         let mut s = t.model.noise.density();
-        let mut near = false;
         for i in 0..t.bands {
             let n = t.band_tile(i).size();
             let at = |q: [f32; 2]| {
@@ -180,20 +181,7 @@ mod tests {
                 (mids, ids)
             };
             let here = at(p);
-            for axis in 0..2 {
-                for d in [-h, h] {
-                    let mut q = p;
-                    q[axis] += d;
-                    near |= knots(t, q) != knots(t, p);
-                }
-            }
-            for axis in 0..2 {
-                for d in [-h, h] {
-                    let mut q = p;
-                    q[axis] += d;
-                    near |= at(q) != here;
-                }
-            }
+            near |= steps.iter().any(|&q| at(q) != here);
             s *= 0.5;
         }
         near
