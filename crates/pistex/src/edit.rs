@@ -65,6 +65,7 @@ fn pin_sigma(model: &mut Model) -> Result<()> {
 /// contrast that is not a finite number > 0; [`Error::InvalidModel`] if the result is not valid.
 pub fn apply(model: &Model, edit: &Edit) -> Result<Model> {
     model.validate()?;
+    single_photo(model, "an edit")?;
     let bands = model.bands();
     let mut out = model.clone();
     pin_sigma(&mut out)?;
@@ -173,6 +174,17 @@ fn knots(ch: &Channel, sigma2: f64, k: usize) -> Vec<f32> {
     }
 }
 
+/// [`Error::MaterialModel`] for a material's model: `what` takes a single photo's.
+fn single_photo(model: &Model, what: &'static str) -> Result<()> {
+    match &model.maps {
+        Some(maps) => Err(Error::MaterialModel {
+            maps: maps.len(),
+            what,
+        }),
+        None => Ok(()),
+    }
+}
+
 /// The rotation whose columns are the model's three axes.
 fn rotation(model: &Model) -> Matrix3<f32> {
     Matrix3::from_fn(|r, c| model.channels[c].axis[r])
@@ -209,7 +221,7 @@ fn align(a: &Matrix3<f32>, b: &Matrix3<f32>) -> ([usize; 3], [f32; 3]) {
 /// Channel `ch` with its value negated: mirrored quantiles, negated mean.
 fn negated(ch: &Channel) -> Channel {
     let mut out = ch.clone();
-    out.axis = ch.axis.map(|v| -v);
+    out.axis = ch.axis.iter().map(|v| -v).collect();
     out.transfer = match &ch.transfer {
         Transfer::Quantiles(q) => Transfer::Quantiles(q.iter().rev().map(|v| -v).collect()),
         Transfer::Gaussian { mean } => Transfer::Gaussian { mean: -mean },
@@ -234,6 +246,8 @@ fn negated(ch: &Channel) -> Channel {
 pub fn morph(a: &Model, b: &Model, t: f32) -> Result<Model> {
     a.validate()?;
     b.validate()?;
+    single_photo(a, "a morph")?;
+    single_photo(b, "a morph")?;
     if !(0.0..=1.0).contains(&t) {
         return Err(invalid("t", f64::from(t), "0..=1"));
     }
@@ -297,7 +311,7 @@ pub fn morph(a: &Model, b: &Model, t: f32) -> Result<Model> {
 /// of the two rotations (colour), or the lerp of the two grey axes.
 fn aligned(a: &Model, b: &Model, t: f32) -> (Vec<Channel>, Vec<[f32; 3]>) {
     if a.channels.len() != 3 {
-        let (x, y) = (a.channels[0].axis, b.channels[0].axis);
+        let (x, y) = (&a.channels[0].axis, &b.channels[0].axis);
         let v = [0, 1, 2].map(|k| (1.0 - t) * x[k] + t * y[k]);
         return (b.channels.clone(), vec![v]);
     }
@@ -337,7 +351,7 @@ fn morph_channel(c: [&Channel; 2], axis: [f32; 3], t: f32, sigma2: [f64; 2]) -> 
     let quantiles = match (&ca.transfer, &cb.transfer) {
         (Transfer::Gaussian { mean: ma }, Transfer::Gaussian { mean: mb }) => {
             return Channel {
-                axis,
+                axis: axis.to_vec(),
                 weights,
                 weights_3d: None,
                 transfer: Transfer::Gaussian {
@@ -373,7 +387,7 @@ fn morph_channel(c: [&Channel; 2], axis: [f32; 3], t: f32, sigma2: [f64; 2]) -> 
     let pinned = ca.sigma.is_some() || cb.sigma.is_some();
     let sigma = pinned.then_some(natural * ((1.0 - t) * ra + t * rb));
     Channel {
-        axis,
+        axis: axis.to_vec(),
         weights,
         weights_3d: None,
         transfer: Transfer::Quantiles(q),

@@ -88,6 +88,28 @@ pub enum Error {
         problem: String,
     },
 
+    /// A material model (several maps, [`crate::Material`]) was given where a single-photo model
+    /// is needed.
+    #[error(
+        "the model is a material of {maps} maps; {what} takes a single-photo model (pistex::Material evaluates materials)"
+    )]
+    MaterialModel {
+        /// The material's map count.
+        maps: usize,
+        /// What needed a single-photo model.
+        what: &'static str,
+    },
+
+    // --- material maps ---
+    /// The maps of a material are not all the same size, or not a valid set.
+    #[error("map `{name}` {problem}")]
+    InvalidMap {
+        /// The map's name.
+        name: String,
+        /// What is wrong with it.
+        problem: String,
+    },
+
     // --- shaders and the GPU ---
     /// naga rejected a shader module, or a language cannot have the requested entry point.
     #[error("shader: {0}")]

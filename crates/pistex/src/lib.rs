@@ -64,6 +64,7 @@ mod example;
 #[cfg(feature = "gpu")]
 pub mod gpu;
 mod histogram;
+mod material;
 pub mod measure;
 mod model;
 pub mod noise;
@@ -75,11 +76,19 @@ mod texture;
 
 #[cfg(feature = "image")]
 pub use analysis::analyze_path;
-pub use analysis::{MIN_EXAMPLE_SIZE, analyze, analyze_with, analyze_with_progress};
+pub use analysis::{
+    MIN_EXAMPLE_SIZE, MapExample, analyze, analyze_maps, analyze_maps_with_progress, analyze_with,
+    analyze_with_progress,
+};
 pub use error::{Error, Result};
 pub use example::{Example, MAX_PHOTO_ALLOC, MAX_PHOTO_SIDE};
 pub use histogram::{Z_MAX, quantile_levels};
-pub use model::{Anisotropy, Channel, FORMAT, MIN_FORMAT, Model, SolidOptions, Transfer};
+pub use material::{
+    Material, MaterialGradient, NormalConvention, NormalFit, fit_normal_map, normal_from_gradient,
+};
+pub use model::{
+    Anisotropy, Channel, FORMAT, MATERIAL_FORMAT, MIN_FORMAT, MapInfo, Model, SolidOptions, Transfer,
+};
 pub use params::{AnalysisParams, Estimator, Window};
 pub use progress::{Progress, Stage};
 pub use texture::{

@@ -3,8 +3,12 @@
 use crate::error::{Error, Result};
 use crate::noise::{Dims, NoiseKind, Tiling};
 
-/// The model format this version writes. It reads this one and every earlier one ([`MIN_FORMAT`]).
+/// The model format this version writes for a single photo. It reads this one, every earlier one
+/// ([`MIN_FORMAT`]) and [`MATERIAL_FORMAT`].
 pub const FORMAT: u32 = 2;
+/// The model format of a material (a set of maps, [`Model::maps`]): format 2 plus the `maps`
+/// field, written only when there is more than one map, so that single-photo files stay format 2.
+pub const MATERIAL_FORMAT: u32 = 3;
 /// The oldest model format this version reads: format 1 (no `noise` field, Cook–DeRose tiles).
 pub const MIN_FORMAT: u32 = 1;
 
@@ -28,7 +32,8 @@ pub struct Model {
     pub noise: NoiseKind,
     /// Width and height of the analysed example in pixels (informative; evaluation does not use it).
     pub example_size: [u32; 2],
-    /// One entry per decorrelated colour channel: 1 (grey) or 3.
+    /// One entry per decorrelated channel: 1 (grey) or 3 (colour) for a photo; for a material, as
+    /// many as the maps have channels together.
     pub channels: Vec<Channel>,
     /// The photo's RGB range, `[[min r, g, b], [max r, g, b]]`: the output colour is clamped to it
     /// (docs/METHOD.md §8). Absent (models written before it): no clamp.
@@ -43,6 +48,99 @@ pub struct Model {
     /// isotropic.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub anisotropy: Option<Anisotropy>,
+    /// The maps of a material (format 3, docs/FORMAT.md §2d): co-registered photos of one surface
+    /// (albedo, height, roughness, …) analysed together. Their channels, in order, are the outputs
+    /// the channels' axes span. Absent: a single photo, whose output is RGB.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub maps: Option<Vec<MapInfo>>,
+    /// Per band, how a material's decorrelated channels' noise is shared between them
+    /// (docs/FORMAT.md §2d, docs/METHOD.md §18.2): the lower-triangular factor `L_i` of the band's
+    /// coherence matrix, row-major (`C(C+1)/2` entries for `C` channels, rows of unit length).
+    /// Channel `c`'s band `i` is `w_ci Σ_{e ≤ c} L_i[c][e] N_ie` instead of `w_ci N_ic`. Bands
+    /// beyond the list, and a model without it, have independent channels. Needs `maps`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub band_coherence: Option<Vec<Vec<f32>>>,
+    /// How the photographed normal map relates to the `height` map (docs/FORMAT.md §2d): the
+    /// strength and convention that normal maps rendered from this material use by default.
+    /// Absent: strength [`crate::Material::DEFAULT_NORMAL_STRENGTH`], OpenGL. Needs `maps`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub normal_map: Option<crate::material::NormalFit>,
+}
+
+/// One map of a material model (docs/FORMAT.md §2d).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MapInfo {
+    /// The map's name (`albedo`, `height`, `roughness`, …; free-form, 1 to 32 ASCII letters,
+    /// digits, `_` or `-`): the output file of `pistex render --maps all` is `NAME.png`.
+    pub name: String,
+    /// Channels of the map: 1 (grey) or 3 (RGB).
+    pub channels: u32,
+    /// `[[min…], [max…]]` of each of the map's channels in its photo: the output is clamped to it
+    /// (as [`Model::rgb_range`] for a photo).
+    pub range: [Vec<f32>; 2],
+}
+
+impl MapInfo {
+    /// Most maps a material may have.
+    pub const MAX_MAPS: usize = 8;
+    /// Most channels the maps of a material may have together.
+    pub const MAX_CHANNELS: usize = 16;
+    /// Longest map name.
+    pub const MAX_NAME: usize = 32;
+
+    /// Whether `name` is a valid map name: 1 to [`Self::MAX_NAME`] ASCII letters, digits, `_`, `-`
+    /// (it becomes a file name).
+    #[must_use]
+    pub fn is_valid_name(name: &str) -> bool {
+        !name.is_empty()
+            && name.len() <= Self::MAX_NAME
+            && name
+                .bytes()
+                .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
+    }
+
+    fn validate(&self, m: usize) -> Result<()> {
+        let field = |f: &str| format!("maps[{m}].{f}");
+        if !Self::is_valid_name(&self.name) {
+            return Err(bad(
+                field("name"),
+                format!(
+                    "= {:?} is not 1 to 32 ASCII letters, digits, '_' or '-'",
+                    self.name
+                ),
+            ));
+        }
+        if self.channels != 1 && self.channels != 3 {
+            return Err(bad(
+                field("channels"),
+                format!("= {}; 1 (grey) or 3 (RGB) expected", self.channels),
+            ));
+        }
+        let [lo, hi] = &self.range;
+        if lo.len() != self.channels as usize || hi.len() != self.channels as usize {
+            return Err(bad(
+                field("range"),
+                format!(
+                    "has {} and {} bounds for {} channels",
+                    lo.len(),
+                    hi.len(),
+                    self.channels
+                ),
+            ));
+        }
+        if lo
+            .iter()
+            .zip(hi)
+            .any(|(l, h)| !(l.is_finite() && h.is_finite() && l <= h && l.abs().max(h.abs()) <= Model::MAX_VALUE))
+        {
+            return Err(bad(
+                field("range"),
+                "is not a finite range within ±1e6 with min <= max",
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// The angular power profiles of an anisotropic model (docs/FORMAT.md §2c, docs/METHOD.md §16).
@@ -211,12 +309,13 @@ impl SolidOptions {
     };
 }
 
-/// One decorrelated colour channel.
+/// One decorrelated channel.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Channel {
-    /// RGB direction of this channel: the output colour is `Σ_c value_c · axis_c`.
-    pub axis: [f32; 3],
+    /// Output direction of this channel: the output is `Σ_c value_c · axis_c`. Three entries (RGB)
+    /// for a photo; for a material, one per channel of its maps ([`Model::maps`]).
+    pub axis: Vec<f32>,
     /// Band weights `w_i` (paper eq. 12), band 0 the finest; 1 to 16 of them.
     pub weights: Vec<f32>,
     /// The solid texture's band weights (docs/FORMAT.md §7): band `i` has the gain
@@ -425,7 +524,7 @@ impl Model {
             noise: NoiseKind::CookDeRose,
             example_size: [0, 0],
             channels: vec![Channel {
-                axis: [1.0, 1.0, 1.0],
+                axis: vec![1.0, 1.0, 1.0],
                 weights,
                 weights_3d: None,
                 transfer: Transfer::Gaussian { mean: 0.0 },
@@ -435,6 +534,9 @@ impl Model {
             rgb_range: None,
             solid: Some(SolidOptions::DEFAULT),
             anisotropy: None,
+            maps: None,
+            band_coherence: None,
+            normal_map: None,
         }
     }
 
@@ -446,11 +548,11 @@ impl Model {
     pub fn from_json(text: &str) -> Result<Self> {
         let value: serde_json::Value = serde_json::from_str(text)?;
         match value.get("format").and_then(serde_json::Value::as_u64) {
-            Some(f) if (u64::from(MIN_FORMAT)..=u64::from(FORMAT)).contains(&f) => {}
+            Some(f) if (u64::from(MIN_FORMAT)..=u64::from(MATERIAL_FORMAT)).contains(&f) => {}
             Some(f) => {
                 return Err(Error::UnsupportedFormat {
                     found: u32::try_from(f).unwrap_or(u32::MAX),
-                    supported: FORMAT,
+                    supported: MATERIAL_FORMAT,
                 });
             }
             None => return Err(bad("format", "is missing or not a whole number")),
@@ -473,10 +575,10 @@ impl Model {
     /// # Errors
     /// [`Error::InvalidModel`] naming the first bad field.
     pub fn validate(&self) -> Result<()> {
-        if !(MIN_FORMAT..=FORMAT).contains(&self.format) {
+        if !(MIN_FORMAT..=MATERIAL_FORMAT).contains(&self.format) {
             return Err(Error::UnsupportedFormat {
                 found: self.format,
-                supported: FORMAT,
+                supported: MATERIAL_FORMAT,
             });
         }
         if self.format < 2 && self.noise != NoiseKind::CookDeRose {
@@ -499,7 +601,24 @@ impl Model {
                 ));
             }
         }
-        if self.channels.len() != 1 && self.channels.len() != 3 {
+        if self.band_coherence.is_some() && self.maps.is_none() {
+            return Err(bad("band_coherence", "needs maps (a material)"));
+        }
+        if let Some(n) = &self.normal_map {
+            if self.maps.is_none() {
+                return Err(bad("normal_map", "needs maps (a material)"));
+            }
+            if !(n.strength.is_finite() && (0.0..=Self::MAX_VALUE).contains(&n.strength))
+                || !(n.correlation.is_finite() && n.correlation.abs() <= 1.0)
+            {
+                return Err(bad(
+                    "normal_map",
+                    "needs a finite strength in 0..=1e6 and a correlation in -1..=1",
+                ));
+            }
+        }
+        let outputs = self.check_maps()?;
+        if self.maps.is_none() && self.channels.len() != 1 && self.channels.len() != 3 {
             return Err(bad(
                 "channels",
                 format!(
@@ -509,6 +628,12 @@ impl Model {
             ));
         }
         for (c, ch) in self.channels.iter().enumerate() {
+            if ch.axis.len() != outputs {
+                return Err(bad(
+                    format!("channels[{c}].axis"),
+                    format!("has {} entries; {outputs} expected", ch.axis.len()),
+                ));
+            }
             ch.validate(c)?;
         }
         if let Some([lo, hi]) = self.rgb_range {
@@ -540,14 +665,114 @@ impl Model {
         self.check_orthonormal_axes()
     }
 
-    /// The three axes of a colour model must form a rotation (to 1e-3).
+    /// Checks the maps of a material (format 3, one entry per map, channels as many as theirs
+    /// together, no `rgb_range`) and returns the number of outputs: 3 (RGB) without maps.
+    fn check_maps(&self) -> Result<usize> {
+        let Some(maps) = &self.maps else {
+            return Ok(3);
+        };
+        if self.format < MATERIAL_FORMAT {
+            return Err(bad(
+                "maps",
+                format!("needs format {MATERIAL_FORMAT} (this file says {})", self.format),
+            ));
+        }
+        if maps.is_empty() || maps.len() > MapInfo::MAX_MAPS {
+            return Err(bad(
+                "maps",
+                format!("has {} entries; 1 to {} expected", maps.len(), MapInfo::MAX_MAPS),
+            ));
+        }
+        for (m, map) in maps.iter().enumerate() {
+            map.validate(m)?;
+            if maps[..m].iter().any(|o| o.name == map.name) {
+                return Err(bad(
+                    format!("maps[{m}].name"),
+                    format!("= {:?} names an earlier map too", map.name),
+                ));
+            }
+        }
+        let outputs: usize = maps.iter().map(|m| m.channels as usize).sum();
+        if outputs > MapInfo::MAX_CHANNELS {
+            return Err(bad(
+                "maps",
+                format!(
+                    "have {outputs} channels together; at most {} expected",
+                    MapInfo::MAX_CHANNELS
+                ),
+            ));
+        }
+        if self.channels.len() != outputs {
+            return Err(bad(
+                "channels",
+                format!(
+                    "has {} entries; the maps have {outputs} channels",
+                    self.channels.len()
+                ),
+            ));
+        }
+        if self.rgb_range.is_some() {
+            return Err(bad(
+                "rgb_range",
+                "is for a single photo; a material's maps carry their own ranges",
+            ));
+        }
+        self.check_coherence(outputs)?;
+        Ok(outputs)
+    }
+
+    /// `band_coherence`: at most one factor per band, `C(C+1)/2` finite entries each, rows of unit
+    /// length (to 1e-3) with a diagonal entry ≥ 0.
+    fn check_coherence(&self, c: usize) -> Result<()> {
+        let Some(bands) = &self.band_coherence else {
+            return Ok(());
+        };
+        if bands.len() > self.bands() {
+            return Err(bad(
+                "band_coherence",
+                format!("has {} factors for {} bands", bands.len(), self.bands()),
+            ));
+        }
+        for (i, l) in bands.iter().enumerate() {
+            let field = || format!("band_coherence[{i}]");
+            if l.len() != c * (c + 1) / 2 {
+                return Err(bad(
+                    field(),
+                    format!("has {} entries; {} expected for {c} channels", l.len(), c * (c + 1) / 2),
+                ));
+            }
+            for r in 0..c {
+                let row = &l[r * (r + 1) / 2..(r + 1) * (r + 2) / 2];
+                let norm: f32 = row.iter().map(|v| v * v).sum();
+                if !norm.is_finite() || (norm - 1.0).abs() > 1e-3 || row[r] < 0.0 {
+                    return Err(bad(
+                        field(),
+                        format!("row {r} is not of unit length with a diagonal entry >= 0"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The number of output values per point: 3 (RGB) for a photo, the maps' channels together
+    /// for a material.
+    #[must_use]
+    pub fn outputs(&self) -> usize {
+        self.maps
+            .as_ref()
+            .map_or(3, |m| m.iter().map(|m| m.channels as usize).sum())
+    }
+
+    /// The axes of a colour model or a material must form a rotation (to 1e-3).
     fn check_orthonormal_axes(&self) -> Result<()> {
-        if self.channels.len() != 3 {
+        let n = self.channels.len();
+        if n == 1 && self.maps.is_none() {
             return Ok(());
         }
-        for a in 0..3 {
-            for b in 0..3 {
-                let dot: f32 = (0..3)
+        for a in 0..n {
+            for b in 0..n {
+                let dot: f32 = (0..n)
                     .map(|k| self.channels[a].axis[k] * self.channels[b].axis[k])
                     .sum();
                 let want = if a == b { 1.0 } else { 0.0 };
@@ -571,7 +796,8 @@ impl Model {
             .channels
             .iter()
             .map(|c| {
-                3 + c.weights.len()
+                c.axis.len()
+                    + c.weights.len()
                     + match &c.transfer {
                         Transfer::Quantiles(q) => q.len(),
                         Transfer::Gaussian { .. } => 1,
@@ -580,7 +806,16 @@ impl Model {
                     + usize::from(c.sigma.is_some())
             })
             .sum();
+        let maps: usize = self.maps.as_ref().map_or(0, |m| {
+            m.iter().map(|m| 2 * m.channels as usize).sum()
+        });
+        let coherence: usize = self
+            .band_coherence
+            .as_ref()
+            .map_or(0, |b| b.iter().map(Vec::len).sum());
         channels
+            + maps
+            + coherence
             + 6 * usize::from(self.rgb_range.is_some())
             + self
                 .anisotropy

@@ -5,6 +5,9 @@
 //! (paper eq. 12, or the leakage-corrected fit).
 
 mod large;
+mod maps;
+
+pub use maps::{MapExample, analyze_maps, analyze_maps_with_progress};
 
 use std::sync::Arc;
 
@@ -97,7 +100,7 @@ fn fit_planned(
         let scale = variance(d).sqrt() / variance(&z).sqrt().max(f64::MIN_POSITIVE);
         spectral.push(z.iter().map(|v| v * scale).collect());
         channels.push(Channel {
-            axis: basis.axes()[c],
+            axis: basis.axes()[c].to_vec(),
             weights,
             weights_3d: None,
             transfer,
@@ -141,6 +144,9 @@ fn model(
         rgb_range: Some(rgb_range(example)),
         solid: Some(SolidOptions::DEFAULT),
         anisotropy,
+        maps: None,
+        band_coherence: None,
+        normal_map: None,
     }
 }
 
@@ -182,7 +188,7 @@ fn fit_large(
             (weights, transfer, spectra, 1.0)
         };
         channels.push(Channel {
-            axis: basis.axes()[c],
+            axis: basis.axes()[c].to_vec(),
             weights,
             weights_3d: None,
             transfer,

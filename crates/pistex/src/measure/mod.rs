@@ -11,6 +11,7 @@ mod fig4;
 mod fit;
 mod large;
 mod leakage;
+mod maps;
 mod quality;
 mod render;
 mod solid;
@@ -29,6 +30,7 @@ pub use leakage::{
     REFERENCE_BAND, SLICE_DEPTHS, SLICE_REFERENCE_BAND, SliceNoise, leakage_matrix,
     slice_leakage_matrix,
 };
+pub use maps::{MapsComparison, compare_maps, correlation_matrix};
 pub use quality::{
     ANGULAR_SECTORS, ANISOTROPY_RINGS, ANISOTROPY_SECTOR_DEGREES, AngularSpectrum, Comparison,
     LUMA, PERIODICITY_BLUR_RADIUS, PERIODICITY_MIN_LAG, angular_error_db, angular_spectrum,

@@ -32,6 +32,52 @@ impl Texture {
         self.finish_with_gradient(z, dz)
     }
 
+    /// [`Self::band_noise`] with its gradient: per channel `[v, ∂v/∂x, ∂v/∂y]` (per exemplar pixel).
+    pub(crate) fn band_noise_with_gradient(&self, i: usize, p: [f32; 2], s: f32) -> [[f32; 3]; 3] {
+        let mut out = [[0.0f32; 3]; 3];
+        if !self.active[i] {
+            return out;
+        }
+        let tile = self.band_tile(i);
+        let (n, data) = (tile.size(), tile.data());
+        let u = [(p[0] - 0.5) * s, (p[1] - 0.5) * s];
+        let (cx, sx) = cell_with_slopes(u[0] + SAMPLE_PHASE, n);
+        let (cy, sy) = cell_with_slopes(u[1] + SAMPLE_PHASE, n);
+        let corners = match self.model.tiling {
+            Tiling::Blend => Some(blend_corners_with_slopes(u)),
+            Tiling::Periodic => None,
+        };
+        for (c, ch) in self.channels.iter().enumerate() {
+            let Some(&o) = ch.off.get(i) else {
+                continue;
+            };
+            let [v, vx, vy] = match &corners {
+                Some((k, dw)) => {
+                    blended_taps_gradient(data, n, k, dw, (&cx, &sx), (&cy, &sy), o, ch.key[i])
+                }
+                None => taps_2d_gradient(data, n, (&cx, &sx), (&cy, &sy), o),
+            };
+            out[c] = [v, vx * s, vy * s];
+        }
+        out
+    }
+
+    /// [`Self::transfer`] with the chain rule: per channel the value and `[∂/∂x, ∂/∂y]`.
+    pub(crate) fn transfer_with_gradient(
+        &self,
+        z: [f32; 3],
+        dz: [[f32; 2]; 3],
+    ) -> ([f32; 3], [[f32; 2]; 3]) {
+        let mut d = [0.0f32; 3];
+        let mut dd = [[0.0f32; 2]; 3];
+        for (c, ch) in self.channels.iter().enumerate() {
+            let (v, slope) = ch.output.apply_with_slope(z[c]);
+            d[c] = v;
+            dd[c] = [slope * dz[c][0], slope * dz[c][1]];
+        }
+        (d, dd)
+    }
+
     /// The channel sums `z_c` at `p` (before the transfer curves) and their gradients.
     fn sums_with_gradient(&self, p: [f32; 2]) -> ([f32; 3], [[f32; 2]; 3]) {
         let p = p.map(limit_coordinate);
@@ -81,22 +127,7 @@ impl Texture {
     /// [`Self::finish`] with the chain rule through the transfer curves, the rotation and the
     /// clamp to the RGB range.
     fn finish_with_gradient(&self, z: [f32; 3], dz: [[f32; 2]; 3]) -> Gradient {
-        let mut d = [0.0f32; 3];
-        let mut dd = [[0.0f32; 2]; 3];
-        for (c, ch) in self.channels.iter().enumerate() {
-            let (v, slope) = match &ch.output {
-                Output::Curve(curve) => curve.eval_with_slope(z[c]),
-                Output::Gaussian(mean, range) => {
-                    let v = mean + z[c];
-                    match range {
-                        Some([lo, hi]) if v < *lo || v > *hi => (v.max(*lo).min(*hi), 0.0),
-                        _ => (v, 1.0),
-                    }
-                }
-            };
-            d[c] = v;
-            dd[c] = [slope * dz[c][0], slope * dz[c][1]];
-        }
+        let (d, dd) = self.transfer_with_gradient(z, dz);
         let nc = self.channels.len();
         let rgb = self.basis.correlate(&d[..nc]);
         let mut gradient = [[0.0f32; 2]; 3];
@@ -116,6 +147,23 @@ impl Texture {
             None => rgb,
         };
         Gradient { value, gradient }
+    }
+}
+
+impl Output {
+    /// [`Self::apply`] and its slope `d value / d z` (0 where clamped).
+    #[inline]
+    fn apply_with_slope(&self, z: f32) -> (f32, f32) {
+        match self {
+            Self::Curve(curve) => curve.eval_with_slope(z),
+            Self::Gaussian(mean, range) => {
+                let v = mean + z;
+                match range {
+                    Some([lo, hi]) if v < *lo || v > *hi => (v.max(*lo).min(*hi), 0.0),
+                    _ => (v, 1.0),
+                }
+            }
+        }
     }
 }
 

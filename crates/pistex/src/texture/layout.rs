@@ -95,7 +95,7 @@ impl Texture {
         m.rgb_min = [lo[0], lo[1], lo[2], 0.0];
         m.rgb_max = [hi[0], hi[1], hi[2], 0.0];
         for (c, (ch, out)) in self.channels.iter().zip(&mut m.channels).enumerate() {
-            let axis = self.model.channels[c].axis;
+            let axis = &self.model.channels[c].axis;
             out.axis = [axis[0], axis[1], axis[2], 0.0];
             let range = match &ch.output {
                 Output::Curve(t) => t.range(),

@@ -38,6 +38,9 @@ pub struct Texture {
     bands: usize,
     /// Per band: whether any channel gives it a non-zero gain (others are skipped).
     active: Vec<bool>,
+    /// The index of channel 0 among the channels whose band offsets it shares a seed with (0, or a
+    /// material's group, [`Self::with_tile_at`]).
+    channel_base: usize,
     solid: Arc<OnceLock<Solid>>,
     /// Per channel, where the solid's gains come from: the model's `weights_3d`, or the 2D gains
     /// they are refitted from (the channels' own, except for a tileable texture, whose rescaled 2D
@@ -165,6 +168,12 @@ impl Texture {
     /// [`Error::InvalidModel`] or [`Error::UnsupportedFormat`] if the model is not valid.
     pub fn from_model(model: Model) -> Result<Self> {
         model.validate()?;
+        if let Some(maps) = &model.maps {
+            return Err(Error::MaterialModel {
+                maps: maps.len(),
+                what: "pistex::Texture",
+            });
+        }
         let tile = Tile::shared(model.seed, model.tile_size, Dims::Two, model.noise)?;
         Ok(Self::with_tile(model, tile))
     }
@@ -172,6 +181,13 @@ impl Texture {
     /// Builds the texture of a validated model whose 2D tile is already built (analysis builds it
     /// once for σ_N²).
     pub(crate) fn with_tile(model: Model, tile: Arc<Tile>) -> Self {
+        Self::with_tile_at(model, tile, 0)
+    }
+
+    /// [`Self::with_tile`] for channels `channel_base..` of a larger set (a group of a material's
+    /// channels, [`crate::Material`]): channel `c` of `model` takes the band offsets of channel
+    /// `channel_base + c`, so that every channel of the material has noise of its own.
+    pub(crate) fn with_tile_at(model: Model, tile: Arc<Tile>, channel_base: usize) -> Self {
         debug_assert!(
             tile.size() == model.tile_size && tile.dims() == Dims::Two,
             "tile must be the model's 2D tile"
@@ -193,7 +209,13 @@ impl Texture {
                 let gains = scaled(&ch.weights, scale);
                 let (off, key) = (0..ch.weights.len())
                     .map(|i| {
-                        let o = band_offsets(model.seed, c, i, model.tile_size, model.tile_size_3d);
+                        let o = band_offsets(
+                            model.seed,
+                            channel_base + c,
+                            i,
+                            model.tile_size,
+                            model.tile_size_3d,
+                        );
                         (o.tile_2d, o.key)
                     })
                     .unzip();
@@ -206,7 +228,13 @@ impl Texture {
                 }
             })
             .collect();
-        let basis = ColorBasis::from_axes(model.channels.iter().map(|c| c.axis).collect());
+        let basis = ColorBasis::from_axes(
+            model
+                .channels
+                .iter()
+                .map(|c| std::array::from_fn(|k| c.axis.get(k).copied().unwrap_or(0.0)))
+                .collect(),
+        );
         let bands = model.bands();
         let active = active_bands(&channels, bands);
         let solid_basis = Arc::new(
@@ -224,6 +252,7 @@ impl Texture {
         Self {
             bands,
             active,
+            channel_base,
             model,
             basis,
             tile,
@@ -347,6 +376,61 @@ impl Texture {
             s *= 0.5;
         }
         self.finish(z)
+    }
+
+    /// Band `i`'s unit-gain noise at `p` (already within [`MAX_EVAL_COORDINATE`]) for each channel,
+    /// `s` the band's coefficients per pixel: what [`Self::eval_filtered`] multiplies by the
+    /// channel's gain; 0 for a channel without band `i`. A material with band coherence mixes
+    /// these between channels before the gains (docs/METHOD.md §18.2).
+    #[inline]
+    pub(crate) fn band_noise(&self, i: usize, p: [f32; 2], s: f32) -> [f32; 3] {
+        let mut out = [0.0f32; 3];
+        if !self.active[i] {
+            return out;
+        }
+        let tile = self.band_tile(i);
+        let (n, data) = (tile.size(), tile.data());
+        let u = [(p[0] - 0.5) * s, (p[1] - 0.5) * s];
+        let (cx, cy) = (cell(u[0] + SAMPLE_PHASE, n), cell(u[1] + SAMPLE_PHASE, n));
+        let corners = match self.model.tiling {
+            Tiling::Blend => Some(blend_corners(u)),
+            Tiling::Periodic => None,
+        };
+        for (c, ch) in self.channels.iter().enumerate() {
+            let Some(&o) = ch.off.get(i) else {
+                continue;
+            };
+            out[c] = match &corners {
+                Some(k) => blended_taps(data, n, k, &cx, &cy, o, ch.key[i]),
+                None => taps_2d(data, n, &cx, &cy, o),
+            };
+        }
+        out
+    }
+
+    /// The gain of channel `c` on band `i` (0 beyond its bands).
+    #[inline]
+    pub(crate) fn gain(&self, c: usize, i: usize) -> f32 {
+        self.channels
+            .get(c)
+            .and_then(|ch| ch.gains.get(i))
+            .copied()
+            .unwrap_or(0.0)
+    }
+
+    /// The band count and band 0's coefficients per pixel.
+    pub(crate) fn band_layout(&self) -> (usize, f32) {
+        (self.bands, self.model.noise.density())
+    }
+
+    /// The transfer of each channel's sum, without the rotation into RGB or its clamp.
+    #[inline]
+    pub(crate) fn transfer(&self, z: [f32; 3]) -> [f32; 3] {
+        let mut d = [0.0f32; 3];
+        for (c, ch) in self.channels.iter().enumerate() {
+            d[c] = ch.output.apply(z[c]);
+        }
+        d
     }
 
     /// Transfer of the channel sums, recorrelation into RGB, and the clamp to the photo's RGB range.

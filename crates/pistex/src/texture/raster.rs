@@ -617,7 +617,7 @@ mod tests {
             .iter()
             .enumerate()
             .map(|(c, &axis)| Channel {
-                axis,
+                axis: axis.to_vec(),
                 weights: (0..9).map(|i| 0.1 + 0.05 * ((i + c) % 4) as f32).collect(),
                 weights_3d: None,
                 transfer: Transfer::Quantiles(
@@ -643,6 +643,9 @@ mod tests {
             rgb_range: Some([[-0.2; 3], [1.7; 3]]),
             solid,
             anisotropy,
+            maps: None,
+            band_coherence: None,
+            normal_map: None,
         })
         .expect("valid model")
     }

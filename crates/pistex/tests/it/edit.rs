@@ -228,7 +228,7 @@ fn morph_aligns_permuted_and_negated_channels() {
     let mut b = a.clone();
     b.channels.rotate_left(1);
     for ch in &mut b.channels[1..] {
-        ch.axis = ch.axis.map(|v| -v);
+        ch.axis = ch.axis.iter().map(|v| -v).collect();
         if let pistex::Transfer::Quantiles(q) = &mut ch.transfer {
             *q = q.iter().rev().map(|v| -v).collect();
         }
@@ -267,7 +267,7 @@ fn morph_keeps_unit_variance_between_disjoint_spectra() {
     let with = |fine: bool| {
         let mut m = base.clone();
         m.channels.truncate(1);
-        m.channels[0].axis = [1.0, 1.0, 1.0];
+        m.channels[0].axis = vec![1.0, 1.0, 1.0];
         m.channels[0].weights = (0..4)
             .map(|i| if (i < 2) == fine { 0.5 } else { 0.0 })
             .collect();

@@ -362,7 +362,7 @@ fn tileable_renders_have_no_seam() {
 fn the_band_sum_is_normalised_by_sigma_m() {
     let mut m = rock().model().clone();
     m.channels.truncate(1);
-    m.channels[0].axis = [1.0, 1.0, 1.0];
+    m.channels[0].axis = vec![1.0, 1.0, 1.0];
     // Fine bands only (many coefficients in the render), Σ w² = 9.25: σ_M ≈ 1.6.
     m.channels[0].weights = vec![2.0, 2.0, 1.0, 0.5];
     // The default model is directional: its first 4 bands keep their profiles (own tiles, whose

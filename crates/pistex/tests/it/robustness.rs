@@ -43,7 +43,7 @@ fn channel(axis: [f32; 3]) -> impl Strategy<Value = Channel> {
         proptest::option::of((-10.0f32..10.0, 0.0f32..10.0).prop_map(|(lo, w)| [lo, lo + w])),
     )
         .prop_map(move |(weights, transfer, sigma, range)| Channel {
-            axis,
+            axis: axis.to_vec(),
             // Stored solid weights on half of the channels (the others refit).
             weights_3d: (weights.len() % 2 == 0).then(|| weights.iter().map(|w| 0.8 * w).collect()),
             weights,

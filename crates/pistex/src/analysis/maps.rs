@@ -1,0 +1,382 @@
+//! Analysis of a material's maps (docs/METHOD.md §18.1): one PCA over every channel of every
+//! map, then each decorrelated channel as a photo's channel.
+
+use nalgebra::{Cholesky, DMatrix, DVector, SymmetricEigen};
+
+use super::{Fit, band_count, effective_window, observed_range, variance};
+use crate::error::{Error, Result};
+use crate::example::Example;
+use crate::material::{Material, fit_normal_map};
+
+/// The name of the map that is fitted, not analysed.
+const NORMAL: &str = "normal";
+use crate::measure::{LARGE_PHOTO_PIXELS, band_powers, band_profiles, fit_anisotropy};
+use crate::params::Window;
+use crate::model::{Channel, MATERIAL_FORMAT, MapInfo, Model, SolidOptions};
+use crate::noise::{Dims, NoiseKind, Tile};
+use crate::params::AnalysisParams;
+use crate::progress::{Progress, Stage};
+
+/// One map of a material to analyse: its name (`albedo`, `height`, `roughness`, …: see
+/// [`MapInfo::name`]) and its photo. A map whose pixels are all grey (R = G = B) is one channel,
+/// any other three.
+#[derive(Clone, Debug)]
+pub struct MapExample {
+    /// The map's name.
+    pub name: String,
+    /// The map's photo; every map of a material has the same size.
+    pub example: Example,
+}
+
+impl MapExample {
+    /// A named map.
+    #[must_use]
+    pub fn new(name: impl Into<String>, example: Example) -> Self {
+        Self {
+            name: name.into(),
+            example,
+        }
+    }
+
+    /// 1 for a grey map, 3 otherwise.
+    fn channels(&self) -> usize {
+        if self
+            .example
+            .pixels()
+            .iter()
+            .all(|p| p[0] == p[1] && p[1] == p[2])
+        {
+            1
+        } else {
+            3
+        }
+    }
+}
+
+/// Analyses the co-registered maps of one surface with `params`; see
+/// [`analyze_maps_with_progress`].
+///
+/// # Errors
+/// As [`analyze_maps_with_progress`].
+pub fn analyze_maps(maps: &[MapExample], params: &AnalysisParams) -> Result<Material> {
+    analyze_maps_with_progress(maps, params, &mut ())
+}
+
+/// Analyses the co-registered maps of one surface into one material (docs/METHOD.md §18.1). One
+/// map gives exactly the model [`crate::analyze_with`] gives its photo (named `albedo` by
+/// [`Material`] whatever its name); several give a material model (format 3) whose channels are
+/// the principal components of all the maps' channels together, so that the render keeps their
+/// correlations.
+///
+/// # Errors
+/// [`Error::InvalidMap`] for no maps, more than [`MapInfo::MAX_MAPS`] or channels beyond
+/// [`MapInfo::MAX_CHANNELS`], a bad or repeated name, maps of different sizes, or maps above
+/// `LARGE_PHOTO_PIXELS` (4 MP; the windowed analysis of large photos does not take maps yet);
+/// otherwise as [`crate::analyze_with`].
+pub fn analyze_maps_with_progress(
+    maps: &[MapExample],
+    params: &AnalysisParams,
+    progress: &mut dyn Progress,
+) -> Result<Material> {
+    // A map named `normal` is not analysed: pistex makes normals from the height's gradient. It is
+    // fitted against the height map, so that rendered normal maps match its strength and
+    // convention.
+    let normal = maps.iter().find(|m| m.name == NORMAL);
+    let maps: Vec<MapExample> = maps.iter().filter(|m| m.name != NORMAL).cloned().collect();
+    let maps = maps.as_slice();
+    let first = maps.first().ok_or_else(|| Error::InvalidMap {
+        name: String::new(),
+        problem: "list is empty: a material needs at least one map (besides `normal`)".into(),
+    })?;
+    check_maps(maps)?;
+    let normal_map = match normal {
+        None => None,
+        Some(n) => {
+            let height = maps.iter().find(|m| m.name == "height").ok_or_else(|| {
+                Error::InvalidMap {
+                    name: NORMAL.into(),
+                    problem: "is fitted to the `height` map, and there is none: give one (pistex makes normals from the height)".into(),
+                }
+            })?;
+            Some(fit_normal_map(&height.example, &n.example)?)
+        }
+    };
+    if maps.len() == 1 && normal_map.is_none() {
+        let texture = super::analyze_with_progress(&first.example, params, progress)?;
+        return Material::from_model(texture.model().clone());
+    }
+    params.validate()?;
+    let example = &first.example;
+    let bands = band_count(example, params)?;
+    let window = effective_window(example, params.window);
+    let tile = Tile::shared(params.seed, params.tile_size, Dims::Two, params.noise)?;
+    let counts: Vec<usize> = maps.iter().map(MapExample::channels).collect();
+    let values = map_values(maps, &counts);
+    let axes = principal_axes(&values);
+    let fit = Fit::new(example, params, bands, tile.variance(), window, None)?;
+    let n = axes.len();
+    let mut channels = Vec::with_capacity(n);
+    let mut spectral = Vec::with_capacity(n);
+    let mut gaussian = Vec::with_capacity(n);
+    for (c, axis) in axes.iter().enumerate() {
+        let d = project(&values, axis);
+        let (weights, transfer, z) = fit.channel(c, &d)?;
+        gaussian.push(z.clone());
+        // As for a photo: the shared angular profile counts each channel by its variance.
+        let scale = variance(&d).sqrt() / variance(&z).sqrt().max(f64::MIN_POSITIVE);
+        spectral.push(z.iter().map(|v| v * scale).collect::<Vec<f64>>());
+        channels.push(Channel {
+            axis: axis.iter().map(|&a| a as f32).collect(),
+            weights,
+            weights_3d: None,
+            transfer,
+            sigma: None,
+            range: Some(observed_range(d.iter().copied())),
+        });
+        progress.report(Stage::Analyze, c as u64 + 1, n as u64);
+    }
+    let anisotropy = if params.noise == NoiseKind::Isotropic && params.harmonics > 0 {
+        fit_anisotropy(&band_profiles(
+            &spectral,
+            example.width() as usize,
+            example.height() as usize,
+            bands,
+            f64::from(params.noise.density()),
+            fit.window,
+            params.harmonics as usize,
+        )?)
+    } else {
+        None
+    };
+    let (w, h) = (example.width() as usize, example.height() as usize);
+    let band_coherence = Some(coherence(&gaussian, w, h, bands, fit.window)?);
+    let mut start = 0;
+    let infos = maps
+        .iter()
+        .zip(&counts)
+        .map(|(m, &k)| {
+            let [lo, hi]: [Vec<f32>; 2] = [0, 1].map(|b| {
+                (start..start + k)
+                    .map(|j| observed_range(values[j].iter().copied())[b])
+                    .collect()
+            });
+            start += k;
+            MapInfo {
+                name: m.name.clone(),
+                channels: k as u32,
+                range: [lo, hi],
+            }
+        })
+        .collect();
+    let model = Model {
+        format: MATERIAL_FORMAT,
+        seed: params.seed,
+        tile_size: params.tile_size,
+        tile_size_3d: params.tile_size_3d,
+        tiling: params.tiling,
+        noise: params.noise,
+        example_size: [example.width(), example.height()],
+        channels,
+        rgb_range: None,
+        solid: Some(SolidOptions::DEFAULT),
+        anisotropy,
+        maps: Some(infos),
+        band_coherence,
+        normal_map,
+    };
+    Material::from_model(model)
+}
+
+/// Names valid and distinct, sizes equal, counts and pixels within the limits.
+fn check_maps(maps: &[MapExample]) -> Result<()> {
+    let bad = |m: &MapExample, problem: String| Error::InvalidMap {
+        name: m.name.clone(),
+        problem,
+    };
+    if maps.len() > MapInfo::MAX_MAPS {
+        return Err(bad(
+            &maps[MapInfo::MAX_MAPS],
+            format!("is one too many: a material has at most {} maps", MapInfo::MAX_MAPS),
+        ));
+    }
+    let first = &maps[0];
+    let (w, h) = (first.example.width(), first.example.height());
+    for (i, m) in maps.iter().enumerate() {
+        if !MapInfo::is_valid_name(&m.name) {
+            return Err(bad(
+                m,
+                "has a name that is not 1 to 32 ASCII letters, digits, '_' or '-'".into(),
+            ));
+        }
+        if maps[..i].iter().any(|o| o.name == m.name) {
+            return Err(bad(m, "is given twice".into()));
+        }
+        let (mw, mh) = (m.example.width(), m.example.height());
+        if (mw, mh) != (w, h) {
+            return Err(bad(
+                m,
+                format!(
+                    "is {mw}x{mh} px but map `{}` is {w}x{h}: the maps of a material must be the same size",
+                    first.name
+                ),
+            ));
+        }
+    }
+    if maps.len() > 1 && u64::from(w) * u64::from(h) > LARGE_PHOTO_PIXELS {
+        return Err(bad(
+            first,
+            format!(
+                "is {w}x{h} px: maps of a material may have at most {} megapixels for now (downscale them)",
+                LARGE_PHOTO_PIXELS >> 20
+            ),
+        ));
+    }
+    let channels: usize = maps.iter().map(MapExample::channels).sum();
+    if channels > MapInfo::MAX_CHANNELS {
+        return Err(bad(
+            first,
+            format!(
+                "and the other maps have {channels} channels together; at most {}",
+                MapInfo::MAX_CHANNELS
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Every channel of every map as one vector of the pixels' values: RGB maps give three, grey
+/// maps one (their R).
+fn map_values(maps: &[MapExample], counts: &[usize]) -> Vec<Vec<f64>> {
+    let mut out = Vec::new();
+    for (m, &k) in maps.iter().zip(counts) {
+        for j in 0..k {
+            out.push(
+                m.example
+                    .pixels()
+                    .iter()
+                    .map(|p| f64::from(p[j]))
+                    .collect(),
+            );
+        }
+    }
+    out
+}
+
+/// The principal axes of the channels' covariance, by decreasing eigenvalue (ties keep the
+/// channel order), each signed so that its components sum to a positive number (or, if the sum
+/// is below 1e-6 in magnitude, its largest-magnitude component is positive). Deterministic: part
+/// of the model (docs/METHOD.md §18.1).
+fn principal_axes(values: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    let n = values.len();
+    let len = values[0].len().max(1) as f64;
+    let means: Vec<f64> = values.iter().map(|v| v.iter().sum::<f64>() / len).collect();
+    let mut cov = DMatrix::<f64>::zeros(n, n);
+    for a in 0..n {
+        for b in a..n {
+            let s: f64 = values[a]
+                .iter()
+                .zip(&values[b])
+                .map(|(x, y)| (x - means[a]) * (y - means[b]))
+                .sum::<f64>()
+                / len;
+            cov[(a, b)] = s;
+            cov[(b, a)] = s;
+        }
+    }
+    let eig = SymmetricEigen::new(cov);
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| {
+        eig.eigenvalues[b]
+            .total_cmp(&eig.eigenvalues[a])
+            .then(a.cmp(&b))
+    });
+    order
+        .iter()
+        .map(|&i| {
+            let mut v: DVector<f64> = eig.eigenvectors.column(i).into_owned();
+            let sum = v.sum();
+            let flip = if sum.abs() >= 1e-6 {
+                sum < 0.0
+            } else {
+                v[v.iamax()] < 0.0
+            };
+            if flip {
+                v = -v;
+            }
+            v.iter().copied().collect()
+        })
+        .collect()
+}
+
+/// The decorrelated channel of `axis`: `Σ_j axis_j · values_j` per pixel.
+fn project(values: &[Vec<f64>], axis: &[f64]) -> Vec<f64> {
+    let mut d = vec![0.0f64; values[0].len()];
+    for (v, &a) in values.iter().zip(axis) {
+        for (d, &x) in d.iter_mut().zip(v) {
+            *d += a * x;
+        }
+    }
+    d
+}
+
+/// Smallest eigenvalue a band's coherence matrix keeps: an estimate that is not positive definite
+/// (a nearly deterministic pair of channels) is lifted to it before its factor is taken.
+const MIN_COHERENCE_EIGENVALUE: f64 = 1e-3;
+
+/// Per band, the lower-triangular factor of the coherence between the channels `z` (their
+/// Gaussianised values, whose spectra the weights were fitted to; docs/METHOD.md §18.2): the
+/// band's cross power of channels `a` and `b`, `(P(a + b) − P(a) − P(b))/2`, over
+/// `√(P(a) P(b))`, made positive definite, then factored `R = L Lᵀ`. Row-major lower triangle,
+/// rows of unit length.
+fn coherence(
+    z: &[Vec<f64>],
+    width: usize,
+    height: usize,
+    bands: usize,
+    window: Window,
+) -> Result<Vec<Vec<f32>>> {
+    let n = z.len();
+    let powers: Vec<Vec<f64>> = z
+        .iter()
+        .map(|v| band_powers(v, width, height, bands, window))
+        .collect::<Result<_>>()?;
+    let mut r = vec![DMatrix::<f64>::identity(n, n); bands];
+    for a in 0..n {
+        for b in 0..a {
+            let sum: Vec<f64> = z[a].iter().zip(&z[b]).map(|(x, y)| x + y).collect();
+            let p = band_powers(&sum, width, height, bands, window)?;
+            for (i, m) in r.iter_mut().enumerate() {
+                let den = (powers[a][i] * powers[b][i]).sqrt();
+                let v = if den > 0.0 {
+                    (0.5 * (p[i] - powers[a][i] - powers[b][i]) / den).clamp(-1.0, 1.0)
+                } else {
+                    0.0
+                };
+                m[(a, b)] = v;
+                m[(b, a)] = v;
+            }
+        }
+    }
+    Ok(r.into_iter().map(|m| factor(m, n)).collect())
+}
+
+/// The lower-triangular factor of a coherence estimate `m` (unit diagonal), lifted to be
+/// positive definite; rows renormalised to unit length so that each channel keeps its power.
+fn factor(m: DMatrix<f64>, n: usize) -> Vec<f32> {
+    let eig = SymmetricEigen::new(m);
+    let lifted = eig.eigenvalues.map(|v| v.max(MIN_COHERENCE_EIGENVALUE));
+    let mut p = &eig.eigenvectors * DMatrix::from_diagonal(&lifted) * eig.eigenvectors.transpose();
+    let d: Vec<f64> = (0..n).map(|k| p[(k, k)].sqrt()).collect();
+    for a in 0..n {
+        for b in 0..n {
+            p[(a, b)] /= d[a] * d[b];
+        }
+    }
+    let l = Cholesky::new(p).map_or_else(|| DMatrix::identity(n, n), |c| c.l());
+    let mut out = Vec::with_capacity(n * (n + 1) / 2);
+    for a in 0..n {
+        let norm = (0..=a).map(|e| l[(a, e)].powi(2)).sum::<f64>().sqrt();
+        out.extend((0..=a).map(|e| (l[(a, e)] / norm) as f32));
+    }
+    out
+}

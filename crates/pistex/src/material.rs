@@ -1,0 +1,754 @@
+//! Materials: the co-registered maps of one surface (albedo, height, roughness, …) as one
+//! procedural texture, and normal maps from its analytic height gradient (docs/METHOD.md §18).
+//!
+//! A material's maps are analysed together ([`crate::analyze_maps`]): all their channels go
+//! through one principal component analysis, so the output keeps the maps' correlations (dark
+//! crevices that are low and rough stay low and rough). Each decorrelated channel is a channel as
+//! in a single photo's model: its band weights, its transfer curve, its own noise. Evaluation runs
+//! the channels in groups of three through the single-photo machinery (one [`Texture`] per group,
+//! with the group's band offsets) and rotates the group values back into the maps' channels.
+
+use std::sync::Arc;
+
+use crate::error::{Error, Result};
+use crate::model::{Channel, FORMAT, MapInfo, Model, Transfer};
+use crate::noise::{Dims, Tile};
+use crate::texture::{Frame, Texture};
+
+/// Decorrelated channels per group: the channel count of the single-photo evaluation.
+const GROUP: usize = 3;
+/// Lanes of the group values: every channel of the largest material, in whole groups.
+const LANES: usize = MapInfo::MAX_CHANNELS.div_ceil(GROUP) * GROUP;
+
+/// A material: a [`Model`] with maps (or a single photo's model, as one map named `albedo`) ready
+/// to evaluate. Cheap to clone (tiles are shared).
+#[derive(Clone, Debug)]
+pub struct Material {
+    model: Model,
+    maps: Vec<MapInfo>,
+    /// The first output of each map.
+    starts: Vec<usize>,
+    /// Groups of up to three decorrelated channels; `None` in `mix` means one group that is a
+    /// single photo's texture, whose RGB output is the material's.
+    groups: Vec<Texture>,
+    /// For each decorrelated channel, its lane among the groups' values (`3g + k`; padding
+    /// channels have none).
+    lanes: Vec<usize>,
+    /// `outputs × channels`, row-major: output `j = Σ_c mix[j·C + c] · v_c`; `None`: passthrough.
+    mix: Option<Arc<Vec<f32>>>,
+    /// Per output, the clamp `[lo, hi]`.
+    lo: Vec<f32>,
+    hi: Vec<f32>,
+    /// Per band, the coherence factor `L_i` as a full `C × C` row-major matrix (zeros above the
+    /// diagonal); `None`: independent channels, evaluated group by group.
+    coherence: Option<Arc<Vec<Vec<f32>>>>,
+}
+
+/// A value and its gradient per output of a material: `value[j]` as [`Material::eval`] gives it,
+/// `gradient[j] = [∂/∂x, ∂/∂y]` per exemplar pixel.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MaterialGradient {
+    /// One value per output.
+    pub value: Vec<f32>,
+    /// Per output, `[∂/∂x, ∂/∂y]`.
+    pub gradient: Vec<[f32; 2]>,
+}
+
+/// The tangent-space convention of a normal map's green channel.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NormalConvention {
+    /// Green is +Y up (OpenGL, Blender, Unity, glTF).
+    #[default]
+    OpenGl,
+    /// Green is +Y down (DirectX, Unreal).
+    DirectX,
+}
+
+impl NormalConvention {
+    /// Parses `opengl` / `gl` or `directx` / `dx`.
+    #[must_use]
+    pub fn parse(s: &str) -> Option<Self> {
+        match s.to_ascii_lowercase().as_str() {
+            "opengl" | "gl" => Some(Self::OpenGl),
+            "directx" | "dx" => Some(Self::DirectX),
+            _ => None,
+        }
+    }
+}
+
+/// The tangent-space unit normal of a height field `z = strength · h(x, y)` (x right, y down, in
+/// exemplar pixels) whose gradient is `[∂h/∂x, ∂h/∂y]`: `normalize(−s·∂h/∂x, ±s·∂h/∂y, 1)`, `+`
+/// for OpenGL (green up, so a slope rising down the image tilts the normal up), `−` for DirectX
+/// (docs/METHOD.md §18.3).
+#[must_use]
+pub fn normal_from_gradient(
+    gradient: [f32; 2],
+    strength: f32,
+    convention: NormalConvention,
+) -> [f32; 3] {
+    let sign = match convention {
+        NormalConvention::OpenGl => 1.0,
+        NormalConvention::DirectX => -1.0,
+    };
+    let n = [
+        -strength * gradient[0],
+        sign * strength * gradient[1],
+        1.0,
+    ];
+    let len = (n[0] * n[0] + n[1] * n[1] + 1.0).sqrt();
+    n.map(|v| v / len)
+}
+
+impl Material {
+    /// The normal strength of a material without a fitted normal map ([`Model::normal_map`]):
+    /// a full-range height step (0 to 1) rises 8 exemplar pixels, about the middle of the three
+    /// map sets in `testdata/maps` (fitted strengths 3.8, 8.5 and 11.9; docs/QUALITY.md).
+    pub const DEFAULT_NORMAL_STRENGTH: f32 = 8.0;
+
+    /// The strength and convention of the normal maps this material renders by default: the
+    /// fitted ones of [`Model::normal_map`], else [`Self::DEFAULT_NORMAL_STRENGTH`] and OpenGL.
+    #[must_use]
+    pub fn normal_defaults(&self) -> (f32, NormalConvention) {
+        self.model
+            .normal_map
+            .map_or((Self::DEFAULT_NORMAL_STRENGTH, NormalConvention::OpenGl), |f| {
+                (f.strength, f.convention)
+            })
+    }
+
+    /// Builds the material of a model: one with maps (format 3), or a single photo's model as a
+    /// material of one map named `albedo` (RGB).
+    ///
+    /// # Errors
+    /// As [`Texture::from_model`]: the model must be valid.
+    pub fn from_model(model: Model) -> Result<Self> {
+        model.validate()?;
+        let Some(maps) = model.maps.clone() else {
+            let texture = Texture::from_model(model.clone())?;
+            let [lo, hi] = model
+                .rgb_range
+                .unwrap_or([[-f32::MAX; 3], [f32::MAX; 3]]);
+            return Ok(Self {
+                maps: vec![MapInfo {
+                    name: "albedo".into(),
+                    channels: 3,
+                    range: [lo.to_vec(), hi.to_vec()],
+                }],
+                starts: vec![0],
+                groups: vec![texture],
+                lanes: vec![0, 1, 2],
+                mix: None,
+                lo: lo.to_vec(),
+                hi: hi.to_vec(),
+                coherence: None,
+                model,
+            });
+        };
+        let tile = Tile::shared(model.seed, model.tile_size, Dims::Two, model.noise)?;
+        let bands = model.bands();
+        let outputs = model.outputs();
+        let channels = model.channels.len();
+        let mut groups = Vec::new();
+        let mut lanes = Vec::new();
+        for (g, chunk) in model.channels.chunks(GROUP).enumerate() {
+            let mut group: Vec<Channel> = chunk
+                .iter()
+                .enumerate()
+                .map(|(k, ch)| Channel {
+                    axis: unit(k, chunk.len()),
+                    ..ch.clone()
+                })
+                .collect();
+            // A group of two is padded with a silent channel (weights 0, value 0), so that every
+            // group has the 1 or 3 channels of a photo's model.
+            if group.len() == 2 {
+                group.push(Channel {
+                    axis: unit(2, 3),
+                    weights: vec![0.0; bands.max(1)],
+                    weights_3d: None,
+                    transfer: Transfer::Gaussian { mean: 0.0 },
+                    sigma: None,
+                    range: None,
+                });
+            }
+            let sub = Model {
+                format: FORMAT,
+                channels: group,
+                rgb_range: None,
+                maps: None,
+                band_coherence: None,
+                normal_map: None,
+                ..model.clone()
+            };
+            sub.validate()?;
+            groups.push(Texture::with_tile_at(sub, Arc::clone(&tile), g * GROUP));
+            lanes.extend((0..chunk.len()).map(|k| g * GROUP + k));
+        }
+        let mut mix = vec![0.0f32; outputs * channels];
+        for (c, ch) in model.channels.iter().enumerate() {
+            for (j, &a) in ch.axis.iter().enumerate() {
+                mix[j * channels + c] = a;
+            }
+        }
+        let (lo, hi) = maps
+            .iter()
+            .flat_map(|m| m.range[0].iter().copied().zip(m.range[1].iter().copied()))
+            .unzip();
+        let starts = maps
+            .iter()
+            .scan(0usize, |s, m| {
+                let start = *s;
+                *s += m.channels as usize;
+                Some(start)
+            })
+            .collect();
+        let coherence = model.band_coherence.as_ref().map(|bands| {
+            Arc::new(
+                (0..bands.len())
+                    .map(|i| {
+                        let l = &bands[i];
+                        let mut full = vec![0.0f32; channels * channels];
+                        for r in 0..channels {
+                            for e in 0..=r {
+                                full[r * channels + e] = l[r * (r + 1) / 2 + e];
+                            }
+                        }
+                        full
+                    })
+                    .collect(),
+            )
+        });
+        Ok(Self {
+            model,
+            maps,
+            starts,
+            groups,
+            lanes,
+            mix: Some(Arc::new(mix)),
+            lo,
+            hi,
+            coherence,
+        })
+    }
+
+    /// Parses and builds a material from the JSON of a model file (with maps or without).
+    ///
+    /// # Errors
+    /// As [`Model::from_json`].
+    pub fn from_json(text: &str) -> Result<Self> {
+        Self::from_model(Model::from_json(text)?)
+    }
+
+    /// The model behind this material.
+    #[must_use]
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The maps, in output order.
+    #[must_use]
+    pub fn maps(&self) -> &[MapInfo] {
+        &self.maps
+    }
+
+    /// The index of the map named `name`.
+    #[must_use]
+    pub fn map_index(&self, name: &str) -> Option<usize> {
+        self.maps.iter().position(|m| m.name == name)
+    }
+
+    /// The outputs of map `m`: `start..start + channels` of every point's values.
+    #[must_use]
+    pub fn map_outputs(&self, m: usize) -> std::ops::Range<usize> {
+        let start = self.starts[m];
+        start..start + self.maps[m].channels as usize
+    }
+
+    /// Values per point: the maps' channels together.
+    #[must_use]
+    pub fn outputs(&self) -> usize {
+        self.lo.len()
+    }
+
+    /// The texture of a single photo's model (a material of one map), `None` for a material with
+    /// maps.
+    #[must_use]
+    pub fn as_texture(&self) -> Option<&Texture> {
+        match self.mix {
+            None => self.groups.first(),
+            Some(_) => None,
+        }
+    }
+
+    /// Every output at `p = [x, y]` (exemplar pixels, as [`Texture::eval`]) into `out`, which
+    /// holds [`Self::outputs`] values: map by map, in the order of [`Self::maps`].
+    ///
+    /// # Panics
+    /// If `out` is shorter than [`Self::outputs`].
+    pub fn eval_into(&self, p: [f32; 2], out: &mut [f32]) {
+        self.eval_groups_into(&self.groups, p, out);
+    }
+
+    /// [`Self::eval_into`] with the groups `groups` (this material's, or their anti-aliased
+    /// versions for a frame).
+    fn eval_groups_into(&self, groups: &[Texture], p: [f32; 2], out: &mut [f32]) {
+        let mut v = [0.0f32; LANES];
+        match &self.coherence {
+            None => {
+                for (g, t) in groups.iter().enumerate() {
+                    v[g * GROUP..g * GROUP + GROUP].copy_from_slice(&t.eval(p));
+                }
+            }
+            Some(l) => {
+                let z = self.coherent_sums(groups, l, p);
+                for (g, t) in groups.iter().enumerate() {
+                    let zg = [z[g * GROUP], z[g * GROUP + 1], z[g * GROUP + 2]];
+                    v[g * GROUP..g * GROUP + GROUP].copy_from_slice(&t.transfer(zg));
+                }
+            }
+        }
+        self.mix_into(&v, out);
+    }
+
+    /// The channel sums (lanes `3g + k`, before the transfer curves) with each band's noise shared
+    /// between the channels by its coherence factor (docs/METHOD.md §18.2).
+    fn coherent_sums(&self, groups: &[Texture], l: &[Vec<f32>], p: [f32; 2]) -> [f32; LANES] {
+        let p = p.map(|v| v.clamp(-crate::MAX_EVAL_COORDINATE, crate::MAX_EVAL_COORDINATE));
+        let c = self.lanes.len();
+        let (bands, mut s) = groups[0].band_layout();
+        let mut z = [0.0f32; LANES];
+        let mut noise = [0.0f32; LANES];
+        for i in 0..bands {
+            for (g, t) in groups.iter().enumerate() {
+                noise[g * GROUP..g * GROUP + GROUP].copy_from_slice(&t.band_noise(i, p, s));
+            }
+            for (r, &lr) in self.lanes.iter().enumerate() {
+                let gain = groups[lr / GROUP].gain(lr % GROUP, i);
+                if gain == 0.0 {
+                    continue;
+                }
+                let shared = match l.get(i) {
+                    Some(f) => (0..=r).map(|e| f[r * c + e] * noise[self.lanes[e]]).sum(),
+                    None => noise[lr],
+                };
+                z[lr] += gain * shared;
+            }
+            s *= 0.5;
+        }
+        z
+    }
+
+    /// [`Self::coherent_sums`] with their gradients.
+    fn coherent_sums_with_gradient(
+        &self,
+        groups: &[Texture],
+        l: &[Vec<f32>],
+        p: [f32; 2],
+    ) -> ([f32; LANES], [[f32; 2]; LANES]) {
+        let p = p.map(|v| v.clamp(-crate::MAX_EVAL_COORDINATE, crate::MAX_EVAL_COORDINATE));
+        let c = self.lanes.len();
+        let (bands, mut s) = groups[0].band_layout();
+        let mut z = [0.0f32; LANES];
+        let mut dz = [[0.0f32; 2]; LANES];
+        let mut noise = [[0.0f32; 3]; LANES];
+        for i in 0..bands {
+            for (g, t) in groups.iter().enumerate() {
+                noise[g * GROUP..g * GROUP + GROUP]
+                    .copy_from_slice(&t.band_noise_with_gradient(i, p, s));
+            }
+            for (r, &lr) in self.lanes.iter().enumerate() {
+                let gain = groups[lr / GROUP].gain(lr % GROUP, i);
+                if gain == 0.0 {
+                    continue;
+                }
+                let mut shared = [0.0f32; 3];
+                match l.get(i) {
+                    Some(f) => {
+                        for e in 0..=r {
+                            let (a, n) = (f[r * c + e], noise[self.lanes[e]]);
+                            for k in 0..3 {
+                                shared[k] += a * n[k];
+                            }
+                        }
+                    }
+                    None => shared = noise[lr],
+                }
+                z[lr] += gain * shared[0];
+                dz[lr][0] += gain * shared[1];
+                dz[lr][1] += gain * shared[2];
+            }
+            s *= 0.5;
+        }
+        (z, dz)
+    }
+
+    /// [`Self::eval_into`] as a new vector.
+    #[must_use]
+    pub fn eval(&self, p: [f32; 2]) -> Vec<f32> {
+        let mut out = vec![0.0; self.outputs()];
+        self.eval_into(p, &mut out);
+        out
+    }
+
+    /// [`Self::eval`] of the solid texture at `p = [x, y, z]` ([`Texture::eval_3d`]).
+    #[must_use]
+    pub fn eval_3d(&self, p: [f32; 3]) -> Vec<f32> {
+        let mut v = [0.0f32; LANES];
+        for (g, t) in self.groups.iter().enumerate() {
+            v[g * GROUP..g * GROUP + GROUP].copy_from_slice(&t.eval_3d(p));
+        }
+        let mut out = vec![0.0; self.outputs()];
+        self.mix_into(&v, &mut out);
+        out
+    }
+
+    /// [`Self::eval`] with the analytic gradient of every output ([`Texture::eval_with_gradient`]
+    /// per group, then the same rotation and clamps: 0 where an output is clamped).
+    #[must_use]
+    pub fn eval_with_gradient(&self, p: [f32; 2]) -> MaterialGradient {
+        self.gradient_of(&self.groups, p)
+    }
+
+    fn gradient_of(&self, groups: &[Texture], p: [f32; 2]) -> MaterialGradient {
+        let n = self.outputs();
+        let mut v = [0.0f32; LANES];
+        let mut dv = [[0.0f32; 2]; LANES];
+        match &self.coherence {
+            None => {
+                for (g, t) in groups.iter().enumerate() {
+                    let r = t.eval_with_gradient(p);
+                    v[g * GROUP..g * GROUP + GROUP].copy_from_slice(&r.value);
+                    dv[g * GROUP..g * GROUP + GROUP].copy_from_slice(&r.gradient);
+                }
+            }
+            Some(l) => {
+                let (z, dz) = self.coherent_sums_with_gradient(groups, l, p);
+                for (g, t) in groups.iter().enumerate() {
+                    let k = g * GROUP;
+                    let (d, dd) = t.transfer_with_gradient(
+                        [z[k], z[k + 1], z[k + 2]],
+                        [dz[k], dz[k + 1], dz[k + 2]],
+                    );
+                    v[k..k + GROUP].copy_from_slice(&d);
+                    dv[k..k + GROUP].copy_from_slice(&dd);
+                }
+            }
+        }
+        let mut value = vec![0.0f32; n];
+        let mut gradient = vec![[0.0f32; 2]; n];
+        match &self.mix {
+            None => {
+                value.copy_from_slice(&v[..n]);
+                gradient.copy_from_slice(&dv[..n]);
+            }
+            Some(mix) => {
+                let c = self.lanes.len();
+                for j in 0..n {
+                    let row = &mix[j * c..(j + 1) * c];
+                    let (mut s, mut gx, mut gy) = (0.0f32, 0.0f32, 0.0f32);
+                    for (&a, &l) in row.iter().zip(&self.lanes) {
+                        s += a * v[l];
+                        gx += a * dv[l][0];
+                        gy += a * dv[l][1];
+                    }
+                    if s < self.lo[j] || s > self.hi[j] {
+                        (gx, gy) = (0.0, 0.0);
+                    }
+                    value[j] = s.max(self.lo[j]).min(self.hi[j]);
+                    gradient[j] = [gx, gy];
+                }
+            }
+        }
+        MaterialGradient { value, gradient }
+    }
+
+    /// The outputs of the group values `v` (`3` lanes per group).
+    fn mix_into(&self, v: &[f32], out: &mut [f32]) {
+        let n = self.outputs();
+        match &self.mix {
+            None => out[..n].copy_from_slice(&v[..n]),
+            Some(mix) => {
+                let c = self.lanes.len();
+                for (j, o) in out[..n].iter_mut().enumerate() {
+                    let row = &mix[j * c..(j + 1) * c];
+                    let s: f32 = row.iter().zip(&self.lanes).map(|(&a, &l)| a * v[l]).sum();
+                    *o = s.max(self.lo[j]).min(self.hi[j]);
+                }
+            }
+        }
+    }
+
+    /// A version of this material whose 2D renders repeat every `period` pixels
+    /// ([`Texture::tileable`] for every group).
+    ///
+    /// # Errors
+    /// As [`Texture::tileable`].
+    pub fn tileable(&self, period: u32) -> Result<Self> {
+        let mut out = self.clone();
+        out.groups = self
+            .groups
+            .iter()
+            .map(|t| t.tileable(period))
+            .collect::<Result<_>>()?;
+        Ok(out)
+    }
+
+    /// Renders the rows `first_row..` of `frame` that fit in `out`, [`Self::outputs`] values per
+    /// pixel, row-major: each group by [`Texture::render_rows`] (the raster path, anti-aliased
+    /// as the frame asks), then rotated into the maps' channels.
+    ///
+    /// # Errors
+    /// As [`Texture::render_rows`]; [`Error::InvalidParam`] if `out` is not a whole number of rows.
+    pub fn render_rows(&self, frame: &Frame, first_row: u32, out: &mut [f32]) -> Result<()> {
+        let n = self.outputs();
+        let row = frame.width as usize * n;
+        if row == 0 || !out.len().is_multiple_of(row) {
+            return Err(Error::InvalidParam {
+                name: "out",
+                value: out.len() as f64,
+                range: "whole rows of outputs × width values",
+            });
+        }
+        if self.coherence.is_some() {
+            return self.render_rows_points(frame, first_row, out);
+        }
+        let pixels = out.len() / n;
+        let mut lanes = vec![0.0f32; pixels * self.groups.len() * GROUP];
+        let mut buf = vec![[0.0f32; 3]; pixels];
+        for (g, t) in self.groups.iter().enumerate() {
+            t.render_rows(frame, first_row, &mut buf)?;
+            let stride = self.groups.len() * GROUP;
+            for (px, v) in buf.iter().enumerate() {
+                lanes[px * stride + g * GROUP..px * stride + g * GROUP + GROUP].copy_from_slice(v);
+            }
+        }
+        let stride = self.groups.len() * GROUP;
+        let mix = |(v, o): (&[f32], &mut [f32])| {
+            for (v, o) in v.chunks_exact(stride).zip(o.chunks_exact_mut(n)) {
+                self.mix_into(v, o);
+            }
+        };
+        #[cfg(feature = "rayon")]
+        {
+            use rayon::prelude::*;
+            lanes
+                .par_chunks(stride * frame.width as usize)
+                .zip(out.par_chunks_mut(row))
+                .for_each(mix);
+        }
+        #[cfg(not(feature = "rayon"))]
+        lanes
+            .chunks(stride * frame.width as usize)
+            .zip(out.chunks_mut(row))
+            .for_each(mix);
+        Ok(())
+    }
+
+    /// [`Self::render_rows`] point by point (the coherent path: each pixel's bands mix the
+    /// channels' noise), with the frame's anti-aliased groups.
+    fn render_rows_points(&self, frame: &Frame, first_row: u32, out: &mut [f32]) -> Result<()> {
+        frame.validate()?;
+        let n = self.outputs();
+        let groups: Vec<Texture> = self
+            .groups
+            .iter()
+            .map(|t| t.for_frame(frame).unwrap_or_else(|| t.clone()))
+            .collect();
+        let w = frame.width as usize;
+        let row = |(r, line): (usize, &mut [f32])| {
+            let y = frame.origin[1] + (f64::from(first_row) + r as f64 + 0.5) / frame.scale;
+            for (i, px) in line.chunks_exact_mut(n).enumerate() {
+                let x = frame.origin[0] + (i as f64 + 0.5) / frame.scale;
+                match frame.z {
+                    Some(z) => px.copy_from_slice(&self.eval_3d([x as f32, y as f32, z as f32])),
+                    None => self.eval_groups_into(&groups, [x as f32, y as f32], px),
+                }
+            }
+        };
+        #[cfg(feature = "rayon")]
+        {
+            use rayon::prelude::*;
+            out.par_chunks_mut(w * n).enumerate().for_each(row);
+        }
+        #[cfg(not(feature = "rayon"))]
+        out.chunks_mut(w * n).enumerate().for_each(row);
+        Ok(())
+    }
+
+    /// Renders `frame` into a new buffer of `width · height · outputs` values.
+    ///
+    /// # Errors
+    /// As [`Texture::render`].
+    pub fn render(&self, frame: &Frame) -> Result<Vec<f32>> {
+        let pixels = frame.validate_buffer()?;
+        let mut out = vec![0.0f32; pixels * self.outputs()];
+        self.render_rows(frame, 0, &mut out)?;
+        Ok(out)
+    }
+
+    /// The weights of the height a normal map is made from, one per output: the map named
+    /// `height` if there is one (a grey map), else the Rec. 601 luminance of the first RGB map
+    /// (a proxy: bright is high), else the first map.
+    #[must_use]
+    pub fn height_weights(&self) -> Vec<f32> {
+        let mut w = vec![0.0f32; self.outputs()];
+        let pick = self
+            .map_index("height")
+            .filter(|&m| self.maps[m].channels == 1)
+            .or_else(|| self.maps.iter().position(|m| m.channels == 3))
+            .unwrap_or(0);
+        let r = self.map_outputs(pick);
+        if r.len() == 3 {
+            w[r.start..r.end].copy_from_slice(&[0.299, 0.587, 0.114]);
+        } else {
+            w[r.start] = 1.0;
+        }
+        w
+    }
+
+    /// Renders the rows `first_row..` of `frame` as a tangent-space normal map of the height
+    /// `Σ_j weights[j] · output_j` ([`Self::height_weights`]) raised by `strength` exemplar pixels
+    /// per unit: each pixel's normal from the analytic gradient ([`Self::eval_with_gradient`] of
+    /// the frame's anti-aliased texture, no finite differences), `normal_from_gradient`. `out`
+    /// holds whole rows of unit normals (components in `[-1, 1]`; a PNG stores `(n + 1)/2`).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] if the frame is not valid, `weights` does not have one entry per
+    /// output, or `strength` is not finite and ≥ 0.
+    pub fn render_normal_rows(
+        &self,
+        frame: &Frame,
+        first_row: u32,
+        normal: (&[f32], f32, NormalConvention),
+        out: &mut [[f32; 3]],
+    ) -> Result<()> {
+        let (weights, strength, convention) = normal;
+        frame.validate_rows(out)?;
+        if weights.len() != self.outputs() {
+            return Err(Error::InvalidParam {
+                name: "weights",
+                value: weights.len() as f64,
+                range: "one weight per output",
+            });
+        }
+        if !(strength.is_finite() && strength >= 0.0) {
+            return Err(Error::InvalidParam {
+                name: "strength",
+                value: f64::from(strength),
+                range: "finite numbers >= 0",
+            });
+        }
+        if out.is_empty() {
+            return Ok(());
+        }
+        let groups: Vec<Texture> = self
+            .groups
+            .iter()
+            .map(|t| t.for_frame(frame).unwrap_or_else(|| t.clone()))
+            .collect();
+        let w = frame.width as usize;
+        let row = |(r, line): (usize, &mut [[f32; 3]])| {
+            let y = frame.origin[1] + (f64::from(first_row) + r as f64 + 0.5) / frame.scale;
+            for (i, px) in line.iter_mut().enumerate() {
+                let x = frame.origin[0] + (i as f64 + 0.5) / frame.scale;
+                let g = self.gradient_of(&groups, [x as f32, y as f32]);
+                let (mut hx, mut hy) = (0.0f32, 0.0f32);
+                for (k, &wk) in weights.iter().enumerate() {
+                    hx += wk * g.gradient[k][0];
+                    hy += wk * g.gradient[k][1];
+                }
+                *px = normal_from_gradient([hx, hy], strength, convention);
+            }
+        };
+        #[cfg(feature = "rayon")]
+        {
+            use rayon::prelude::*;
+            out.par_chunks_mut(w).enumerate().for_each(row);
+        }
+        #[cfg(not(feature = "rayon"))]
+        out.chunks_mut(w).enumerate().for_each(row);
+        Ok(())
+    }
+}
+
+/// Unit vector `k` of `n` dimensions, or `(1, 1, 1)` for a group of one (a grey photo's axis).
+fn unit(k: usize, n: usize) -> Vec<f32> {
+    if n == 1 {
+        return vec![1.0; 3];
+    }
+    (0..3).map(|j| if j == k { 1.0 } else { 0.0 }).collect()
+}
+
+/// How a photographed normal map relates to its height map: the strength and convention with
+/// which [`normal_from_gradient`] of the height's gradient best matches it (docs/METHOD.md §18.3).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NormalFit {
+    /// Height units per exemplar pixel of slope at unit gradient: the least-squares `k` of the
+    /// normal map's slopes `(−n_x/n_z, ±n_y/n_z)` against `k · ∇h`.
+    pub strength: f32,
+    /// The green channel's convention: the sign of the correlation of `n_y` with `∂h/∂y`.
+    pub convention: NormalConvention,
+    /// Pearson correlation of the normal map's slopes with `k · ∇h` (both components together):
+    /// near 1 when the normal map was made from this height map.
+    pub correlation: f32,
+}
+
+/// Fits [`NormalFit`] to a height map and a normal map of the same surface (`normal`'s RGB
+/// stores `(n + 1)/2`; `height`'s first channel is read). Gradients are central differences,
+/// wrapping around the edges (texture tiles are periodic).
+///
+/// # Errors
+/// [`Error::InvalidMap`] if the sizes differ or the height map is flat.
+pub fn fit_normal_map(height: &crate::Example, normal: &crate::Example) -> Result<NormalFit> {
+    let (w, h) = (height.width() as usize, height.height() as usize);
+    if (normal.width() as usize, normal.height() as usize) != (w, h) {
+        return Err(Error::InvalidMap {
+            name: "normal".into(),
+            problem: format!(
+                "is {}x{} px but map `height` is {w}x{h}",
+                normal.width(),
+                normal.height()
+            ),
+        });
+    }
+    let hv = |x: usize, y: usize| f64::from(height.pixels()[y * w + x][0]);
+    let (mut sxx, mut sy_gl, mut gg, mut ny_hy) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let mut pairs = Vec::with_capacity(2 * w * h);
+    for y in 0..h {
+        for x in 0..w {
+            let hx = 0.5 * (hv((x + 1) % w, y) - hv((x + w - 1) % w, y));
+            let hy = 0.5 * (hv(x, (y + 1) % h) - hv(x, (y + h - 1) % h));
+            let n = normal.pixels()[y * w + x].map(|c| 2.0 * f64::from(c) - 1.0);
+            let nz = n[2].max(1e-3);
+            let (sx, sy) = (-n[0] / nz, n[1] / nz);
+            sxx += sx * hx;
+            sy_gl += sy * hy;
+            gg += hx * hx + hy * hy;
+            ny_hy += n[1] * hy;
+            pairs.push((sx, hx, sy, hy));
+        }
+    }
+    if gg <= 0.0 {
+        return Err(Error::InvalidMap {
+            name: "height".into(),
+            problem: "is flat: no normal map can be fitted to it".into(),
+        });
+    }
+    let convention = if ny_hy >= 0.0 {
+        NormalConvention::OpenGl
+    } else {
+        NormalConvention::DirectX
+    };
+    let sign = if convention == NormalConvention::OpenGl { 1.0 } else { -1.0 };
+    let k = (sxx + sign * sy_gl) / gg;
+    let model: Vec<f64> = pairs.iter().flat_map(|p| [k * p.1, k * p.3]).collect();
+    let seen: Vec<f64> = pairs.iter().flat_map(|p| [p.0, sign * p.2]).collect();
+    let r = crate::measure::correlation_matrix(&[model, seen])[0][1];
+    Ok(NormalFit {
+        strength: k.max(0.0) as f32,
+        convention,
+        correlation: r as f32,
+    })
+}
