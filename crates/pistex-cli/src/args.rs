@@ -268,8 +268,16 @@ impl From<TilingArg> for pistex::noise::Tiling {
 
 #[derive(Debug, Args)]
 struct AnalyzeArgs {
-    /// The photo (any format the `image` crate reads; alpha is ignored).
-    photo: PathBuf,
+    /// The photo (any format the `image` crate reads; alpha is ignored). Omit it to analyse a
+    /// material's maps given with --map.
+    #[arg(required_unless_present = "maps", conflicts_with = "maps")]
+    photo: Option<PathBuf>,
+    /// A map of a material, `NAME=PATH` (repeat it: `--map albedo=a.png --map height=h.png
+    /// --map roughness=r.png`); all maps the same size, analysed together so that the render
+    /// keeps their correlations (docs/METHOD.md §18). `normal=PATH` is not analysed but fitted to
+    /// the height map (strength and convention of the normal maps `render --maps` writes).
+    #[arg(long = "map", value_name = "NAME=PATH", value_parser = map_arg)]
+    maps: Vec<(String, PathBuf)>,
     /// Output model file.
     #[arg(short, long, value_name = "TEXTURE.pistex.json")]
     output: PathBuf,
@@ -335,6 +343,32 @@ struct RenderArgs {
     /// is their greatest common divisor). 2D, CPU only.
     #[arg(long)]
     tileable: bool,
+    /// Write maps of the same frame into the folder OUT, one file each (NAME.png, or NAME.exr
+    /// with --map-format exr): `all` (every map of the model and `normal`) or a comma-separated
+    /// list of map names and `normal`. A single photo's model has the map `albedo`; its normal
+    /// map is made from the albedo's luminance (a proxy, docs/METHOD.md §18.3).
+    #[arg(long, value_name = "all|NAME,...")]
+    maps: Option<String>,
+    /// File format of --maps: png or exr.
+    #[arg(long, default_value = "png", value_name = "FORMAT", requires = "maps")]
+    map_format: MapFormat,
+    /// Height units per exemplar pixel of the normal map's slopes (a full-range height step
+    /// rises this many exemplar pixels), ≥ 0 [default: the model's fitted normal map, else 8].
+    #[arg(long, value_name = "S", value_parser = non_negative_f32, requires = "maps")]
+    normal_strength: Option<f32>,
+    /// Green channel of the normal map: opengl (+Y up: Blender, Unity, glTF) or directx (+Y
+    /// down: Unreal) [default: the model's fitted normal map, else opengl].
+    #[arg(long, value_name = "opengl|directx", value_parser = convention, requires = "maps")]
+    normal_convention: Option<pistex::NormalConvention>,
+}
+
+/// File format of `render --maps`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum MapFormat {
+    /// PNG, 8 or 16 bits (--depth); grey maps as grey PNG.
+    Png,
+    /// OpenEXR, 32-bit float RGB.
+    Exr,
 }
 
 #[derive(Debug, Args)]
@@ -390,7 +424,10 @@ impl Cli {
         let verbose = self.verbose;
         Ok(match self.command {
             Command::Analyze(a) => cmd::Command::Analyze(cmd::analyze::Config {
-                photo: a.photo,
+                input: match a.photo {
+                    Some(photo) => cmd::analyze::Input::Photo(photo),
+                    None => cmd::analyze::Input::Maps(a.maps),
+                },
                 output: a.output,
                 params: a.analysis.into_params()?,
                 verbose,
@@ -471,9 +508,36 @@ impl RenderArgs {
             gpu: self.gpu,
             antialias: !self.no_aa,
             tileable: self.tileable,
+            maps: self.maps.map(|list| cmd::render::MapsConfig {
+                list,
+                format: self.map_format,
+                strength: self.normal_strength,
+                convention: self.normal_convention,
+            }),
             verbose,
         }
     }
+}
+
+/// `NAME=PATH` of `analyze --map`.
+fn map_arg(s: &str) -> Result<(String, PathBuf), String> {
+    let (name, path) = s
+        .split_once('=')
+        .ok_or_else(|| format!("`{s}` is not NAME=PATH (e.g. height=rock_h.png)"))?;
+    if !pistex::MapInfo::is_valid_name(name) {
+        return Err(format!(
+            "map name `{name}` is not 1 to 32 ASCII letters, digits, '_' or '-'"
+        ));
+    }
+    if path.is_empty() {
+        return Err(format!("map `{name}` has no file after '='"));
+    }
+    Ok((name.to_owned(), PathBuf::from(path)))
+}
+
+/// `--normal-convention`.
+fn convention(s: &str) -> Result<pistex::NormalConvention, String> {
+    pistex::NormalConvention::parse(s).ok_or_else(|| format!("`{s}` is not opengl or directx"))
 }
 
 impl MorphArgs {

@@ -19,8 +19,22 @@ pub(crate) fn read_photo_bytes(bytes: &[u8], name: &str) -> Result<Example> {
     Example::decode(bytes).with_context(|| format!("failed to read photo {name}"))
 }
 
-/// Reads and validates a model file.
+/// Reads and validates a model file as a single photo's texture; a material's model is refused
+/// with a message that says which command takes it.
 pub(crate) fn read_texture(path: &Path) -> Result<Texture> {
+    let model = read_model(path)?;
+    if let Some(maps) = &model.maps {
+        anyhow::bail!(
+            "failed to read model {}: it is a material of {} maps, which this command does not take yet (`pistex render MODEL --maps all -o FOLDER` renders its maps)",
+            path.display(),
+            maps.len()
+        );
+    }
+    Texture::from_model(model).with_context(|| format!("failed to read model {}", path.display()))
+}
+
+/// Reads and validates a model file (a photo's or a material's).
+pub(crate) fn read_model(path: &Path) -> Result<pistex::Model> {
     let context = || format!("failed to read model {}", path.display());
     let meta = std::fs::metadata(path).with_context(context)?;
     if meta.len() > MAX_MODEL_BYTES {
@@ -32,5 +46,5 @@ pub(crate) fn read_texture(path: &Path) -> Result<Texture> {
         );
     }
     let text = std::fs::read_to_string(path).with_context(context)?;
-    Texture::from_json(&text).with_context(context)
+    pistex::Model::from_json(&text).with_context(context)
 }

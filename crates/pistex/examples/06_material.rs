@@ -47,13 +47,35 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         names.insert(0, "albedo".into());
         let maps: Vec<MapExample> = names
             .iter()
-            .map(|n| Ok(MapExample::new(n.clone(), Example::open(dir.join(format!("{n}.png")))?)))
+            .map(|n| {
+                Ok(MapExample::new(
+                    n.clone(),
+                    Example::open(dir.join(format!("{n}.png")))?,
+                ))
+            })
             .collect::<pistex::Result<_>>()?;
-        let material = pistex::analyze_maps(&maps, &AnalysisParams::default())?;
+        let mut params = AnalysisParams::default();
+        if std::env::var_os("NOHIST").is_some() {
+            params.histogram = false;
+        }
+        let material = pistex::analyze_maps(&maps, &params)?;
         let (w, h) = (maps[0].example.width(), maps[0].example.height());
-        let frame = Frame::new(2 * w, 2 * h);
+        // Far from the frame the analysis renders to correct the coherence: an unseen realisation.
+        let frame = Frame::new(2 * w, 2 * h).with_origin([20_000.0, -30_000.0]);
         let render = material.render(&frame)?;
         let report = pistex::measure::compare_maps(&maps, &material, &render, [2 * w, 2 * h])?;
+        if std::env::var_os("PISTEX_MATRICES").is_some() {
+            eprintln!(
+                "{}: photo r {:.3?}",
+                dir.display(),
+                report.correlation_photo
+            );
+            eprintln!(
+                "{}: render r {:.3?}",
+                dir.display(),
+                report.correlation_candidate
+            );
+        }
         let normal_photo = Example::open(dir.join("normal.png")).ok();
         let height = material.map_index("height").map(|m| &maps[m].example);
         let fit = match (height, &normal_photo) {
@@ -119,7 +141,11 @@ fn panel_row(
     let (w, h) = (albedo.width(), albedo.height());
     let photo_px = |ex: &Example, x: u32, y: u32| ex.pixels()[((y % h) * w + x % w) as usize];
     let hm = material.map_index("height");
-    let green_sign = if convention == NormalConvention::OpenGl { 1.0 } else { -1.0 };
+    let green_sign = if convention == NormalConvention::OpenGl {
+        1.0
+    } else {
+        -1.0
+    };
     let lit = |albedo: [f32; 3], nrm: [f32; 3]| {
         // The light's y is up; a DirectX map's green is down.
         let d = (nrm[0] * LIGHT[0] + green_sign * nrm[1] * LIGHT[1] + nrm[2] * LIGHT[2]).max(0.0);
@@ -142,10 +168,23 @@ fn panel_row(
             };
             let pn = normal_photo.map_or([0.5, 0.5, 1.0], |nm| photo_px(nm, x, y));
             let rn = encode(normals[i]);
-            let cells = [pa, ra, ph, rh, pn, rn, lit(pa, decode(pn)), lit(ra, normals[i])];
+            let cells = [
+                pa,
+                ra,
+                ph,
+                rh,
+                pn,
+                rn,
+                lit(pa, decode(pn)),
+                lit(ra, normals[i]),
+            ];
             for (p, c) in cells.iter().enumerate() {
                 let q = c.map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8);
-                sheet.put_pixel(p as u32 * (size + GAP) + x, row * (size + GAP) + y, image::Rgb(q));
+                sheet.put_pixel(
+                    p as u32 * (size + GAP) + x,
+                    row * (size + GAP) + y,
+                    image::Rgb(q),
+                );
             }
         }
     }

@@ -87,7 +87,8 @@ pub use material::{
     Material, MaterialGradient, NormalConvention, NormalFit, fit_normal_map, normal_from_gradient,
 };
 pub use model::{
-    Anisotropy, Channel, FORMAT, MATERIAL_FORMAT, MIN_FORMAT, MapInfo, Model, SolidOptions, Transfer,
+    Anisotropy, Channel, FORMAT, MATERIAL_FORMAT, MIN_FORMAT, MapInfo, Model, SolidOptions,
+    Transfer,
 };
 pub use params::{AnalysisParams, Estimator, Window};
 pub use progress::{Progress, Stage};

@@ -91,11 +91,7 @@ pub fn normal_from_gradient(
         NormalConvention::OpenGl => 1.0,
         NormalConvention::DirectX => -1.0,
     };
-    let n = [
-        -strength * gradient[0],
-        sign * strength * gradient[1],
-        1.0,
-    ];
+    let n = [-strength * gradient[0], sign * strength * gradient[1], 1.0];
     let len = (n[0] * n[0] + n[1] * n[1] + 1.0).sqrt();
     n.map(|v| v / len)
 }
@@ -110,11 +106,10 @@ impl Material {
     /// fitted ones of [`Model::normal_map`], else [`Self::DEFAULT_NORMAL_STRENGTH`] and OpenGL.
     #[must_use]
     pub fn normal_defaults(&self) -> (f32, NormalConvention) {
-        self.model
-            .normal_map
-            .map_or((Self::DEFAULT_NORMAL_STRENGTH, NormalConvention::OpenGl), |f| {
-                (f.strength, f.convention)
-            })
+        self.model.normal_map.map_or(
+            (Self::DEFAULT_NORMAL_STRENGTH, NormalConvention::OpenGl),
+            |f| (f.strength, f.convention),
+        )
     }
 
     /// Builds the material of a model: one with maps (format 3), or a single photo's model as a
@@ -126,9 +121,7 @@ impl Material {
         model.validate()?;
         let Some(maps) = model.maps.clone() else {
             let texture = Texture::from_model(model.clone())?;
-            let [lo, hi] = model
-                .rgb_range
-                .unwrap_or([[-f32::MAX; 3], [f32::MAX; 3]]);
+            let [lo, hi] = model.rgb_range.unwrap_or([[-f32::MAX; 3], [f32::MAX; 3]]);
             return Ok(Self {
                 maps: vec![MapInfo {
                     name: "albedo".into(),
@@ -741,7 +734,11 @@ pub fn fit_normal_map(height: &crate::Example, normal: &crate::Example) -> Resul
     } else {
         NormalConvention::DirectX
     };
-    let sign = if convention == NormalConvention::OpenGl { 1.0 } else { -1.0 };
+    let sign = if convention == NormalConvention::OpenGl {
+        1.0
+    } else {
+        -1.0
+    };
     let k = (sxx + sign * sy_gl) / gg;
     let model: Vec<f64> = pairs.iter().flat_map(|p| [k * p.1, k * p.3]).collect();
     let seen: Vec<f64> = pairs.iter().flat_map(|p| [p.0, sign * p.2]).collect();
@@ -751,4 +748,198 @@ pub fn fit_normal_map(height: &crate::Example, normal: &crate::Example) -> Resul
         convention,
         correlation: r as f32,
     })
+}
+
+#[cfg(all(test, feature = "image"))]
+mod tests {
+    use super::*;
+    use crate::{AnalysisParams, Example, MapExample};
+
+    fn map_set(set: &str, names: &[&str]) -> Vec<MapExample> {
+        names
+            .iter()
+            .map(|n| {
+                let path = format!(
+                    "{}/../../testdata/maps/{set}/{n}.png",
+                    env!("CARGO_MANIFEST_DIR")
+                );
+                MapExample::new(*n, Example::open(&path).expect("test map"))
+            })
+            .collect()
+    }
+
+    /// Central difference of output `j` along `axis` with step `h`.
+    fn central(m: &Material, p: [f32; 2], axis: usize, h: f32) -> Vec<f64> {
+        let (mut a, mut b) = (p, p);
+        a[axis] += h;
+        b[axis] -= h;
+        let (fa, fb) = (m.eval(a), m.eval(b));
+        fa.iter()
+            .zip(&fb)
+            .map(|(x, y)| (f64::from(*x) - f64::from(*y)) / (2.0 * f64::from(h)))
+            .collect()
+    }
+
+    /// The material's gradient (coherent bands, two groups, transfer curves, the rotation into
+    /// the maps and their clamps) against central differences of `eval` at 600 points. A point
+    /// where the differences with two step sizes disagree lies near a kink (a curve's knot, a
+    /// spline cell's boundary, a blending triangle's edge, a clamp) and is skipped; the others must
+    /// agree to 1e-3 of the output's RMS gradient.
+    #[test]
+    fn material_gradient_matches_finite_differences() {
+        let maps = map_set("bark_nexuiz", &["albedo", "height"]);
+        let m = crate::analyze_maps(&maps, &AnalysisParams::default()).expect("analysis");
+        assert_eq!(m.outputs(), 4, "albedo RGB + height");
+        assert!(m.coherence.is_some(), "a material has band coherence");
+        let (h1, h2) = (1.0 / 128.0, 1.0 / 256.0);
+        let mut rng = crate::noise::SplitMix64::new(0x5EED, 5);
+        let points: Vec<[f32; 2]> = (0..600)
+            .map(|_| [0, 1].map(|_| (rng.next_f64() * 80.0 - 40.0) as f32))
+            .collect();
+        let grads: Vec<MaterialGradient> =
+            points.iter().map(|&p| m.eval_with_gradient(p)).collect();
+        let scale: Vec<f64> = (0..4)
+            .map(|j| {
+                let ss: f64 = grads
+                    .iter()
+                    .map(|g| {
+                        g.gradient[j]
+                            .iter()
+                            .map(|&v| f64::from(v).powi(2))
+                            .sum::<f64>()
+                    })
+                    .sum();
+                (ss / grads.len() as f64).sqrt().max(1e-6)
+            })
+            .collect();
+        let (mut skipped, mut worst) = (0usize, 0.0f64);
+        for (p, g) in points.iter().zip(&grads) {
+            assert_eq!(g.value, m.eval(*p), "value at {p:?}");
+            let mut errs = Vec::new();
+            let mut kink = false;
+            for axis in 0..2 {
+                let (d1, d2) = (central(&m, *p, axis, h1), central(&m, *p, axis, h2));
+                for j in 0..4 {
+                    if (d1[j] - d2[j]).abs() > 2e-4 * scale[j] {
+                        kink = true;
+                    }
+                    errs.push((f64::from(g.gradient[j][axis]) - d1[j]).abs() / scale[j]);
+                }
+            }
+            if kink {
+                skipped += 1;
+            } else {
+                worst = errs.iter().copied().fold(worst, f64::max);
+            }
+        }
+        let skipped = skipped as f64 / points.len() as f64;
+        eprintln!("bark material: skipped {skipped:.3}, worst relative error {worst:.2e}");
+        // Measured: 28.7% skipped, worst 2.4e-4 (as a photo's texture: the differences' own error).
+        assert!(skipped < 0.4, "too many points near kinks: {skipped}");
+        assert!(worst < 1e-3, "worst relative error {worst:.2e}");
+    }
+
+    /// The raster render equals the point evaluation (both paths: the coherent material and a
+    /// photo's model as one map).
+    #[test]
+    fn render_equals_eval() {
+        let maps = map_set("bark_nexuiz", &["albedo", "height"]);
+        let m = crate::analyze_maps(&maps, &AnalysisParams::default()).expect("analysis");
+        let photo = crate::analyze_maps(&maps[..1], &AnalysisParams::default()).expect("photo");
+        for (what, mat) in [("material", &m), ("photo", &photo)] {
+            let frame = Frame::new(48, 40).with_origin([-17.25, 300.5]);
+            let img = mat.render(&frame).expect("render");
+            let n = mat.outputs();
+            let mut worst = 0.0f32;
+            for y in 0..40u32 {
+                for x in 0..48u32 {
+                    let p = [
+                        (-17.25 + f64::from(x) + 0.5) as f32,
+                        (300.5 + f64::from(y) + 0.5) as f32,
+                    ];
+                    let e = mat.eval(p);
+                    let i = (y * 48 + x) as usize * n;
+                    for j in 0..n {
+                        worst = worst.max((img[i + j] - e[j]).abs());
+                    }
+                }
+            }
+            // The photo's raster path equals eval up to rounding (its own tests: 1e-5); the
+            // material's coherent path is eval itself.
+            assert!(worst < 2e-5, "{what}: render differs from eval by {worst}");
+        }
+    }
+
+    /// The normal map's green channel follows the convention: it rises with the height's slope
+    /// down the image for OpenGL and falls for DirectX, and tilts against `∂h/∂x` in red.
+    #[test]
+    fn normal_conventions_follow_the_height_slope() {
+        let maps = map_set("bark_nexuiz", &["albedo", "height"]);
+        let m = crate::analyze_maps(&maps, &AnalysisParams::default()).expect("analysis");
+        let (w, h) = (96u32, 96u32);
+        let frame = Frame::new(w, h);
+        let values = m.render(&frame).expect("render");
+        let hi = m.map_outputs(m.map_index("height").expect("height")).start;
+        let n = m.outputs();
+        let height = |x: u32, y: u32| f64::from(values[(y * w + x) as usize * n + hi]);
+        let weights = m.height_weights();
+        assert_eq!(weights[hi], 1.0, "the height map is the height");
+        for convention in [NormalConvention::OpenGl, NormalConvention::DirectX] {
+            let mut normals = vec![[0.0f32; 3]; (w * h) as usize];
+            m.render_normal_rows(&frame, 0, (&weights, 8.0, convention), &mut normals)
+                .expect("normals");
+            let (mut gx, mut gy) = (Vec::new(), Vec::new());
+            let (mut nx, mut ny) = (Vec::new(), Vec::new());
+            for y in 1..h - 1 {
+                for x in 1..w - 1 {
+                    gx.push(0.5 * (height(x + 1, y) - height(x - 1, y)));
+                    gy.push(0.5 * (height(x, y + 1) - height(x, y - 1)));
+                    let v = normals[(y * w + x) as usize];
+                    nx.push(f64::from(v[0]));
+                    ny.push(f64::from(v[1]));
+                    let len = v.iter().map(|c| c * c).sum::<f32>().sqrt();
+                    assert!((len - 1.0).abs() < 1e-5, "unit normal: {len}");
+                }
+            }
+            let r = |a: Vec<f64>, b: Vec<f64>| crate::measure::correlation_matrix(&[a, b])[0][1];
+            let (rx, ry) = (r(nx, gx), r(ny, gy));
+            eprintln!("{convention:?}: r(n_x, dh/dx) = {rx:.3}, r(n_y, dh/dy) = {ry:.3}");
+            // Measured on this render: |r| about 0.9 (finite differences of the rendered
+            // height against the analytic normals).
+            let sign = if convention == NormalConvention::OpenGl {
+                1.0
+            } else {
+                -1.0
+            };
+            assert!(rx < -0.7, "{convention:?}: red falls with dh/dx (r = {rx})");
+            assert!(
+                sign * ry > 0.7,
+                "{convention:?}: green follows the convention (r = {ry})"
+            );
+        }
+    }
+
+    /// The fit of a photographed normal map finds the conventions that the map set's SOURCES
+    /// measured by the curl of the normal field: DirectX for plaster_cube2, OpenGL for the two
+    /// Nexuiz sets.
+    #[test]
+    fn normal_map_fit_finds_each_sets_convention() {
+        for (set, want) in [
+            ("plaster_cube2", NormalConvention::DirectX),
+            ("bark_nexuiz", NormalConvention::OpenGl),
+            ("concrete_nexuiz", NormalConvention::OpenGl),
+        ] {
+            let maps = map_set(set, &["height", "normal"]);
+            let fit = fit_normal_map(&maps[0].example, &maps[1].example).expect("fit");
+            eprintln!("{set}: {fit:?}");
+            assert_eq!(fit.convention, want, "{set}");
+            // Measured: r = 0.82–0.96, strengths 3.8–11.9.
+            assert!(fit.correlation > 0.7, "{set}: r = {}", fit.correlation);
+            assert!(
+                fit.strength > 1.0 && fit.strength < 30.0,
+                "{set}: {}",
+                fit.strength
+            );
+        }
+    }
 }

@@ -129,11 +129,9 @@ impl MapInfo {
                 ),
             ));
         }
-        if lo
-            .iter()
-            .zip(hi)
-            .any(|(l, h)| !(l.is_finite() && h.is_finite() && l <= h && l.abs().max(h.abs()) <= Model::MAX_VALUE))
-        {
+        if lo.iter().zip(hi).any(|(l, h)| {
+            !(l.is_finite() && h.is_finite() && l <= h && l.abs().max(h.abs()) <= Model::MAX_VALUE)
+        }) {
             return Err(bad(
                 field("range"),
                 "is not a finite range within ±1e6 with min <= max",
@@ -674,13 +672,20 @@ impl Model {
         if self.format < MATERIAL_FORMAT {
             return Err(bad(
                 "maps",
-                format!("needs format {MATERIAL_FORMAT} (this file says {})", self.format),
+                format!(
+                    "needs format {MATERIAL_FORMAT} (this file says {})",
+                    self.format
+                ),
             ));
         }
         if maps.is_empty() || maps.len() > MapInfo::MAX_MAPS {
             return Err(bad(
                 "maps",
-                format!("has {} entries; 1 to {} expected", maps.len(), MapInfo::MAX_MAPS),
+                format!(
+                    "has {} entries; 1 to {} expected",
+                    maps.len(),
+                    MapInfo::MAX_MAPS
+                ),
             ));
         }
         for (m, map) in maps.iter().enumerate() {
@@ -738,7 +743,11 @@ impl Model {
             if l.len() != c * (c + 1) / 2 {
                 return Err(bad(
                     field(),
-                    format!("has {} entries; {} expected for {c} channels", l.len(), c * (c + 1) / 2),
+                    format!(
+                        "has {} entries; {} expected for {c} channels",
+                        l.len(),
+                        c * (c + 1) / 2
+                    ),
                 ));
             }
             for r in 0..c {
@@ -806,9 +815,10 @@ impl Model {
                     + usize::from(c.sigma.is_some())
             })
             .sum();
-        let maps: usize = self.maps.as_ref().map_or(0, |m| {
-            m.iter().map(|m| 2 * m.channels as usize).sum()
-        });
+        let maps: usize = self
+            .maps
+            .as_ref()
+            .map_or(0, |m| m.iter().map(|m| 2 * m.channels as usize).sum());
         let coherence: usize = self
             .band_coherence
             .as_ref()

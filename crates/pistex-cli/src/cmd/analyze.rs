@@ -10,9 +10,17 @@ use crate::input::read_photo;
 use crate::output::write_atomic;
 use crate::progress::Bar;
 
+/// What `analyze` reads.
+pub(crate) enum Input {
+    /// One photo.
+    Photo(PathBuf),
+    /// A material's maps, `(name, path)`.
+    Maps(Vec<(String, PathBuf)>),
+}
+
 /// Validated arguments of `analyze`.
 pub(crate) struct Config {
-    pub(crate) photo: PathBuf,
+    pub(crate) input: Input,
     pub(crate) output: PathBuf,
     pub(crate) params: AnalysisParams,
     pub(crate) verbose: bool,
@@ -50,6 +58,67 @@ pub(crate) fn save_model(texture: &pistex::Texture, path: &std::path::Path) -> R
 }
 
 pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
-    let texture = analyze(&c.photo, &c.params, c.verbose, quiet)?;
-    save_model(&texture, &c.output)
+    match &c.input {
+        Input::Photo(photo) => {
+            let texture = analyze(photo, &c.params, c.verbose, quiet)?;
+            save_model(&texture, &c.output)
+        }
+        Input::Maps(maps) => {
+            let material = analyze_maps(maps, &c.params, c.verbose, quiet)?;
+            let json = match material.as_texture() {
+                Some(t) => t.with_weights_3d().to_json(),
+                None => material.model().to_json(),
+            };
+            write_atomic(&c.output, |f| {
+                f.write_all(json.as_bytes())?;
+                Ok(())
+            })
+        }
+    }
+}
+
+/// Reads and analyses a material's maps. Sizes are checked here, so that the error names both
+/// files.
+fn analyze_maps(
+    maps: &[(String, PathBuf)],
+    params: &AnalysisParams,
+    verbose: bool,
+    quiet: bool,
+) -> Result<pistex::Material> {
+    if verbose {
+        eprintln!("pistex: analysis parameters {params:?}");
+    }
+    let mut examples: Vec<pistex::MapExample> = Vec::with_capacity(maps.len());
+    for (i, (name, path)) in maps.iter().enumerate() {
+        if let Some((_, other)) = maps[..i].iter().find(|(n, _)| n == name) {
+            anyhow::bail!(
+                "map `{name}` is given twice ({} and {})",
+                other.display(),
+                path.display()
+            );
+        }
+        let example = read_photo(path)?;
+        if let Some(first) = examples.first() {
+            let (w, h) = (example.width(), example.height());
+            let (fw, fh) = (first.example.width(), first.example.height());
+            if (w, h) != (fw, fh) {
+                anyhow::bail!(
+                    "map `{name}` ({}) is {w}x{h} px but map `{}` ({}) is {fw}x{fh}: the maps of a material must be the same size",
+                    path.display(),
+                    first.name,
+                    maps[0].1.display()
+                );
+            }
+        }
+        examples.push(pistex::MapExample::new(name.clone(), example));
+    }
+    let bar = Bar::new(quiet, "analyse", 100);
+    let mut report = |_: Stage, done: u64, total: u64| {
+        bar.set(done * 100 / total.max(1));
+    };
+    let names: Vec<&str> = maps.iter().map(|(n, _)| n.as_str()).collect();
+    let material = pistex::analyze_maps_with_progress(&examples, params, &mut report)
+        .with_context(|| format!("failed to analyse the maps {}", names.join(", ")))?;
+    bar.finish();
+    Ok(material)
 }

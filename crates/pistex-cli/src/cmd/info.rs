@@ -15,6 +15,10 @@ pub(crate) struct Config {
 }
 
 pub(crate) fn run(c: &Config) -> Result<()> {
+    let model = crate::input::read_model(&c.texture)?;
+    if let Some(maps) = &model.maps {
+        return material(c, &model, maps);
+    }
     let texture = read_texture(&c.texture)?;
     let mut out = std::io::stdout().lock();
     let m = texture.model();
@@ -89,5 +93,60 @@ pub(crate) fn run(c: &Config) -> Result<()> {
         "parameters {} numbers (+ seed and sizes)",
         m.parameter_count()
     )?;
+    Ok(())
+}
+
+/// `info` of a material's model: its maps, channels and normal fit.
+fn material(c: &Config, m: &pistex::Model, maps: &[pistex::MapInfo]) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    writeln!(
+        out,
+        "model      {} (format {}, material)",
+        c.texture.display(),
+        m.format
+    )?;
+    writeln!(
+        out,
+        "example    {}x{} px",
+        m.example_size[0], m.example_size[1]
+    )?;
+    writeln!(
+        out,
+        "noise      {}, seed {}, 2D tile {}² ({:?}), {} bands",
+        m.noise,
+        m.seed,
+        m.tile_size,
+        m.tiling,
+        m.bands()
+    )?;
+    for map in maps {
+        writeln!(
+            out,
+            "map        {} ({} channel{}), range {:?} to {:?}",
+            map.name,
+            map.channels,
+            if map.channels == 1 { "" } else { "s" },
+            map.range[0],
+            map.range[1]
+        )?;
+    }
+    writeln!(
+        out,
+        "channels   {} (PCA over every map's channels{})",
+        m.channels.len(),
+        if m.band_coherence.is_some() {
+            ", band coherence"
+        } else {
+            ""
+        }
+    )?;
+    if let Some(n) = &m.normal_map {
+        writeln!(
+            out,
+            "normal     fitted: strength {:.2}, {:?}, r = {:.2}",
+            n.strength, n.convention, n.correlation
+        )?;
+    }
+    writeln!(out, "parameters {}", m.parameter_count())?;
     Ok(())
 }

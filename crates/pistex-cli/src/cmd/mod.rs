@@ -4,6 +4,7 @@ pub(crate) mod analyze;
 pub(crate) mod compare;
 pub(crate) mod edit;
 pub(crate) mod info;
+pub(crate) mod maps;
 pub(crate) mod morph;
 pub(crate) mod render;
 pub(crate) mod scene;

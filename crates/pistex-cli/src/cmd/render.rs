@@ -21,7 +21,18 @@ pub(crate) struct Config {
     pub(crate) gpu: bool,
     pub(crate) antialias: bool,
     pub(crate) tileable: bool,
+    /// `--maps`: write a folder of maps instead of one image.
+    pub(crate) maps: Option<MapsConfig>,
     pub(crate) verbose: bool,
+}
+
+/// The options of `render --maps`.
+pub(crate) struct MapsConfig {
+    /// `all` or a comma-separated list of names.
+    pub(crate) list: String,
+    pub(crate) format: crate::args::MapFormat,
+    pub(crate) strength: Option<f32>,
+    pub(crate) convention: Option<pistex::NormalConvention>,
 }
 
 fn gcd(a: u32, b: u32) -> u32 {
@@ -29,6 +40,9 @@ fn gcd(a: u32, b: u32) -> u32 {
 }
 
 pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
+    if let Some(maps) = &c.maps {
+        return super::maps::run(c, maps, quiet);
+    }
     check_image_path(&c.output)?;
     let mut texture = read_texture(&c.texture)?;
     let [w, h] = c.raster.size_for(texture.model().example_size)?;

@@ -11,10 +11,10 @@ use crate::material::{Material, fit_normal_map};
 /// The name of the map that is fitted, not analysed.
 const NORMAL: &str = "normal";
 use crate::measure::{LARGE_PHOTO_PIXELS, band_powers, band_profiles, fit_anisotropy};
-use crate::params::Window;
 use crate::model::{Channel, MATERIAL_FORMAT, MapInfo, Model, SolidOptions};
 use crate::noise::{Dims, NoiseKind, Tile};
 use crate::params::AnalysisParams;
+use crate::params::Window;
 use crate::progress::{Progress, Stage};
 
 /// One map of a material to analyse: its name (`albedo`, `height`, `roughness`, …: see
@@ -117,11 +117,11 @@ pub fn analyze_maps_with_progress(
     let n = axes.len();
     let mut channels = Vec::with_capacity(n);
     let mut spectral = Vec::with_capacity(n);
-    let mut gaussian = Vec::with_capacity(n);
+    let mut decorrelated = Vec::with_capacity(n);
     for (c, axis) in axes.iter().enumerate() {
         let d = project(&values, axis);
         let (weights, transfer, z) = fit.channel(c, &d)?;
-        gaussian.push(z.clone());
+        decorrelated.push(d.clone());
         // As for a photo: the shared angular profile counts each channel by its variance.
         let scale = variance(&d).sqrt() / variance(&z).sqrt().max(f64::MIN_POSITIVE);
         spectral.push(z.iter().map(|v| v * scale).collect::<Vec<f64>>());
@@ -149,7 +149,9 @@ pub fn analyze_maps_with_progress(
         None
     };
     let (w, h) = (example.width() as usize, example.height() as usize);
-    let band_coherence = Some(coherence(&gaussian, w, h, bands, fit.window)?);
+    let target = coherence(&decorrelated, w, h, bands, fit.window)?;
+    drop(decorrelated);
+    let band_coherence = Some(target.iter().map(|m| factor(m.clone(), n)).collect());
     let mut start = 0;
     let infos = maps
         .iter()
@@ -184,7 +186,54 @@ pub fn analyze_maps_with_progress(
         band_coherence,
         normal_map,
     };
-    Material::from_model(model)
+    let mut material = Material::from_model(model)?;
+    // The transfer curves bend the noise's correlations (most for a skewed, coarsely quantised
+    // map): render, measure, and move each band's coherence by what the render missed
+    // (docs/METHOD.md §18.2).
+    let mut asked = target.clone();
+    for _ in 0..COHERENCE_ITERATIONS {
+        let measured = rendered_coherence(&material, &axes, w, h, bands, fit.window)?;
+        let mut model = material.model().clone();
+        let factors = asked
+            .iter_mut()
+            .zip(&target)
+            .zip(&measured)
+            .map(|((a, t), m)| {
+                *a += t - m;
+                factor(a.clone(), n)
+            })
+            .collect();
+        model.band_coherence = Some(factors);
+        material = Material::from_model(model)?;
+    }
+    Ok(material)
+}
+
+/// Rounds of the coherence correction.
+const COHERENCE_ITERATIONS: usize = 1;
+
+/// [`coherence`] of the decorrelated channels of a `w × h` render of `material` (the analysed
+/// photo's size and frame).
+fn rendered_coherence(
+    material: &Material,
+    axes: &[Vec<f64>],
+    w: usize,
+    h: usize,
+    bands: usize,
+    window: Window,
+) -> Result<Vec<DMatrix<f64>>> {
+    let frame = crate::texture::Frame::new(w as u32, h as u32);
+    let out = material.render(&frame)?;
+    let k = material.outputs();
+    let d: Vec<Vec<f64>> = axes
+        .iter()
+        .map(|axis| {
+            out.chunks_exact(k)
+                .map(|px| px.iter().zip(axis).map(|(&v, &a)| a * f64::from(v)).sum())
+                .collect()
+        })
+        .collect();
+    coherence(&d, w, h, bands, window)
 }
 
 /// Names valid and distinct, sizes equal, counts and pixels within the limits.
@@ -196,7 +245,10 @@ fn check_maps(maps: &[MapExample]) -> Result<()> {
     if maps.len() > MapInfo::MAX_MAPS {
         return Err(bad(
             &maps[MapInfo::MAX_MAPS],
-            format!("is one too many: a material has at most {} maps", MapInfo::MAX_MAPS),
+            format!(
+                "is one too many: a material has at most {} maps",
+                MapInfo::MAX_MAPS
+            ),
         ));
     }
     let first = &maps[0];
@@ -250,13 +302,7 @@ fn map_values(maps: &[MapExample], counts: &[usize]) -> Vec<Vec<f64>> {
     let mut out = Vec::new();
     for (m, &k) in maps.iter().zip(counts) {
         for j in 0..k {
-            out.push(
-                m.example
-                    .pixels()
-                    .iter()
-                    .map(|p| f64::from(p[j]))
-                    .collect(),
-            );
+            out.push(m.example.pixels().iter().map(|p| f64::from(p[j])).collect());
         }
     }
     out
@@ -323,18 +369,15 @@ fn project(values: &[Vec<f64>], axis: &[f64]) -> Vec<f64> {
 /// (a nearly deterministic pair of channels) is lifted to it before its factor is taken.
 const MIN_COHERENCE_EIGENVALUE: f64 = 1e-3;
 
-/// Per band, the lower-triangular factor of the coherence between the channels `z` (their
-/// Gaussianised values, whose spectra the weights were fitted to; docs/METHOD.md §18.2): the
-/// band's cross power of channels `a` and `b`, `(P(a + b) − P(a) − P(b))/2`, over
-/// `√(P(a) P(b))`, made positive definite, then factored `R = L Lᵀ`. Row-major lower triangle,
-/// rows of unit length.
+/// Per band, the coherence matrix of the channels `z` (docs/METHOD.md §18.2): the band's cross
+/// power of channels `a` and `b`, `(P(a + b) − P(a) − P(b))/2`, over `√(P(a) P(b))`.
 fn coherence(
     z: &[Vec<f64>],
     width: usize,
     height: usize,
     bands: usize,
     window: Window,
-) -> Result<Vec<Vec<f32>>> {
+) -> Result<Vec<DMatrix<f64>>> {
     let n = z.len();
     let powers: Vec<Vec<f64>> = z
         .iter()
@@ -357,11 +400,12 @@ fn coherence(
             }
         }
     }
-    Ok(r.into_iter().map(|m| factor(m, n)).collect())
+    Ok(r)
 }
 
-/// The lower-triangular factor of a coherence estimate `m` (unit diagonal), lifted to be
-/// positive definite; rows renormalised to unit length so that each channel keeps its power.
+/// The lower-triangular factor `L` (`R = L Lᵀ`) of a coherence estimate `m` (unit diagonal),
+/// lifted to be positive definite; row-major lower triangle, rows renormalised to unit length so
+/// that each channel keeps its power.
 fn factor(m: DMatrix<f64>, n: usize) -> Vec<f32> {
     let eig = SymmetricEigen::new(m);
     let lifted = eig.eigenvalues.map(|v| v.max(MIN_COHERENCE_EIGENVALUE));

@@ -70,7 +70,15 @@ impl Texture {
                 .enumerate()
                 .map(|(c, ch)| {
                     (0..ch.gains.len())
-                        .map(|i| band_offsets(m.seed, self.channel_base + c, i, m.tile_size, m.tile_size_3d))
+                        .map(|i| {
+                            band_offsets(
+                                m.seed,
+                                self.channel_base + c,
+                                i,
+                                m.tile_size,
+                                m.tile_size_3d,
+                            )
+                        })
                         .collect()
                 })
                 .collect();

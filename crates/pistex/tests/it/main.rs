@@ -9,6 +9,7 @@ mod edit;
 mod fidelity;
 mod hostile;
 mod isotropy;
+mod material;
 mod model;
 mod robustness;
 mod roundtrip;

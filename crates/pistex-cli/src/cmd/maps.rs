@@ -1,0 +1,217 @@
+//! `pistex render MODEL --maps all -o FOLDER`: every map of a material (or a photo's albedo) and
+//! its normal map, of the same frame, one file each.
+
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use pistex::{Frame, Material};
+
+use super::render::{Config, MapsConfig};
+use crate::args::MapFormat;
+use crate::output::{Depth, write_atomic};
+use crate::progress::Bar;
+
+/// The derived map: tangent-space normals from the height's analytic gradient.
+const NORMAL: &str = "normal";
+
+/// One file to write: a map's outputs, or the normal map.
+enum Wanted {
+    Map(usize),
+    Normal,
+}
+
+pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
+    if c.gpu {
+        bail!("--maps renders on the CPU; drop --gpu");
+    }
+    let dir = &c.output;
+    if !dir.is_dir() {
+        bail!(
+            "cannot write maps into {}: with --maps, -o names an existing folder",
+            dir.display()
+        );
+    }
+    let material = read_material(&c.texture)?;
+    let wanted = wanted(&material, &maps.list)?;
+    let [w, h] = c.raster.size_for(material.model().example_size)?;
+    let normal = wanted.iter().any(|m| matches!(m, Wanted::Normal));
+    if normal && c.z.is_some() {
+        bail!("the normal map is 2D; drop --z or leave `normal` out of --maps");
+    }
+    let mut material = material;
+    if c.tileable {
+        if c.z.is_some() {
+            bail!("--tileable renders 2D; drop --z");
+        }
+        if !(w.is_multiple_of(64) && h.is_multiple_of(64)) {
+            bail!(
+                "--tileable needs a size whose width and height are multiples of 64, not {w}x{h}"
+            );
+        }
+        material = material.tileable(gcd(w, h))?;
+    }
+    let frame = Frame::new(w, h)
+        .with_origin(c.origin)
+        .with_scale(c.scale)
+        .with_z(c.z)
+        .with_antialias(c.antialias);
+    frame.validate().context("invalid render options")?;
+    let n = material.outputs();
+    let pixels = w as usize * h as usize;
+    let bar = Bar::new(quiet, "render", u64::from(h));
+    let mut values = vec![0.0f32; pixels * n];
+    let mut normals = vec![[0.0f32; 3]; if normal { pixels } else { 0 }];
+    let (default_strength, default_convention) = material.normal_defaults();
+    let strength = maps.strength.unwrap_or(default_strength);
+    let convention = maps.convention.unwrap_or(default_convention);
+    let weights = material.height_weights();
+    let block = 64usize;
+    for (k, rows) in values.chunks_mut(w as usize * n * block).enumerate() {
+        let first = (k * block) as u32;
+        material.render_rows(&frame, first, rows)?;
+        if normal {
+            let end = (pixels).min((k + 1) * block * w as usize);
+            material.render_normal_rows(
+                &frame,
+                first,
+                (&weights, strength, convention),
+                &mut normals[k * block * w as usize..end],
+            )?;
+        }
+        bar.set(u64::from(first) + (rows.len() / (w as usize * n)) as u64);
+    }
+    bar.finish();
+    let ext = match maps.format {
+        MapFormat::Png => "png",
+        MapFormat::Exr => "exr",
+    };
+    for m in &wanted {
+        let (name, channels, get): (&str, usize, Box<dyn Fn(usize, usize) -> f32>) = match m {
+            Wanted::Map(i) => {
+                let r = material.map_outputs(*i);
+                let start = r.start;
+                let values = &values;
+                (
+                    material.maps()[*i].name.as_str(),
+                    r.len(),
+                    Box::new(move |px, k| values[px * n + start + k]),
+                )
+            }
+            Wanted::Normal => {
+                let normals = &normals;
+                (
+                    NORMAL,
+                    3,
+                    Box::new(move |px, k| 0.5 * (normals[px][k] + 1.0)),
+                )
+            }
+        };
+        let path = dir.join(format!("{name}.{ext}"));
+        write_map(
+            &path,
+            [w, h],
+            channels,
+            &get,
+            maps.format,
+            c.raster.png.depth,
+        )?;
+    }
+    Ok(())
+}
+
+fn gcd(a: u32, b: u32) -> u32 {
+    if b == 0 { a } else { gcd(b, a % b) }
+}
+
+/// Reads a model file as a material (with maps, or a photo's model as the map `albedo`).
+fn read_material(path: &Path) -> Result<Material> {
+    let model = crate::input::read_model(path)?;
+    Material::from_model(model).with_context(|| format!("failed to read model {}", path.display()))
+}
+
+/// The files `--maps LIST` asks for, in order.
+fn wanted(material: &Material, list: &str) -> Result<Vec<Wanted>> {
+    if list == "all" {
+        let mut out: Vec<Wanted> = (0..material.maps().len()).map(Wanted::Map).collect();
+        if material.map_index(NORMAL).is_none() {
+            out.push(Wanted::Normal);
+        }
+        return Ok(out);
+    }
+    let mut out = Vec::new();
+    for name in list.split(',').map(str::trim) {
+        if let Some(i) = material.map_index(name) {
+            out.push(Wanted::Map(i));
+        } else if name == NORMAL {
+            out.push(Wanted::Normal);
+        } else {
+            let names: Vec<&str> = material.maps().iter().map(|m| m.name.as_str()).collect();
+            bail!(
+                "--maps: the model has no map `{name}` (it has {}, and `normal`)",
+                names.join(", ")
+            );
+        }
+    }
+    if out.is_empty() {
+        bail!("--maps: the list is empty");
+    }
+    Ok(out)
+}
+
+/// Writes one map atomically: grey (1 channel) or RGB PNG of `depth`, or RGB float EXR (a grey
+/// map as R = G = B).
+fn write_map(
+    path: &PathBuf,
+    [w, h]: [u32; 2],
+    channels: usize,
+    get: &dyn Fn(usize, usize) -> f32,
+    format: MapFormat,
+    depth: Depth,
+) -> Result<()> {
+    use image::ImageEncoder;
+    let pixels = w as usize * h as usize;
+    write_atomic(path, |file| {
+        let out = BufWriter::new(file);
+        match format {
+            MapFormat::Exr => {
+                let data: Vec<f32> = (0..pixels)
+                    .flat_map(|px| (0..3).map(move |k| get(px, if channels == 1 { 0 } else { k })))
+                    .collect();
+                image::codecs::openexr::OpenExrEncoder::new(out)
+                    .write_image(&bytemuck_f32(&data), w, h, image::ExtendedColorType::Rgb32F)
+                    .context("OpenEXR encoding failed")?;
+            }
+            MapFormat::Png => {
+                let color = match (channels, depth) {
+                    (1, Depth::Eight) => image::ExtendedColorType::L8,
+                    (1, Depth::Sixteen) => image::ExtendedColorType::L16,
+                    (_, Depth::Eight) => image::ExtendedColorType::Rgb8,
+                    (_, Depth::Sixteen) => image::ExtendedColorType::Rgb16,
+                };
+                let values = (0..pixels).flat_map(|px| (0..channels).map(move |k| get(px, k)));
+                let bytes: Vec<u8> = match depth {
+                    Depth::Eight => values
+                        .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
+                        .collect(),
+                    Depth::Sixteen => values
+                        .flat_map(|v| ((v.clamp(0.0, 1.0) * 65535.0).round() as u16).to_ne_bytes())
+                        .collect(),
+                };
+                image::codecs::png::PngEncoder::new_with_quality(
+                    out,
+                    image::codecs::png::CompressionType::Fast,
+                    image::codecs::png::FilterType::Adaptive,
+                )
+                .write_image(&bytes, w, h, color)
+                .context("PNG encoding failed")?;
+            }
+        }
+        Ok(())
+    })
+}
+
+/// The native-endian bytes of `f32` values, as the image encoders take them.
+fn bytemuck_f32(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_ne_bytes()).collect()
+}
