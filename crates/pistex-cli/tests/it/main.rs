@@ -5,4 +5,5 @@ mod common;
 mod cli;
 mod editor;
 mod format_check;
+mod maps;
 mod reliability;

@@ -1,0 +1,258 @@
+//! `pistex analyze --map` and `pistex render --maps` (docs/METHOD.md §18): the files written are
+//! the library's values, grey maps are grey files, normals follow the chosen convention, and bad
+//! map sets fail with one line and no output.
+
+use std::path::{Path, PathBuf};
+
+use crate::common::{assert_fails, assert_usage, files_in, pistex, testdata};
+
+fn map(set: &str, name: &str) -> PathBuf {
+    testdata(&format!("maps/{set}/{name}.png"))
+}
+
+/// `pistex analyze --map albedo=… --map height=… [--map normal=…] -o MODEL`.
+fn analyze_bark(model: &Path, with_normal: bool) {
+    let mut cmd = pistex();
+    cmd.arg("analyze")
+        .arg("--map")
+        .arg(format!("albedo={}", map("bark_nexuiz", "albedo").display()))
+        .arg("--map")
+        .arg(format!("height={}", map("bark_nexuiz", "height").display()));
+    if with_normal {
+        cmd.arg("--map")
+            .arg(format!("normal={}", map("bark_nexuiz", "normal").display()));
+    }
+    cmd.arg("-o").arg(model).assert().success();
+}
+
+#[test]
+fn maps_render_the_librarys_values() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let model = dir.path().join("bark.pistex.json");
+    analyze_bark(&model, true);
+    let info = pistex().arg("info").arg(&model).assert().success();
+    let info = String::from_utf8_lossy(&info.get_output().stdout).into_owned();
+    assert!(
+        info.contains("material") && info.contains("map        height"),
+        "{info}"
+    );
+    assert!(info.contains("OpenGl"), "the fitted normal map: {info}");
+
+    let out = dir.path().join("out");
+    std::fs::create_dir(&out).expect("dir");
+    pistex()
+        .args([
+            "render", "--maps", "all", "--size", "96x64", "--origin", "10,-20",
+        ])
+        .arg(&model)
+        .arg("-o")
+        .arg(&out)
+        .assert()
+        .success();
+    assert_eq!(
+        files_in(&out),
+        ["albedo.png", "height.png", "normal.png"],
+        "one file per map"
+    );
+    let albedo = image::open(out.join("albedo.png")).expect("albedo");
+    let height = image::open(out.join("height.png")).expect("height");
+    assert!(
+        matches!(albedo, image::DynamicImage::ImageRgb8(_)),
+        "RGB albedo"
+    );
+    assert!(
+        matches!(height, image::DynamicImage::ImageLuma8(_)),
+        "grey height"
+    );
+    let (albedo, height) = (albedo.to_rgb8(), height.to_luma8());
+
+    // The library's values for the same frame, quantised as the files are.
+    let text = std::fs::read_to_string(&model).expect("model");
+    let material = pistex::Material::from_json(&text).expect("material");
+    let frame = pistex::Frame::new(96, 64).with_origin([10.0, -20.0]);
+    let values = material.render(&frame).expect("render");
+    let n = material.outputs();
+    let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+    for y in 0..64u32 {
+        for x in 0..96u32 {
+            let i = (y * 96 + x) as usize * n;
+            let a = albedo.get_pixel(x, y).0;
+            assert_eq!(
+                a,
+                [q(values[i]), q(values[i + 1]), q(values[i + 2])],
+                "albedo ({x},{y})"
+            );
+            assert_eq!(
+                height.get_pixel(x, y).0[0],
+                q(values[i + 3]),
+                "height ({x},{y})"
+            );
+        }
+    }
+
+    // The other convention flips green and nothing else; normals decode to unit length.
+    let dx = dir.path().join("dx");
+    std::fs::create_dir(&dx).expect("dir");
+    pistex()
+        .args([
+            "render",
+            "--maps",
+            "normal",
+            "--normal-convention",
+            "directx",
+        ])
+        .args(["--size", "96x64", "--origin", "10,-20"])
+        .arg(&model)
+        .arg("-o")
+        .arg(&dx)
+        .assert()
+        .success();
+    assert_eq!(files_in(&dx), ["normal.png"], "just the map asked for");
+    let gl = image::open(out.join("normal.png")).expect("gl").to_rgb8();
+    let dxn = image::open(dx.join("normal.png")).expect("dx").to_rgb8();
+    for (a, b) in gl.pixels().zip(dxn.pixels()) {
+        assert_eq!(a.0[0], b.0[0], "red is the same");
+        assert!(
+            (i32::from(a.0[1]) + i32::from(b.0[1]) - 255).abs() <= 1,
+            "green flipped"
+        );
+        let v = a.0.map(|c| f32::from(c) / 127.5 - 1.0);
+        let len = v.iter().map(|c| c * c).sum::<f32>().sqrt();
+        assert!((len - 1.0).abs() < 0.02, "unit normal: {len}");
+    }
+}
+
+#[test]
+fn maps_in_16_bit_and_exr() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let model = dir.path().join("bark.pistex.json");
+    analyze_bark(&model, false);
+    let text = std::fs::read_to_string(&model).expect("model");
+    let material = pistex::Material::from_json(&text).expect("material");
+    let values = material
+        .render(&pistex::Frame::new(32, 32))
+        .expect("render");
+    for (format, depth) in [("png", "16"), ("exr", "8")] {
+        let out = dir.path().join(format);
+        std::fs::create_dir(&out).expect("dir");
+        pistex()
+            .args([
+                "render", "--maps", "height", "--size", "32", "--depth", depth,
+            ])
+            .args(["--map-format", format])
+            .arg(&model)
+            .arg("-o")
+            .arg(&out)
+            .assert()
+            .success();
+        let img = image::open(out.join(format!("height.{format}"))).expect("height");
+        let worst = match img {
+            image::DynamicImage::ImageLuma16(g) => g
+                .pixels()
+                .enumerate()
+                .map(|(i, p)| (f32::from(p.0[0]) / 65535.0 - values[i * 4 + 3]).abs())
+                .fold(0.0f32, f32::max),
+            image::DynamicImage::ImageRgb32F(g) => g
+                .pixels()
+                .enumerate()
+                .map(|(i, p)| {
+                    (p.0[0] - values[i * 4 + 3])
+                        .abs()
+                        .max((p.0[2] - p.0[0]).abs())
+                })
+                .fold(0.0f32, f32::max),
+            other => panic!("{format}: unexpected {:?}", other.color()),
+        };
+        // 16-bit: half a quantisation step; EXR: the f32 values themselves.
+        assert!(worst <= 0.5 / 65535.0 + 1e-7, "{format}: {worst}");
+    }
+}
+
+#[test]
+fn bad_map_sets_fail_with_one_line_and_no_output() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let model = dir.path().join("m.pistex.json");
+    let albedo = map("bark_nexuiz", "albedo");
+    let big = map("plaster_cube2", "height");
+    assert_fails(
+        pistex()
+            .arg("analyze")
+            .arg("--map")
+            .arg(format!("albedo={}", albedo.display()))
+            .arg("--map")
+            .arg(format!("height={}", big.display()))
+            .arg("-o")
+            .arg(&model),
+        &[
+            "bark_nexuiz/albedo.png",
+            "plaster_cube2/height.png",
+            "512x512",
+            "256x256",
+        ],
+    );
+    assert_fails(
+        pistex()
+            .arg("analyze")
+            .arg("--map")
+            .arg(format!("albedo={}", albedo.display()))
+            .arg("--map")
+            .arg("height=/no/such/height.png")
+            .arg("-o")
+            .arg(&model),
+        &["/no/such/height.png"],
+    );
+    assert_usage(
+        pistex()
+            .args(["analyze", "--map", "no-equals-sign", "-o"])
+            .arg(&model),
+        &["NAME=PATH"],
+    );
+    assert_usage(
+        pistex()
+            .args(["analyze", "--map", "../x=a.png", "-o"])
+            .arg(&model),
+        &["map name"],
+    );
+    assert_eq!(
+        files_in(dir.path()),
+        Vec::<String>::new(),
+        "no model written"
+    );
+
+    analyze_bark(&model, false);
+    let out = dir.path().join("out");
+    assert_fails(
+        pistex()
+            .args(["render", "--maps", "all"])
+            .arg(&model)
+            .arg("-o")
+            .arg(&out),
+        &["out", "existing folder"],
+    );
+    std::fs::create_dir(&out).expect("dir");
+    assert_fails(
+        pistex()
+            .args(["render", "--maps", "albedo,roughness"])
+            .arg(&model)
+            .arg("-o")
+            .arg(&out),
+        &["no map `roughness`", "albedo, height"],
+    );
+    assert_fails(
+        pistex()
+            .args(["render", "--maps", "all", "--gpu"])
+            .arg(&model)
+            .arg("-o")
+            .arg(&out),
+        &["--gpu"],
+    );
+    assert_fails(
+        pistex()
+            .args(["shader", "--lang", "wgsl"])
+            .arg(&model)
+            .arg("-o")
+            .arg(dir.path().join("s.wgsl")),
+        &["m.pistex.json", "material of 2 maps"],
+    );
+    assert_eq!(files_in(&out), Vec::<String>::new(), "nothing written");
+}
