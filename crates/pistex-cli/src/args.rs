@@ -349,6 +349,13 @@ struct RenderArgs {
     /// map is made from the albedo's luminance (a proxy, docs/METHOD.md §18.3).
     #[arg(long, value_name = "all|NAME,...")]
     maps: Option<String>,
+    /// Also write channel packings into the --maps folder, as NAME.png (repeat it): `orm`
+    /// (R = ao, G = roughness, B = metalness: glTF/Unreal occlusion-roughness-metallic; a missing
+    /// ao is 1, roughness falls back to 1 − gloss, then 1, a missing metalness is 0) or
+    /// `NAME=SRC,SRC,SRC[,SRC]`, each SRC a grey map's name, `1-NAME` (inverted), `0` or `1`
+    /// (e.g. Unity's mask map: `mask=metalness,ao,0,1-roughness`).
+    #[arg(long = "pack", value_name = "orm|NAME=SRC,…", requires = "maps")]
+    packs: Vec<String>,
     /// File format of --maps: png or exr.
     #[arg(long, default_value = "png", value_name = "FORMAT", requires = "maps")]
     map_format: MapFormat,
@@ -510,6 +517,7 @@ impl RenderArgs {
             tileable: self.tileable,
             maps: self.maps.map(|list| cmd::render::MapsConfig {
                 list,
+                packs: self.packs,
                 format: self.map_format,
                 strength: self.normal_strength,
                 convention: self.normal_convention,

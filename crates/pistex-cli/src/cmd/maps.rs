@@ -21,6 +21,101 @@ enum Wanted {
     Normal,
 }
 
+/// Where a packed channel comes from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Source {
+    /// An output (a grey map's channel).
+    Output(usize),
+    /// One minus an output.
+    Inverted(usize),
+    /// A constant.
+    Constant(f32),
+}
+
+/// A `--pack`: a file name and 3 or 4 channel sources.
+struct Pack {
+    name: String,
+    sources: Vec<Source>,
+}
+
+/// Parses a `--pack` specification against the material's maps.
+fn pack(material: &Material, spec: &str) -> Result<Pack> {
+    let grey = |name: &str| {
+        material
+            .map_index(name)
+            .filter(|&m| material.maps()[m].channels == 1)
+            .map(|m| material.map_outputs(m).start)
+    };
+    if spec == "orm" {
+        let r = grey("ao")
+            .or_else(|| grey("occlusion"))
+            .map_or(Source::Constant(1.0), Source::Output);
+        let g = grey("roughness")
+            .map(Source::Output)
+            .or_else(|| {
+                grey("gloss")
+                    .or_else(|| grey("smoothness"))
+                    .map(Source::Inverted)
+            })
+            .unwrap_or(Source::Constant(1.0));
+        let b = grey("metalness")
+            .or_else(|| grey("metallic"))
+            .map_or(Source::Constant(0.0), Source::Output);
+        return Ok(Pack {
+            name: "orm".into(),
+            sources: vec![r, g, b],
+        });
+    }
+    let (name, list) = spec
+        .split_once('=')
+        .ok_or_else(|| anyhow::anyhow!("--pack `{spec}` is not `orm` or NAME=SRC,SRC,SRC[,SRC]"))?;
+    if !pistex::MapInfo::is_valid_name(name) || material.map_index(name).is_some() || name == NORMAL
+    {
+        bail!(
+            "--pack `{spec}`: `{name}` is not a free file name (letters, digits, '_', '-'; not a map's name)"
+        );
+    }
+    let sources = list
+        .split(',')
+        .map(|src| {
+            let src = src.trim();
+            match src {
+                "0" => Ok(Source::Constant(0.0)),
+                "1" => Ok(Source::Constant(1.0)),
+                _ => {
+                    let (inverted, map) = match src.strip_prefix("1-") {
+                        Some(m) => (true, m),
+                        None => (false, src),
+                    };
+                    let o = grey(map).ok_or_else(|| {
+                        anyhow::anyhow!(
+                            "--pack `{spec}`: `{map}` is not a grey map of the model (its maps: {})",
+                            names(material)
+                        )
+                    })?;
+                    Ok(if inverted { Source::Inverted(o) } else { Source::Output(o) })
+                }
+            }
+        })
+        .collect::<Result<Vec<_>>>()?;
+    if sources.len() != 3 && sources.len() != 4 {
+        bail!(
+            "--pack `{spec}`: {} channels; 3 (RGB) or 4 (RGBA) expected",
+            sources.len()
+        );
+    }
+    Ok(Pack {
+        name: name.into(),
+        sources,
+    })
+}
+
+/// The material's map names, comma-separated.
+fn names(material: &Material) -> String {
+    let v: Vec<&str> = material.maps().iter().map(|m| m.name.as_str()).collect();
+    v.join(", ")
+}
+
 pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
     if c.gpu {
         bail!("--maps renders on the CPU; drop --gpu");
@@ -34,6 +129,11 @@ pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
     }
     let material = read_material(&c.texture)?;
     let wanted = wanted(&material, &maps.list)?;
+    let packs: Vec<Pack> = maps
+        .packs
+        .iter()
+        .map(|spec| pack(&material, spec))
+        .collect::<Result<_>>()?;
     let [w, h] = c.raster.size_for(material.model().example_size)?;
     let normal = wanted.iter().any(|m| matches!(m, Wanted::Normal));
     if normal && c.z.is_some() {
@@ -117,6 +217,23 @@ pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
             c.raster.png.depth,
         )?;
     }
+    for p in &packs {
+        let values = &values;
+        let get = |px: usize, k: usize| match p.sources[k] {
+            Source::Output(o) => values[px * n + o],
+            Source::Inverted(o) => 1.0 - values[px * n + o],
+            Source::Constant(v) => v,
+        };
+        let path = dir.join(format!("{}.{ext}", p.name));
+        write_map(
+            &path,
+            [w, h],
+            p.sources.len(),
+            &get,
+            maps.format,
+            c.raster.png.depth,
+        )?;
+    }
     Ok(())
 }
 
@@ -146,10 +263,9 @@ fn wanted(material: &Material, list: &str) -> Result<Vec<Wanted>> {
         } else if name == NORMAL {
             out.push(Wanted::Normal);
         } else {
-            let names: Vec<&str> = material.maps().iter().map(|m| m.name.as_str()).collect();
             bail!(
                 "--maps: the model has no map `{name}` (it has {}, and `normal`)",
-                names.join(", ")
+                names(material)
             );
         }
     }
@@ -159,8 +275,8 @@ fn wanted(material: &Material, list: &str) -> Result<Vec<Wanted>> {
     Ok(out)
 }
 
-/// Writes one map atomically: grey (1 channel) or RGB PNG of `depth`, or RGB float EXR (a grey
-/// map as R = G = B).
+/// Writes one map atomically: grey (1 channel), RGB (3) or RGBA (4) PNG of `depth`, or float EXR
+/// (RGB, a grey map as R = G = B, or RGBA).
 fn write_map(
     path: &PathBuf,
     [w, h]: [u32; 2],
@@ -186,6 +302,8 @@ fn write_map(
                 let color = match (channels, depth) {
                     (1, Depth::Eight) => image::ExtendedColorType::L8,
                     (1, Depth::Sixteen) => image::ExtendedColorType::L16,
+                    (4, Depth::Eight) => image::ExtendedColorType::Rgba8,
+                    (4, Depth::Sixteen) => image::ExtendedColorType::Rgba16,
                     (_, Depth::Eight) => image::ExtendedColorType::Rgb8,
                     (_, Depth::Sixteen) => image::ExtendedColorType::Rgb16,
                 };

@@ -30,6 +30,8 @@ pub(crate) struct Config {
 pub(crate) struct MapsConfig {
     /// `all` or a comma-separated list of names.
     pub(crate) list: String,
+    /// `--pack` specifications.
+    pub(crate) packs: Vec<String>,
     pub(crate) format: crate::args::MapFormat,
     pub(crate) strength: Option<f32>,
     pub(crate) convention: Option<pistex::NormalConvention>,

@@ -256,3 +256,61 @@ fn bad_map_sets_fail_with_one_line_and_no_output() {
     );
     assert_eq!(files_in(&out), Vec::<String>::new(), "nothing written");
 }
+
+#[test]
+fn packs_put_grey_maps_into_channels() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let model = dir.path().join("bark.pistex.json");
+    analyze_bark(&model, false);
+    let out = dir.path().join("out");
+    std::fs::create_dir(&out).expect("dir");
+    pistex()
+        .args([
+            "render",
+            "--maps",
+            "height",
+            "--pack",
+            "orm",
+            "--pack",
+            "m=height,1-height,0,1",
+        ])
+        .args(["--size", "48"])
+        .arg(&model)
+        .arg("-o")
+        .arg(&out)
+        .assert()
+        .success();
+    assert_eq!(
+        files_in(&out),
+        ["height.png", "m.png", "orm.png"],
+        "maps and packs"
+    );
+    let height = image::open(out.join("height.png"))
+        .expect("height")
+        .to_luma8();
+    let orm = image::open(out.join("orm.png")).expect("orm").to_rgb8();
+    let m = image::open(out.join("m.png")).expect("m");
+    assert!(
+        matches!(m, image::DynamicImage::ImageRgba8(_)),
+        "4 sources: RGBA"
+    );
+    let m = m.to_rgba8();
+    for ((h, o), p) in height.pixels().zip(orm.pixels()).zip(m.pixels()) {
+        // No ao, roughness or gloss map: occlusion 1, roughness 1, metalness 0.
+        assert_eq!(o.0, [255, 255, 0], "orm of a material without those maps");
+        assert_eq!(p.0[0], h.0[0], "R = height");
+        assert!(
+            (i32::from(p.0[1]) + i32::from(h.0[0]) - 255).abs() <= 1,
+            "G = 1 - height"
+        );
+        assert_eq!([p.0[2], p.0[3]], [0, 255], "constants");
+    }
+    assert_fails(
+        pistex()
+            .args(["render", "--maps", "height", "--pack", "x=albedo,0,0"])
+            .arg(&model)
+            .arg("-o")
+            .arg(&out),
+        &["`albedo` is not a grey map", "albedo, height"],
+    );
+}
