@@ -48,6 +48,9 @@ enum Command {
     Morph(MorphArgs),
     /// Ray-cast a sphere, a cube and a ground plane carved out of solid textures (paper fig. 11).
     Scene(SceneArgs),
+    /// Write a glTF 2.0 asset (a quad or a sphere, PBR metallic-roughness) textured with a
+    /// material's rendered maps: base colour, normal (from the height), occlusion-roughness-metallic.
+    Gltf(GltfArgs),
     /// Start the browser editor: drop a photo, see its texture live, edit bands, morph (docs/EDITOR.md).
     Serve(ServeArgs),
 }
@@ -74,6 +77,27 @@ struct ServeArgs {
     /// Seconds a client may take to send a request's headers, and again its body, 0.1..=86400.
     #[arg(long, default_value_t = 30.0, value_name = "S", value_parser = timeout)]
     request_timeout: f64,
+}
+
+#[derive(Debug, Args)]
+struct GltfArgs {
+    /// The model file (a material, or a photo's model: its albedo, and normals from luminance).
+    texture: PathBuf,
+    /// Output .gltf; OUT.bin and the textures (OUT_basecolor.png, OUT_normal.png, OUT_orm.png)
+    /// go beside it.
+    #[arg(short, long, value_name = "OUT.gltf")]
+    output: PathBuf,
+    /// Texture edge in pixels, 8..=8192 (tileable when a multiple of 64).
+    #[arg(long, default_value_t = 1024, value_name = "N",
+          value_parser = clap::value_parser!(u32).range(8..=8192))]
+    size: u32,
+    /// The mesh: quad or sphere.
+    #[arg(long, default_value = "quad", value_name = "MESH")]
+    mesh: cmd::gltf::Mesh,
+    /// Normal strength (exemplar pixels per unit of height) [default: the model's fitted normal
+    /// map, else 8].
+    #[arg(long, value_name = "S", value_parser = non_negative_f32)]
+    normal_strength: Option<f32>,
 }
 
 #[derive(Debug, Args)]
@@ -460,6 +484,13 @@ impl Cli {
                 photo: c.photo,
                 candidate: c.candidate,
                 json: c.json,
+            }),
+            Command::Gltf(g) => cmd::Command::Gltf(cmd::gltf::Config {
+                texture: g.texture,
+                output: g.output,
+                size: g.size,
+                mesh: g.mesh,
+                strength: g.normal_strength,
             }),
             Command::Scene(s) => cmd::Command::Scene(cmd::scene::Config {
                 textures: s.textures,

@@ -23,7 +23,7 @@ enum Wanted {
 
 /// Where a packed channel comes from.
 #[derive(Clone, Copy, Debug, PartialEq)]
-enum Source {
+pub(crate) enum Source {
     /// An output (a grey map's channel).
     Output(usize),
     /// One minus an output.
@@ -33,13 +33,24 @@ enum Source {
 }
 
 /// A `--pack`: a file name and 3 or 4 channel sources.
-struct Pack {
-    name: String,
-    sources: Vec<Source>,
+pub(crate) struct Pack {
+    pub(crate) name: String,
+    pub(crate) sources: Vec<Source>,
+}
+
+impl Pack {
+    /// Channel `k` of pixel `px` of the packing, from the material's `values` (`n` per pixel).
+    pub(crate) fn value(&self, values: &[f32], n: usize, px: usize, k: usize) -> f32 {
+        match self.sources[k] {
+            Source::Output(o) => values[px * n + o],
+            Source::Inverted(o) => 1.0 - values[px * n + o],
+            Source::Constant(v) => v,
+        }
+    }
 }
 
 /// Parses a `--pack` specification against the material's maps.
-fn pack(material: &Material, spec: &str) -> Result<Pack> {
+pub(crate) fn pack(material: &Material, spec: &str) -> Result<Pack> {
     let grey = |name: &str| {
         material
             .map_index(name)
@@ -158,29 +169,17 @@ pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
         .with_antialias(c.antialias);
     frame.validate().context("invalid render options")?;
     let n = material.outputs();
-    let pixels = w as usize * h as usize;
-    let bar = Bar::new(quiet, "render", u64::from(h));
-    let mut values = vec![0.0f32; pixels * n];
-    let mut normals = vec![[0.0f32; 3]; if normal { pixels } else { 0 }];
     let (default_strength, default_convention) = material.normal_defaults();
     let strength = maps.strength.unwrap_or(default_strength);
     let convention = maps.convention.unwrap_or(default_convention);
     let weights = material.height_weights();
-    let block = 64usize;
-    for (k, rows) in values.chunks_mut(w as usize * n * block).enumerate() {
-        let first = (k * block) as u32;
-        material.render_rows(&frame, first, rows)?;
-        if normal {
-            let end = (pixels).min((k + 1) * block * w as usize);
-            material.render_normal_rows(
-                &frame,
-                first,
-                (&weights, strength, convention),
-                &mut normals[k * block * w as usize..end],
-            )?;
-        }
-        bar.set(u64::from(first) + (rows.len() / (w as usize * n)) as u64);
-    }
+    let bar = Bar::new(quiet, "render", u64::from(h));
+    let (values, normals) = render_all(
+        &material,
+        &frame,
+        normal.then_some((weights.as_slice(), strength, convention)),
+        &bar,
+    )?;
     bar.finish();
     let ext = match maps.format {
         MapFormat::Png => "png",
@@ -218,12 +217,7 @@ pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
         )?;
     }
     for p in &packs {
-        let values = &values;
-        let get = |px: usize, k: usize| match p.sources[k] {
-            Source::Output(o) => values[px * n + o],
-            Source::Inverted(o) => 1.0 - values[px * n + o],
-            Source::Constant(v) => v,
-        };
+        let get = |px: usize, k: usize| p.value(&values, n, px, k);
         let path = dir.join(format!("{}.{ext}", p.name));
         write_map(
             &path,
@@ -242,7 +236,7 @@ fn gcd(a: u32, b: u32) -> u32 {
 }
 
 /// Reads a model file as a material (with maps, or a photo's model as the map `albedo`).
-fn read_material(path: &Path) -> Result<Material> {
+pub(crate) fn read_material(path: &Path) -> Result<Material> {
     let model = crate::input::read_model(path)?;
     Material::from_model(model).with_context(|| format!("failed to read model {}", path.display()))
 }
@@ -277,7 +271,7 @@ fn wanted(material: &Material, list: &str) -> Result<Vec<Wanted>> {
 
 /// Writes one map atomically: grey (1 channel), RGB (3) or RGBA (4) PNG of `depth`, or float EXR
 /// (RGB, a grey map as R = G = B, or RGBA).
-fn write_map(
+pub(crate) fn write_map(
     path: &PathBuf,
     [w, h]: [u32; 2],
     channels: usize,
@@ -332,4 +326,31 @@ fn write_map(
 /// The native-endian bytes of `f32` values, as the image encoders take them.
 fn bytemuck_f32(v: &[f32]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_ne_bytes()).collect()
+}
+
+/// Renders every output of `material` over `frame` (`outputs` values per pixel) and, with
+/// `normal` = (height weights, strength, convention), its normal map (unit vectors), in blocks of
+/// 64 rows, advancing `bar`.
+pub(crate) fn render_all(
+    material: &Material,
+    frame: &Frame,
+    normal: Option<(&[f32], f32, pistex::NormalConvention)>,
+    bar: &Bar,
+) -> Result<(Vec<f32>, Vec<[f32; 3]>)> {
+    let (w, h) = (frame.width as usize, frame.height as usize);
+    let n = material.outputs();
+    let pixels = w * h;
+    let mut values = vec![0.0f32; pixels * n];
+    let mut normals = vec![[0.0f32; 3]; if normal.is_some() { pixels } else { 0 }];
+    let block = 64usize;
+    for (k, rows) in values.chunks_mut(w * n * block).enumerate() {
+        let first = (k * block) as u32;
+        material.render_rows(frame, first, rows)?;
+        if let Some(options) = normal {
+            let end = pixels.min((k + 1) * block * w);
+            material.render_normal_rows(frame, first, options, &mut normals[k * block * w..end])?;
+        }
+        bar.set(u64::from(first) + (rows.len() / (w * n)) as u64);
+    }
+    Ok((values, normals))
 }

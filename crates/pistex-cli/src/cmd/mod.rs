@@ -3,6 +3,7 @@
 pub(crate) mod analyze;
 pub(crate) mod compare;
 pub(crate) mod edit;
+pub(crate) mod gltf;
 pub(crate) mod info;
 pub(crate) mod maps;
 pub(crate) mod morph;
@@ -29,6 +30,7 @@ pub(crate) enum Command {
     Edit(edit::Config),
     Morph(morph::Config),
     Scene(scene::Config),
+    Gltf(gltf::Config),
     Serve(serve::Config),
 }
 
@@ -46,6 +48,7 @@ impl Command {
             Self::Edit(c) => edit::run(&c),
             Self::Morph(c) => morph::run(&c, quiet),
             Self::Scene(c) => scene::run(&c, quiet),
+            Self::Gltf(c) => gltf::run(&c, quiet),
             Self::Serve(c) => serve::run(&c),
         }
     }

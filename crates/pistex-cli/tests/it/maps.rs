@@ -314,3 +314,100 @@ fn packs_put_grey_maps_into_channels() {
         &["`albedo` is not a grey map", "albedo, height"],
     );
 }
+
+/// `node` and the Khronos validator's npm package (through `NODE_PATH`), or `None` (the test is
+/// skipped, except in CI, which installs them and sets `PISTEX_REQUIRE_TOOLS`).
+fn gltf_validator() -> Option<PathBuf> {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/tools/gltf_validate.cjs");
+    let found = std::process::Command::new("node")
+        .args(["-e", "require.resolve('gltf-validator')"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !found {
+        assert!(
+            std::env::var_os("PISTEX_REQUIRE_TOOLS").is_none(),
+            "node with the npm package gltf-validator is required here (npm install gltf-validator, NODE_PATH)"
+        );
+        eprintln!("skipped: node with gltf-validator not installed (npm install gltf-validator)");
+        return None;
+    }
+    Some(script)
+}
+
+/// `pistex gltf` writes assets the Khronos glTF validator accepts with no error and no warning
+/// (a quad and a sphere), and its occlusion-roughness-metallic texture holds 1 − gloss as the
+/// roughness of a material with a gloss map.
+#[test]
+fn gltf_assets_pass_the_khronos_validator() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let model = dir.path().join("concrete.pistex.json");
+    let set = |n: &str| format!("{n}={}", map("concrete_nexuiz", n).display());
+    pistex()
+        .args([
+            "analyze",
+            "--map",
+            &set("albedo"),
+            "--map",
+            &set("gloss"),
+            "--map",
+            &set("height"),
+        ])
+        .arg("-o")
+        .arg(&model)
+        .assert()
+        .success();
+    let validator = gltf_validator();
+    for (mesh, size) in [("quad", "64"), ("sphere", "128")] {
+        let out = dir.path().join(format!("{mesh}.gltf"));
+        pistex()
+            .args(["gltf", "--mesh", mesh, "--size", size])
+            .arg(&model)
+            .arg("-o")
+            .arg(&out)
+            .assert()
+            .success();
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&out).expect("gltf")).expect("json");
+        let m = &json["materials"][0];
+        assert_eq!(m["normalTexture"]["index"], 1, "{mesh}: a normal map");
+        assert_eq!(
+            m["pbrMetallicRoughness"]["metallicRoughnessTexture"]["index"], 2,
+            "{mesh}: the gloss map gives a roughness texture"
+        );
+        if let Some(script) = &validator {
+            let run = std::process::Command::new("node")
+                .arg(script)
+                .arg(&out)
+                .output()
+                .expect("node");
+            let report = String::from_utf8_lossy(&run.stdout).into_owned();
+            eprintln!("{report}{}", String::from_utf8_lossy(&run.stderr));
+            assert!(
+                run.status.success(),
+                "{mesh}: the validator reports {report}"
+            );
+        }
+    }
+    let orm = image::open(dir.path().join("quad_orm.png"))
+        .expect("orm")
+        .to_rgb8();
+    let text = std::fs::read_to_string(&model).expect("model");
+    let material = pistex::Material::from_json(&text).expect("material");
+    let values = material
+        .tileable(64)
+        .expect("tileable")
+        .render(&pistex::Frame::new(64, 64))
+        .expect("render");
+    let gloss = material
+        .map_outputs(material.map_index("gloss").expect("gloss"))
+        .start;
+    let n = material.outputs();
+    for (i, p) in orm.pixels().enumerate() {
+        let want = ((1.0 - values[i * n + gloss]).clamp(0.0, 1.0) * 255.0).round() as u8;
+        assert_eq!(
+            p.0,
+            [255, want, 0],
+            "orm pixel {i}: no ao, roughness = 1 - gloss, no metal"
+        );
+    }
+}
