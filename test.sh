@@ -10,12 +10,14 @@ cd "$(dirname "$0")"
 ROOT="$(pwd)"
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$ROOT/target}"
 
+# `cargo test` also builds the command-line tool the Python tests compare with, byte for byte, at
+# target/debug/pistex. A separate `cargo build -p pistex-cli` would resolve the CLI's features
+# alone, not unified with the whole workspace's, and rebuild most of its dependencies.
 if [ "${PISTEX_SKIP_CARGO_TEST:-0}" != 1 ]; then
     cargo test --workspace --all-features
+else
+    cargo test --workspace --all-features --no-run
 fi
-
-# The command-line tool the Python tests compare with, byte for byte (built by the tests above).
-cargo build -p pistex-cli
 export PISTEX_CLI="$CARGO_TARGET_DIR/debug/pistex"
 
 VENV="${PISTEX_VENV:-$CARGO_TARGET_DIR/pyvenv}"
