@@ -83,8 +83,8 @@ struct ServeArgs {
 struct GltfArgs {
     /// The model file (a material, or a photo's model: its albedo, and normals from luminance).
     texture: PathBuf,
-    /// Output .gltf; OUT.bin and the textures (OUT_basecolor.png, OUT_normal.png, OUT_orm.png)
-    /// go beside it.
+    /// Output .gltf; `OUT.bin` and the textures (`OUT_basecolor.png`, `OUT_normal.png`,
+    /// `OUT_orm.png`) go beside it.
     #[arg(short, long, value_name = "OUT.gltf")]
     output: PathBuf,
     /// Texture edge in pixels, 8..=8192 (tileable when a multiple of 64).

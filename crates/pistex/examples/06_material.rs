@@ -13,7 +13,7 @@ use pistex::{AnalysisParams, Example, Frame, MapExample, Material, NormalConvent
 /// White gap between panels, px.
 const GAP: u32 = 8;
 /// Light direction of the lit panels (towards the light; x right, y up, z out of the picture).
-const LIGHT: [f32; 3] = [-0.5, 0.5, 0.7071];
+const LIGHT: [f32; 3] = [-0.5, 0.5, std::f32::consts::FRAC_1_SQRT_2];
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     const USAGE: &str = "usage: 06_material OUT.png SIZE SET_DIR...";
@@ -54,11 +54,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 ))
             })
             .collect::<pistex::Result<_>>()?;
-        let mut params = AnalysisParams::default();
-        if std::env::var_os("NOHIST").is_some() {
-            params.histogram = false;
-        }
-        let material = pistex::analyze_maps(&maps, &params)?;
+        let material = pistex::analyze_maps(&maps, &AnalysisParams::default())?;
         let (w, h) = (maps[0].example.width(), maps[0].example.height());
         // Far from the frame the analysis renders to correct the coherence: an unseen realisation.
         let frame = Frame::new(2 * w, 2 * h).with_origin([20_000.0, -30_000.0]);

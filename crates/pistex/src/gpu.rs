@@ -25,6 +25,8 @@ pub struct GpuRenderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
     pipeline: wgpu::ComputePipeline,
+    /// The `render_gradient` entry: value and gradient per pixel.
+    gradient: wgpu::ComputePipeline,
     layout: wgpu::BindGroupLayout,
     /// The compute entry's resources: (binding, variable name, kind).
     resources: Vec<(u32, String, Resource)>,
@@ -201,6 +203,14 @@ impl GpuRenderer {
             compilation_options: wgpu::PipelineCompilationOptions::default(),
             cache: None,
         });
+        let gradient = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("pistex render_gradient"),
+            layout: Some(&pipeline_layout),
+            module: &module,
+            entry_point: Some("render_gradient"),
+            compilation_options: wgpu::PipelineCompilationOptions::default(),
+            cache: None,
+        });
         let model = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("pistex model"),
             size: size_of::<crate::ShaderModel>() as u64,
@@ -224,6 +234,7 @@ impl GpuRenderer {
             device,
             queue,
             pipeline,
+            gradient,
             layout,
             resources,
             workgroup,
@@ -287,9 +298,58 @@ impl GpuRenderer {
         Ok(())
     }
 
+    /// The colour and its analytic gradient at every pixel of a 2D `frame`, row-major, as
+    /// [`Texture::render_gradient`] computes them (the shader's `eval_with_gradient`).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] for an invalid frame, a solid one (`z`) or one beyond
+    /// [`Frame::MAX_BUFFER_PIXELS`], [`Error::Gpu`] if the device fails.
+    pub fn render_gradient(&self, frame: &Frame) -> Result<Vec<crate::Gradient>> {
+        let pixels = frame.validate_buffer()?;
+        if frame.z.is_some() {
+            return Err(Error::InvalidParam {
+                name: "z",
+                value: frame.z.unwrap_or(0.0),
+                range: "none: gradients are of the 2D texture",
+            });
+        }
+        let words = match self.texture.for_frame(frame) {
+            Some(t) => t.shader_words(),
+            None => self.texture.shader_words(),
+        };
+        self.queue
+            .write_buffer(&self.model, 0, bytemuck::cast_slice(&words));
+        let w = frame.width as usize;
+        let mut texels = vec![[0.0f32; 3]; 3 * pixels];
+        let rows_per_chunk = (MAX_CHUNK_BYTES / (3 * w as u64 * PIXEL_BYTES)).max(1) as usize;
+        for (k, chunk) in texels.chunks_mut(3 * w * rows_per_chunk).enumerate() {
+            let first = (k * rows_per_chunk) as u32;
+            self.dispatch_with(&self.gradient, 3, frame, first, chunk)?;
+        }
+        Ok(texels
+            .chunks_exact(3)
+            .map(|t| crate::Gradient {
+                value: t[0],
+                gradient: [0, 1, 2].map(|c| [t[1][c], t[2][c]]),
+            })
+            .collect())
+    }
+
     /// One dispatch: the rows of `out` from frame row `first` on.
     fn dispatch(&self, frame: &Frame, first: u32, out: &mut [[f32; 3]]) -> Result<()> {
-        let rows = (out.len() / frame.width as usize) as u32;
+        self.dispatch_with(&self.pipeline, 1, frame, first, out)
+    }
+
+    /// One dispatch of `pipeline`, which writes `per_pixel` texels per pixel.
+    fn dispatch_with(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        per_pixel: u64,
+        frame: &Frame,
+        first: u32,
+        out: &mut [[f32; 3]],
+    ) -> Result<()> {
+        let rows = (out.len() / (frame.width as usize * per_pixel as usize)) as u32;
         let params = FrameParams {
             origin: [frame.origin[0] as f32, frame.origin[1] as f32],
             scale: frame.scale as f32,
@@ -301,7 +361,7 @@ impl GpuRenderer {
         let frame_buf = self.buffer("pistex frame", size_of::<FrameParams>() as u64, UNIFORM);
         self.queue
             .write_buffer(&frame_buf, 0, bytemuck::bytes_of(&params));
-        let size = u64::from(frame.width) * u64::from(rows) * PIXEL_BYTES;
+        let size = u64::from(frame.width) * u64::from(rows) * PIXEL_BYTES * per_pixel;
         let pixels = self.buffer("pistex pixels", size, STORAGE);
         let readback = self.buffer("pistex readback", size, READBACK);
         let bind = self.bind_group(&frame_buf, &pixels)?;
@@ -310,7 +370,7 @@ impl GpuRenderer {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
         {
             let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor::default());
-            pass.set_pipeline(&self.pipeline);
+            pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &bind, &[]);
             pass.dispatch_workgroups(
                 frame.width.div_ceil(self.workgroup[0]),

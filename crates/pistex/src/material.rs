@@ -920,7 +920,7 @@ mod tests {
     }
 
     /// The fit of a photographed normal map finds the conventions that the map set's SOURCES
-    /// measured by the curl of the normal field: DirectX for plaster_cube2, OpenGL for the two
+    /// measured by the curl of the normal field: DirectX for `plaster_cube2`, OpenGL for the two
     /// Nexuiz sets.
     #[test]
     fn normal_map_fit_finds_each_sets_convention() {

@@ -606,9 +606,9 @@ impl Model {
             if self.maps.is_none() {
                 return Err(bad("normal_map", "needs maps (a material)"));
             }
-            if !(n.strength.is_finite() && (0.0..=Self::MAX_VALUE).contains(&n.strength))
-                || !(n.correlation.is_finite() && n.correlation.abs() <= 1.0)
-            {
+            let strength = n.strength.is_finite() && (0.0..=Self::MAX_VALUE).contains(&n.strength);
+            let correlation = n.correlation.is_finite() && n.correlation.abs() <= 1.0;
+            if !(strength && correlation) {
                 return Err(bad(
                     "normal_map",
                     "needs a finite strength in 0..=1e6 and a correlation in -1..=1",

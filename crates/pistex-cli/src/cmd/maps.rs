@@ -2,7 +2,7 @@
 //! its normal map, of the same frame, one file each.
 
 use std::io::BufWriter;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use pistex::{Frame, Material};
@@ -14,6 +14,9 @@ use crate::progress::Bar;
 
 /// The derived map: tangent-space normals from the height's analytic gradient.
 const NORMAL: &str = "normal";
+
+/// Channel `k` of pixel `px` of a file being written.
+type Channel<'a> = dyn Fn(usize, usize) -> f32 + 'a;
 
 /// One file to write: a map's outputs, or the normal map.
 enum Wanted {
@@ -186,7 +189,7 @@ pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
         MapFormat::Exr => "exr",
     };
     for m in &wanted {
-        let (name, channels, get): (&str, usize, Box<dyn Fn(usize, usize) -> f32>) = match m {
+        let (name, channels, get): (&str, usize, Box<Channel<'_>>) = match m {
             Wanted::Map(i) => {
                 let r = material.map_outputs(*i);
                 let start = r.start;
@@ -272,7 +275,7 @@ fn wanted(material: &Material, list: &str) -> Result<Vec<Wanted>> {
 /// Writes one map atomically: grey (1 channel), RGB (3) or RGBA (4) PNG of `depth`, or float EXR
 /// (RGB, a grey map as R = G = B, or RGBA).
 pub(crate) fn write_map(
-    path: &PathBuf,
+    path: &Path,
     [w, h]: [u32; 2],
     channels: usize,
     get: &dyn Fn(usize, usize) -> f32,

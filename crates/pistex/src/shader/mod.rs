@@ -224,6 +224,20 @@ fn render(@builtin(global_invocation_id) id: vec3<u32>) {
     }
     pixels[id.y * frame.size.x + id.x] = vec4<f32>(rgb, 1.0);
 }
+
+// The colour and its analytic gradient per pixel (2D): three vec4s each, value, d/dx, d/dy.
+@compute @workgroup_size(8, 8)
+fn render_gradient(@builtin(global_invocation_id) id: vec3<u32>) {
+    if (id.x >= frame.size.x || id.y >= frame.size.y) {
+        return;
+    }
+    let pixel = vec2<f32>(f32(id.x) + 0.5, f32(id.y + frame.first_row) + 0.5);
+    let g = eval_with_gradient(frame.origin + pixel / frame.scale);
+    let i = 3u * (id.y * frame.size.x + id.x);
+    pixels[i] = vec4<f32>(g.value, 1.0);
+    pixels[i + 1u] = vec4<f32>(g.dx, 0.0);
+    pixels[i + 2u] = vec4<f32>(g.dy, 0.0);
+}
 "
         }
     }

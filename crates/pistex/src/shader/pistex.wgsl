@@ -4,7 +4,8 @@
 // every member's offset). Every function here has a Rust twin in the pistex crate, of the same name where Rust has a free
 // function or method (`cell`, `wrap3`, `taps_2d`, `taps_3d`, `hash32`, `corner_offset`,
 // `blend_corners`, `blended_taps`, `blend_corners_3d`, `corner_offset_3d`, `blended_band_3d`,
-// `phase_gain_3d`, `band_fade`, `eval`, `eval_filtered`, `eval_3d`); `transfer` is
+// `phase_gain_3d`, `band_fade`, `eval`, `eval_filtered`, `eval_3d`, `eval_with_gradient`,
+// `taps_2d_gradient`, `blended_taps_gradient`); `transfer` is
 // `TransferCurve::eval` (or `mean + z`), `finish` the private `Texture::finish`. Tests compare them. The model's numbers are in `model` (a uniform buffer,
 // or a private variable with the numbers baked in, see `pistex shader --bind`), the noise tiles in
 // `tile_2d` (r32float, n wide; texel (x, y) = coefficient x + n·y; n rows, or for an anisotropic
@@ -390,4 +391,168 @@ fn eval_3d(p: vec3<f32>) -> vec3<f32> {
         s *= 0.5;
     }
     return finish(z);
+}
+
+// A colour and its gradient per exemplar pixel: Texture::eval_with_gradient (docs/METHOD.md §17).
+struct Gradient {
+    value: vec3<f32>,
+    dx: vec3<f32>,
+    dy: vec3<f32>,
+}
+
+// The derivatives of a cell's three spline weights with respect to v: cell_with_slopes.
+fn cell_slopes(v_in: f32, n: u32) -> vec3<f32> {
+    var v = v_in;
+    if (abs(v) >= EXACT_LIMIT) {
+        let nf = f32(n);
+        v = v - nf * floor(v / nf);
+    }
+    let mid = ceil(v - 0.5);
+    let t = mid - (v - 0.5);
+    return vec3<f32>(-t, 2.0 * t - 1.0, 1.0 - t);
+}
+
+// taps_2d with its gradient: (value, d/dv_x, d/dv_y), for the weights' slopes sx, sy.
+fn taps_2d_gradient(cx: Cell, sx: vec3<f32>, cy: Cell, sy: vec3<f32>, offset: vec2<u32>, base: u32) -> vec3<f32> {
+    let n = model.info.z;
+    let ix = wrap3(cx, offset.x, n);
+    let iy = wrap3(cy, offset.y, n);
+    var out = vec3<f32>(0.0);
+    for (var j = 0; j < 3; j++) {
+        let r = iy[j] + i32(base);
+        let t = vec3<f32>(
+            textureLoad(tile_2d, vec2<i32>(ix.x, r), 0).r,
+            textureLoad(tile_2d, vec2<i32>(ix.y, r), 0).r,
+            textureLoad(tile_2d, vec2<i32>(ix.z, r), 0).r,
+        );
+        let h = cx.w.x * t.x + cx.w.y * t.y + cx.w.z * t.z;
+        let dh = sx.x * t.x + sx.y * t.y + sx.z * t.z;
+        out += vec3<f32>(cy.w[j] * h, cy.w[j] * dh, sy[j] * h);
+    }
+    return out;
+}
+
+// The derivatives of the blending weights with respect to u: blend_corners_with_slopes.
+fn blend_corner_slopes(u: vec2<f32>) -> array<vec2<f32>, 3> {
+    let ux = u.x / BLEND_CELL;
+    let uy = u.y / BLEND_CELL;
+    let sx = ux - uy * INV_SQRT3;
+    let sy = uy * (2.0 * INV_SQRT3);
+    let z = 1.0 - (sx - floor(sx)) - (sy - floor(sy));
+    let dfx = vec2<f32>(1.0 / BLEND_CELL, -INV_SQRT3 / BLEND_CELL);
+    let dfy = vec2<f32>(0.0, 2.0 * INV_SQRT3 / BLEND_CELL);
+    let dz = -(dfx + dfy);
+    if (z > 0.0) {
+        return array<vec2<f32>, 3>(dz, dfy, dfx);
+    }
+    return array<vec2<f32>, 3>(-dz, -dfy, -dfx);
+}
+
+// blended_taps with its gradient (d/du): the norm's derivative included.
+fn blended_taps_gradient(k: BlendCorners, dw: array<vec2<f32>, 3>, cx: Cell, sx: vec3<f32>, cy: Cell, sy: vec3<f32>, offset: vec2<u32>, key: u32, base: u32) -> vec3<f32> {
+    let n = model.info.z;
+    var ids = k.ids;
+    var slopes = dw;
+    var sum = 0.0;
+    var dsum = vec2<f32>(0.0);
+    var dss = vec2<f32>(0.0);
+    for (var i = 0; i < 3; i++) {
+        let h = corner_offset(ids[i], key, n);
+        let o = vec2<u32>((offset.x + h.x) % n, (offset.y + h.y) % n);
+        let t = taps_2d_gradient(cx, sx, cy, sy, o, base);
+        let w = k.weights[i];
+        sum += w * t.x;
+        dsum += slopes[i] * t.x + w * t.yz;
+        dss += w * slopes[i];
+    }
+    let norm3 = k.norm * k.norm * k.norm;
+    return vec3<f32>(sum * k.norm, k.norm * dsum - norm3 * dss * sum);
+}
+
+// The value of channel c at z and its slope d value / dz (0 where the range clamps):
+// TransferCurve::eval_with_slope, or mean + z with slope 1.
+fn transfer_with_slope(c: u32, z: f32) -> vec2<f32> {
+    let u = transfer_unclamped(c, z);
+    let range = model.channels[c].range;
+    var slope = 1.0;
+    if (model.channels[c].kind.x != 1u) {
+        let curve = model.channels[c].curve;
+        let tails = model.channels[c].tails;
+        let s = (z - curve.x) * curve.y;
+        let last = curve.w;
+        if (s <= 0.0) {
+            slope = tails.y;
+        } else if (s >= last) {
+            slope = tails.w;
+        } else {
+            let j = min(u32(s), u32(last) - 1u);
+            let t = s - f32(j);
+            let q = model.channels[c].cubics[j];
+            slope = (q.y + t * (2.0 * q.z + t * 3.0 * q.w)) * curve.y;
+        }
+    }
+    if (u < range.x || u > range.y) {
+        slope = 0.0;
+    }
+    return vec2<f32>(clamp(u, range.x, range.y), slope);
+}
+
+// The colour at p and its analytic gradient per exemplar pixel: Texture::eval_with_gradient.
+fn eval_with_gradient(p: vec2<f32>) -> Gradient {
+    let n = model.info.z;
+    let blend = model.flags.x == 1u;
+    var z = vec3<f32>(0.0);
+    var zx = vec3<f32>(0.0);
+    var zy = vec3<f32>(0.0);
+    var s = f32(model.flags.w);
+    for (var i = 0u; i < model.info.y; i++) {
+        let u = (p - vec2<f32>(0.5)) * s;
+        let cx = cell(u.x + SAMPLE_PHASE, n);
+        let cy = cell(u.y + SAMPLE_PHASE, n);
+        let sx = cell_slopes(u.x + SAMPLE_PHASE, n);
+        let sy = cell_slopes(u.y + SAMPLE_PHASE, n);
+        let k = blend_corners(u);
+        let dw = blend_corner_slopes(u);
+        for (var c = 0u; c < model.info.x; c++) {
+            let g = gain(c, i);
+            if (g != 0.0 && i < model.channels[c].kind.y) {
+                let o = model.channels[c].offsets[i];
+                var v: vec3<f32>;
+                if (blend) {
+                    v = blended_taps_gradient(k, dw, cx, sx, cy, sy, o.xy, o.z, o.w);
+                } else {
+                    v = taps_2d_gradient(cx, sx, cy, sy, o.xy, o.w);
+                }
+                z[c] += g * v.x;
+                zx[c] += g * v.y * s;
+                zy[c] += g * v.z * s;
+            }
+        }
+        s *= 0.5;
+    }
+    var rgb = vec3<f32>(0.0);
+    var gx = vec3<f32>(0.0);
+    var gy = vec3<f32>(0.0);
+    for (var c = 0u; c < model.info.x; c++) {
+        let t = transfer_with_slope(c, z[c]);
+        let a = model.channels[c].axis.xyz;
+        rgb += a * t.x;
+        gx += a * (t.y * zx[c]);
+        gy += a * (t.y * zy[c]);
+    }
+    let lo = model.rgb_min.xyz;
+    let hi = model.rgb_max.xyz;
+    let inside = (rgb >= lo) & (rgb <= hi);
+    return Gradient(clamp(rgb, lo, hi), select(vec3<f32>(0.0), gx, inside), select(vec3<f32>(0.0), gy, inside));
+}
+
+// The tangent-space normal of the height `dot(weights, colour)` raised by `strength` exemplar
+// pixels per unit, from the analytic gradient (docs/METHOD.md §18.3): normalize(−k h_x, ±k h_y, 1),
+// `green` = 1 for OpenGL (green up), −1 for DirectX. With weights (0.299, 0.587, 0.114) the
+// height is the luminance, a proxy for a photo without a height map.
+fn height_normal(p: vec2<f32>, weights: vec3<f32>, strength: f32, green: f32) -> vec3<f32> {
+    let g = eval_with_gradient(p);
+    let hx = dot(weights, g.dx);
+    let hy = dot(weights, g.dy);
+    return normalize(vec3<f32>(-strength * hx, green * strength * hy, 1.0));
 }

@@ -2,7 +2,8 @@
 //! its gradient, through the B-spline, the blend, the transfer curves, the colour rotation and the
 //! clamps, for normal maps and for any use that needs slopes without finite differences.
 
-use super::{Output, Texture, limit_coordinate};
+use super::{Frame, Output, Texture, limit_coordinate};
+use crate::error::{Error, Result};
 use crate::noise::{
     SAMPLE_PHASE, Tiling, blend_corners_with_slopes, blended_taps_gradient, cell_with_slopes,
     taps_2d_gradient,
@@ -30,6 +31,50 @@ impl Texture {
     pub fn eval_with_gradient(&self, p: [f32; 2]) -> Gradient {
         let (z, dz) = self.sums_with_gradient(p);
         self.finish_with_gradient(z, dz)
+    }
+
+    /// [`Self::eval_with_gradient`] at the centre of every pixel of a 2D `frame`, row-major, of the
+    /// texture the frame renders ([`Self::for_frame`]: anti-aliased when it zooms out), in parallel:
+    /// the gradients of the pixels [`Self::render`] gives (to its rounding), for normal maps. Per
+    /// exemplar pixel, as `eval_with_gradient`; the GPU's `render_gradient` is its twin.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] for an invalid frame, a solid one (`z`) or one beyond
+    /// [`Frame::MAX_BUFFER_PIXELS`].
+    pub fn render_gradient(&self, frame: &Frame) -> Result<Vec<Gradient>> {
+        let pixels = frame.validate_buffer()?;
+        if frame.z.is_some() {
+            return Err(Error::InvalidParam {
+                name: "z",
+                value: frame.z.unwrap_or(0.0),
+                range: "none: gradients are of the 2D texture",
+            });
+        }
+        let filtered = self.for_frame(frame);
+        let t = filtered.as_ref().unwrap_or(self);
+        let w = frame.width as usize;
+        let mut out = vec![
+            Gradient {
+                value: [0.0; 3],
+                gradient: [[0.0; 2]; 3],
+            };
+            pixels
+        ];
+        let row = |(r, line): (usize, &mut [Gradient])| {
+            let y = frame.origin[1] + (r as f64 + 0.5) / frame.scale;
+            for (i, px) in line.iter_mut().enumerate() {
+                let x = frame.origin[0] + (i as f64 + 0.5) / frame.scale;
+                *px = t.eval_with_gradient([x as f32, y as f32]);
+            }
+        };
+        #[cfg(feature = "rayon")]
+        {
+            use rayon::prelude::*;
+            out.par_chunks_mut(w).enumerate().for_each(row);
+        }
+        #[cfg(not(feature = "rayon"))]
+        out.chunks_mut(w).enumerate().for_each(row);
+        Ok(out)
     }
 
     /// [`Self::band_noise`] with its gradient: per channel `[v, ∂v/∂x, ∂v/∂y]` (per exemplar pixel).

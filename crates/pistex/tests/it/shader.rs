@@ -164,6 +164,63 @@ fn gpu_render_matches_cpu() {
     }
 }
 
+/// The shader's `eval_with_gradient` (the compute entry `render_gradient`) gives the CPU's
+/// analytic gradient: blended and periodic, at scale 1 and zoomed out (anti-aliased).
+#[test]
+fn gpu_gradient_matches_cpu() {
+    let blend = rock();
+    let periodic = Texture::from_model(Model {
+        tiling: Tiling::Periodic,
+        ..blend.model().clone()
+    })
+    .expect("model");
+    let required = std::env::var_os("PISTEX_REQUIRE_GPU").is_some();
+    for t in [&blend, &periodic] {
+        let gpu = match pistex::gpu::GpuRenderer::new(t) {
+            Ok(g) => g,
+            Err(e) => {
+                assert!(!required, "PISTEX_REQUIRE_GPU is set but: {e}");
+                eprintln!("skipped: {e}");
+                return;
+            }
+        };
+        for frame in [
+            Frame::new(128, 96).with_origin([-300.25, 41.5]),
+            Frame::new(128, 96)
+                .with_origin([17.0, -5.0])
+                .with_scale(0.5),
+        ] {
+            let cpu = t.render_gradient(&frame).expect("cpu");
+            let gpu_g = gpu.render_gradient(&frame).expect("gpu");
+            let rms = (cpu
+                .iter()
+                .flat_map(|g| g.gradient.iter().flatten())
+                .map(|&v| f64::from(v).powi(2))
+                .sum::<f64>()
+                / (cpu.len() * 6) as f64)
+                .sqrt();
+            let (mut value, mut slope) = (0.0f32, 0.0f64);
+            for (a, b) in cpu.iter().zip(&gpu_g) {
+                for c in 0..3 {
+                    value = value.max((a.value[c] - b.value[c]).abs());
+                    for k in 0..2 {
+                        let d = f64::from((a.gradient[c][k] - b.gradient[c][k]).abs());
+                        slope = slope.max(d / rms);
+                    }
+                }
+            }
+            eprintln!(
+                "{:?} {frame:?}: max |gpu − cpu| value {value:e}, gradient {slope:e} of its RMS {rms:.4}",
+                t.model().tiling
+            );
+            // Measured on llvmpipe: values equal, gradients within 9.4e-7 of their RMS. The bars
+            // leave room for GPUs that round differently (the render's bar is 2e-3 too).
+            assert!(value <= 2e-3, "values differ by {value}");
+            assert!(slope <= 1e-2, "gradients differ by {slope} of their RMS");
+        }
+    }
+}
+
 /// The WGSL snippet of docs/SHADERS.md, after the function export, validates.
 #[test]
 fn doc_snippets_validate() {
