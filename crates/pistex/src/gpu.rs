@@ -305,14 +305,7 @@ impl GpuRenderer {
     /// [`Error::InvalidParam`] for an invalid frame, a solid one (`z`) or one beyond
     /// [`Frame::MAX_BUFFER_PIXELS`], [`Error::Gpu`] if the device fails.
     pub fn render_gradient(&self, frame: &Frame) -> Result<Vec<crate::Gradient>> {
-        let pixels = frame.validate_buffer()?;
-        if frame.z.is_some() {
-            return Err(Error::InvalidParam {
-                name: "z",
-                value: frame.z.unwrap_or(0.0),
-                range: "none: gradients are of the 2D texture",
-            });
-        }
+        let pixels = frame.validate_planar_buffer()?;
         let words = match self.texture.for_frame(frame) {
             Some(t) => t.shader_words(),
             None => self.texture.shader_words(),

@@ -155,15 +155,7 @@ pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
     }
     let mut material = material;
     if c.tileable {
-        if c.z.is_some() {
-            bail!("--tileable renders 2D; drop --z");
-        }
-        if !(w.is_multiple_of(64) && h.is_multiple_of(64)) {
-            bail!(
-                "--tileable needs a size whose width and height are multiples of 64, not {w}x{h}"
-            );
-        }
-        material = material.tileable(gcd(w, h))?;
+        material = material.tileable(super::render::tileable_period(w, h, c.z)?)?;
     }
     let frame = Frame::new(w, h)
         .with_origin(c.origin)
@@ -232,10 +224,6 @@ pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
         )?;
     }
     Ok(())
-}
-
-fn gcd(a: u32, b: u32) -> u32 {
-    if b == 0 { a } else { gcd(b, a % b) }
 }
 
 /// Reads a model file as a material (with maps, or a photo's model as the map `albedo`).

@@ -41,6 +41,20 @@ fn gcd(a: u32, b: u32) -> u32 {
     if b == 0 { a } else { gcd(b, a % b) }
 }
 
+/// The period of `--tileable` for a `w × h` output: both multiples of 64, their greatest common
+/// divisor; an error for a solid slice (`z`) or sizes that are not.
+pub(crate) fn tileable_period(w: u32, h: u32, z: Option<f64>) -> Result<u32> {
+    if z.is_some() {
+        anyhow::bail!("--tileable renders 2D; drop --z");
+    }
+    if !(w.is_multiple_of(64) && h.is_multiple_of(64)) {
+        anyhow::bail!(
+            "--tileable needs a size whose width and height are multiples of 64, not {w}x{h}"
+        );
+    }
+    Ok(gcd(w, h))
+}
+
 pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
     if let Some(maps) = &c.maps {
         return super::maps::run(c, maps, quiet);
@@ -49,16 +63,10 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
     let mut texture = read_texture(&c.texture)?;
     let [w, h] = c.raster.size_for(texture.model().example_size)?;
     if c.tileable {
-        if c.z.is_some() || c.gpu {
-            anyhow::bail!("--tileable renders 2D on the CPU; drop --z and --gpu");
+        if c.gpu {
+            anyhow::bail!("--tileable renders on the CPU; drop --gpu");
         }
-        if !(w.is_multiple_of(64) && h.is_multiple_of(64)) {
-            anyhow::bail!(
-                "--tileable needs a size whose width and height are multiples of 64, not {w}x{h}"
-            );
-        }
-        let period = gcd(w, h);
-        texture = texture.tileable(period)?;
+        texture = texture.tileable(tileable_period(w, h, c.z)?)?;
     }
     let frame = Frame::new(w, h)
         .with_origin(c.origin)

@@ -3,16 +3,16 @@
 
 use nalgebra::{Cholesky, DMatrix, DVector, SymmetricEigen};
 
-use super::{Fit, band_count, effective_window, observed_range, variance};
+use super::{Fit, band_count, effective_window, observed_range, shared_anisotropy, variance};
 use crate::error::{Error, Result};
 use crate::example::Example;
 use crate::material::{Material, fit_normal_map};
 
 /// The name of the map that is fitted, not analysed.
 const NORMAL: &str = "normal";
-use crate::measure::{LARGE_PHOTO_PIXELS, band_powers, band_profiles, fit_anisotropy};
+use crate::measure::{LARGE_PHOTO_PIXELS, band_powers};
 use crate::model::{Channel, MATERIAL_FORMAT, MapInfo, Model, SolidOptions};
-use crate::noise::{Dims, NoiseKind, Tile};
+use crate::noise::{Dims, Tile};
 use crate::params::AnalysisParams;
 use crate::params::Window;
 use crate::progress::{Progress, Stage};
@@ -135,19 +135,7 @@ pub fn analyze_maps_with_progress(
         });
         progress.report(Stage::Analyze, c as u64 + 1, n as u64);
     }
-    let anisotropy = if params.noise == NoiseKind::Isotropic && params.harmonics > 0 {
-        fit_anisotropy(&band_profiles(
-            &spectral,
-            example.width() as usize,
-            example.height() as usize,
-            bands,
-            f64::from(params.noise.density()),
-            fit.window,
-            params.harmonics as usize,
-        )?)
-    } else {
-        None
-    };
+    let anisotropy = shared_anisotropy(example, params, bands, fit.window, &spectral)?;
     let (w, h) = (example.width() as usize, example.height() as usize);
     let target = coherence(&decorrelated, w, h, bands, fit.window)?;
     drop(decorrelated);

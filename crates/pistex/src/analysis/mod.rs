@@ -109,20 +109,32 @@ fn fit_planned(
         });
         progress.report(Stage::Analyze, c as u64 + 1, values.len() as u64);
     }
-    let anisotropy = if params.noise == NoiseKind::Isotropic && params.harmonics > 0 {
-        fit_anisotropy(&band_profiles(
-            &spectral,
-            example.width() as usize,
-            example.height() as usize,
-            bands,
-            f64::from(params.noise.density()),
-            fit.window,
-            params.harmonics as usize,
-        )?)
-    } else {
-        None
-    };
+    let anisotropy = shared_anisotropy(example, params, bands, fit.window, &spectral)?;
     Ok((model(example, params, channels, anisotropy), tile))
+}
+
+/// The angular profiles the channels share (docs/METHOD.md §16.1), fitted to their `spectral`
+/// values (each channel scaled by its variance in the photo); `None` for Cook–DeRose noise or no
+/// harmonics.
+fn shared_anisotropy(
+    example: &Example,
+    params: &AnalysisParams,
+    bands: usize,
+    window: Window,
+    spectral: &[Vec<f64>],
+) -> Result<Option<crate::model::Anisotropy>> {
+    if params.noise != NoiseKind::Isotropic || params.harmonics == 0 {
+        return Ok(None);
+    }
+    Ok(fit_anisotropy(&band_profiles(
+        spectral,
+        example.width() as usize,
+        example.height() as usize,
+        bands,
+        f64::from(params.noise.density()),
+        window,
+        params.harmonics as usize,
+    )?))
 }
 
 /// The model of `example` analysed with `params` into `channels` and `anisotropy`.

@@ -75,15 +75,23 @@ fn rem_euclid(a: i32, n: i32) -> i32 {
     return select(r, r + n, r < 0);
 }
 
-// Where `v` falls on the tile grid of one axis (tile of edge n).
-fn cell(v_in: f32, n: u32) -> Cell {
+// The cell index mid = ceil(v − 0.5) of `v` on the tile grid of one axis (tile of edge n), and
+// the spline parameter t = mid − (v − 0.5).
+fn cell_position(v_in: f32, n: u32) -> vec2<f32> {
     var v = v_in;
     if (abs(v) >= EXACT_LIMIT) {
         let nf = f32(n);
         v = v - nf * floor(v / nf);
     }
     let mid = ceil(v - 0.5);
-    let t = mid - (v - 0.5);
+    return vec2<f32>(mid, mid - (v - 0.5));
+}
+
+// Where `v` falls on the tile grid of one axis (tile of edge n).
+fn cell(v_in: f32, n: u32) -> Cell {
+    let q = cell_position(v_in, n);
+    let mid = q.x;
+    let t = q.y;
     let w0 = 0.5 * t * t;
     let w2 = 0.5 * (1.0 - t) * (1.0 - t);
     return Cell(i32(mid), vec3<f32>(w0, 1.0 - w0 - w2, w2));
@@ -402,13 +410,7 @@ struct Gradient {
 
 // The derivatives of a cell's three spline weights with respect to v: cell_with_slopes.
 fn cell_slopes(v_in: f32, n: u32) -> vec3<f32> {
-    var v = v_in;
-    if (abs(v) >= EXACT_LIMIT) {
-        let nf = f32(n);
-        v = v - nf * floor(v / nf);
-    }
-    let mid = ceil(v - 0.5);
-    let t = mid - (v - 0.5);
+    let t = cell_position(v_in, n).y;
     return vec3<f32>(-t, 2.0 * t - 1.0, 1.0 - t);
 }
 
@@ -524,8 +526,8 @@ fn eval_with_gradient(p: vec2<f32>) -> Gradient {
                     v = taps_2d_gradient(cx, sx, cy, sy, o.xy, o.w);
                 }
                 z[c] += g * v.x;
-                zx[c] += g * v.y * s;
-                zy[c] += g * v.z * s;
+                zx[c] += g * (v.y * s);
+                zy[c] += g * (v.z * s);
             }
         }
         s *= 0.5;

@@ -131,6 +131,22 @@ impl Frame {
     /// pixel count.
     ///
     /// # Errors
+    /// [`Self::validate_buffer`] for a 2D frame: also [`Error::InvalidParam`] for a slice of the
+    /// solid texture (`z`), for what only the 2D texture has (gradients).
+    ///
+    /// # Errors
+    /// As [`Self::validate_buffer`], and for a frame with `z`.
+    pub fn validate_planar_buffer(&self) -> Result<usize> {
+        if let Some(z) = self.z {
+            return Err(Error::InvalidParam {
+                name: "z",
+                value: z,
+                range: "none: gradients are of the 2D texture",
+            });
+        }
+        self.validate_buffer()
+    }
+
     /// [`Error::InvalidParam`] for the frame (see [`Self::validate`]) or a frame too large.
     pub fn validate_buffer(&self) -> Result<usize> {
         self.validate()?;

@@ -3,7 +3,7 @@
 //! clamps, for normal maps and for any use that needs slopes without finite differences.
 
 use super::{Frame, Output, Texture, limit_coordinate};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::noise::{
     SAMPLE_PHASE, Tiling, blend_corners_with_slopes, blended_taps_gradient, cell_with_slopes,
     taps_2d_gradient,
@@ -42,14 +42,7 @@ impl Texture {
     /// [`Error::InvalidParam`] for an invalid frame, a solid one (`z`) or one beyond
     /// [`Frame::MAX_BUFFER_PIXELS`].
     pub fn render_gradient(&self, frame: &Frame) -> Result<Vec<Gradient>> {
-        let pixels = frame.validate_buffer()?;
-        if frame.z.is_some() {
-            return Err(Error::InvalidParam {
-                name: "z",
-                value: frame.z.unwrap_or(0.0),
-                range: "none: gradients are of the 2D texture",
-            });
-        }
+        let pixels = frame.validate_planar_buffer()?;
         let filtered = self.for_frame(frame);
         let t = filtered.as_ref().unwrap_or(self);
         let w = frame.width as usize;
@@ -130,38 +123,14 @@ impl Texture {
         let mut dz = [[0.0f32; 2]; 3];
         let mut s = self.model.noise.density();
         for i in 0..self.bands {
-            if self.active[i] {
-                let tile = self.band_tile(i);
-                let (n, data) = (tile.size(), tile.data());
-                let u = [(p[0] - 0.5) * s, (p[1] - 0.5) * s];
-                let (cx, sx) = cell_with_slopes(u[0] + SAMPLE_PHASE, n);
-                let (cy, sy) = cell_with_slopes(u[1] + SAMPLE_PHASE, n);
-                let corners = match self.model.tiling {
-                    Tiling::Blend => Some(blend_corners_with_slopes(u)),
-                    Tiling::Periodic => None,
-                };
-                for (c, ch) in self.channels.iter().enumerate() {
-                    let (Some(g), Some(&o)) = (ch.gains.get(i), ch.off.get(i)) else {
-                        continue;
-                    };
-                    let [v, vx, vy] = match &corners {
-                        Some((k, dw)) => blended_taps_gradient(
-                            data,
-                            n,
-                            k,
-                            dw,
-                            (&cx, &sx),
-                            (&cy, &sy),
-                            o,
-                            ch.key[i],
-                        ),
-                        None => taps_2d_gradient(data, n, (&cx, &sx), (&cy, &sy), o),
-                    };
+            let noise = self.band_noise_with_gradient(i, p, s);
+            for (c, ch) in self.channels.iter().enumerate() {
+                if let Some(&g) = ch.gains.get(i) {
                     // As `eval_filtered` at footprint 0, whose fade is exactly 1.
+                    let [v, vx, vy] = noise[c];
                     z[c] += g * v;
-                    // d/dp = s · d/du.
-                    dz[c][0] += g * vx * s;
-                    dz[c][1] += g * vy * s;
+                    dz[c][0] += g * vx;
+                    dz[c][1] += g * vy;
                 }
             }
             s *= 0.5;

@@ -352,25 +352,12 @@ impl Texture {
         let mut s = self.model.noise.density();
         for i in 0..self.bands {
             let fade = band_fade(i as u32, footprint);
-            if self.active[i] && fade > 0.0 {
-                let tile = self.band_tile(i);
-                let (n, data) = (tile.size(), tile.data());
-                let u = [(p[0] - 0.5) * s, (p[1] - 0.5) * s];
-                let (cx, cy) = (cell(u[0] + SAMPLE_PHASE, n), cell(u[1] + SAMPLE_PHASE, n));
-                let corners = match self.model.tiling {
-                    Tiling::Blend => Some(blend_corners(u)),
-                    Tiling::Periodic => None,
-                };
+            if fade > 0.0 {
+                let noise = self.band_noise(i, p, s);
                 for (c, ch) in self.channels.iter().enumerate() {
-                    let (Some(g), Some(&o)) = (ch.gains.get(i), ch.off.get(i)) else {
-                        continue;
-                    };
-                    z[c] += fade
-                        * g
-                        * match &corners {
-                            Some(k) => blended_taps(data, n, k, &cx, &cy, o, ch.key[i]),
-                            None => taps_2d(data, n, &cx, &cy, o),
-                        };
+                    if let Some(&g) = ch.gains.get(i) {
+                        z[c] += fade * g * noise[c];
+                    }
                 }
             }
             s *= 0.5;
