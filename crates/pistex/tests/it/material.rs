@@ -181,3 +181,52 @@ fn bad_map_sets_are_refused() {
         "the normal map is fitted, not analysed"
     );
 }
+
+/// A material's file with a bad field is refused, naming the field.
+#[test]
+fn bad_material_files_are_rejected_with_the_field() {
+    let maps = map_set("bark_nexuiz", &["albedo", "height"]);
+    let json = pistex::analyze_maps(&maps, &AnalysisParams::default())
+        .expect("analysis")
+        .model()
+        .to_json();
+    assert!(Material::from_json(&json).is_ok(), "the file as written");
+    let model = Material::from_json(&json)
+        .expect("material")
+        .model()
+        .clone();
+    let first_row = model.band_coherence.as_ref().expect("coherence")[0][0];
+    for (from, to, want) in [
+        ("\"format\": 3", "\"format\": 2", "needs format 3"),
+        (
+            "\"name\": \"height\"",
+            "\"name\": \"../height\"",
+            "maps[1].name",
+        ),
+        (
+            "\"name\": \"height\"",
+            "\"name\": \"albedo\"",
+            "names an earlier map",
+        ),
+        ("\"channels\": 1", "\"channels\": 2", "maps[1].channels"),
+    ] {
+        let bad = json.replacen(from, to, 1);
+        assert_ne!(bad, json, "{from} is in the file");
+        let err = Material::from_json(&bad).expect_err(want).to_string();
+        assert!(err.contains(want), "{err} should mention {want}");
+    }
+    let mut m = model.clone();
+    m.channels[0].axis.pop();
+    let err = Material::from_model(m).expect_err("short axis").to_string();
+    assert!(err.contains("channels[0].axis"), "{err}");
+    let mut m = model.clone();
+    m.band_coherence.as_mut().expect("coherence")[0][0] = 0.5 * first_row;
+    let err = Material::from_model(m)
+        .expect_err("row not unit")
+        .to_string();
+    assert!(err.contains("band_coherence[0]"), "{err}");
+    let mut m = model;
+    m.rgb_range = Some([[0.0; 3], [1.0; 3]]);
+    let err = Material::from_model(m).expect_err("rgb_range").to_string();
+    assert!(err.contains("rgb_range"), "{err}");
+}
