@@ -59,6 +59,7 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
     if size.is_multiple_of(64) {
         material = material.tileable(size)?;
     }
+    super::maps::check_memory([size, size], material.outputs() + 3)?;
     let frame = Frame::new(size, size);
     let (default_strength, _) = material.normal_defaults();
     // glTF's normal textures are OpenGL's convention (+Y up), whatever the photographed map's.

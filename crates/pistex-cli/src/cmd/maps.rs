@@ -124,6 +124,25 @@ pub(crate) fn pack(material: &Material, spec: &str) -> Result<Pack> {
     })
 }
 
+/// Most bytes `--maps` and `gltf` hold: every map of the frame is rendered before the files are
+/// written.
+const MAX_MAPS_BYTES: u64 = 8 << 30;
+
+/// An error if `size` with `values` `f32`s per pixel would need more than [`MAX_MAPS_BYTES`].
+pub(crate) fn check_memory(size: [u32; 2], values: usize) -> Result<()> {
+    let bytes = u64::from(size[0]) * u64::from(size[1]) * values as u64 * 4;
+    if bytes > MAX_MAPS_BYTES {
+        bail!(
+            "maps of {}x{} px need {:.1} GB in memory (they are rendered before they are written), above the limit of {} GB; render a smaller --size",
+            size[0],
+            size[1],
+            bytes as f64 / 1e9,
+            MAX_MAPS_BYTES >> 30
+        );
+    }
+    Ok(())
+}
+
 /// The material's map names, comma-separated.
 fn names(material: &Material) -> String {
     let v: Vec<&str> = material.maps().iter().map(|m| m.name.as_str()).collect();
@@ -164,6 +183,7 @@ pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
         .with_antialias(c.antialias);
     frame.validate().context("invalid render options")?;
     let n = material.outputs();
+    check_memory([w, h], n + if normal { 3 } else { 0 })?;
     let (default_strength, default_convention) = material.normal_defaults();
     let strength = maps.strength.unwrap_or(default_strength);
     let convention = maps.convention.unwrap_or(default_convention);

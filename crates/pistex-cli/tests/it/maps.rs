@@ -240,6 +240,22 @@ fn bad_map_sets_fail_with_one_line_and_no_output() {
     );
     assert_fails(
         pistex()
+            .args([
+                "render",
+                "--maps",
+                "all",
+                "--size",
+                "60000",
+                "--max-megapixels",
+                "5000",
+            ])
+            .arg(&model)
+            .arg("-o")
+            .arg(&out),
+        &["GB in memory", "smaller --size"],
+    );
+    assert_fails(
+        pistex()
             .args(["render", "--maps", "all", "--gpu"])
             .arg(&model)
             .arg("-o")
