@@ -11,41 +11,17 @@
 
 use crate::error::{Error, Result};
 use crate::noise::Tile;
-use crate::shader::{Binding, Entry, FrameParams, Resource, compute_resources, wgsl};
-use crate::{Frame, Texture};
+use crate::shader::{
+    Binding, Entry, FrameParams, Resource, compute_resources, compute_texels, material_wgsl,
+    resources_of, wgsl,
+};
+use crate::{Frame, Material, Texture};
 
 /// Rows per dispatch are chosen so that one read-back buffer stays below this many bytes.
 const MAX_CHUNK_BYTES: u64 = 64 << 20;
 
 /// Bytes per output pixel in the storage buffer (`vec4<f32>`).
 const PIXEL_BYTES: u64 = 16;
-
-/// A texture uploaded to a GPU, ready to render frames.
-pub struct GpuRenderer {
-    device: wgpu::Device,
-    queue: wgpu::Queue,
-    pipeline: wgpu::ComputePipeline,
-    /// The `render_gradient` entry: value and gradient per pixel.
-    gradient: wgpu::ComputePipeline,
-    layout: wgpu::BindGroupLayout,
-    /// The compute entry's resources: (binding, variable name, kind).
-    resources: Vec<(u32, String, Resource)>,
-    workgroup: [u32; 3],
-    model: wgpu::Buffer,
-    tile_2d: wgpu::TextureView,
-    tile_3d: wgpu::TextureView,
-    adapter: String,
-    software: bool,
-    texture: Texture,
-}
-
-impl std::fmt::Debug for GpuRenderer {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("GpuRenderer")
-            .field("adapter", &self.adapter)
-            .finish_non_exhaustive()
-    }
-}
 
 fn gpu_error(what: impl Into<String>) -> Error {
     Error::Gpu {
@@ -165,19 +141,53 @@ fn open_device() -> Result<(wgpu::Adapter, wgpu::Device, wgpu::Queue)> {
     Ok((adapter, device, queue))
 }
 
-impl GpuRenderer {
-    /// Finds a GPU adapter (high performance preferred), compiles the shader and uploads the
-    /// texture's model and tiles.
-    ///
-    /// # Errors
-    /// [`Error::Gpu`] when no adapter or device is available, [`Error::Shader`] if the shader is
-    /// rejected.
-    pub fn new(texture: &Texture) -> Result<Self> {
+/// What a GPU renderer holds: the device, the compiled shader's bind group layout and resources,
+/// the model's uniform buffer and the tiles.
+struct Core {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    module: wgpu::ShaderModule,
+    pipeline_layout: wgpu::PipelineLayout,
+    layout: wgpu::BindGroupLayout,
+    /// The compute entry's resources: (binding, variable name, kind).
+    resources: Vec<(u32, String, Resource)>,
+    workgroup: [u32; 3],
+    /// The uniform buffer of the model (`model`) or of a material's groups (`groups`).
+    model: wgpu::Buffer,
+    tile_2d: wgpu::TextureView,
+    tile_3d: wgpu::TextureView,
+    adapter: String,
+    software: bool,
+}
+
+impl Core {
+    /// Opens the device, compiles `source` (whose compute resources are `resources`), creates a
+    /// uniform buffer of `model_bytes` and uploads the 2D tiles (`n` wide, `rows` rows) and the
+    /// 3D tile.
+    fn new(
+        source: String,
+        (resources, workgroup): (Vec<(u32, String, Resource)>, [u32; 3]),
+        model_bytes: u64,
+        (n, rows, texels): (u32, u32, &[f32]),
+        tile_3d: &Tile,
+    ) -> Result<Self> {
         let (adapter, device, queue) = open_device()?;
         let info = adapter.get_info();
-        let source = wgsl(texture, Binding::Bound, Entry::Compute)?;
-        crate::shader::validate(&source)?;
-        let (resources, workgroup) = compute_resources()?;
+        let most = device.limits().max_texture_dimension_2d;
+        if rows > most {
+            return Err(Error::Gpu {
+                what: format!(
+                    "the model's 2D tiles need a texture of {n}×{rows} texels, beyond this device's {most} (use a smaller --tile-size)"
+                ),
+                source: None,
+            });
+        }
+        let most = u64::from(device.limits().max_uniform_buffer_binding_size);
+        if model_bytes > most {
+            return Err(gpu_error(format!(
+                "the model's uniform buffer is {model_bytes} bytes, beyond this device's {most}"
+            )));
+        }
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("pistex"),
             source: wgpu::ShaderSource::Wgsl(source.into()),
@@ -195,46 +205,19 @@ impl GpuRenderer {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("pistex render"),
-            layout: Some(&pipeline_layout),
-            module: &module,
-            entry_point: Some("render"),
-            compilation_options: wgpu::PipelineCompilationOptions::default(),
-            cache: None,
-        });
-        let gradient = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("pistex render_gradient"),
-            layout: Some(&pipeline_layout),
-            module: &module,
-            entry_point: Some("render_gradient"),
-            compilation_options: wgpu::PipelineCompilationOptions::default(),
-            cache: None,
-        });
         let model = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("pistex model"),
-            size: size_of::<crate::ShaderModel>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            size: model_bytes,
+            usage: UNIFORM,
             mapped_at_creation: false,
         });
-        let (rows, texels) = texture.shader_tile_2d();
-        let n = texture.model().tile_size;
-        let most = device.limits().max_texture_dimension_2d;
-        if rows > most {
-            return Err(Error::Gpu {
-                what: format!(
-                    "the model's 2D tiles need a texture of {n}×{rows} texels, beyond this device's {most} (use a smaller --tile-size)"
-                ),
-                source: None,
-            });
-        }
-        let tile_2d = texels_texture(&device, &queue, n, rows, 1, &texels);
-        let tile_3d = tile_texture(&device, &queue, texture.tile_3d());
+        let tile_2d = texels_texture(&device, &queue, n, rows, 1, texels);
+        let tile_3d = tile_texture(&device, &queue, tile_3d);
         Ok(Self {
             device,
             queue,
-            pipeline,
-            gradient,
+            module,
+            pipeline_layout,
             layout,
             resources,
             workgroup,
@@ -243,106 +226,38 @@ impl GpuRenderer {
             tile_3d,
             adapter: format!("{} ({:?})", info.name, info.backend),
             software: info.device_type == wgpu::DeviceType::Cpu,
-            texture: texture.clone(),
         })
     }
 
-    /// The adapter's name and backend.
-    #[must_use]
-    pub fn adapter(&self) -> &str {
-        &self.adapter
-    }
-
-    /// Whether the adapter is a software rasteriser (such as Mesa's llvmpipe).
-    #[must_use]
-    pub fn is_software(&self) -> bool {
-        self.software
-    }
-
-    /// Renders `frame` into a new buffer of RGB values, row-major, as [`Texture::render`].
-    ///
-    /// # Errors
-    /// [`Error::InvalidParam`] for an invalid frame or one beyond [`Frame::MAX_BUFFER_PIXELS`],
-    /// [`Error::Gpu`] if the device fails.
-    pub fn render(&self, frame: &Frame) -> Result<Vec<[f32; 3]>> {
-        let pixels = frame.validate_buffer()?;
-        let mut out = vec![[0.0f32; 3]; pixels];
-        self.render_rows(frame, 0, &mut out)?;
-        Ok(out)
-    }
-
-    /// Renders the rows `first_row..` of `frame` that fit in `out` (a whole number of rows), as
-    /// [`Texture::render_rows`]: the building block of streaming renders.
-    ///
-    /// # Errors
-    /// [`Error::InvalidParam`] for an invalid frame or an `out` that is not whole rows,
-    /// [`Error::Gpu`] if the device fails.
-    pub fn render_rows(&self, frame: &Frame, first_row: u32, out: &mut [[f32; 3]]) -> Result<()> {
-        frame.validate_rows(out)?;
-        let w = frame.width as usize;
-        if out.is_empty() {
-            return Ok(());
-        }
-        // The model as this frame sees it (anti-aliasing when zooming out), as on the CPU.
-        let words = match self.texture.for_frame(frame) {
-            Some(t) => t.shader_words(),
-            None => self.texture.shader_words(),
-        };
-        self.queue
-            .write_buffer(&self.model, 0, bytemuck::cast_slice(&words));
-        let rows_per_chunk = (MAX_CHUNK_BYTES / (w as u64 * PIXEL_BYTES)).max(1) as usize;
-        for (k, chunk) in out.chunks_mut(w * rows_per_chunk).enumerate() {
-            let first = first_row + (k * rows_per_chunk) as u32;
-            self.dispatch(frame, first, chunk)?;
-        }
-        Ok(())
-    }
-
-    /// The colour and its analytic gradient at every pixel of a 2D `frame`, row-major, as
-    /// [`Texture::render_gradient`] computes them (the shader's `eval_with_gradient`).
-    ///
-    /// # Errors
-    /// [`Error::InvalidParam`] for an invalid frame, a solid one (`z`) or one beyond
-    /// [`Frame::MAX_BUFFER_PIXELS`], [`Error::Gpu`] if the device fails.
-    pub fn render_gradient(&self, frame: &Frame) -> Result<Vec<crate::Gradient>> {
-        let pixels = frame.validate_planar_buffer()?;
-        let words = match self.texture.for_frame(frame) {
-            Some(t) => t.shader_words(),
-            None => self.texture.shader_words(),
-        };
-        self.queue
-            .write_buffer(&self.model, 0, bytemuck::cast_slice(&words));
-        let w = frame.width as usize;
-        let mut texels = vec![[0.0f32; 3]; 3 * pixels];
-        let rows_per_chunk = (MAX_CHUNK_BYTES / (3 * w as u64 * PIXEL_BYTES)).max(1) as usize;
-        for (k, chunk) in texels.chunks_mut(3 * w * rows_per_chunk).enumerate() {
-            let first = (k * rows_per_chunk) as u32;
-            self.dispatch_with(&self.gradient, 3, frame, first, chunk)?;
-        }
-        Ok(texels
-            .chunks_exact(3)
-            .map(|t| crate::Gradient {
-                value: t[0],
-                gradient: [0, 1, 2].map(|c| [t[1][c], t[2][c]]),
+    /// The compute pipeline of the entry point `entry`.
+    fn pipeline(&self, entry: &str) -> wgpu::ComputePipeline {
+        self.device
+            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&self.pipeline_layout),
+                module: &self.module,
+                entry_point: Some(entry),
+                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                cache: None,
             })
-            .collect())
     }
 
-    /// One dispatch: the rows of `out` from frame row `first` on.
-    fn dispatch(&self, frame: &Frame, first: u32, out: &mut [[f32; 3]]) -> Result<()> {
-        self.dispatch_with(&self.pipeline, 1, frame, first, out)
+    /// Writes the model's words into its uniform buffer.
+    fn upload(&self, words: &[u32]) {
+        self.queue
+            .write_buffer(&self.model, 0, bytemuck::cast_slice(words));
     }
 
-    /// One dispatch of `pipeline`, which writes `per_pixel` texels per pixel.
-    fn dispatch_with(
+    /// Renders `rows` rows of `frame` from row `first` with `pipeline`, which writes `per_pixel`
+    /// texels per pixel; returns the texels, row-major.
+    fn dispatch(
         &self,
         pipeline: &wgpu::ComputePipeline,
         per_pixel: u64,
         frame: &Frame,
         first: u32,
-        out: &mut [[f32; 3]],
-    ) -> Result<()> {
-        let rows = (out.len() / (frame.width as usize * per_pixel as usize)) as u32;
+        rows: u32,
+    ) -> Result<Vec<[f32; 4]>> {
         let params = FrameParams {
             origin: [frame.origin[0] as f32, frame.origin[1] as f32],
             scale: frame.scale as f32,
@@ -373,7 +288,7 @@ impl GpuRenderer {
         }
         encoder.copy_buffer_to_buffer(&pixels, 0, &readback, 0, size);
         self.queue.submit([encoder.finish()]);
-        self.read_back(&readback, out)
+        self.read_back(&readback)
     }
 
     fn buffer(&self, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
@@ -392,7 +307,7 @@ impl GpuRenderer {
             .iter()
             .map(|(binding, name, _)| {
                 let resource = match name.as_str() {
-                    "model" => self.model.as_entire_binding(),
+                    "model" | "groups" => self.model.as_entire_binding(),
                     "tile_2d" => wgpu::BindingResource::TextureView(&self.tile_2d),
                     "tile_3d" => wgpu::BindingResource::TextureView(&self.tile_3d),
                     "frame" => frame.as_entire_binding(),
@@ -412,8 +327,8 @@ impl GpuRenderer {
         }))
     }
 
-    /// Waits for the dispatch and copies the RGB of every pixel of `readback` into `out`.
-    fn read_back(&self, readback: &wgpu::Buffer, out: &mut [[f32; 3]]) -> Result<()> {
+    /// Waits for the dispatch and returns the texels of `readback`.
+    fn read_back(&self, readback: &wgpu::Buffer) -> Result<Vec<[f32; 4]>> {
         let slice = readback.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
@@ -425,15 +340,239 @@ impl GpuRenderer {
         rx.recv()
             .map_err(|e| gpu_source("read-back never completed", e))?
             .map_err(|e| gpu_source("read-back failed", e))?;
-        {
-            let data = slice.get_mapped_range();
-            let texels: &[[f32; 4]] = bytemuck::cast_slice(&data);
-            for (o, px) in out.iter_mut().zip(texels) {
+        let texels = bytemuck::cast_slice::<u8, [f32; 4]>(&slice.get_mapped_range()).to_vec();
+        readback.unmap();
+        Ok(texels)
+    }
+
+    /// Rows per dispatch of a frame `width` wide at `per_pixel` texels per pixel.
+    fn rows_per_chunk(width: u32, per_pixel: u64) -> usize {
+        (MAX_CHUNK_BYTES / (u64::from(width) * PIXEL_BYTES * per_pixel)).max(1) as usize
+    }
+}
+
+/// A texture uploaded to a GPU, ready to render frames.
+pub struct GpuRenderer {
+    core: Core,
+    pipeline: wgpu::ComputePipeline,
+    /// The `render_gradient` entry: value and gradient per pixel.
+    gradient: wgpu::ComputePipeline,
+    texture: Texture,
+}
+
+impl std::fmt::Debug for GpuRenderer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GpuRenderer")
+            .field("adapter", &self.core.adapter)
+            .finish_non_exhaustive()
+    }
+}
+
+impl GpuRenderer {
+    /// Finds a GPU adapter (high performance preferred), compiles the shader and uploads the
+    /// texture's model and tiles.
+    ///
+    /// # Errors
+    /// [`Error::Gpu`] when no adapter or device is available, [`Error::Shader`] if the shader is
+    /// rejected.
+    pub fn new(texture: &Texture) -> Result<Self> {
+        let source = wgsl(texture, Binding::Bound, Entry::Compute)?;
+        crate::shader::validate(&source)?;
+        let (rows, texels) = texture.shader_tile_2d();
+        let core = Core::new(
+            source,
+            compute_resources()?,
+            size_of::<crate::ShaderModel>() as u64,
+            (texture.model().tile_size, rows, &texels),
+            texture.tile_3d(),
+        )?;
+        Ok(Self {
+            pipeline: core.pipeline("render"),
+            gradient: core.pipeline("render_gradient"),
+            core,
+            texture: texture.clone(),
+        })
+    }
+
+    /// The adapter's name and backend.
+    #[must_use]
+    pub fn adapter(&self) -> &str {
+        &self.core.adapter
+    }
+
+    /// Whether the adapter is a software rasteriser (such as Mesa's llvmpipe).
+    #[must_use]
+    pub fn is_software(&self) -> bool {
+        self.core.software
+    }
+
+    /// Renders `frame` into a new buffer of RGB values, row-major, as [`Texture::render`].
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] for an invalid frame or one beyond [`Frame::MAX_BUFFER_PIXELS`],
+    /// [`Error::Gpu`] if the device fails.
+    pub fn render(&self, frame: &Frame) -> Result<Vec<[f32; 3]>> {
+        let pixels = frame.validate_buffer()?;
+        let mut out = vec![[0.0f32; 3]; pixels];
+        self.render_rows(frame, 0, &mut out)?;
+        Ok(out)
+    }
+
+    /// The model's words as `frame` sees them (anti-aliasing when zooming out), as on the CPU.
+    fn upload_for(&self, frame: &Frame) {
+        let words = match self.texture.for_frame(frame) {
+            Some(t) => t.shader_words(),
+            None => self.texture.shader_words(),
+        };
+        self.core.upload(&words);
+    }
+
+    /// Renders the rows `first_row..` of `frame` that fit in `out` (a whole number of rows), as
+    /// [`Texture::render_rows`]: the building block of streaming renders.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] for an invalid frame or an `out` that is not whole rows,
+    /// [`Error::Gpu`] if the device fails.
+    pub fn render_rows(&self, frame: &Frame, first_row: u32, out: &mut [[f32; 3]]) -> Result<()> {
+        frame.validate_rows(out)?;
+        let w = frame.width as usize;
+        if out.is_empty() {
+            return Ok(());
+        }
+        self.upload_for(frame);
+        let rows_per_chunk = Core::rows_per_chunk(frame.width, 1);
+        for (k, chunk) in out.chunks_mut(w * rows_per_chunk).enumerate() {
+            let first = first_row + (k * rows_per_chunk) as u32;
+            let rows = (chunk.len() / w) as u32;
+            let texels = self.core.dispatch(&self.pipeline, 1, frame, first, rows)?;
+            for (o, px) in chunk.iter_mut().zip(texels) {
                 *o = [px[0], px[1], px[2]];
             }
         }
-        readback.unmap();
         Ok(())
+    }
+
+    /// The colour and its analytic gradient at every pixel of a 2D `frame`, row-major, as
+    /// [`Texture::render_gradient`] computes them (the shader's `eval_with_gradient`).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] for an invalid frame, a solid one (`z`) or one beyond
+    /// [`Frame::MAX_BUFFER_PIXELS`], [`Error::Gpu`] if the device fails.
+    pub fn render_gradient(&self, frame: &Frame) -> Result<Vec<crate::Gradient>> {
+        frame.validate_planar_buffer()?;
+        self.upload_for(frame);
+        let mut out = Vec::new();
+        let rows_per_chunk = Core::rows_per_chunk(frame.width, 3) as u32;
+        let mut first = 0;
+        while first < frame.height {
+            let rows = rows_per_chunk.min(frame.height - first);
+            let texels = self.core.dispatch(&self.gradient, 3, frame, first, rows)?;
+            out.extend(texels.chunks_exact(3).map(|t| crate::Gradient {
+                value: [t[0][0], t[0][1], t[0][2]],
+                gradient: [0, 1, 2].map(|c| [t[1][c], t[2][c]]),
+            }));
+            first += rows;
+        }
+        Ok(out)
+    }
+}
+
+/// Every map of a material at every pixel of a frame, from the GPU: what [`GpuMaterial::render`]
+/// returns.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MaterialFrame {
+    /// [`Material::outputs`] values per pixel, row-major ([`Material::render`]'s layout).
+    pub values: Vec<f32>,
+    /// Per pixel and output, `[∂/∂x, ∂/∂y]` per exemplar pixel (the material's analytic gradient).
+    pub gradients: Vec<[f32; 2]>,
+    /// Per pixel, the unit tangent-space normal of the material's height
+    /// ([`Material::height_weights`]) at its default strength and convention
+    /// ([`Material::normal_defaults`]).
+    pub normals: Vec<[f32; 3]>,
+}
+
+/// A material uploaded to a GPU (the compute entry of its shader,
+/// [`crate::shader::material_wgsl`]).
+pub struct GpuMaterial {
+    core: Core,
+    pipeline: wgpu::ComputePipeline,
+    material: Material,
+}
+
+impl std::fmt::Debug for GpuMaterial {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GpuMaterial")
+            .field("adapter", &self.core.adapter)
+            .finish_non_exhaustive()
+    }
+}
+
+impl GpuMaterial {
+    /// Finds a GPU adapter, compiles the material's shader (groups bound as a uniform buffer) and
+    /// uploads its groups and tiles.
+    ///
+    /// # Errors
+    /// As [`GpuRenderer::new`]; [`Error::Gpu`] also when the groups' buffer exceeds the device's
+    /// uniform buffer size.
+    pub fn new(material: &Material) -> Result<Self> {
+        let source = material_wgsl(material, Binding::Bound, Entry::Compute)?;
+        let (module, _) = crate::shader::validate(&source)?;
+        let (rows, texels) = material.shader_tile_2d();
+        let core = Core::new(
+            source,
+            resources_of(&module)?,
+            (material.shader_words().len() * 4) as u64,
+            (material.model().tile_size, rows, &texels),
+            material.shader_tile_3d(),
+        )?;
+        Ok(Self {
+            pipeline: core.pipeline("render"),
+            core,
+            material: material.clone(),
+        })
+    }
+
+    /// The adapter's name and backend.
+    #[must_use]
+    pub fn adapter(&self) -> &str {
+        &self.core.adapter
+    }
+
+    /// Every output, its gradient and the height's normal at every pixel of a 2D `frame`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] for an invalid frame, a solid one (`z`) or one beyond
+    /// [`Frame::MAX_BUFFER_PIXELS`], [`Error::Gpu`] if the device fails.
+    pub fn render(&self, frame: &Frame) -> Result<MaterialFrame> {
+        let pixels = frame.validate_planar_buffer()?;
+        let words = self.material.for_frame(frame).shader_words();
+        self.core.upload(&words);
+        let n = self.material.outputs();
+        let quads = n.div_ceil(4);
+        let per_pixel = compute_texels(&self.material);
+        let mut out = MaterialFrame {
+            values: Vec::with_capacity(pixels * n),
+            gradients: Vec::with_capacity(pixels * n),
+            normals: Vec::with_capacity(pixels),
+        };
+        let rows_per_chunk = Core::rows_per_chunk(frame.width, per_pixel as u64) as u32;
+        let mut first = 0;
+        while first < frame.height {
+            let rows = rows_per_chunk.min(frame.height - first);
+            let texels =
+                self.core
+                    .dispatch(&self.pipeline, per_pixel as u64, frame, first, rows)?;
+            for px in texels.chunks_exact(per_pixel) {
+                let flat = |q: usize, j: usize| px[q * quads + j / 4][j % 4];
+                out.values.extend((0..n).map(|j| flat(0, j)));
+                out.gradients
+                    .extend((0..n).map(|j| [flat(1, j), flat(2, j)]));
+                let v = px[3 * quads];
+                out.normals.push([v[0], v[1], v[2]]);
+            }
+            first += rows;
+        }
+        Ok(out)
     }
 }
 

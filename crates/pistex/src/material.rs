@@ -16,7 +16,7 @@ use crate::noise::{Dims, Tile};
 use crate::texture::{Frame, Texture};
 
 /// Decorrelated channels per group: the channel count of the single-photo evaluation.
-const GROUP: usize = 3;
+pub(crate) const GROUP: usize = 3;
 /// Lanes of the group values: every channel of the largest material, in whole groups.
 const LANES: usize = MapInfo::MAX_CHANNELS.div_ceil(GROUP) * GROUP;
 
@@ -24,24 +24,24 @@ const LANES: usize = MapInfo::MAX_CHANNELS.div_ceil(GROUP) * GROUP;
 /// to evaluate. Cheap to clone (tiles are shared).
 #[derive(Clone, Debug)]
 pub struct Material {
-    model: Model,
-    maps: Vec<MapInfo>,
+    pub(crate) model: Model,
+    pub(crate) maps: Vec<MapInfo>,
     /// The first output of each map.
-    starts: Vec<usize>,
+    pub(crate) starts: Vec<usize>,
     /// Groups of up to three decorrelated channels; `None` in `mix` means one group that is a
     /// single photo's texture, whose RGB output is the material's.
-    groups: Vec<Texture>,
+    pub(crate) groups: Vec<Texture>,
     /// For each decorrelated channel, its lane among the groups' values (`3g + k`; padding
     /// channels have none).
-    lanes: Vec<usize>,
+    pub(crate) lanes: Vec<usize>,
     /// `outputs × channels`, row-major: output `j = Σ_c mix[j·C + c] · v_c`; `None`: passthrough.
-    mix: Option<Arc<Vec<f32>>>,
+    pub(crate) mix: Option<Arc<Vec<f32>>>,
     /// Per output, the clamp `[lo, hi]`.
-    lo: Vec<f32>,
-    hi: Vec<f32>,
+    pub(crate) lo: Vec<f32>,
+    pub(crate) hi: Vec<f32>,
     /// Per band, the coherence factor `L_i` as a full `C × C` row-major matrix (zeros above the
     /// diagonal); `None`: independent channels, evaluated group by group.
-    coherence: Option<Arc<Vec<Vec<f32>>>>,
+    pub(crate) coherence: Option<Arc<Vec<Vec<f32>>>>,
 }
 
 /// A value and its gradient per output of a material: `value[j]` as [`Material::eval`] gives it,
@@ -543,11 +543,7 @@ impl Material {
     fn render_rows_points(&self, frame: &Frame, first_row: u32, out: &mut [f32]) -> Result<()> {
         frame.validate()?;
         let n = self.outputs();
-        let groups: Vec<Texture> = self
-            .groups
-            .iter()
-            .map(|t| t.for_frame(frame).unwrap_or_else(|| t.clone()))
-            .collect();
+        let groups = self.for_frame(frame).groups;
         let w = frame.width as usize;
         let row = |(r, line): (usize, &mut [f32])| {
             let y = frame.origin[1] + (f64::from(first_row) + r as f64 + 0.5) / frame.scale;
@@ -567,6 +563,18 @@ impl Material {
         #[cfg(not(feature = "rayon"))]
         out.chunks_mut(w * n).enumerate().for_each(row);
         Ok(())
+    }
+
+    /// This material as `frame` renders it: each group anti-aliased for the frame's scale
+    /// ([`Texture::for_frame`]).
+    pub(crate) fn for_frame(&self, frame: &Frame) -> Self {
+        let mut out = self.clone();
+        out.groups = self
+            .groups
+            .iter()
+            .map(|t| t.for_frame(frame).unwrap_or_else(|| t.clone()))
+            .collect();
+        out
     }
 
     /// Renders `frame` into a new buffer of `width · height · outputs` values.
@@ -635,11 +643,7 @@ impl Material {
         if out.is_empty() {
             return Ok(());
         }
-        let groups: Vec<Texture> = self
-            .groups
-            .iter()
-            .map(|t| t.for_frame(frame).unwrap_or_else(|| t.clone()))
-            .collect();
+        let groups = self.for_frame(frame).groups;
         let w = frame.width as usize;
         let row = |(r, line): (usize, &mut [[f32; 3]])| {
             let y = frame.origin[1] + (f64::from(first_row) + r as f64 + 0.5) / frame.scale;

@@ -188,7 +188,12 @@ pub(crate) type Resources = Vec<(u32, String, Resource)>;
 /// The compute entry's resources and its workgroup size.
 #[cfg(any(feature = "gpu", test))]
 pub(crate) fn compute_resources() -> Result<(Resources, [u32; 3])> {
-    let module = module()?;
+    resources_of(module()?)
+}
+
+/// The resources and workgroup size of the compute entry of `module`.
+#[cfg(any(feature = "gpu", test))]
+pub(crate) fn resources_of(module: &Module) -> Result<(Resources, [u32; 3])> {
     let mut out = Vec::new();
     for (_, var) in module.global_variables.iter() {
         let Some(b) = &var.binding else { continue };

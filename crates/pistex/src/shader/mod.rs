@@ -14,13 +14,18 @@
 //!
 
 mod layout;
+mod material;
+
+#[cfg(feature = "gpu")]
+pub(crate) use material::compute_texels;
+pub use material::{MATERIAL_SOURCE, MAX_TARGETS, export_material, material_wgsl};
 
 use crate::error::{Error, Result};
 use crate::noise::{BLEND_CELL, EXACT_LIMIT, INV_SQRT3, SAMPLE_PHASE};
 use crate::{SHADER_MAX_BANDS, SHADER_MAX_INTERVALS, Texture};
 
 #[cfg(feature = "gpu")]
-pub(crate) use layout::{FrameParams, Resource, compute_resources};
+pub(crate) use layout::{FrameParams, Resource, compute_resources, resources_of};
 
 /// The WGSL source of the evaluation functions (no constants, bindings or entry point: see
 /// [`prelude`] and [`wgsl`]).
@@ -173,8 +178,34 @@ impl std::fmt::Display for Entry {
     }
 }
 
-/// The WGSL of an entry point.
-fn entry_source(entry: Entry) -> &'static str {
+/// The compute entries' frame (binding 3, the Rust `FrameParams`) and output (binding 4).
+const COMPUTE_RESOURCES: &str = "
+struct FrameParams {
+    // Exemplar coordinates of the top-left corner, output pixels per exemplar pixel, depth.
+    origin: vec2<f32>,
+    scale: f32,
+    depth: f32,
+    // Width and height, 1 for a slice of the solid texture, the frame row of pixels[0].
+    size: vec2<u32>,
+    solid: u32,
+    first_row: u32,
+}
+@group(0) @binding(3) var<uniform> frame: FrameParams;
+@group(0) @binding(4) var<storage, read_write> pixels: array<vec4<f32>>;
+";
+
+/// The WGSL of an entry point (the compute entry after [`COMPUTE_RESOURCES`]).
+fn entry_source(entry: Entry) -> String {
+    let code = entry_code(entry);
+    if entry == Entry::Compute {
+        format!("{COMPUTE_RESOURCES}{code}")
+    } else {
+        code.to_owned()
+    }
+}
+
+/// The entry point's own code.
+fn entry_code(entry: Entry) -> &'static str {
     match entry {
         Entry::Function => "",
         Entry::Fragment => {
@@ -196,19 +227,6 @@ fn fragment_solid(@location(0) p: vec3<f32>, @location(1) shade: f32) -> @locati
         }
         Entry::Compute => {
             "
-struct FrameParams {
-    // Exemplar coordinates of the top-left corner, output pixels per exemplar pixel, depth.
-    origin: vec2<f32>,
-    scale: f32,
-    depth: f32,
-    // Width and height, 1 for a slice of the solid texture, the frame row of pixels[0].
-    size: vec2<u32>,
-    solid: u32,
-    first_row: u32,
-}
-@group(0) @binding(3) var<uniform> frame: FrameParams;
-@group(0) @binding(4) var<storage, read_write> pixels: array<vec4<f32>>;
-
 @compute @workgroup_size(8, 8)
 fn render(@builtin(global_invocation_id) id: vec3<u32>) {
     if (id.x >= frame.size.x || id.y >= frame.size.y) {
@@ -282,9 +300,12 @@ pub fn validate(source: &str) -> Result<(naga::Module, naga::valid::ModuleInfo)>
 /// [`Error::Shader`] when naga rejects the module, or for an entry the language cannot have
 /// (GLSL and SPIR-V need an entry point; GLSL ES 3.00 has no compute shaders).
 pub fn export(texture: &Texture, lang: Lang, entry: Entry, binding: Binding) -> Result<Vec<u8>> {
-    let source = wgsl(texture, binding, entry)?;
-    let (module, info) = validate(&source)?;
-    let stage = stage_of(entry);
+    translate(&wgsl(texture, binding, entry)?, lang, stage_of(entry))
+}
+
+/// The WGSL module `source` in `lang`, with the entry point `stage` (none: functions only).
+fn translate(source: &str, lang: Lang, stage: Option<Stage>) -> Result<Vec<u8>> {
+    let (module, info) = validate(source)?;
     match lang {
         Lang::Wgsl => naga::back::wgsl::write_string(
             &module,

@@ -474,22 +474,36 @@ fn blended_taps_gradient(k: BlendCorners, dw: array<vec2<f32>, 3>, cx: Cell, sx:
 // The value of channel c at z and its slope d value / dz (0 where the range clamps):
 // TransferCurve::eval_with_slope, or mean + z with slope 1.
 fn transfer_with_slope(c: u32, z: f32) -> vec2<f32> {
-    let u = transfer_unclamped(c, z);
-    let range = model.channels[c].range;
+    let curve = model.channels[c].curve;
+    let q = model.channels[c].cubics[curve_interval(curve, z)];
+    return curve_with_slope(curve, model.channels[c].tails, model.channels[c].kind.x == 1u, model.channels[c].range, q, z);
+}
+
+// The interval of a transfer curve (Channel.curve) that z falls in, within the curve's intervals.
+fn curve_interval(curve: vec4<f32>, z: f32) -> u32 {
+    let s = (z - curve.x) * curve.y;
+    return min(u32(max(s, 0.0)), max(u32(curve.w), 1u) - 1u);
+}
+
+// transfer_with_slope from a channel's numbers (Channel's curve, tails, kind.x == 1, range) and
+// the cubic `q` of curve_interval(curve, z): what a material's shader calls with its groups'.
+fn curve_with_slope(curve: vec4<f32>, tails: vec4<f32>, gaussian: bool, range: vec4<f32>, q: vec4<f32>, z: f32) -> vec2<f32> {
+    var u = tails.x + z;
     var slope = 1.0;
-    if (model.channels[c].kind.x != 1u) {
-        let curve = model.channels[c].curve;
-        let tails = model.channels[c].tails;
-        let s = (z - curve.x) * curve.y;
+    if (!gaussian) {
+        let z0 = curve.x;
+        let s = (z - z0) * curve.y;
         let last = curve.w;
         if (s <= 0.0) {
+            u = tails.x + tails.y * (z - z0);
             slope = tails.y;
         } else if (s >= last) {
+            u = tails.z + tails.w * (s - last) * curve.z;
             slope = tails.w;
         } else {
             let j = min(u32(s), u32(last) - 1u);
             let t = s - f32(j);
-            let q = model.channels[c].cubics[j];
+            u = q.x + t * (q.y + t * (q.z + t * q.w));
             slope = (q.y + t * (2.0 * q.z + t * 3.0 * q.w)) * curve.y;
         }
     }

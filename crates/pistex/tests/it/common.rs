@@ -1,6 +1,6 @@
 //! What the test modules share: the shipped photos and their default textures.
 
-use pistex::{AnalysisParams, Example, Texture};
+use pistex::{AnalysisParams, Example, MapExample, Texture};
 
 /// Every photo of `testdata/`.
 pub(crate) const PHOTOS: [&str; 11] = [
@@ -32,6 +32,23 @@ pub(crate) fn texture_with(name: &str, params: &AnalysisParams) -> Texture {
 /// The texture of `testdata/{name}.png` with the default analysis.
 pub(crate) fn texture(name: &str) -> Texture {
     texture_with(name, &AnalysisParams::default())
+}
+
+/// The maps `names` of `testdata/maps/{set}/`.
+pub(crate) fn map_set(set: &str, names: &[&str]) -> Vec<MapExample> {
+    names
+        .iter()
+        .map(|n| {
+            let path = format!(
+                "{}/../../testdata/maps/{set}/{n}.png",
+                env!("CARGO_MANIFEST_DIR")
+            );
+            MapExample::new(
+                *n,
+                Example::open(&path).unwrap_or_else(|e| panic!("{path}: {e}")),
+            )
+        })
+        .collect()
 }
 
 /// Mean and standard deviation of channel 0 of rendered pixels.

@@ -10,6 +10,8 @@ mod fidelity;
 mod hostile;
 mod isotropy;
 mod material;
+#[cfg(feature = "shader")]
+mod material_shader;
 mod model;
 mod robustness;
 mod roundtrip;

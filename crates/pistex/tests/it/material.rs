@@ -1,24 +1,8 @@
 //! Materials (docs/METHOD.md §18, docs/QUALITY.md "Materials"): the shipped map sets analysed
 //! together keep the correlations between their maps and each map's spectrum and histogram.
 
-use pistex::{AnalysisParams, Example, Frame, MapExample, Material, Model};
-
-/// The maps `names` of `testdata/maps/{set}/`.
-fn map_set(set: &str, names: &[&str]) -> Vec<MapExample> {
-    names
-        .iter()
-        .map(|n| {
-            let path = format!(
-                "{}/../../testdata/maps/{set}/{n}.png",
-                env!("CARGO_MANIFEST_DIR")
-            );
-            MapExample::new(
-                *n,
-                Example::open(&path).unwrap_or_else(|e| panic!("{path}: {e}")),
-            )
-        })
-        .collect()
-}
+use crate::common::map_set;
+use pistex::{AnalysisParams, Frame, Material, Model};
 
 /// Each set analysed with the default parameters and rendered at twice its size far from the
 /// frame the analysis renders (an unseen realisation): the largest error of a correlation

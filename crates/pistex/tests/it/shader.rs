@@ -9,7 +9,7 @@ fn rock() -> Texture {
     crate::common::texture("rock_nexuiz")
 }
 
-const LANGS: [Lang; 6] = [
+pub(crate) const LANGS: [Lang; 6] = [
     Lang::Wgsl,
     Lang::Glsl,
     Lang::GlslEs,
