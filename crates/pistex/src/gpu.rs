@@ -182,7 +182,7 @@ impl Core {
                 source: None,
             });
         }
-        let most = u64::from(device.limits().max_uniform_buffer_binding_size);
+        let most = device.limits().max_uniform_buffer_binding_size;
         if model_bytes > most {
             return Err(gpu_error(format!(
                 "the model's uniform buffer is {model_bytes} bytes, beyond this device's {most}"

@@ -3,7 +3,8 @@
 //!
 //! The browser test skips when chromium or chromedriver is missing, unless `PISTEX_REQUIRE_BROWSER`
 //! is set (CI sets it). `PISTEX_SCREENSHOT=PATH` saves the page's screenshot there as well
-//! (docs/editor.png was made so).
+//! (docs/editor.png was made so), `PISTEX_MATERIAL_SCREENSHOT=PATH` the material view's
+//! (docs/editor-material.png).
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -719,6 +720,42 @@ fn browser() -> Option<(Driver, String)> {
 
 type Client = fantoccini::Client;
 
+/// A chromium session through `driver`: headless, WebGL2 on `SwiftShader`, a fresh profile in
+/// `profile`, scripts allowed 300 s (`SwiftShader` draws the blended solid texture, four corners of
+/// 27 taps per band, in tens of seconds per frame of the sphere; scripts wait behind a frame in
+/// progress).
+async fn session(driver: &Driver, chromium: &str, profile: &Path) -> Client {
+    let mut caps = serde_json::Map::new();
+    caps.insert(
+        "goog:chromeOptions".into(),
+        serde_json::json!({
+            "binary": chromium,
+            "args": [
+                "--headless=new", "--no-sandbox", "--use-angle=swiftshader",
+                "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist",
+                "--disable-background-networking", "--disable-component-update",
+                "--disable-sync", "--disable-quic", "--no-first-run", "--disable-default-apps",
+                "--disable-dev-shm-usage", "--window-size=1500,1150",
+                format!("--user-data-dir={}", profile.display()),
+            ],
+        }),
+    );
+    let connector = hyper_util::client::legacy::connect::HttpConnector::new();
+    let c = fantoccini::ClientBuilder::new(connector)
+        .capabilities(caps)
+        .connect(&format!("http://127.0.0.1:{}", driver.port))
+        .await
+        .expect("connect to chromedriver");
+    c.update_timeouts(fantoccini::wd::TimeoutConfiguration::new(
+        Some(Duration::from_secs(300)),
+        Some(Duration::from_secs(300)),
+        Some(Duration::from_secs(0)),
+    ))
+    .await
+    .expect("timeouts");
+    c
+}
+
 async fn js(c: &Client, script: &str) -> serde_json::Value {
     c.execute(script, vec![]).await.expect("script")
 }
@@ -807,36 +844,7 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
         .build()
         .expect("runtime");
     runtime.block_on(async {
-        let mut caps = serde_json::Map::new();
-        caps.insert(
-            "goog:chromeOptions".into(),
-            serde_json::json!({
-                "binary": chromium,
-                "args": [
-                    "--headless=new", "--no-sandbox", "--use-angle=swiftshader",
-                    "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist",
-                    "--disable-background-networking", "--disable-component-update",
-                    "--disable-sync", "--disable-quic", "--no-first-run", "--disable-default-apps",
-                    "--disable-dev-shm-usage", "--window-size=1500,1150",
-                    format!("--user-data-dir={}", profile.path().display()),
-                ],
-            }),
-        );
-        let connector = hyper_util::client::legacy::connect::HttpConnector::new();
-        let c = fantoccini::ClientBuilder::new(connector)
-            .capabilities(caps)
-            .connect(&format!("http://127.0.0.1:{}", driver.port))
-            .await
-            .expect("connect to chromedriver");
-        // SwiftShader draws the blended solid texture (four corners of 27 taps per band) in tens
-        // of seconds per frame of the sphere; scripts wait behind a frame in progress.
-        c.update_timeouts(fantoccini::wd::TimeoutConfiguration::new(
-            Some(Duration::from_secs(300)),
-            Some(Duration::from_secs(300)),
-            Some(Duration::from_secs(0)),
-        ))
-        .await
-        .expect("timeouts");
+        let c = session(&driver, &chromium, profile.path()).await;
         c.goto(&format!("{}/", server.url)).await.expect("open the page");
         let input = c
             .find(fantoccini::Locator::Id("photo-input"))
@@ -991,6 +999,123 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
         let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));
         std::fs::write(dir.join("editor.png"), &png).expect("save screenshot");
         if let Some(path) = std::env::var_os("PISTEX_SCREENSHOT") {
+            std::fs::write(path, &png).expect("save screenshot");
+        }
+        c.close().await.expect("close");
+    });
+    server.assert_wrote_nothing();
+}
+
+/// 8-bit values of `v` in `[0, 1]`, as a UNORM colour target stores them.
+fn unorm(v: f32) -> u8 {
+    (v.clamp(0.0, 1.0) * 255.0).round() as u8
+}
+
+/// The material view (`loadMaterial`): each map's tab and the normal's as the CPU renders them,
+/// and the lit view as the CPU lights the same maps, before and after the light turns.
+#[test]
+fn editor_shows_a_material_and_lights_it() {
+    let Some((driver, chromium)) = browser() else {
+        return;
+    };
+    let maps: Vec<pistex::MapExample> = ["albedo", "height", "specular"]
+        .iter()
+        .map(|n| {
+            let path = testdata(&format!("maps/plaster_cube2/{n}.png"));
+            pistex::MapExample::new(*n, pistex::Example::open(&path).expect("map"))
+        })
+        .collect();
+    let material = pistex::analyze_maps(&maps, &pistex::AnalysisParams::default()).expect("maps");
+    let server = Server::start(&[]);
+    let profile = tempfile::tempdir().expect("profile dir");
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("runtime");
+    runtime.block_on(async {
+        let c = session(&driver, &chromium, profile.path()).await;
+        c.goto(&format!("{}/", server.url)).await.expect("open the page");
+        let text = serde_json::to_string(&material.model().to_json()).expect("json string");
+        js(&c, &format!("window.pistex.loadMaterial({text});")).await;
+        let mut drawn = settle(&c, 0).await;
+        js(&c, "window.pistex.setView([-140.5, 60.25], 1, 0);").await;
+        drawn = settle(&c, drawn).await;
+        let (_, view) = canvas(&c).await;
+        let (w, h) = (view["width"].as_u64().expect("w") as u32, view["height"].as_u64().expect("h") as u32);
+        let frame = Frame::new(w, h)
+            .with_origin([view["origin"][0].as_f64().expect("x"), view["origin"][1].as_f64().expect("y")])
+            .with_scale(view["scale"].as_f64().expect("scale"));
+        let values = material.render(&frame).expect("render");
+        let n = material.outputs();
+        let (strength, convention) = material.normal_defaults();
+        let mut normals = vec![[0.0f32; 3]; (w * h) as usize];
+        material
+            .render_normal_rows(&frame, 0, (&material.height_weights(), strength, convention), &mut normals)
+            .expect("normals");
+        let map_rgb = |m: usize| -> Vec<u8> {
+            let r = material.map_outputs(m);
+            values
+                .chunks_exact(n)
+                .flat_map(|px| {
+                    let v = &px[r.clone()];
+                    match v.len() {
+                        1 => [v[0]; 3],
+                        2 => [v[0], v[1], 0.0],
+                        _ => [v[0], v[1], v[2]],
+                    }
+                    .map(unorm)
+                })
+                .collect()
+        };
+        let normal_rgb: Vec<u8> = normals.iter().flat_map(|v| v.map(|c| unorm(0.5 * c + 0.5))).collect();
+        for (m, name) in ["albedo", "height", "specular"].iter().enumerate() {
+            js(&c, &format!("window.pistex.setTab('{name}');")).await;
+            drawn = settle(&c, drawn).await;
+            let d = mean_abs(&canvas(&c).await.0, &map_rgb(m));
+            eprintln!("material tab {name}: mean |browser - CPU| {d:.4}/255");
+            assert!(d <= 2.0, "{name}: the browser differs from the CPU by {d:.3}/255");
+        }
+        js(&c, "window.pistex.setTab('normal');").await;
+        drawn = settle(&c, drawn).await;
+        let d = mean_abs(&canvas(&c).await.0, &normal_rgb);
+        eprintln!("material tab normal: mean |browser - CPU| {d:.4}/255");
+        assert!(d <= 2.0, "normal: the browser differs from the CPU by {d:.3}/255");
+        // Lit: the 8-bit albedo shaded by the 8-bit normal (as the page reads its targets).
+        let green = if convention == pistex::NormalConvention::DirectX { -1.0 } else { 1.0 };
+        let albedo = map_rgb(0);
+        let lit = |light: &serde_json::Value| -> Vec<u8> {
+            let l: Vec<f32> = (0..3).map(|k| light[k].as_f64().expect("light") as f32).collect();
+            normal_rgb
+                .chunks_exact(3)
+                .zip(albedo.chunks_exact(3))
+                .flat_map(|(nb, ab)| {
+                    let mut v = [0usize, 1, 2].map(|k| f32::from(nb[k]) / 255.0 * 2.0 - 1.0);
+                    v[1] *= green;
+                    let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                    let dot = (v[0] * l[0] + v[1] * l[1] + v[2] * l[2]) / len;
+                    let shade = 0.15 + 0.85 * dot.max(0.0);
+                    [0, 1, 2].map(|k| unorm(f32::from(ab[k]) / 255.0 * shade))
+                })
+                .collect()
+        };
+        js(&c, "window.pistex.setTab('lit'); window.pistex.setLight(135, 40);").await;
+        drawn = settle(&c, drawn).await;
+        let first = canvas(&c).await.0;
+        let d = mean_abs(&first, &lit(&js(&c, "return window.pistex.light();").await));
+        js(&c, "window.pistex.setLight(315, 40);").await;
+        settle(&c, drawn).await;
+        let second = canvas(&c).await.0;
+        let d2 = mean_abs(&second, &lit(&js(&c, "return window.pistex.light();").await));
+        let turned = mean_abs(&first, &second);
+        eprintln!(
+            "material lit: mean |browser - CPU| {d:.4}/255 and {d2:.4}/255 (light from 135° and 315°); the turn changes the view by {turned:.2}/255"
+        );
+        assert!(d <= 2.0 && d2 <= 2.0, "lit view differs from the CPU: {d:.3}, {d2:.3}");
+        assert!(turned >= 2.0, "turning the light must change the view: {turned:.3}/255");
+        let png = c.screenshot().await.expect("screenshot");
+        std::fs::write(Path::new(env!("CARGO_TARGET_TMPDIR")).join("editor-material.png"), &png)
+            .expect("save screenshot");
+        if let Some(path) = std::env::var_os("PISTEX_MATERIAL_SCREENSHOT") {
             std::fs::write(path, &png).expect("save screenshot");
         }
         c.close().await.expect("close");

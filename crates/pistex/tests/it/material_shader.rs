@@ -6,7 +6,7 @@ use crate::common::map_set;
 use pistex::shader::{Binding, Entry, Lang, export_material, material_wgsl, validate};
 use pistex::{AnalysisParams, Frame, Material};
 
-/// plaster_cube2's albedo, height and specular analysed together (band coherence on, the default).
+/// `plaster_cube2`'s albedo, height and specular analysed together (band coherence on, the default).
 fn plaster() -> Material {
     let maps = map_set("plaster_cube2", &["albedo", "height", "specular"]);
     pistex::analyze_maps(&maps, &AnalysisParams::default()).expect("analysis")
@@ -166,11 +166,11 @@ fn gpu_material_matches_cpu() {
                             (frame.origin[1] + y as f64 + 0.5) as f32,
                         ];
                         let c = m.eval_with_gradient(p);
-                        for j in 0..n {
-                            let gg = g.gradients[(y * 96 + x) * n + j];
-                            for k in 0..2 {
-                                sq += f64::from(c.gradient[j][k]).powi(2);
-                                d = d.max(f64::from((c.gradient[j][k] - gg[k]).abs()));
+                        let gpu_px = &g.gradients[(y * 96 + x) * n..(y * 96 + x + 1) * n];
+                        for (a, b) in c.gradient.iter().zip(gpu_px) {
+                            for (u, v) in a.iter().zip(b) {
+                                sq += f64::from(*u).powi(2);
+                                d = d.max(f64::from((u - v).abs()));
                             }
                         }
                     }

@@ -12,8 +12,8 @@ use axum::response::{IntoResponse, Response};
 use pistex::edit::{Edit, apply};
 use pistex::measure::compare as quality;
 use pistex::noise::{Dims, NoiseKind, Tile};
-use pistex::shader::{Binding, Entry, Lang, export};
-use pistex::{AnalysisParams, Example, Frame, Model, Texture};
+use pistex::shader::{Binding, Entry, Lang, export, export_material};
+use pistex::{AnalysisParams, Example, Frame, Material, Model, Texture};
 use serde::Deserialize;
 use serde_json::value::RawValue;
 
@@ -535,4 +535,64 @@ pub(crate) async fn compare(
     })
     .await?;
     Ok(([(header::CONTENT_TYPE, "application/json")], body).into_response())
+}
+
+#[derive(Deserialize)]
+struct MaterialRequest {
+    /// A material's model (`pistex analyze --map …`) or a photo's.
+    model: Box<RawValue>,
+}
+
+/// The material of a request, with the CLI's message on failure.
+fn material_of(r: &MaterialRequest) -> anyhow::Result<Material> {
+    Material::from_json(r.model.get()).context("failed to read model")
+}
+
+/// `POST /api/material` `{"model": …}`: what the editor's material view needs to draw the maps —
+/// the GLSL ES fragment shader of the material (numbers baked in; one colour target per map, then
+/// the normal), the maps' names and channel counts, the normal's green sign (1 OpenGL, −1
+/// DirectX) and the tiles' sizes (the texels come from `/api/material-tiles`).
+pub(crate) async fn material(
+    State(shared): State<Arc<Shared>>,
+    req: Request,
+) -> ApiResult<Response> {
+    let r: MaterialRequest = json_body(&shared, req).await?;
+    let body = work(&shared, move || {
+        let m = material_of(&r)?;
+        let shader = export_material(&m, Lang::GlslEs, Entry::Fragment, Binding::Baked)
+            .context("cannot export the material's shader")?;
+        let (rows, _) = m.shader_tile_2d();
+        let (_, convention) = m.normal_defaults();
+        Ok(serde_json::json!({
+            "shader": String::from_utf8_lossy(&shader),
+            "maps": m.maps().iter().map(|i| serde_json::json!({"name": i.name, "channels": i.channels})).collect::<Vec<_>>(),
+            "normal_green": if convention == pistex::NormalConvention::DirectX { -1 } else { 1 },
+            "tile_size": m.model().tile_size,
+            "tile_rows": rows,
+            "tile_size_3d": m.shader_tile_3d().size(),
+        })
+        .to_string())
+    })
+    .await?;
+    Ok(([(header::CONTENT_TYPE, "application/json")], body).into_response())
+}
+
+/// `POST /api/material-tiles` `{"model": …}`: the material shader's 2D tile texels then its 3D
+/// tile's, little-endian `f32` (the sizes `/api/material` gives).
+pub(crate) async fn material_tiles(
+    State(shared): State<Arc<Shared>>,
+    req: Request,
+) -> ApiResult<Response> {
+    let r: MaterialRequest = json_body(&shared, req).await?;
+    let bytes = work(&shared, move || {
+        let m = material_of(&r)?;
+        let (_, t2) = m.shader_tile_2d();
+        Ok(t2
+            .iter()
+            .chain(m.shader_tile_3d().data())
+            .flat_map(|v| v.to_le_bytes())
+            .collect::<Vec<u8>>())
+    })
+    .await?;
+    Ok(([(header::CONTENT_TYPE, "application/octet-stream")], bytes).into_response())
 }

@@ -224,7 +224,177 @@ function rotation(angle) {
   return new Float32Array([c, st * s, -ct * s, 0, ct, st, s, -st * c, ct * c]);
 }
 
+// ---- materials ----------------------------------------------------------------------------------
+//
+// A material's maps are drawn by its GLSL ES fragment shader from /api/material (`pistex shader
+// MODEL --lang glsl-es --entry fragment`): one colour target per map and one for the normal, into
+// textures of the canvas's size. A display pass shows one target, or lights the material: the
+// albedo under a directional light, shaded by the normal target (Lambert, a little ambient).
+
+const DISPLAY = `#version 300 es
+precision highp float;
+uniform sampler2D u_map;
+uniform sampler2D u_albedo;
+uniform sampler2D u_normal;
+uniform int u_lit;
+uniform float u_green;
+uniform vec3 u_light;
+in vec2 v_uv;
+out vec4 color;
+void main() {
+  ivec2 p = ivec2(gl_FragCoord.xy);
+  if (u_lit == 0) {
+    color = vec4(texelFetch(u_map, p, 0).rgb, 1.0);
+    return;
+  }
+  vec3 n = texelFetch(u_normal, p, 0).xyz * 2.0 - 1.0;
+  n.y *= u_green;
+  float shade = 0.15 + 0.85 * max(dot(normalize(n), u_light), 0.0);
+  color = vec4(texelFetch(u_albedo, p, 0).rgb * shade, 1.0);
+}`;
+
+const VERTEX_DISPLAY = `#version 300 es
+in vec2 a_corner;
+out vec2 v_uv;
+void main() {
+  v_uv = a_corner;
+  gl_Position = vec4(a_corner * 2.0 - 1.0, 0.0, 1.0);
+}`;
+
+// The light's direction in tangent space (x right, y up the picture, z out of it).
+function lightDirection() {
+  const az = (Number($("light-azimuth").value) * Math.PI) / 180;
+  const el = (Number($("light-elevation").value) * Math.PI) / 180;
+  return [Math.cos(el) * Math.cos(az), Math.cos(el) * Math.sin(az), Math.sin(el)];
+}
+
+async function loadMaterial(text) {
+  try {
+    setStatus("busy", "building the material's shader…");
+    const body = '{"model":' + text + "}";
+    const info = await (await postJson("/api/material", body)).json();
+    const tiles = new Float32Array(await (await postJson("/api/material-tiles", body)).arrayBuffer());
+    const targets = info.maps.length + 1;
+    if (targets > gl.getParameter(gl.MAX_DRAW_BUFFERS))
+      throw new Error(`the material needs ${targets} colour targets; this browser's WebGL2 draws ${gl.getParameter(gl.MAX_DRAW_BUFFERS)}`);
+    const n = info.tile_size, n3 = info.tile_size_3d;
+    const m = state.material;
+    if (m) {
+      for (const t of [m.tile2d, m.tile3d, ...m.targets]) gl.deleteTexture(t);
+      gl.deleteFramebuffer(m.fbo);
+    }
+    const program = link(VERTEX_2D, info.shader);
+    const display = link(VERTEX_DISPLAY, DISPLAY);
+    const tile2d = floatTexture(gl.TEXTURE_2D, n, tiles.subarray(0, n * info.tile_rows), info.tile_rows);
+    const tile3d = floatTexture(gl.TEXTURE_3D, n3, tiles.subarray(n * info.tile_rows));
+    const fbo = gl.createFramebuffer();
+    gl.bindFramebuffer(gl.FRAMEBUFFER, fbo);
+    const list = [];
+    for (let k = 0; k < targets; k++) {
+      const t = gl.createTexture();
+      gl.bindTexture(gl.TEXTURE_2D, t);
+      gl.texStorage2D(gl.TEXTURE_2D, 1, gl.RGBA8, canvas.width, canvas.height);
+      gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
+      gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
+      gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0 + k, gl.TEXTURE_2D, t, 0);
+      list.push(t);
+    }
+    gl.drawBuffers(list.map((_, k) => gl.COLOR_ATTACHMENT0 + k));
+    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    if (!gpu.quad) {
+      gpu.quad = gl.createBuffer();
+      gl.bindBuffer(gl.ARRAY_BUFFER, gpu.quad);
+      gl.bufferData(gl.ARRAY_BUFFER, new Float32Array([0, 0, 1, 0, 0, 1, 1, 1]), gl.STATIC_DRAW);
+    }
+    // The albedo that lighting shades: the first colour map, else the first map.
+    let albedo = info.maps.findIndex((x) => x.channels >= 3);
+    if (albedo < 0) albedo = 0;
+    state.material = { info, program, display, tile2d, tile3d, fbo, targets: list, albedo, tab: "lit", text };
+    buildTabs(info);
+    $("view-label").textContent = "material: " + info.maps.map((x) => x.name).join(", ") + ", normal";
+    redraw();
+    setStatus("ready", `material of ${info.maps.length} maps · scale ${fmt(state.scale)}`);
+  } catch (e) {
+    setStatus("error", e.message);
+  }
+}
+
+function buildTabs(info) {
+  const box = $("material-tabs");
+  box.className = "";
+  box.textContent = "";
+  for (const name of [...info.maps.map((x) => x.name), "normal", "lit"]) {
+    const label = document.createElement("label");
+    const input = Object.assign(document.createElement("input"), { type: "radio", name: "map-tab", value: name, checked: name === "lit" });
+    input.addEventListener("change", () => {
+      state.material.tab = name;
+      redraw();
+    });
+    label.append(input, " " + name + " ");
+    box.append(label);
+  }
+}
+
+function drawMaterial() {
+  const m = state.material;
+  // The maps are drawn again only when the view moves; tabs and the light only redo the display.
+  const key = state.origin.join(",") + "/" + state.scale;
+  if (m.key !== key) {
+    drawMaps(m);
+    m.key = key;
+  }
+  display(m);
+  state.drawn++;
+}
+
+function drawMaps(m) {
+  gl.bindFramebuffer(gl.FRAMEBUFFER, m.fbo);
+  gl.viewport(0, 0, canvas.width, canvas.height);
+  gl.useProgram(m.program);
+  gl.activeTexture(gl.TEXTURE0);
+  gl.bindTexture(gl.TEXTURE_2D, m.tile2d);
+  gl.activeTexture(gl.TEXTURE1);
+  gl.bindTexture(gl.TEXTURE_3D, m.tile3d);
+  const u = (name) => gl.getUniformLocation(m.program, name);
+  gl.uniform2f(u("u_origin"), state.origin[0], state.origin[1]);
+  gl.uniform1f(u("u_scale"), state.scale);
+  gl.uniform2f(u("u_size"), canvas.width, canvas.height);
+  gl.bindBuffer(gl.ARRAY_BUFFER, gpu.quad);
+  const a = gl.getAttribLocation(m.program, "a_corner");
+  gl.enableVertexAttribArray(a);
+  gl.vertexAttribPointer(a, 2, gl.FLOAT, false, 0, 0);
+  gl.drawArrays(gl.TRIANGLE_STRIP, 0, 4);
+  gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+}
+
+function display(m) {
+  // The display pass: the chosen target, or the lit material. The canvas's rows are bottom-up, the
+  // targets' as drawn (the vertex shader put row 0 on top), so texel (x, y) is pixel (x, y).
+  gl.useProgram(m.display);
+  const names = m.info.maps.map((x) => x.name);
+  const tab = m.tab === "normal" ? names.length : names.indexOf(m.tab);
+  const bind = (unit, t, name) => {
+    gl.activeTexture(gl.TEXTURE0 + unit);
+    gl.bindTexture(gl.TEXTURE_2D, t);
+    gl.uniform1i(gl.getUniformLocation(m.display, name), unit);
+  };
+  bind(0, m.targets[Math.max(tab, 0)], "u_map");
+  bind(1, m.targets[m.albedo], "u_albedo");
+  bind(2, m.targets[names.length], "u_normal");
+  gl.uniform1i(gl.getUniformLocation(m.display, "u_lit"), m.tab === "lit" ? 1 : 0);
+  gl.uniform1f(gl.getUniformLocation(m.display, "u_green"), m.info.normal_green);
+  gl.uniform3fv(gl.getUniformLocation(m.display, "u_light"), lightDirection());
+  gl.bindBuffer(gl.ARRAY_BUFFER, gpu.quad);
+  const a = gl.getAttribLocation(m.display, "a_corner");
+  gl.enableVertexAttribArray(a);
+  gl.vertexAttribPointer(a, 2, gl.FLOAT, false, 0, 0);
+  gl.drawArrays(gl.TRIANGLE_STRIP, 0, 4);
+  const err = gl.getError();
+  if (err !== gl.NO_ERROR) throw new Error("WebGL error " + err);
+}
+
 function draw() {
+  if (state.material) return drawMaterial();
   if (!state.view || !gpu.programs.flat) return;
   const p = gpu.programs[state.mode === "2d" ? "flat" : state.mode];
   gl.viewport(0, 0, canvas.width, canvas.height);
@@ -401,6 +571,12 @@ drop.addEventListener("drop", (e) => {
   drop.classList.remove("over");
   if (e.dataTransfer.files[0]) loadPhoto(e.dataTransfer.files[0]);
 });
+$("material-input").addEventListener("change", async (e) => e.target.files[0] && loadMaterial(await e.target.files[0].text()));
+for (const id of ["light-azimuth", "light-elevation"])
+  $(id).addEventListener("input", (e) => {
+    $(id + "-out").textContent = e.target.value + "°";
+    redraw();
+  });
 $("second-input").addEventListener("change", (e) => e.target.files[0] && loadSecond(e.target.files[0]));
 
 for (const r of document.querySelectorAll('input[name="mode"]'))
@@ -592,6 +768,17 @@ window.pistex = {
     state.origin = origin.slice();
     redraw();
   },
+  // The material view: load a material's model text, pick a tab (a map's name, "normal", "lit"),
+  // set the light (degrees).
+  loadMaterial: (text) => loadMaterial(text),
+  setTab: (name) => document.querySelector(`input[name="map-tab"][value="${name}"]`).click(),
+  setLight: (azimuth, elevation) => {
+    for (const [id, v] of [["light-azimuth", azimuth], ["light-elevation", elevation]]) {
+      $(id).value = v;
+      $(id).dispatchEvent(new Event("input"));
+    }
+  },
+  light: () => lightDirection(),
   setMode: (mode) => {
     document.querySelector(`input[name="mode"][value="${mode}"]`).click();
   },
