@@ -791,20 +791,28 @@ async fn canvas(c: &Client) -> (Vec<u8>, serde_json::Value) {
     (bytes, js(c, "return window.pistex.view();").await)
 }
 
-/// The CPU render of the page's current model and view, as 8-bit RGB.
-async fn cpu_render(c: &Client, view: &serde_json::Value) -> Vec<u8> {
-    let model = js(c, "return window.pistex.model();").await;
-    let t = Texture::from_json(model.as_str().expect("model text")).expect("model");
+/// The frame of the page's view (`window.pistex.view()`): its size, origin and scale, and its
+/// depth for a slice of the solid texture.
+fn frame_of(view: &serde_json::Value) -> Frame {
     let f = |k: &str| view[k].as_f64().expect("number");
-    let mut frame = Frame::new(f("width") as u32, f("height") as u32)
+    let frame = Frame::new(f("width") as u32, f("height") as u32)
         .with_origin([
             view["origin"][0].as_f64().expect("x"),
             view["origin"][1].as_f64().expect("y"),
         ])
         .with_scale(f("scale"));
     if view["mode"] == "slice" {
-        frame = frame.with_z(Some(f("z")));
+        frame.with_z(Some(f("z")))
+    } else {
+        frame
     }
+}
+
+/// The CPU render of the page's current model and view, as 8-bit RGB.
+async fn cpu_render(c: &Client, view: &serde_json::Value) -> Vec<u8> {
+    let model = js(c, "return window.pistex.model();").await;
+    let t = Texture::from_json(model.as_str().expect("model text")).expect("model");
+    let frame = frame_of(view);
     t.render(&frame)
         .expect("render")
         .iter()
@@ -1041,16 +1049,15 @@ fn editor_shows_a_material_and_lights_it() {
         js(&c, "window.pistex.setView([-140.5, 60.25], 1, 0);").await;
         drawn = settle(&c, drawn).await;
         let (_, view) = canvas(&c).await;
-        let (w, h) = (view["width"].as_u64().expect("w") as u32, view["height"].as_u64().expect("h") as u32);
-        let frame = Frame::new(w, h)
-            .with_origin([view["origin"][0].as_f64().expect("x"), view["origin"][1].as_f64().expect("y")])
-            .with_scale(view["scale"].as_f64().expect("scale"));
+        let frame = frame_of(&view);
+        let (w, h) = (frame.width, frame.height);
         let values = material.render(&frame).expect("render");
         let n = material.outputs();
         let (strength, convention) = material.normal_defaults();
         let mut normals = vec![[0.0f32; 3]; (w * h) as usize];
+        let weights = material.height_weights();
         material
-            .render_normal_rows(&frame, 0, (&material.height_weights(), strength, convention), &mut normals)
+            .render_normal_rows(&frame, 0, (&weights, strength, convention), &mut normals)
             .expect("normals");
         let map_rgb = |m: usize| -> Vec<u8> {
             let r = material.map_outputs(m);

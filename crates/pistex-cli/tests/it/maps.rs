@@ -262,15 +262,59 @@ fn bad_map_sets_fail_with_one_line_and_no_output() {
             .arg(&out),
         &["--gpu"],
     );
+    let shader = dir.path().join("s.wgsl");
     assert_fails(
         pistex()
-            .args(["shader", "--lang", "wgsl"])
+            .args(["shader", "--lang", "wgsl", "--entry", "solid"])
             .arg(&model)
             .arg("-o")
-            .arg(dir.path().join("s.wgsl")),
-        &["m.pistex.json", "material of 2 maps"],
+            .arg(&shader),
+        &["m.pistex.json", "no solid entry"],
     );
+    assert!(!shader.exists(), "no shader written");
     assert_eq!(files_in(&out), Vec::<String>::new(), "nothing written");
+}
+
+/// `pistex shader` of a material writes the library's material shader (a colour target per map,
+/// then the normal) and its tiles, as for a photo's model.
+#[test]
+fn shader_of_a_material_is_the_librarys() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let model = dir.path().join("bark.pistex.json");
+    analyze_bark(&model, false);
+    let out = dir.path().join("bark.frag");
+    pistex()
+        .args(["shader", "--lang", "glsl-es"])
+        .arg(&model)
+        .arg("-o")
+        .arg(&out)
+        .assert()
+        .success();
+    let material = pistex::Material::from_json(&std::fs::read_to_string(&model).expect("model"))
+        .expect("material");
+    let code = pistex::shader::export_material(
+        &material,
+        pistex::shader::Lang::GlslEs,
+        pistex::shader::Entry::Fragment,
+        pistex::shader::Binding::Baked,
+    )
+    .expect("export");
+    assert!(
+        std::fs::read(&out).expect("shader") == code,
+        "the library's shader"
+    );
+    let text = String::from_utf8(code).expect("text");
+    for k in 0..=material.maps().len() {
+        assert!(
+            text.contains(&format!("layout(location = {k}) out vec4")),
+            "target {k} of albedo, height, normal"
+        );
+    }
+    let (_, tile) = material.shader_tile_2d();
+    let bytes = std::fs::metadata(dir.path().join("bark.frag.tile2d.f32"))
+        .expect("tile")
+        .len();
+    assert_eq!(bytes, 4 * tile.len() as u64, "the 2D tile texels");
 }
 
 #[test]

@@ -47,8 +47,6 @@ fn material_sample(p: vec2<f32>, footprint: f32) -> MaterialSample {
     // compilers dearly).
     model.info = groups[0].info;
     model.flags = groups[0].flags;
-    let n = model.info.z;
-    let blend = model.flags.x == 1u;
     var z: array<f32, MATERIAL_LANES>;
     var zx: array<f32, MATERIAL_LANES>;
     var zy: array<f32, MATERIAL_LANES>;
@@ -56,24 +54,12 @@ fn material_sample(p: vec2<f32>, footprint: f32) -> MaterialSample {
     for (var i = 0u; i < model.info.y; i++) {
         let fade = band_fade(i, footprint);
         if (fade > 0.0) {
-            let u = (p - vec2<f32>(0.5)) * s;
-            let cx = cell(u.x + SAMPLE_PHASE, n);
-            let cy = cell(u.y + SAMPLE_PHASE, n);
-            let sx = cell_slopes(u.x + SAMPLE_PHASE, n);
-            let sy = cell_slopes(u.y + SAMPLE_PHASE, n);
-            let k = blend_corners(u);
-            let dw = blend_corner_slopes(u);
+            let b = band_lattice(p, s);
             // Each channel's unit-gain noise of band i (Texture::band_noise_with_gradient).
             var noise: array<vec3<f32>, MATERIAL_LANES>;
             for (var r = 0u; r < MATERIAL_CHANNELS; r++) {
                 if (i < groups[r / 3u].channels[r % 3u].kind.y && material_active(r / 3u, i)) {
-                    let o = groups[r / 3u].channels[r % 3u].offsets[i];
-                    var v: vec3<f32>;
-                    if (blend) {
-                        v = blended_taps_gradient(k, dw, cx, sx, cy, sy, o.xy, o.z, o.w);
-                    } else {
-                        v = taps_2d_gradient(cx, sx, cy, sy, o.xy, o.w);
-                    }
+                    let v = band_taps_gradient(b, groups[r / 3u].channels[r % 3u].offsets[i]);
                     noise[r] = vec3<f32>(v.x, v.y * s, v.z * s);
                 }
             }

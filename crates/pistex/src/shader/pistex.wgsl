@@ -513,32 +513,45 @@ fn curve_with_slope(curve: vec4<f32>, tails: vec4<f32>, gaussian: bool, range: v
     return vec2<f32>(clamp(u, range.x, range.y), slope);
 }
 
+// A band's lattice at p (band coefficients per pixel s) with what its gradient needs: the cells
+// and their slopes, the blending corners and their weights' slopes.
+struct BandLattice {
+    cx: Cell,
+    cy: Cell,
+    sx: vec3<f32>,
+    sy: vec3<f32>,
+    k: BlendCorners,
+    dw: array<vec2<f32>, 3>,
+}
+
+fn band_lattice(p: vec2<f32>, s: f32) -> BandLattice {
+    let n = model.info.z;
+    let u = (p - vec2<f32>(0.5)) * s;
+    let q = u + vec2<f32>(SAMPLE_PHASE);
+    return BandLattice(cell(q.x, n), cell(q.y, n), cell_slopes(q.x, n), cell_slopes(q.y, n), blend_corners(u), blend_corner_slopes(u));
+}
+
+// One channel's unit-gain band noise and its slopes per band coefficient (value, ∂/∂u, ∂/∂v) at
+// the lattice b, with the channel's band offsets o (Channel.offsets[i]), blended or periodic.
+fn band_taps_gradient(b: BandLattice, o: vec4<u32>) -> vec3<f32> {
+    if (model.flags.x == 1u) {
+        return blended_taps_gradient(b.k, b.dw, b.cx, b.sx, b.cy, b.sy, o.xy, o.z, o.w);
+    }
+    return taps_2d_gradient(b.cx, b.sx, b.cy, b.sy, o.xy, o.w);
+}
+
 // The colour at p and its analytic gradient per exemplar pixel: Texture::eval_with_gradient.
 fn eval_with_gradient(p: vec2<f32>) -> Gradient {
-    let n = model.info.z;
-    let blend = model.flags.x == 1u;
     var z = vec3<f32>(0.0);
     var zx = vec3<f32>(0.0);
     var zy = vec3<f32>(0.0);
     var s = f32(model.flags.w);
     for (var i = 0u; i < model.info.y; i++) {
-        let u = (p - vec2<f32>(0.5)) * s;
-        let cx = cell(u.x + SAMPLE_PHASE, n);
-        let cy = cell(u.y + SAMPLE_PHASE, n);
-        let sx = cell_slopes(u.x + SAMPLE_PHASE, n);
-        let sy = cell_slopes(u.y + SAMPLE_PHASE, n);
-        let k = blend_corners(u);
-        let dw = blend_corner_slopes(u);
+        let b = band_lattice(p, s);
         for (var c = 0u; c < model.info.x; c++) {
             let g = gain(c, i);
             if (g != 0.0 && i < model.channels[c].kind.y) {
-                let o = model.channels[c].offsets[i];
-                var v: vec3<f32>;
-                if (blend) {
-                    v = blended_taps_gradient(k, dw, cx, sx, cy, sy, o.xy, o.z, o.w);
-                } else {
-                    v = taps_2d_gradient(cx, sx, cy, sy, o.xy, o.w);
-                }
+                let v = band_taps_gradient(b, model.channels[c].offsets[i]);
                 z[c] += g * v.x;
                 zx[c] += g * (v.y * s);
                 zy[c] += g * (v.z * s);

@@ -60,17 +60,7 @@ fn every_material_export_is_valid() {
 /// glslangValidator (required in CI).
 #[test]
 fn material_exports_pass_glslang() {
-    let required = std::env::var_os("PISTEX_REQUIRE_TOOLS").is_some();
-    let have = std::process::Command::new("glslangValidator")
-        .arg("--version")
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !have {
-        assert!(
-            !required,
-            "glslangValidator is required here but not installed"
-        );
-        eprintln!("skipped: glslangValidator not installed (apt-get install glslang-tools)");
+    if !crate::shader::have_glslang() {
         return;
     }
     let m = plaster();
@@ -81,22 +71,11 @@ fn material_exports_pass_glslang() {
         (Lang::Glsl, Entry::Compute, "comp"),
     ] {
         for binding in [Binding::Baked, Binding::Bound] {
-            let path = dir
-                .path()
-                .join(format!("{lang:?}-{entry:?}-{binding:?}.{ext}"));
-            std::fs::write(
-                &path,
-                export_material(&m, lang, entry, binding).expect("export"),
-            )
-            .expect("write");
-            let out = std::process::Command::new("glslangValidator")
-                .arg(&path)
-                .output()
-                .expect("run glslangValidator");
-            assert!(
-                out.status.success(),
-                "glslangValidator rejects {lang:?} {entry:?} {binding:?}: {}",
-                String::from_utf8_lossy(&out.stdout)
+            let code = export_material(&m, lang, entry, binding).expect("export");
+            crate::shader::assert_glslang(
+                dir.path(),
+                &format!("{lang:?}-{entry:?}-{binding:?}.{ext}"),
+                &code,
             );
         }
     }

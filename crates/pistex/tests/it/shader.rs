@@ -53,6 +53,38 @@ fn every_export_is_valid() {
     }
 }
 
+/// Whether `glslangValidator` runs here (Debian's glslang-tools); panics when it does not but
+/// `PISTEX_REQUIRE_TOOLS` is set (CI).
+pub(crate) fn have_glslang() -> bool {
+    let have = std::process::Command::new("glslangValidator")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !have {
+        assert!(
+            std::env::var_os("PISTEX_REQUIRE_TOOLS").is_none(),
+            "glslangValidator is required here but not installed"
+        );
+        eprintln!("skipped: glslangValidator not installed (apt-get install glslang-tools)");
+    }
+    have
+}
+
+/// `glslangValidator` accepts `code`, written to `dir/name` (the extension names the stage).
+pub(crate) fn assert_glslang(dir: &std::path::Path, name: &str, code: &[u8]) {
+    let path = dir.join(name);
+    std::fs::write(&path, code).expect("write");
+    let out = std::process::Command::new("glslangValidator")
+        .arg(&path)
+        .output()
+        .expect("run glslangValidator");
+    assert!(
+        out.status.success(),
+        "glslangValidator rejects {name}: {}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+}
+
 /// The exported WGSL is WGSL naga reads back, and the GLSL passes glslangValidator where it is
 /// installed (Debian's glslang-tools; CI installs it and sets `PISTEX_REQUIRE_TOOLS=1`).
 #[test]
@@ -60,17 +92,7 @@ fn exports_pass_external_validators() {
     let t = rock();
     let text = export(&t, Lang::Wgsl, Entry::Fragment, Binding::Baked).expect("wgsl");
     validate(std::str::from_utf8(&text).expect("utf-8")).expect("exported WGSL reparses");
-    let required = std::env::var_os("PISTEX_REQUIRE_TOOLS").is_some();
-    let have = std::process::Command::new("glslangValidator")
-        .arg("--version")
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !have {
-        assert!(
-            !required,
-            "glslangValidator is required here but not installed"
-        );
-        eprintln!("skipped: glslangValidator not installed (apt-get install glslang-tools)");
+    if !have_glslang() {
         return;
     }
     let dir = tempfile::tempdir().expect("tempdir");
@@ -82,19 +104,11 @@ fn exports_pass_external_validators() {
         (Lang::Glsl, Entry::Solid, "frag"),
     ] {
         for binding in [Binding::Baked, Binding::Bound] {
-            let path = dir
-                .path()
-                .join(format!("{lang:?}-{entry:?}-{binding:?}.{ext}"));
-            std::fs::write(&path, export(&t, lang, entry, binding).expect("export"))
-                .expect("write");
-            let out = std::process::Command::new("glslangValidator")
-                .arg(&path)
-                .output()
-                .expect("run glslangValidator");
-            assert!(
-                out.status.success(),
-                "glslangValidator rejects {lang:?} {entry:?} {binding:?}: {}",
-                String::from_utf8_lossy(&out.stdout)
+            let code = export(&t, lang, entry, binding).expect("export");
+            assert_glslang(
+                dir.path(),
+                &format!("{lang:?}-{entry:?}-{binding:?}.{ext}"),
+                &code,
             );
         }
     }
