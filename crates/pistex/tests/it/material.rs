@@ -26,9 +26,10 @@ fn materials_keep_cross_map_correlations() {
             [1.5, 1.5, 0.0],
             6.0,
         ),
-        // Measured: Δr 0.070, above the goal of 0.05: the gloss map is nearly black (mean 0.3 of
-        // 255, 99th percentile 9), and its skewed, coarse histogram bends its correlations
-        // (docs/QUALITY.md). Band error 0.85 / 2.50 / 0.60 dB, W1 0.47 / 0.55 / 0.74.
+        // Measured: Δr 0.070, above the goal of 0.05: the pairs with the height map (albedo–height
+        // 0.851 in the photos, 0.785 rendered; gloss–height 0.465 and 0.536), a bias seen at every
+        // origin tried (0.059–0.091; docs/QUALITY.md). Band error 0.85 / 2.50 / 0.60 dB, W1
+        // 0.47 / 0.55 / 0.74.
         (
             "concrete_nexuiz",
             &["albedo", "gloss", "height"][..],
