@@ -405,6 +405,22 @@ impl Material {
 
     fn gradient_of(&self, groups: &[Texture], p: [f32; 2]) -> MaterialGradient {
         let n = self.outputs();
+        let mut value = vec![0.0f32; n];
+        let mut gradient = vec![[0.0f32; 2]; n];
+        self.gradient_into(groups, p, &mut value, &mut gradient);
+        MaterialGradient { value, gradient }
+    }
+
+    /// [`Self::gradient_of`] into `value` and `gradient` ([`Self::outputs`] entries each), without
+    /// allocating: what the per-pixel loops call.
+    fn gradient_into(
+        &self,
+        groups: &[Texture],
+        p: [f32; 2],
+        value: &mut [f32],
+        gradient: &mut [[f32; 2]],
+    ) {
+        let n = self.outputs();
         let mut v = [0.0f32; LANES];
         let mut dv = [[0.0f32; 2]; LANES];
         match &self.coherence {
@@ -428,12 +444,10 @@ impl Material {
                 }
             }
         }
-        let mut value = vec![0.0f32; n];
-        let mut gradient = vec![[0.0f32; 2]; n];
         match &self.mix {
             None => {
-                value.copy_from_slice(&v[..n]);
-                gradient.copy_from_slice(&dv[..n]);
+                value[..n].copy_from_slice(&v[..n]);
+                gradient[..n].copy_from_slice(&dv[..n]);
             }
             Some(mix) => {
                 let c = self.lanes.len();
@@ -453,7 +467,6 @@ impl Material {
                 }
             }
         }
-        MaterialGradient { value, gradient }
     }
 
     /// The outputs of the group values `v` (`3` lanes per group).
@@ -626,6 +639,15 @@ impl Material {
     ) -> Result<()> {
         let (weights, strength, convention) = normal;
         frame.validate_rows(out)?;
+        self.check_normal(weights, strength)?;
+        if out.is_empty() {
+            return Ok(());
+        }
+        self.normal_pass(frame, first_row, (weights, strength, convention), out, None)
+    }
+
+    /// Checks the normal options of [`Self::render_normal_rows`].
+    fn check_normal(&self, weights: &[f32], strength: f32) -> Result<()> {
         if weights.len() != self.outputs() {
             return Err(Error::InvalidParam {
                 name: "weights",
@@ -640,31 +662,102 @@ impl Material {
                 range: "finite numbers >= 0",
             });
         }
-        if out.is_empty() {
+        Ok(())
+    }
+
+    /// [`Self::render_rows`] and [`Self::render_normal_rows`] of the same rows (`out` holds
+    /// [`Self::outputs`] values per pixel of `normals`' pixels). A material with band coherence,
+    /// which renders point by point, takes each pixel's values and normal from one evaluation with
+    /// its gradient (the values of [`Self::eval_with_gradient`], equal to the render's within
+    /// `f32` rounding); the others render their values on the raster path.
+    ///
+    /// # Errors
+    /// As [`Self::render_rows`] and [`Self::render_normal_rows`]; [`Error::InvalidParam`] if `out`
+    /// and `normals` hold different rows.
+    pub fn render_rows_with_normals(
+        &self,
+        frame: &Frame,
+        first_row: u32,
+        out: &mut [f32],
+        normal: (&[f32], f32, NormalConvention),
+        normals: &mut [[f32; 3]],
+    ) -> Result<()> {
+        if self.coherence.is_none() || frame.z.is_some() {
+            self.render_rows(frame, first_row, out)?;
+            return self.render_normal_rows(frame, first_row, normal, normals);
+        }
+        frame.validate_rows(normals)?;
+        self.check_normal(normal.0, normal.1)?;
+        if out.len() != normals.len() * self.outputs() {
+            return Err(Error::InvalidParam {
+                name: "out",
+                value: out.len() as f64,
+                range: "outputs × the normals' pixels values",
+            });
+        }
+        if normals.is_empty() {
             return Ok(());
         }
+        self.normal_pass(frame, first_row, normal, normals, Some(out))
+    }
+
+    /// The per-pixel pass of the normals (and, with `values`, of every output) of rows
+    /// `first_row..` of `frame`.
+    fn normal_pass(
+        &self,
+        frame: &Frame,
+        first_row: u32,
+        (weights, strength, convention): (&[f32], f32, NormalConvention),
+        normals: &mut [[f32; 3]],
+        values: Option<&mut [f32]>,
+    ) -> Result<()> {
         let groups = self.for_frame(frame).groups;
-        let w = frame.width as usize;
-        let row = |(r, line): (usize, &mut [[f32; 3]])| {
+        let (w, n) = (frame.width as usize, self.outputs());
+        let row = |r: usize, line: &mut [[f32; 3]], mut vals: Option<&mut [f32]>| {
             let y = frame.origin[1] + (f64::from(first_row) + r as f64 + 0.5) / frame.scale;
+            let mut v = [0.0f32; LANES];
+            let mut g = [[0.0f32; 2]; LANES];
             for (i, px) in line.iter_mut().enumerate() {
                 let x = frame.origin[0] + (i as f64 + 0.5) / frame.scale;
-                let g = self.gradient_of(&groups, [x as f32, y as f32]);
+                self.gradient_into(&groups, [x as f32, y as f32], &mut v[..n], &mut g[..n]);
                 let (mut hx, mut hy) = (0.0f32, 0.0f32);
                 for (k, &wk) in weights.iter().enumerate() {
-                    hx += wk * g.gradient[k][0];
-                    hy += wk * g.gradient[k][1];
+                    hx += wk * g[k][0];
+                    hy += wk * g[k][1];
                 }
                 *px = normal_from_gradient([hx, hy], strength, convention);
+                if let Some(o) = vals.as_deref_mut() {
+                    o[i * n..(i + 1) * n].copy_from_slice(&v[..n]);
+                }
             }
         };
         #[cfg(feature = "rayon")]
         {
             use rayon::prelude::*;
-            out.par_chunks_mut(w).enumerate().for_each(row);
+            match values {
+                Some(out) => normals
+                    .par_chunks_mut(w)
+                    .zip(out.par_chunks_mut(w * n))
+                    .enumerate()
+                    .for_each(|(r, (line, vals))| row(r, line, Some(vals))),
+                None => normals
+                    .par_chunks_mut(w)
+                    .enumerate()
+                    .for_each(|(r, line)| row(r, line, None)),
+            }
         }
         #[cfg(not(feature = "rayon"))]
-        out.chunks_mut(w).enumerate().for_each(row);
+        match values {
+            Some(out) => normals
+                .chunks_mut(w)
+                .zip(out.chunks_mut(w * n))
+                .enumerate()
+                .for_each(|(r, (line, vals))| row(r, line, Some(vals))),
+            None => normals
+                .chunks_mut(w)
+                .enumerate()
+                .for_each(|(r, line)| row(r, line, None)),
+        }
         Ok(())
     }
 }
@@ -872,6 +965,66 @@ mod tests {
             // material's coherent path is eval itself.
             assert!(worst < 2e-5, "{what}: render differs from eval by {worst}");
         }
+    }
+
+    /// One pass for values and normals gives what the two passes give, with band coherence (one
+    /// evaluation with the gradient per pixel) and without (the raster path for the values).
+    #[test]
+    fn values_and_normals_in_one_pass_equal_two_passes() {
+        let maps = map_set("bark_nexuiz", &["albedo", "height"]);
+        let m = crate::analyze_maps(&maps, &AnalysisParams::default()).expect("analysis");
+        let mut off = m.model().clone();
+        off.band_coherence = None;
+        let off = Material::from_model(off).expect("material");
+        assert!(m.coherence.is_some() && off.coherence.is_none());
+        for (what, mat) in [("coherent", &m), ("independent", &off)] {
+            for frame in [
+                Frame::new(40, 24).with_origin([-17.25, 300.5]),
+                Frame::new(40, 24).with_origin([5.0, 9.0]).with_scale(0.25),
+            ] {
+                let n = mat.outputs();
+                let (k, convention) = mat.normal_defaults();
+                let weights = mat.height_weights();
+                let options = (&weights[..], k, convention);
+                let (mut v1, mut n1) = (vec![0.0f32; 40 * 24 * n], vec![[0.0f32; 3]; 40 * 24]);
+                mat.render_rows(&frame, 0, &mut v1).expect("values");
+                mat.render_normal_rows(&frame, 0, options, &mut n1)
+                    .expect("normals");
+                let (mut v2, mut n2) = (vec![0.0f32; 40 * 24 * n], vec![[0.0f32; 3]; 40 * 24]);
+                mat.render_rows_with_normals(&frame, 0, &mut v2, options, &mut n2)
+                    .expect("one pass");
+                let dv = v1
+                    .iter()
+                    .zip(&v2)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0f32, f32::max);
+                let dn = n1
+                    .iter()
+                    .flatten()
+                    .zip(n2.iter().flatten())
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0f32, f32::max);
+                eprintln!("{what} {frame:?}: values {dv:e}, normals {dn:e}");
+                // Measured: both equal bit for bit (the gradient path's values are eval's). The
+                // values' bar is render = eval's, which leaves room for a reordered sum.
+                assert!(dv < 2e-5, "{what} {frame:?}: values differ by {dv}");
+                assert!(dn == 0.0, "{what} {frame:?}: normals differ by {dn}");
+            }
+        }
+        let mut short = vec![0.0f32; 3];
+        let mut normals = vec![[0.0f32; 3]; 40];
+        let weights = m.height_weights();
+        assert!(
+            m.render_rows_with_normals(
+                &Frame::new(40, 24),
+                0,
+                &mut short,
+                (&weights, 1.0, NormalConvention::OpenGl),
+                &mut normals
+            )
+            .is_err(),
+            "values of other rows than the normals' are refused"
+        );
     }
 
     /// The normal map's green channel follows the convention: it rises with the height's slope

@@ -356,10 +356,13 @@ pub(crate) fn render_all(
     let block = 64usize;
     for (k, rows) in values.chunks_mut(w * n * block).enumerate() {
         let first = (k * block) as u32;
-        material.render_rows(frame, first, rows)?;
-        if let Some(options) = normal {
-            let end = pixels.min((k + 1) * block * w);
-            material.render_normal_rows(frame, first, options, &mut normals[k * block * w..end])?;
+        match normal {
+            Some(options) => {
+                let end = pixels.min((k + 1) * block * w);
+                let normals = &mut normals[k * block * w..end];
+                material.render_rows_with_normals(frame, first, rows, options, normals)?;
+            }
+            None => material.render_rows(frame, first, rows)?,
         }
         bar.set(u64::from(first) + (rows.len() / (w * n)) as u64);
     }
