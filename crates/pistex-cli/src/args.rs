@@ -357,7 +357,8 @@ struct RenderArgs {
     /// Render the slice at depth Z (exemplar pixels) of the solid (3D) texture.
     #[arg(long, value_name = "Z", allow_hyphen_values = true, value_parser = coordinate)]
     z: Option<f64>,
-    /// Render on the GPU (wgpu compute shader); same image as the CPU up to rounding.
+    /// Render on the GPU (wgpu compute shader); same image as the CPU up to rounding. With
+    /// --maps, every map and the normal map from the material's shader.
     #[arg(long)]
     gpu: bool,
     /// No anti-aliasing when zooming out (--scale below 1): point samples, as the paper.

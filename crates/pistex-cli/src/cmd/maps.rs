@@ -150,8 +150,11 @@ fn names(material: &Material) -> String {
 }
 
 pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
-    if c.gpu {
-        bail!("--maps renders on the CPU; drop --gpu");
+    if c.gpu && c.tileable {
+        bail!("--tileable renders on the CPU; drop --gpu");
+    }
+    if c.gpu && c.z.is_some() {
+        bail!("a material's solid texture renders on the CPU; drop --gpu");
     }
     let dir = &c.output;
     if !dir.is_dir() {
@@ -188,14 +191,25 @@ pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
     let strength = maps.strength.unwrap_or(default_strength);
     let convention = maps.convention.unwrap_or(default_convention);
     let weights = material.height_weights();
-    let bar = Bar::new(quiet, "render", u64::from(h));
-    let (values, normals) = render_all(
-        &material,
-        &frame,
-        normal.then_some((weights.as_slice(), strength, convention)),
-        &bar,
-    )?;
-    bar.finish();
+    let (values, normals) = if c.gpu {
+        render_gpu(
+            &material,
+            &frame,
+            normal,
+            (&weights, strength, convention),
+            quiet,
+        )?
+    } else {
+        let bar = Bar::new(quiet, "render", u64::from(h));
+        let out = render_all(
+            &material,
+            &frame,
+            normal.then_some((weights.as_slice(), strength, convention)),
+            &bar,
+        )?;
+        bar.finish();
+        out
+    };
     let ext = match maps.format {
         MapFormat::Png => "png",
         MapFormat::Exr => "exr",
@@ -244,6 +258,41 @@ pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
         )?;
     }
     Ok(())
+}
+
+/// Every output of `material` over `frame` on the GPU (the compute entry of its shader,
+/// `GpuMaterial`) and, when `normal`, the normal map of the height `options` describes, from the
+/// GPU's analytic gradients.
+fn render_gpu(
+    material: &Material,
+    frame: &Frame,
+    normal: bool,
+    (weights, strength, convention): (&[f32], f32, pistex::NormalConvention),
+    quiet: bool,
+) -> Result<(Vec<f32>, Vec<[f32; 3]>)> {
+    let gpu = pistex::gpu::GpuMaterial::new(material)
+        .map_err(|e| anyhow::anyhow!("{e}; render without --gpu to use the CPU"))?;
+    if !quiet {
+        eprintln!("pistex: GPU {}", gpu.adapter());
+    }
+    let f = gpu.render(frame).context("GPU render failed")?;
+    let n = material.outputs();
+    let normals = if normal {
+        f.gradients
+            .chunks_exact(n)
+            .map(|g| {
+                let (mut hx, mut hy) = (0.0f32, 0.0f32);
+                for (wk, gk) in weights.iter().zip(g) {
+                    hx += wk * gk[0];
+                    hy += wk * gk[1];
+                }
+                pistex::normal_from_gradient([hx, hy], strength, convention)
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    Ok((f.values, normals))
 }
 
 /// Reads a model file as a material (with maps, or a photo's model as the map `albedo`).

@@ -256,11 +256,11 @@ fn bad_map_sets_fail_with_one_line_and_no_output() {
     );
     assert_fails(
         pistex()
-            .args(["render", "--maps", "all", "--gpu"])
+            .args(["render", "--maps", "all", "--gpu", "--tileable"])
             .arg(&model)
             .arg("-o")
             .arg(&out),
-        &["--gpu"],
+        &["--tileable", "drop --gpu"],
     );
     let shader = dir.path().join("s.wgsl");
     assert_fails(
@@ -469,5 +469,70 @@ fn gltf_assets_pass_the_khronos_validator() {
             [255, want, 0],
             "orm pixel {i}: no ao, roughness = 1 - gloss, no metal"
         );
+    }
+}
+
+/// `render --maps all --gpu` (the material's compute shader, `GpuMaterial`) writes the maps and the
+/// normal map the CPU writes, within one 8-bit level; with no adapter it fails with one line and
+/// writes nothing.
+#[test]
+fn gpu_maps_equal_the_cpus() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let model = dir.path().join("bark.pistex.json");
+    analyze_bark(&model, false);
+    let (gpu, cpu) = (dir.path().join("gpu"), dir.path().join("cpu"));
+    std::fs::create_dir(&gpu).expect("dir");
+    std::fs::create_dir(&cpu).expect("dir");
+    let missing = if cfg!(windows) { "metal" } else { "dx12" };
+    assert_fails(
+        pistex()
+            .env("WGPU_BACKEND", missing)
+            .args(["render", "--maps", "all", "--gpu", "--size", "64"])
+            .arg(&model)
+            .arg("-o")
+            .arg(&gpu),
+        &["GPU", "without --gpu"],
+    );
+    assert_eq!(files_in(&gpu), Vec::<String>::new(), "nothing written");
+    let args = [
+        "render", "--maps", "all", "--size", "96x64", "--origin", "-40,17.5",
+    ];
+    let out = pistex()
+        .args(args)
+        .arg("--gpu")
+        .arg(&model)
+        .arg("-o")
+        .arg(&gpu)
+        .output()
+        .expect("run");
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            std::env::var_os("PISTEX_REQUIRE_GPU").is_none(),
+            "GPU required but: {err}"
+        );
+        eprintln!("skipped: {err}");
+        return;
+    }
+    pistex()
+        .args(args)
+        .arg(&model)
+        .arg("-o")
+        .arg(&cpu)
+        .assert()
+        .success();
+    assert_eq!(files_in(&gpu), files_in(&cpu), "the same files");
+    for name in files_in(&cpu) {
+        let a = image::open(gpu.join(&name)).expect("gpu png").to_rgb8();
+        let b = image::open(cpu.join(&name)).expect("cpu png").to_rgb8();
+        let worst = a
+            .as_raw()
+            .iter()
+            .zip(b.as_raw())
+            .map(|(x, y)| x.abs_diff(*y))
+            .max()
+            .expect("pixels");
+        eprintln!("{name}: GPU vs CPU, largest difference {worst} levels");
+        assert!(worst <= 1, "{name}: GPU and CPU differ by {worst} levels");
     }
 }

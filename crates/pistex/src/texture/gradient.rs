@@ -39,8 +39,8 @@ impl Texture {
     /// exemplar pixel, as `eval_with_gradient`; the GPU's `render_gradient` is its twin.
     ///
     /// # Errors
-    /// [`Error::InvalidParam`] for an invalid frame, a solid one (`z`) or one beyond
-    /// [`Frame::MAX_BUFFER_PIXELS`].
+    /// [`Error::InvalidParam`](crate::Error::InvalidParam) for an invalid frame, a solid one
+    /// (`z`) or one beyond [`Frame::MAX_BUFFER_PIXELS`].
     pub fn render_gradient(&self, frame: &Frame) -> Result<Vec<Gradient>> {
         let pixels = frame.validate_planar_buffer()?;
         let filtered = self.for_frame(frame);
