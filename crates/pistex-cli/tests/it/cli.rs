@@ -640,13 +640,7 @@ fn gpu_render_or_clear_error() {
         .arg(&model)
         .output()
         .expect("run");
-    if !out.status.success() {
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(
-            std::env::var_os("PISTEX_REQUIRE_GPU").is_none(),
-            "GPU required but: {err}"
-        );
-        eprintln!("skipped: {err}");
+    if !crate::common::gpu_ran(&out) {
         return;
     }
     let cpu_out = dir.path().join("cpu.png");

@@ -85,3 +85,18 @@ fn run_with_peak_rss(args: &[&std::ffi::OsStr]) -> (u64, std::process::ExitStatu
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
 }
+
+/// Whether a `--gpu` run succeeded; a failure (no adapter here) is a skip, unless
+/// `PISTEX_REQUIRE_GPU` is set (CI), where it fails the test.
+pub(crate) fn gpu_ran(out: &std::process::Output) -> bool {
+    if out.status.success() {
+        return true;
+    }
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        std::env::var_os("PISTEX_REQUIRE_GPU").is_none(),
+        "GPU required but: {err}"
+    );
+    eprintln!("skipped: {err}");
+    false
+}

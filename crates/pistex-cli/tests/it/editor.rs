@@ -756,6 +756,29 @@ async fn session(driver: &Driver, chromium: &str, profile: &Path) -> Client {
     c
 }
 
+/// Runs `test` on the editor's page in chromium (a fresh `pistex serve`, a fresh profile, whose
+/// folder `test` may write in), then checks that the server wrote nothing; skips where there is
+/// no browser ([`browser`]).
+fn on_page(test: impl AsyncFnOnce(Client, &Path)) {
+    let Some((driver, chromium)) = browser() else {
+        return;
+    };
+    let server = Server::start(&[]);
+    let profile = tempfile::tempdir().expect("profile dir");
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("runtime");
+    runtime.block_on(async {
+        let c = session(&driver, &chromium, profile.path()).await;
+        c.goto(&format!("{}/", server.url))
+            .await
+            .expect("open the page");
+        test(c, profile.path()).await;
+    });
+    server.assert_wrote_nothing();
+}
+
 async fn js(c: &Client, script: &str) -> serde_json::Value {
     c.execute(script, vec![]).await.expect("script")
 }
@@ -842,23 +865,14 @@ fn energies(rgb: &[u8], view: &serde_json::Value) -> Vec<f64> {
 
 #[test]
 fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
-    let Some((driver, chromium)) = browser() else {
-        return;
-    };
-    let server = Server::start(&[]);
-    let profile = tempfile::tempdir().expect("profile dir");
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .expect("runtime");
-    runtime.block_on(async {
-        let c = session(&driver, &chromium, profile.path()).await;
-        c.goto(&format!("{}/", server.url)).await.expect("open the page");
+    on_page(async |c, profile| {
         let input = c
             .find(fantoccini::Locator::Id("photo-input"))
             .await
             .expect("file input");
-        let photo = testdata("rock_nexuiz.png").canonicalize().expect("photo path");
+        let photo = testdata("rock_nexuiz.png")
+            .canonicalize()
+            .expect("photo path");
         input
             .send_keys(&photo.display().to_string())
             .await
@@ -868,8 +882,14 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
         // 1. Browser vs CPU at scale 1, zoomed out 8× (anti-aliased) and on a slice of the solid.
         let mut report = Vec::new();
         for (setup, what) in [
-            ("window.pistex.setView([37.5, -120.25], 1, 0);", "2D, scale 1"),
-            ("window.pistex.setView([-900, 400], 1 / 6, 0);", "2D, scale 1/6"),
+            (
+                "window.pistex.setView([37.5, -120.25], 1, 0);",
+                "2D, scale 1",
+            ),
+            (
+                "window.pistex.setView([-900, 400], 1 / 6, 0);",
+                "2D, scale 1/6",
+            ),
             (
                 "window.pistex.setMode('slice'); window.pistex.setView([12, 34], 1, 21);",
                 "solid slice z = 21",
@@ -880,18 +900,30 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
             let (gpu, view) = canvas(&c).await;
             let cpu = cpu_render(&c, &view).await;
             let d = mean_abs(&gpu, &cpu);
-            let max = gpu.iter().zip(&cpu).map(|(a, b)| a.abs_diff(*b)).max().unwrap_or(0);
+            let max = gpu
+                .iter()
+                .zip(&cpu)
+                .map(|(a, b)| a.abs_diff(*b))
+                .max()
+                .unwrap_or(0);
             let differ = gpu.iter().zip(&cpu).filter(|(a, b)| a != b).count();
             eprintln!(
                 "browser vs CPU, {what}: mean |diff| {d:.6}/255, max {max}/255, {differ} of {} values differ",
                 gpu.len()
             );
             report.push((what, d));
-            assert!(d <= 2.0, "{what}: browser differs from the CPU by {d:.3}/255 on average");
+            assert!(
+                d <= 2.0,
+                "{what}: browser differs from the CPU by {d:.3}/255 on average"
+            );
         }
 
         // 2. A band slider changes its band's energy, not the others'.
-        js(&c, "window.pistex.setMode('2d'); window.pistex.setView([0, 0], 1, 0);").await;
+        js(
+            &c,
+            "window.pistex.setMode('2d'); window.pistex.setView([0, 0], 1, 0);",
+        )
+        .await;
         drawn = settle(&c, drawn).await;
         let (before, view) = canvas(&c).await;
         let band = 2;
@@ -907,7 +939,10 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
         let (e0, e1) = (energies(&before, &view), energies(&after, &view));
         let change: Vec<f64> = e0.iter().zip(&e1).map(|(a, b)| b - a).collect();
         eprintln!("band {band} gain 0.3: octave energy change (dB) {change:.2?}");
-        assert!(change[band] < -4.0, "band {band} must lose energy: {change:.2?}");
+        assert!(
+            change[band] < -4.0,
+            "band {band} must lose energy: {change:.2?}"
+        );
         for (i, d) in change.iter().enumerate() {
             if i.abs_diff(band) >= 2 && i < 6 {
                 assert!(d.abs() < 1.0, "band {i} must keep its energy: {change:.2?}");
@@ -940,7 +975,10 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
             pistex::measure::direction_difference_deg(after, before + 30.0) < 0.5,
             "rotation: {before}° → {after}°"
         );
-        assert!(d <= 2.0, "rotated: browser differs from the CPU by {d:.3}/255");
+        assert!(
+            d <= 2.0,
+            "rotated: browser differs from the CPU by {d:.3}/255"
+        );
         js(
             &c,
             "const r = document.getElementById('rotate'); r.value = '0'; r.dispatchEvent(new Event('input'));",
@@ -950,7 +988,7 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
 
         // 3. Morph half way to a second model (a model file analysed by the CLI): still the CPU's
         // render of the page's (morphed, edited) model.
-        let second = profile.path().join("sand.pistex.json");
+        let second = profile.join("sand.pistex.json");
         let out = Command::new(env!("CARGO_BIN_EXE_pistex"))
             .arg("analyze")
             .arg(testdata("sand_etr.png"))
@@ -980,7 +1018,10 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
         );
         let d = mean_abs(&gpu, &cpu_render(&c, &view).await);
         eprintln!("browser vs CPU, morph t = 0.5 with band 2 at 0.3: mean |diff| {d:.6}/255");
-        assert!(d <= 2.0, "morph: browser differs from the CPU by {d:.3}/255");
+        assert!(
+            d <= 2.0,
+            "morph: browser differs from the CPU by {d:.3}/255"
+        );
 
         // 4. Compare and the sphere draw without errors; then the screenshot.
         c.find(fantoccini::Locator::Id("compare"))
@@ -991,7 +1032,10 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
             .expect("click");
         let start = Instant::now();
         while js(&c, "return document.getElementById('stats').rows.length;").await == 0 {
-            assert!(start.elapsed() < Duration::from_secs(120), "no compare table");
+            assert!(
+                start.elapsed() < Duration::from_secs(120),
+                "no compare table"
+            );
             tokio::time::sleep(Duration::from_millis(100)).await;
         }
         // Stop the rotation first: SwiftShader takes many seconds per frame of the blended solid
@@ -999,11 +1043,25 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
         js(&c, "document.getElementById('spin').checked = false;").await;
         js(&c, "window.pistex.setMode('sphere');").await;
         tokio::time::sleep(Duration::from_millis(1000)).await;
-        let state = js(&c, "return document.getElementById('status').dataset.state;").await;
-        assert_ne!(state, "error", "{}", js(&c, "return window.pistex.status();").await);
+        let state = js(
+            &c,
+            "return document.getElementById('status').dataset.state;",
+        )
+        .await;
+        assert_ne!(
+            state,
+            "error",
+            "{}",
+            js(&c, "return window.pistex.status();").await
+        );
         let png = c.screenshot().await.expect("screenshot");
         let shot = image::load_from_memory(&png).expect("screenshot is a PNG");
-        assert!(shot.width() >= 1000, "screenshot {}x{}", shot.width(), shot.height());
+        assert!(
+            shot.width() >= 1000,
+            "screenshot {}x{}",
+            shot.width(),
+            shot.height()
+        );
         let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));
         std::fs::write(dir.join("editor.png"), &png).expect("save screenshot");
         if let Some(path) = std::env::var_os("PISTEX_SCREENSHOT") {
@@ -1011,7 +1069,6 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
         }
         c.close().await.expect("close");
     });
-    server.assert_wrote_nothing();
 }
 
 /// 8-bit values of `v` in `[0, 1]`, as a UNORM colour target stores them.
@@ -1023,9 +1080,6 @@ fn unorm(v: f32) -> u8 {
 /// and the lit view as the CPU lights the same maps, before and after the light turns.
 #[test]
 fn editor_shows_a_material_and_lights_it() {
-    let Some((driver, chromium)) = browser() else {
-        return;
-    };
     let maps: Vec<pistex::MapExample> = ["albedo", "height", "specular"]
         .iter()
         .map(|n| {
@@ -1034,15 +1088,7 @@ fn editor_shows_a_material_and_lights_it() {
         })
         .collect();
     let material = pistex::analyze_maps(&maps, &pistex::AnalysisParams::default()).expect("maps");
-    let server = Server::start(&[]);
-    let profile = tempfile::tempdir().expect("profile dir");
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .expect("runtime");
-    runtime.block_on(async {
-        let c = session(&driver, &chromium, profile.path()).await;
-        c.goto(&format!("{}/", server.url)).await.expect("open the page");
+    on_page(async |c, _| {
         let text = serde_json::to_string(&material.model().to_json()).expect("json string");
         js(&c, &format!("window.pistex.loadMaterial({text});")).await;
         let mut drawn = settle(&c, 0).await;
@@ -1074,24 +1120,39 @@ fn editor_shows_a_material_and_lights_it() {
                 })
                 .collect()
         };
-        let normal_rgb: Vec<u8> = normals.iter().flat_map(|v| v.map(|c| unorm(0.5 * c + 0.5))).collect();
+        let normal_rgb: Vec<u8> = normals
+            .iter()
+            .flat_map(|v| v.map(|c| unorm(0.5 * c + 0.5)))
+            .collect();
         for (m, name) in ["albedo", "height", "specular"].iter().enumerate() {
             js(&c, &format!("window.pistex.setTab('{name}');")).await;
             drawn = settle(&c, drawn).await;
             let d = mean_abs(&canvas(&c).await.0, &map_rgb(m));
             eprintln!("material tab {name}: mean |browser - CPU| {d:.4}/255");
-            assert!(d <= 2.0, "{name}: the browser differs from the CPU by {d:.3}/255");
+            assert!(
+                d <= 2.0,
+                "{name}: the browser differs from the CPU by {d:.3}/255"
+            );
         }
         js(&c, "window.pistex.setTab('normal');").await;
         drawn = settle(&c, drawn).await;
         let d = mean_abs(&canvas(&c).await.0, &normal_rgb);
         eprintln!("material tab normal: mean |browser - CPU| {d:.4}/255");
-        assert!(d <= 2.0, "normal: the browser differs from the CPU by {d:.3}/255");
+        assert!(
+            d <= 2.0,
+            "normal: the browser differs from the CPU by {d:.3}/255"
+        );
         // Lit: the 8-bit albedo shaded by the 8-bit normal (as the page reads its targets).
-        let green = if convention == pistex::NormalConvention::DirectX { -1.0 } else { 1.0 };
+        let green = if convention == pistex::NormalConvention::DirectX {
+            -1.0
+        } else {
+            1.0
+        };
         let albedo = map_rgb(0);
         let lit = |light: &serde_json::Value| -> Vec<u8> {
-            let l: Vec<f32> = (0..3).map(|k| light[k].as_f64().expect("light") as f32).collect();
+            let l: Vec<f32> = (0..3)
+                .map(|k| light[k].as_f64().expect("light") as f32)
+                .collect();
             normal_rgb
                 .chunks_exact(3)
                 .zip(albedo.chunks_exact(3))
@@ -1105,27 +1166,42 @@ fn editor_shows_a_material_and_lights_it() {
                 })
                 .collect()
         };
-        js(&c, "window.pistex.setTab('lit'); window.pistex.setLight(135, 40);").await;
+        js(
+            &c,
+            "window.pistex.setTab('lit'); window.pistex.setLight(135, 40);",
+        )
+        .await;
         drawn = settle(&c, drawn).await;
         let first = canvas(&c).await.0;
         let d = mean_abs(&first, &lit(&js(&c, "return window.pistex.light();").await));
         js(&c, "window.pistex.setLight(315, 40);").await;
         settle(&c, drawn).await;
         let second = canvas(&c).await.0;
-        let d2 = mean_abs(&second, &lit(&js(&c, "return window.pistex.light();").await));
+        let d2 = mean_abs(
+            &second,
+            &lit(&js(&c, "return window.pistex.light();").await),
+        );
         let turned = mean_abs(&first, &second);
         eprintln!(
             "material lit: mean |browser - CPU| {d:.4}/255 and {d2:.4}/255 (light from 135° and 315°); the turn changes the view by {turned:.2}/255"
         );
-        assert!(d <= 2.0 && d2 <= 2.0, "lit view differs from the CPU: {d:.3}, {d2:.3}");
-        assert!(turned >= 2.0, "turning the light must change the view: {turned:.3}/255");
+        assert!(
+            d <= 2.0 && d2 <= 2.0,
+            "lit view differs from the CPU: {d:.3}, {d2:.3}"
+        );
+        assert!(
+            turned >= 2.0,
+            "turning the light must change the view: {turned:.3}/255"
+        );
         let png = c.screenshot().await.expect("screenshot");
-        std::fs::write(Path::new(env!("CARGO_TARGET_TMPDIR")).join("editor-material.png"), &png)
-            .expect("save screenshot");
+        std::fs::write(
+            Path::new(env!("CARGO_TARGET_TMPDIR")).join("editor-material.png"),
+            &png,
+        )
+        .expect("save screenshot");
         if let Some(path) = std::env::var_os("PISTEX_MATERIAL_SCREENSHOT") {
             std::fs::write(path, &png).expect("save screenshot");
         }
         c.close().await.expect("close");
     });
-    server.assert_wrote_nothing();
 }

@@ -505,13 +505,7 @@ fn gpu_maps_equal_the_cpus() {
         .arg(&gpu)
         .output()
         .expect("run");
-    if !out.status.success() {
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(
-            std::env::var_os("PISTEX_REQUIRE_GPU").is_none(),
-            "GPU required but: {err}"
-        );
-        eprintln!("skipped: {err}");
+    if !crate::common::gpu_ran(&out) {
         return;
     }
     pistex()
