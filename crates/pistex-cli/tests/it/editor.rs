@@ -456,6 +456,14 @@ fn every_route_refuses_hostile_parameters_with_4xx() {
         ),
         ("shader", "{}".to_owned()),
         ("render", "not json".to_owned()),
+        ("material", "{}".to_owned()),
+        ("material", r#"{"model": {"format": 99}}"#.to_owned()),
+        ("material", r#"{"model": 1}"#.to_owned()),
+        ("material-tiles", "not json".to_owned()),
+        (
+            "material-tiles",
+            r#"{"model": {"format": 3, "maps": []}}"#.to_owned(),
+        ),
     ];
     for (route, body) in &posts {
         let url = format!("{}/api/{route}", server.url);
@@ -494,7 +502,7 @@ fn every_route_refuses_hostile_parameters_with_4xx() {
         let _ = resp.body_mut().read_to_vec();
         assert!((400..500).contains(&status), "tile {query}: {status}");
     }
-    for route in ["render", "view", "shader", "compare", "analyze"] {
+    for route in ["render", "view", "shader", "compare", "analyze", "material"] {
         let url = format!("{}/api/{route}", server.url);
         let mut resp = agent.get(&url).call().expect("request");
         assert!((400..500).contains(&resp.status().as_u16()), "GET {route}");
