@@ -395,6 +395,24 @@ impl Texture {
         out
     }
 
+    /// This texture with band `i` alone at unit gain and no transfer curve: each channel's
+    /// render is its [`Self::band_noise`] of band `i` (0 for a channel without it, or for every
+    /// channel when no channel gives it a gain), on the raster path. For textures whose rotation
+    /// is the identity and that have no RGB clamp (a material's groups), which render their band
+    /// noise through these one band at a time (docs/METHOD.md §18.2).
+    pub(crate) fn band_probe(&self, i: usize) -> Texture {
+        let mut t = self.clone();
+        let on = self.active.get(i).copied().unwrap_or(false);
+        for ch in &mut t.channels {
+            for (b, g) in ch.gains.iter_mut().enumerate() {
+                *g = if on && b == i { 1.0 } else { 0.0 };
+            }
+            ch.output = Output::Gaussian(0.0, None);
+        }
+        t.active = active_bands(&t.channels, t.bands);
+        t
+    }
+
     /// The gain of channel `c` on band `i` (0 beyond its bands).
     #[inline]
     pub(crate) fn gain(&self, c: usize, i: usize) -> f32 {
