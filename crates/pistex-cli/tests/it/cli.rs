@@ -645,15 +645,7 @@ fn gpu_render_or_clear_error() {
     }
     let cpu_out = dir.path().join("cpu.png");
     render(&model, &cpu_out, &["--size", "96x64"]);
-    let a = image::open(&gpu_out).expect("gpu png").to_rgb8();
-    let b = image::open(&cpu_out).expect("cpu png").to_rgb8();
-    let worst = a
-        .as_raw()
-        .iter()
-        .zip(b.as_raw())
-        .map(|(x, y)| x.abs_diff(*y))
-        .max()
-        .expect("pixels");
+    let worst = crate::common::largest_difference(&gpu_out, &cpu_out);
     assert!(worst <= 1, "GPU and CPU PNGs differ by {worst} levels");
 }
 

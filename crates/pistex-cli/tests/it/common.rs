@@ -100,3 +100,16 @@ pub(crate) fn gpu_ran(out: &std::process::Output) -> bool {
     eprintln!("skipped: {err}");
     false
 }
+
+/// The largest difference, in 8-bit levels, between the RGB pixels of two image files of one size.
+pub(crate) fn largest_difference(a: &Path, b: &Path) -> u8 {
+    let a = image::open(a).expect("image").to_rgb8();
+    let b = image::open(b).expect("image").to_rgb8();
+    assert_eq!(a.dimensions(), b.dimensions(), "sizes differ");
+    a.as_raw()
+        .iter()
+        .zip(b.as_raw())
+        .map(|(x, y)| x.abs_diff(*y))
+        .max()
+        .expect("pixels")
+}

@@ -517,15 +517,7 @@ fn gpu_maps_equal_the_cpus() {
         .success();
     assert_eq!(files_in(&gpu), files_in(&cpu), "the same files");
     for name in files_in(&cpu) {
-        let a = image::open(gpu.join(&name)).expect("gpu png").to_rgb8();
-        let b = image::open(cpu.join(&name)).expect("cpu png").to_rgb8();
-        let worst = a
-            .as_raw()
-            .iter()
-            .zip(b.as_raw())
-            .map(|(x, y)| x.abs_diff(*y))
-            .max()
-            .expect("pixels");
+        let worst = crate::common::largest_difference(&gpu.join(&name), &cpu.join(&name));
         eprintln!("{name}: GPU vs CPU, largest difference {worst} levels");
         assert!(worst <= 1, "{name}: GPU and CPU differ by {worst} levels");
     }
