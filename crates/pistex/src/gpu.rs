@@ -349,6 +349,26 @@ impl Core {
     fn rows_per_chunk(width: u32, per_pixel: u64) -> usize {
         (MAX_CHUNK_BYTES / (u64::from(width) * PIXEL_BYTES * per_pixel)).max(1) as usize
     }
+
+    /// Every row of `frame` with `pipeline`, in dispatches of at most [`MAX_CHUNK_BYTES`]: `pixel`
+    /// gets each pixel's `per_pixel` texels, row-major.
+    fn dispatch_frame(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        per_pixel: usize,
+        frame: &Frame,
+        mut pixel: impl FnMut(&[[f32; 4]]),
+    ) -> Result<()> {
+        let rows_per_chunk = Self::rows_per_chunk(frame.width, per_pixel as u64) as u32;
+        let mut first = 0;
+        while first < frame.height {
+            let rows = rows_per_chunk.min(frame.height - first);
+            let texels = self.dispatch(pipeline, per_pixel as u64, frame, first, rows)?;
+            texels.chunks_exact(per_pixel).for_each(&mut pixel);
+            first += rows;
+        }
+        Ok(())
+    }
 }
 
 /// A texture uploaded to a GPU, ready to render frames.
@@ -462,17 +482,12 @@ impl GpuRenderer {
         frame.validate_planar_buffer()?;
         self.upload_for(frame);
         let mut out = Vec::new();
-        let rows_per_chunk = Core::rows_per_chunk(frame.width, 3) as u32;
-        let mut first = 0;
-        while first < frame.height {
-            let rows = rows_per_chunk.min(frame.height - first);
-            let texels = self.core.dispatch(&self.gradient, 3, frame, first, rows)?;
-            out.extend(texels.chunks_exact(3).map(|t| crate::Gradient {
+        self.core.dispatch_frame(&self.gradient, 3, frame, |t| {
+            out.push(crate::Gradient {
                 value: [t[0][0], t[0][1], t[0][2]],
                 gradient: [0, 1, 2].map(|c| [t[1][c], t[2][c]]),
-            }));
-            first += rows;
-        }
+            });
+        })?;
         Ok(out)
     }
 }
@@ -555,23 +570,15 @@ impl GpuMaterial {
             gradients: Vec::with_capacity(pixels * n),
             normals: Vec::with_capacity(pixels),
         };
-        let rows_per_chunk = Core::rows_per_chunk(frame.width, per_pixel as u64) as u32;
-        let mut first = 0;
-        while first < frame.height {
-            let rows = rows_per_chunk.min(frame.height - first);
-            let texels =
-                self.core
-                    .dispatch(&self.pipeline, per_pixel as u64, frame, first, rows)?;
-            for px in texels.chunks_exact(per_pixel) {
+        self.core
+            .dispatch_frame(&self.pipeline, per_pixel, frame, |px| {
                 let flat = |q: usize, j: usize| px[q * quads + j / 4][j % 4];
                 out.values.extend((0..n).map(|j| flat(0, j)));
                 out.gradients
                     .extend((0..n).map(|j| [flat(1, j), flat(2, j)]));
                 let v = px[3 * quads];
                 out.normals.push([v[0], v[1], v[2]]);
-            }
-            first += rows;
-        }
+            })?;
         Ok(out)
     }
 }

@@ -280,22 +280,16 @@ impl Material {
     /// # Panics
     /// If `out` is shorter than [`Self::outputs`].
     pub fn eval_into(&self, p: [f32; 2], out: &mut [f32]) {
-        self.eval_groups_into(&self.groups, p, out);
-    }
-
-    /// [`Self::eval_into`] with the groups `groups` (this material's, or their anti-aliased
-    /// versions for a frame).
-    fn eval_groups_into(&self, groups: &[Texture], p: [f32; 2], out: &mut [f32]) {
         let mut v = [0.0f32; LANES];
         match &self.coherence {
             None => {
-                for (g, t) in groups.iter().enumerate() {
+                for (g, t) in self.groups.iter().enumerate() {
                     v[g * GROUP..g * GROUP + GROUP].copy_from_slice(&t.eval(p));
                 }
             }
             Some(l) => {
-                let z = self.coherent_sums(groups, l, p);
-                for (g, t) in groups.iter().enumerate() {
+                let z = self.coherent_sums(l, p);
+                for (g, t) in self.groups.iter().enumerate() {
                     let zg = [z[g * GROUP], z[g * GROUP + 1], z[g * GROUP + 2]];
                     v[g * GROUP..g * GROUP + GROUP].copy_from_slice(&t.transfer(zg));
                 }
@@ -306,7 +300,8 @@ impl Material {
 
     /// The channel sums (lanes `3g + k`, before the transfer curves) with each band's noise shared
     /// between the channels by its coherence factor (docs/METHOD.md §18.2).
-    fn coherent_sums(&self, groups: &[Texture], l: &[Vec<f32>], p: [f32; 2]) -> [f32; LANES] {
+    fn coherent_sums(&self, l: &[Vec<f32>], p: [f32; 2]) -> [f32; LANES] {
+        let groups = &self.groups;
         let p = p.map(|v| v.clamp(-crate::MAX_EVAL_COORDINATE, crate::MAX_EVAL_COORDINATE));
         let c = self.lanes.len();
         let (bands, mut s) = groups[0].band_layout();
@@ -516,23 +511,22 @@ impl Material {
                 range: "whole rows of outputs × width values",
             });
         }
-        if self.coherence.is_some() {
+        if let Some(l) = self.coherence.as_deref() {
             return match frame.z {
-                Some(_) => self.render_rows_points(frame, first_row, out),
-                None => self.render_rows_coherent(frame, first_row, out),
+                Some(_) => self.render_rows_solid(frame, first_row, out),
+                None => self.render_rows_coherent(l, frame, first_row, out),
             };
         }
         let pixels = out.len() / n;
-        let mut lanes = vec![0.0f32; pixels * self.groups.len() * GROUP];
+        let stride = self.groups.len() * GROUP;
+        let mut lanes = vec![0.0f32; pixels * stride];
         let mut buf = vec![[0.0f32; 3]; pixels];
         for (g, t) in self.groups.iter().enumerate() {
             t.render_rows(frame, first_row, &mut buf)?;
-            let stride = self.groups.len() * GROUP;
             for (px, v) in buf.iter().enumerate() {
                 lanes[px * stride + g * GROUP..px * stride + g * GROUP + GROUP].copy_from_slice(v);
             }
         }
-        let stride = self.groups.len() * GROUP;
         let mix = |(v, o): (&[f32], &mut [f32])| {
             for (v, o) in v.chunks_exact(stride).zip(o.chunks_exact_mut(n)) {
                 self.mix_into(v, o);
@@ -559,10 +553,13 @@ impl Material {
     /// mixed across the channels by the band's coherence factor and added with the channels'
     /// gains, as [`Self::coherent_sums`] does per point; then the frame's transfer curves and
     /// the rotation into the maps.
-    fn render_rows_coherent(&self, frame: &Frame, first_row: u32, out: &mut [f32]) -> Result<()> {
-        let Some(l) = self.coherence.as_deref() else {
-            return self.render_rows_points(frame, first_row, out);
-        };
+    fn render_rows_coherent(
+        &self,
+        l: &[Vec<f32>],
+        frame: &Frame,
+        first_row: u32,
+        out: &mut [f32],
+    ) -> Result<()> {
         let n = self.outputs();
         let pixels = out.len() / n;
         let (groups, c) = (self.groups.len(), self.lanes.len());
@@ -638,21 +635,18 @@ impl Material {
         Ok(())
     }
 
-    /// [`Self::render_rows`] point by point (the coherent path: each pixel's bands mix the
-    /// channels' noise), with the frame's anti-aliased groups.
-    fn render_rows_points(&self, frame: &Frame, first_row: u32, out: &mut [f32]) -> Result<()> {
+    /// [`Self::render_rows`] of a slice of the solid texture (`frame.z`) of a material with band
+    /// coherence, point by point with [`Self::eval_3d`].
+    fn render_rows_solid(&self, frame: &Frame, first_row: u32, out: &mut [f32]) -> Result<()> {
         frame.validate()?;
         let n = self.outputs();
-        let groups = self.for_frame(frame).groups;
+        let z = frame.z.unwrap_or(0.0) as f32;
         let w = frame.width as usize;
         let row = |(r, line): (usize, &mut [f32])| {
             let y = frame.origin[1] + (f64::from(first_row) + r as f64 + 0.5) / frame.scale;
             for (i, px) in line.chunks_exact_mut(n).enumerate() {
                 let x = frame.origin[0] + (i as f64 + 0.5) / frame.scale;
-                match frame.z {
-                    Some(z) => px.copy_from_slice(&self.eval_3d([x as f32, y as f32, z as f32])),
-                    None => self.eval_groups_into(&groups, [x as f32, y as f32], px),
-                }
+                px.copy_from_slice(&self.eval_3d([x as f32, y as f32, z]));
             }
         };
         #[cfg(feature = "rayon")]

@@ -4,10 +4,8 @@ use std::path::PathBuf;
 
 use std::io::Write as _;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use pistex::Transfer;
-
-use crate::input::read_texture;
 
 /// Validated arguments of `info`.
 pub(crate) struct Config {
@@ -19,21 +17,12 @@ pub(crate) fn run(c: &Config) -> Result<()> {
     if let Some(maps) = &model.maps {
         return material(c, &model, maps);
     }
-    let texture = read_texture(&c.texture)?;
+    let texture = pistex::Texture::from_model(model)
+        .with_context(|| format!("failed to read model {}", c.texture.display()))?;
     let mut out = std::io::stdout().lock();
     let m = texture.model();
     let sigma2 = texture.noise_variance();
-    writeln!(
-        out,
-        "model      {} (format {})",
-        c.texture.display(),
-        m.format
-    )?;
-    writeln!(
-        out,
-        "example    {}x{} px",
-        m.example_size[0], m.example_size[1]
-    )?;
+    header(&mut out, c, m, "")?;
     writeln!(
         out,
         "noise      {} (format {}), seed {}, 2D tile {}² ({:?}), 3D tile {}³, σ_N² = {sigma2:.4}",
@@ -96,12 +85,11 @@ pub(crate) fn run(c: &Config) -> Result<()> {
     Ok(())
 }
 
-/// `info` of a material's model: its maps, channels and normal fit.
-fn material(c: &Config, m: &pistex::Model, maps: &[pistex::MapInfo]) -> Result<()> {
-    let mut out = std::io::stdout().lock();
+/// The first lines of `info`: the file, its format (and `kind`), the example's size.
+fn header(out: &mut impl std::io::Write, c: &Config, m: &pistex::Model, kind: &str) -> Result<()> {
     writeln!(
         out,
-        "model      {} (format {}, material)",
+        "model      {} (format {}{kind})",
         c.texture.display(),
         m.format
     )?;
@@ -110,6 +98,13 @@ fn material(c: &Config, m: &pistex::Model, maps: &[pistex::MapInfo]) -> Result<(
         "example    {}x{} px",
         m.example_size[0], m.example_size[1]
     )?;
+    Ok(())
+}
+
+/// `info` of a material's model: its maps, channels and normal fit.
+fn material(c: &Config, m: &pistex::Model, maps: &[pistex::MapInfo]) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    header(&mut out, c, m, ", material")?;
     writeln!(
         out,
         "noise      {}, seed {}, 2D tile {}² ({:?}), {} bands",

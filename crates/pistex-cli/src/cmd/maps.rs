@@ -179,12 +179,7 @@ pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
     if c.tileable {
         material = material.tileable(super::render::tileable_period(w, h, c.z)?)?;
     }
-    let frame = Frame::new(w, h)
-        .with_origin(c.origin)
-        .with_scale(c.scale)
-        .with_z(c.z)
-        .with_antialias(c.antialias);
-    frame.validate().context("invalid render options")?;
+    let frame = c.frame(w, h)?;
     let n = material.outputs();
     check_memory([w, h], n + if normal { 3 } else { 0 })?;
     let (default_strength, default_convention) = material.normal_defaults();

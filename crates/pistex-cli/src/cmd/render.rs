@@ -37,6 +37,19 @@ pub(crate) struct MapsConfig {
     pub(crate) convention: Option<pistex::NormalConvention>,
 }
 
+impl Config {
+    /// The validated frame of a `w × h` render with these options.
+    pub(crate) fn frame(&self, w: u32, h: u32) -> Result<Frame> {
+        let frame = Frame::new(w, h)
+            .with_origin(self.origin)
+            .with_scale(self.scale)
+            .with_z(self.z)
+            .with_antialias(self.antialias);
+        frame.validate().context("invalid render options")?;
+        Ok(frame)
+    }
+}
+
 fn gcd(a: u32, b: u32) -> u32 {
     if b == 0 { a } else { gcd(b, a % b) }
 }
@@ -68,12 +81,7 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
         }
         texture = texture.tileable(tileable_period(w, h, c.z)?)?;
     }
-    let frame = Frame::new(w, h)
-        .with_origin(c.origin)
-        .with_scale(c.scale)
-        .with_z(c.z)
-        .with_antialias(c.antialias);
-    frame.validate().context("invalid render options")?;
+    let frame = c.frame(w, h)?;
     if c.verbose {
         eprintln!("pistex: render {frame:?}");
     }

@@ -441,10 +441,7 @@ impl Texture {
     /// Transfer of the channel sums, recorrelation into RGB, and the clamp to the photo's RGB range.
     #[inline]
     fn finish(&self, z: [f32; 3]) -> [f32; 3] {
-        let mut d = [0.0f32; 3];
-        for (c, ch) in self.channels.iter().enumerate() {
-            d[c] = ch.output.apply(z[c]);
-        }
+        let d = self.transfer(z);
         let rgb = self.basis.correlate(&d[..self.channels.len()]);
         match &self.model.rgb_range {
             Some([lo, hi]) => [0, 1, 2].map(|k| rgb[k].max(lo[k]).min(hi[k])),

@@ -88,7 +88,6 @@ fn material_exports_pass_glslang() {
 #[cfg(feature = "gpu")]
 #[test]
 fn gpu_material_matches_cpu() {
-    let required = std::env::var_os("PISTEX_REQUIRE_GPU").is_some();
     let bark = {
         let maps = map_set("bark_nexuiz", &["albedo", "height"]);
         let mut model = pistex::analyze_maps(&maps, &AnalysisParams::default())
@@ -99,13 +98,8 @@ fn gpu_material_matches_cpu() {
         Material::from_model(model).expect("material")
     };
     for m in [plaster(), bark] {
-        let gpu = match pistex::gpu::GpuMaterial::new(&m) {
-            Ok(g) => g,
-            Err(e) => {
-                assert!(!required, "PISTEX_REQUIRE_GPU is set but: {e}");
-                eprintln!("skipped: {e}");
-                return;
-            }
+        let Some(gpu) = crate::shader::gpu_or_skip(pistex::gpu::GpuMaterial::new(&m)) else {
+            return;
         };
         let n = m.outputs();
         let (strength, convention) = m.normal_defaults();

@@ -123,6 +123,23 @@ fn shader_words_hold_the_model() {
     assert_eq!(w[4], 1, "blend tiling");
 }
 
+/// The GPU renderer `made`, or `None` (the test skips) where no adapter exists; a failure when
+/// `PISTEX_REQUIRE_GPU` is set (CI).
+#[cfg(feature = "gpu")]
+pub(crate) fn gpu_or_skip<T>(made: pistex::Result<T>) -> Option<T> {
+    match made {
+        Ok(g) => Some(g),
+        Err(e) => {
+            assert!(
+                std::env::var_os("PISTEX_REQUIRE_GPU").is_none(),
+                "PISTEX_REQUIRE_GPU is set but: {e}"
+            );
+            eprintln!("skipped: {e}");
+            None
+        }
+    }
+}
+
 /// wgpu on the machine's adapter (llvmpipe in CI) against the CPU raster path: 256², a colour model
 /// with histogram matching, directional (both tilings) and isotropic, 2D and a solid slice.
 #[cfg(feature = "gpu")]
@@ -141,15 +158,9 @@ fn gpu_render_matches_cpu() {
         &pistex::AnalysisParams::default().with_harmonics(0),
     );
     assert!(blend.is_anisotropic() && !isotropic.is_anisotropic());
-    let required = std::env::var_os("PISTEX_REQUIRE_GPU").is_some();
     for t in [&blend, &periodic, &isotropic] {
-        let gpu = match pistex::gpu::GpuRenderer::new(t) {
-            Ok(g) => g,
-            Err(e) => {
-                assert!(!required, "PISTEX_REQUIRE_GPU is set but: {e}");
-                eprintln!("skipped: {e}");
-                return;
-            }
+        let Some(gpu) = gpu_or_skip(pistex::gpu::GpuRenderer::new(t)) else {
+            return;
         };
         eprintln!("adapter: {}", gpu.adapter());
         for frame in [
@@ -180,6 +191,7 @@ fn gpu_render_matches_cpu() {
 
 /// The shader's `eval_with_gradient` (the compute entry `render_gradient`) gives the CPU's
 /// analytic gradient: blended and periodic, at scale 1 and zoomed out (anti-aliased).
+#[cfg(feature = "gpu")]
 #[test]
 fn gpu_gradient_matches_cpu() {
     let blend = rock();
@@ -188,15 +200,9 @@ fn gpu_gradient_matches_cpu() {
         ..blend.model().clone()
     })
     .expect("model");
-    let required = std::env::var_os("PISTEX_REQUIRE_GPU").is_some();
     for t in [&blend, &periodic] {
-        let gpu = match pistex::gpu::GpuRenderer::new(t) {
-            Ok(g) => g,
-            Err(e) => {
-                assert!(!required, "PISTEX_REQUIRE_GPU is set but: {e}");
-                eprintln!("skipped: {e}");
-                return;
-            }
+        let Some(gpu) = gpu_or_skip(pistex::gpu::GpuRenderer::new(t)) else {
+            return;
         };
         for frame in [
             Frame::new(128, 96).with_origin([-300.25, 41.5]),
