@@ -31,8 +31,6 @@ struct Column {
     cell: Cell,
     /// `mid mod n`.
     idx: u32,
-    /// `u / BLEND_CELL`, the blending lattice coordinate before the skew.
-    a: f32,
     /// `u`, the band coordinate before the sampling phase.
     u: f32,
 }
@@ -43,6 +41,9 @@ struct Band {
     index: usize,
     scale: f32,
     cols: Vec<Column>,
+    /// Per column, `u / BLEND_CELL`: the blending lattice coordinate before the skew (contiguous,
+    /// so that [`lattice_row`] loads it in vectors).
+    a: Vec<f32>,
     /// Cell of the frame's depth (3D only).
     z: Option<Cell>,
     /// The frame's depth in band coordinates, before the sampling phase (3D only).
@@ -173,11 +174,20 @@ fn taps(s: &[[f32; 4]], w: &[f32; 3]) -> f32x4 {
     f32x4::from(s[0]) * w[0] + f32x4::from(s[1]) * w[1] + f32x4::from(s[2]) * w[2]
 }
 
-/// `floor` without a library call, for `|x| < 2^23`.
+/// `1.5 · 2^23`: adding it to an `f32` of magnitude below `2^22` leaves that number rounded to the
+/// nearest integer in the sum's low mantissa bits.
+const ROUND_MAGIC: f32 = 12_582_912.0;
+
+/// `floor(x)`, as an `f32` and as an `i32`, for `|x| < 2^22`, without a library call or a
+/// saturating conversion (both of which keep a loop from vectorising): round to the nearest integer
+/// by [`ROUND_MAGIC`], read the integer from the sum's bits, and step down where it rounded up.
 #[inline]
-fn floor_small(x: f32) -> f32 {
-    let t = x as i32 as f32;
-    if t > x { t - 1.0 } else { t }
+fn floor_small(x: f32) -> (f32, i32) {
+    let r = x + ROUND_MAGIC;
+    let nearest = r - ROUND_MAGIC;
+    let up = nearest > x;
+    let int = (r.to_bits() as i32).wrapping_sub(ROUND_MAGIC.to_bits() as i32);
+    (nearest - f32::from(u8::from(up)), int - i32::from(up))
 }
 
 /// Where each pixel of a row (lattice row coordinate `ay`, fractional part `fy` of its skewed `y`)
@@ -193,31 +203,50 @@ fn lattice_row(band: &Band, ay: f32, fy: f32, scratch: &mut Scratch) {
     k.resize(w, 0);
     fx.resize(w, 0.0);
     norm.resize(w, 0.0);
-    for (((col, k), fx), norm) in band
-        .cols
+    for (((&a, k), fx), norm) in band
+        .a
         .iter()
         .zip(k.iter_mut())
         .zip(fx.iter_mut())
         .zip(norm.iter_mut())
     {
-        let sx = skew_x(col.a, ay);
-        let bx = floor_small(sx);
+        let sx = skew_x(a, ay);
+        let (bx, ix) = floor_small(sx);
         let f = sx - bx;
         let t = 1.0 - f - fy;
         let upper = t <= 0.0;
         let (b, c) = if upper { (1.0 - fy, 1.0 - f) } else { (fy, f) };
-        *k = 2 * (bx as i32) + i32::from(upper);
+        *k = 2 * ix + i32::from(upper);
         *fx = f;
         *norm = 1.0 / (t * t + b * b + c * c).sqrt();
     }
     runs.clear();
     let mut start = 0;
-    for x in 1..=w {
-        if x == w || k[x] != k[start] {
-            runs.push((k[start], start, x));
-            start = x;
+    // Runs are long on coarse bands: skip 8 pixels at a time while their triangle does not change
+    // (a branch-free comparison of the block, which vectorises).
+    const BLOCK: usize = 8;
+    let mut x = 1;
+    while x < w {
+        if x + BLOCK <= w {
+            let same = k[x..x + BLOCK]
+                .iter()
+                .zip(&k[x - 1..x - 1 + BLOCK])
+                .fold(true, |acc, (a, b)| acc & (a == b));
+            if same {
+                x += BLOCK;
+                continue;
+            }
+        }
+        let end = (x + BLOCK).min(w);
+        while x < end {
+            if k[x] != k[start] {
+                runs.push((k[start], start, x));
+                start = x;
+            }
+            x += 1;
         }
     }
+    runs.push((k[start], start, w));
 }
 
 impl Texture {
@@ -238,7 +267,7 @@ impl Texture {
                     Some(_) => self.model.tile_size_3d,
                     None => self.band_tile(i).size(),
                 };
-                let cols = xs
+                let cols: Vec<Column> = xs
                     .iter()
                     .map(|&p| {
                         let u = (p - 0.5) * s;
@@ -246,17 +275,18 @@ impl Texture {
                         Column {
                             cell: c,
                             idx: wrap_i64(c.mid, i64::from(n)) as u32,
-                            a: u / BLEND_CELL,
                             u,
                         }
                     })
                     .collect();
+                let a = cols.iter().map(|c| c.u / BLEND_CELL).collect();
                 let uz = frame.z.map_or(0.0, |z| (z as f32 - 0.5) * s);
                 let z = frame.z.map(|_| cell(uz + SAMPLE_PHASE, n));
                 bands.push(Band {
                     index: i,
                     scale: s,
                     cols,
+                    a,
                     z,
                     uz,
                 });
@@ -724,12 +754,28 @@ mod tests {
 
     #[test]
     fn floor_small_is_floor() {
+        let check = |x: f32| {
+            let (f, i) = floor_small(x);
+            assert_eq!(f, x.floor(), "floor({x})");
+            assert_eq!(i, x.floor() as i32, "floor({x}) as an integer");
+        };
         for i in -4000..4000 {
-            let x = i as f32 * 0.37 + 0.001;
-            assert_eq!(floor_small(x), x.floor(), "floor({x})");
+            check(i as f32 * 0.37 + 0.001);
         }
-        for x in [-3.0f32, -1.0, -0.0, 0.0, 2.0, 8_388_607.0, -8_388_607.0] {
-            assert_eq!(floor_small(x), x.floor(), "floor({x}) of an integer");
+        // Integers, halves (where rounding to nearest ties), and the ends of the range.
+        for x in [
+            -3.0f32, -1.0, -0.0, 0.0, 2.0, 0.5, -0.5, 2.5, -2.5, 1e-30, -1e-30,
+        ] {
+            check(x);
+        }
+        for x in [
+            4_194_303.5f32,
+            -4_194_303.5,
+            4_194_303.0,
+            -4_194_304.0,
+            4_194_303.75,
+        ] {
+            check(x);
         }
     }
 
@@ -769,7 +815,6 @@ mod tests {
                     Column {
                         cell: c,
                         idx: c.mid.rem_euclid(i64::from(n)) as u32,
-                        a: 0.0,
                         u: 0.0,
                     }
                 })
