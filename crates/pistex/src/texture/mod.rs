@@ -449,6 +449,34 @@ impl Texture {
         }
     }
 
+    /// [`Self::finish`] of a whole row of channel sums `z` into `out`, with the same arithmetic per
+    /// pixel (so the same bits): each channel's curve over the row first, so that the loop holds one
+    /// curve and no per-pixel dispatch, then the recorrelation and the clamp.
+    pub(crate) fn finish_row(&self, z: &[[f32; 4]], out: &mut [[f32; 3]]) {
+        for (c, ch) in self.channels.iter().enumerate() {
+            match &ch.output {
+                Output::Curve(curve) => {
+                    for (o, z) in out.iter_mut().zip(z) {
+                        o[c] = curve.eval(z[c]);
+                    }
+                }
+                out_map => {
+                    for (o, z) in out.iter_mut().zip(z) {
+                        o[c] = out_map.apply(z[c]);
+                    }
+                }
+            }
+        }
+        let nc = self.channels.len();
+        for o in out.iter_mut() {
+            let rgb = self.basis.correlate(&o[..nc]);
+            *o = match &self.model.rgb_range {
+                Some([lo, hi]) => [0, 1, 2].map(|k| rgb[k].max(lo[k]).min(hi[k])),
+                None => rgb,
+            };
+        }
+    }
+
     /// The colour of the solid texture at `p = [x, y, z]` in exemplar pixels: 3D wavelet noise with
     /// the same histograms, its band gains refitted so that planar slices have the 2D texture's
     /// octave powers ([`Self::solid_gains`], docs/METHOD.md §10). 3 channels × bands × 27 taps.

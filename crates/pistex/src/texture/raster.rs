@@ -118,6 +118,7 @@ impl Layout {
 
 /// Writes component `c` of `out[..len]`: the tile rows `rows` combined with weights `w`, from tile
 /// column `start` on, wrapping around the tile.
+#[inline]
 fn fill<const R: usize>(
     out: &mut [[f32; 4]],
     c: usize,
@@ -128,7 +129,7 @@ fn fill<const R: usize>(
     let n = rows[0].len();
     let len = out.len();
     let count = len.min(n);
-    let mut m = start.rem_euclid(n as i64) as usize;
+    let mut m = wrap_i64(start, n as i64) as usize;
     let mut at = 0;
     while at < count {
         let seg = (n - m).min(count - at);
@@ -249,6 +250,52 @@ fn lattice_row(band: &Band, ay: f32, fy: f32, scratch: &mut Scratch) {
     runs.push((k[start], start, w));
 }
 
+/// The pixels of one run of a blended row (see [`Texture::row_blend`]): they share their three
+/// blending corners.
+struct Run<'a> {
+    cols: &'a [Column],
+    fx: &'a [f32],
+    norm: &'a [f32],
+    fy: f32,
+    g: f32x4,
+}
+
+impl Run<'_> {
+    /// Adds the run's three corners to `z`: per pixel, the three taps of each corner's filtered row
+    /// (found by `at`), weighted by the barycentric weights of the lower (`UPPER = false`) or
+    /// upper half of the cell and normalised.
+    #[inline(always)]
+    fn add<const UPPER: bool>(
+        &self,
+        rows: [&[[f32; 4]]; 3],
+        at: impl Fn(&Column) -> [usize; 3],
+        z: &mut [[f32; 4]],
+    ) {
+        let fy = self.fy;
+        for (((col, zx), &f), &norm) in self
+            .cols
+            .iter()
+            .zip(z.iter_mut())
+            .zip(self.fx)
+            .zip(self.norm)
+        {
+            let t = 1.0 - f - fy;
+            let wv = if UPPER {
+                [-t, 1.0 - fy, 1.0 - f]
+            } else {
+                [f, fy, t]
+            };
+            let cw = col.cell.w;
+            let [a0, a1, a2] = at(col);
+            let v0 = taps(&rows[0][a0..], &cw);
+            let v1 = taps(&rows[1][a1..], &cw);
+            let v2 = taps(&rows[2][a2..], &cw);
+            let v = v0 * wv[0] + v1 * wv[1] + v2 * wv[2];
+            *zx = (f32x4::from(*zx) + v * (self.g * norm)).to_array();
+        }
+    }
+}
+
 impl Texture {
     /// Per-band column tables for `frame` (2D, or 3D at the frame's depth).
     fn plan(&self, frame: &Frame) -> Vec<Band> {
@@ -350,9 +397,7 @@ impl Texture {
                     (None, Tiling::Blend) => self.row_blend::<NC>(band, y, chans, scratch),
                 }
             }
-            for (px, z) in line.iter_mut().zip(&scratch.z) {
-                *px = self.finish([z[0], z[1], z[2]]);
-            }
+            self.finish_row(&scratch.z, line);
         };
         #[cfg(feature = "rayon")]
         {
@@ -545,22 +590,34 @@ impl Texture {
             }
             let [c0, c1, c2] = [kr, kr - 1, kr - 2].map(|a| &corners[a.rem_euclid(3) as usize]);
             let upper = kr.rem_euclid(2) == 1;
-            let cols = &band.cols[ra..rb];
-            let zr = &mut z[ra..rb];
-            for (i, (col, zx)) in cols.iter().zip(zr.iter_mut()).enumerate() {
-                let f = fx[ra + i];
-                let t = 1.0 - f - fy;
-                let wv = if upper {
-                    [-t, 1.0 - fy, 1.0 - f]
-                } else {
-                    [f, fy, t]
-                };
-                let cw = col.cell.w;
-                let v0 = taps(&c0.rows[c0.layout.at(col)..], &cw);
-                let v1 = taps(&c1.rows[c1.layout.at(col)..], &cw);
-                let v2 = taps(&c2.rows[c2.layout.at(col)..], &cw);
-                let v = v0 * wv[0] + v1 * wv[1] + v2 * wv[2];
-                *zx = (f32x4::from(*zx) + v * (g * norm[ra + i])).to_array();
+            let rows = [&c0.rows[..], &c1.rows[..], &c2.rows[..]];
+            let run = Run {
+                cols: &band.cols[ra..rb],
+                fx: &fx[ra..rb],
+                norm: &norm[ra..rb],
+                fy,
+                g,
+            };
+            let z = &mut z[ra..rb];
+            // Specialised for the common case (every corner a window) and for each half of the
+            // cell, so that the pixel loop has no branch.
+            match (c0.layout, c1.layout, c2.layout, upper) {
+                (Layout::Window(f0), Layout::Window(f1), Layout::Window(f2), u) => {
+                    let at = |c: &Column| [f0, f1, f2].map(|f| (c.cell.mid - f) as usize);
+                    if u {
+                        run.add::<true>(rows, at, z);
+                    } else {
+                        run.add::<false>(rows, at, z);
+                    }
+                }
+                (l0, l1, l2, u) => {
+                    let at = |c: &Column| [l0.at(c), l1.at(c), l2.at(c)];
+                    if u {
+                        run.add::<true>(rows, at, z);
+                    } else {
+                        run.add::<false>(rows, at, z);
+                    }
+                }
             }
         }
     }
