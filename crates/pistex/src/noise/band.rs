@@ -37,6 +37,11 @@ pub(crate) fn wrap_u32(x: u32, n: u32) -> u32 {
 #[inline]
 pub(crate) fn wrap3(c: &Cell, offset: u32, n: u32) -> [usize; 3] {
     let n = i64::from(n);
+    if n & (n - 1) == 0 {
+        // A power of two (the default tile edges): three masks, no branch.
+        let m = c.mid + i64::from(offset);
+        return [m - 1, m, m + 1].map(|v| (v & (n - 1)) as usize);
+    }
     let m = wrap_i64(c.mid + i64::from(offset), n);
     let below = if m == 0 { n - 1 } else { m - 1 };
     let above = if m + 1 == n { 0 } else { m + 1 };
@@ -44,7 +49,7 @@ pub(crate) fn wrap3(c: &Cell, offset: u32, n: u32) -> [usize; 3] {
 }
 
 /// One band of 2D wavelet noise at cells `x`, `y` with integer tile offsets `offset`: 9 taps.
-#[inline]
+#[inline(always)]
 pub(crate) fn taps_2d(data: &[f32], n: u32, x: &Cell, y: &Cell, offset: [u32; 2]) -> f32 {
     let ix = wrap3(x, offset[0], n);
     let iy = wrap3(y, offset[1], n);
