@@ -118,13 +118,83 @@ pub fn spline_response(f: f64) -> f64 {
     (x.sin() / x).powi(3)
 }
 
-/// The filtered tile of edge `n` on `dims` axes from `white` (`n^dims` values, x fastest): the
-/// real part of `IDFT(phase(DFT(white)) · G) / sqrt(n^dims)` (unnormalised transforms), rounded to
-/// `f32`, where `phase(F) = F/|F|`. The `sqrt(n^dims)` is the typical magnitude of a unit white
+/// What every filtered tile of one white noise shares (docs/FORMAT.md §2b): the noise's DFT reduced
+/// to unit magnitude (its phases), and per bin the radial band amplitude `H(|f|)`, the spline
+/// response `B(f)` and the direction `θ` of the first two axes' frequency. A directional model
+/// builds one tile per band from the same seed; with this computed once, each of them pays only its
+/// angular profile and the inverse transform.
+pub(super) struct Spectrum {
+    n: usize,
+    dims: u32,
+    unit: Vec<Complex<f64>>,
+    band: Vec<f64>,
+    response: Vec<f64>,
+    theta: Vec<f64>,
+}
+
+impl Spectrum {
+    /// The spectrum of `white` (`n^dims` values, x fastest).
+    pub(super) fn of(white: &[f64], n: usize, dims: u32) -> Self {
+        let mut unit: Vec<Complex<f64>> = white.iter().map(|&v| Complex::new(v, 0.0)).collect();
+        let forward = FftPlanner::<f64>::new().plan_fft_forward(n);
+        along_axes(&mut unit, n, dims, |line| forward.process(line));
+        // Frequency of index k on one axis, in cycles per coefficient, in [−1/2, 1/2).
+        let freq = |k: usize| {
+            if 2 * k >= n {
+                k as f64 / n as f64 - 1.0
+            } else {
+                k as f64 / n as f64
+            }
+        };
+        let len = unit.len();
+        let (mut band, mut response, mut theta) =
+            (Vec::with_capacity(len), Vec::with_capacity(len), Vec::with_capacity(len));
+        for (i, v) in unit.iter_mut().enumerate() {
+            let mut rest = i;
+            let mut r2 = 0.0;
+            let mut r = 1.0;
+            // The first two axes' frequencies: the direction of a 2D profile.
+            let mut f2 = [0.0f64; 2];
+            for a in 0..dims as usize {
+                let f = freq(rest % n);
+                rest /= n;
+                r2 += f * f;
+                r *= spline_response(f);
+                if let Some(slot) = f2.get_mut(a) {
+                    *slot = f;
+                }
+            }
+            band.push(isotropic_band(r2.sqrt()));
+            response.push(r);
+            theta.push(f2[1].atan2(f2[0]));
+            // Unit magnitude, the white noise's phase: every tile then has exactly the spectrum
+            // `G²`, with no realisation noise in its amplitudes (a random-phase tile). One tile
+            // serves every band, so its amplitudes' fluctuations would not average out over a
+            // render: with them, seed 1's tile read up to +0.9 dB axis/diagonal (docs/METHOD.md
+            // §1.5).
+            let magnitude = v.norm();
+            if magnitude > 0.0 {
+                *v /= magnitude;
+            }
+        }
+        Self {
+            n,
+            dims,
+            unit,
+            band,
+            response,
+            theta,
+        }
+    }
+}
+
+/// The filtered tile of `spectrum`'s edge `n` on its `dims` axes: the real part of
+/// `IDFT(phase(DFT(white)) · G) / sqrt(n^dims)` (unnormalised transforms), rounded to `f32`, where
+/// `phase(F) = F/|F|` and `G = H/B`. The `sqrt(n^dims)` is the typical magnitude of a unit white
 /// noise's DFT bin, so the tile's variance is the mean of `G²` over the bins (about 0.2 in 2D),
 /// of the order of a Cook–DeRose tile's, and band weights of the two kinds are alike.
-pub(super) fn filter(white: &[f64], n: usize, dims: u32) -> Vec<f32> {
-    filter_f64(white, n, dims, None)
+pub(super) fn filter(spectrum: &Spectrum) -> Vec<f32> {
+    filter_f64(spectrum, None)
         .into_iter()
         .map(|v| v as f32)
         .collect()
@@ -132,49 +202,23 @@ pub(super) fn filter(white: &[f64], n: usize, dims: u32) -> Vec<f32> {
 
 /// [`filter`] before the rounding to `f32`, with `G` times `sqrt(angular_power(profile, θ))` when
 /// a profile is given (2D only; docs/FORMAT.md §2c).
-pub(super) fn filter_f64(white: &[f64], n: usize, dims: u32, profile: Option<&[f32]>) -> Vec<f64> {
-    let mut data: Vec<Complex<f64>> = white.iter().map(|&v| Complex::new(v, 0.0)).collect();
-    let mut planner = FftPlanner::<f64>::new();
-    let forward = planner.plan_fft_forward(n);
-    let inverse = planner.plan_fft_inverse(n);
-    along_axes(&mut data, n, dims, |line| forward.process(line));
-    // Frequency of index k on one axis, in cycles per coefficient, in [−1/2, 1/2).
-    let freq = |k: usize| {
-        if 2 * k >= n {
-            k as f64 / n as f64 - 1.0
-        } else {
-            k as f64 / n as f64
-        }
-    };
-    let axes = dims as usize;
-    for (i, v) in data.iter_mut().enumerate() {
-        let mut rest = i;
-        let mut r2 = 0.0;
-        let mut response = 1.0;
-        // The first two axes' frequencies: the direction of a 2D profile.
-        let mut f2 = [0.0f64; 2];
-        for a in 0..axes {
-            let f = freq(rest % n);
-            rest /= n;
-            r2 += f * f;
-            response *= spline_response(f);
-            if let Some(slot) = f2.get_mut(a) {
-                *slot = f;
-            }
-        }
-        let band = isotropic_band(r2.sqrt());
-        let shape = match profile {
-            Some(p) if band > 0.0 => angular_power(p, f2[1].atan2(f2[0])).sqrt(),
-            _ => 1.0,
-        };
-        // Unit magnitude, the white noise's phase: every tile then has exactly the spectrum `G²`,
-        // with no realisation noise in its amplitudes (a random-phase tile). One tile serves every
-        // band, so its amplitudes' fluctuations would not average out over a render: with them,
-        // seed 1's tile read up to +0.9 dB axis/diagonal (docs/METHOD.md §1.5).
-        let magnitude = v.norm();
-        let unit = if magnitude > 0.0 { *v / magnitude } else { *v };
-        *v = unit * (band * shape / response);
-    }
+pub(super) fn filter_f64(spectrum: &Spectrum, profile: Option<&[f32]>) -> Vec<f64> {
+    let Spectrum { n, dims, .. } = *spectrum;
+    let mut data: Vec<Complex<f64>> = spectrum
+        .unit
+        .iter()
+        .zip(&spectrum.band)
+        .zip(&spectrum.response)
+        .zip(&spectrum.theta)
+        .map(|(((&unit, &band), &response), &theta)| {
+            let shape = match profile {
+                Some(p) if band > 0.0 => angular_power(p, theta).sqrt(),
+                _ => 1.0,
+            };
+            unit * (band * shape / response)
+        })
+        .collect();
+    let inverse = FftPlanner::<f64>::new().plan_fft_inverse(n);
     along_axes(&mut data, n, dims, |line| inverse.process(line));
     let norm = 1.0 / (data.len() as f64).sqrt();
     data.iter().map(|v| v.re * norm).collect()

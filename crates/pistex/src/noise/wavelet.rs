@@ -8,7 +8,7 @@
 
 use std::sync::Arc;
 
-use super::isotropic::{NoiseKind, filter, filter_f64};
+use super::isotropic::{NoiseKind, Spectrum, filter, filter_f64};
 use super::rng::{STREAM_TILE_2D, STREAM_TILE_3D, SplitMix64};
 use super::spline::cell;
 use crate::cache::Cache;
@@ -136,10 +136,13 @@ impl Tile {
     fn generate(seed: u64, size: u32, dims: Dims, kind: NoiseKind) -> Self {
         let n = size as usize;
         let dims_n = dims.count();
-        let noise = white(seed, size, dims);
-        let data = match kind {
-            NoiseKind::CookDeRose => cook_derose(&noise, n, dims_n),
-            NoiseKind::Isotropic => filter(&noise, n, dims_n),
+        let data = match (kind, dims) {
+            (NoiseKind::CookDeRose, _) => cook_derose(&white(seed, size, dims), n, dims_n),
+            (NoiseKind::Isotropic, Dims::Two) => filter(&shared_spectrum(seed, size)),
+            // One solid tile per texture: not worth keeping its spectrum (10 MB for 64³).
+            (NoiseKind::Isotropic, Dims::Three) => {
+                filter(&Spectrum::of(&white(seed, size, dims), n, dims_n))
+            }
         };
         Self::from_data(size, dims, kind, data)
     }
@@ -161,12 +164,7 @@ impl Tile {
                 range: Dims::Two.tile_sizes(),
             });
         }
-        let values = filter_f64(
-            &white(seed, size, Dims::Two),
-            size as usize,
-            2,
-            Some(profile),
-        );
+        let values = filter_f64(&shared_spectrum(seed, size), Some(profile));
         let rounded: Vec<f32> = values.iter().map(|&v| v as f32).collect();
         let unscaled = Self::from_data(size, Dims::Two, NoiseKind::Isotropic, rounded);
         let scale = if unscaled.variance > 0.0 {
@@ -376,6 +374,23 @@ impl Tile {
 
 /// Step 1 of every tile (docs/FORMAT.md §2): `size^dims` Gaussian values of `seed`'s tile stream, in
 /// storage order (x fastest, then y, then z).
+/// The [`Spectrum`] of the 2D white noise of `seed` at edge `size`, from a process-wide cache: the
+/// isotropic tile and every directional band's tile of a model share it (docs/PERFORMANCE.md).
+fn shared_spectrum(seed: u64, size: u32) -> Arc<Spectrum> {
+    static CACHE: Cache<(u64, u32), Arc<Spectrum>> = Cache::new(4);
+    let made: Result<_, std::convert::Infallible> = CACHE.get_or_try_insert((seed, size), || {
+        Ok(Arc::new(Spectrum::of(
+            &white(seed, size, Dims::Two),
+            size as usize,
+            2,
+        )))
+    });
+    match made {
+        Ok(spectrum) => spectrum,
+        Err(never) => match never {},
+    }
+}
+
 fn white(seed: u64, size: u32, dims: Dims) -> Vec<f64> {
     let stream = match dims {
         Dims::Two => STREAM_TILE_2D,
