@@ -351,7 +351,7 @@ mod tests {
         let n = 8usize;
         let mut rng = crate::noise::SplitMix64::new(0x5EED, 1);
         let white: Vec<f64> = (0..n * n).map(|_| rng.next_gaussian()).collect();
-        let got = filter(&white, n, 2);
+        let got = filter(&Spectrum::of(&white, n, 2));
         let freq = |k: usize| {
             if 2 * k >= n {
                 k as f64 / n as f64 - 1.0
