@@ -109,7 +109,9 @@ fn render_noise(c: &mut Criterion) {
         });
     }
     group.finish();
-    // What loading costs: one band's directional tile (uncached) against the isotropic tile.
+    // What loading costs: one band's directional tile against the isotropic tile, built anew each
+    // time; the seed's white-noise spectrum they share is cached after the first (as for every tile
+    // of a model after its first, docs/PERFORMANCE.md).
     let profile = variants[0].1.model().band_profile(0).to_vec();
     let sigma2 = variants[0].1.noise_variance();
     let mut tiles = c.benchmark_group("tiles");
