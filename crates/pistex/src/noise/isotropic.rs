@@ -147,8 +147,11 @@ impl Spectrum {
             }
         };
         let len = unit.len();
-        let (mut band, mut response, mut theta) =
-            (Vec::with_capacity(len), Vec::with_capacity(len), Vec::with_capacity(len));
+        let (mut band, mut response, mut theta) = (
+            Vec::with_capacity(len),
+            Vec::with_capacity(len),
+            Vec::with_capacity(len),
+        );
         for (i, v) in unit.iter_mut().enumerate() {
             let mut rest = i;
             let mut r2 = 0.0;
