@@ -825,12 +825,15 @@ mod tests {
         ] {
             check(x);
         }
+        // The ends of the range: 2^22 and the largest `f32`s below it (spacing 1/4 there).
+        let end = 4_194_304.0f32;
         for x in [
-            4_194_303.5f32,
-            -4_194_303.5,
-            4_194_303.0,
-            -4_194_304.0,
-            4_194_303.75,
+            end - 0.5,
+            0.5 - end,
+            end - 1.0,
+            -end,
+            end - 0.25,
+            0.25 - end,
         ] {
             check(x);
         }
