@@ -10,6 +10,8 @@
 //! and evaluation needs no `Φ` at all. Beyond the end knots the curve continues linearly with the end
 //! slopes.
 
+use wide::f32x4;
+
 /// Knots span `z ∈ [-Z_MAX, Z_MAX]` standard deviations.
 pub const Z_MAX: f32 = 2.5;
 
@@ -410,6 +412,39 @@ impl TransferCurve {
     #[cfg(test)]
     pub(crate) fn interval(&self, z: f32) -> i64 {
         ((z - self.z0) * self.inv_step).floor() as i64
+    }
+
+    /// [`Self::eval`] of four values at once, with the same arithmetic in every lane (so the same
+    /// bits): the three pieces (below the first knot, inside, above the last) are computed and
+    /// one is selected per lane; only the interval's cubic is fetched lane by lane. For the raster
+    /// path's rows.
+    #[inline]
+    pub(crate) fn eval4(&self, z: f32x4) -> f32x4 {
+        let k = self.values.len();
+        let last = (k - 1) as f32;
+        let d = z - f32x4::splat(self.z0);
+        let s = d * f32x4::splat(self.inv_step);
+        let below = f32x4::splat(self.values[0]) + f32x4::splat(self.slopes[0]) * d;
+        let above = f32x4::splat(self.values[k - 1])
+            + f32x4::splat(self.slopes[k - 1]) * (s - f32x4::splat(last)) * f32x4::splat(self.step);
+        // Inside, `0 < s < k − 1`, `eval_unclamped`'s interval; elsewhere any valid one (unused).
+        let j = s.to_array().map(|s| {
+            if s > 0.0 && s < last {
+                (s as usize).min(k - 2)
+            } else {
+                0
+            }
+        });
+        let t = s - f32x4::from(j.map(|j| j as f32));
+        let [c0, c1, c2, c3] = f32x4::transpose(j.map(|j| f32x4::from(self.cubics[j])));
+        let inside = c0 + t * (c1 + t * (c2 + t * c3));
+        let v = s
+            .simd_le(f32x4::ZERO)
+            .select(below, s.simd_ge(f32x4::splat(last)).select(above, inside));
+        match self.range {
+            Some([lo, hi]) => v.max(f32x4::splat(lo)).min(f32x4::splat(hi)),
+            None => v,
+        }
     }
 
     #[inline]

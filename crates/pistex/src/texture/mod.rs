@@ -11,6 +11,7 @@ use crate::noise::{
     blended_band_3d, blended_taps, cell, phase_gain_3d, taps_2d, taps_3d,
 };
 use crate::progress::{Progress, Stage};
+use wide::f32x4;
 
 mod filter;
 mod frame;
@@ -450,30 +451,42 @@ impl Texture {
     }
 
     /// [`Self::finish`] of a whole row of channel sums `z` into `out`, with the same arithmetic per
-    /// pixel (so the same bits): each channel's curve over the row first, so that the loop holds one
-    /// curve and no per-pixel dispatch, then the recorrelation and the clamp.
+    /// pixel (so the same bits), four pixels at a time: their sums transposed into one vector per
+    /// channel, the curves, the recorrelation and the clamp in vectors, transposed back.
     pub(crate) fn finish_row(&self, z: &[[f32; 4]], out: &mut [[f32; 3]]) {
-        for (c, ch) in self.channels.iter().enumerate() {
-            match &ch.output {
-                Output::Curve(curve) => {
-                    for (o, z) in out.iter_mut().zip(z) {
-                        o[c] = curve.eval(z[c]);
-                    }
-                }
-                out_map => {
-                    for (o, z) in out.iter_mut().zip(z) {
-                        o[c] = out_map.apply(z[c]);
-                    }
+        let nc = self.channels.len();
+        let axes = self.basis.axes();
+        let range = self
+            .model
+            .rgb_range
+            .map(|[lo, hi]| [lo.map(f32x4::splat), hi.map(f32x4::splat)]);
+        let mut zs = z.chunks_exact(4);
+        let mut outs = out.chunks_exact_mut(4);
+        for (zc, oc) in (&mut zs).zip(&mut outs) {
+            let planes = f32x4::transpose([zc[0], zc[1], zc[2], zc[3]].map(f32x4::from));
+            let mut d = [f32x4::ZERO; 3];
+            for ((d, ch), &p) in d.iter_mut().zip(&self.channels).zip(&planes) {
+                *d = ch.output.apply4(p);
+            }
+            let mut rgb = [f32x4::ZERO; 3];
+            for (a, &v) in axes.iter().zip(&d[..nc]) {
+                for k in 0..3 {
+                    rgb[k] += f32x4::splat(a[k]) * v;
                 }
             }
+            if let Some([lo, hi]) = range {
+                for k in 0..3 {
+                    rgb[k] = rgb[k].max(lo[k]).min(hi[k]);
+                }
+            }
+            let px = f32x4::transpose([rgb[0], rgb[1], rgb[2], f32x4::ZERO]);
+            for (o, p) in oc.iter_mut().zip(px) {
+                let p = p.to_array();
+                *o = [p[0], p[1], p[2]];
+            }
         }
-        let nc = self.channels.len();
-        for o in out.iter_mut() {
-            let rgb = self.basis.correlate(&o[..nc]);
-            *o = match &self.model.rgb_range {
-                Some([lo, hi]) => [0, 1, 2].map(|k| rgb[k].max(lo[k]).min(hi[k])),
-                None => rgb,
-            };
+        for (o, z) in outs.into_remainder().iter_mut().zip(zs.remainder()) {
+            *o = self.finish([z[0], z[1], z[2]]);
         }
     }
 
@@ -684,6 +697,18 @@ impl Texture {
 }
 
 impl Output {
+    /// [`Self::apply`] in four lanes, the same bits.
+    #[inline]
+    fn apply4(&self, z: f32x4) -> f32x4 {
+        match self {
+            Self::Curve(curve) => curve.eval4(z),
+            Self::Gaussian(mean, None) => f32x4::splat(*mean) + z,
+            Self::Gaussian(mean, Some([lo, hi])) => (f32x4::splat(*mean) + z)
+                .max(f32x4::splat(*lo))
+                .min(f32x4::splat(*hi)),
+        }
+    }
+
     #[inline]
     fn apply(&self, z: f32) -> f32 {
         match self {

@@ -795,6 +795,52 @@ mod tests {
     }
 
     #[test]
+    fn finish_row_is_finish_bit_for_bit() {
+        // Curves with ranges and an RGB clamp; Gaussian outputs with and without a range and no
+        // clamp; one grey channel.
+        let curves = model(Tiling::Blend, None);
+        let mut m = curves.model().clone();
+        m.channels[1].transfer = Transfer::Gaussian { mean: 0.3 };
+        m.channels[2].transfer = Transfer::Gaussian { mean: -0.2 };
+        m.channels[2].range = None;
+        m.rgb_range = None;
+        let gaussian = Texture::from_model(m).expect("valid model");
+        let mut m = curves.model().clone();
+        m.channels.truncate(1);
+        m.channels[0].axis = vec![1.0, 1.0, 1.0];
+        let grey = Texture::from_model(m).expect("valid model");
+        // Beyond both end knots, on them, between them, and signed zeros.
+        let special = [-100.0f32, -2.5, -2.499, -0.0, 0.0, 1e-7, 2.5, 2.501, 100.0];
+        for t in [curves, gaussian, grey] {
+            for width in [1usize, 3, 4, 5, 8, 67] {
+                let z: Vec<[f32; 4]> = (0..width)
+                    .map(|i| {
+                        let v = |c: usize| {
+                            let k = i * 3 + c;
+                            if k % 4 == 0 {
+                                special[(k / 4) % special.len()]
+                            } else {
+                                (k as f32 * 0.618).sin() * 4.0
+                            }
+                        };
+                        [v(0), v(1), v(2), 0.0]
+                    })
+                    .collect();
+                let mut row = vec![[f32::NAN; 3]; width];
+                t.finish_row(&z, &mut row);
+                for (got, z) in row.iter().zip(&z) {
+                    let want = t.finish([z[0], z[1], z[2]]);
+                    assert_eq!(
+                        got.map(f32::to_bits),
+                        want.map(f32::to_bits),
+                        "width {width}, sums {z:?}: {got:?} vs {want:?}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
     fn eval_many_is_eval_at_each_point_in_order() {
         // More points than one batch, scattered, so that a mix-up of batches or order shows.
         let points: Vec<[f32; 2]> = (0..3 * crate::texture::EVAL_BATCH + 17)
