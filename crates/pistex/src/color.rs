@@ -51,6 +51,44 @@ impl ColorBasis {
             cov += d * d.transpose();
         }
         cov /= n;
+        Self::from_covariance(cov)
+    }
+
+    /// [`Self::fit`] for a large photo: the same statistics, summed per chunk of pixels in parallel
+    /// (rayon) and added in chunk order, so that the result does not depend on the thread count. The
+    /// sums are ordered differently from `fit`'s, so the axes may differ from its in the last bits.
+    #[must_use]
+    pub(crate) fn fit_chunked(pixels: &[[f32; 3]]) -> Self {
+        let v = |p: &[f32; 3]| Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+        let (sum, grey) = sum_chunks(
+            pixels,
+            |chunk| {
+                let grey = chunk.iter().all(|p| p[0] == p[1] && p[1] == p[2]);
+                (chunk.iter().fold(Vector3::zeros(), |s, p| s + v(p)), grey)
+            },
+            |(s, g), (t, h)| (s + t, g && h),
+        );
+        if grey {
+            return Self::grey();
+        }
+        let n = pixels.len() as f64;
+        let mean = sum / n;
+        let cov = sum_chunks(
+            pixels,
+            |chunk| {
+                chunk.iter().fold(Matrix3::zeros(), |cov, p| {
+                    let d = v(p) - mean;
+                    cov + d * d.transpose()
+                })
+            },
+            |a, b| a + b,
+        );
+        Self::from_covariance(cov / n)
+    }
+
+    /// The axes of a covariance matrix: its eigenvectors by decreasing eigenvalue, the first two
+    /// signed so that their sum is positive, the third their cross product.
+    fn from_covariance(cov: Matrix3<f64>) -> Self {
         let eig = SymmetricEigen::new(cov);
         let mut order = [0usize, 1, 2];
         order.sort_by(|&a, &b| {
@@ -124,6 +162,26 @@ impl ColorBasis {
     }
 }
 
+/// `part` of each chunk of `pixels` (in parallel with rayon), combined by `add` in chunk order, so
+/// that the result does not depend on the thread count.
+fn sum_chunks<T: Send>(
+    pixels: &[[f32; 3]],
+    part: impl Fn(&[[f32; 3]]) -> T + Sync,
+    add: impl Fn(T, T) -> T,
+) -> T {
+    const CHUNK: usize = 1 << 16;
+    #[cfg(feature = "rayon")]
+    let parts: Vec<T> = {
+        use rayon::prelude::*;
+        pixels.par_chunks(CHUNK).map(&part).collect()
+    };
+    #[cfg(not(feature = "rayon"))]
+    let parts: Vec<T> = pixels.chunks(CHUNK).map(part).collect();
+    let mut parts = parts.into_iter();
+    let first = parts.next().unwrap_or_else(|| part(&[]));
+    parts.fold(first, add)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -173,6 +231,29 @@ mod tests {
     fn grey_pixels_give_one_channel() {
         let pixels: Vec<[f32; 3]> = (0..100).map(|i| [i as f32 / 100.0; 3]).collect();
         assert_eq!(ColorBasis::fit(&pixels).channels(), 1, "grey example");
+    }
+
+    #[test]
+    fn chunked_fit_is_the_fit() {
+        // More pixels than one chunk, so that several partial sums are added; and a grey photo.
+        let pixels = correlated_pixels(200_000);
+        let (a, b) = (ColorBasis::fit(&pixels), ColorBasis::fit_chunked(&pixels));
+        for (x, y) in a.axes().iter().zip(b.axes()) {
+            for k in 0..3 {
+                assert!(
+                    (x[k] - y[k]).abs() < 1e-6,
+                    "{:?} vs {:?}",
+                    a.axes(),
+                    b.axes()
+                );
+            }
+        }
+        let grey: Vec<[f32; 3]> = pixels.iter().map(|p| [p[0]; 3]).collect();
+        assert_eq!(
+            ColorBasis::fit_chunked(&grey).channels(),
+            1,
+            "a grey photo has one channel"
+        );
     }
 
     proptest! {

@@ -82,12 +82,13 @@ fn fit_planned(
     progress: &mut dyn Progress,
 ) -> Result<(Model, Arc<Tile>)> {
     let tile = Tile::shared(params.seed, params.tile_size, Dims::Two, params.noise)?;
-    let basis = ColorBasis::fit(example.pixels());
     if let Some(plan) = plan {
+        let basis = ColorBasis::fit_chunked(example.pixels());
         let fit = Fit::new(example, params, bands, tile.variance(), window, Some(&plan))?;
         let model = fit_large(example, &basis, &fit, &plan, progress)?;
         return Ok((model, tile));
     }
+    let basis = ColorBasis::fit(example.pixels());
     let values = decorrelated_channels(example, &basis);
     let fit = Fit::new(example, params, bands, tile.variance(), window, None)?;
     let mut channels = Vec::with_capacity(values.len());
