@@ -339,18 +339,18 @@ fn periodogram(
     let ms = (wn.iter().map(|v| v * v).sum::<f64>() / n as f64).powi(2);
     let scale = 1.0 / ((n * n) as f64).powi(2) / ms / origins.len().max(1) as f64;
     let one = |&(x0, y0): &(usize, usize)| -> Vec<f64> {
-        let mut block = vec![0.0; n * n];
-        for (y, row) in block.chunks_mut(n).enumerate() {
-            for (x, v) in row.iter_mut().enumerate() {
-                *v = value(x0 + x, y0 + y);
-            }
-        }
-        let mean = block.iter().sum::<f64>() / (n * n) as f64;
+        // The window's values are read where they are, twice (for the mean, in row-major order,
+        // then for the transform), rather than copied into an `n × n` block of their own.
+        let mean = (0..n)
+            .flat_map(|y| (0..n).map(move |x| (x, y)))
+            .map(|(x, y)| value(x0 + x, y0 + y))
+            .sum::<f64>()
+            / (n * n) as f64;
         // The FFT in f32 (half the memory traffic of f64): its rounding, about 1e-7 of the
         // window's variance per bin, is far below the finest octave of a photo.
         let spectrum = forward::<f32>(n, n, |y, row| {
             for (x, v) in row.iter_mut().enumerate() {
-                *v = ((block[y * n + x] - mean) * (wn[x] * wn[y])) as f32;
+                *v = ((value(x0 + x, y0 + y) - mean) * (wn[x] * wn[y])) as f32;
             }
         });
         spectrum
