@@ -817,7 +817,7 @@ mod tests {
                     .map(|i| {
                         let v = |c: usize| {
                             let k = i * 3 + c;
-                            if k % 4 == 0 {
+                            if k.is_multiple_of(4) {
                                 special[(k / 4) % special.len()]
                             } else {
                                 (k as f32 * 0.618).sin() * 4.0
