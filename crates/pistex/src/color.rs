@@ -176,7 +176,7 @@ fn sum_chunks<T: Send>(
         pixels.par_chunks(CHUNK).map(&part).collect()
     };
     #[cfg(not(feature = "rayon"))]
-    let parts: Vec<T> = pixels.chunks(CHUNK).map(part).collect();
+    let parts: Vec<T> = pixels.chunks(CHUNK).map(&part).collect();
     let mut parts = parts.into_iter();
     let first = parts.next().unwrap_or_else(|| part(&[]));
     parts.fold(first, add)
