@@ -427,16 +427,17 @@ impl TransferCurve {
         let below = f32x4::splat(self.values[0]) + f32x4::splat(self.slopes[0]) * d;
         let above = f32x4::splat(self.values[k - 1])
             + f32x4::splat(self.slopes[k - 1]) * (s - f32x4::splat(last)) * f32x4::splat(self.step);
-        // Inside, `0 < s < k − 1`, `eval_unclamped`'s interval; elsewhere any valid one (unused).
-        let j = s.to_array().map(|s| {
-            if s > 0.0 && s < last {
-                (s as usize).min(k - 2)
-            } else {
-                0
-            }
-        });
-        let t = s - f32x4::from(j.map(|j| j as f32));
-        let [c0, c1, c2, c3] = f32x4::transpose(j.map(|j| f32x4::from(self.cubics[j])));
+        // Inside, `0 < s < k − 1`, `eval_unclamped`'s interval `min(trunc(s), k − 2)`, here
+        // `trunc(min(s, k − 2))` (the same, `k − 2` being an integer) in vectors; elsewhere any
+        // valid interval (unused): `s` is clamped to `[0, k − 2]` first (`max` gives 0 for NaN),
+        // so that every lane's truncation is an index.
+        let j = s
+            .max(f32x4::ZERO)
+            .min(f32x4::splat((k - 2) as f32))
+            .trunc_int();
+        let t = s - j.round_float();
+        let [c0, c1, c2, c3] =
+            f32x4::transpose(j.to_array().map(|j| f32x4::from(self.cubics[j as usize])));
         let inside = c0 + t * (c1 + t * (c2 + t * c3));
         let v = s
             .simd_le(f32x4::ZERO)
@@ -621,6 +622,37 @@ mod tests {
                 let v = curve.eval(-4.0 + i as f32 * 0.01);
                 prop_assert!(v >= prev - 1e-5, "decreases at {}", i);
                 prev = v;
+            }
+        }
+
+        /// The four-lane curve of the raster path is the scalar curve bit for bit in every lane:
+        /// inside, on and beyond the knots, with and without a range, and for non-finite input.
+        #[test]
+        fn eval4_is_eval_in_every_lane(
+            steps in proptest::collection::vec(0.0f32..0.3, 1..20),
+            zs in proptest::collection::vec(-4.0f32..4.0, 4..64),
+            ranged in any::<bool>(),
+        ) {
+            let mut values = vec![0.1f32];
+            for s in &steps {
+                values.push(values.last().unwrap() + s);
+            }
+            let range = ranged.then(|| [values[0] + 0.01, values[values.len() - 1] - 0.01]);
+            let curve = TransferCurve::new(&values).with_range(range);
+            let knots: Vec<f32> = quantile_levels(values.len()).iter().map(|&z| z as f32).collect();
+            let special = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 0.0, -0.0, 1e30, -1e30];
+            let all: Vec<f32> = zs.iter().chain(&knots).chain(&special).copied().collect();
+            for quad in all.chunks(4) {
+                let mut z = [0.0f32; 4];
+                z[..quad.len()].copy_from_slice(quad);
+                let got = curve.eval4(f32x4::from(z)).to_array();
+                for (g, &zi) in got.iter().zip(&z) {
+                    let want = curve.eval(zi);
+                    prop_assert!(
+                        g.to_bits() == want.to_bits() || (g.is_nan() && want.is_nan()),
+                        "at z = {}: {} vs {}", zi, g, want
+                    );
+                }
             }
         }
     }
