@@ -12,6 +12,8 @@
 //! tiles with two coefficients per pixel in band 0 ([`NoiseKind::density`]): the same taps per
 //! pixel as a Cook–DeRose band, a tile that spans half as many pixels.
 
+use std::sync::{Arc, Mutex, PoisonError};
+
 use rustfft::FftPlanner;
 
 use super::wavelet::line_starts;
@@ -130,6 +132,17 @@ pub(super) struct Spectrum {
     band: Vec<f64>,
     response: Vec<f64>,
     theta: Vec<f64>,
+    /// The angular profiles' harmonics at the bins inside the band, computed on first use by a
+    /// directional tile (see [`Harmonics`]).
+    harmonics: Mutex<Option<Arc<Harmonics>>>,
+}
+
+/// `cos 2kθ` and `sin 2kθ`, `k = 1..=count`, at every bin with a non-zero band amplitude, in bin
+/// order (`values[2·(count·j + k − 1)]` and the next entry for the `j`-th such bin): what
+/// [`angular_power`] computes per bin, shared by every directional tile of one spectrum.
+struct Harmonics {
+    count: usize,
+    values: Vec<f64>,
 }
 
 impl Spectrum {
@@ -187,8 +200,40 @@ impl Spectrum {
             band,
             response,
             theta,
+            harmonics: Mutex::new(None),
         }
     }
+
+    /// The harmonics up to `count` at least (computed once per spectrum for the largest count
+    /// asked for so far).
+    fn harmonics(&self, count: usize) -> Arc<Harmonics> {
+        let mut cached = self
+            .harmonics
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner);
+        if let Some(h) = cached.as_ref().filter(|h| h.count >= count) {
+            return Arc::clone(h);
+        }
+        let mut values = Vec::new();
+        for (&band, &theta) in self.band.iter().zip(&self.theta) {
+            if band > 0.0 {
+                values.extend((0..count).flat_map(|k| {
+                    let (c, s) = harmonic(theta, k);
+                    [c, s]
+                }));
+            }
+        }
+        let h = Arc::new(Harmonics { count, values });
+        *cached = Some(Arc::clone(&h));
+        h
+    }
+}
+
+/// `(cos 2(k + 1)θ, sin 2(k + 1)θ)`: harmonic `k + 1` of an angular profile.
+#[inline]
+fn harmonic(theta: f64, k: usize) -> (f64, f64) {
+    let t = 2.0 * (k + 1) as f64 * theta;
+    (t.cos(), t.sin())
 }
 
 /// The filtered tile of `spectrum`'s edge `n` on its `dims` axes: the real part of
@@ -207,15 +252,21 @@ pub(super) fn filter(spectrum: &Spectrum) -> Vec<f32> {
 /// a profile is given (2D only; docs/FORMAT.md §2c).
 pub(super) fn filter_f64(spectrum: &Spectrum, profile: Option<&[f32]>) -> Vec<f64> {
     let Spectrum { n, dims, .. } = *spectrum;
+    let harmonics = profile.map(|p| (p, spectrum.harmonics(p.len() / 2)));
+    // The next in-band bin's harmonics.
+    let mut at = 0;
     let mut data: Vec<Complex<f64>> = spectrum
         .unit
         .iter()
         .zip(&spectrum.band)
         .zip(&spectrum.response)
-        .zip(&spectrum.theta)
-        .map(|(((&unit, &band), &response), &theta)| {
-            let shape = match profile {
-                Some(p) if band > 0.0 => angular_power(p, theta).sqrt(),
+        .map(|((&unit, &band), &response)| {
+            let shape = match &harmonics {
+                Some((p, h)) if band > 0.0 => {
+                    let row = &h.values[2 * h.count * at..];
+                    at += 1;
+                    power_of(p, |k| (row[2 * k], row[2 * k + 1])).sqrt()
+                }
                 _ => 1.0,
             };
             unit * (band * shape / response)
@@ -233,10 +284,16 @@ pub(super) fn filter_f64(spectrum: &Spectrum, profile: Option<&[f32]>) -> Vec<f6
 /// `−f`) get the same power.
 #[must_use]
 pub fn angular_power(profile: &[f32], theta: f64) -> f64 {
+    power_of(profile, |k| harmonic(theta, k))
+}
+
+/// [`angular_power`] with harmonic `k + 1`'s `(cos, sin)` from `harmonic(k)`.
+#[inline]
+fn power_of(profile: &[f32], harmonic: impl Fn(usize) -> (f64, f64)) -> f64 {
     let mut l = 0.0;
     for (k, ab) in profile.chunks_exact(2).enumerate() {
-        let t = 2.0 * (k + 1) as f64 * theta;
-        l += f64::from(ab[0]) * t.cos() + f64::from(ab[1]) * t.sin();
+        let (c, s) = harmonic(k);
+        l += f64::from(ab[0]) * c + f64::from(ab[1]) * s;
     }
     l.exp()
 }
@@ -345,6 +402,45 @@ mod tests {
                 "f = {f}: integral {integral}, sinc³ {}",
                 spline_response(f)
             );
+        }
+    }
+
+    /// A directional tile's filter from the spectrum's cached harmonics has the bits of one that
+    /// evaluates `angular_power` at each bin, whether the cache was made for fewer harmonics
+    /// (and grows), for as many, or for more.
+    #[test]
+    fn cached_harmonics_give_the_angular_power_bits() {
+        let n = 32usize;
+        let mut rng = crate::noise::SplitMix64::new(0x5EED, 1);
+        let white: Vec<f64> = (0..n * n).map(|_| rng.next_gaussian()).collect();
+        let spectrum = Spectrum::of(&white, n, 2);
+        let direct = |p: &[f32]| {
+            let mut data: Vec<Complex<f64>> = (0..spectrum.unit.len())
+                .map(|i| {
+                    let band = spectrum.band[i];
+                    let shape = if band > 0.0 {
+                        angular_power(p, spectrum.theta[i]).sqrt()
+                    } else {
+                        1.0
+                    };
+                    spectrum.unit[i] * (band * shape / spectrum.response[i])
+                })
+                .collect();
+            let inverse = FftPlanner::<f64>::new().plan_fft_inverse(n);
+            along_axes(&mut data, n, 2, |line| inverse.process(line));
+            let norm = 1.0 / (data.len() as f64).sqrt();
+            data.iter().map(|v| v.re * norm).collect::<Vec<f64>>()
+        };
+        let short = [0.7f32, -0.2];
+        let long = [-0.6f32, 0.1, -0.35, 0.02, 0.05, -0.03, 0.0, 0.01];
+        for profile in [&short[..], &long[..], &short[..], &long[..]] {
+            let got = filter_f64(&spectrum, Some(profile));
+            let want = direct(profile);
+            let same = got
+                .iter()
+                .zip(&want)
+                .all(|(g, w)| g.to_bits() == w.to_bits());
+            assert!(same, "{} harmonics: the tiles differ", profile.len() / 2);
         }
     }
 

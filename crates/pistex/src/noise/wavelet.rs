@@ -327,48 +327,57 @@ impl Tile {
 
     /// The tile's periodic autocorrelation `R(d) = Σ_c c[x] c[x + d]` at every lag `d ∈ [−2, 2]^dims`
     /// (x fastest, then y, then z), unnormalized.
+    ///
+    /// Each lag's sum runs over the rows in order, each row's products `c[x]·c[x + d]` added in
+    /// order of `x` from zero; the five x-lags of one row pair are summed side by side (five
+    /// independent chains of additions, each in that order, so the same bits as one lag at a
+    /// time, test `autocorrelation_is_the_lag_by_lag_sum`) from the partner row padded by two
+    /// wrapped entries on each side.
     fn autocorrelation(&self) -> Vec<([i64; 3], f64)> {
+        let nu = self.size as usize;
         let n = self.size as i64;
-        let dims = self.dims.count() as usize;
-        let lags: Vec<[i64; 3]> = match self.dims {
-            Dims::Two => (-2..=2)
-                .flat_map(|y| (-2..=2).map(move |x| [x, y, 0]))
-                .collect(),
-            Dims::Three => (-2..=2)
-                .flat_map(|z| (-2..=2).flat_map(move |y| (-2..=2).map(move |x| [x, y, z])))
-                .collect(),
+        let wrap = |v: i64| v.rem_euclid(n) as usize;
+        let (planes, z_lags): (usize, &[i64]) = match self.dims {
+            Dims::Two => (1, &[0]),
+            Dims::Three => (nu, &[-2, -1, 0, 1, 2]),
         };
-        lags.into_iter()
-            .map(|lag| {
-                let nu = n as usize;
-                let wrap = |v: i64| v.rem_euclid(n) as usize;
-                let planes = if dims == 2 { 1 } else { nu };
-                let shift = wrap(lag[0]);
-                let mut r = 0.0;
+        let mut out = Vec::with_capacity(z_lags.len() * 25);
+        // `padded[i] = b[(i − 2) mod n]` in `f64`, so that `b[(x + d) mod n] = padded[x + d + 2]`.
+        let mut padded = vec![0.0f64; nu + 4];
+        for &lz in z_lags {
+            for ly in -2..=2i64 {
+                let mut r = [0.0f64; 5];
                 for z in 0..planes {
-                    let zj = if dims == 2 {
-                        0
-                    } else {
-                        wrap(z as i64 + lag[2])
+                    let zj = match self.dims {
+                        Dims::Two => 0,
+                        Dims::Three => wrap(z as i64 + lz),
                     };
                     for y in 0..nu {
-                        let yj = wrap(y as i64 + lag[1]);
+                        let yj = wrap(y as i64 + ly);
                         let a = &self.data[(z * nu + y) * nu..][..nu];
                         let b = &self.data[(zj * nu + yj) * nu..][..nu];
-                        // Σ_x a[x] · b[(x + shift) mod n], in two contiguous pieces.
-                        let (b_hi, b_lo) = (&b[shift..], &b[..shift]);
-                        let (a_lo, a_hi) = a.split_at(nu - shift);
-                        r += a_lo
-                            .iter()
-                            .zip(b_hi)
-                            .chain(a_hi.iter().zip(b_lo))
-                            .map(|(&p, &q)| f64::from(p) * f64::from(q))
-                            .sum::<f64>();
+                        for (v, &q) in padded[2..nu + 2].iter_mut().zip(b) {
+                            *v = f64::from(q);
+                        }
+                        for (i, d) in [(0, -2), (1, -1), (nu + 2, n), (nu + 3, n + 1)] {
+                            padded[i] = f64::from(b[wrap(d)]);
+                        }
+                        let mut row = [0.0f64; 5];
+                        for (&p, e) in a.iter().zip(padded.windows(5)) {
+                            let p = f64::from(p);
+                            for (acc, &q) in row.iter_mut().zip(e) {
+                                *acc += p * q;
+                            }
+                        }
+                        for (acc, v) in r.iter_mut().zip(row) {
+                            *acc += v;
+                        }
                     }
                 }
-                (lag, r)
-            })
-            .collect()
+                out.extend((-2..=2i64).zip(r).map(|(lx, v)| ([lx, ly, lz], v)));
+            }
+        }
+        out
     }
 }
 
@@ -539,6 +548,66 @@ mod tests {
             (0.15..0.19).contains(&at_half),
             "half-phase variance {at_half}"
         );
+    }
+
+    /// `R(d)` one lag at a time, each row's products summed in order of `x` and the rows added
+    /// in order: the definition that `Tile::autocorrelation` computes five lags at a time.
+    fn lag_by_lag(tile: &Tile) -> Vec<([i64; 3], f64)> {
+        let n = i64::from(tile.size);
+        let nu = tile.size as usize;
+        let three = tile.dims == Dims::Three;
+        let zs: &[i64] = if three { &[-2, -1, 0, 1, 2] } else { &[0] };
+        let wrap = |v: i64| v.rem_euclid(n) as usize;
+        let mut out = Vec::new();
+        for &lz in zs {
+            for ly in -2..=2i64 {
+                for lx in -2..=2i64 {
+                    let mut r = 0.0;
+                    for z in 0..if three { nu } else { 1 } {
+                        let zj = if three { wrap(z as i64 + lz) } else { 0 };
+                        for y in 0..nu {
+                            let yj = wrap(y as i64 + ly);
+                            let row: f64 = (0..nu)
+                                .map(|x| {
+                                    let p = tile.data[(z * nu + y) * nu + x];
+                                    let q = tile.data[(zj * nu + yj) * nu + wrap(x as i64 + lx)];
+                                    f64::from(p) * f64::from(q)
+                                })
+                                .sum();
+                            r += row;
+                        }
+                    }
+                    out.push(([lx, ly, lz], r));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn autocorrelation_is_the_lag_by_lag_sum() {
+        let tiles = [
+            Tile::new(TEST_SEED, 128, Dims::Two, NoiseKind::CookDeRose),
+            Tile::new(1, 128, Dims::Two, NoiseKind::Isotropic),
+            Tile::anisotropic(1, 64, &[0.8, -0.3, 0.1, 0.2], 0.2),
+            Tile::new(TEST_SEED, 16, Dims::Three, NoiseKind::CookDeRose),
+            Tile::new(2, 16, Dims::Three, NoiseKind::Isotropic),
+        ];
+        for tile in tiles {
+            let tile = tile.expect("tile");
+            let got = tile.autocorrelation();
+            let want = lag_by_lag(&tile);
+            assert_eq!(got.len(), want.len(), "lag count, {}³", tile.size);
+            for ((lag, g), (wlag, w)) in got.iter().zip(&want) {
+                assert_eq!(lag, wlag, "lag order");
+                assert_eq!(
+                    g.to_bits(),
+                    w.to_bits(),
+                    "R{lag:?} = {g} vs {w}, edge {}",
+                    tile.size
+                );
+            }
+        }
     }
 }
 
