@@ -165,6 +165,8 @@ impl Spectrum {
             Vec::with_capacity(len),
             Vec::with_capacity(len),
         );
+        // The response on one axis depends only on that axis's index: one table of `n` values.
+        let axis_response: Vec<f64> = (0..n).map(|k| spline_response(freq(k))).collect();
         for (i, v) in unit.iter_mut().enumerate() {
             let mut rest = i;
             let mut r2 = 0.0;
@@ -173,9 +175,9 @@ impl Spectrum {
             let mut f2 = [0.0f64; 2];
             for a in 0..dims as usize {
                 let f = freq(rest % n);
-                rest /= n;
                 r2 += f * f;
-                r *= spline_response(f);
+                r *= axis_response[rest % n];
+                rest /= n;
                 if let Some(slot) = f2.get_mut(a) {
                     *slot = f;
                 }
