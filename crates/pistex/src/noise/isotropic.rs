@@ -25,6 +25,13 @@ pub const ISOTROPIC_BAND_LOW: f64 = 0.125;
 /// from 0 at `log2(f/low) = −S` to 1 at `+S`, and falls from 1 at `1 − S` to 0 at `1 + S`.
 pub const ISOTROPIC_SHOULDER: f64 = 0.25;
 
+/// [`isotropic_band`]'s support `[low·2^−S, low·2^(1+S)]` (`S` = [`ISOTROPIC_SHOULDER`], `2^−1/4`
+/// and `2^5/4` to 16 digits), widened by a relative 1e−9 on each side.
+const SUPPORT: [f64; 2] = [
+    ISOTROPIC_BAND_LOW * 0.840_896_415_253_714_5 * (1.0 - 1e-9),
+    ISOTROPIC_BAND_LOW * 2.378_414_230_005_442 * (1.0 + 1e-9),
+];
+
 /// How a model's noise tiles are made (the model's `noise` field, docs/FORMAT.md §2).
 #[derive(
     Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
@@ -93,6 +100,12 @@ impl std::str::FromStr for NoiseKind {
 #[must_use]
 pub fn isotropic_band(f: f64) -> f64 {
     if f <= 0.0 {
+        return 0.0;
+    }
+    // Outside the support `low·2^−S < f < low·2^(1+S)` by a relative margin of 1e−9, far beyond
+    // the logarithm's rounding: 0, as the logarithm below would give, without computing it (most
+    // of a spectrum's bins lie outside any one band).
+    if !(SUPPORT[0]..=SUPPORT[1]).contains(&f) && f.is_finite() {
         return 0.0;
     }
     let s = ISOTROPIC_SHOULDER;
@@ -339,6 +352,67 @@ mod tests {
                 kind.name().parse::<NoiseKind>(),
                 Ok(kind),
                 "FromStr of {kind:?}"
+            );
+        }
+    }
+
+    /// The band without its early exit: the logarithm at every frequency.
+    fn band_by_logarithm(f: f64) -> f64 {
+        if f <= 0.0 {
+            return 0.0;
+        }
+        let s = ISOTROPIC_SHOULDER;
+        let t = (f / ISOTROPIC_BAND_LOW).log2();
+        let quarter = std::f64::consts::FRAC_PI_2;
+        if t <= -s || t >= 1.0 + s {
+            0.0
+        } else if t < s {
+            (quarter * (t + s) / (2.0 * s)).sin()
+        } else if t <= 1.0 - s {
+            1.0
+        } else {
+            (quarter * (t - (1.0 - s)) / (2.0 * s)).cos()
+        }
+    }
+
+    /// The early exit outside the support changes no value: a dense sweep, the support's ends and
+    /// their neighbouring floats, and non-finite input.
+    #[test]
+    fn isotropic_band_is_the_logarithmic_definition() {
+        let ends = [
+            ISOTROPIC_BAND_LOW * 2f64.powf(-ISOTROPIC_SHOULDER),
+            ISOTROPIC_BAND_LOW * 2f64.powf(1.0 + ISOTROPIC_SHOULDER),
+        ];
+        for (end, bound) in ends.iter().zip(SUPPORT) {
+            assert!(
+                (end / bound - 1.0).abs() < 2e-9,
+                "support end {end} vs {bound}"
+            );
+        }
+        let mut fs: Vec<f64> = (0..200_000).map(|i| f64::from(i) * 2e-6).collect();
+        for &e in ends.iter().chain(&SUPPORT) {
+            let mut v = e;
+            for _ in 0..64 {
+                v = f64::from_bits(v.to_bits() - 1);
+            }
+            for _ in 0..128 {
+                fs.push(v);
+                v = f64::from_bits(v.to_bits() + 1);
+            }
+        }
+        fs.extend([
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            -0.0,
+            1e300,
+            5e-324,
+        ]);
+        for f in fs {
+            let (got, want) = (isotropic_band(f), band_by_logarithm(f));
+            assert!(
+                got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                "f = {f:e}: {got} vs {want}"
             );
         }
     }
