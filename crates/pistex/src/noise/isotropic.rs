@@ -99,13 +99,18 @@ impl std::str::FromStr for NoiseKind {
 /// their shoulders with `H_i² + H_{i+1}² = 1` there.
 #[must_use]
 pub fn isotropic_band(f: f64) -> f64 {
-    if f <= 0.0 {
+    // Outside the support `low·2^−S < f < low·2^(1+S)` by a relative margin of 1e−9, far beyond
+    // the logarithm's rounding (and for `f ≤ 0`): 0, as the logarithm would give, without
+    // computing it (most of a spectrum's bins lie outside any one band).
+    if !(SUPPORT[0]..=SUPPORT[1]).contains(&f) && f.is_finite() {
         return 0.0;
     }
-    // Outside the support `low·2^−S < f < low·2^(1+S)` by a relative margin of 1e−9, far beyond
-    // the logarithm's rounding: 0, as the logarithm below would give, without computing it (most
-    // of a spectrum's bins lie outside any one band).
-    if !(SUPPORT[0]..=SUPPORT[1]).contains(&f) && f.is_finite() {
+    band_by_logarithm(f)
+}
+
+/// [`isotropic_band`] from its definition, the logarithm at every frequency.
+fn band_by_logarithm(f: f64) -> f64 {
+    if f <= 0.0 {
         return 0.0;
     }
     let s = ISOTROPIC_SHOULDER;
@@ -353,25 +358,6 @@ mod tests {
                 Ok(kind),
                 "FromStr of {kind:?}"
             );
-        }
-    }
-
-    /// The band without its early exit: the logarithm at every frequency.
-    fn band_by_logarithm(f: f64) -> f64 {
-        if f <= 0.0 {
-            return 0.0;
-        }
-        let s = ISOTROPIC_SHOULDER;
-        let t = (f / ISOTROPIC_BAND_LOW).log2();
-        let quarter = std::f64::consts::FRAC_PI_2;
-        if t <= -s || t >= 1.0 + s {
-            0.0
-        } else if t < s {
-            (quarter * (t + s) / (2.0 * s)).sin()
-        } else if t <= 1.0 - s {
-            1.0
-        } else {
-            (quarter * (t - (1.0 - s)) / (2.0 * s)).cos()
         }
     }
 
