@@ -36,32 +36,25 @@ impl ColorBasis {
     /// pixel has R = G = B.
     #[must_use]
     pub(crate) fn fit(pixels: &[[f32; 3]]) -> Self {
-        if pixels.iter().all(|p| p[0] == p[1] && p[1] == p[2]) {
-            return Self::grey();
-        }
-        let n = pixels.len() as f64;
-        let mut mean = Vector3::zeros();
-        for p in pixels {
-            mean += Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
-        }
-        mean /= n;
-        let mut cov = Matrix3::zeros();
-        for p in pixels {
-            let d = Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])) - mean;
-            cov += d * d.transpose();
-        }
-        cov /= n;
-        Self::from_covariance(cov)
+        Self::fit_in_chunks(pixels, pixels.len().max(1))
     }
 
-    /// [`Self::fit`] for a large photo: the same statistics, summed per chunk of pixels in parallel
-    /// (rayon) and added in chunk order, so that the result does not depend on the thread count. The
-    /// sums are ordered differently from `fit`'s, so the axes may differ from its in the last bits.
+    /// [`Self::fit`] for a large photo: the statistics summed per chunk of 2^16 pixels in parallel
+    /// (rayon) and added in chunk order, so that the result does not depend on the thread count.
+    /// The sums are ordered differently from `fit`'s, so the axes may differ from its in the last
+    /// bits.
     #[must_use]
     pub(crate) fn fit_chunked(pixels: &[[f32; 3]]) -> Self {
+        Self::fit_in_chunks(pixels, 1 << 16)
+    }
+
+    /// The basis from the mean and covariance summed over chunks of `chunk` pixels (one chunk:
+    /// in pixel order, as a single pass would), the chunks' sums added in chunk order.
+    fn fit_in_chunks(pixels: &[[f32; 3]], chunk: usize) -> Self {
         let v = |p: &[f32; 3]| Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
         let (sum, grey) = sum_chunks(
             pixels,
+            chunk,
             |chunk| {
                 let grey = chunk.iter().all(|p| p[0] == p[1] && p[1] == p[2]);
                 (chunk.iter().fold(Vector3::zeros(), |s, p| s + v(p)), grey)
@@ -75,6 +68,7 @@ impl ColorBasis {
         let mean = sum / n;
         let cov = sum_chunks(
             pixels,
+            chunk,
             |chunk| {
                 chunk.iter().fold(Matrix3::zeros(), |cov, p| {
                     let d = v(p) - mean;
@@ -162,21 +156,21 @@ impl ColorBasis {
     }
 }
 
-/// `part` of each chunk of `pixels` (in parallel with rayon), combined by `add` in chunk order, so
-/// that the result does not depend on the thread count.
+/// `part` of each chunk of `chunk` pixels (in parallel with rayon), combined by `add` in chunk
+/// order, so that the result does not depend on the thread count.
 fn sum_chunks<T: Send>(
     pixels: &[[f32; 3]],
+    chunk: usize,
     part: impl Fn(&[[f32; 3]]) -> T + Sync,
     add: impl Fn(T, T) -> T,
 ) -> T {
-    const CHUNK: usize = 1 << 16;
     #[cfg(feature = "rayon")]
     let parts: Vec<T> = {
         use rayon::prelude::*;
-        pixels.par_chunks(CHUNK).map(&part).collect()
+        pixels.par_chunks(chunk).map(&part).collect()
     };
     #[cfg(not(feature = "rayon"))]
-    let parts: Vec<T> = pixels.chunks(CHUNK).map(&part).collect();
+    let parts: Vec<T> = pixels.chunks(chunk).map(&part).collect();
     let mut parts = parts.into_iter();
     let first = parts.next().unwrap_or_else(|| part(&[]));
     parts.fold(first, add)
