@@ -331,8 +331,8 @@ impl Tile {
     /// Each lag's sum runs over the rows in order, each row's products `c[x]·c[x + d]` added in
     /// order of `x` from zero; the five x-lags of one row pair are summed side by side (five
     /// independent chains of additions, each in that order, so the same bits as one lag at a
-    /// time, test `autocorrelation_is_the_lag_by_lag_sum`) from the partner row padded by two
-    /// wrapped entries on each side.
+    /// time, test `autocorrelation_is_the_lag_by_lag_sum`), from a copy of the tile in `f64` with
+    /// every row padded by two wrapped entries on each side.
     fn autocorrelation(&self) -> Vec<([i64; 3], f64)> {
         let nu = self.size as usize;
         let n = self.size as i64;
@@ -341,9 +341,18 @@ impl Tile {
             Dims::Two => (1, &[0]),
             Dims::Three => (nu, &[-2, -1, 0, 1, 2]),
         };
+        // Row `j` of the tile at `padded[j·w..][..w]`, `w = n + 4`: entry `i` is `c[(i − 2) mod n]`,
+        // so that `c[(x + d) mod n] = padded[j·w + x + d + 2]`.
+        let w = nu + 4;
+        let mut padded = Vec::with_capacity(self.data.len() / nu * w);
+        for line in self.data.chunks_exact(nu) {
+            let at = |d: i64| f64::from(line[wrap(d)]);
+            padded.extend([at(-2), at(-1)]);
+            padded.extend(line.iter().map(|&v| f64::from(v)));
+            padded.extend([at(n), at(n + 1)]);
+        }
+        let row = |z: usize, y: usize| &padded[(z * nu + y) * w..][..w];
         let mut out = Vec::with_capacity(z_lags.len() * 25);
-        // `padded[i] = b[(i − 2) mod n]` in `f64`, so that `b[(x + d) mod n] = padded[x + d + 2]`.
-        let mut padded = vec![0.0f64; nu + 4];
         for &lz in z_lags {
             for ly in -2..=2i64 {
                 let mut r = [0.0f64; 5];
@@ -353,23 +362,15 @@ impl Tile {
                         Dims::Three => wrap(z as i64 + lz),
                     };
                     for y in 0..nu {
-                        let yj = wrap(y as i64 + ly);
-                        let a = &self.data[(z * nu + y) * nu..][..nu];
-                        let b = &self.data[(zj * nu + yj) * nu..][..nu];
-                        for (v, &q) in padded[2..nu + 2].iter_mut().zip(b) {
-                            *v = f64::from(q);
-                        }
-                        for (i, d) in [(0, -2), (1, -1), (nu + 2, n), (nu + 3, n + 1)] {
-                            padded[i] = f64::from(b[wrap(d)]);
-                        }
-                        let mut row = [0.0f64; 5];
-                        for (&p, e) in a.iter().zip(padded.windows(5)) {
-                            let p = f64::from(p);
-                            for (acc, &q) in row.iter_mut().zip(e) {
+                        let a = &row(z, y)[2..nu + 2];
+                        let b = row(zj, wrap(y as i64 + ly));
+                        let mut sums = [0.0f64; 5];
+                        for (&p, e) in a.iter().zip(b.windows(5)) {
+                            for (acc, &q) in sums.iter_mut().zip(e) {
                                 *acc += p * q;
                             }
                         }
-                        for (acc, v) in r.iter_mut().zip(row) {
+                        for (acc, v) in r.iter_mut().zip(sums) {
                             *acc += v;
                         }
                     }
@@ -381,8 +382,6 @@ impl Tile {
     }
 }
 
-/// Step 1 of every tile (docs/FORMAT.md §2): `size^dims` Gaussian values of `seed`'s tile stream, in
-/// storage order (x fastest, then y, then z).
 /// The [`Spectrum`] of the 2D white noise of `seed` at edge `size`, from a process-wide cache: the
 /// isotropic tile and every directional band's tile of a model share it (docs/PERFORMANCE.md).
 fn shared_spectrum(seed: u64, size: u32) -> Arc<Spectrum> {
@@ -400,6 +399,8 @@ fn shared_spectrum(seed: u64, size: u32) -> Arc<Spectrum> {
     }
 }
 
+/// Step 1 of every tile (docs/FORMAT.md §2): `size^dims` Gaussian values of `seed`'s tile stream, in
+/// storage order (x fastest, then y, then z).
 fn white(seed: u64, size: u32, dims: Dims) -> Vec<f64> {
     let stream = match dims {
         Dims::Two => STREAM_TILE_2D,
