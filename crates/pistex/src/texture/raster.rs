@@ -261,6 +261,22 @@ struct Run<'a> {
 }
 
 impl Run<'_> {
+    /// [`Self::add`] for the upper (`upper`) or lower half of the cell.
+    #[inline(always)]
+    fn add_half(
+        &self,
+        upper: bool,
+        rows: [&[[f32; 4]]; 3],
+        at: impl Fn(&Column) -> [usize; 3],
+        z: &mut [[f32; 4]],
+    ) {
+        if upper {
+            self.add::<true>(rows, at, z);
+        } else {
+            self.add::<false>(rows, at, z);
+        }
+    }
+
     /// Adds the run's three corners to `z`: per pixel, the three taps of each corner's filtered row
     /// (found by `at`), weighted by the barycentric weights of the lower (`UPPER = false`) or
     /// upper half of the cell and normalised.
@@ -601,22 +617,14 @@ impl Texture {
             let z = &mut z[ra..rb];
             // Specialised for the common case (every corner a window) and for each half of the
             // cell, so that the pixel loop has no branch.
-            match (c0.layout, c1.layout, c2.layout, upper) {
-                (Layout::Window(f0), Layout::Window(f1), Layout::Window(f2), u) => {
+            match (c0.layout, c1.layout, c2.layout) {
+                (Layout::Window(f0), Layout::Window(f1), Layout::Window(f2)) => {
                     let at = |c: &Column| [f0, f1, f2].map(|f| (c.cell.mid - f) as usize);
-                    if u {
-                        run.add::<true>(rows, at, z);
-                    } else {
-                        run.add::<false>(rows, at, z);
-                    }
+                    run.add_half(upper, rows, at, z);
                 }
-                (l0, l1, l2, u) => {
+                (l0, l1, l2) => {
                     let at = |c: &Column| [l0.at(c), l1.at(c), l2.at(c)];
-                    if u {
-                        run.add::<true>(rows, at, z);
-                    } else {
-                        run.add::<false>(rows, at, z);
-                    }
+                    run.add_half(upper, rows, at, z);
                 }
             }
         }
