@@ -3,7 +3,8 @@
 //! The same 1024² grid of RGB values, one thread each: pistex (the rock photo's model, 9 bands ×
 //! 3 channels, both tilings), noise-rs `Fbm<Perlin>` (9 octaves, one generator per channel) and
 //! fastnoise-lite fBm (`OpenSimplex2`, its default, 9 octaves, one generator per channel). The ratios
-//! are printed at the end.
+//! are printed at the end. `pistex-blend-LEVEL` is the default render capped at each instruction-set
+//! level the processor has (`pistex::simd`).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use fastnoise_lite::{FastNoiseLite, FractalType};
@@ -28,6 +29,18 @@ fn peers(c: &mut Criterion) {
             b.iter(|| pool.install(|| texture.render(black_box(&frame)).expect("render")));
         });
     }
+    // The default at each instruction-set level this processor has (the rows above run at the
+    // best one, `pistex::simd::detected`); every level renders the same bits.
+    let texture = rock(Tiling::Blend);
+    for level in pistex::simd::Level::ALL {
+        if level.is_available() {
+            pistex::simd::set_max_level(Some(level));
+            group.bench_function(format!("pistex-blend-{level}"), |b| {
+                b.iter(|| pool.install(|| texture.render(black_box(&frame)).expect("render")));
+            });
+        }
+    }
+    pistex::simd::set_max_level(None);
     let fbm: Vec<Fbm<Perlin>> = (0..3)
         .map(|s| Fbm::<Perlin>::new(s).set_octaves(9))
         .collect();
@@ -73,6 +86,13 @@ fn peers(c: &mut Criterion) {
             match (median_ns(GROUP, ours), median_ns(GROUP, peer)) {
                 (Some(a), Some(b)) => println!("  {ours} vs {peer}: {:.1}×", b / a),
                 _ => println!("  {ours} vs {peer}: not measured in this run"),
+            }
+        }
+    }
+    if let Some(base) = median_ns(GROUP, "pistex-blend-baseline") {
+        for level in &pistex::simd::Level::ALL[1..] {
+            if let Some(t) = median_ns(GROUP, &format!("pistex-blend-{level}")) {
+                println!("  pistex-blend at baseline / at {level}: {:.2}×", base / t);
             }
         }
     }

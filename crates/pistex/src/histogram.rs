@@ -418,7 +418,7 @@ impl TransferCurve {
     /// bits): the three pieces (below the first knot, inside, above the last) are computed and
     /// one is selected per lane; only the interval's cubic is fetched lane by lane. For the raster
     /// path's rows.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn eval4(&self, z: f32x4) -> f32x4 {
         let k = self.values.len();
         let last = (k - 1) as f32;

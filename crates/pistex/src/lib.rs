@@ -72,6 +72,7 @@ mod params;
 mod progress;
 #[cfg(feature = "shader")]
 pub mod shader;
+pub mod simd;
 mod texture;
 
 #[cfg(feature = "image")]

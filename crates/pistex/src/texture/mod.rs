@@ -453,6 +453,7 @@ impl Texture {
     /// [`Self::finish`] of a whole row of channel sums `z` into `out`, with the same arithmetic per
     /// pixel (so the same bits), four pixels at a time: their sums transposed into one vector per
     /// channel, the curves, the recorrelation and the clamp in vectors, transposed back.
+    #[inline(always)]
     pub(crate) fn finish_row(&self, z: &[[f32; 4]], out: &mut [[f32; 3]]) {
         let nc = self.channels.len();
         let axes = self.basis.axes();
@@ -674,6 +675,23 @@ impl Texture {
             .render_rows_points(frame, first_row, out);
     }
 
+    /// [`Self::render_rows`] of a whole frame that passes [`Self::raster_fits`], by the raster path
+    /// at instruction-set level `level`: for the tests of the levels.
+    #[cfg(test)]
+    pub(crate) fn render_rows_at(
+        &self,
+        level: crate::simd::Level,
+        frame: &Frame,
+        out: &mut [[f32; 3]],
+    ) {
+        assert!(Self::raster_fits(frame), "a frame for the raster path");
+        let filtered = self.for_frame(frame);
+        filtered
+            .as_ref()
+            .unwrap_or(self)
+            .render_rows_raster_at(level, frame, 0, out);
+    }
+
     fn render_rows_points(&self, frame: &Frame, first_row: u32, out: &mut [[f32; 3]]) {
         let w = frame.width as usize;
         let row = |(r, line): (usize, &mut [[f32; 3]])| {
@@ -698,7 +716,7 @@ impl Texture {
 
 impl Output {
     /// [`Self::apply`] in four lanes, the same bits.
-    #[inline]
+    #[inline(always)]
     fn apply4(&self, z: f32x4) -> f32x4 {
         match self {
             Self::Curve(curve) => curve.eval4(z),

@@ -18,6 +18,7 @@ use crate::noise::{
     BLEND_CELL, Cell, SAMPLE_PHASE, Tiling, blend_corners_3d, blended_band_3d, cell, corner_offset,
     phase_gain_3d, skew_x, skew_y, wrap_i64, wrap_u32, wrap3,
 };
+use crate::simd::Level;
 use wide::f32x4;
 
 /// Coordinates (exemplar pixels) beyond which rows are evaluated point by point: there the `f32`
@@ -44,6 +45,9 @@ struct Band {
     /// Per column, `u / BLEND_CELL`: the blending lattice coordinate before the skew (contiguous,
     /// so that [`lattice_row`] loads it in vectors).
     a: Vec<f32>,
+    /// The columns' B-spline weights, one plane per tap (the columns' `cell.w`), followed by
+    /// `LANES − 1` zeros: loaded four columns at a time by [`Run::add_spans`].
+    w: [Vec<f32>; 3],
     /// Cell of the frame's depth (3D only).
     z: Option<Cell>,
     /// The frame's depth in band coordinates, before the sampling phase (3D only).
@@ -53,6 +57,16 @@ struct Band {
 /// One channel of one band: `(gain, 2D offset, key, 3D offset)`; gain 0 where the channel has no
 /// such band.
 type Chan = (f32, [u32; 2], u32, [u32; 3]);
+
+/// What every row of one [`Texture::raster`] call shares.
+struct Rows<'a> {
+    frame: &'a Frame,
+    first_row: u32,
+    plan: &'a [Band],
+    chans: &'a [[Chan; 3]],
+    /// The instruction-set level of the rows (an available one).
+    level: Level,
+}
 
 /// Per-thread working memory.
 #[derive(Default)]
@@ -97,6 +111,7 @@ enum Layout {
 impl Layout {
     /// The layout for columns `cols` on a tile of edge `n`, and the filtered row's length and its
     /// first tile column (before adding the offset).
+    #[inline(always)]
     fn of(cols: &[Column], n: u32) -> (Self, usize, i64) {
         let first = cols[0].cell.mid;
         let span = cols[cols.len() - 1].cell.mid - first;
@@ -107,7 +122,7 @@ impl Layout {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn at(self, col: &Column) -> usize {
         match self {
             Self::Window(first) => (col.cell.mid - first) as usize,
@@ -117,8 +132,9 @@ impl Layout {
 }
 
 /// Writes component `c` of `out[..len]`: the tile rows `rows` combined with weights `w`, from tile
-/// column `start` on, wrapping around the tile.
-#[inline]
+/// column `start` on, wrapping around the tile. Not inlined: as a function of its own it compiles
+/// to fewer instructions than inside a row (callgrind), and no level vectorises its strided stores.
+#[inline(never)]
 fn fill<const R: usize>(
     out: &mut [[f32; 4]],
     c: usize,
@@ -152,7 +168,7 @@ fn fill<const R: usize>(
 
 /// Adds `g_c · weight(k) · taps_c` to `z` for the columns `cols` (`z` and `cols` aligned), for the
 /// first `NC` channels.
-#[inline]
+#[inline(always)]
 fn accumulate<const NC: usize>(
     cols: &[Column],
     layout: Layout,
@@ -182,7 +198,7 @@ const ROUND_MAGIC: f32 = 12_582_912.0;
 /// `floor(x)`, as an `f32` and as an `i32`, for `|x| < 2^22`, without a library call or a
 /// saturating conversion (both of which keep a loop from vectorising): round to the nearest integer
 /// by [`ROUND_MAGIC`], read the integer from the sum's bits, and step down where it rounded up.
-#[inline]
+#[inline(always)]
 fn floor_small(x: f32) -> (f32, i32) {
     let r = x + ROUND_MAGIC;
     let nearest = r - ROUND_MAGIC;
@@ -196,14 +212,16 @@ fn floor_small(x: f32) -> (f32, i32) {
 /// fractional skewed `x` (`scratch.fx`), the weight norm `1/sqrt(Σ w²)` (`scratch.norm`), and the
 /// runs of pixels that share a triangle (`scratch.runs`: `(k, first, end)`). Branch-free per pixel,
 /// so that it vectorises.
+#[inline(always)]
 fn lattice_row(band: &Band, ay: f32, fy: f32, scratch: &mut Scratch) {
     let w = band.cols.len();
     let Scratch {
         k, fx, norm, runs, ..
     } = scratch;
     k.resize(w, 0);
-    fx.resize(w, 0.0);
-    norm.resize(w, 0.0);
+    // `LANES − 1` entries beyond the row, read (and not used) by `Run::add_spans`.
+    fx.resize(w + LANES - 1, 0.0);
+    norm.resize(w + LANES - 1, 0.0);
     for (((&a, k), fx), norm) in band
         .a
         .iter()
@@ -250,12 +268,20 @@ fn lattice_row(band: &Band, ay: f32, fy: f32, scratch: &mut Scratch) {
     runs.push((k[start], start, w));
 }
 
+/// Pixels per vector of [`Run::add_spans`].
+const LANES: usize = 8;
+
+/// Bands with at most this many tile coefficients per pixel take [`Run::add_spans`]: their pixels
+/// share tile columns in spans of two or more.
+const SPAN_SCALE: f32 = 0.5;
+
 /// The pixels of one run of a blended row (see [`Texture::row_blend`]): they share their three
-/// blending corners.
+/// blending corners. `fx`, `norm` and `w` go on for `LANES − 1` entries beyond the run.
 struct Run<'a> {
     cols: &'a [Column],
     fx: &'a [f32],
     norm: &'a [f32],
+    w: [&'a [f32]; 3],
     fy: f32,
     g: f32x4,
 }
@@ -295,12 +321,7 @@ impl Run<'_> {
             .zip(self.fx)
             .zip(self.norm)
         {
-            let t = 1.0 - f - fy;
-            let wv = if UPPER {
-                [-t, 1.0 - fy, 1.0 - f]
-            } else {
-                [f, fy, t]
-            };
+            let wv = Self::corner_weights::<UPPER>(f, fy);
             let cw = col.cell.w;
             let [a0, a1, a2] = at(col);
             let v0 = taps(&rows[0][a0..], &cw);
@@ -308,6 +329,92 @@ impl Run<'_> {
             let v2 = taps(&rows[2][a2..], &cw);
             let v = v0 * wv[0] + v1 * wv[1] + v2 * wv[2];
             *zx = (f32x4::from(*zx) + v * (self.g * norm)).to_array();
+        }
+    }
+
+    /// [`Self::add`] where every corner's filtered row is a window starting at tile column
+    /// `first[c] − 1`, for a coarse band ([`SPAN_SCALE`]): the run is cut into spans of pixels
+    /// with the same tile column, whose nine entries (three taps of three corners) are read once.
+    /// A span of at least [`LANES`] pixels is computed `LANES` pixels at a time, one channel per
+    /// vector; a shorter one pixel by pixel, the channels in lanes. Both with the operations of
+    /// [`Self::add`] in its order: the same bits.
+    #[inline(always)]
+    fn add_spans<const NC: usize, const UPPER: bool>(
+        &self,
+        rows: [&[[f32; 4]]; 3],
+        first: [i64; 3],
+        z: &mut [[f32; 4]],
+    ) {
+        let len = self.cols.len();
+        let g = self.g.to_array();
+        let mut x = 0;
+        while x < len {
+            let m = self.cols[x].cell.mid;
+            // Columns' `mid` never decreases along a row (the frame's scale is positive), so a
+            // span of `LANES` columns ending at `m` is all `m`.
+            let mut end = x + 1;
+            while end + LANES <= len && self.cols[end + LANES - 1].cell.mid == m {
+                end += LANES;
+            }
+            while end < len && self.cols[end].cell.mid == m {
+                end += 1;
+            }
+            let ent: [[[f32; 4]; 3]; 3] = std::array::from_fn(|c| {
+                let at = (m - first[c]) as usize;
+                let r = &rows[c][at..at + 3];
+                [r[0], r[1], r[2]]
+            });
+            if end - x < LANES {
+                for ((col, zx), (&f, &norm)) in self.cols[x..end]
+                    .iter()
+                    .zip(&mut z[x..end])
+                    .zip(self.fx[x..end].iter().zip(&self.norm[x..end]))
+                {
+                    let wv = Self::corner_weights::<UPPER>(f, self.fy);
+                    let cw = col.cell.w;
+                    let v = taps(&ent[0], &cw) * wv[0]
+                        + taps(&ent[1], &cw) * wv[1]
+                        + taps(&ent[2], &cw) * wv[2];
+                    *zx = (f32x4::from(*zx) + v * (self.g * norm)).to_array();
+                }
+            } else {
+                for at in (x..end).step_by(LANES) {
+                    let w = self.w.map(|p| &p[at..at + LANES]);
+                    let (f, norm) = (&self.fx[at..at + LANES], &self.norm[at..at + LANES]);
+                    let mut out = [[0.0f32; LANES]; 3];
+                    for (ch, out) in out.iter_mut().enumerate().take(NC) {
+                        let e = ent.map(|taps| taps.map(|entry| entry[ch]));
+                        // Plain lane loops: the compiler vectorises them for the level the
+                        // caller was compiled for.
+                        for (l, o) in out.iter_mut().enumerate() {
+                            let wv = Self::corner_weights::<UPPER>(f[l], self.fy);
+                            let h = |c: usize| {
+                                e[c][0] * w[0][l] + e[c][1] * w[1][l] + e[c][2] * w[2][l]
+                            };
+                            let v = h(0) * wv[0] + h(1) * wv[1] + h(2) * wv[2];
+                            *o = v * (g[ch] * norm[l]);
+                        }
+                    }
+                    let take = (end - at).min(LANES);
+                    for (l, zx) in z[at..at + take].iter_mut().enumerate() {
+                        for ch in 0..NC {
+                            zx[ch] += out[ch][l];
+                        }
+                    }
+                }
+            }
+            x = end;
+        }
+    }
+
+    /// The corners' barycentric weights of a pixel at fractional skewed `x` `f` (see [`Self::add`]).
+    #[inline(always)]
+    fn corner_weights<const UPPER: bool>(f: f32, fy: f32) -> [f32; 3] {
+        let t = 1.0 - f - fy;
+        if UPPER {
+            [-t, 1.0 - fy, 1.0 - f]
+        } else {
+            [f, fy, t]
         }
     }
 }
@@ -343,6 +450,10 @@ impl Texture {
                     })
                     .collect();
                 let a = cols.iter().map(|c| c.u / BLEND_CELL).collect();
+                let w = std::array::from_fn(|k| {
+                    let pad = std::iter::repeat_n(0.0, LANES - 1);
+                    cols.iter().map(|c| c.cell.w[k]).chain(pad).collect()
+                });
                 let uz = frame.z.map_or(0.0, |z| (z as f32 - 0.5) * s);
                 let z = frame.z.map(|_| cell(uz + SAMPLE_PHASE, n));
                 bands.push(Band {
@@ -350,6 +461,7 @@ impl Texture {
                     scale: s,
                     cols,
                     a,
+                    w,
                     z,
                     uz,
                 });
@@ -386,34 +498,46 @@ impl Texture {
 
     /// The raster path of [`Texture::render_rows`] (frames that pass [`Self::raster_fits`]).
     pub(super) fn render_rows_raster(&self, frame: &Frame, first_row: u32, out: &mut [[f32; 3]]) {
+        self.render_rows_raster_at(crate::simd::level(), frame, first_row, out);
+    }
+
+    /// [`Self::render_rows_raster`] at instruction-set level `level` (or the best available below
+    /// it).
+    pub(super) fn render_rows_raster_at(
+        &self,
+        level: Level,
+        frame: &Frame,
+        first_row: u32,
+        out: &mut [[f32; 3]],
+    ) {
+        let level = level.available_at_most();
         match self.channels.len() {
-            1 => self.raster::<1>(frame, first_row, out),
-            2 => self.raster::<2>(frame, first_row, out),
-            _ => self.raster::<3>(frame, first_row, out),
+            1 => self.raster::<1>(level, frame, first_row, out),
+            2 => self.raster::<2>(level, frame, first_row, out),
+            _ => self.raster::<3>(level, frame, first_row, out),
         }
     }
 
-    fn raster<const NC: usize>(&self, frame: &Frame, first_row: u32, out: &mut [[f32; 3]]) {
+    fn raster<const NC: usize>(
+        &self,
+        level: Level,
+        frame: &Frame,
+        first_row: u32,
+        out: &mut [[f32; 3]],
+    ) {
         let w = frame.width as usize;
         let plan = self.plan(frame);
         let solid = frame.z.is_some();
         let chans: Vec<[Chan; 3]> = plan.iter().map(|b| self.chans(b.index, solid)).collect();
+        let rows = Rows {
+            frame,
+            first_row,
+            plan: &plan,
+            chans: &chans,
+            level,
+        };
         let row = |scratch: &mut Scratch, (r, line): (usize, &mut [[f32; 3]])| {
-            let y =
-                (frame.origin[1] + (f64::from(first_row) + r as f64 + 0.5) / frame.scale) as f32;
-            scratch.z.clear();
-            scratch.z.resize(w, [0.0; 4]);
-            for (band, chans) in plan.iter().zip(&chans) {
-                match (band.z, self.model.tiling) {
-                    (Some(_), _) if self.solid().tiling == Tiling::Blend => {
-                        self.row_3d_blend::<NC>(band, y, chans, scratch);
-                    }
-                    (Some(cz), _) => self.row_3d::<NC>(band, cz, y, chans, scratch),
-                    (None, Tiling::Periodic) => self.row_periodic::<NC>(band, y, chans, scratch),
-                    (None, Tiling::Blend) => self.row_blend::<NC>(band, y, chans, scratch),
-                }
-            }
-            self.finish_row(&scratch.z, line);
+            self.raster_row_at::<NC>(&rows, scratch, r, line);
         };
         #[cfg(feature = "rayon")]
         {
@@ -431,7 +555,91 @@ impl Texture {
         }
     }
 
+    /// Row `r` of [`Rows`] at the level `rows.level`.
+    #[allow(
+        unsafe_code,
+        reason = "calls of the rows compiled for AVX2 and AVX-512, once the processor has them"
+    )]
+    fn raster_row_at<const NC: usize>(
+        &self,
+        rows: &Rows<'_>,
+        scratch: &mut Scratch,
+        r: usize,
+        line: &mut [[f32; 3]],
+    ) {
+        match rows.level {
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx512 if Level::Avx512.is_available() => {
+                // SAFETY: the processor has every feature `raster_row_avx512` is compiled for
+                // (checked just now by `is_available`, which tests each of them).
+                unsafe { self.raster_row_avx512::<NC>(rows, scratch, r, line) }
+            }
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx2 | Level::Avx512 if Level::Avx2.is_available() => {
+                // SAFETY: the processor has AVX2 and FMA, what `raster_row_avx2` is compiled for
+                // (checked just now by `is_available`).
+                unsafe { self.raster_row_avx2::<NC>(rows, scratch, r, line) }
+            }
+            _ => self.raster_row::<NC>(rows, scratch, r, line),
+        }
+    }
+
+    /// [`Self::raster_row`] compiled for AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn raster_row_avx2<const NC: usize>(
+        &self,
+        rows: &Rows<'_>,
+        scratch: &mut Scratch,
+        r: usize,
+        line: &mut [[f32; 3]],
+    ) {
+        self.raster_row::<NC>(rows, scratch, r, line);
+    }
+
+    /// [`Self::raster_row`] compiled for AVX-512.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq,avx2,fma")]
+    fn raster_row_avx512<const NC: usize>(
+        &self,
+        rows: &Rows<'_>,
+        scratch: &mut Scratch,
+        r: usize,
+        line: &mut [[f32; 3]],
+    ) {
+        self.raster_row::<NC>(rows, scratch, r, line);
+    }
+
+    /// Row `r` of `rows` into `line`: every band's sums, then the finish. Inlined, with everything
+    /// it calls on the 2D path, into each level's copy ([`Self::raster_row_at`]).
+    #[inline(always)]
+    fn raster_row<const NC: usize>(
+        &self,
+        rows: &Rows<'_>,
+        scratch: &mut Scratch,
+        r: usize,
+        line: &mut [[f32; 3]],
+    ) {
+        let frame = rows.frame;
+        let y =
+            (frame.origin[1] + (f64::from(rows.first_row) + r as f64 + 0.5) / frame.scale) as f32;
+        scratch.z.clear();
+        scratch.z.resize(frame.width as usize, [0.0; 4]);
+        for (band, chans) in rows.plan.iter().zip(rows.chans) {
+            match (band.z, self.model.tiling) {
+                (Some(_), _) if self.solid().tiling == Tiling::Blend => {
+                    self.row_3d_blend::<NC>(band, y, chans, scratch);
+                }
+                (Some(cz), _) => self.row_3d::<NC>(band, cz, y, chans, scratch),
+                (None, Tiling::Periodic) => self.row_periodic::<NC>(band, y, chans, scratch),
+                (None, Tiling::Blend) => self.row_blend::<NC>(band, y, chans, scratch),
+            }
+        }
+        self.finish_row(&scratch.z, line);
+    }
+
     /// One periodic 2D band over a whole row.
+    #[inline(always)]
     fn row_periodic<const NC: usize>(
         &self,
         band: &Band,
@@ -464,6 +672,7 @@ impl Texture {
         clippy::too_many_arguments,
         reason = "one row's shared state, passed down once"
     )]
+    #[inline(always)]
     fn row_filtered<'t, const NC: usize, const R: usize>(
         &self,
         band: &Band,
@@ -562,6 +771,7 @@ impl Texture {
     /// One blended 2D band over a whole row. The row crosses the triangle lattice in runs of pixels
     /// with the same three corners; each corner's filtered tile row is built once for all the runs
     /// it covers, and each run adds its three corners in one pass.
+    #[inline(always)]
     fn row_blend<const NC: usize>(
         &self,
         band: &Band,
@@ -607,10 +817,12 @@ impl Texture {
             let [c0, c1, c2] = [kr, kr - 1, kr - 2].map(|a| &corners[a.rem_euclid(3) as usize]);
             let upper = kr.rem_euclid(2) == 1;
             let rows = [&c0.rows[..], &c1.rows[..], &c2.rows[..]];
+            let pad = rb + LANES - 1;
             let run = Run {
                 cols: &band.cols[ra..rb],
-                fx: &fx[ra..rb],
-                norm: &norm[ra..rb],
+                fx: &fx[ra..pad],
+                norm: &norm[ra..pad],
+                w: [0, 1, 2].map(|k| &band.w[k][ra..pad]),
                 fy,
                 g,
             };
@@ -618,6 +830,15 @@ impl Texture {
             // Specialised for the common case (every corner a window) and for each half of the
             // cell, so that the pixel loop has no branch.
             match (c0.layout, c1.layout, c2.layout) {
+                (Layout::Window(f0), Layout::Window(f1), Layout::Window(f2))
+                    if band.scale <= SPAN_SCALE =>
+                {
+                    if upper {
+                        run.add_spans::<NC, true>(rows, [f0, f1, f2], z);
+                    } else {
+                        run.add_spans::<NC, false>(rows, [f0, f1, f2], z);
+                    }
+                }
                 (Layout::Window(f0), Layout::Window(f1), Layout::Window(f2)) => {
                     let at = |c: &Column| [f0, f1, f2].map(|f| (c.cell.mid - f) as usize);
                     run.add_half(upper, rows, at, z);
@@ -636,6 +857,7 @@ impl Texture {
         clippy::too_many_arguments,
         reason = "one row's shared state, passed down once"
     )]
+    #[inline(always)]
     fn corner_row<const NC: usize>(
         &self,
         band: &Band,
@@ -798,6 +1020,68 @@ mod tests {
                     "{:?} {frame:?}: raster differs from eval by {worst}",
                     t.model().tiling
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn every_simd_level_renders_the_same_bits() {
+        // Each level this processor has, forced, against the baseline (the same operations in the
+        // same order: the same bits) and against the point evaluation; blended and periodic,
+        // isotropic and directional, grey and colour, zoomed in and out, and a solid slice.
+        let levels: Vec<Level> = Level::ALL
+            .into_iter()
+            .filter(|l| l.is_available())
+            .collect();
+        let frames = [
+            Frame::new(203, 9).with_origin([-17.3, 40.0]),
+            Frame::new(77, 6).with_origin([3.0, -9.5]).with_scale(2.7),
+            Frame::new(140, 5)
+                .with_origin([-900.0, 5.0])
+                .with_scale(0.03),
+            Frame::new(60, 4).with_origin([5.0, 1.0]).with_z(Some(3.3)),
+        ];
+        let grey = |t: Texture| {
+            let mut m = t.model().clone();
+            m.channels.truncate(1);
+            m.channels[0].axis = vec![1.0, 1.0, 1.0];
+            Texture::from_model(m).expect("valid model")
+        };
+        let textures = [
+            model(Tiling::Blend, Some(SolidOptions::DEFAULT)),
+            model(Tiling::Periodic, None),
+            anisotropic(Tiling::Blend),
+            grey(model(Tiling::Blend, None)),
+            grey(anisotropic(Tiling::Blend)),
+        ];
+        for t in &textures {
+            for frame in &frames {
+                let len = (frame.width * frame.height) as usize;
+                let mut slow = vec![[0.0f32; 3]; len];
+                t.render_rows_pointwise(frame, 0, &mut slow);
+                let mut baseline = vec![[0.0f32; 3]; len];
+                t.render_rows_at(Level::Baseline, frame, &mut baseline);
+                for &level in &levels {
+                    let mut fast = vec![[0.0f32; 3]; len];
+                    t.render_rows_at(level, frame, &mut fast);
+                    let same = fast
+                        .iter()
+                        .flatten()
+                        .zip(baseline.iter().flatten())
+                        .all(|(a, b)| a.to_bits() == b.to_bits());
+                    assert!(same, "{level} differs from the baseline on {frame:?}");
+                    let worst = fast
+                        .iter()
+                        .flatten()
+                        .zip(slow.iter().flatten())
+                        .map(|(a, b)| (a - b).abs())
+                        .fold(0.0f32, f32::max);
+                    // As in `raster_matches_point_evaluation`.
+                    assert!(
+                        worst <= 1e-5,
+                        "{level} {frame:?}: raster differs from eval by {worst}"
+                    );
+                }
             }
         }
     }
