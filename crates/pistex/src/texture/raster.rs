@@ -419,6 +419,25 @@ impl Run<'_> {
     }
 }
 
+/// A copy of [`Texture::raster_row`] compiled with the target features `$features` (named
+/// `$what` in its documentation), for [`Texture::raster_row_at`].
+macro_rules! featured_row {
+    ($name:ident, $features:literal, $what:literal) => {
+        #[doc = concat!("[`Self::raster_row`] compiled for ", $what, ".")]
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        fn $name<const NC: usize>(
+            &self,
+            rows: &Rows<'_>,
+            scratch: &mut Scratch,
+            r: usize,
+            line: &mut [[f32; 3]],
+        ) {
+            self.raster_row::<NC>(rows, scratch, r, line);
+        }
+    };
+}
+
 impl Texture {
     /// Per-band column tables for `frame` (2D, or 3D at the frame's depth).
     fn plan(&self, frame: &Frame) -> Vec<Band> {
@@ -584,31 +603,12 @@ impl Texture {
         }
     }
 
-    /// [`Self::raster_row`] compiled for AVX2 and FMA.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn raster_row_avx2<const NC: usize>(
-        &self,
-        rows: &Rows<'_>,
-        scratch: &mut Scratch,
-        r: usize,
-        line: &mut [[f32; 3]],
-    ) {
-        self.raster_row::<NC>(rows, scratch, r, line);
-    }
-
-    /// [`Self::raster_row`] compiled for AVX-512.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq,avx2,fma")]
-    fn raster_row_avx512<const NC: usize>(
-        &self,
-        rows: &Rows<'_>,
-        scratch: &mut Scratch,
-        r: usize,
-        line: &mut [[f32; 3]],
-    ) {
-        self.raster_row::<NC>(rows, scratch, r, line);
-    }
+    featured_row!(raster_row_avx2, "avx2,fma", "AVX2 and FMA");
+    featured_row!(
+        raster_row_avx512,
+        "avx512f,avx512vl,avx512bw,avx512dq,avx2,fma",
+        "AVX-512"
+    );
 
     /// Row `r` of `rows` into `line`: every band's sums, then the finish. Inlined, with everything
     /// it calls on the 2D path, into each level's copy ([`Self::raster_row_at`]).
