@@ -43,6 +43,7 @@ pub(crate) fn skew_y(ay: f32) -> f32 {
 /// The 32-bit integer hash used for blending corners ("lowbias32", C. Wellons 2018): part of the
 /// model format, and cheap in a shader.
 #[must_use]
+#[inline(always)]
 pub fn hash32(mut x: u32) -> u32 {
     x ^= x >> 16;
     x = x.wrapping_mul(0x7FEB_352D);
@@ -123,6 +124,7 @@ pub fn blend_corners_with_slopes(u: [f32; 2]) -> (BlendCorners, [[f32; 2]; 3]) {
 ///
 /// `n = 0` is treated as 1.
 #[must_use]
+#[inline(always)]
 pub fn corner_offset(id: [i32; 2], key: u32, n: u32) -> [u32; 2] {
     let n = n.max(1);
     let h = hash32(id[0] as u32 ^ hash32(id[1] as u32 ^ key));
@@ -149,8 +151,9 @@ pub fn band_2d_blended(
     blended_taps(tile.data(), n, corners, &cx, &cy, offset, key)
 }
 
-/// [`band_2d_blended`] at precomputed cells.
-#[inline]
+/// [`band_2d_blended`] at precomputed cells. Always inlined, so that the point path's copies for
+/// each instruction-set level (`Texture::eval_many`) compile it too.
+#[inline(always)]
 pub(crate) fn blended_taps(
     data: &[f32],
     n: u32,

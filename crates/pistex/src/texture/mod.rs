@@ -310,6 +310,7 @@ impl Texture {
     /// `[i, i+1) × [j, j+1)`). Defined for every finite coordinate (beyond ±[`MAX_EVAL_COORDINATE`]
     /// it is evaluated at that limit); 3 channels × bands × 9 taps.
     #[must_use]
+    #[inline(always)]
     pub fn eval(&self, p: [f32; 2]) -> [f32; 3] {
         self.eval_filtered(p, 0.0)
     }
@@ -319,12 +320,20 @@ impl Texture {
     /// grid, [`Self::render`] is much faster (docs/PERFORMANCE.md).
     #[must_use]
     pub fn eval_many(&self, points: &[[f32; 2]]) -> Vec<[f32; 3]> {
+        self.eval_many_at(crate::simd::level(), points)
+    }
+
+    /// [`Self::eval_many`] at instruction-set level `level` (or the best available below it): each
+    /// batch runs a copy of [`Self::eval`] compiled for that level (raster.rs, `eval_batch_at`),
+    /// with the same bits at every level.
+    pub(crate) fn eval_many_at(
+        &self,
+        level: crate::simd::Level,
+        points: &[[f32; 2]],
+    ) -> Vec<[f32; 3]> {
+        let level = level.available_at_most();
         let mut out = vec![[0.0f32; 3]; points.len()];
-        let batch = |(p, o): (&[[f32; 2]], &mut [[f32; 3]])| {
-            for (p, o) in p.iter().zip(o.iter_mut()) {
-                *o = self.eval(*p);
-            }
-        };
+        let batch = |(p, o): (&[[f32; 2]], &mut [[f32; 3]])| self.eval_batch_at(level, p, o);
         #[cfg(feature = "rayon")]
         {
             use rayon::prelude::*;
@@ -347,6 +356,7 @@ impl Texture {
     /// on [`Self::filtered_curves`] of the same footprint to keep the photo's contrast, as
     /// [`Self::filtered`] does for a whole frame.
     #[must_use]
+    #[inline(always)]
     pub fn eval_filtered(&self, p: [f32; 2], footprint: f32) -> [f32; 3] {
         let p = p.map(limit_coordinate);
         let mut z = [0.0f32; 3];
@@ -370,7 +380,7 @@ impl Texture {
     /// `s` the band's coefficients per pixel: what [`Self::eval_filtered`] multiplies by the
     /// channel's gain; 0 for a channel without band `i`. A material with band coherence mixes
     /// these between channels before the gains (docs/METHOD.md §18.2).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn band_noise(&self, i: usize, p: [f32; 2], s: f32) -> [f32; 3] {
         let mut out = [0.0f32; 3];
         if !self.active[i] {

@@ -419,14 +419,15 @@ impl Run<'_> {
     }
 }
 
-/// A copy of [`Texture::raster_row`] compiled with the target features `$features` (named
-/// `$what` in its documentation), for [`Texture::raster_row_at`].
-macro_rules! featured_row {
-    ($name:ident, $features:literal, $what:literal) => {
+/// Copies of [`Texture::raster_row`] and [`Texture::eval_batch`] compiled with the target features
+/// `$features` (named `$what` in their documentation), for [`Texture::raster_row_at`] and
+/// [`Texture::eval_batch_at`].
+macro_rules! featured {
+    ($row:ident, $batch:ident, $features:literal, $what:literal) => {
         #[doc = concat!("[`Self::raster_row`] compiled for ", $what, ".")]
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $features)]
-        fn $name<const NC: usize>(
+        fn $row<const NC: usize>(
             &self,
             rows: &Rows<'_>,
             scratch: &mut Scratch,
@@ -434,6 +435,13 @@ macro_rules! featured_row {
             line: &mut [[f32; 3]],
         ) {
             self.raster_row::<NC>(rows, scratch, r, line);
+        }
+
+        #[doc = concat!("[`Self::eval_batch`] compiled for ", $what, ".")]
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        fn $batch(&self, points: &[[f32; 2]], out: &mut [[f32; 3]]) {
+            self.eval_batch(points, out);
         }
     };
 }
@@ -603,12 +611,44 @@ impl Texture {
         }
     }
 
-    featured_row!(raster_row_avx2, "avx2,fma", "AVX2 and FMA");
-    featured_row!(
+    featured!(raster_row_avx2, eval_batch_avx2, "avx2,fma", "AVX2 and FMA");
+    featured!(
         raster_row_avx512,
+        eval_batch_avx512,
         "avx512f,avx512vl,avx512bw,avx512dq,avx2,fma",
         "AVX-512"
     );
+
+    /// [`Self::eval_batch`] at `level` (an available one).
+    #[allow(
+        unsafe_code,
+        reason = "calls of the batches compiled for AVX2 and AVX-512, once the processor has them"
+    )]
+    pub(super) fn eval_batch_at(&self, level: Level, points: &[[f32; 2]], out: &mut [[f32; 3]]) {
+        match level {
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx512 if Level::Avx512.is_available() => {
+                // SAFETY: the processor has every feature `eval_batch_avx512` is compiled for
+                // (checked just now by `is_available`, which tests each of them).
+                unsafe { self.eval_batch_avx512(points, out) }
+            }
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx2 | Level::Avx512 if Level::Avx2.is_available() => {
+                // SAFETY: the processor has AVX2 and FMA, what `eval_batch_avx2` is compiled for
+                // (checked just now by `is_available`).
+                unsafe { self.eval_batch_avx2(points, out) }
+            }
+            _ => self.eval_batch(points, out),
+        }
+    }
+
+    /// [`Self::eval`] of each point of `points` into `out`; inlined into each level's copy.
+    #[inline(always)]
+    fn eval_batch(&self, points: &[[f32; 2]], out: &mut [[f32; 3]]) {
+        for (p, o) in points.iter().zip(out.iter_mut()) {
+            *o = self.eval(*p);
+        }
+    }
 
     /// Row `r` of `rows` into `line`: every band's sums, then the finish. Inlined, with everything
     /// it calls on the 2D path, into each level's copy ([`Self::raster_row_at`]).
@@ -1138,11 +1178,22 @@ mod tests {
         let points: Vec<[f32; 2]> = (0..3 * crate::texture::EVAL_BATCH + 17)
             .map(|i| [i as f32 * 1.618 - 300.0, (i * i % 977) as f32 * -0.577])
             .collect();
-        for t in [model(Tiling::Blend, None), anisotropic(Tiling::Periodic)] {
-            let many = t.eval_many(&points);
-            assert_eq!(many.len(), points.len(), "one value per point");
-            for (p, v) in points.iter().zip(&many) {
-                assert_eq!(*v, t.eval(*p), "eval_many at {p:?}");
+        // At every level the processor has, bit for bit (`eval` itself runs at the baseline).
+        for t in [
+            model(Tiling::Blend, None),
+            anisotropic(Tiling::Periodic),
+            anisotropic(Tiling::Blend),
+        ] {
+            for level in Level::ALL.into_iter().filter(|l| l.is_available()) {
+                let many = t.eval_many_at(level, &points);
+                assert_eq!(many.len(), points.len(), "one value per point");
+                for (p, v) in points.iter().zip(&many) {
+                    let want = t.eval(*p);
+                    assert!(
+                        v.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()),
+                        "eval_many at {level} at {p:?}: {v:?} vs {want:?}"
+                    );
+                }
             }
         }
     }
