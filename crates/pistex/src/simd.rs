@@ -1,10 +1,11 @@
-//! Instruction-set levels of the raster path, chosen at run time (docs/PERFORMANCE.md, "SIMD
-//! levels").
+//! Instruction-set levels of the raster path and of `eval_many`, chosen at run time
+//! (docs/PERFORMANCE.md, "SIMD levels").
 //!
-//! One binary runs on any x86-64 and uses what the processor has: the raster path's rows are
-//! compiled three times, for the x86-64 baseline (SSE2), for AVX2 with FMA, and for AVX-512, and
-//! each render picks the best level that the processor reports and that [`set_max_level`] or the
-//! environment variable `PISTEX_SIMD` (`baseline`, `avx2` or `avx512`) allows. The three compile
+//! One binary runs on any x86-64 and uses what the processor has: the raster path's rows and the
+//! point path's batches ([`crate::Texture::eval_many`]) are compiled three times, for the x86-64
+//! baseline (SSE2), for AVX2 with FMA, and for AVX-512, and each call picks the best level that
+//! the processor reports and that [`set_max_level`] or the environment variable `PISTEX_SIMD`
+//! (`baseline`, `avx2` or `avx512`) allows. The three compile
 //! the same source with the same operations in the same order (Rust does not fuse a multiply and an
 //! add unless asked to), so every level renders the same bits; the levels differ in how many
 //! values one instruction handles. Other processors run the baseline build.
