@@ -396,9 +396,24 @@ impl Run<'_> {
                         }
                     }
                     let take = (end - at).min(LANES);
-                    for (l, zx) in z[at..at + take].iter_mut().enumerate() {
-                        for ch in 0..NC {
-                            zx[ch] += out[ch][l];
+                    if take == LANES {
+                        // Four pixels at a time: the channels' lanes transposed into pixels.
+                        for (q, zq) in z[at..at + LANES].chunks_exact_mut(4).enumerate() {
+                            let lanes = |ch: usize| {
+                                let mut v = [0.0; 4];
+                                v.copy_from_slice(&out[ch][4 * q..4 * q + 4]);
+                                f32x4::from(v)
+                            };
+                            let px = f32x4::transpose([lanes(0), lanes(1), lanes(2), f32x4::ZERO]);
+                            for (zx, p) in zq.iter_mut().zip(px) {
+                                *zx = (f32x4::from(*zx) + p).to_array();
+                            }
+                        }
+                    } else {
+                        for (l, zx) in z[at..at + take].iter_mut().enumerate() {
+                            for ch in 0..NC {
+                                zx[ch] += out[ch][l];
+                            }
                         }
                     }
                 }
