@@ -118,24 +118,21 @@ fn env_cap() -> Option<Level> {
     })
 }
 
-/// Caps the level of every render that starts after this call, for the whole process (`None`:
-/// back to `PISTEX_SIMD`, or to the detected level). For comparing levels in one run; every level
-/// renders the same values.
+/// Caps the level of every render and `eval_many` that starts after this call, for the whole
+/// process (`None`: back to `PISTEX_SIMD`, or to the detected level). For comparing levels in one
+/// run; every level renders the same values.
 pub fn set_max_level(level: Option<Level>) {
     MAX_LEVEL.store(level.map_or(UNSET, |l| l as u8), Ordering::Relaxed);
 }
 
-/// The level renders use now: [`detected`], capped by [`set_max_level`] or else by `PISTEX_SIMD`.
+/// The level renders and `eval_many` use now: [`detected`], capped by [`set_max_level`] or else by `PISTEX_SIMD`.
 #[must_use]
 pub fn level() -> Level {
     let cap = match MAX_LEVEL.load(Ordering::Relaxed) {
         UNSET => env_cap(),
         v => Level::ALL.get(usize::from(v)).copied(),
     };
-    match cap {
-        Some(cap) => cap.min(detected()).available_at_most(),
-        None => detected(),
-    }
+    cap.map_or_else(detected, Level::available_at_most)
 }
 
 #[cfg(test)]

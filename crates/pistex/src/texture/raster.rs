@@ -46,7 +46,7 @@ struct Band {
     /// so that [`lattice_row`] loads it in vectors).
     a: Vec<f32>,
     /// The columns' B-spline weights, one plane per tap (the columns' `cell.w`), followed by
-    /// `LANES − 1` zeros: loaded four columns at a time by [`Run::add_spans`].
+    /// `LANES − 1` zeros: loaded `LANES` columns at a time by [`Run::add_spans`].
     w: [Vec<f32>; 3],
     /// Cell of the frame's depth (3D only).
     z: Option<Cell>,
@@ -365,18 +365,9 @@ impl Run<'_> {
                 [r[0], r[1], r[2]]
             });
             if end - x < LANES {
-                for ((col, zx), (&f, &norm)) in self.cols[x..end]
-                    .iter()
-                    .zip(&mut z[x..end])
-                    .zip(self.fx[x..end].iter().zip(&self.norm[x..end]))
-                {
-                    let wv = Self::corner_weights::<UPPER>(f, self.fy);
-                    let cw = col.cell.w;
-                    let v = taps(&ent[0], &cw) * wv[0]
-                        + taps(&ent[1], &cw) * wv[1]
-                        + taps(&ent[2], &cw) * wv[2];
-                    *zx = (f32x4::from(*zx) + v * (self.g * norm)).to_array();
-                }
+                // `Self::add` of the span, every pixel's taps at the held entries.
+                let held = [&ent[0][..], &ent[1][..], &ent[2][..]];
+                self.from(x).add::<UPPER>(held, |_| [0; 3], &mut z[x..end]);
             } else {
                 for at in (x..end).step_by(LANES) {
                     let w = self.w.map(|p| &p[at..at + LANES]);
@@ -419,6 +410,19 @@ impl Run<'_> {
                 }
             }
             x = end;
+        }
+    }
+
+    /// The run's pixels from `x` on.
+    #[inline(always)]
+    fn from(&self, x: usize) -> Run<'_> {
+        Run {
+            cols: &self.cols[x..],
+            fx: &self.fx[x..],
+            norm: &self.norm[x..],
+            w: self.w.map(|w| &w[x..]),
+            fy: self.fy,
+            g: self.g,
         }
     }
 
