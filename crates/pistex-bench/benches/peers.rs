@@ -29,8 +29,9 @@ fn peers(c: &mut Criterion) {
             b.iter(|| pool.install(|| texture.render(black_box(&frame)).expect("render")));
         });
     }
-    // The default at each instruction-set level this processor has (the rows above run at the
-    // best one, `pistex::simd::detected`); every level renders the same bits.
+    // The default at each instruction-set level this processor has (the rows above run at
+    // `pistex::simd::level()`: the best one unless `PISTEX_SIMD` caps it); every level renders the
+    // same bits.
     let texture = rock(Tiling::Blend);
     for level in pistex::simd::Level::ALL {
         if level.is_available() {
