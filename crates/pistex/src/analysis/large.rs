@@ -110,11 +110,11 @@ impl<'a> Channels<'a> {
         move |v| (((v - lo) * scale) as usize).min(RANK_BINS - 1)
     }
 
-    /// Channel `c`'s values as `f32`, row-major.
-    pub(super) fn values(&self, c: usize) -> Vec<f32> {
-        let mut out = vec![0.0f32; self.pixels.len()];
-        self.fill(&mut out, |p| self.value(c, p) as f32);
-        out
+    /// Channel `c`'s values as `f32`, row-major, into `out` (resized to one per pixel; every
+    /// entry overwritten).
+    pub(super) fn values_into(&self, c: usize, out: &mut Vec<f32>) {
+        out.resize(self.pixels.len(), 0.0);
+        self.fill(out, |p| self.value(c, p) as f32);
     }
 
     /// `out[i] = f(pixel i)`, in parallel chunks.
@@ -173,7 +173,17 @@ impl<'a> Channels<'a> {
     /// with the histogram's bins as ties: values `Φ⁻¹((r + 0.5)/n)` for mid-rank `r` of their bin,
     /// row-major, and the exact empirical quantiles at the `k` levels (as
     /// `Ranked::quantiles` gives them: linear between order statistics).
+    #[cfg(test)]
     pub(super) fn gaussianize(&self, c: usize, k: usize) -> (Vec<f32>, Vec<f32>) {
+        let mut gaussian = Vec::new();
+        let quantiles = self.gaussianize_into(c, k, &mut gaussian);
+        (gaussian, quantiles)
+    }
+
+    /// [`Self::gaussianize`] with the Gaussianised values written into `gaussian` (resized to one
+    /// per pixel; every entry overwritten), so that one buffer serves every channel (a fresh
+    /// 12 MP buffer costs its page faults again).
+    pub(super) fn gaussianize_into(&self, c: usize, k: usize, gaussian: &mut Vec<f32>) -> Vec<f32> {
         let counts = self.histogram(c);
         let n = self.pixels.len();
         let mut below = Vec::with_capacity(RANK_BINS);
@@ -208,7 +218,7 @@ impl<'a> Channels<'a> {
             slot[b] = w as u16;
         }
         let bin = self.binner(c);
-        let mut gaussian = vec![0.0f32; n];
+        gaussian.resize(n, 0.0);
         // One pass: the Gaussianised values, and the exact values in the wanted bins.
         let one = |(src, dst): (&[[f32; 3]], &mut [f32])| {
             let mut found = vec![Vec::new(); wanted.len()];
@@ -252,24 +262,33 @@ impl<'a> Channels<'a> {
             let b = bin_of_rank(r);
             members[usize::from(slot[b])][r - below[b]]
         };
-        let quantiles = positions
+        positions
             .into_iter()
             .map(|(i, j, f)| (exact(i) * (1.0 - f) + exact(j) * f) as f32)
-            .collect();
-        (gaussian, quantiles)
+            .collect()
     }
 }
 
 /// Mean and variance of `values` (chunk sums added in order).
 pub(super) fn moments(values: &[f32]) -> (f64, f64) {
     let n = values.len().max(1) as f64;
-    let sums = values.chunks(CHUNK).map(|c| {
+    let sum = |c: &[f32]| {
         c.iter().fold([0.0f64; 2], |[s, s2], &v| {
             let v = f64::from(v);
             [s + v, s2 + v * v]
         })
-    });
-    let [s, s2] = sums.fold([0.0; 2], |[a, b], [c, d]| [a + c, b + d]);
+    };
+    // Each chunk's sums in parallel, added in chunk order: the same sums for any thread count.
+    #[cfg(feature = "rayon")]
+    let sums: Vec<[f64; 2]> = {
+        use rayon::prelude::*;
+        values.par_chunks(CHUNK).map(sum).collect()
+    };
+    #[cfg(not(feature = "rayon"))]
+    let sums: Vec<[f64; 2]> = values.chunks(CHUNK).map(sum).collect();
+    let [s, s2] = sums
+        .into_iter()
+        .fold([0.0; 2], |[a, b], [c, d]| [a + c, b + d]);
     (s / n, (s2 / n - (s / n).powi(2)).max(0.0))
 }
 

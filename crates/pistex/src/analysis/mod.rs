@@ -178,23 +178,26 @@ fn fit_large(
     let mut channels = Vec::with_capacity(n);
     let mut spectral: Vec<(LargeSpectra, f64)> = Vec::with_capacity(n);
     let ch = large::Channels::new(example, basis);
+    // One buffer of one value per pixel for every channel's passes.
+    let mut buffer = Vec::new();
     for c in 0..n {
         let (mean, variance) = ch.moments[c];
         let (weights, transfer, spectra, weight) = if params.histogram {
-            let (z, q) = ch.gaussianize(c, params.quantiles as usize);
-            let spectra = plan.spectra(&z);
-            let (_, var_z) = large::moments(&z);
-            drop(z);
+            let q = ch.gaussianize_into(c, params.quantiles as usize, &mut buffer);
+            let spectra = plan.spectra(&buffer);
+            let (_, var_z) = large::moments(&buffer);
             let mut weights = fit.weights(&plan.band_powers(&spectra))?;
             if params.histogram_iterations > 0 {
-                let py = plan.band_powers(&plan.spectra(&ch.values(c)));
+                ch.values_into(c, &mut buffer);
+                let py = plan.band_powers(&plan.spectra(&buffer));
                 weights = fit.histogram_correction(weights, &q, &py, c)?;
             }
             // As in `fit_model`: the profile counts each channel by its variance in the photo.
             let weight = variance / var_z.sqrt().max(f64::MIN_POSITIVE).powi(2);
             (weights, Transfer::Quantiles(q), spectra, weight)
         } else {
-            let spectra = plan.spectra(&ch.values(c));
+            ch.values_into(c, &mut buffer);
+            let spectra = plan.spectra(&buffer);
             let weights = fit.weights(&plan.band_powers(&spectra))?;
             let weights = scale_to_variance(&weights, variance, fit.sigma2);
             let transfer = Transfer::Gaussian { mean: mean as f32 };
