@@ -1,8 +1,9 @@
-//! Instruction-set levels of the raster path and of `eval_many`, chosen at run time
+//! Instruction-set levels of the raster path and of the point path, chosen at run time
 //! (docs/PERFORMANCE.md, "SIMD levels").
 //!
 //! One binary runs on any x86-64 and uses what the processor has: the raster path's rows and the
-//! point path's batches ([`crate::Texture::eval_many`]) are compiled three times, for the x86-64
+//! point path's batches ([`crate::Texture::eval_many`], [`crate::Texture::eval`]; eight points in
+//! lanes, their tile reads gathers at AVX2) are compiled three times, for the x86-64
 //! baseline (SSE2), for AVX2 with FMA, and for AVX-512, and each call picks the best level that
 //! the processor reports and that [`set_max_level`] or the environment variable `PISTEX_SIMD`
 //! (`baseline`, `avx2` or `avx512`) allows. The three compile
@@ -118,14 +119,14 @@ fn env_cap() -> Option<Level> {
     })
 }
 
-/// Caps the level of every render and `eval_many` that starts after this call, for the whole
+/// Caps the level of every render, `eval` and `eval_many` that starts after this call, for the whole
 /// process (`None`: back to `PISTEX_SIMD`, or to the detected level). For comparing levels in one
 /// run; every level renders the same values.
 pub fn set_max_level(level: Option<Level>) {
     MAX_LEVEL.store(level.map_or(UNSET, |l| l as u8), Ordering::Relaxed);
 }
 
-/// The level renders and `eval_many` use now: [`detected`], capped by [`set_max_level`] or else by `PISTEX_SIMD`.
+/// The level renders, `eval` and `eval_many` use now: [`detected`], capped by [`set_max_level`] or else by `PISTEX_SIMD`.
 #[must_use]
 pub fn level() -> Level {
     let cap = match MAX_LEVEL.load(Ordering::Relaxed) {

@@ -32,6 +32,7 @@ pub(crate) use rng::STREAM_VALIDATE;
 pub use rng::SplitMix64;
 #[cfg(feature = "shader")]
 pub(crate) use spline::EXACT_LIMIT;
+pub(crate) use spline::cell_position_exact;
 pub use spline::{Cell, cell, cell_with_slopes, spline_weights};
 pub use wavelet::{
     ANALYSIS, Dims, MAX_TILE_SIZE_2D, MAX_TILE_SIZE_3D, MIN_TILE_SIZE, REFINE, TILE_CACHE_SIZE,

@@ -42,6 +42,13 @@ fn cell_position(v: f32, n: u32) -> (f32, f32) {
     } else {
         v.rem_euclid(n.max(1) as f32)
     };
+    cell_position_exact(q)
+}
+
+/// [`cell_position`] of a coordinate below [`EXACT_LIMIT`] in magnitude (no reduction): branch-free,
+/// so that a loop over many coordinates vectorises.
+#[inline(always)]
+pub(crate) fn cell_position_exact(q: f32) -> (f32, f32) {
     let mid = (q - 0.5).ceil();
     (mid, mid - (q - 0.5))
 }

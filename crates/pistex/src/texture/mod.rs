@@ -17,6 +17,7 @@ mod filter;
 mod frame;
 mod gradient;
 mod layout;
+mod points;
 mod raster;
 mod solid;
 
@@ -308,24 +309,28 @@ impl Texture {
 
     /// The colour at `p = [x, y]` in exemplar pixels (x right, y down; pixel `(i, j)` covers
     /// `[i, i+1) × [j, j+1)`). Defined for every finite coordinate (beyond ±[`MAX_EVAL_COORDINATE`]
-    /// it is evaluated at that limit); 3 channels × bands × 9 taps.
+    /// it is evaluated at that limit); 3 channels × bands × 9 taps. Runs [`Self::eval_filtered`]
+    /// compiled for the processor's instruction-set level ([`crate::simd::level`]): the same bits
+    /// at every level.
     #[must_use]
-    #[inline(always)]
     pub fn eval(&self, p: [f32; 2]) -> [f32; 3] {
-        self.eval_filtered(p, 0.0)
+        let mut out = [[0.0; 3]];
+        self.eval_batch_at(crate::simd::level(), &[p], &mut out);
+        out[0]
     }
 
     /// [`Self::eval`] at every point of `points`, in order: the same values, computed in parallel
-    /// (rayon, with the `rayon` feature) in batches of [`EVAL_BATCH`] points. For points on a
-    /// grid, [`Self::render`] is much faster (docs/PERFORMANCE.md).
+    /// (rayon, with the `rayon` feature) in batches of [`EVAL_BATCH`] points, eight points at a
+    /// time in SIMD lanes (about 2.3× `eval` point by point on one core). For points on a grid,
+    /// [`Self::render`] is much faster (docs/PERFORMANCE.md).
     #[must_use]
     pub fn eval_many(&self, points: &[[f32; 2]]) -> Vec<[f32; 3]> {
         self.eval_many_at(crate::simd::level(), points)
     }
 
     /// [`Self::eval_many`] at instruction-set level `level` (or the best available below it): each
-    /// batch runs a copy of [`Self::eval`] compiled for that level (raster.rs, `eval_batch_at`),
-    /// with the same bits at every level.
+    /// batch runs eight points at a time in lanes (points.rs), compiled for that level (raster.rs,
+    /// `eval_batch_at`), with [`Self::eval`]'s bits at every level.
     pub(crate) fn eval_many_at(
         &self,
         level: crate::simd::Level,

@@ -13,6 +13,9 @@
 //! The result equals [`Texture::eval`] up to the order of the floating-point additions (test
 //! `raster_matches_point_evaluation`: within 1e-5).
 
+#[cfg(target_arch = "x86_64")]
+use super::points::Avx2;
+use super::points::Portable;
 use super::{Frame, Texture};
 use crate::noise::{
     BLEND_CELL, Cell, SAMPLE_PHASE, Tiling, blend_corners_3d, blended_band_3d, cell, corner_offset,
@@ -442,7 +445,7 @@ impl Run<'_> {
 /// `$features` (named `$what` in their documentation), for [`Texture::raster_row_at`] and
 /// [`Texture::eval_batch_at`].
 macro_rules! featured {
-    ($row:ident, $batch:ident, $features:literal, $what:literal) => {
+    ($row:ident, $batch:ident, $features:literal, $what:literal, $gather:expr) => {
         #[doc = concat!("[`Self::raster_row`] compiled for ", $what, ".")]
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $features)]
@@ -460,7 +463,7 @@ macro_rules! featured {
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $features)]
         fn $batch(&self, points: &[[f32; 2]], out: &mut [[f32; 3]]) {
-            self.eval_batch(points, out);
+            self.eval_batch(points, out, $gather);
         }
     };
 }
@@ -630,12 +633,19 @@ impl Texture {
         }
     }
 
-    featured!(raster_row_avx2, eval_batch_avx2, "avx2,fma", "AVX2 and FMA");
+    featured!(
+        raster_row_avx2,
+        eval_batch_avx2,
+        "avx2,fma",
+        "AVX2 and FMA",
+        Avx2::here()
+    );
     featured!(
         raster_row_avx512,
         eval_batch_avx512,
         "avx512f,avx512vl,avx512bw,avx512dq,avx2,fma",
-        "AVX-512"
+        "AVX-512",
+        Avx2::here()
     );
 
     /// [`Self::eval_batch`] at `level` (an available one).
@@ -657,15 +667,7 @@ impl Texture {
                 // (checked just now by `is_available`).
                 unsafe { self.eval_batch_avx2(points, out) }
             }
-            _ => self.eval_batch(points, out),
-        }
-    }
-
-    /// [`Self::eval`] of each point of `points` into `out`; inlined into each level's copy.
-    #[inline(always)]
-    fn eval_batch(&self, points: &[[f32; 2]], out: &mut [[f32; 3]]) {
-        for (p, o) in points.iter().zip(out.iter_mut()) {
-            *o = self.eval(*p);
+            _ => self.eval_batch(points, out, Portable),
         }
     }
 
@@ -966,6 +968,14 @@ mod tests {
         model_with(tiling, solid, None)
     }
 
+    /// `t` with its first channel alone, on the grey axis.
+    fn grey(t: Texture) -> Texture {
+        let mut m = t.model().clone();
+        m.channels.truncate(1);
+        m.channels[0].axis = vec![1.0, 1.0, 1.0];
+        Texture::from_model(m).expect("valid model")
+    }
+
     /// [`model`] with isotropic noise and an angular profile per band (each band's own tile).
     fn anisotropic(tiling: Tiling) -> Texture {
         let bands = (0..9)
@@ -1100,12 +1110,6 @@ mod tests {
                 .with_scale(0.03),
             Frame::new(60, 4).with_origin([5.0, 1.0]).with_z(Some(3.3)),
         ];
-        let grey = |t: Texture| {
-            let mut m = t.model().clone();
-            m.channels.truncate(1);
-            m.channels[0].axis = vec![1.0, 1.0, 1.0];
-            Texture::from_model(m).expect("valid model")
-        };
         let textures = [
             model(Tiling::Blend, Some(SolidOptions::DEFAULT)),
             model(Tiling::Periodic, None),
@@ -1193,23 +1197,33 @@ mod tests {
 
     #[test]
     fn eval_many_is_eval_at_each_point_in_order() {
-        // More points than one batch, scattered, so that a mix-up of batches or order shows.
-        let points: Vec<[f32; 2]> = (0..3 * crate::texture::EVAL_BATCH + 17)
+        // More points than one batch, scattered, so that a mix-up of batches or order shows; a
+        // few beyond the lanes' range (their batch of eight goes point by point) and one
+        // non-finite.
+        let mut points: Vec<[f32; 2]> = (0..3 * crate::texture::EVAL_BATCH + 17)
             .map(|i| [i as f32 * 1.618 - 300.0, (i * i % 977) as f32 * -0.577])
             .collect();
-        // At every level the processor has, bit for bit (`eval` itself runs at the baseline).
+        points[40] = [5.0e6, 3.0];
+        points[41] = [-2.0, -1.0e9];
+        points[300] = [f32::NAN, 1.0];
+        points[301] = [f32::INFINITY, 1.0];
+        // At every level the processor has, bit for bit, against `eval_filtered` called here (the
+        // baseline build); `eval` itself dispatches.
         for t in [
             model(Tiling::Blend, None),
+            model(Tiling::Periodic, None),
             anisotropic(Tiling::Periodic),
             anisotropic(Tiling::Blend),
+            grey(model(Tiling::Blend, None)),
         ] {
             for level in Level::ALL.into_iter().filter(|l| l.is_available()) {
                 let many = t.eval_many_at(level, &points);
                 assert_eq!(many.len(), points.len(), "one value per point");
                 for (p, v) in points.iter().zip(&many) {
-                    let want = t.eval(*p);
+                    let want = t.eval_filtered(*p, 0.0);
                     assert!(
-                        v.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()),
+                        v.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits())
+                            || v.iter().chain(&want).all(|x| x.is_nan()),
                         "eval_many at {level} at {p:?}: {v:?} vs {want:?}"
                     );
                 }
