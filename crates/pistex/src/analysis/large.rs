@@ -139,30 +139,34 @@ impl<'a> Channels<'a> {
             .for_each(one);
     }
 
-    /// The histogram of channel `c`'s values over [`RANK_BINS`] bins of its range (integer
-    /// counts: the same whatever the order of the additions).
-    fn histogram(&self, c: usize) -> Vec<u32> {
-        let bin = self.binner(c);
-        let add = |mut counts: Vec<u32>, chunk: &[[f32; 3]]| {
+    /// The histograms of every channel's values over [`RANK_BINS`] bins of its range, in one pass
+    /// over the pixels (integer counts: the same whatever the order of the additions).
+    pub(super) fn histograms(&self) -> Vec<Vec<u32>> {
+        let n = self.axes.len();
+        let bins: Vec<_> = (0..n).map(|c| self.binner(c)).collect();
+        let add = |mut counts: Vec<Vec<u32>>, chunk: &[[f32; 3]]| {
             for &p in chunk {
-                counts[bin(self.value(c, p))] += 1;
+                for (c, (h, bin)) in counts.iter_mut().zip(&bins).enumerate() {
+                    h[bin(self.value(c, p))] += 1;
+                }
             }
             counts
         };
-        // A few large parts, each with its own histogram.
+        // A few large parts, each with its own histograms.
         let part = self.pixels.len().div_ceil(HISTOGRAM_PARTS).max(1);
-        let one = |chunk: &[[f32; 3]]| add(vec![0u32; RANK_BINS], chunk);
+        let empty = || vec![vec![0u32; RANK_BINS]; n];
+        let one = |chunk: &[[f32; 3]]| add(empty(), chunk);
         #[cfg(feature = "rayon")]
-        let parts: Vec<Vec<u32>> = {
+        let parts: Vec<Vec<Vec<u32>>> = {
             use rayon::prelude::*;
             self.pixels.par_chunks(part).map(one).collect()
         };
         #[cfg(not(feature = "rayon"))]
-        let parts: Vec<Vec<u32>> = self.pixels.chunks(part).map(one).collect();
+        let parts: Vec<Vec<Vec<u32>>> = self.pixels.chunks(part).map(one).collect();
         let mut parts = parts.into_iter();
-        let mut counts = parts.next().unwrap_or_else(|| vec![0u32; RANK_BINS]);
+        let mut counts = parts.next().unwrap_or_else(empty);
         for p in parts {
-            for (x, y) in counts.iter_mut().zip(p) {
+            for (x, y) in counts.iter_mut().flatten().zip(p.into_iter().flatten()) {
                 *x += y;
             }
         }
@@ -176,26 +180,32 @@ impl<'a> Channels<'a> {
     #[cfg(test)]
     pub(super) fn gaussianize(&self, c: usize, k: usize) -> (Vec<f32>, Vec<f32>) {
         let mut gaussian = Vec::new();
-        let quantiles = self.gaussianize_into(c, k, &mut gaussian);
+        let counts = self.histograms().swap_remove(c);
+        let quantiles = self.gaussianize_into(c, k, &counts, &mut gaussian);
         (gaussian, quantiles)
     }
 
-    /// [`Self::gaussianize`] with the Gaussianised values written into `gaussian` (resized to one
-    /// per pixel; every entry overwritten), so that one buffer serves every channel (a fresh
-    /// 12 MP buffer costs its page faults again).
-    pub(super) fn gaussianize_into(&self, c: usize, k: usize, gaussian: &mut Vec<f32>) -> Vec<f32> {
-        let counts = self.histogram(c);
+    /// [`Self::gaussianize`] from channel `c`'s histogram `counts` ([`Self::histograms`]), with
+    /// the Gaussianised values written into `gaussian` (resized to one per pixel; every entry
+    /// overwritten), so that one buffer serves every channel (a fresh 12 MP buffer costs its page
+    /// faults again).
+    pub(super) fn gaussianize_into(
+        &self,
+        c: usize,
+        k: usize,
+        counts: &[u32],
+        gaussian: &mut Vec<f32>,
+    ) -> Vec<f32> {
         let n = self.pixels.len();
         let mut below = Vec::with_capacity(RANK_BINS);
         let mut z = Vec::with_capacity(RANK_BINS);
         let mut acc = 0usize;
-        for &count in &counts {
+        for &count in counts {
             below.push(acc);
             let mid_rank = acc as f64 + (f64::from(count.max(1)) - 1.0) / 2.0;
             z.push(normal_quantile_approx((mid_rank + 0.5) / n as f64) as f32);
             acc += count as usize;
         }
-        drop(counts);
         // Order statistics the quantiles interpolate between, and the bins that hold them.
         let positions: Vec<(usize, usize, f64)> = quantile_levels(k)
             .into_iter()

@@ -180,10 +180,16 @@ fn fit_large(
     let ch = large::Channels::new(example, basis);
     // One buffer of one value per pixel for every channel's passes.
     let mut buffer = Vec::new();
+    let histograms = if params.histogram {
+        ch.histograms()
+    } else {
+        Vec::new()
+    };
     for c in 0..n {
         let (mean, variance) = ch.moments[c];
         let (weights, transfer, spectra, weight) = if params.histogram {
-            let q = ch.gaussianize_into(c, params.quantiles as usize, &mut buffer);
+            let k = params.quantiles as usize;
+            let q = ch.gaussianize_into(c, k, &histograms[c], &mut buffer);
             let spectra = plan.spectra(&buffer);
             let (_, var_z) = large::moments(&buffer);
             let mut weights = fit.weights(&plan.band_powers(&spectra))?;
@@ -258,11 +264,37 @@ fn observed_range(values: impl Iterator<Item = f64>) -> [f32; 2] {
     [lo as f32, hi as f32]
 }
 
-/// The photo's RGB range `[[min r, g, b], [max r, g, b]]` (docs/METHOD.md §8: the output's clamp).
+/// The photo's RGB range `[[min r, g, b], [max r, g, b]]` (docs/METHOD.md §8: the output's clamp),
+/// in one pass of parallel chunks (a 12 MP photo's three passes on one thread took tens of ms).
 fn rgb_range(example: &Example) -> [[f32; 3]; 2] {
+    let part = |px: &[[f32; 3]]| {
+        px.iter().fold(
+            [[f32::INFINITY; 3], [f32::NEG_INFINITY; 3]],
+            |[lo, hi], p| {
+                [
+                    std::array::from_fn(|k| lo[k].min(p[k])),
+                    std::array::from_fn(|k| hi[k].max(p[k])),
+                ]
+            },
+        )
+    };
+    let merge = |[a, b]: [[f32; 3]; 2], [c, d]: [[f32; 3]; 2]| {
+        [
+            std::array::from_fn(|k| a[k].min(c[k])),
+            std::array::from_fn(|k| b[k].max(d[k])),
+        ]
+    };
+    let empty = [[f32::INFINITY; 3], [f32::NEG_INFINITY; 3]];
     let px = example.pixels();
-    let [r, g, b] = [0, 1, 2].map(|k| observed_range(px.iter().map(|p| f64::from(p[k]))));
-    [[r[0], g[0], b[0]], [r[1], g[1], b[1]]]
+    // Minima and maxima are exact in any order: the same range for any thread count.
+    #[cfg(feature = "rayon")]
+    let range = {
+        use rayon::prelude::*;
+        px.par_chunks(1 << 16).map(part).reduce(|| empty, merge)
+    };
+    #[cfg(not(feature = "rayon"))]
+    let range = px.chunks(1 << 16).map(part).fold(empty, merge);
+    range
 }
 
 /// The number of bands to fit: the parameter's, or every band the example supports.
