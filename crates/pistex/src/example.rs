@@ -148,10 +148,17 @@ impl Example {
         // (`v / 255`), without a second full-size `f32` copy.
         if let image::DynamicImage::ImageRgb8(rgb) = image {
             let (w, h) = rgb.dimensions();
-            let pixels = rgb
-                .pixels()
-                .map(|p| p.0.map(|v| f32::from(v) / 255.0))
-                .collect();
+            let convert =
+                |p: &[u8]| -> [f32; 3] { std::array::from_fn(|k| f32::from(p[k]) / 255.0) };
+            // In parallel: a 12 MP photo's 145 MB of pixels (and their page faults) took 150 ms on
+            // one thread.
+            #[cfg(feature = "rayon")]
+            let pixels = {
+                use rayon::prelude::*;
+                rgb.as_raw().par_chunks_exact(3).map(convert).collect()
+            };
+            #[cfg(not(feature = "rayon"))]
+            let pixels = rgb.as_raw().chunks_exact(3).map(convert).collect();
             return Self::from_rgb(w, h, pixels);
         }
         let rgb = image.to_rgb32f();

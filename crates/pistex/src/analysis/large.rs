@@ -10,6 +10,12 @@ use crate::histogram::{normal_cdf, normal_quantile_approx, quantile_levels};
 /// mid-rank (docs/METHOD.md §4.4).
 pub(super) const RANK_BINS: usize = 1 << 16;
 
+/// Pixels per block of [`Channels::histograms`]: their bins are kept (as `u16`) between the two
+/// steps.
+const BIN_BLOCK: usize = 4096;
+
+const _: () = assert!(RANK_BINS <= 1 << 16, "a bin fits a u16");
+
 /// Parts of the photo histogrammed separately (in parallel), then added.
 const HISTOGRAM_PARTS: usize = 8;
 
@@ -144,10 +150,22 @@ impl<'a> Channels<'a> {
     pub(super) fn histograms(&self) -> Vec<Vec<u32>> {
         let n = self.axes.len();
         let bins: Vec<_> = (0..n).map(|c| self.binner(c)).collect();
+        // Per block of pixels, every channel's bins first, then each channel's counts from them:
+        // one 256 KB histogram at a time in the cache (the three together missed the L2 cache,
+        // and the increments took 60% of the pass).
         let add = |mut counts: Vec<Vec<u32>>, chunk: &[[f32; 3]]| {
-            for &p in chunk {
-                for (c, (h, bin)) in counts.iter_mut().zip(&bins).enumerate() {
-                    h[bin(self.value(c, p))] += 1;
+            let mut at = vec![0u16; BIN_BLOCK * n];
+            for block in chunk.chunks(BIN_BLOCK) {
+                for (c, (at, bin)) in at.chunks_exact_mut(BIN_BLOCK).zip(&bins).enumerate() {
+                    for (a, &p) in at.iter_mut().zip(block) {
+                        // A bin is below `RANK_BINS` = 2^16.
+                        *a = bin(self.value(c, p)) as u16;
+                    }
+                }
+                for (h, at) in counts.iter_mut().zip(at.chunks_exact(BIN_BLOCK)) {
+                    for &b in &at[..block.len()] {
+                        h[usize::from(b)] += 1;
+                    }
                 }
             }
             counts
@@ -224,8 +242,11 @@ impl<'a> Channels<'a> {
         wanted.dedup();
         // Per bin: its place in `wanted`, or `u16::MAX`.
         let mut slot = vec![u16::MAX; RANK_BINS];
+        // The same as a bit per bin (8 KB, which stays in the L1 cache), tested first.
+        let mut is_wanted = vec![0u64; RANK_BINS / 64];
         for (w, &b) in wanted.iter().enumerate() {
             slot[b] = w as u16;
+            is_wanted[b / 64] |= 1 << (b % 64);
         }
         let bin = self.binner(c);
         gaussian.resize(n, 0.0);
@@ -236,9 +257,8 @@ impl<'a> Channels<'a> {
                 let v = self.value(c, p);
                 let b = bin(v);
                 *o = z[b];
-                let s = slot[b];
-                if s != u16::MAX {
-                    found[usize::from(s)].push(v);
+                if is_wanted[b / 64] >> (b % 64) & 1 != 0 {
+                    found[usize::from(slot[b])].push(v);
                 }
             }
             found
