@@ -189,7 +189,8 @@ fn fit_large(
         let (mean, variance) = ch.moments[c];
         let (weights, transfer, spectra, weight) = if params.histogram {
             let k = params.quantiles as usize;
-            let q = ch.gaussianize_into(c, k, &histograms[c], &mut buffer);
+            let counts = histograms.get(c).expect("one histogram per channel");
+            let q = ch.gaussianize_into(c, k, counts, &mut buffer);
             let spectra = plan.spectra(&buffer);
             let (_, var_z) = large::moments(&buffer);
             let mut weights = fit.weights(&plan.band_powers(&spectra))?;

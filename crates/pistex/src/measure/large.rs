@@ -38,6 +38,16 @@ pub(crate) struct LargePlan {
     whole_level: usize,
 }
 
+/// The renders (size, bands) of a plan's leakage matrices ([`LargePlan::leakage_sizes`]).
+pub(crate) struct LeakageSizes {
+    /// The fine windows'.
+    pub(crate) fine: ([u32; 2], usize),
+    /// The averaged copy's windows'.
+    pub(crate) coarse: ([u32; 2], usize),
+    /// The whole copy's, where any octave is measured on it: its size depends on the photo's.
+    pub(crate) whole: Option<([u32; 2], usize)>,
+}
+
 impl LargePlan {
     /// The plan for `bands` octaves of a `width × height` photo measured through `window`, or
     /// `None` where the photo is analysed whole: at most [`LARGE_PHOTO_PIXELS`], a window other
@@ -126,34 +136,13 @@ impl LargePlan {
     /// As [`leakage_matrix`].
     pub(crate) fn leakage(&self, noise: PlaneNoise) -> Result<Leakage> {
         let n = self.bands;
-        let fine_bands = natural_bands(self.fine_n as u32, self.fine_n as u32) as usize;
-        let fine = leakage_matrix(
-            self.fine_n as u32,
-            self.fine_n as u32,
-            fine_bands.min(n),
-            noise,
-            Window::Hann,
-        )?;
-        let coarse = leakage_matrix(
-            self.coarse_n as u32,
-            self.coarse_n as u32,
-            n - self.level,
-            noise,
-            Window::Hann,
-        )?;
-        let (ww, wh) = self.whole_size();
+        let measure =
+            |([w, h], bands): ([u32; 2], usize)| leakage_matrix(w, h, bands, noise, Window::Hann);
+        let sizes = self.leakage_sizes();
+        let fine = measure(sizes.fine)?;
+        let coarse = measure(sizes.coarse)?;
+        let whole = sizes.whole.map(measure).transpose()?;
         let mw = self.whole_level;
-        let whole = if self.whole_first() < n {
-            Some(leakage_matrix(
-                ww as u32,
-                wh as u32,
-                n - mw,
-                noise,
-                Window::Hann,
-            )?)
-        } else {
-            None
-        };
         let m = self.level;
         let matrix = (0..n)
             .map(|j| {
@@ -173,6 +162,18 @@ impl LargePlan {
             })
             .collect();
         Ok(std::sync::Arc::new(matrix))
+    }
+
+    /// The renders (size, bands) whose leakage matrices [`Self::leakage`] combines.
+    pub(crate) fn leakage_sizes(&self) -> LeakageSizes {
+        let n = self.bands;
+        let fine_bands = natural_bands(self.fine_n as u32, self.fine_n as u32) as usize;
+        let (ww, wh) = self.whole_size();
+        LeakageSizes {
+            fine: ([self.fine_n as u32; 2], fine_bands.min(n)),
+            coarse: ([self.coarse_n as u32; 2], n - self.level),
+            whole: (self.whole_first() < n).then(|| ([ww as u32, wh as u32], n - self.whole_level)),
+        }
     }
 
     /// The averaged periodograms of one channel, `values` its `width × height` values row-major.

@@ -209,6 +209,8 @@ mod table {
     #[cfg(test)]
     use super::{Noise, PlaneNoise, Precision, SliceNoise};
     #[cfg(test)]
+    use crate::measure::{LargePlan, natural_bands};
+    #[cfg(test)]
     use crate::model::SolidOptions;
     #[cfg(test)]
     use crate::params::{AnalysisParams, Window};
@@ -300,8 +302,76 @@ mod table {
                 }
             }
         }
+        // A large photo's plan (docs/METHOD.md §4.4) combines three matrices: its fine and coarse
+        // windows' are few, but its whole copy's size follows the photo's, so the sizes that
+        // cameras and screens write are measured here, either way up (others are measured when
+        // analysed: about 50 ms).
+        for [w, h] in LARGE_PHOTO_SIZES {
+            for [w, h] in [[w, h], [h, w]] {
+                let bands = natural_bands(w, h).min(AnalysisParams::MAX_BANDS) as usize;
+                let Some(plan) = LargePlan::new(w, h, bands, Window::Hann) else {
+                    continue;
+                };
+                let sizes = plan.leakage_sizes();
+                for (size, bands) in [Some(sizes.fine), Some(sizes.coarse), sizes.whole]
+                    .into_iter()
+                    .flatten()
+                {
+                    let key = Key {
+                        size,
+                        bands,
+                        noise: Noise::Plane(plane),
+                        window: Window::Hann,
+                        precision: Precision::Standard,
+                    };
+                    if !keys.contains(&key) {
+                        keys.push(key);
+                    }
+                }
+            }
+        }
         keys
     }
+
+    /// Photo sizes whose large-photo matrices the table holds (landscape; the table has both ways
+    /// up): phones' and cameras' 4:3 and 3:2 sensors from 5 to 48 MP, and video frames.
+    #[cfg(test)]
+    const LARGE_PHOTO_SIZES: [[u32; 2]; 30] = [
+        // 4:3: phones (5, 8, 12, 12.5, 16, 48 MP) and Micro Four Thirds cameras.
+        [2592, 1944],
+        [3264, 2448],
+        [4000, 3000],
+        [4032, 3024],
+        [4080, 3072],
+        [4608, 3456],
+        [4624, 3472],
+        [5184, 3888],
+        [8000, 6000],
+        [8064, 6048],
+        // 3:2: APS-C and full-frame cameras (6 to 46 MP).
+        [3000, 2000],
+        [4288, 2848],
+        [4928, 3264],
+        [5184, 3456],
+        [5472, 3648],
+        [5616, 3744],
+        [6000, 4000],
+        [6016, 4016],
+        [6048, 4024],
+        [6240, 4160],
+        [6720, 4480],
+        [6960, 4640],
+        [7952, 5304],
+        [8192, 5464],
+        [8256, 5504],
+        // 16:9 and wider video frames (4K UHD, DCI 4K, 5K, 8K).
+        [3840, 2160],
+        [4096, 2160],
+        [5120, 2880],
+        [7680, 4320],
+        // Square: 4096² textures.
+        [4096, 4096],
+    ];
 }
 
 fn check(key: &Key) -> Result<()> {
