@@ -148,6 +148,8 @@ impl Example {
         // (`v / 255`), without a second full-size `f32` copy.
         if let image::DynamicImage::ImageRgb8(rgb) = image {
             let (w, h) = rgb.dimensions();
+            // The image's own bytes: its container may be longer.
+            let raw = &rgb.as_raw()[..w as usize * h as usize * 3];
             let convert =
                 |p: &[u8]| -> [f32; 3] { std::array::from_fn(|k| f32::from(p[k]) / 255.0) };
             // In parallel: a 12 MP photo's 145 MB of pixels (and their page faults) took 150 ms on
@@ -155,10 +157,10 @@ impl Example {
             #[cfg(feature = "rayon")]
             let pixels = {
                 use rayon::prelude::*;
-                rgb.as_raw().par_chunks_exact(3).map(convert).collect()
+                raw.par_chunks_exact(3).map(convert).collect()
             };
             #[cfg(not(feature = "rayon"))]
-            let pixels = rgb.as_raw().chunks_exact(3).map(convert).collect();
+            let pixels = raw.chunks_exact(3).map(convert).collect();
             return Self::from_rgb(w, h, pixels);
         }
         let rgb = image.to_rgb32f();

@@ -21,7 +21,7 @@ const HISTOGRAM_PARTS: usize = 8;
 
 /// Pixels per chunk of the parallel passes: partial sums are added in chunk order, so that the
 /// results do not depend on the thread count.
-const CHUNK: usize = 1 << 16;
+pub(super) const CHUNK: usize = 1 << 16;
 
 /// The decorrelated channels of a large photo, with each one's range and moments.
 pub(super) struct Channels<'a> {
@@ -96,13 +96,7 @@ impl<'a> Channels<'a> {
 
     /// `f` of each chunk of pixels, in chunk order (chunks in parallel).
     fn chunks<R: Send>(&self, f: impl Fn(&[[f32; 3]]) -> R + Sync) -> Vec<R> {
-        #[cfg(feature = "rayon")]
-        {
-            use rayon::prelude::*;
-            self.pixels.par_chunks(CHUNK).map(&f).collect()
-        }
-        #[cfg(not(feature = "rayon"))]
-        self.pixels.chunks(CHUNK).map(f).collect()
+        map_chunks(self.pixels, CHUNK, f)
     }
 
     /// The histogram bins of channel `c`: `bin(v)` is monotone in `v`.
@@ -173,14 +167,7 @@ impl<'a> Channels<'a> {
         // A few large parts, each with its own histograms.
         let part = self.pixels.len().div_ceil(HISTOGRAM_PARTS).max(1);
         let empty = || vec![vec![0u32; RANK_BINS]; n];
-        let one = |chunk: &[[f32; 3]]| add(empty(), chunk);
-        #[cfg(feature = "rayon")]
-        let parts: Vec<Vec<Vec<u32>>> = {
-            use rayon::prelude::*;
-            self.pixels.par_chunks(part).map(one).collect()
-        };
-        #[cfg(not(feature = "rayon"))]
-        let parts: Vec<Vec<Vec<u32>>> = self.pixels.chunks(part).map(one).collect();
+        let parts = map_chunks(self.pixels, part, |chunk| add(empty(), chunk));
         let mut parts = parts.into_iter();
         let mut counts = parts.next().unwrap_or_else(empty);
         for p in parts {
@@ -191,10 +178,8 @@ impl<'a> Channels<'a> {
         counts
     }
 
-    /// The rank Gaussianization (docs/METHOD.md §7.1) and quantile knots (§7.2) of channel `c`,
-    /// with the histogram's bins as ties: values `Φ⁻¹((r + 0.5)/n)` for mid-rank `r` of their bin,
-    /// row-major, and the exact empirical quantiles at the `k` levels (as
-    /// `Ranked::quantiles` gives them: linear between order statistics).
+    /// [`Self::gaussianize_into`] with its own histogram and buffer: the Gaussianised values and
+    /// the quantile knots.
     #[cfg(test)]
     pub(super) fn gaussianize(&self, c: usize, k: usize) -> (Vec<f32>, Vec<f32>) {
         let mut gaussian = Vec::new();
@@ -203,10 +188,13 @@ impl<'a> Channels<'a> {
         (gaussian, quantiles)
     }
 
-    /// [`Self::gaussianize`] from channel `c`'s histogram `counts` ([`Self::histograms`]), with
-    /// the Gaussianised values written into `gaussian` (resized to one per pixel; every entry
-    /// overwritten), so that one buffer serves every channel (a fresh 12 MP buffer costs its page
-    /// faults again).
+    /// The rank Gaussianization (docs/METHOD.md §7.1) and quantile knots (§7.2) of channel `c`
+    /// from its histogram `counts` ([`Self::histograms`]), with the histogram's bins as ties: into
+    /// `gaussian` (resized to one per pixel; every entry overwritten, so that one buffer serves
+    /// every channel: a fresh 12 MP buffer costs its page faults again) the values
+    /// `Φ⁻¹((r + 0.5)/n)` for mid-rank `r` of their bin, row-major; returned, the exact empirical
+    /// quantiles at the `k` levels (as `Ranked::quantiles` gives them: linear between order
+    /// statistics).
     pub(super) fn gaussianize_into(
         &self,
         c: usize,
@@ -299,6 +287,22 @@ impl<'a> Channels<'a> {
     }
 }
 
+/// `f` of each chunk of `size` items of `items`, in chunk order (chunks in parallel with the
+/// `rayon` feature), so that what is made of them in order does not depend on the thread count.
+pub(super) fn map_chunks<T: Sync, R: Send>(
+    items: &[T],
+    size: usize,
+    f: impl Fn(&[T]) -> R + Sync,
+) -> Vec<R> {
+    #[cfg(feature = "rayon")]
+    {
+        use rayon::prelude::*;
+        items.par_chunks(size).map(&f).collect()
+    }
+    #[cfg(not(feature = "rayon"))]
+    items.chunks(size).map(f).collect()
+}
+
 /// Mean and variance of `values` (chunk sums added in order).
 pub(super) fn moments(values: &[f32]) -> (f64, f64) {
     let n = values.len().max(1) as f64;
@@ -309,14 +313,7 @@ pub(super) fn moments(values: &[f32]) -> (f64, f64) {
         })
     };
     // Each chunk's sums in parallel, added in chunk order: the same sums for any thread count.
-    #[cfg(feature = "rayon")]
-    let sums: Vec<[f64; 2]> = {
-        use rayon::prelude::*;
-        values.par_chunks(CHUNK).map(sum).collect()
-    };
-    #[cfg(not(feature = "rayon"))]
-    let sums: Vec<[f64; 2]> = values.chunks(CHUNK).map(sum).collect();
-    let [s, s2] = sums
+    let [s, s2] = map_chunks(values, CHUNK, sum)
         .into_iter()
         .fold([0.0; 2], |[a, b], [c, d]| [a + c, b + d]);
     (s / n, (s2 / n - (s / n).powi(2)).max(0.0))

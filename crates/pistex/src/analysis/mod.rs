@@ -286,16 +286,11 @@ fn rgb_range(example: &Example) -> [[f32; 3]; 2] {
         ]
     };
     let empty = [[f32::INFINITY; 3], [f32::NEG_INFINITY; 3]];
-    let px = example.pixels();
-    // Minima and maxima are exact in any order: the same range for any thread count.
-    #[cfg(feature = "rayon")]
-    let range = {
-        use rayon::prelude::*;
-        px.par_chunks(1 << 16).map(part).reduce(|| empty, merge)
-    };
-    #[cfg(not(feature = "rayon"))]
-    let range = px.chunks(1 << 16).map(part).fold(empty, merge);
-    range
+    // The chunks' ranges merged in chunk order: the same range for any thread count (even where
+    // `min` of −0 and +0 could give either).
+    large::map_chunks(example.pixels(), large::CHUNK, part)
+        .into_iter()
+        .fold(empty, merge)
 }
 
 /// The number of bands to fit: the parameter's, or every band the example supports.

@@ -52,7 +52,8 @@ impl LargePlan {
     /// The plan for `bands` octaves of a `width × height` photo measured through `window`, or
     /// `None` where the photo is analysed whole: at most [`LARGE_PHOTO_PIXELS`], a window other
     /// than Hann (the windows of a photo never wrap around), a short side below
-    /// `2·COARSE_WINDOW`, more octaves than the coarse windows resolve, or no coarse octave.
+    /// `2·COARSE_WINDOW`, more octaves between the fine windows' and the whole copy's than the coarse
+    /// windows resolve, or no coarse octave.
     #[must_use]
     pub(crate) fn new(width: u32, height: u32, bands: usize, window: Window) -> Option<Self> {
         if u64::from(width) * u64::from(height) <= LARGE_PHOTO_PIXELS {
@@ -77,12 +78,21 @@ impl LargePlan {
         }
         let level = (short / coarse_n).ilog2() as usize;
         let coarse_bands = natural_bands(coarse_n as u32, coarse_n as u32) as usize;
-        if bands > level + coarse_bands || bands < level + 3 {
-            return None;
-        }
         let mut whole_level = level + 1;
         while w.max(h) >> whole_level > WHOLE_EDGE {
             whole_level += 1;
+        }
+        // The coarse windows measure octaves `split` up to the whole copy's first (or the last):
+        // they must resolve those; the whole copy resolves every octave from its first on, since
+        // `bands` ≤ the photo's natural bands (its octaves are the photo's less `whole_level`).
+        let coarse_top = (whole_level + 2).min(bands);
+        if coarse_top > level + coarse_bands
+            || bands < level + 3
+            || bands
+                > whole_level
+                    + natural_bands((w >> whole_level) as u32, (h >> whole_level) as u32) as usize
+        {
+            return None;
         }
         Some(Self {
             width: w,
@@ -153,7 +163,7 @@ impl LargePlan {
                         } else if let Some(l) = whole.as_ref().filter(|_| j >= self.whole_first()) {
                             if i >= mw { l[j - mw][i - mw] } else { 0.0 }
                         } else if i >= m {
-                            coarse[j - m][i - m]
+                            coarse[j - m].get(i - m).copied().unwrap_or(0.0)
                         } else {
                             0.0
                         }
@@ -169,9 +179,13 @@ impl LargePlan {
         let n = self.bands;
         let fine_bands = natural_bands(self.fine_n as u32, self.fine_n as u32) as usize;
         let (ww, wh) = self.whole_size();
+        let coarse_bands = natural_bands(self.coarse_n as u32, self.coarse_n as u32) as usize;
         LeakageSizes {
             fine: ([self.fine_n as u32; 2], fine_bands.min(n)),
-            coarse: ([self.coarse_n as u32; 2], n - self.level),
+            coarse: (
+                [self.coarse_n as u32; 2],
+                (n - self.level).min(coarse_bands),
+            ),
             whole: (self.whole_first() < n).then(|| ([ww as u32, wh as u32], n - self.whole_level)),
         }
     }
@@ -511,9 +525,30 @@ mod tests {
             "short side"
         );
         assert!(
-            LargePlan::new(8192, 1024, 13, Window::Hann).is_none(),
-            "too many bands"
+            LargePlan::new(4032, 3024, 12, Window::Hann).is_none(),
+            "more bands than the whole copy resolves"
         );
+        // Photos whose coarsest octaves the 512² windows of the averaged copy do not resolve: the
+        // whole copy takes them (24 and 48 MP, and 8:1).
+        for ([w, h], bands, split, whole_first) in [
+            ([6000, 4000], 12, 4, 6),
+            ([4000, 6000], 12, 4, 6),
+            ([8000, 6000], 12, 5, 6),
+            ([8192, 1024], 13, 3, 6),
+        ] {
+            let p = LargePlan::new(w, h, bands, Window::Hann).expect("a plan");
+            assert_eq!(
+                (p.split(), p.whole_first()),
+                (split, whole_first),
+                "{w}×{h}: octaves split"
+            );
+            let sizes = p.leakage_sizes();
+            assert_eq!(
+                sizes.coarse,
+                ([512, 512], 9),
+                "{w}×{h}: the shipped 512² matrix"
+            );
+        }
         assert!(
             LargePlan::new(4032, 3024, 4, Window::Hann).is_none(),
             "no coarse band"

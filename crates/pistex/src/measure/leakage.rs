@@ -309,9 +309,8 @@ mod table {
         for [w, h] in LARGE_PHOTO_SIZES {
             for [w, h] in [[w, h], [h, w]] {
                 let bands = natural_bands(w, h).min(AnalysisParams::MAX_BANDS) as usize;
-                let Some(plan) = LargePlan::new(w, h, bands, Window::Hann) else {
-                    continue;
-                };
+                let plan = LargePlan::new(w, h, bands, Window::Hann)
+                    .unwrap_or_else(|| panic!("{w}×{h} is analysed from windows"));
                 let sizes = plan.leakage_sizes();
                 for (size, bands) in [Some(sizes.fine), Some(sizes.coarse), sizes.whole]
                     .into_iter()

@@ -709,14 +709,22 @@ impl Texture {
 
     fn render_rows_points(&self, frame: &Frame, first_row: u32, out: &mut [[f32; 3]]) {
         let w = frame.width as usize;
+        let level = crate::simd::level();
         let row = |(r, line): (usize, &mut [[f32; 3]])| {
             let y = frame.origin[1] + (f64::from(first_row) + r as f64 + 0.5) / frame.scale;
-            for (i, px) in line.iter_mut().enumerate() {
-                let x = frame.origin[0] + (i as f64 + 0.5) / frame.scale;
-                *px = match frame.z {
-                    Some(z) => self.eval_3d([x as f32, y as f32, z as f32]),
-                    None => self.eval([x as f32, y as f32]),
-                };
+            let x = |i: usize| frame.origin[0] + (i as f64 + 0.5) / frame.scale;
+            match frame.z {
+                Some(z) => {
+                    for (i, px) in line.iter_mut().enumerate() {
+                        *px = self.eval_3d([x(i) as f32, y as f32, z as f32]);
+                    }
+                }
+                // The row's points through `eval`'s batches, eight in lanes: `eval`'s values.
+                None => {
+                    let points: Vec<[f32; 2]> =
+                        (0..line.len()).map(|i| [x(i) as f32, y as f32]).collect();
+                    self.eval_batch_at(level, &points, line);
+                }
             }
         };
         #[cfg(feature = "rayon")]

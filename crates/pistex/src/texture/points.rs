@@ -81,8 +81,9 @@ impl TileGather for Avx2 {
 #[allow(unsafe_code, reason = "the gather reads through a pointer")]
 fn gather_avx2(data: &[f32], idx: Ints) -> Lanes {
     use std::arch::x86_64::{__m256i, _mm256_i32gather_ps};
-    // A 2D tile has at most `MAX_TILE_SIZE_2D`² = 2^22 entries: its length fits a `u32`.
-    let len = u32::try_from(data.len()).unwrap_or(u32::MAX);
+    // Below 2^31, so that `(i as u32) < len` holds for no negative `i` (a 2D tile has at most
+    // `MAX_TILE_SIZE_2D`² = 2^22 entries).
+    let len = data.len().min(i32::MAX as usize) as u32;
     let inside = idx.iter().fold(true, |ok, &i| ok & ((i as u32) < len));
     if !inside {
         // Indexing's panic, as the baseline gives.
