@@ -59,7 +59,7 @@ impl<'a> Channels<'a> {
         // Sums relative to the first value keep the variance accurate for values far from 0.
         let shift: Vec<f64> = (0..n).map(|c| ch.value(c, ch.pixels[0])).collect();
         let empty: Sums = [f64::INFINITY, f64::NEG_INFINITY, 0.0, 0.0];
-        let parts = ch.chunks(|chunk| {
+        let parts = map_chunks(ch.pixels, CHUNK, |chunk| {
             let mut acc = [empty; 3];
             for &p in chunk {
                 for (c, a) in acc.iter_mut().enumerate().take(n) {
@@ -92,11 +92,6 @@ impl<'a> Channels<'a> {
             Some(a) => a[0] * f64::from(p[0]) + a[1] * f64::from(p[1]) + a[2] * f64::from(p[2]),
             None => f64::from(p[0]),
         }
-    }
-
-    /// `f` of each chunk of pixels, in chunk order (chunks in parallel).
-    fn chunks<R: Send>(&self, f: impl Fn(&[[f32; 3]]) -> R + Sync) -> Vec<R> {
-        map_chunks(self.pixels, CHUNK, f)
     }
 
     /// The histogram bins of channel `c`: `bin(v)` is monotone in `v`.
@@ -230,11 +225,8 @@ impl<'a> Channels<'a> {
         wanted.dedup();
         // Per bin: its place in `wanted`, or `u16::MAX`.
         let mut slot = vec![u16::MAX; RANK_BINS];
-        // The same as a bit per bin (8 KB, which stays in the L1 cache), tested first.
-        let mut is_wanted = vec![0u64; RANK_BINS / 64];
         for (w, &b) in wanted.iter().enumerate() {
             slot[b] = w as u16;
-            is_wanted[b / 64] |= 1 << (b % 64);
         }
         let bin = self.binner(c);
         gaussian.resize(n, 0.0);
@@ -245,8 +237,9 @@ impl<'a> Channels<'a> {
                 let v = self.value(c, p);
                 let b = bin(v);
                 *o = z[b];
-                if is_wanted[b / 64] >> (b % 64) & 1 != 0 {
-                    found[usize::from(slot[b])].push(v);
+                let s = slot[b];
+                if s != u16::MAX {
+                    found[usize::from(s)].push(v);
                 }
             }
             found

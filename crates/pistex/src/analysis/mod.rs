@@ -266,19 +266,8 @@ fn observed_range(values: impl Iterator<Item = f64>) -> [f32; 2] {
 }
 
 /// The photo's RGB range `[[min r, g, b], [max r, g, b]]` (docs/METHOD.md §8: the output's clamp),
-/// in one pass of parallel chunks (a 12 MP photo's three passes on one thread took tens of ms).
+/// in one pass of parallel chunks (it was three passes on one thread).
 fn rgb_range(example: &Example) -> [[f32; 3]; 2] {
-    let part = |px: &[[f32; 3]]| {
-        px.iter().fold(
-            [[f32::INFINITY; 3], [f32::NEG_INFINITY; 3]],
-            |[lo, hi], p| {
-                [
-                    std::array::from_fn(|k| lo[k].min(p[k])),
-                    std::array::from_fn(|k| hi[k].max(p[k])),
-                ]
-            },
-        )
-    };
     let merge = |[a, b]: [[f32; 3]; 2], [c, d]: [[f32; 3]; 2]| {
         [
             std::array::from_fn(|k| a[k].min(c[k])),
@@ -286,6 +275,7 @@ fn rgb_range(example: &Example) -> [[f32; 3]; 2] {
         ]
     };
     let empty = [[f32::INFINITY; 3], [f32::NEG_INFINITY; 3]];
+    let part = |px: &[[f32; 3]]| px.iter().fold(empty, |r, &p| merge(r, [p, p]));
     // The chunks' ranges merged in chunk order: the same range for any thread count (even where
     // `min` of −0 and +0 could give either).
     large::map_chunks(example.pixels(), large::CHUNK, part)

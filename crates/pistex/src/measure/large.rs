@@ -82,9 +82,10 @@ impl LargePlan {
         while w.max(h) >> whole_level > WHOLE_EDGE {
             whole_level += 1;
         }
-        // The coarse windows measure octaves `split` up to the whole copy's first (or the last):
-        // they must resolve those; the whole copy resolves every octave from its first on, since
-        // `bands` ≤ the photo's natural bands (its octaves are the photo's less `whole_level`).
+        // The coarse windows measure octaves `split` up to the whole copy's first (or the last),
+        // so they must resolve those; the whole copy must resolve every octave from its first on
+        // (it does whenever `bands` is at most the photo's natural bands, as in an analysis: its
+        // octaves are the photo's less `whole_level`).
         let coarse_top = (whole_level + 2).min(bands);
         if coarse_top > level + coarse_bands
             || bands < level + 3
@@ -535,6 +536,7 @@ mod tests {
             ([4000, 6000], 12, 4, 6),
             ([8000, 6000], 12, 5, 6),
             ([8192, 1024], 13, 3, 6),
+            ([32768, 1024], 15, 3, 8),
         ] {
             let p = LargePlan::new(w, h, bands, Window::Hann).expect("a plan");
             assert_eq!(
