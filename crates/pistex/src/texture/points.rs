@@ -12,7 +12,7 @@
 
 use super::{Texture, limit_coordinate};
 use crate::noise::{
-    SAMPLE_PHASE, Tiling, blend_corners, cell_position_exact, hash32, spline_weights,
+    SAMPLE_PHASE, Tiling, blend_corners, cell_position_exact, corner_offset, spline_weights,
 };
 
 /// Points per batch of lanes.
@@ -238,14 +238,13 @@ impl Texture {
                     let key = ch.key[i];
                     let mut sum = [0.0f32; POINTS];
                     for (id, w) in ids.iter().zip(&weights) {
-                        // `crate::noise::corner_offset` and the wrap of `blended_taps`.
+                        // The wrap of `blended_taps`.
                         let off: [Ints; 2] = {
                             let mut off = [[0; POINTS]; 2];
                             for l in 0..POINTS {
-                                let h = hash32(id[0][l] as u32 ^ hash32(id[1][l] as u32 ^ key));
-                                let h = [h, h >> 16].map(|h| (h as i32) & mask);
-                                off[0][l] = (o[0] as i32 + h[0]) & mask;
-                                off[1][l] = (o[1] as i32 + h[1]) & mask;
+                                let h = corner_offset([id[0][l], id[1][l]], key, n as u32);
+                                off[0][l] = (o[0] as i32 + h[0] as i32) & mask;
+                                off[1][l] = (o[1] as i32 + h[1] as i32) & mask;
                             }
                             off
                         };
