@@ -1,20 +1,43 @@
 #!/usr/bin/env bash
-# Regenerates the tables of docs/QUALITY.md: every photo of testdata/, analysed with the paper's
-# configuration and with the defaults, rendered at 2048² (seed 1) and compared with the photo.
-# Usage: docs/quality.sh [SIZE]   (from the repository root; about 5 minutes on 2 cores)
+# Regenerates the tables of docs/QUALITY.md: every photo of testdata/, analysed with each
+# configuration, rendered (seed 1) and compared with the photo. Prints one line per photo and
+# configuration: name, configuration, `pistex compare --json`.
+#
+# Usage (from the repository root):
+#   docs/quality.sh [SIZE [NAME=FLAGS ...]]
+# SIZE is the render's edge in pixels [default: 2048], or 2x for twice the photo's width and
+# height. Each NAME=FLAGS is a configuration: FLAGS are analysis flags of `pistex synth`, split
+# at spaces [default: paper=--paper default=]. Examples:
+#   docs/quality.sh                      # "The photos: paper vs defaults"
+#   docs/quality.sh 2x iso='--isotropic --noise isotropic' cd='--isotropic --noise cook-derose' default=
+# PISTEX=path/to/pistex uses that binary instead of building target/release/pistex.
 set -euo pipefail
 size=${1:-2048}
-cargo build --release -q -p pistex-cli
-bin=target/release/pistex
+shift || true
+configs=("$@")
+[ ${#configs[@]} -eq 0 ] && configs=(paper=--paper default=)
+if [ -z "${PISTEX:-}" ]; then
+  cargo build --release -q -p pistex-cli
+fi
+bin=${PISTEX:-target/release/pistex}
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 for photo in testdata/*.png; do
   name=$(basename "$photo" .png)
-  for config in paper default; do
-    flags=()
-    [ "$config" = paper ] && flags=(--paper)
-    "$bin" synth "$photo" -o "$tmp/$name.png" --size "$size" -q "${flags[@]}"
-    printf '%s\t%s\t' "$name" "$config"
+  if [ "$size" = 2x ]; then
+    # PNG header: width and height, big-endian, at bytes 16-23.
+    read -r w0 w1 w2 w3 h0 h1 h2 h3 < <(od -An -tu1 -j16 -N8 "$photo")
+    w=$(((w0 << 24) | (w1 << 16) | (w2 << 8) | w3))
+    h=$(((h0 << 24) | (h1 << 16) | (h2 << 8) | h3))
+    render_size=$((2 * w))x$((2 * h))
+  else
+    render_size=$size
+  fi
+  for config in "${configs[@]}"; do
+    label=${config%%=*}
+    read -r -a flags <<<"${config#*=}"
+    "$bin" synth "$photo" -o "$tmp/$name.png" --size "$render_size" -q ${flags[@]+"${flags[@]}"}
+    printf '%s\t%s\t' "$name" "$label"
     "$bin" compare "$photo" "$tmp/$name.png" --json
   done
 done
