@@ -59,7 +59,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         // Far from the frame the analysis renders to correct the coherence: an unseen realisation.
         let frame = Frame::new(2 * w, 2 * h).with_origin([20_000.0, -30_000.0]);
         let render = material.render(&frame)?;
-        let report = pistex::measure::compare_maps(&maps, &material, &render, [2 * w, 2 * h])?;
+        let report =
+            pistex::measure::compare_maps(&maps, material.maps(), &render, [2 * w, 2 * h])?;
         if std::env::var_os("PISTEX_MATRICES").is_some() {
             eprintln!(
                 "{}: photo r {:.3?}",

@@ -195,3 +195,39 @@ mod tests {
         assert_eq!((fast.width(), fast.height()), (256, 2), "same size");
     }
 }
+
+/// One map of a material to analyse: its name (`albedo`, `height`, `roughness`, …: see
+/// [`crate::MapInfo::name`]) and its photo. A map whose pixels are all grey (R = G = B) is one channel,
+/// any other three.
+#[derive(Clone, Debug)]
+pub struct MapExample {
+    /// The map's name.
+    pub name: String,
+    /// The map's photo; every map of a material has the same size.
+    pub example: Example,
+}
+
+impl MapExample {
+    /// A named map.
+    #[must_use]
+    pub fn new(name: impl Into<String>, example: Example) -> Self {
+        Self {
+            name: name.into(),
+            example,
+        }
+    }
+
+    /// 1 for a grey map, 3 otherwise.
+    pub(crate) fn channels(&self) -> usize {
+        if self
+            .example
+            .pixels()
+            .iter()
+            .all(|p| p[0] == p[1] && p[1] == p[2])
+        {
+            1
+        } else {
+            3
+        }
+    }
+}

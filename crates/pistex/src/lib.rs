@@ -78,18 +78,16 @@ mod texture;
 #[cfg(feature = "image")]
 pub use analysis::analyze_path;
 pub use analysis::{
-    MIN_EXAMPLE_SIZE, MapExample, analyze, analyze_maps, analyze_maps_with_progress, analyze_with,
-    analyze_with_progress,
+    MIN_EXAMPLE_SIZE, analyze, analyze_maps, analyze_maps_with_progress, analyze_with,
+    analyze_with_progress, fit_normal_map,
 };
 pub use error::{Error, Result};
-pub use example::{Example, MAX_PHOTO_ALLOC, MAX_PHOTO_SIDE};
+pub use example::{Example, MAX_PHOTO_ALLOC, MAX_PHOTO_SIDE, MapExample};
 pub use histogram::{Z_MAX, quantile_levels};
-pub use material::{
-    Material, MaterialGradient, NormalConvention, NormalFit, fit_normal_map, normal_from_gradient,
-};
+pub use material::{Material, MaterialGradient, normal_from_gradient};
 pub use model::{
-    Anisotropy, Channel, FORMAT, MATERIAL_FORMAT, MIN_FORMAT, MapInfo, Model, SolidOptions,
-    Transfer,
+    Anisotropy, Channel, FORMAT, MATERIAL_FORMAT, MIN_FORMAT, MapInfo, Model, NormalConvention,
+    NormalFit, SolidOptions, Transfer,
 };
 pub use params::{AnalysisParams, Estimator, Window};
 pub use progress::{Progress, Stage};

@@ -11,7 +11,7 @@
 use std::sync::Arc;
 
 use crate::error::{Error, Result};
-use crate::model::{Channel, FORMAT, MapInfo, Model, Transfer};
+use crate::model::{Channel, FORMAT, MapInfo, Model, NormalConvention, Transfer};
 use crate::noise::{Dims, Tile};
 use crate::texture::{Frame, Texture};
 
@@ -52,29 +52,6 @@ pub struct MaterialGradient {
     pub value: Vec<f32>,
     /// Per output, `[∂/∂x, ∂/∂y]`.
     pub gradient: Vec<[f32; 2]>,
-}
-
-/// The tangent-space convention of a normal map's green channel.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum NormalConvention {
-    /// Green is +Y up (OpenGL, Blender, Unity, glTF).
-    #[default]
-    OpenGl,
-    /// Green is +Y down (DirectX, Unreal).
-    DirectX,
-}
-
-impl NormalConvention {
-    /// Parses `opengl` / `gl` or `directx` / `dx`.
-    #[must_use]
-    pub fn parse(s: &str) -> Option<Self> {
-        match s.to_ascii_lowercase().as_str() {
-            "opengl" | "gl" => Some(Self::OpenGl),
-            "directx" | "dx" => Some(Self::DirectX),
-            _ => None,
-        }
-    }
 }
 
 /// The tangent-space unit normal of a height field `z = strength · h(x, y)` (x right, y down, in
@@ -851,87 +828,10 @@ fn unit(k: usize, n: usize) -> Vec<f32> {
     (0..3).map(|j| if j == k { 1.0 } else { 0.0 }).collect()
 }
 
-/// How a photographed normal map relates to its height map: the strength and convention with
-/// which [`normal_from_gradient`] of the height's gradient best matches it (docs/METHOD.md §18.3).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NormalFit {
-    /// Height units per exemplar pixel of slope at unit gradient: the least-squares `k` of the
-    /// normal map's slopes `(−n_x/n_z, ±n_y/n_z)` against `k · ∇h`.
-    pub strength: f32,
-    /// The green channel's convention: the sign of the correlation of `n_y` with `∂h/∂y`.
-    pub convention: NormalConvention,
-    /// Pearson correlation of the normal map's slopes with `k · ∇h` (both components together):
-    /// near 1 when the normal map was made from this height map.
-    pub correlation: f32,
-}
-
-/// Fits [`NormalFit`] to a height map and a normal map of the same surface (`normal`'s RGB
-/// stores `(n + 1)/2`; `height`'s first channel is read). Gradients are central differences,
-/// wrapping around the edges (texture tiles are periodic).
-///
-/// # Errors
-/// [`Error::InvalidMap`] if the sizes differ or the height map is flat.
-pub fn fit_normal_map(height: &crate::Example, normal: &crate::Example) -> Result<NormalFit> {
-    let (w, h) = (height.width() as usize, height.height() as usize);
-    if (normal.width() as usize, normal.height() as usize) != (w, h) {
-        return Err(Error::InvalidMap {
-            name: "normal".into(),
-            problem: format!(
-                "is {}x{} px but map `height` is {w}x{h}",
-                normal.width(),
-                normal.height()
-            ),
-        });
-    }
-    let hv = |x: usize, y: usize| f64::from(height.pixels()[y * w + x][0]);
-    let (mut sxx, mut sy_gl, mut gg, mut ny_hy) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
-    let mut pairs = Vec::with_capacity(2 * w * h);
-    for y in 0..h {
-        for x in 0..w {
-            let hx = 0.5 * (hv((x + 1) % w, y) - hv((x + w - 1) % w, y));
-            let hy = 0.5 * (hv(x, (y + 1) % h) - hv(x, (y + h - 1) % h));
-            let n = normal.pixels()[y * w + x].map(|c| 2.0 * f64::from(c) - 1.0);
-            let nz = n[2].max(1e-3);
-            let (sx, sy) = (-n[0] / nz, n[1] / nz);
-            sxx += sx * hx;
-            sy_gl += sy * hy;
-            gg += hx * hx + hy * hy;
-            ny_hy += n[1] * hy;
-            pairs.push((sx, hx, sy, hy));
-        }
-    }
-    if gg <= 0.0 {
-        return Err(Error::InvalidMap {
-            name: "height".into(),
-            problem: "is flat: no normal map can be fitted to it".into(),
-        });
-    }
-    let convention = if ny_hy >= 0.0 {
-        NormalConvention::OpenGl
-    } else {
-        NormalConvention::DirectX
-    };
-    let sign = if convention == NormalConvention::OpenGl {
-        1.0
-    } else {
-        -1.0
-    };
-    let k = (sxx + sign * sy_gl) / gg;
-    let model: Vec<f64> = pairs.iter().flat_map(|p| [k * p.1, k * p.3]).collect();
-    let seen: Vec<f64> = pairs.iter().flat_map(|p| [p.0, sign * p.2]).collect();
-    let r = crate::measure::correlation_matrix(&[model, seen])[0][1];
-    Ok(NormalFit {
-        strength: k.max(0.0) as f32,
-        convention,
-        correlation: r as f32,
-    })
-}
-
 #[cfg(all(test, feature = "image"))]
 mod tests {
     use super::*;
-    use crate::{AnalysisParams, Example, MapExample};
+    use crate::{AnalysisParams, Example, MapExample, fit_normal_map};
 
     fn map_set(set: &str, names: &[&str]) -> Vec<MapExample> {
         names

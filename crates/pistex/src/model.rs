@@ -64,7 +64,7 @@ pub struct Model {
     /// strength and convention that normal maps rendered from this material use by default.
     /// Absent: strength [`crate::Material::DEFAULT_NORMAL_STRENGTH`], OpenGL. Needs `maps`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub normal_map: Option<crate::material::NormalFit>,
+    pub normal_map: Option<NormalFit>,
 }
 
 /// One map of a material model (docs/FORMAT.md §2d).
@@ -885,6 +885,44 @@ fn bad(field: impl Into<String>, problem: impl Into<String>) -> Error {
         field: field.into(),
         problem: problem.into(),
     }
+}
+
+/// The tangent-space convention of a normal map's green channel.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NormalConvention {
+    /// Green is +Y up (OpenGL, Blender, Unity, glTF).
+    #[default]
+    OpenGl,
+    /// Green is +Y down (DirectX, Unreal).
+    DirectX,
+}
+
+impl NormalConvention {
+    /// Parses `opengl` / `gl` or `directx` / `dx`.
+    #[must_use]
+    pub fn parse(s: &str) -> Option<Self> {
+        match s.to_ascii_lowercase().as_str() {
+            "opengl" | "gl" => Some(Self::OpenGl),
+            "directx" | "dx" => Some(Self::DirectX),
+            _ => None,
+        }
+    }
+}
+
+/// How a photographed normal map relates to its height map: the strength and convention with
+/// which [`crate::normal_from_gradient`] of the height's gradient best matches it (docs/METHOD.md §18.3).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NormalFit {
+    /// Height units per exemplar pixel of slope at unit gradient: the least-squares `k` of the
+    /// normal map's slopes `(−n_x/n_z, ±n_y/n_z)` against `k · ∇h`.
+    pub strength: f32,
+    /// The green channel's convention: the sign of the correlation of `n_y` with `∂h/∂y`.
+    pub convention: NormalConvention,
+    /// Pearson correlation of the normal map's slopes with `k · ∇h` (both components together):
+    /// near 1 when the normal map was made from this height map.
+    pub correlation: f32,
 }
 
 #[cfg(test)]

@@ -86,11 +86,11 @@ impl AnalysisParams {
     /// Default number of quantile samples per channel (the paper's "typically 10").
     pub const DEFAULT_QUANTILES: u32 = 10;
     /// Default seed.
-    pub const DEFAULT_SEED: u64 = 1;
+    pub const DEFAULT_SEED: u64 = crate::noise::DEFAULT_SEED;
     /// Default 2D tile edge (Cook & DeRose's 128).
-    pub const DEFAULT_TILE_SIZE: u32 = 128;
+    pub const DEFAULT_TILE_SIZE: u32 = crate::noise::DEFAULT_TILE_SIZE_2D;
     /// Default 3D tile edge: 64³ coefficients, 1 MiB of `f32`.
-    pub const DEFAULT_TILE_SIZE_3D: u32 = 64;
+    pub const DEFAULT_TILE_SIZE_3D: u32 = crate::noise::DEFAULT_TILE_SIZE_3D;
     /// Default [`Self::histogram_iterations`].
     pub const DEFAULT_HISTOGRAM_ITERATIONS: u32 = 0;
     /// Default [`Self::harmonics`]: 6 (12 numbers per band).

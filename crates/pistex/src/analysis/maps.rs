@@ -3,10 +3,11 @@
 
 use nalgebra::{Cholesky, DMatrix, DVector, SymmetricEigen};
 
+use super::normal::fit_normal_map;
 use super::{Fit, band_count, effective_window, observed_range, shared_anisotropy, variance};
 use crate::error::{Error, Result};
-use crate::example::Example;
-use crate::material::{Material, fit_normal_map};
+use crate::example::MapExample;
+use crate::material::Material;
 
 /// The name of the map that is fitted, not analysed.
 const NORMAL: &str = "normal";
@@ -16,42 +17,6 @@ use crate::noise::{Dims, Tile};
 use crate::params::AnalysisParams;
 use crate::params::Window;
 use crate::progress::{Progress, Stage};
-
-/// One map of a material to analyse: its name (`albedo`, `height`, `roughness`, …: see
-/// [`MapInfo::name`]) and its photo. A map whose pixels are all grey (R = G = B) is one channel,
-/// any other three.
-#[derive(Clone, Debug)]
-pub struct MapExample {
-    /// The map's name.
-    pub name: String,
-    /// The map's photo; every map of a material has the same size.
-    pub example: Example,
-}
-
-impl MapExample {
-    /// A named map.
-    #[must_use]
-    pub fn new(name: impl Into<String>, example: Example) -> Self {
-        Self {
-            name: name.into(),
-            example,
-        }
-    }
-
-    /// 1 for a grey map, 3 otherwise.
-    fn channels(&self) -> usize {
-        if self
-            .example
-            .pixels()
-            .iter()
-            .all(|p| p[0] == p[1] && p[1] == p[2])
-        {
-            1
-        } else {
-            3
-        }
-    }
-}
 
 /// Analyses the co-registered maps of one surface with `params`; see
 /// [`analyze_maps_with_progress`].
@@ -71,7 +36,7 @@ pub fn analyze_maps(maps: &[MapExample], params: &AnalysisParams) -> Result<Mate
 /// # Errors
 /// [`Error::InvalidMap`] for no maps, more than [`MapInfo::MAX_MAPS`] or channels beyond
 /// [`MapInfo::MAX_CHANNELS`], a bad or repeated name, maps of different sizes, or maps above
-/// `LARGE_PHOTO_PIXELS` (4 MP; the windowed analysis of large photos does not take maps yet);
+/// `LARGE_PHOTO_PIXELS` (4 MP; the windowed analysis of large photos does not take maps);
 /// otherwise as [`crate::analyze_with`].
 pub fn analyze_maps_with_progress(
     maps: &[MapExample],

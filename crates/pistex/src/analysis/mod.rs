@@ -6,8 +6,10 @@
 
 mod large;
 mod maps;
+mod normal;
 
-pub use maps::{MapExample, analyze_maps, analyze_maps_with_progress};
+pub use maps::{analyze_maps, analyze_maps_with_progress};
+pub use normal::fit_normal_map;
 
 use std::sync::Arc;
 

@@ -15,12 +15,12 @@ use crate::params::Window;
 /// the squared amplitude of harmonic `k`, `v` the estimated variance of its coefficients) must
 /// exceed the upper quantile of χ² with `2K` degrees of freedom at this many standard normal
 /// deviations (4: a 0.003 % chance that an isotropic band passes, were the variances exact; they are estimates, so the margin is wide).
-pub const BAND_TEST_Z: f64 = 4.0;
+pub(crate) const BAND_TEST_Z: f64 = 4.0;
 
 /// Shrinkage of a directional band's harmonics (docs/METHOD.md §16.2): each is scaled by
 /// `max(0, 1 − T·v/r²)`. `T = 2` removes the expected noise power (`E[r²] = r_true² + 2v`), so
 /// that harmonics lost in the noise go and the others keep their size.
-pub const SHRINK_THRESHOLD: f64 = 2.0;
+pub(crate) const SHRINK_THRESHOLD: f64 = 2.0;
 
 /// Variance inflation of a windowed periodogram's log power: the 2D Hann window's equivalent noise
 /// bandwidth (1.5 bins per axis) makes neighbouring bins correlated, so `n` bins carry about

@@ -1,7 +1,8 @@
 //! The paper's fig. 4 experiment: noise made with known random weights, analysed again.
 
 use super::fit::{band_weights, leakage_weights};
-use super::leakage::{PlaneNoise, leakage_matrix};
+use super::leakage::leakage_matrix;
+use super::render::PlaneNoise;
 use super::render::noise_image;
 use super::spectrum::{band_powers, natural_bands};
 use crate::error::{Error, Result};

@@ -108,11 +108,11 @@ fn shape(name: &'static str, len: usize, range: &'static str) -> Error {
 /// Share of its own variance that a band must keep in its own octave for the leakage fit to solve
 /// for it; coarser bands, whose variance mostly falls outside the example (below its lowest
 /// frequency or into the next band), keep eq. 12.
-pub const MIN_OWN_SHARE: f64 = 0.5;
+pub(crate) const MIN_OWN_SHARE: f64 = 0.5;
 
 /// Weight of the ridge term that keeps weak (coarse) bands near their eq. 12 value (docs/METHOD.md
 /// §5.3: 0.1 measured better on the photos than 1.0 for both noise kinds).
-pub const COARSE_RIDGE: f64 = 0.1;
+pub(crate) const COARSE_RIDGE: f64 = 0.1;
 
 /// The ridge weight before it was lowered to [`COARSE_RIDGE`]: the solid refit of models written
 /// before `SolidOptions` keeps it, so that they render as they did.

@@ -4,19 +4,20 @@
 //! so the leakage of such an analysis is read, not measured.
 
 use super::fft::{forward, signed};
-use super::leakage::{Leakage, PlaneNoise, leakage_matrix};
+use super::leakage::{Leakage, leakage_matrix};
+use super::render::PlaneNoise;
 use super::spectrum::{band_of, hann, natural_bands};
 use crate::error::Result;
 use crate::params::Window;
 
 /// Photos with more pixels than this (2048²) are analysed from windows (docs/METHOD.md §4.4).
-pub const LARGE_PHOTO_PIXELS: u64 = 1 << 22;
+pub(crate) const LARGE_PHOTO_PIXELS: u64 = 1 << 22;
 /// Edge of the windows of the photo itself, which give the fine octaves.
-pub const FINE_WINDOW: usize = 256;
+pub(crate) const FINE_WINDOW: usize = 256;
 /// Edge of the windows of the box-averaged copy, which give the coarse octaves.
-pub const COARSE_WINDOW: usize = 512;
+pub(crate) const COARSE_WINDOW: usize = 512;
 /// Longest side of the whole, further averaged copy that gives the coarsest octaves.
-pub const WHOLE_EDGE: usize = 512;
+pub(crate) const WHOLE_EDGE: usize = 512;
 
 /// How a large photo's octaves are measured: octaves `0 … split − 1` from [`FINE_WINDOW`]² windows
 /// of the photo, octaves `split … whole_first − 1` from [`COARSE_WINDOW`]² windows of the photo

@@ -12,28 +12,28 @@
 
 use std::sync::Arc;
 
-use super::render::{noise_image, slice_image};
+use super::render::{PlaneNoise, SliceNoise, noise_image, slice_image};
 use super::spectrum::{band_powers, natural_bands};
 use crate::cache::Cache;
 use crate::error::{Error, Result};
-use crate::noise::{Dims, NoiseKind, Tile, Tiling};
+use crate::noise::{Dims, Tile};
 use crate::params::Window;
 
 /// Bands up to this one are measured directly; coarser ones from sub-images of this band's render
 /// (docs/METHOD.md §5.2).
-pub const REFERENCE_BAND: usize = 3;
+pub(crate) const REFERENCE_BAND: usize = 3;
 /// The same for slices of 3D bands, whose leakage the solid refit must know more accurately (a
 /// slice spreads a band over more octaves, and the coarse columns decide the refit).
-pub const SLICE_REFERENCE_BAND: usize = 5;
+pub(crate) const SLICE_REFERENCE_BAND: usize = 5;
 /// Smallest sub-image edge for the self-similar measurement of coarse bands.
-pub const MIN_SUB_IMAGE: usize = 8;
+pub(crate) const MIN_SUB_IMAGE: usize = 8;
 /// Seed of the leakage measurement's noise: fixed, so that analysis is deterministic, and unrelated
 /// to any model's seed (docs/METHOD.md §5.2).
-pub const LEAKAGE_SEED: u64 = 0x1EA4_A6E5;
+pub(crate) const LEAKAGE_SEED: u64 = 0x1EA4_A6E5;
 /// Depths (exemplar pixels) of the planes in which the slice leakage is measured, averaged: far
 /// apart, so that their blending corners and depth phases are independent. (The refit of models
 /// written before `SolidOptions` measures at the first depth only.)
-pub const SLICE_DEPTHS: [f32; 2] = [17.3, 3001.7];
+pub(crate) const SLICE_DEPTHS: [f32; 2] = [17.3, 3001.7];
 
 /// How finely a leakage matrix is measured.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -63,21 +63,10 @@ impl Precision {
 /// Largest render (pixels) a leakage matrix is measured on.
 pub const MAX_LEAKAGE_PIXELS: u64 = 1 << 28;
 /// Leakage matrices kept by the process-wide cache.
-pub const LEAKAGE_CACHE_SIZE: usize = 64;
+pub(crate) const LEAKAGE_CACHE_SIZE: usize = 64;
 
 /// A leakage matrix: row `j` = measured band, column `i` = noise band.
 pub type Leakage = Arc<Vec<Vec<f64>>>;
-
-/// The planar (2D) noise whose bands [`leakage_matrix`] measures.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub struct PlaneNoise {
-    /// Edge of the 2D tile.
-    pub tile_size: u32,
-    /// Tiling of the bands.
-    pub tiling: Tiling,
-    /// How the tile is made.
-    pub kind: NoiseKind,
-}
 
 /// What is measured: 2D bands of a tile and tiling, or slices of 3D bands.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -128,19 +117,6 @@ pub(crate) fn leakage_matrix_at(
         window,
         precision,
     })
-}
-
-/// The solid (3D) noise whose slices [`slice_leakage_matrix`] measures.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub struct SliceNoise {
-    /// Edge of the 3D tile.
-    pub tile_size_3d: u32,
-    /// Whether bands carry phase gains ([`crate::SolidOptions::phase_gain`]).
-    pub phase_gain: bool,
-    /// Tiling of the 3D bands.
-    pub tiling: Tiling,
-    /// How the 3D tile is made.
-    pub kind: NoiseKind,
 }
 
 /// The leakage matrix of planar slices of the solid (3D) noise `noise`: row `j` the 2D octave
@@ -261,7 +237,7 @@ mod table {
     /// The keys the table holds: the analysis of square photos of 16 to 2048 px with all their
     /// bands, with and without a window; and the solid refit of models analysed with
     /// [`AnalysisParams::default`] and [`SolidOptions::DEFAULT`], for 1 to
-    /// [`crate::measure::SOLID_FIT_BANDS`] bands.
+    /// `SOLID_FIT_BANDS` bands.
     #[cfg(test)]
     pub(super) fn keys() -> Vec<Key> {
         let p = AnalysisParams::default();
@@ -284,7 +260,7 @@ mod table {
             tiling: SolidOptions::DEFAULT.tiling,
             kind: p.noise,
         };
-        for b in 1..=crate::measure::SOLID_FIT_BANDS {
+        for b in 1..=super::super::solid::SOLID_FIT_BANDS {
             let size = super::super::solid::refit_size(b);
             for (noise, precision) in [
                 (Noise::Plane(plane), Precision::Standard),

@@ -1,11 +1,11 @@
 //! Quality of a material against its photos (docs/QUALITY.md, "Materials"): each map's report
 //! as [`compare`] gives it, and the error of the correlations between all the maps' channels.
 
+use super::Comparison;
 use super::compare;
-use crate::analysis::MapExample;
 use crate::error::{Error, Result};
-use crate::material::Material;
-use crate::measure::Comparison;
+use crate::example::MapExample;
+use crate::model::MapInfo;
 
 /// The report of [`compare_maps`].
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -60,7 +60,8 @@ pub fn correlation_matrix(values: &[Vec<f64>]) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// Compares a render of `material` (`candidate`: [`Material::outputs`] values per pixel, of
+/// Compares a render of a material whose maps are `maps` (`candidate`: the maps' channels together
+/// per pixel, in the order of `maps`, as [`crate::Material::render`] writes them, of
 /// `candidate_size`) with the photos it was analysed from: [`compare`] per map, and the
 /// correlations between channels of different maps.
 ///
@@ -69,12 +70,11 @@ pub fn correlation_matrix(values: &[Vec<f64>]) -> Vec<Vec<f64>> {
 /// order); [`Error::ExampleSize`] as [`compare`].
 pub fn compare_maps(
     photos: &[MapExample],
-    material: &Material,
+    maps: &[MapInfo],
     candidate: &[f32],
     candidate_size: [u32; 2],
 ) -> Result<MapsComparison> {
-    let n = material.outputs();
-    let maps = material.maps();
+    let n: usize = maps.iter().map(|m| m.channels as usize).sum();
     if photos.len() != maps.len() {
         return Err(Error::InvalidMap {
             name: String::new(),
@@ -90,9 +90,11 @@ pub fn compare_maps(
     let mut candidate_channels = Vec::with_capacity(n);
     let mut owner = Vec::with_capacity(n);
     let mut reports = Vec::with_capacity(maps.len());
+    let mut start = 0;
     for (m, (photo, info)) in photos.iter().zip(maps).enumerate() {
-        let outputs = material.map_outputs(m);
-        let k = outputs.len();
+        let k = info.channels as usize;
+        let outputs = start..start + k;
+        start += k;
         let grey = k == 1;
         let rgb_of = |px: usize| -> [f32; 3] {
             let v = &candidate[px * n + outputs.start..px * n + outputs.end];

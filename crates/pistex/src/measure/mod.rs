@@ -18,24 +18,17 @@ mod solid;
 mod spectrum;
 
 pub(crate) use angular::large_band_profiles;
-pub use angular::{
-    BAND_TEST_Z, BandProfile, SHRINK_THRESHOLD, band_profiles, fit_anisotropy, profile_sectors,
-};
+pub use angular::{BandProfile, band_profiles, fit_anisotropy, profile_sectors};
 pub use fig4::{FIG4_MAX_SEEDS, FIG4_MAX_SIZE, FIG4_MIN_SIZE, Fig4Band, Fig4Report, fig4};
-pub use fit::{COARSE_RIDGE, MIN_OWN_SHARE, band_weights, leakage_weights, nnls};
-pub use large::{COARSE_WINDOW, FINE_WINDOW, LARGE_PHOTO_PIXELS, WHOLE_EDGE};
-pub(crate) use large::{LargePlan, LargeSpectra};
-pub use leakage::{
-    LEAKAGE_CACHE_SIZE, LEAKAGE_SEED, Leakage, MAX_LEAKAGE_PIXELS, MIN_SUB_IMAGE, PlaneNoise,
-    REFERENCE_BAND, SLICE_DEPTHS, SLICE_REFERENCE_BAND, SliceNoise, leakage_matrix,
-    slice_leakage_matrix,
-};
+pub use fit::{band_weights, leakage_weights, nnls};
+pub(crate) use large::{LARGE_PHOTO_PIXELS, LargePlan, LargeSpectra};
+pub use leakage::{Leakage, MAX_LEAKAGE_PIXELS, leakage_matrix, slice_leakage_matrix};
 pub use maps::{MapsComparison, compare_maps, correlation_matrix};
 pub use quality::{
-    ANGULAR_SECTORS, ANISOTROPY_RINGS, ANISOTROPY_SECTOR_DEGREES, AngularSpectrum, Comparison,
-    LUMA, PERIODICITY_BLUR_RADIUS, PERIODICITY_MIN_LAG, angular_error_db, angular_spectrum,
-    anisotropy_db, band_energies_db, channel_255, compare, covariance, covariance_error,
-    direction_difference_deg, luminance, periodicity, wasserstein_1,
+    AngularSpectrum, Comparison, angular_error_db, angular_spectrum, anisotropy_db,
+    band_energies_db, channel_255, compare, covariance, covariance_error, direction_difference_deg,
+    luminance, periodicity, wasserstein_1,
 };
-pub use solid::{SOLID_FIT_BANDS, SOLID_RIDGE, SolidNoise, solid_gains};
+pub use render::{PlaneNoise, SliceNoise};
+pub use solid::{SolidNoise, solid_gains};
 pub use spectrum::{band_of, band_powers, natural_bands, wraps_around};

@@ -22,7 +22,7 @@ fn check_size(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<()> {
 }
 
 /// Rec. 709 luma weights applied to the stored (encoded) values.
-pub const LUMA: [f64; 3] = [0.2126, 0.7152, 0.0722];
+pub(crate) const LUMA: [f64; 3] = [0.2126, 0.7152, 0.0722];
 
 /// Luminance of every pixel.
 #[must_use]
@@ -50,9 +50,9 @@ pub fn band_energies_db(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<
 }
 
 /// Shortest lag, in pixels, that [`periodicity`] considers.
-pub const PERIODICITY_MIN_LAG: f64 = 8.0;
+pub(crate) const PERIODICITY_MIN_LAG: f64 = 8.0;
 /// Radius in pixels of the box blur whose residual is the high-passed luminance of [`periodicity`].
-pub const PERIODICITY_BLUR_RADIUS: usize = 4;
+pub(crate) const PERIODICITY_BLUR_RADIUS: usize = 4;
 
 /// Periodicity: the largest normalized autocorrelation of the high-passed luminance at lags of at
 /// least [`PERIODICITY_MIN_LAG`] px and at most half the image on each axis. 1 means exact
@@ -95,9 +95,10 @@ pub fn periodicity(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<f64> 
 }
 
 /// The radial rings of [`anisotropy_db`], `[low, high)` in cycles per pixel.
-pub const ANISOTROPY_RINGS: [[f64; 2]; 4] = [[0.03, 0.06], [0.06, 0.12], [0.12, 0.25], [0.25, 0.5]];
+pub(crate) const ANISOTROPY_RINGS: [[f64; 2]; 4] =
+    [[0.03, 0.06], [0.06, 0.12], [0.12, 0.25], [0.25, 0.5]];
 /// Half-width in degrees of the sectors around the axes and the diagonals of [`anisotropy_db`].
-pub const ANISOTROPY_SECTOR_DEGREES: f64 = 11.25;
+pub(crate) const ANISOTROPY_SECTOR_DEGREES: f64 = 11.25;
 
 /// Axis/diagonal ratio of the luminance power spectrum per ring of [`ANISOTROPY_RINGS`], in dB
 /// (docs/QUALITY.md): `10·log10(mean power within 11.25° of the axes / mean power within 11.25°
@@ -171,7 +172,7 @@ fn ring_bins(
 }
 
 /// Direction sectors of [`angular_spectrum`] over `[0°, 180°)`, 22.5° each.
-pub const ANGULAR_SECTORS: usize = 8;
+pub(crate) const ANGULAR_SECTORS: usize = 8;
 
 /// The luminance power spectrum by ring and direction (docs/QUALITY.md, "Direction"): per ring of
 /// [`ANISOTROPY_RINGS`], the mean power of the bins in each of [`ANGULAR_SECTORS`] sectors of the

@@ -5,11 +5,34 @@
 //! evaluates the noise exactly as `Texture::eval` evaluates channel 0 of a grey Gaussian model of
 //! mean 0 (`Model::noise`): the same cells, offsets, blending and order of additions.
 
-use super::leakage::SliceNoise;
 use crate::noise::{
-    BandOffsets, Dims, SAMPLE_PHASE, Tile, Tiling, band_offsets, blend_corners, blend_corners_3d,
-    blended_band_3d, blended_taps, cell, phase_gain_3d, taps_2d, taps_3d,
+    BandOffsets, Dims, NoiseKind, SAMPLE_PHASE, Tile, Tiling, band_offsets, blend_corners,
+    blend_corners_3d, blended_band_3d, blended_taps, cell, phase_gain_3d, taps_2d, taps_3d,
 };
+
+/// The planar (2D) noise whose bands [`super::leakage_matrix`] measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct PlaneNoise {
+    /// Edge of the 2D tile.
+    pub tile_size: u32,
+    /// Tiling of the bands.
+    pub tiling: Tiling,
+    /// How the tile is made.
+    pub kind: NoiseKind,
+}
+
+/// The solid (3D) noise whose slices [`super::slice_leakage_matrix`] measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct SliceNoise {
+    /// Edge of the 3D tile.
+    pub tile_size_3d: u32,
+    /// Whether bands carry phase gains ([`crate::SolidOptions::phase_gain`]).
+    pub phase_gain: bool,
+    /// Tiling of the 3D bands.
+    pub tiling: Tiling,
+    /// How the 3D tile is made.
+    pub kind: NoiseKind,
+}
 
 /// `M(x) = Σ_i w_i N_i(x)` of channel 0 of `seed` on the 2D `tile` with `tiling`, one value per
 /// pixel, row-major.

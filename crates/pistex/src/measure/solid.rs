@@ -2,15 +2,15 @@
 //! powers (docs/METHOD.md §10, docs/FORMAT.md §7).
 
 use super::fit::{LEGACY_COARSE_RIDGE, leakage_weights_with, nnls};
-use super::leakage::PlaneNoise;
-use super::leakage::{Precision, SliceNoise, leakage_matrix_at, slice_leakage_matrix_at};
+use super::leakage::{Precision, leakage_matrix_at, slice_leakage_matrix_at};
+use super::render::{PlaneNoise, SliceNoise};
 use crate::error::Result;
 use crate::noise::{NoiseKind, Tiling};
 use crate::params::Window;
 
 /// Bands beyond this count keep the plain 3D gains (their slices hold too few coefficients to
 /// measure at a size the fit can afford).
-pub const SOLID_FIT_BANDS: usize = 10;
+pub(crate) const SOLID_FIT_BANDS: usize = 10;
 
 /// The noise a texture's 2D and 3D gains apply to.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -120,7 +120,7 @@ pub(super) fn refit_size(b: usize) -> u32 {
 /// Weight of the rows that pull each 3D band's variance towards its plain value in the refit, in
 /// the same relative units as the fit: a band twice its plain variance costs as much as missing an
 /// octave by `sqrt(SOLID_RIDGE)` = 10%.
-pub const SOLID_RIDGE: f64 = 0.01;
+pub(crate) const SOLID_RIDGE: f64 = 0.01;
 
 /// Band variances `v ≥ 0` with `Σ_i L3[j][i] v_i ≈ T_j` in relative terms (rows divided by `T_j`),
 /// each pulled towards `v0_i` by a ridge row of weight [`SOLID_RIDGE`] (relative to `v0_i`): where the

@@ -108,7 +108,7 @@ pub(crate) fn taps_3d(data: &[f32], n: u32, c: &[Cell; 3], offset: [u32; 3]) -> 
     sum
 }
 
-/// The phase gain of a 3D band at cells `c` (docs/METHOD.md §3.4): `1/sqrt(v)`, `v` the variance at
+/// The phase gain of a 3D band at cells `c` (docs/METHOD.md §10.2): `1/sqrt(v)`, `v` the variance at
 /// these sampling phases over σ_N², from the tile's [`Tile::phase_coefficients`] `k` (as `f32`):
 /// `v = ((k0 + k1 u_x) + (k2 + k3 u_x) u_y) + ((k4 + k5 u_x) + (k6 + k7 u_x) u_y) u_z` with
 /// `u_a = 4 w_0 w_2` of axis `a`'s weights.

@@ -16,7 +16,6 @@ use std::sync::{Arc, Mutex, PoisonError};
 
 use rustfft::FftPlanner;
 
-use super::wavelet::line_starts;
 use rustfft::num_complex::Complex;
 
 /// Lower edge of the band's nominal octave, in cycles per coefficient (the upper edge is twice it).
@@ -338,6 +337,15 @@ fn along_axes(
             }
         }
     }
+}
+
+/// Starting indices of every line along `axis` in a `n^dims` array (x fastest).
+pub(super) fn line_starts(n: usize, dims: usize, axis: usize) -> Vec<usize> {
+    let len = n.pow(dims as u32);
+    let stride = n.pow(axis as u32);
+    (0..len)
+        .filter(|i| (i / stride).is_multiple_of(n))
+        .collect()
 }
 
 #[cfg(test)]

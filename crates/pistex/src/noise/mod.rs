@@ -38,3 +38,4 @@ pub use wavelet::{
     ANALYSIS, Dims, MAX_TILE_SIZE_2D, MAX_TILE_SIZE_3D, MIN_TILE_SIZE, REFINE, TILE_CACHE_SIZE,
     Tile,
 };
+pub(crate) use wavelet::{DEFAULT_SEED, DEFAULT_TILE_SIZE_2D, DEFAULT_TILE_SIZE_3D};

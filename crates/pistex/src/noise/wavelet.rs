@@ -8,7 +8,7 @@
 
 use std::sync::Arc;
 
-use super::isotropic::{NoiseKind, Spectrum, filter, filter_f64};
+use super::isotropic::{NoiseKind, Spectrum, filter, filter_f64, line_starts};
 use super::rng::{STREAM_TILE_2D, STREAM_TILE_3D, SplitMix64};
 use super::spline::cell;
 use crate::cache::Cache;
@@ -26,6 +26,15 @@ pub const ANALYSIS: [f64; 32] = [
 
 /// Quadratic B-spline refinement (upsampling) filter `p[-2..=1]`; `REFINE[j]` is `p[j - 2]`.
 pub const REFINE: [f64; 4] = [0.25, 0.75, 0.75, 0.25];
+
+/// The analysis's default seed ([`crate::AnalysisParams::DEFAULT_SEED`]).
+pub(crate) const DEFAULT_SEED: u64 = 1;
+/// The analysis's default 2D tile edge, Cook & DeRose's 128
+/// ([`crate::AnalysisParams::DEFAULT_TILE_SIZE`]).
+pub(crate) const DEFAULT_TILE_SIZE_2D: u32 = 128;
+/// The analysis's default 3D tile edge: 64³ coefficients, 1 MiB of `f32`
+/// ([`crate::AnalysisParams::DEFAULT_TILE_SIZE_3D`]).
+pub(crate) const DEFAULT_TILE_SIZE_3D: u32 = 64;
 
 /// Smallest accepted tile edge, in coefficients.
 pub const MIN_TILE_SIZE: u32 = 8;
@@ -270,7 +279,7 @@ impl Tile {
         self.weighted_autocorrelation(&k)
     }
 
-    /// The coefficients of the variance at a sampling phase, per unit of σ_N² (docs/METHOD.md §3.4):
+    /// The coefficients of the variance at a sampling phase, per unit of σ_N² (docs/METHOD.md §10.2):
     /// the mean of `N²` over all positions whose fractional cell positions have
     /// `u_a = (t_a(1 − t_a))²` on each axis `a` (`t` as in [`super::Cell`]; `u = 4·w_0·w_2` of its
     /// weights) is `σ_N² · Σ_m c_m Π_a u_a^{m_a}`, the sum over the `2^dims` corners `m` of
@@ -463,15 +472,6 @@ fn cook_derose(noise: &[f64], n: usize, dims_n: u32) -> Vec<f32> {
         *out = (band[i] + band[j]) as f32;
     }
     data
-}
-
-/// Starting indices of every line along `axis` in a `n^dims` array (x fastest).
-pub(super) fn line_starts(n: usize, dims: usize, axis: usize) -> Vec<usize> {
-    let len = n.pow(dims as u32);
-    let stride = n.pow(axis as u32);
-    (0..len)
-        .filter(|i| (i / stride).is_multiple_of(n))
-        .collect()
 }
 
 /// `down[i] = Σ_k a[k − 2i] · x[k mod n]` for `k − 2i` in `-16..=15`.

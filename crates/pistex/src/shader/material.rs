@@ -14,7 +14,8 @@ use super::{
     stage_of, translate,
 };
 use crate::error::Result;
-use crate::material::{GROUP, NormalConvention};
+use crate::material::GROUP;
+use crate::model::NormalConvention;
 use crate::{Material, Texture};
 
 /// The WGSL of a material's evaluation: `material_sample` (every output and its gradient) and

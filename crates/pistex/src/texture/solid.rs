@@ -6,11 +6,12 @@ use std::sync::Arc;
 use super::{SolidSource, Texture};
 use crate::measure::{SolidNoise, solid_gains};
 use crate::model::SolidOptions;
-use crate::noise::{Dims, NoiseKind, Tile, Tiling, band_offsets};
-use crate::params::AnalysisParams;
+use crate::noise::{
+    DEFAULT_SEED, DEFAULT_TILE_SIZE_3D, Dims, NoiseKind, Tile, Tiling, band_offsets,
+};
 
-/// σ_N² of the 3D tiles of [`AnalysisParams::DEFAULT_SEED`] and
-/// [`AnalysisParams::DEFAULT_TILE_SIZE_3D`], of both kinds, as `f64` bits: all that the solid refit
+/// σ_N² of the 3D tiles of [`crate::AnalysisParams::DEFAULT_SEED`] and
+/// [`crate::AnalysisParams::DEFAULT_TILE_SIZE_3D`], of both kinds, as `f64` bits: all that the solid refit
 /// of a default model needs of its 3D tile, so that writing its `weights_3d` does not build the
 /// tile (docs/METHOD.md §10.1). Test `shipped_tile_variances_are_the_tiles`.
 const SHIPPED_VARIANCES_3D: [(NoiseKind, u64); 2] = [
@@ -20,7 +21,7 @@ const SHIPPED_VARIANCES_3D: [(NoiseKind, u64); 2] = [
 
 /// The shipped σ_N² of the 3D tile `(seed, size, kind)`, if there is one.
 fn shipped_variance_3d(seed: u64, size: u32, kind: NoiseKind) -> Option<f64> {
-    if seed != AnalysisParams::DEFAULT_SEED || size != AnalysisParams::DEFAULT_TILE_SIZE_3D {
+    if seed != DEFAULT_SEED || size != DEFAULT_TILE_SIZE_3D {
         return None;
     }
     SHIPPED_VARIANCES_3D
@@ -212,6 +213,7 @@ impl Texture {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::params::AnalysisParams;
 
     /// The shipped variances are those of the tiles, to the bit.
     #[test]

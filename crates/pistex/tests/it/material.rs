@@ -48,7 +48,7 @@ fn materials_keep_cross_map_correlations() {
         let (w, h) = (maps[0].example.width(), maps[0].example.height());
         let frame = Frame::new(2 * w, 2 * h).with_origin([20_000.0, -30_000.0]);
         let render = material.render(&frame).expect("render");
-        let report = pistex::measure::compare_maps(&maps, &material, &render, [2 * w, 2 * h])
+        let report = pistex::measure::compare_maps(&maps, material.maps(), &render, [2 * w, 2 * h])
             .expect("compare");
         let band: Vec<f64> = report
             .maps
@@ -91,7 +91,7 @@ fn band_coherence_keeps_the_height_spectrum() {
     let frame = Frame::new(2 * w, 2 * h).with_origin([20_000.0, -30_000.0]);
     let band_error = |m: &Material| {
         let render = m.render(&frame).expect("render");
-        pistex::measure::compare_maps(&maps, m, &render, [2 * w, 2 * h])
+        pistex::measure::compare_maps(&maps, m.maps(), &render, [2 * w, 2 * h])
             .expect("compare")
             .maps[1]
             .1
