@@ -10,7 +10,7 @@ use pistex::noise::NoiseKind;
 use pistex::shader::{Entry, Lang};
 
 use crate::cmd;
-use crate::output::{Compression, Depth, PngOptions};
+use crate::output::{Compression, Depth, MapFormat, PngOptions};
 
 /// Turn a photo of an isotropic stochastic texture into a procedural texture, and render it.
 #[derive(Debug, Parser)]
@@ -93,7 +93,7 @@ struct GltfArgs {
     size: u32,
     /// The mesh: quad or sphere.
     #[arg(long, default_value = "quad", value_name = "MESH")]
-    mesh: cmd::gltf::Mesh,
+    mesh: MeshArg,
     /// Normal strength (exemplar pixels per unit of height) [default: the model's fitted normal
     /// map, else 8].
     #[arg(long, value_name = "S", value_parser = non_negative_f32)]
@@ -320,11 +320,53 @@ struct RasterFlags {
     /// PNG compression: `fast` (zlib level 1), `none`, `balanced` (level 6, 1% smaller, 5× slower)
     /// or `high` (level 9). Rendered noise compresses little; see docs/PERFORMANCE.md.
     #[arg(long, default_value = "fast", value_name = "LEVEL")]
-    compression: Compression,
+    compression: CompressionArg,
     /// Largest output in megapixels (guards against typos such as --size 1000000), at least 1.
     #[arg(long, default_value_t = 1100, value_name = "MPX",
           value_parser = clap::value_parser!(u32).range(1..))]
     max_megapixels: u32,
+}
+
+/// `--compression`: [`Compression`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum CompressionArg {
+    /// Stored blocks: no compression.
+    None,
+    /// zlib level 1.
+    Fast,
+    /// zlib level 6 (the `png` crate's default).
+    Balanced,
+    /// zlib level 9.
+    High,
+}
+
+impl From<CompressionArg> for Compression {
+    fn from(c: CompressionArg) -> Self {
+        match c {
+            CompressionArg::None => Self::None,
+            CompressionArg::Fast => Self::Fast,
+            CompressionArg::Balanced => Self::Balanced,
+            CompressionArg::High => Self::High,
+        }
+    }
+}
+
+/// `gltf --mesh`: [`cmd::gltf::Mesh`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum MeshArg {
+    /// A 2 × 2 square in the XY plane, facing +Z.
+    Quad,
+    /// A UV sphere of radius 1 (64 × 32 segments).
+    Sphere,
+}
+
+impl From<MeshArg> for cmd::gltf::Mesh {
+    fn from(m: MeshArg) -> Self {
+        match m {
+            MeshArg::Quad => Self::Quad,
+            MeshArg::Sphere => Self::Sphere,
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -383,7 +425,7 @@ struct RenderArgs {
     packs: Vec<String>,
     /// File format of --maps: png or exr.
     #[arg(long, default_value = "png", value_name = "FORMAT", requires = "maps")]
-    map_format: MapFormat,
+    map_format: MapFormatArg,
     /// Height units per exemplar pixel of the normal map's slopes (a full-range height step
     /// rises this many exemplar pixels), ≥ 0 [default: the model's fitted normal map, else 8].
     #[arg(long, value_name = "S", value_parser = non_negative_f32, requires = "maps")]
@@ -396,11 +438,20 @@ struct RenderArgs {
 
 /// File format of `render --maps`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub(crate) enum MapFormat {
+enum MapFormatArg {
     /// PNG, 8 or 16 bits (--depth); grey maps as grey PNG.
     Png,
     /// OpenEXR, 32-bit float RGB.
     Exr,
+}
+
+impl From<MapFormatArg> for MapFormat {
+    fn from(f: MapFormatArg) -> Self {
+        match f {
+            MapFormatArg::Png => Self::Png,
+            MapFormatArg::Exr => Self::Exr,
+        }
+    }
 }
 
 #[derive(Debug, Args)]
@@ -446,6 +497,11 @@ struct InfoArgs {
 }
 
 impl Cli {
+    /// The command line of this process, parsed (clap prints help and usage errors and exits).
+    pub(crate) fn from_env() -> Self {
+        Self::parse()
+    }
+
     /// Whether progress bars are wanted.
     pub(crate) fn quiet(&self) -> bool {
         self.quiet
@@ -490,7 +546,7 @@ impl Cli {
                 texture: g.texture,
                 output: g.output,
                 size: g.size,
-                mesh: g.mesh,
+                mesh: g.mesh.into(),
                 strength: g.normal_strength,
             }),
             Command::Scene(s) => cmd::Command::Scene(cmd::scene::Config {
@@ -550,7 +606,7 @@ impl RenderArgs {
             maps: self.maps.map(|list| cmd::render::MapsConfig {
                 list,
                 packs: self.packs,
-                format: self.map_format,
+                format: self.map_format.into(),
                 strength: self.normal_strength,
                 convention: self.normal_convention,
             }),
@@ -675,7 +731,7 @@ impl RasterFlags {
                     DepthArg::Eight => Depth::Eight,
                     DepthArg::Sixteen => Depth::Sixteen,
                 },
-                compression: self.compression,
+                compression: self.compression.into(),
             },
             max_pixels: u64::from(self.max_megapixels) * 1_000_000,
         }

@@ -25,7 +25,7 @@ pub(crate) fn read_texture(path: &Path) -> Result<Texture> {
     let model = read_model(path)?;
     if let Some(maps) = &model.maps {
         anyhow::bail!(
-            "failed to read model {}: it is a material of {} maps, which this command does not take yet (`pistex render MODEL --maps all -o FOLDER` renders its maps)",
+            "failed to read model {}: it is a material of {} maps, which this command does not take (`pistex render MODEL --maps all -o FOLDER` renders its maps)",
             path.display(),
             maps.len()
         );

@@ -8,10 +8,8 @@ mod progress;
 
 use std::process::ExitCode;
 
-use clap::Parser;
-
 fn main() -> ExitCode {
-    let cli = args::Cli::parse();
+    let cli = args::Cli::from_env();
     let quiet = cli.quiet();
     let result = cli.into_command().and_then(|c| c.run(quiet));
     match result {

@@ -20,12 +20,12 @@ pub(crate) enum Depth {
     Sixteen,
 }
 
-/// How hard the PNG encoder compresses (docs/PERFORMANCE.md, "The default path, measured again"). A
+/// How hard the PNG encoder compresses (docs/PERFORMANCE.md, "PNG encoding"). A
 /// rendered texture is noise, which deflate shrinks little: `Fast` (zlib level 1) is the default
 /// because it encodes about five times faster than `Balanced` for files about 1% larger. (The `png`
 /// crate's own fast mode, fdeflate, left these renders uncompressed or larger.) The variants' docs
-/// are `--compression`'s help.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+/// are `--compression`'s help (`CompressionArg` in args.rs repeats them).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub(crate) enum Compression {
     /// Stored blocks: no compression.
     None,
@@ -36,6 +36,15 @@ pub(crate) enum Compression {
     Balanced,
     /// zlib level 9.
     High,
+}
+
+/// File format of `render --maps`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum MapFormat {
+    /// PNG, 8 or 16 bits (--depth); grey maps as grey PNG.
+    Png,
+    /// OpenEXR, 32-bit float RGB.
+    Exr,
 }
 
 /// Options of PNG output (default: 8 bits, `Fast`).

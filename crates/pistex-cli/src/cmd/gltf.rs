@@ -14,12 +14,12 @@ use anyhow::{Context, Result, bail};
 use pistex::{Frame, NormalConvention};
 
 use super::maps::{pack, read_material, render_all, write_map};
-use crate::args::MapFormat;
+use crate::output::MapFormat;
 use crate::output::{Depth, write_atomic};
 use crate::progress::Bar;
 
 /// The mesh the material is put on.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Mesh {
     /// A 2 × 2 square in the XY plane, facing +Z.
     Quad,

@@ -8,7 +8,7 @@ use anyhow::{Context, Result, bail};
 use pistex::{Frame, Material};
 
 use super::render::{Config, MapsConfig};
-use crate::args::MapFormat;
+use crate::output::MapFormat;
 use crate::output::{Depth, write_atomic};
 use crate::progress::Bar;
 

@@ -39,7 +39,10 @@ impl Command {
     pub(crate) fn run(self, quiet: bool) -> Result<()> {
         match self {
             Self::Analyze(c) => analyze::run(&c, quiet),
-            Self::Render(c) => render::run(&c, quiet),
+            Self::Render(c) => match &c.maps {
+                Some(maps) => maps::run(&c, maps, quiet),
+                None => render::run(&c, quiet),
+            },
             Self::Synth(c) => synth::run(&c, quiet),
             Self::Validate(c) => validate::run(&c),
             Self::Info(c) => info::run(&c),

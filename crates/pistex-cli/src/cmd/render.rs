@@ -32,7 +32,7 @@ pub(crate) struct MapsConfig {
     pub(crate) list: String,
     /// `--pack` specifications.
     pub(crate) packs: Vec<String>,
-    pub(crate) format: crate::args::MapFormat,
+    pub(crate) format: crate::output::MapFormat,
     pub(crate) strength: Option<f32>,
     pub(crate) convention: Option<pistex::NormalConvention>,
 }
@@ -68,10 +68,8 @@ pub(crate) fn tileable_period(w: u32, h: u32, z: Option<f64>) -> Result<u32> {
     Ok(gcd(w, h))
 }
 
+/// Renders one image; `render --maps` goes to [`super::maps::run`] instead ([`super::Command::run`]).
 pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
-    if let Some(maps) = &c.maps {
-        return super::maps::run(c, maps, quiet);
-    }
     check_image_path(&c.output)?;
     let mut texture = read_texture(&c.texture)?;
     let [w, h] = c.raster.size_for(texture.model().example_size)?;
