@@ -19,3 +19,4 @@ mod roundtrip;
 mod shader;
 mod solid;
 mod statistics;
+mod tidy;
