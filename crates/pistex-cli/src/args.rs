@@ -556,38 +556,56 @@ impl Cli {
                 texture_scale: s.texture_scale,
                 supersample: s.supersample,
             }),
-            Command::Edit(e) => cmd::Command::Edit(cmd::edit::Config {
-                texture: e.texture,
-                output: e.output,
-                edit: pistex::edit::Edit {
-                    band_gains: e.band_gain.map(|g| g.0).unwrap_or_default(),
-                    lowpass: e.lowpass,
-                    highpass: e.highpass,
-                    contrast: e.contrast,
-                    anisotropy: e.anisotropy,
-                    rotate: e.rotate,
-                },
-            }),
+            Command::Edit(e) => cmd::Command::Edit(e.into_config()),
             Command::Morph(m) => cmd::Command::Morph(m.into_config()?),
-            Command::Serve(s) => cmd::Command::Serve(cmd::serve::Config {
-                addr: std::net::SocketAddr::new(s.host, s.port),
-                open: s.open,
-                max_upload: (s.max_upload_mb as usize) << 20,
-                max_render_pixels: u64::from(s.max_megapixels) * 1_000_000,
-                request_timeout: std::time::Duration::from_secs_f64(s.request_timeout),
-            }),
-            Command::Shader(s) => cmd::Command::Shader(cmd::shader::Config {
-                texture: s.texture,
-                output: s.output,
-                lang: s.lang,
-                entry: s.entry,
-                binding: if s.bind {
-                    pistex::shader::Binding::Bound
-                } else {
-                    pistex::shader::Binding::Baked
-                },
-            }),
+            Command::Serve(s) => cmd::Command::Serve(s.into_config()),
+            Command::Shader(s) => cmd::Command::Shader(s.into_config()),
         })
+    }
+}
+
+impl EditArgs {
+    fn into_config(self) -> cmd::edit::Config {
+        cmd::edit::Config {
+            texture: self.texture,
+            output: self.output,
+            edit: pistex::edit::Edit {
+                band_gains: self.band_gain.map(|g| g.0).unwrap_or_default(),
+                lowpass: self.lowpass,
+                highpass: self.highpass,
+                contrast: self.contrast,
+                anisotropy: self.anisotropy,
+                rotate: self.rotate,
+            },
+        }
+    }
+}
+
+impl ServeArgs {
+    fn into_config(self) -> cmd::serve::Config {
+        cmd::serve::Config {
+            addr: std::net::SocketAddr::new(self.host, self.port),
+            open: self.open,
+            max_upload: (self.max_upload_mb as usize) << 20,
+            max_render_pixels: u64::from(self.max_megapixels) * 1_000_000,
+            request_timeout: std::time::Duration::from_secs_f64(self.request_timeout),
+        }
+    }
+}
+
+impl ShaderArgs {
+    fn into_config(self) -> cmd::shader::Config {
+        cmd::shader::Config {
+            texture: self.texture,
+            output: self.output,
+            lang: self.lang,
+            entry: self.entry,
+            binding: if self.bind {
+                pistex::shader::Binding::Bound
+            } else {
+                pistex::shader::Binding::Baked
+            },
+        }
     }
 }
 
@@ -658,23 +676,7 @@ impl MorphArgs {
 impl AnalysisFlags {
     fn into_params(self) -> Result<pistex::AnalysisParams> {
         let mut p = match &self.params {
-            Some(path) => {
-                let text = std::fs::read_to_string(path)
-                    .with_context(|| format!("failed to read parameters {}", path.display()))?;
-                toml::from_str(&text).map_err(|e| {
-                    let at = e.span().map_or(String::new(), |span| {
-                        let before = &text[..span.start.min(text.len())];
-                        let line = before.matches('\n').count() + 1;
-                        let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
-                        format!(" at line {line}, column {column}")
-                    });
-                    anyhow::anyhow!(
-                        "invalid parameters in {}{at}: {}",
-                        path.display(),
-                        e.message().trim()
-                    )
-                })?
-            }
+            Some(path) => read_params(path)?,
             None if self.paper => pistex::AnalysisParams::paper(),
             None => pistex::AnalysisParams::default(),
         };
@@ -720,6 +722,26 @@ impl AnalysisFlags {
         p.validate().context("invalid analysis parameters")?;
         Ok(p)
     }
+}
+
+/// The analysis parameters of the TOML file `path` (`--params`); a syntax error names its line
+/// and column.
+fn read_params(path: &std::path::Path) -> Result<pistex::AnalysisParams> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("failed to read parameters {}", path.display()))?;
+    toml::from_str(&text).map_err(|e| {
+        let at = e.span().map_or(String::new(), |span| {
+            let before = &text[..span.start.min(text.len())];
+            let line = before.matches('\n').count() + 1;
+            let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+            format!(" at line {line}, column {column}")
+        });
+        anyhow::anyhow!(
+            "invalid parameters in {}{at}: {}",
+            path.display(),
+            e.message().trim()
+        )
+    })
 }
 
 impl RasterFlags {

@@ -97,28 +97,72 @@ impl Material {
     pub fn from_model(model: Model) -> Result<Self> {
         model.validate()?;
         let Some(maps) = model.maps.clone() else {
-            let texture = Texture::from_model(model.clone())?;
-            let [lo, hi] = model.rgb_range.unwrap_or([[-f32::MAX; 3], [f32::MAX; 3]]);
-            return Ok(Self {
-                maps: vec![MapInfo {
-                    name: "albedo".into(),
-                    channels: 3,
-                    range: [lo.to_vec(), hi.to_vec()],
-                }],
-                starts: vec![0],
-                groups: vec![texture],
-                lanes: vec![0, 1, 2],
-                mix: None,
-                lo: lo.to_vec(),
-                hi: hi.to_vec(),
-                coherence: None,
-                model,
-            });
+            return Self::of_photo(model);
         };
+        let (groups, lanes) = Self::groups_of(&model)?;
+        let (outputs, channels) = (model.outputs(), model.channels.len());
+        let mut mix = vec![0.0f32; outputs * channels];
+        for (c, ch) in model.channels.iter().enumerate() {
+            for (j, &a) in ch.axis.iter().enumerate() {
+                mix[j * channels + c] = a;
+            }
+        }
+        let (lo, hi) = maps
+            .iter()
+            .flat_map(|m| m.range[0].iter().copied().zip(m.range[1].iter().copied()))
+            .unzip();
+        let starts = maps
+            .iter()
+            .scan(0usize, |s, m| {
+                let start = *s;
+                *s += m.channels as usize;
+                Some(start)
+            })
+            .collect();
+        let coherence = model
+            .band_coherence
+            .as_ref()
+            .map(|bands| Arc::new(full_coherence(bands, channels)));
+        Ok(Self {
+            model,
+            maps,
+            starts,
+            groups,
+            lanes,
+            mix: Some(Arc::new(mix)),
+            lo,
+            hi,
+            coherence,
+        })
+    }
+
+    /// The material of a single photo's model: one map, `albedo`, whose group is the photo's
+    /// texture.
+    fn of_photo(model: Model) -> Result<Self> {
+        let texture = Texture::from_model(model.clone())?;
+        let [lo, hi] = model.rgb_range.unwrap_or([[-f32::MAX; 3], [f32::MAX; 3]]);
+        Ok(Self {
+            maps: vec![MapInfo {
+                name: "albedo".into(),
+                channels: 3,
+                range: [lo.to_vec(), hi.to_vec()],
+            }],
+            starts: vec![0],
+            groups: vec![texture],
+            lanes: vec![0, 1, 2],
+            mix: None,
+            lo: lo.to_vec(),
+            hi: hi.to_vec(),
+            coherence: None,
+            model,
+        })
+    }
+
+    /// A material model's channels cut into groups of [`GROUP`], each built as a photo's texture
+    /// on the shared tile at its channels' place, and the lanes of the real channels.
+    fn groups_of(model: &Model) -> Result<(Vec<Texture>, Vec<usize>)> {
         let tile = Tile::shared(model.seed, model.tile_size, Dims::Two, model.noise)?;
         let bands = model.bands();
-        let outputs = model.outputs();
-        let channels = model.channels.len();
         let mut groups = Vec::new();
         let mut lanes = Vec::new();
         for (g, chunk) in model.channels.chunks(GROUP).enumerate() {
@@ -155,51 +199,7 @@ impl Material {
             groups.push(Texture::with_tile_at(sub, Arc::clone(&tile), g * GROUP));
             lanes.extend((0..chunk.len()).map(|k| g * GROUP + k));
         }
-        let mut mix = vec![0.0f32; outputs * channels];
-        for (c, ch) in model.channels.iter().enumerate() {
-            for (j, &a) in ch.axis.iter().enumerate() {
-                mix[j * channels + c] = a;
-            }
-        }
-        let (lo, hi) = maps
-            .iter()
-            .flat_map(|m| m.range[0].iter().copied().zip(m.range[1].iter().copied()))
-            .unzip();
-        let starts = maps
-            .iter()
-            .scan(0usize, |s, m| {
-                let start = *s;
-                *s += m.channels as usize;
-                Some(start)
-            })
-            .collect();
-        let coherence = model.band_coherence.as_ref().map(|bands| {
-            Arc::new(
-                (0..bands.len())
-                    .map(|i| {
-                        let l = &bands[i];
-                        let mut full = vec![0.0f32; channels * channels];
-                        for r in 0..channels {
-                            for e in 0..=r {
-                                full[r * channels + e] = l[r * (r + 1) / 2 + e];
-                            }
-                        }
-                        full
-                    })
-                    .collect(),
-            )
-        });
-        Ok(Self {
-            model,
-            maps,
-            starts,
-            groups,
-            lanes,
-            mix: Some(Arc::new(mix)),
-            lo,
-            hi,
-            coherence,
-        })
+        Ok((groups, lanes))
     }
 
     /// Parses and builds a material from the JSON of a model file (with maps or without).
@@ -539,8 +539,7 @@ impl Material {
     ) -> Result<()> {
         let n = self.outputs();
         let pixels = out.len() / n;
-        let (groups, c) = (self.groups.len(), self.lanes.len());
-        let stride = groups * GROUP;
+        let stride = self.groups.len() * GROUP;
         let (bands, _) = self.groups[0].band_layout();
         let mut z = vec![0.0f32; pixels * stride];
         let mut noise = vec![0.0f32; pixels * stride];
@@ -554,38 +553,7 @@ impl Material {
                         .copy_from_slice(v);
                 }
             }
-            let gains: Vec<f32> = self
-                .lanes
-                .iter()
-                .map(|&lr| self.groups[lr / GROUP].gain(lr % GROUP, i))
-                .collect();
-            let factor = l.get(i);
-            let mix = |(zs, ns): (&mut [f32], &[f32])| {
-                for (zp, np) in zs.chunks_exact_mut(stride).zip(ns.chunks_exact(stride)) {
-                    for (r, &lr) in self.lanes.iter().enumerate() {
-                        let gain = gains[r];
-                        if gain == 0.0 {
-                            continue;
-                        }
-                        let shared = match factor {
-                            Some(f) => (0..=r).map(|e| f[r * c + e] * np[self.lanes[e]]).sum(),
-                            None => np[lr],
-                        };
-                        zp[lr] += gain * shared;
-                    }
-                }
-            };
-            #[cfg(feature = "rayon")]
-            {
-                use rayon::prelude::*;
-                z.par_chunks_mut(w * stride)
-                    .zip(noise.par_chunks(w * stride))
-                    .for_each(mix);
-            }
-            #[cfg(not(feature = "rayon"))]
-            z.chunks_mut(w * stride)
-                .zip(noise.chunks(w * stride))
-                .for_each(mix);
+            self.add_coherent_band(i, l.get(i), &noise, w * stride, &mut z);
         }
         let transfer = self.for_frame(frame).groups;
         let finish = |(zs, o): (&[f32], &mut [f32])| {
@@ -610,6 +578,50 @@ impl Material {
             .zip(out.chunks_mut(w * n))
             .for_each(finish);
         Ok(())
+    }
+
+    /// Adds band `i`'s unit-gain noise of every pixel (`noise`, [`GROUP`] lanes per group per
+    /// pixel), mixed across the channels by the band's coherence factor `factor` (none: each
+    /// channel its own noise) and scaled by each channel's gain, to the sums `z`; `row` values
+    /// per row.
+    fn add_coherent_band(
+        &self,
+        i: usize,
+        factor: Option<&Vec<f32>>,
+        noise: &[f32],
+        row: usize,
+        z: &mut [f32],
+    ) {
+        let (stride, c) = (self.groups.len() * GROUP, self.lanes.len());
+        let gains: Vec<f32> = self
+            .lanes
+            .iter()
+            .map(|&lr| self.groups[lr / GROUP].gain(lr % GROUP, i))
+            .collect();
+        let mix = |(zs, ns): (&mut [f32], &[f32])| {
+            for (zp, np) in zs.chunks_exact_mut(stride).zip(ns.chunks_exact(stride)) {
+                for (r, &lr) in self.lanes.iter().enumerate() {
+                    let gain = gains[r];
+                    if gain == 0.0 {
+                        continue;
+                    }
+                    let shared = match factor {
+                        Some(f) => (0..=r).map(|e| f[r * c + e] * np[self.lanes[e]]).sum(),
+                        None => np[lr],
+                    };
+                    zp[lr] += gain * shared;
+                }
+            }
+        };
+        #[cfg(feature = "rayon")]
+        {
+            use rayon::prelude::*;
+            z.par_chunks_mut(row)
+                .zip(noise.par_chunks(row))
+                .for_each(mix);
+        }
+        #[cfg(not(feature = "rayon"))]
+        z.chunks_mut(row).zip(noise.chunks(row)).for_each(mix);
     }
 
     /// [`Self::render_rows`] of a slice of the solid texture (`frame.z`) of a material with band
@@ -818,6 +830,23 @@ impl Material {
         }
         Ok(())
     }
+}
+
+/// Each band's lower-triangular coherence factor (row-major packed, as the model stores it) as
+/// a full `channels × channels` matrix.
+fn full_coherence(bands: &[Vec<f32>], channels: usize) -> Vec<Vec<f32>> {
+    bands
+        .iter()
+        .map(|l| {
+            let mut full = vec![0.0f32; channels * channels];
+            for r in 0..channels {
+                for e in 0..=r {
+                    full[r * channels + e] = l[r * (r + 1) / 2 + e];
+                }
+            }
+            full
+        })
+        .collect()
 }
 
 /// Unit vector `k` of `n` dimensions, or `(1, 1, 1)` for a group of one (a grey photo's axis).

@@ -573,6 +573,28 @@ impl Model {
     /// # Errors
     /// [`Error::InvalidModel`] naming the first bad field.
     pub fn validate(&self) -> Result<()> {
+        self.check_format_and_tiles()?;
+        self.check_material_fields()?;
+        let outputs = self.check_maps()?;
+        self.check_channels(outputs)?;
+        self.check_rgb_range()?;
+        if let Some(a) = &self.anisotropy {
+            if self.noise != NoiseKind::Isotropic {
+                return Err(bad(
+                    "anisotropy",
+                    format!(
+                        "needs noise = \"isotropic\" (this model's is {:?})",
+                        self.noise.name()
+                    ),
+                ));
+            }
+            a.validate(self.bands())?;
+        }
+        self.check_orthonormal_axes()
+    }
+
+    /// The format, its noise kind and the tile sizes of [`Self::validate`].
+    fn check_format_and_tiles(&self) -> Result<()> {
         if !(MIN_FORMAT..=MATERIAL_FORMAT).contains(&self.format) {
             return Err(Error::UnsupportedFormat {
                 found: self.format,
@@ -599,6 +621,11 @@ impl Model {
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// `band_coherence` and `normal_map` of [`Self::validate`]: only in materials, in range.
+    fn check_material_fields(&self) -> Result<()> {
         if self.band_coherence.is_some() && self.maps.is_none() {
             return Err(bad("band_coherence", "needs maps (a material)"));
         }
@@ -615,7 +642,11 @@ impl Model {
                 ));
             }
         }
-        let outputs = self.check_maps()?;
+        Ok(())
+    }
+
+    /// The channels of [`Self::validate`]: 1 or 3 for a photo, each with `outputs` axis entries.
+    fn check_channels(&self, outputs: usize) -> Result<()> {
         if self.maps.is_none() && self.channels.len() != 1 && self.channels.len() != 3 {
             return Err(bad(
                 "channels",
@@ -634,6 +665,11 @@ impl Model {
             }
             ch.validate(c)?;
         }
+        Ok(())
+    }
+
+    /// `rgb_range` of [`Self::validate`]: finite, ordered, within ±[`Self::MAX_VALUE`].
+    fn check_rgb_range(&self) -> Result<()> {
         if let Some([lo, hi]) = self.rgb_range {
             for k in 0..3 {
                 if !(lo[k].is_finite() && hi[k].is_finite() && lo[k] <= hi[k])
@@ -648,19 +684,7 @@ impl Model {
                 }
             }
         }
-        if let Some(a) = &self.anisotropy {
-            if self.noise != NoiseKind::Isotropic {
-                return Err(bad(
-                    "anisotropy",
-                    format!(
-                        "needs noise = \"isotropic\" (this model's is {:?})",
-                        self.noise.name()
-                    ),
-                ));
-            }
-            a.validate(self.bands())?;
-        }
-        self.check_orthonormal_axes()
+        Ok(())
     }
 
     /// Checks the maps of a material (format 3, one entry per map, channels as many as theirs

@@ -12,7 +12,7 @@ use crate::material::Material;
 /// The name of the map that is fitted, not analysed.
 const NORMAL: &str = "normal";
 use crate::measure::{LARGE_PHOTO_PIXELS, band_powers};
-use crate::model::{Channel, MATERIAL_FORMAT, MapInfo, Model, SolidOptions};
+use crate::model::{Channel, MATERIAL_FORMAT, MapInfo, Model, NormalFit, SolidOptions};
 use crate::noise::{Dims, Tile};
 use crate::params::AnalysisParams;
 use crate::params::Window;
@@ -54,18 +54,7 @@ pub fn analyze_maps_with_progress(
         problem: "list is empty: a material needs at least one map (besides `normal`)".into(),
     })?;
     check_maps(maps)?;
-    let normal_map = match normal {
-        None => None,
-        Some(n) => {
-            let height = maps.iter().find(|m| m.name == "height").ok_or_else(|| {
-                Error::InvalidMap {
-                    name: NORMAL.into(),
-                    problem: "is fitted to the `height` map, and there is none: give one (pistex makes normals from the height)".into(),
-                }
-            })?;
-            Some(fit_normal_map(&height.example, &n.example)?)
-        }
-    };
+    let normal_map = normal.map(|n| fit_to_height(maps, n)).transpose()?;
     if maps.len() == 1 && normal_map.is_none() {
         let texture = super::analyze_with_progress(&first.example, params, progress)?;
         return Material::from_model(texture.model().clone());
@@ -80,11 +69,49 @@ pub fn analyze_maps_with_progress(
     let axes = principal_axes(&values);
     let fit = Fit::new(example, params, bands, tile.variance(), window, None)?;
     let n = axes.len();
+    let (channels, spectral, decorrelated) = fit_channels(&fit, &values, &axes, progress)?;
+    let anisotropy = shared_anisotropy(example, params, bands, fit.window, &spectral)?;
+    let (w, h) = (example.width() as usize, example.height() as usize);
+    let target = coherence(&decorrelated, w, h, bands, fit.window)?;
+    drop(decorrelated);
+    let model = Model {
+        format: MATERIAL_FORMAT,
+        seed: params.seed,
+        tile_size: params.tile_size,
+        tile_size_3d: params.tile_size_3d,
+        tiling: params.tiling,
+        noise: params.noise,
+        example_size: [example.width(), example.height()],
+        channels,
+        rgb_range: None,
+        solid: Some(SolidOptions::DEFAULT),
+        anisotropy,
+        maps: Some(map_infos(maps, &counts, &values)),
+        band_coherence: Some(target.iter().map(|m| factor(m.clone(), n)).collect()),
+        normal_map,
+    };
+    let material = Material::from_model(model)?;
+    correct_coherence(material, &target, &axes, [w, h], bands, fit.window)
+}
+
+/// Each decorrelated channel's fit, as a photo's channel: the channels, their values scaled for
+/// the shared angular profile, and the decorrelated values.
+#[allow(
+    clippy::type_complexity,
+    reason = "three parallel lists, one entry per channel"
+)]
+fn fit_channels(
+    fit: &Fit<'_>,
+    values: &[Vec<f64>],
+    axes: &[Vec<f64>],
+    progress: &mut dyn Progress,
+) -> Result<(Vec<Channel>, Vec<Vec<f64>>, Vec<Vec<f64>>)> {
+    let n = axes.len();
     let mut channels = Vec::with_capacity(n);
     let mut spectral = Vec::with_capacity(n);
     let mut decorrelated = Vec::with_capacity(n);
     for (c, axis) in axes.iter().enumerate() {
-        let d = project(&values, axis);
+        let d = project(values, axis);
         let (weights, transfer, z) = fit.channel(c, &d)?;
         decorrelated.push(d.clone());
         // As for a photo: the shared angular profile counts each channel by its variance.
@@ -100,15 +127,58 @@ pub fn analyze_maps_with_progress(
         });
         progress.report(Stage::Analyze, c as u64 + 1, n as u64);
     }
-    let anisotropy = shared_anisotropy(example, params, bands, fit.window, &spectral)?;
-    let (w, h) = (example.width() as usize, example.height() as usize);
-    let target = coherence(&decorrelated, w, h, bands, fit.window)?;
-    drop(decorrelated);
-    let band_coherence = Some(target.iter().map(|m| factor(m.clone(), n)).collect());
-    let mut start = 0;
-    let infos = maps
+    Ok((channels, spectral, decorrelated))
+}
+
+/// The transfer curves bend the noise's correlations (most for a skewed, coarsely quantised
+/// map): render, measure, and move each band's coherence by what the render missed
+/// (docs/METHOD.md §18.2), [`COHERENCE_ITERATIONS`] times.
+fn correct_coherence(
+    mut material: Material,
+    target: &[DMatrix<f64>],
+    axes: &[Vec<f64>],
+    [w, h]: [usize; 2],
+    bands: usize,
+    window: Window,
+) -> Result<Material> {
+    let n = axes.len();
+    let mut asked = target.to_vec();
+    for _ in 0..COHERENCE_ITERATIONS {
+        let measured = rendered_coherence(&material, axes, w, h, bands, window)?;
+        let mut model = material.model().clone();
+        let factors = asked
+            .iter_mut()
+            .zip(target)
+            .zip(&measured)
+            .map(|((a, t), m)| {
+                *a += t - m;
+                factor(a.clone(), n)
+            })
+            .collect();
+        model.band_coherence = Some(factors);
+        material = Material::from_model(model)?;
+    }
+    Ok(material)
+}
+
+/// The fit of the photographed normal map `normal` to the set's `height` map.
+fn fit_to_height(maps: &[MapExample], normal: &MapExample) -> Result<NormalFit> {
+    let height = maps
         .iter()
-        .zip(&counts)
+        .find(|m| m.name == "height")
+        .ok_or_else(|| Error::InvalidMap {
+            name: NORMAL.into(),
+            problem: "is fitted to the `height` map, and there is none: give one (pistex makes normals from the height)".into(),
+        })?;
+    fit_normal_map(&height.example, &normal.example)
+}
+
+/// The model's entry of each map: its name, channel count and the observed range of each of its
+/// channels (`values`: every map's channels in order, `counts` per map).
+fn map_infos(maps: &[MapExample], counts: &[usize], values: &[Vec<f64>]) -> Vec<MapInfo> {
+    let mut start = 0;
+    maps.iter()
+        .zip(counts)
         .map(|(m, &k)| {
             let [lo, hi]: [Vec<f32>; 2] = [0, 1].map(|b| {
                 (start..start + k)
@@ -122,44 +192,7 @@ pub fn analyze_maps_with_progress(
                 range: [lo, hi],
             }
         })
-        .collect();
-    let model = Model {
-        format: MATERIAL_FORMAT,
-        seed: params.seed,
-        tile_size: params.tile_size,
-        tile_size_3d: params.tile_size_3d,
-        tiling: params.tiling,
-        noise: params.noise,
-        example_size: [example.width(), example.height()],
-        channels,
-        rgb_range: None,
-        solid: Some(SolidOptions::DEFAULT),
-        anisotropy,
-        maps: Some(infos),
-        band_coherence,
-        normal_map,
-    };
-    let mut material = Material::from_model(model)?;
-    // The transfer curves bend the noise's correlations (most for a skewed, coarsely quantised
-    // map): render, measure, and move each band's coherence by what the render missed
-    // (docs/METHOD.md §18.2).
-    let mut asked = target.clone();
-    for _ in 0..COHERENCE_ITERATIONS {
-        let measured = rendered_coherence(&material, &axes, w, h, bands, fit.window)?;
-        let mut model = material.model().clone();
-        let factors = asked
-            .iter_mut()
-            .zip(&target)
-            .zip(&measured)
-            .map(|((a, t), m)| {
-                *a += t - m;
-                factor(a.clone(), n)
-            })
-            .collect();
-        model.band_coherence = Some(factors);
-        material = Material::from_model(model)?;
-    }
-    Ok(material)
+        .collect()
 }
 
 /// Rounds of the coherence correction.

@@ -125,19 +125,25 @@ pub fn compare_maps(
     }
     let correlation_photo = correlation_matrix(&photo_channels);
     let correlation_candidate = correlation_matrix(&candidate_channels);
-    let mut correlation_error = 0.0f64;
-    for a in 0..n {
-        for b in 0..n {
-            if owner[a] != owner[b] {
-                correlation_error = correlation_error
-                    .max((correlation_candidate[a][b] - correlation_photo[a][b]).abs());
-            }
-        }
-    }
+    let correlation_error = cross_map_error(&correlation_photo, &correlation_candidate, &owner);
     Ok(MapsComparison {
         maps: reports,
         correlation_photo,
         correlation_candidate,
         correlation_error,
     })
+}
+
+/// Largest `|r_candidate − r_photo|` over the pairs of channels of different maps (`owner`: each
+/// channel's map).
+fn cross_map_error(photo: &[Vec<f64>], candidate: &[Vec<f64>], owner: &[usize]) -> f64 {
+    let mut error = 0.0f64;
+    for a in 0..owner.len() {
+        for b in 0..owner.len() {
+            if owner[a] != owner[b] {
+                error = error.max((candidate[a][b] - photo[a][b]).abs());
+            }
+        }
+    }
+    error
 }
