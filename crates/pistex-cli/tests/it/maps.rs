@@ -375,20 +375,24 @@ fn packs_put_grey_maps_into_channels() {
     );
 }
 
-/// `node` and the Khronos validator's npm package (through `NODE_PATH`), or `None` (the test is
+/// `node` and the Khronos validator's npm package (`npm ci --prefix crates/pistex-cli/tests/tools`
+/// installs the pinned version beside the script; `NODE_PATH` works too), or `None` (the test is
 /// skipped, except in CI, which installs them and sets `PISTEX_REQUIRE_TOOLS`).
 fn gltf_validator() -> Option<PathBuf> {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/tools/gltf_validate.cjs");
     let found = std::process::Command::new("node")
         .args(["-e", "require.resolve('gltf-validator')"])
+        .current_dir(script.parent().expect("tools folder"))
         .output()
         .is_ok_and(|o| o.status.success());
     if !found {
         assert!(
             std::env::var_os("PISTEX_REQUIRE_TOOLS").is_none(),
-            "node with the npm package gltf-validator is required here (npm install gltf-validator, NODE_PATH)"
+            "node with the npm package gltf-validator is required here (npm ci --prefix crates/pistex-cli/tests/tools)"
         );
-        eprintln!("skipped: node with gltf-validator not installed (npm install gltf-validator)");
+        eprintln!(
+            "skipped: node with gltf-validator not installed (npm ci --prefix crates/pistex-cli/tests/tools)"
+        );
         return None;
     }
     Some(script)

@@ -1,5 +1,6 @@
 // Validates a .gltf (and the files it names) with the Khronos glTF validator (npm package
-// `gltf-validator`, found through NODE_PATH): `node gltf_validate.cjs FILE.gltf`. Prints the
+// `gltf-validator`: `npm ci` in this folder installs the version package-lock.json pins; NODE_PATH
+// works too): `node gltf_validate.cjs FILE.gltf`. Prints the
 // report's counts and its issues; exits 1 if there is an error or a warning, 2 if the validator
 // is missing or cannot read the file.
 "use strict";
@@ -9,7 +10,7 @@ let validator;
 try {
   validator = require("gltf-validator");
 } catch (e) {
-  console.error("gltf-validator not found (npm install gltf-validator; set NODE_PATH)");
+  console.error("gltf-validator not found (npm ci --prefix crates/pistex-cli/tests/tools)");
   process.exit(2);
 }
 const file = process.argv[2];
