@@ -69,6 +69,26 @@ pub fn apply(model: &Model, edit: &Edit) -> Result<Model> {
     let bands = model.bands();
     let mut out = model.clone();
     pin_sigma(&mut out)?;
+    let gains = band_gains(edit, bands)?;
+    for ch in &mut out.channels {
+        for (w, g) in ch.weights.iter_mut().zip(&gains) {
+            *w *= g;
+        }
+        // The solid's weights come from a refit of the 2D ones: refitted again on first 3D use
+        // (or by `Texture::with_weights_3d`).
+        ch.weights_3d = None;
+    }
+    if let Some(c) = edit.contrast {
+        apply_contrast(&mut out, c)?;
+    }
+    apply_direction(&mut out, edit)?;
+    out.validate()?;
+    Ok(out)
+}
+
+/// The gain of each of the model's `bands` bands: the product of `edit`'s band gains, zero below
+/// its low-pass band and above its high-pass band.
+fn band_gains(edit: &Edit, bands: usize) -> Result<Vec<f32>> {
     let mut gains = vec![1.0f32; bands];
     for &(band, g) in &edit.band_gains {
         if band >= bands {
@@ -91,54 +111,56 @@ pub fn apply(model: &Model, edit: &Edit) -> Result<Model> {
         }
         gains[b + 1..].iter_mut().for_each(|g| *g = 0.0);
     }
+    Ok(gains)
+}
+
+/// Scales every channel's values by the contrast `c` around their median (quantiles and range, or
+/// a Gaussian channel's weights), and the colour clamp around the medians' colour.
+fn apply_contrast(out: &mut Model, c: f32) -> Result<()> {
+    if !(c.is_finite() && c > 0.0) {
+        return Err(invalid("contrast", f64::from(c), "finite numbers > 0"));
+    }
+    let mut center = [0.0f32; 3];
     for ch in &mut out.channels {
-        for (w, g) in ch.weights.iter_mut().zip(&gains) {
-            *w *= g;
+        let median = match &mut ch.transfer {
+            Transfer::Quantiles(q) => {
+                let k = q.len();
+                let median = 0.5 * (q[(k - 1) / 2] + q[k / 2]);
+                q.iter_mut().for_each(|v| *v = median + c * (*v - median));
+                median
+            }
+            Transfer::Gaussian { mean } => {
+                ch.weights.iter_mut().for_each(|w| *w *= c);
+                *mean
+            }
+        };
+        if let Some(r) = &mut ch.range {
+            *r = r.map(|v| median + c * (v - median));
         }
-        // The solid's weights come from a refit of the 2D ones: refitted again on first 3D use
-        // (or by `Texture::with_weights_3d`).
-        ch.weights_3d = None;
+        for (k, v) in center.iter_mut().enumerate() {
+            *v += ch.axis[k] * median;
+        }
     }
-    if let Some(c) = edit.contrast {
-        if !(c.is_finite() && c > 0.0) {
-            return Err(invalid("contrast", f64::from(c), "finite numbers > 0"));
-        }
-        let mut center = [0.0f32; 3];
-        for ch in &mut out.channels {
-            let median = match &mut ch.transfer {
-                Transfer::Quantiles(q) => {
-                    let k = q.len();
-                    let median = 0.5 * (q[(k - 1) / 2] + q[k / 2]);
-                    q.iter_mut().for_each(|v| *v = median + c * (*v - median));
-                    median
-                }
-                Transfer::Gaussian { mean } => {
-                    ch.weights.iter_mut().for_each(|w| *w *= c);
-                    *mean
-                }
-            };
-            if let Some(r) = &mut ch.range {
-                *r = r.map(|v| median + c * (v - median));
-            }
-            for (k, v) in center.iter_mut().enumerate() {
-                *v += ch.axis[k] * median;
-            }
-        }
-        // The colour clamp widens (or narrows) with the channels, around their medians' colour.
-        if let Some(range) = &mut out.rgb_range {
-            for bound in range.iter_mut() {
-                for (k, v) in bound.iter_mut().enumerate() {
-                    *v = center[k] + c * (*v - center[k]);
-                }
+    // The colour clamp widens (or narrows) with the channels, around their medians' colour.
+    if let Some(range) = &mut out.rgb_range {
+        for bound in range.iter_mut() {
+            for (k, v) in bound.iter_mut().enumerate() {
+                *v = center[k] + c * (*v - center[k]);
             }
         }
     }
+    Ok(())
+}
+
+/// `edit`'s anisotropy factor and rotation applied to the model's angular profile.
+fn apply_direction(out: &mut Model, edit: &Edit) -> Result<()> {
     if let Some(a) = edit.anisotropy {
         if !(a.is_finite() && a >= 0.0) {
             return Err(invalid("anisotropy", f64::from(a), "finite numbers >= 0"));
         }
         out.anisotropy = out
             .anisotropy
+            .as_ref()
             .map(|p| p.scaled(f64::from(a)))
             .filter(|p| !p.is_isotropic());
     }
@@ -146,10 +168,9 @@ pub fn apply(model: &Model, edit: &Edit) -> Result<Model> {
         if !deg.is_finite() {
             return Err(invalid("rotate", deg, "finite angles in degrees"));
         }
-        out.anisotropy = out.anisotropy.map(|p| p.rotated(deg));
+        out.anisotropy = out.anisotropy.as_ref().map(|p| p.rotated(deg));
     }
-    out.validate()?;
-    Ok(out)
+    Ok(())
 }
 
 /// The channel's knot values at the `k` knots of [`quantile_levels`]: its own quantiles
@@ -244,6 +265,45 @@ fn negated(ch: &Channel) -> Channel {
 /// [`Error::InvalidParam`] for t outside `0..=1` or models with different channel counts (grey
 /// against colour).
 pub fn morph(a: &Model, b: &Model, t: f32) -> Result<Model> {
+    check_morph(a, b, t)?;
+    if t == 0.0 {
+        return Ok(a.clone());
+    }
+    if t == 1.0 {
+        return Ok(b.clone());
+    }
+    let sigma2 = [tile_variance(a)?, tile_variance(b)?];
+    let (b_channels, axes) = aligned(a, b, t);
+    let channels = a
+        .channels
+        .iter()
+        .zip(&b_channels)
+        .zip(axes)
+        .map(|((ca, cb), axis)| morph_channel([ca, cb], axis, t, sigma2))
+        .collect();
+    let rgb_range = match (a.rgb_range, b.rgb_range) {
+        (Some(x), Some(y)) => Some(lerp_rgb_range(x, y, t)),
+        _ => None,
+    };
+    // The angular profiles' coefficients lerp: the log power of every direction moves linearly
+    // (an isotropic end counts as zeros, docs/METHOD.md §16.4).
+    let anisotropy =
+        crate::model::Anisotropy::lerp(a.anisotropy.as_ref(), b.anisotropy.as_ref(), f64::from(t))
+            .filter(|p| !p.is_isotropic());
+    let out = Model {
+        channels,
+        example_size: a.example_size,
+        rgb_range,
+        anisotropy,
+        ..a.clone()
+    };
+    out.validate()?;
+    Ok(out)
+}
+
+/// [`morph`]'s checks of its arguments: single-photo models of the same channel count and noise,
+/// `t` in `0..=1`.
+fn check_morph(a: &Model, b: &Model, t: f32) -> Result<()> {
     a.validate()?;
     b.validate()?;
     single_photo(a, "a morph")?;
@@ -270,41 +330,12 @@ pub fn morph(a: &Model, b: &Model, t: f32) -> Result<Model> {
             ),
         });
     }
-    if t == 0.0 {
-        return Ok(a.clone());
-    }
-    if t == 1.0 {
-        return Ok(b.clone());
-    }
-    let sigma2 = [tile_variance(a)?, tile_variance(b)?];
-    let (b_channels, axes) = aligned(a, b, t);
-    let channels = a
-        .channels
-        .iter()
-        .zip(&b_channels)
-        .zip(axes)
-        .map(|((ca, cb), axis)| morph_channel([ca, cb], axis, t, sigma2))
-        .collect();
-    let rgb_range = match (a.rgb_range, b.rgb_range) {
-        (Some(x), Some(y)) => {
-            Some([0, 1].map(|e| [0, 1, 2].map(|k| lerp_f32(x[e][k], y[e][k], t))))
-        }
-        _ => None,
-    };
-    // The angular profiles' coefficients lerp: the log power of every direction moves linearly
-    // (an isotropic end counts as zeros, docs/METHOD.md §16.4).
-    let anisotropy =
-        crate::model::Anisotropy::lerp(a.anisotropy.as_ref(), b.anisotropy.as_ref(), f64::from(t))
-            .filter(|p| !p.is_isotropic());
-    let out = Model {
-        channels,
-        example_size: a.example_size,
-        rgb_range,
-        anisotropy,
-        ..a.clone()
-    };
-    out.validate()?;
-    Ok(out)
+    Ok(())
+}
+
+/// The colour clamp between `x` (t = 0) and `y` (t = 1), bound by bound.
+fn lerp_rgb_range(x: [[f32; 3]; 2], y: [[f32; 3]; 2], t: f32) -> [[f32; 3]; 2] {
+    [0, 1].map(|e| [0, 1, 2].map(|k| lerp_f32(x[e][k], y[e][k], t)))
 }
 
 /// `b`'s channels in `a`'s order and orientation, and the colour axes at `t`: the quaternion slerp

@@ -173,38 +173,12 @@ impl Core {
     ) -> Result<Self> {
         let (adapter, device, queue) = open_device()?;
         let info = adapter.get_info();
-        let most = device.limits().max_texture_dimension_2d;
-        if rows > most {
-            return Err(Error::Gpu {
-                what: format!(
-                    "the model's 2D tiles need a texture of {n}×{rows} texels, beyond this device's {most} (use a smaller --tile-size)"
-                ),
-                source: None,
-            });
-        }
-        let most = device.limits().max_uniform_buffer_binding_size;
-        if model_bytes > most {
-            return Err(gpu_error(format!(
-                "the model's uniform buffer is {model_bytes} bytes, beyond this device's {most}"
-            )));
-        }
+        check_limits(&device, (n, rows), model_bytes)?;
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("pistex"),
             source: wgpu::ShaderSource::Wgsl(source.into()),
         });
-        let entries: Vec<_> = resources
-            .iter()
-            .map(|&(b, _, r)| layout_entry(b, r))
-            .collect();
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("pistex"),
-            entries: &entries,
-        });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("pistex"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
+        let (layout, pipeline_layout) = layouts(&device, &resources);
         let model = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("pistex model"),
             size: model_bytes,
@@ -369,6 +343,49 @@ impl Core {
         }
         Ok(())
     }
+}
+
+/// An error if the 2D tiles' texture (`n` wide, `rows` rows) or a uniform buffer of `model_bytes`
+/// is beyond `device`'s limits.
+fn check_limits(device: &wgpu::Device, (n, rows): (u32, u32), model_bytes: u64) -> Result<()> {
+    let most = device.limits().max_texture_dimension_2d;
+    if rows > most {
+        return Err(Error::Gpu {
+            what: format!(
+                "the model's 2D tiles need a texture of {n}×{rows} texels, beyond this device's {most} (use a smaller --tile-size)"
+            ),
+            source: None,
+        });
+    }
+    let most = device.limits().max_uniform_buffer_binding_size;
+    if model_bytes > most {
+        return Err(gpu_error(format!(
+            "the model's uniform buffer is {model_bytes} bytes, beyond this device's {most}"
+        )));
+    }
+    Ok(())
+}
+
+/// The bind group layout of the compute entry's `resources` and the pipeline layout of that one
+/// group.
+fn layouts(
+    device: &wgpu::Device,
+    resources: &[(u32, String, Resource)],
+) -> (wgpu::BindGroupLayout, wgpu::PipelineLayout) {
+    let entries: Vec<_> = resources
+        .iter()
+        .map(|&(b, _, r)| layout_entry(b, r))
+        .collect();
+    let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("pistex"),
+        entries: &entries,
+    });
+    let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("pistex"),
+        bind_group_layouts: &[Some(&layout)],
+        immediate_size: 0,
+    });
+    (layout, pipeline_layout)
 }
 
 /// A texture uploaded to a GPU, ready to render frames.

@@ -198,24 +198,9 @@ impl<'a> Channels<'a> {
         gaussian: &mut Vec<f32>,
     ) -> Vec<f32> {
         let n = self.pixels.len();
-        let mut below = Vec::with_capacity(RANK_BINS);
-        let mut z = Vec::with_capacity(RANK_BINS);
-        let mut acc = 0usize;
-        for &count in counts {
-            below.push(acc);
-            let mid_rank = acc as f64 + (f64::from(count.max(1)) - 1.0) / 2.0;
-            z.push(normal_quantile_approx((mid_rank + 0.5) / n as f64) as f32);
-            acc += count as usize;
-        }
+        let (below, z) = rank_scores(counts, n);
         // Order statistics the quantiles interpolate between, and the bins that hold them.
-        let positions: Vec<(usize, usize, f64)> = quantile_levels(k)
-            .into_iter()
-            .map(|level| {
-                let pos = (normal_cdf(level) * n as f64 - 0.5).clamp(0.0, (n - 1) as f64);
-                let i = pos.floor() as usize;
-                (i, (i + 1).min(n - 1), pos - i as f64)
-            })
-            .collect();
+        let positions = order_statistics(k, n);
         let bin_of_rank = |r: usize| below.partition_point(|&b| b <= r) - 1;
         let mut wanted: Vec<usize> = positions
             .iter()
@@ -228,11 +213,34 @@ impl<'a> Channels<'a> {
         for (w, &b) in wanted.iter().enumerate() {
             slot[b] = w as u16;
         }
+        let members = self.gaussianize_pass(c, &z, &slot, wanted.len(), gaussian);
+        let exact = |r: usize| {
+            let b = bin_of_rank(r);
+            members[usize::from(slot[b])][r - below[b]]
+        };
+        positions
+            .into_iter()
+            .map(|(i, j, f)| (exact(i) * (1.0 - f) + exact(j) * f) as f32)
+            .collect()
+    }
+
+    /// [`Self::gaussianize_into`]'s one pass over the pixels: into `gaussian` (resized to one per
+    /// pixel) each pixel's score `z` of its bin; returned, per wanted bin (`slot` of a bin: its
+    /// place among the `wanted` ones, or `u16::MAX`), its exact values in ascending order.
+    fn gaussianize_pass(
+        &self,
+        c: usize,
+        z: &[f32],
+        slot: &[u16],
+        wanted: usize,
+        gaussian: &mut Vec<f32>,
+    ) -> Vec<Vec<f64>> {
+        let n = self.pixels.len();
         let bin = self.binner(c);
         gaussian.resize(n, 0.0);
         // One pass: the Gaussianised values, and the exact values in the wanted bins.
         let one = |(src, dst): (&[[f32; 3]], &mut [f32])| {
-            let mut found = vec![Vec::new(); wanted.len()];
+            let mut found = vec![Vec::new(); wanted];
             for (&p, o) in src.iter().zip(dst) {
                 let v = self.value(c, p);
                 let b = bin(v);
@@ -260,7 +268,7 @@ impl<'a> Channels<'a> {
             .zip(gaussian.chunks_mut(CHUNK))
             .map(one)
             .collect();
-        let mut members = vec![Vec::new(); wanted.len()];
+        let mut members = vec![Vec::new(); wanted];
         for part in parts {
             for (m, f) in members.iter_mut().zip(part) {
                 m.extend(f);
@@ -269,15 +277,36 @@ impl<'a> Channels<'a> {
         for m in &mut members {
             m.sort_by(f64::total_cmp);
         }
-        let exact = |r: usize| {
-            let b = bin_of_rank(r);
-            members[usize::from(slot[b])][r - below[b]]
-        };
-        positions
-            .into_iter()
-            .map(|(i, j, f)| (exact(i) * (1.0 - f) + exact(j) * f) as f32)
-            .collect()
+        members
     }
+}
+
+/// Per bin of the histogram `counts` (of `n` values): the count of values in the bins below it, and
+/// its score `Φ⁻¹((r + 0.5)/n)` at its mid-rank `r`.
+fn rank_scores(counts: &[u32], n: usize) -> (Vec<usize>, Vec<f32>) {
+    let mut below = Vec::with_capacity(RANK_BINS);
+    let mut z = Vec::with_capacity(RANK_BINS);
+    let mut acc = 0usize;
+    for &count in counts {
+        below.push(acc);
+        let mid_rank = acc as f64 + (f64::from(count.max(1)) - 1.0) / 2.0;
+        z.push(normal_quantile_approx((mid_rank + 0.5) / n as f64) as f32);
+        acc += count as usize;
+    }
+    (below, z)
+}
+
+/// Per level of the `k` quantile levels, among `n` values: the ranks `(i, j)` of the two order
+/// statistics the quantile interpolates between, and the weight of `j`.
+fn order_statistics(k: usize, n: usize) -> Vec<(usize, usize, f64)> {
+    quantile_levels(k)
+        .into_iter()
+        .map(|level| {
+            let pos = (normal_cdf(level) * n as f64 - 0.5).clamp(0.0, (n - 1) as f64);
+            let i = pos.floor() as usize;
+            (i, (i + 1).min(n - 1), pos - i as f64)
+        })
+        .collect()
 }
 
 /// `f` of each chunk of `size` items of `items`, in chunk order (chunks in parallel with the

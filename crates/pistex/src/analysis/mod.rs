@@ -186,29 +186,11 @@ fn fit_large(
         Vec::new()
     };
     for c in 0..n {
-        let (mean, variance) = ch.moments[c];
         let (weights, transfer, spectra, weight) = if params.histogram {
-            let k = params.quantiles as usize;
             let counts = histograms.get(c).expect("one histogram per channel");
-            let q = ch.gaussianize_into(c, k, counts, &mut buffer);
-            let spectra = plan.spectra(&buffer);
-            let (_, var_z) = large::moments(&buffer);
-            let mut weights = fit.weights(&plan.band_powers(&spectra))?;
-            if params.histogram_iterations > 0 {
-                ch.values_into(c, &mut buffer);
-                let py = plan.band_powers(&plan.spectra(&buffer));
-                weights = fit.histogram_correction(weights, &q, &py, c)?;
-            }
-            // As in `fit_model`: the profile counts each channel by its variance in the photo.
-            let weight = variance / var_z.sqrt().max(f64::MIN_POSITIVE).powi(2);
-            (weights, Transfer::Quantiles(q), spectra, weight)
+            fit_large_quantiles(&ch, c, counts, fit, plan, &mut buffer)?
         } else {
-            ch.values_into(c, &mut buffer);
-            let spectra = plan.spectra(&buffer);
-            let weights = fit.weights(&plan.band_powers(&spectra))?;
-            let weights = scale_to_variance(&weights, variance, fit.sigma2);
-            let transfer = Transfer::Gaussian { mean: mean as f32 };
-            (weights, transfer, spectra, 1.0)
+            fit_large_gaussian(&ch, c, fit, plan, &mut buffer)?
         };
         channels.push(Channel {
             axis: basis.axes()[c].to_vec(),
@@ -234,6 +216,51 @@ fn fit_large(
         None
     };
     Ok(model(example, params, channels, anisotropy))
+}
+
+/// [`fit_large`]'s channel `c` with the histogram (`counts`): its weights (with the histogram
+/// correction), quantiles, the spectra of its Gaussianised values and its weight in the profile.
+fn fit_large_quantiles(
+    ch: &large::Channels<'_>,
+    c: usize,
+    counts: &[u32],
+    fit: &Fit<'_>,
+    plan: &LargePlan,
+    buffer: &mut Vec<f32>,
+) -> Result<(Vec<f32>, Transfer, LargeSpectra, f64)> {
+    let params = fit.params;
+    let (_, variance) = ch.moments[c];
+    let k = params.quantiles as usize;
+    let q = ch.gaussianize_into(c, k, counts, buffer);
+    let spectra = plan.spectra(buffer);
+    let (_, var_z) = large::moments(buffer);
+    let mut weights = fit.weights(&plan.band_powers(&spectra))?;
+    if params.histogram_iterations > 0 {
+        ch.values_into(c, buffer);
+        let py = plan.band_powers(&plan.spectra(buffer));
+        weights = fit.histogram_correction(weights, &q, &py, c)?;
+    }
+    // As in `fit_model`: the profile counts each channel by its variance in the photo.
+    let weight = variance / var_z.sqrt().max(f64::MIN_POSITIVE).powi(2);
+    Ok((weights, Transfer::Quantiles(q), spectra, weight))
+}
+
+/// [`fit_large`]'s channel `c` without the histogram: its weights scaled to its variance, its mean,
+/// the spectra of its values and its weight in the profile (1).
+fn fit_large_gaussian(
+    ch: &large::Channels<'_>,
+    c: usize,
+    fit: &Fit<'_>,
+    plan: &LargePlan,
+    buffer: &mut Vec<f32>,
+) -> Result<(Vec<f32>, Transfer, LargeSpectra, f64)> {
+    let (mean, variance) = ch.moments[c];
+    ch.values_into(c, buffer);
+    let spectra = plan.spectra(buffer);
+    let weights = fit.weights(&plan.band_powers(&spectra))?;
+    let weights = scale_to_variance(&weights, variance, fit.sigma2);
+    let transfer = Transfer::Gaussian { mean: mean as f32 };
+    Ok((weights, transfer, spectra, 1.0))
 }
 
 /// `weights` all scaled by one factor so that the model's variance `σ_N² Σ w²` is `var`

@@ -103,7 +103,30 @@ pub fn band_profiles(
     } else {
         (hann(width), hann(height), HANN_INFLATION)
     };
-    // The channels' periodograms, summed, on the half plane k_x ≥ 0.
+    let power = summed_power(values, width, height, &wx, &wy);
+    let acc = sector_sums(
+        &power,
+        width,
+        height,
+        bands,
+        density,
+        profile_sectors(harmonics),
+    );
+    Ok(acc
+        .iter()
+        .map(|band| finish(band, inflation, harmonics))
+        .collect())
+}
+
+/// The channels' periodograms (each channel mean-free and windowed by `wx · wy`), summed, on the
+/// half plane `k_x ≥ 0`: `width / 2 + 1` bins per row, `height` rows.
+fn summed_power(
+    values: &[Vec<f64>],
+    width: usize,
+    height: usize,
+    wx: &[f64],
+    wy: &[f64],
+) -> Vec<f64> {
     let half = width / 2 + 1;
     let mut power = vec![0.0f64; half * height];
     for v in values {
@@ -117,7 +140,20 @@ pub fn band_profiles(
             *p += b.norm_sqr();
         }
     }
-    let sectors = profile_sectors(harmonics);
+    power
+}
+
+/// Per band and direction sector (of `sectors`): `Σ w·P, Σ w, Σ w²` over the bins of the half-plane
+/// `power` ([`summed_power`]) inside the disc of radius ½, band `i` at scale `density·2^−i`.
+fn sector_sums(
+    power: &[f64],
+    width: usize,
+    height: usize,
+    bands: usize,
+    density: f64,
+    sectors: usize,
+) -> Vec<Vec<[f64; 3]>> {
+    let half = width / 2 + 1;
     // Per band and sector: Σ w·P, Σ w, Σ w².
     let mut acc = vec![vec![[0.0f64; 3]; sectors]; bands];
     for ky in 0..height {
@@ -143,10 +179,7 @@ pub fn band_profiles(
             }
         }
     }
-    Ok(acc
-        .iter()
-        .map(|band| finish(band, inflation, harmonics))
-        .collect())
+    acc
 }
 
 /// Adds a bin of power `p` to a sector's sums `[Σ w·p, Σ w, Σ w²]`, weighted by the band's radial
@@ -257,26 +290,7 @@ fn fit_harmonics(sectors: &[Option<(f64, f64)>], harmonics: usize) -> (Vec<f64>,
     if rows.len() < 2 * unknowns {
         return zeros;
     }
-    let basis = |theta: f64, c: usize| {
-        if c == 0 {
-            1.0
-        } else {
-            let k = c.div_ceil(2);
-            let t = 2.0 * k as f64 * theta;
-            if c % 2 == 1 { t.cos() } else { t.sin() }
-        }
-    };
-    let mut normal = DMatrix::<f64>::zeros(unknowns, unknowns);
-    let mut rhs = DVector::<f64>::zeros(unknowns);
-    for &(theta, l, n) in &rows {
-        let x: Vec<f64> = (0..unknowns).map(|c| basis(theta, c)).collect();
-        for a in 0..unknowns {
-            rhs[a] += n * x[a] * l;
-            for b in 0..unknowns {
-                normal[(a, b)] += n * x[a] * x[b];
-            }
-        }
-    }
+    let (normal, rhs) = normal_equations(&rows, unknowns);
     let Some(chol) = normal.cholesky() else {
         return zeros;
     };
@@ -298,7 +312,40 @@ fn fit_harmonics(sectors: &[Option<(f64, f64)>], harmonics: usize) -> (Vec<f64>,
     if chi2 < chi2_quantile(2 * harmonics, BAND_TEST_Z) {
         return (zeros.0, stats);
     }
-    let coefficients = stats
+    let coefficients = shrunk(&stats, &beta);
+    (coefficients, stats)
+}
+
+/// The normal equations `(Σ n·x·xᵀ, Σ n·x·l)` of the weighted least-squares fit of the `unknowns`
+/// functions `1, cos 2kθ, sin 2kθ` to the `rows` `(θ, log power l, weight n)`.
+fn normal_equations(rows: &[(f64, f64, f64)], unknowns: usize) -> (DMatrix<f64>, DVector<f64>) {
+    let basis = |theta: f64, c: usize| {
+        if c == 0 {
+            1.0
+        } else {
+            let k = c.div_ceil(2);
+            let t = 2.0 * k as f64 * theta;
+            if c % 2 == 1 { t.cos() } else { t.sin() }
+        }
+    };
+    let mut normal = DMatrix::<f64>::zeros(unknowns, unknowns);
+    let mut rhs = DVector::<f64>::zeros(unknowns);
+    for &(theta, l, n) in rows {
+        let x: Vec<f64> = (0..unknowns).map(|c| basis(theta, c)).collect();
+        for a in 0..unknowns {
+            rhs[a] += n * x[a] * l;
+            for b in 0..unknowns {
+                normal[(a, b)] += n * x[a] * x[b];
+            }
+        }
+    }
+    (normal, rhs)
+}
+
+/// The harmonics' coefficients of `beta` (the fit's; the constant first), each pair shrunk by
+/// `max(0, 1 − T·v/r²)` with its `(r², v)` of `stats`.
+fn shrunk(stats: &[(f64, f64)], beta: &DVector<f64>) -> Vec<f64> {
+    stats
         .iter()
         .enumerate()
         .flat_map(|(k, &(r2, v))| {
@@ -311,8 +358,7 @@ fn fit_harmonics(sectors: &[Option<(f64, f64)>], harmonics: usize) -> (Vec<f64>,
             // `+ 0.0` turns a removed negative coefficient's −0 into 0.
             [a * keep + 0.0, b * keep + 0.0]
         })
-        .collect();
-    (coefficients, stats)
+        .collect()
 }
 
 /// The upper `z`-sigma quantile of χ² with `dof` degrees of freedom (Wilson & Hilferty 1931):

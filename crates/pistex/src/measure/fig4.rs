@@ -56,20 +56,7 @@ pub struct Fig4Report {
 /// [`Error::InvalidParam`] if `size` is outside [`FIG4_MIN_SIZE`]`..=`[`FIG4_MAX_SIZE`] or `seeds`
 /// is outside `1..=`[`FIG4_MAX_SEEDS`].
 pub fn fig4(size: u32, seeds: u32, tiling: Tiling, noise: NoiseKind) -> Result<Fig4Report> {
-    if !(FIG4_MIN_SIZE..=FIG4_MAX_SIZE).contains(&size) {
-        return Err(Error::InvalidParam {
-            name: "size",
-            value: f64::from(size),
-            range: "16..=4096",
-        });
-    }
-    if !(1..=FIG4_MAX_SEEDS).contains(&seeds) {
-        return Err(Error::InvalidParam {
-            name: "seeds",
-            value: f64::from(seeds),
-            range: "1..=1000",
-        });
-    }
+    check_fig4(size, seeds)?;
     let bands = natural_bands(size, size) as usize;
     let tile_size = AnalysisParams::DEFAULT_TILE_SIZE;
     let plane = PlaneNoise {
@@ -80,24 +67,7 @@ pub fn fig4(size: u32, seeds: u32, tiling: Tiling, noise: NoiseKind) -> Result<F
     let leakage = leakage_matrix(size, size, bands, plane, Window::None)?;
     let mut sums = vec![[0.0; 5]; bands];
     for seed in 0..u64::from(seeds) {
-        let mut rng = SplitMix64::new(seed, STREAM_VALIDATE);
-        let weights: Vec<f32> = (0..bands)
-            .map(|_| (0.2 + 0.8 * rng.next_f64()) as f32)
-            .collect();
-        let tile = Tile::shared(seed, tile_size, Dims::Two, noise)?;
-        let values = noise_image(seed, &tile, tiling, &weights, size, size);
-        let powers = band_powers(&values, size as usize, size as usize, bands, Window::None)?;
-        let paper = band_weights(&powers, tile.variance());
-        let corrected = leakage_weights(&powers, &leakage, tile.variance())?;
-        for (b, s) in sums.iter_mut().enumerate() {
-            let t = f64::from(weights[b]);
-            let (e, l) = (f64::from(paper[b]), f64::from(corrected[b]));
-            s[0] += t;
-            s[1] += e;
-            s[2] += (e - t).abs() / t;
-            s[3] += l;
-            s[4] += (l - t).abs() / t;
-        }
+        fig4_seed(seed, (size, bands), plane, &leakage, &mut sums)?;
     }
     let n = f64::from(seeds);
     Ok(Fig4Report {
@@ -118,4 +88,59 @@ pub fn fig4(size: u32, seeds: u32, tiling: Tiling, noise: NoiseKind) -> Result<F
             })
             .collect(),
     })
+}
+
+/// [`fig4`]'s checks of `size` and `seeds`.
+fn check_fig4(size: u32, seeds: u32) -> Result<()> {
+    if !(FIG4_MIN_SIZE..=FIG4_MAX_SIZE).contains(&size) {
+        return Err(Error::InvalidParam {
+            name: "size",
+            value: f64::from(size),
+            range: "16..=4096",
+        });
+    }
+    if !(1..=FIG4_MAX_SEEDS).contains(&seeds) {
+        return Err(Error::InvalidParam {
+            name: "seeds",
+            value: f64::from(seeds),
+            range: "1..=1000",
+        });
+    }
+    Ok(())
+}
+
+/// [`fig4`]'s realisation `seed` of `bands` bands at `size × size` with `plane`'s noise, added to
+/// `sums` per band: the true weight, eq. 12's and its relative error, the leakage-corrected
+/// NNLS's (with `leakage`) and its relative error.
+fn fig4_seed(
+    seed: u64,
+    (size, bands): (u32, usize),
+    plane: PlaneNoise,
+    leakage: &[Vec<f64>],
+    sums: &mut [[f64; 5]],
+) -> Result<()> {
+    let PlaneNoise {
+        tile_size,
+        tiling,
+        kind: noise,
+    } = plane;
+    let mut rng = SplitMix64::new(seed, STREAM_VALIDATE);
+    let weights: Vec<f32> = (0..bands)
+        .map(|_| (0.2 + 0.8 * rng.next_f64()) as f32)
+        .collect();
+    let tile = Tile::shared(seed, tile_size, Dims::Two, noise)?;
+    let values = noise_image(seed, &tile, tiling, &weights, size, size);
+    let powers = band_powers(&values, size as usize, size as usize, bands, Window::None)?;
+    let paper = band_weights(&powers, tile.variance());
+    let corrected = leakage_weights(&powers, leakage, tile.variance())?;
+    for (b, s) in sums.iter_mut().enumerate() {
+        let t = f64::from(weights[b]);
+        let (e, l) = (f64::from(paper[b]), f64::from(corrected[b]));
+        s[0] += t;
+        s[1] += e;
+        s[2] += (e - t).abs() / t;
+        s[3] += l;
+        s[4] += (l - t).abs() / t;
+    }
+    Ok(())
 }

@@ -80,20 +80,7 @@ pub fn band_powers(
     bands: usize,
     window: Window,
 ) -> Result<Vec<f64>> {
-    if values.is_empty() || values.len() != width.saturating_mul(height) {
-        return Err(Error::InvalidParam {
-            name: "values",
-            value: values.len() as f64,
-            range: "width · height values, at least one",
-        });
-    }
-    if bands == 0 {
-        return Err(Error::InvalidParam {
-            name: "bands",
-            value: 0.0,
-            range: "1..",
-        });
-    }
+    check_band_args(values, width, height, bands)?;
     let mean = values.iter().sum::<f64>() / values.len() as f64;
     let mut power_scale = 1.0 / ((width * height) as f64).powi(2);
     let (wx, wy) = if window == Window::None {
@@ -111,6 +98,37 @@ pub fn band_powers(
             *v = (values[y * width + x] - mean) * (wx[x] * wy[y]);
         }
     });
+    Ok(band_sums(&spectrum, width, height, bands, power_scale))
+}
+
+/// [`band_powers`]'s checks of its arguments.
+fn check_band_args(values: &[f64], width: usize, height: usize, bands: usize) -> Result<()> {
+    if values.is_empty() || values.len() != width.saturating_mul(height) {
+        return Err(Error::InvalidParam {
+            name: "values",
+            value: values.len() as f64,
+            range: "width · height values, at least one",
+        });
+    }
+    if bands == 0 {
+        return Err(Error::InvalidParam {
+            name: "bands",
+            value: 0.0,
+            range: "1..",
+        });
+    }
+    Ok(())
+}
+
+/// The power of `spectrum` (of a `width × height` image) in each of `bands` octave bands, the
+/// coarser frequencies in the last, every `|F|²` times `power_scale`.
+fn band_sums(
+    spectrum: &super::fft::HalfSpectrum<f64>,
+    width: usize,
+    height: usize,
+    bands: usize,
+    power_scale: f64,
+) -> Vec<f64> {
     // band_of(f_x, f_y) = min(band_of(f_x, 0), band_of(0, f_y)): log2 is monotone, so the band of
     // the larger frequency is the smaller of the two bands.
     let band_y: Vec<Option<usize>> = (0..height)
@@ -134,7 +152,7 @@ pub fn band_powers(
             }
         }
     }
-    Ok(out)
+    out
 }
 
 /// The Hann window `sin²(π(i + ½)/n)`.

@@ -179,51 +179,62 @@ fn entry_source(material: &Material, entry: Entry) -> Result<String> {
                 "a material's shader has no solid entry; use the fragment, compute or function entry",
             ));
         }
-        Entry::Fragment => {
-            let maps = material.maps();
-            if maps.len() + 1 > MAX_TARGETS {
-                return Err(shader_error(format!(
-                    "the fragment entry writes one colour target per map and one for the normal: {} maps need {}, above the {MAX_TARGETS} a fragment may write",
-                    maps.len(),
-                    maps.len() + 1
-                )));
-            }
-            let names = target_names(material);
-            let mut s = String::from(
-                "\n// One colour target per map (grey maps as grey, RGBA as RGBA, alpha 1 otherwise), and\n\
-                 // the tangent-space normal of the height, stored as (n + 1) / 2.\n\
-                 struct MaterialTargets {\n",
-            );
-            for (k, name) in names.iter().enumerate() {
-                let _ = writeln!(s, "    @location({k}) {name}: vec4<f32>,");
-            }
-            let _ = writeln!(s, "    @location({}) normal: vec4<f32>,\n}}", names.len());
-            s.push_str(
-                "\n@fragment\n\
-                 fn fragment(@location(0) p: vec2<f32>) -> MaterialTargets {\n\
-                 \x20   let footprint = max(length(dpdx(p)), length(dpdy(p)));\n\
-                 \x20   let m = material_sample(p, footprint);\n\
-                 \x20   var t: MaterialTargets;\n",
-            );
-            for (k, name) in names.iter().enumerate() {
-                let r = material.map_outputs(k);
-                let v = |i: usize| format!("m.values[{}u]", r.start + i);
-                let value = match r.len() {
-                    1 => format!("vec4<f32>({0}, {0}, {0}, 1.0)", v(0)),
-                    2 => format!("vec4<f32>({}, {}, 0.0, 1.0)", v(0), v(1)),
-                    3 => format!("vec4<f32>({}, {}, {}, 1.0)", v(0), v(1), v(2)),
-                    _ => format!("vec4<f32>({}, {}, {}, {})", v(0), v(1), v(2), v(3)),
-                };
-                let _ = writeln!(s, "    t.{name} = {value};");
-            }
-            let _ = write!(
-                s,
-                "    t.normal = vec4<f32>(0.5 * {normal} + vec3<f32>(0.5), 1.0);\n    return t;\n}}\n"
-            );
-            s
-        }
-        Entry::Compute => format!(
-            "{COMPUTE_RESOURCES}
+        Entry::Fragment => fragment_source(material, normal)?,
+        Entry::Compute => compute_source(normal),
+    })
+}
+
+/// The fragment entry of `material`: one colour target per map (grey maps as grey, RGBA as
+/// RGBA) and one for `normal` (the WGSL of the height's normal), after a check of their count.
+fn fragment_source(material: &Material, normal: &str) -> Result<String> {
+    let maps = material.maps();
+    if maps.len() + 1 > MAX_TARGETS {
+        return Err(shader_error(format!(
+            "the fragment entry writes one colour target per map and one for the normal: {} maps need {}, above the {MAX_TARGETS} a fragment may write",
+            maps.len(),
+            maps.len() + 1
+        )));
+    }
+    let names = target_names(material);
+    let mut s = String::from(
+        "\n// One colour target per map (grey maps as grey, RGBA as RGBA, alpha 1 otherwise), and\n\
+         // the tangent-space normal of the height, stored as (n + 1) / 2.\n\
+         struct MaterialTargets {\n",
+    );
+    for (k, name) in names.iter().enumerate() {
+        let _ = writeln!(s, "    @location({k}) {name}: vec4<f32>,");
+    }
+    let _ = writeln!(s, "    @location({}) normal: vec4<f32>,\n}}", names.len());
+    s.push_str(
+        "\n@fragment\n\
+         fn fragment(@location(0) p: vec2<f32>) -> MaterialTargets {\n\
+         \x20   let footprint = max(length(dpdx(p)), length(dpdy(p)));\n\
+         \x20   let m = material_sample(p, footprint);\n\
+         \x20   var t: MaterialTargets;\n",
+    );
+    for (k, name) in names.iter().enumerate() {
+        let r = material.map_outputs(k);
+        let v = |i: usize| format!("m.values[{}u]", r.start + i);
+        let value = match r.len() {
+            1 => format!("vec4<f32>({0}, {0}, {0}, 1.0)", v(0)),
+            2 => format!("vec4<f32>({}, {}, 0.0, 1.0)", v(0), v(1)),
+            3 => format!("vec4<f32>({}, {}, {}, 1.0)", v(0), v(1), v(2)),
+            _ => format!("vec4<f32>({}, {}, {}, {})", v(0), v(1), v(2), v(3)),
+        };
+        let _ = writeln!(s, "    t.{name} = {value};");
+    }
+    let _ = write!(
+        s,
+        "    t.normal = vec4<f32>(0.5 * {normal} + vec3<f32>(0.5), 1.0);\n    return t;\n}}\n"
+    );
+    Ok(s)
+}
+
+/// The compute entry `render`: the outputs, their gradients and `normal` (the WGSL of the
+/// height's normal) of every pixel of a frame.
+fn compute_source(normal: &str) -> String {
+    format!(
+        "{COMPUTE_RESOURCES}
 // Per pixel, MATERIAL_TEXELS vec4s: the outputs packed four to a vec4, their d/dx, their d/dy,
 // then the unit normal of the height (Material::render_normal_rows with the default strength).
 const MATERIAL_QUADS: u32 = (MATERIAL_OUTPUTS + 3u) / 4u;
@@ -245,8 +256,7 @@ fn render(@builtin(global_invocation_id) id: vec3<u32>) {{
     pixels[base + 3u * MATERIAL_QUADS] = vec4<f32>({normal}, 1.0);
 }}
 "
-        ),
-    })
+    )
 }
 
 /// The complete WGSL module of `material` with `binding` and `entry`: the fragment entry writes

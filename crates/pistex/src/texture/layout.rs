@@ -95,50 +95,67 @@ impl Texture {
         m.rgb_min = [lo[0], lo[1], lo[2], 0.0];
         m.rgb_max = [hi[0], hi[1], hi[2], 0.0];
         for (c, (ch, out)) in self.channels.iter().zip(&mut m.channels).enumerate() {
-            let axis = &self.model.channels[c].axis;
-            out.axis = [axis[0], axis[1], axis[2], 0.0];
-            let range = match &ch.output {
-                Output::Curve(t) => t.range(),
-                Output::Gaussian(_, r) => *r,
-            };
-            let [lo, hi] = range.unwrap_or([-f32::MAX, f32::MAX]);
-            out.range = [lo, hi, 0.0, 0.0];
-            match &ch.output {
-                Output::Curve(t) => {
-                    let (v, s) = (t.values(), t.slopes());
-                    let k = v.len();
-                    out.curve = [-Z_MAX, 1.0 / t.step(), t.step(), (k - 1) as f32];
-                    out.tails = [v[0], s[0], v[k - 1], s[k - 1]];
-                    for (dst, src) in out.cubics.iter_mut().zip(t.cubics()) {
-                        *dst = *src;
-                    }
-                }
-                Output::Gaussian(mean, _) => {
-                    out.tails[0] = *mean;
-                    out.kind[0] = 1;
-                }
-            }
-            out.kind[1] = ch.gains.len() as u32;
-            for (i, &g) in ch.gains.iter().enumerate().take(SHADER_MAX_BANDS) {
-                out.gains[i / 4][i % 4] = g;
-            }
-            for (i, &g) in solid.gains[c].iter().enumerate().take(SHADER_MAX_BANDS) {
-                out.gains_3d[i / 4][i % 4] = g;
-            }
-            for (i, (o, key)) in ch
-                .off
-                .iter()
-                .zip(&ch.key)
-                .enumerate()
-                .take(SHADER_MAX_BANDS)
-            {
-                out.offsets[i] = [o[0], o[1], *key, self.shader_tile_row(i)];
-            }
-            for (i, o) in solid.off[c].iter().enumerate().take(SHADER_MAX_BANDS) {
-                out.offsets_3d[i] = [o[0], o[1], o[2], 0];
-            }
+            self.shader_channel(c, ch, (&solid.gains[c], &solid.off[c]), out);
         }
         m
+    }
+
+    /// Channel `c` of [`Self::shader_model`] (`ch`, and its 3D tile's gains and offsets): its
+    /// axis, output range and transfer, and its bands' gains and offsets.
+    fn shader_channel(
+        &self,
+        c: usize,
+        ch: &super::ChannelEval,
+        (gains_3d, off_3d): (&[f32], &[[u32; 3]]),
+        out: &mut ShaderChannel,
+    ) {
+        let axis = &self.model.channels[c].axis;
+        out.axis = [axis[0], axis[1], axis[2], 0.0];
+        let range = match &ch.output {
+            Output::Curve(t) => t.range(),
+            Output::Gaussian(_, r) => *r,
+        };
+        let [lo, hi] = range.unwrap_or([-f32::MAX, f32::MAX]);
+        out.range = [lo, hi, 0.0, 0.0];
+        Self::shader_output(&ch.output, out);
+        out.kind[1] = ch.gains.len() as u32;
+        for (i, &g) in ch.gains.iter().enumerate().take(SHADER_MAX_BANDS) {
+            out.gains[i / 4][i % 4] = g;
+        }
+        for (i, &g) in gains_3d.iter().enumerate().take(SHADER_MAX_BANDS) {
+            out.gains_3d[i / 4][i % 4] = g;
+        }
+        for (i, (o, key)) in ch
+            .off
+            .iter()
+            .zip(&ch.key)
+            .enumerate()
+            .take(SHADER_MAX_BANDS)
+        {
+            out.offsets[i] = [o[0], o[1], *key, self.shader_tile_row(i)];
+        }
+        for (i, o) in off_3d.iter().enumerate().take(SHADER_MAX_BANDS) {
+            out.offsets_3d[i] = [o[0], o[1], o[2], 0];
+        }
+    }
+
+    /// The transfer of a channel's `output` in [`ShaderChannel`]'s curve, tails, cubics and kind.
+    fn shader_output(output: &Output, out: &mut ShaderChannel) {
+        match output {
+            Output::Curve(t) => {
+                let (v, s) = (t.values(), t.slopes());
+                let k = v.len();
+                out.curve = [-Z_MAX, 1.0 / t.step(), t.step(), (k - 1) as f32];
+                out.tails = [v[0], s[0], v[k - 1], s[k - 1]];
+                for (dst, src) in out.cubics.iter_mut().zip(t.cubics()) {
+                    *dst = *src;
+                }
+            }
+            Output::Gaussian(mean, _) => {
+                out.tails[0] = *mean;
+                out.kind[0] = 1;
+            }
+        }
     }
 
     /// First row of band `i`'s tile in [`Self::shader_tile_2d`].

@@ -199,36 +199,7 @@ impl Texture {
             .channels
             .iter()
             .enumerate()
-            .map(|(c, ch)| {
-                let sigma_m = ch.sigma.unwrap_or_else(|| ch.natural_sigma(sigma2));
-                let (scale, output) = match &ch.transfer {
-                    Transfer::Quantiles(q) => (
-                        if sigma_m > 0.0 { 1.0 / sigma_m } else { 0.0 },
-                        Output::Curve(TransferCurve::new(q).with_range(ch.range)),
-                    ),
-                    Transfer::Gaussian { mean } => (1.0, Output::Gaussian(*mean, ch.range)),
-                };
-                let gains = scaled(&ch.weights, scale);
-                let (off, key) = (0..ch.weights.len())
-                    .map(|i| {
-                        let o = band_offsets(
-                            model.seed,
-                            channel_base + c,
-                            i,
-                            model.tile_size,
-                            model.tile_size_3d,
-                        );
-                        (o.tile_2d, o.key)
-                    })
-                    .unzip();
-                ChannelEval {
-                    gains,
-                    scale,
-                    off,
-                    key,
-                    output,
-                }
-            })
+            .map(|(c, ch)| Self::channel_eval(&model, ch, channel_base + c, sigma2))
             .collect();
         let basis = ColorBasis::from_axes(
             model
@@ -262,6 +233,38 @@ impl Texture {
             solid: Arc::new(OnceLock::new()),
             solid_basis,
             band_tiles,
+        }
+    }
+
+    /// The evaluation state of the model's channel `ch`, whose band offsets are those of channel
+    /// `index` (of the material's channels), on a tile of variance `sigma2`.
+    fn channel_eval(
+        model: &Model,
+        ch: &crate::model::Channel,
+        index: usize,
+        sigma2: f64,
+    ) -> ChannelEval {
+        let sigma_m = ch.sigma.unwrap_or_else(|| ch.natural_sigma(sigma2));
+        let (scale, output) = match &ch.transfer {
+            Transfer::Quantiles(q) => (
+                if sigma_m > 0.0 { 1.0 / sigma_m } else { 0.0 },
+                Output::Curve(TransferCurve::new(q).with_range(ch.range)),
+            ),
+            Transfer::Gaussian { mean } => (1.0, Output::Gaussian(*mean, ch.range)),
+        };
+        let gains = scaled(&ch.weights, scale);
+        let (off, key) = (0..ch.weights.len())
+            .map(|i| {
+                let o = band_offsets(model.seed, index, i, model.tile_size, model.tile_size_3d);
+                (o.tile_2d, o.key)
+            })
+            .unzip();
+        ChannelEval {
+            gains,
+            scale,
+            off,
+            key,
+            output,
         }
     }
 

@@ -341,6 +341,10 @@ impl Run<'_> {
     /// A span of at least [`LANES`] pixels is computed `LANES` pixels at a time, one channel per
     /// vector; a shorter one pixel by pixel, the channels in lanes. Both with the operations of
     /// [`Self::add`] in its order: the same bits.
+    // Not split into steps (a hot raster kernel, the inner loop of every coarse band): the span
+    // search, the held entries and the two pixel paths share the loop's state, and helpers would
+    // pass it as arguments to functions that must all inline for the lane loops to vectorise as
+    // they do now; kept in one piece, where its operations can be checked against `Self::add`.
     #[inline(always)]
     fn add_spans<const NC: usize, const UPPER: bool>(
         &self,
@@ -832,6 +836,10 @@ impl Texture {
     /// One blended 2D band over a whole row. The row crosses the triangle lattice in runs of pixels
     /// with the same three corners; each corner's filtered tile row is built once for all the runs
     /// it covers, and each run adds its three corners in one pass.
+    // Not split into steps (a hot raster kernel, once per band and row of the blended 2D render):
+    // the corner slots, the scratch buffers borrowed apart and the dispatch to the specialised
+    // `Run` kernels share the row's state; helpers would pass it through their arguments in the
+    // render's innermost driver, at a cost to measure for no change in what it computes.
     #[inline(always)]
     fn row_blend<const NC: usize>(
         &self,
