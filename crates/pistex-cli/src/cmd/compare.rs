@@ -16,6 +16,7 @@ pub(crate) struct Config {
     pub(crate) json: bool,
 }
 
+/// `compare`: the quality report of the candidate against the photo, as text or JSON on stdout.
 pub(crate) fn run(c: &Config) -> Result<()> {
     let photo = read_photo(&c.photo)?;
     let cand = read_photo(&c.candidate)?;
@@ -30,6 +31,17 @@ pub(crate) fn run(c: &Config) -> Result<()> {
         writeln!(out, "{}", serde_json::to_string(&r)?)?;
         return Ok(());
     }
+    write_sources(&mut out, c, &photo, &cand)?;
+    write_metrics(&mut out, &r)
+}
+
+/// The report's first lines: the photo's and the candidate's files and sizes.
+fn write_sources(
+    out: &mut impl std::io::Write,
+    c: &Config,
+    photo: &pistex::Example,
+    cand: &pistex::Example,
+) -> Result<()> {
     writeln!(
         out,
         "photo      {} ({}x{})",
@@ -44,6 +56,11 @@ pub(crate) fn run(c: &Config) -> Result<()> {
         cand.width(),
         cand.height()
     )?;
+    Ok(())
+}
+
+/// The report's measures, one a line.
+fn write_metrics(out: &mut impl std::io::Write, r: &pistex::measure::Comparison) -> Result<()> {
     let bands: Vec<String> = r.band_error_db.iter().map(|e| format!("{e:+.2}")).collect();
     writeln!(
         out,

@@ -36,24 +36,53 @@ pub(crate) struct Config {
     pub(crate) strength: Option<f32>,
 }
 
+/// `gltf`: renders the material's maps, and writes them as the textures of a glTF asset with its
+/// mesh's buffer and JSON.
 pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
-    let ext = c.output.extension().and_then(|e| e.to_str());
+    let (stem, dir) = output_names(&c.output)?;
+    let (material, values, normals) = render_maps(c, quiet)?;
+    let (orm, occlusion) = write_textures(&material, (&values, &normals), &dir, &stem, c.size)?;
+    let (geometry, counts) = match c.mesh {
+        Mesh::Quad => quad(),
+        Mesh::Sphere => sphere(64, 32),
+    };
+    let bin = format!("{stem}.bin");
+    write_atomic(&dir.join(&bin), |f| {
+        f.write_all(&geometry.bytes())?;
+        Ok(())
+    })?;
+    let json = document(&stem, &bin, &geometry, counts, orm, occlusion, &c.texture);
+    write_atomic(&c.output, |f| {
+        f.write_all(serde_json::to_string_pretty(&json)?.as_bytes())?;
+        f.write_all(b"\n")?;
+        Ok(())
+    })
+}
+
+/// The file stem of the `.gltf` `output` and its folder (`.` for none).
+fn output_names(output: &Path) -> Result<(String, PathBuf)> {
+    let ext = output.extension().and_then(|e| e.to_str());
     if ext.map(str::to_ascii_lowercase).as_deref() != Some("gltf") {
         bail!(
             "cannot write {}: the output must end in .gltf",
-            c.output.display()
+            output.display()
         );
     }
-    let stem = c
-        .output
+    let stem = output
         .file_stem()
         .and_then(|s| s.to_str())
         .context("the output needs a file name")?
         .to_owned();
-    let dir = match c.output.parent() {
+    let dir = match output.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
     };
+    Ok((stem, dir))
+}
+
+/// The material of `c` (tileable when its size is a multiple of 64), every output of its square
+/// frame and its normal map in glTF's convention.
+fn render_maps(c: &Config, quiet: bool) -> Result<(pistex::Material, Vec<f32>, Vec<[f32; 3]>)> {
     let mut material = read_material(&c.texture)?;
     let size = c.size;
     if size.is_multiple_of(64) {
@@ -73,6 +102,19 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
         &bar,
     )?;
     bar.finish();
+    Ok((material, values, normals))
+}
+
+/// Writes the base colour (the first RGB map, else the first map), normal and, when the material
+/// has one of their maps, ORM textures into `dir` as `STEM_SUFFIX.png`: returns whether the ORM
+/// texture was written and whether it holds an occlusion.
+fn write_textures(
+    material: &pistex::Material,
+    (values, normals): (&[f32], &[[f32; 3]]),
+    dir: &Path,
+    stem: &str,
+    size: u32,
+) -> Result<(bool, bool)> {
     let n = material.outputs();
     let albedo = material
         .maps()
@@ -94,51 +136,26 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
     let occlusion = has(&["ao", "occlusion"]);
 
     let file = |suffix: &str| format!("{stem}_{suffix}.png");
-    let basecolor = |px: usize, k: usize| values[px * n + outputs.start + if grey { 0 } else { k }];
-    write_map(
-        &dir.join(file("basecolor")),
-        [size, size],
-        3,
-        &basecolor,
-        MapFormat::Png,
-        Depth::Eight,
-    )?;
-    let normal = |px: usize, k: usize| 0.5 * (normals[px][k] + 1.0);
-    write_map(
-        &dir.join(file("normal")),
-        [size, size],
-        3,
-        &normal,
-        MapFormat::Png,
-        Depth::Eight,
-    )?;
-    if orm {
-        let p = pack(&material, "orm")?;
-        let get = |px: usize, k: usize| p.value(&values, n, px, k);
+    let write = |suffix: &str, get: &dyn Fn(usize, usize) -> f32| {
         write_map(
-            &dir.join(file("orm")),
+            &dir.join(file(suffix)),
             [size, size],
             3,
-            &get,
+            get,
             MapFormat::Png,
             Depth::Eight,
-        )?;
-    }
-    let (geometry, counts) = match c.mesh {
-        Mesh::Quad => quad(),
-        Mesh::Sphere => sphere(64, 32),
+        )
     };
-    let bin = format!("{stem}.bin");
-    write_atomic(&dir.join(&bin), |f| {
-        f.write_all(&geometry.bytes())?;
-        Ok(())
-    })?;
-    let json = document(&stem, &bin, &geometry, counts, orm, occlusion, &c.texture);
-    write_atomic(&c.output, |f| {
-        f.write_all(serde_json::to_string_pretty(&json)?.as_bytes())?;
-        f.write_all(b"\n")?;
-        Ok(())
-    })
+    let basecolor = |px: usize, k: usize| values[px * n + outputs.start + if grey { 0 } else { k }];
+    write("basecolor", &basecolor)?;
+    let normal = |px: usize, k: usize| 0.5 * (normals[px][k] + 1.0);
+    write("normal", &normal)?;
+    if orm {
+        let p = pack(material, "orm")?;
+        let get = |px: usize, k: usize| p.value(values, n, px, k);
+        write("orm", &get)?;
+    }
+    Ok((orm, occlusion))
 }
 
 /// A mesh's vertex attributes and triangle indices.
@@ -248,39 +265,9 @@ fn document(
     let (pos, nrm, tan, uv) = (0usize, 12 * v, 24 * v, 40 * v);
     let idx = 48 * v;
     let total = idx + 4 * g.indices.len();
-    let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
-    for p in &g.positions {
-        for k in 0..3 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
-        }
-    }
-    let mut images = vec![
-        json!({ "uri": format!("{stem}_basecolor.png") }),
-        json!({ "uri": format!("{stem}_normal.png") }),
-    ];
-    if orm {
-        images.push(json!({ "uri": format!("{stem}_orm.png") }));
-    }
-    let textures: Vec<_> = (0..images.len())
-        .map(|i| json!({ "sampler": 0, "source": i }))
-        .collect();
-    let mut pbr = json!({
-        "baseColorTexture": { "index": 0 },
-        "metallicFactor": if orm { 1.0 } else { 0.0 },
-        "roughnessFactor": 1.0,
-    });
-    if orm {
-        pbr["metallicRoughnessTexture"] = json!({ "index": 2 });
-    }
-    let mut material = json!({
-        "name": stem,
-        "pbrMetallicRoughness": pbr,
-        "normalTexture": { "index": 1 },
-    });
-    if occlusion {
-        material["occlusionTexture"] = json!({ "index": 2 });
-    }
+    let (lo, hi) = bounds(&g.positions);
+    let (images, textures) = images_json(stem, orm);
+    let material = material_json(stem, orm, occlusion);
     json!({
         "asset": {
             "version": "2.0",
@@ -317,4 +304,55 @@ fn document(
             { "bufferView": 4, "componentType": 5125, "count": g.indices.len(), "type": "SCALAR" },
         ],
     })
+}
+
+/// The smallest and largest coordinates of `positions`, per axis.
+fn bounds(positions: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
+    let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
+    for p in positions {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    (lo, hi)
+}
+
+/// The glTF images (base colour, normal and, with `orm`, ORM PNGs) and a texture of each.
+fn images_json(stem: &str, orm: bool) -> (Vec<serde_json::Value>, Vec<serde_json::Value>) {
+    use serde_json::json;
+    let mut images = vec![
+        json!({ "uri": format!("{stem}_basecolor.png") }),
+        json!({ "uri": format!("{stem}_normal.png") }),
+    ];
+    if orm {
+        images.push(json!({ "uri": format!("{stem}_orm.png") }));
+    }
+    let textures: Vec<_> = (0..images.len())
+        .map(|i| json!({ "sampler": 0, "source": i }))
+        .collect();
+    (images, textures)
+}
+
+/// The glTF material: PBR metallic-roughness of the textures of [`images_json`], the ORM texture's
+/// occlusion when it has one.
+fn material_json(stem: &str, orm: bool, occlusion: bool) -> serde_json::Value {
+    use serde_json::json;
+    let mut pbr = json!({
+        "baseColorTexture": { "index": 0 },
+        "metallicFactor": if orm { 1.0 } else { 0.0 },
+        "roughnessFactor": 1.0,
+    });
+    if orm {
+        pbr["metallicRoughnessTexture"] = json!({ "index": 2 });
+    }
+    let mut material = json!({
+        "name": stem,
+        "pbrMetallicRoughness": pbr,
+        "normalTexture": { "index": 1 },
+    });
+    if occlusion {
+        material["occlusionTexture"] = json!({ "index": 2 });
+    }
+    material
 }

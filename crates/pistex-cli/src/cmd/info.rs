@@ -12,6 +12,8 @@ pub(crate) struct Config {
     pub(crate) texture: PathBuf,
 }
 
+/// `info`: the model file's noise, channels, direction and parameter count on stdout (a
+/// material's its maps too).
 pub(crate) fn run(c: &Config) -> Result<()> {
     let model = crate::input::read_model(&c.texture)?;
     if let Some(maps) = &model.maps {
@@ -39,30 +41,53 @@ pub(crate) fn run(c: &Config) -> Result<()> {
         }
     )?;
     for (i, ch) in m.channels.iter().enumerate() {
-        let sigma_m: f64 = (sigma2
-            * ch.weights
-                .iter()
-                .map(|&w| f64::from(w).powi(2))
-                .sum::<f64>())
-        .sqrt();
-        writeln!(
-            out,
-            "channel {i}  axis [{:.4}, {:.4}, {:.4}], {} bands, σ_M = {sigma_m:.4}",
-            ch.axis[0],
-            ch.axis[1],
-            ch.axis[2],
-            ch.weights.len()
-        )?;
-        let w: Vec<String> = ch.weights.iter().map(|w| format!("{w:.4}")).collect();
-        writeln!(out, "  weights    {}", w.join(" "))?;
-        match &ch.transfer {
-            Transfer::Quantiles(q) => {
-                let q: Vec<String> = q.iter().map(|v| format!("{v:.4}")).collect();
-                writeln!(out, "  quantiles  {}", q.join(" "))?;
-            }
-            Transfer::Gaussian { mean } => writeln!(out, "  gaussian   mean {mean:.4}")?,
-        }
+        write_channel(&mut out, i, ch, sigma2)?;
     }
+    write_direction(&mut out, m)?;
+    writeln!(
+        out,
+        "parameters {} numbers (+ seed and sizes)",
+        m.parameter_count()
+    )?;
+    Ok(())
+}
+
+/// The lines of channel `i` of a photo's model (`sigma2`: the noise's `σ_N²`): its axis, bands and
+/// σ_M, weights and transfer.
+fn write_channel(
+    out: &mut impl std::io::Write,
+    i: usize,
+    ch: &pistex::Channel,
+    sigma2: f64,
+) -> Result<()> {
+    let sigma_m: f64 = (sigma2
+        * ch.weights
+            .iter()
+            .map(|&w| f64::from(w).powi(2))
+            .sum::<f64>())
+    .sqrt();
+    writeln!(
+        out,
+        "channel {i}  axis [{:.4}, {:.4}, {:.4}], {} bands, σ_M = {sigma_m:.4}",
+        ch.axis[0],
+        ch.axis[1],
+        ch.axis[2],
+        ch.weights.len()
+    )?;
+    let w: Vec<String> = ch.weights.iter().map(|w| format!("{w:.4}")).collect();
+    writeln!(out, "  weights    {}", w.join(" "))?;
+    match &ch.transfer {
+        Transfer::Quantiles(q) => {
+            let q: Vec<String> = q.iter().map(|v| format!("{v:.4}")).collect();
+            writeln!(out, "  quantiles  {}", q.join(" "))?;
+        }
+        Transfer::Gaussian { mean } => writeln!(out, "  gaussian   mean {mean:.4}")?,
+    }
+    Ok(())
+}
+
+/// The line of the model's direction: its angle, strength and harmonics, or isotropic.
+fn write_direction(out: &mut impl std::io::Write, m: &pistex::Model) -> Result<()> {
     match (&m.anisotropy, m.direction()) {
         (Some(a), Some((deg, db))) => {
             let per_band: Vec<String> = (0..m.bands())
@@ -77,11 +102,6 @@ pub(crate) fn run(c: &Config) -> Result<()> {
         }
         _ => writeln!(out, "direction  isotropic (no angular profile)")?,
     }
-    writeln!(
-        out,
-        "parameters {} numbers (+ seed and sizes)",
-        m.parameter_count()
-    )?;
     Ok(())
 }
 

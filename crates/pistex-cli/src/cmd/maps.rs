@@ -54,31 +54,8 @@ impl Pack {
 
 /// Parses a `--pack` specification against the material's maps.
 pub(crate) fn pack(material: &Material, spec: &str) -> Result<Pack> {
-    let grey = |name: &str| {
-        material
-            .map_index(name)
-            .filter(|&m| material.maps()[m].channels == 1)
-            .map(|m| material.map_outputs(m).start)
-    };
     if spec == "orm" {
-        let r = grey("ao")
-            .or_else(|| grey("occlusion"))
-            .map_or(Source::Constant(1.0), Source::Output);
-        let g = grey("roughness")
-            .map(Source::Output)
-            .or_else(|| {
-                grey("gloss")
-                    .or_else(|| grey("smoothness"))
-                    .map(Source::Inverted)
-            })
-            .unwrap_or(Source::Constant(1.0));
-        let b = grey("metalness")
-            .or_else(|| grey("metallic"))
-            .map_or(Source::Constant(0.0), Source::Output);
-        return Ok(Pack {
-            name: "orm".into(),
-            sources: vec![r, g, b],
-        });
+        return Ok(orm_pack(material));
     }
     let (name, list) = spec
         .split_once('=')
@@ -91,26 +68,7 @@ pub(crate) fn pack(material: &Material, spec: &str) -> Result<Pack> {
     }
     let sources = list
         .split(',')
-        .map(|src| {
-            let src = src.trim();
-            match src {
-                "0" => Ok(Source::Constant(0.0)),
-                "1" => Ok(Source::Constant(1.0)),
-                _ => {
-                    let (inverted, map) = match src.strip_prefix("1-") {
-                        Some(m) => (true, m),
-                        None => (false, src),
-                    };
-                    let o = grey(map).ok_or_else(|| {
-                        anyhow::anyhow!(
-                            "--pack `{spec}`: `{map}` is not a grey map of the model (its maps: {})",
-                            names(material)
-                        )
-                    })?;
-                    Ok(if inverted { Source::Inverted(o) } else { Source::Output(o) })
-                }
-            }
-        })
+        .map(|src| pack_source(material, spec, src.trim()))
         .collect::<Result<Vec<_>>>()?;
     if sources.len() != 3 && sources.len() != 4 {
         bail!(
@@ -122,6 +80,63 @@ pub(crate) fn pack(material: &Material, spec: &str) -> Result<Pack> {
         name: name.into(),
         sources,
     })
+}
+
+/// The output of the material's grey map `name`, if it has one.
+fn grey_output(material: &Material, name: &str) -> Option<usize> {
+    material
+        .map_index(name)
+        .filter(|&m| material.maps()[m].channels == 1)
+        .map(|m| material.map_outputs(m).start)
+}
+
+/// The `orm` packing: ao (or occlusion, else 1), roughness (or one minus gloss or smoothness,
+/// else 1), metalness (or metallic, else 0).
+fn orm_pack(material: &Material) -> Pack {
+    let grey = |name: &str| grey_output(material, name);
+    let r = grey("ao")
+        .or_else(|| grey("occlusion"))
+        .map_or(Source::Constant(1.0), Source::Output);
+    let g = grey("roughness")
+        .map(Source::Output)
+        .or_else(|| {
+            grey("gloss")
+                .or_else(|| grey("smoothness"))
+                .map(Source::Inverted)
+        })
+        .unwrap_or(Source::Constant(1.0));
+    let b = grey("metalness")
+        .or_else(|| grey("metallic"))
+        .map_or(Source::Constant(0.0), Source::Output);
+    Pack {
+        name: "orm".into(),
+        sources: vec![r, g, b],
+    }
+}
+
+/// One channel source `src` (trimmed) of the `--pack` `spec`: `0`, `1`, a grey map or `1-` and one.
+fn pack_source(material: &Material, spec: &str, src: &str) -> Result<Source> {
+    match src {
+        "0" => Ok(Source::Constant(0.0)),
+        "1" => Ok(Source::Constant(1.0)),
+        _ => {
+            let (inverted, map) = match src.strip_prefix("1-") {
+                Some(m) => (true, m),
+                None => (false, src),
+            };
+            let o = grey_output(material, map).ok_or_else(|| {
+                anyhow::anyhow!(
+                    "--pack `{spec}`: `{map}` is not a grey map of the model (its maps: {})",
+                    names(material)
+                )
+            })?;
+            Ok(if inverted {
+                Source::Inverted(o)
+            } else {
+                Source::Output(o)
+            })
+        }
+    }
 }
 
 /// Most bytes `--maps` and `gltf` hold: every map of the frame is rendered before the files are
@@ -149,20 +164,11 @@ fn names(material: &Material) -> String {
     v.join(", ")
 }
 
+/// `render --maps`: renders the material's maps (and its normal map) of one frame and writes the
+/// files `--maps` and `--pack` ask for into the `-o` folder.
 pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
-    if c.gpu && c.tileable {
-        bail!("--tileable renders on the CPU; drop --gpu");
-    }
-    if c.gpu && c.z.is_some() {
-        bail!("a material's solid texture renders on the CPU; drop --gpu");
-    }
+    check_run(c)?;
     let dir = &c.output;
-    if !dir.is_dir() {
-        bail!(
-            "cannot write maps into {}: with --maps, -o names an existing folder",
-            dir.display()
-        );
-    }
     let material = read_material(&c.texture)?;
     let wanted = wanted(&material, &maps.list)?;
     let packs: Vec<Pack> = maps
@@ -182,54 +188,13 @@ pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
     let frame = c.frame(w, h)?;
     let n = material.outputs();
     check_memory([w, h], n + if normal { 3 } else { 0 })?;
-    let (default_strength, default_convention) = material.normal_defaults();
-    let strength = maps.strength.unwrap_or(default_strength);
-    let convention = maps.convention.unwrap_or(default_convention);
-    let weights = material.height_weights();
-    let (values, normals) = if c.gpu {
-        render_gpu(
-            &material,
-            &frame,
-            normal,
-            (&weights, strength, convention),
-            quiet,
-        )?
-    } else {
-        let bar = Bar::new(quiet, "render", u64::from(h));
-        let out = render_all(
-            &material,
-            &frame,
-            normal.then_some((weights.as_slice(), strength, convention)),
-            &bar,
-        )?;
-        bar.finish();
-        out
-    };
+    let (values, normals) = render_maps(c, maps, &material, &frame, normal, quiet)?;
     let ext = match maps.format {
         MapFormat::Png => "png",
         MapFormat::Exr => "exr",
     };
     for m in &wanted {
-        let (name, channels, get): (&str, usize, Box<Channel<'_>>) = match m {
-            Wanted::Map(i) => {
-                let r = material.map_outputs(*i);
-                let start = r.start;
-                let values = &values;
-                (
-                    material.maps()[*i].name.as_str(),
-                    r.len(),
-                    Box::new(move |px, k| values[px * n + start + k]),
-                )
-            }
-            Wanted::Normal => {
-                let normals = &normals;
-                (
-                    NORMAL,
-                    3,
-                    Box::new(move |px, k| 0.5 * (normals[px][k] + 1.0)),
-                )
-            }
-        };
+        let (name, channels, get) = wanted_channels(&material, m, &values, &normals);
         let path = dir.join(format!("{name}.{ext}"));
         write_map(
             &path,
@@ -253,6 +218,87 @@ pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
         )?;
     }
     Ok(())
+}
+
+/// [`run`]'s checks of the flags that `--maps` does not combine with, and of the `-o` folder.
+fn check_run(c: &Config) -> Result<()> {
+    if c.gpu && c.tileable {
+        bail!("--tileable renders on the CPU; drop --gpu");
+    }
+    if c.gpu && c.z.is_some() {
+        bail!("a material's solid texture renders on the CPU; drop --gpu");
+    }
+    let dir = &c.output;
+    if !dir.is_dir() {
+        bail!(
+            "cannot write maps into {}: with --maps, -o names an existing folder",
+            dir.display()
+        );
+    }
+    Ok(())
+}
+
+/// Every output of `material` over `frame` and, when `normal`, its normal map (with `maps`'
+/// strength and convention or the material's defaults), on the GPU with `--gpu`.
+fn render_maps(
+    c: &Config,
+    maps: &MapsConfig,
+    material: &Material,
+    frame: &Frame,
+    normal: bool,
+    quiet: bool,
+) -> Result<(Vec<f32>, Vec<[f32; 3]>)> {
+    let h = frame.height;
+    let (default_strength, default_convention) = material.normal_defaults();
+    let strength = maps.strength.unwrap_or(default_strength);
+    let convention = maps.convention.unwrap_or(default_convention);
+    let weights = material.height_weights();
+    Ok(if c.gpu {
+        render_gpu(
+            material,
+            frame,
+            normal,
+            (&weights, strength, convention),
+            quiet,
+        )?
+    } else {
+        let bar = Bar::new(quiet, "render", u64::from(h));
+        let out = render_all(
+            material,
+            frame,
+            normal.then_some((weights.as_slice(), strength, convention)),
+            &bar,
+        )?;
+        bar.finish();
+        out
+    })
+}
+
+/// The file name, channel count and channels of the wanted file `m`, from the rendered `values`
+/// (the material's outputs per pixel) and `normals`.
+fn wanted_channels<'a>(
+    material: &'a Material,
+    m: &Wanted,
+    values: &'a [f32],
+    normals: &'a [[f32; 3]],
+) -> (&'a str, usize, Box<Channel<'a>>) {
+    let n = material.outputs();
+    match m {
+        Wanted::Map(i) => {
+            let r = material.map_outputs(*i);
+            let start = r.start;
+            (
+                material.maps()[*i].name.as_str(),
+                r.len(),
+                Box::new(move |px, k| values[px * n + start + k]),
+            )
+        }
+        Wanted::Normal => (
+            NORMAL,
+            3,
+            Box::new(move |px, k| 0.5 * (normals[px][k] + 1.0)),
+        ),
+    }
 }
 
 /// Every output of `material` over `frame` on the GPU (the compute entry of its shader,

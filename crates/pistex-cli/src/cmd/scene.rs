@@ -100,6 +100,7 @@ fn hit(origin: V3, dir: V3) -> Option<(f64, V3, usize)> {
     best
 }
 
+/// `scene`: ray-casts the scene with the models' solid textures and writes the image.
 pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
     check_image_path(&c.output)?;
     let textures: Vec<Texture> = c
@@ -113,45 +114,7 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
         None => (2, true),
     };
     let [w, h] = c.size;
-    let eye = [0.0, 2.2, -5.5];
-    let forward = norm(add([0.0, 0.6, 0.0], mul(eye, -1.0)));
-    let right = norm(cross([0.0, 1.0, 0.0], forward));
-    let up = cross(forward, right);
-    let light = norm([-0.6, 1.0, -0.5]);
-    let aspect = f64::from(w) / f64::from(h);
-    // The width of one sample in the image plane at unit distance.
-    let sample = 0.9 / f64::from(h) / f64::from(grid);
-    let shade = |px: f64, py: f64| -> [f32; 3] {
-        let sx = (2.0 * px / f64::from(w) - 1.0) * aspect * 0.45;
-        let sy = (1.0 - 2.0 * py / f64::from(h)) * 0.45;
-        let dir = norm(add(forward, add(mul(right, sx), mul(up, sy))));
-        match hit(eye, dir) {
-            None => {
-                let t = (0.5 + 0.5 * dir[1]) as f32;
-                [0.75 - 0.25 * t, 0.82 - 0.2 * t, 0.95 - 0.05 * t]
-            }
-            Some((t, n, k)) => {
-                let p = add(eye, mul(dir, t));
-                let q = mul(p, c.texture_scale);
-                let q = [q[0] as f32, q[1] as f32, q[2] as f32];
-                let albedo = if filtered {
-                    // The sample's footprint on the surface, in exemplar pixels: its angular width
-                    // times the distance across the ray, stretched by 1/cos(incidence) along it;
-                    // an isotropic filter takes the geometric mean of the two axes (the longer
-                    // one alone blurred the far ground flat: variance 0 against a supersampled
-                    // reference's 19).
-                    let angular = sample * dot(dir, forward);
-                    let across = t * angular * c.texture_scale;
-                    let footprint = across / dot(n, dir).abs().max(1e-6).sqrt();
-                    levels[k % levels.len()].eval_3d(q, footprint as f32)
-                } else {
-                    textures[k % textures.len()].eval_3d(q)
-                };
-                let lit = 0.3 + 0.7 * dot(n, light).max(0.0);
-                albedo.map(|v| v * lit as f32)
-            }
-        }
-    };
+    let scene = Scene::new(c, &textures, &levels, grid, filtered);
     let rows = move |first: u32, out: &mut [[f32; 3]]| {
         out.par_chunks_mut(w as usize)
             .enumerate()
@@ -165,7 +128,7 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
                         for i in 0..grid {
                             let (dx, dy) =
                                 ((f64::from(i) + 0.5) * step, (f64::from(j) + 0.5) * step);
-                            let s = shade(x as f64 + dx, y + dy);
+                            let s = scene.shade(x as f64 + dx, y + dy);
                             for k in 0..3 {
                                 acc[k] += weight * s[k];
                             }
@@ -178,4 +141,99 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
     };
     write_rows(&rows, [w, h], &c.output, "scene", quiet)?;
     Ok(())
+}
+
+/// The scene's camera and light, and the textures its objects are carved from.
+struct Scene<'a> {
+    textures: &'a [Texture],
+    levels: &'a [FilteredLevels],
+    /// Exemplar pixels per scene unit.
+    texture_scale: f64,
+    /// Filtered samples (footprints from the `grid` × `grid` sample width), or point samples.
+    filtered: bool,
+    size: [u32; 2],
+    eye: V3,
+    forward: V3,
+    right: V3,
+    up: V3,
+    light: V3,
+    aspect: f64,
+    /// The width of one sample in the image plane at unit distance.
+    sample: f64,
+}
+
+impl<'a> Scene<'a> {
+    /// The scene of `c` with `textures` (and their `levels`), sampled `grid` × `grid` per pixel.
+    fn new(
+        c: &Config,
+        textures: &'a [Texture],
+        levels: &'a [FilteredLevels],
+        grid: u32,
+        filtered: bool,
+    ) -> Self {
+        let [w, h] = c.size;
+        let eye = [0.0, 2.2, -5.5];
+        let forward = norm(add([0.0, 0.6, 0.0], mul(eye, -1.0)));
+        let right = norm(cross([0.0, 1.0, 0.0], forward));
+        let up = cross(forward, right);
+        let light = norm([-0.6, 1.0, -0.5]);
+        let aspect = f64::from(w) / f64::from(h);
+        // The width of one sample in the image plane at unit distance.
+        let sample = 0.9 / f64::from(h) / f64::from(grid);
+        Self {
+            textures,
+            levels,
+            texture_scale: c.texture_scale,
+            filtered,
+            size: [w, h],
+            eye,
+            forward,
+            right,
+            up,
+            light,
+            aspect,
+            sample,
+        }
+    }
+
+    /// The colour seen through image point `(px, py)` (in pixels): the sky, or a lit object.
+    fn shade(&self, px: f64, py: f64) -> [f32; 3] {
+        let [w, h] = self.size;
+        let (forward, right, up) = (self.forward, self.right, self.up);
+        let sx = (2.0 * px / f64::from(w) - 1.0) * self.aspect * 0.45;
+        let sy = (1.0 - 2.0 * py / f64::from(h)) * 0.45;
+        let dir = norm(add(forward, add(mul(right, sx), mul(up, sy))));
+        match hit(self.eye, dir) {
+            None => {
+                let t = (0.5 + 0.5 * dir[1]) as f32;
+                [0.75 - 0.25 * t, 0.82 - 0.2 * t, 0.95 - 0.05 * t]
+            }
+            Some((t, n, k)) => {
+                let albedo = self.albedo(dir, (t, n, k));
+                let lit = 0.3 + 0.7 * dot(n, self.light).max(0.0);
+                albedo.map(|v| v * lit as f32)
+            }
+        }
+    }
+
+    /// The solid texture of object `k` at the hit `t` along `dir` (surface normal `n`), filtered
+    /// for the sample's footprint or point-sampled.
+    fn albedo(&self, dir: V3, (t, n, k): (f64, V3, usize)) -> [f32; 3] {
+        let p = add(self.eye, mul(dir, t));
+        let q = mul(p, self.texture_scale);
+        let q = [q[0] as f32, q[1] as f32, q[2] as f32];
+        if self.filtered {
+            // The sample's footprint on the surface, in exemplar pixels: its angular width
+            // times the distance across the ray, stretched by 1/cos(incidence) along it;
+            // an isotropic filter takes the geometric mean of the two axes (the longer
+            // one alone blurred the far ground flat: variance 0 against a supersampled
+            // reference's 19).
+            let angular = self.sample * dot(dir, self.forward);
+            let across = t * angular * self.texture_scale;
+            let footprint = across / dot(n, dir).abs().max(1e-6).sqrt();
+            self.levels[k % self.levels.len()].eval_3d(q, footprint as f32)
+        } else {
+            self.textures[k % self.textures.len()].eval_3d(q)
+        }
+    }
 }
