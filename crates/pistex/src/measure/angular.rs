@@ -78,7 +78,7 @@ pub fn fit_anisotropy(profiles: &[BandProfile]) -> Option<Anisotropy> {
 /// coefficients per pixel), and per band the log of the weighted mean power per direction sector is
 /// fitted by weighted least squares with `1, cos 2kθ, sin 2kθ` (`k ≤ harmonics`), each sector
 /// weighted by its effective number of bins; every harmonic is then shrunk by its estimated noise
-/// ([`BAND_TEST_Z`], [`SHRINK_THRESHOLD`]). [`fit_anisotropy`] turns the result into a model's profiles.
+/// (`BAND_TEST_Z`, `SHRINK_THRESHOLD`). [`fit_anisotropy`] turns the result into a model's profiles.
 ///
 /// # Errors
 /// [`Error::InvalidParam`] if a channel does not hold `width · height` values.
@@ -268,8 +268,8 @@ pub(crate) fn large_band_profiles(
 /// The weighted least-squares fit of `1, cos 2kθ, sin 2kθ` (`k ≤ harmonics`) to the sectors'
 /// log powers (each weighted by its effective count, the inverse of its log power's variance),
 /// then each harmonic's pair shrunk by `max(0, 1 − T·v/r²)` (`r²` its squared amplitude, `v` the
-/// mean variance of its two coefficients, `T` = [`SHRINK_THRESHOLD`]), all of them zero unless
-/// the band passes the χ² test of [`BAND_TEST_Z`]. Zeros where there are
+/// mean variance of its two coefficients, `T` = `SHRINK_THRESHOLD`), all of them zero unless
+/// the band passes the χ² test of `BAND_TEST_Z`. Zeros where there are
 /// fewer sectors with bins than unknowns (the coarsest bands of a small photo).
 fn fit_harmonics(sectors: &[Option<(f64, f64)>], harmonics: usize) -> (Vec<f64>, Vec<(f64, f64)>) {
     let unknowns = 1 + 2 * harmonics;

@@ -114,7 +114,7 @@ pub(crate) const MIN_OWN_SHARE: f64 = 0.5;
 /// §5.3: 0.1 measured better on the photos than 1.0 for both noise kinds).
 pub(crate) const COARSE_RIDGE: f64 = 0.1;
 
-/// The ridge weight before it was lowered to [`COARSE_RIDGE`]: the solid refit of models written
+/// The ridge weight before it was lowered to `COARSE_RIDGE`: the solid refit of models written
 /// before `SolidOptions` keeps it, so that they render as they did.
 pub(crate) const LEGACY_COARSE_RIDGE: f64 = 1.0;
 
@@ -123,9 +123,9 @@ pub(crate) const LEGACY_COARSE_RIDGE: f64 = 1.0;
 ///
 /// `leakage[j][i]` is the share of band `i`'s variance that measurement band `j` receives (see
 /// [`super::leakage_matrix`]). From the first band whose own share `L[i][i]` is
-/// below [`MIN_OWN_SHARE`] on, the coarse bands are too entangled to be solved for alone (their
+/// below `MIN_OWN_SHARE` on, the coarse bands are too entangled to be solved for alone (their
 /// columns are nearly parallel, and the inversion amplifies realisation noise): a ridge term of
-/// weight [`COARSE_RIDGE`] pulls each towards its eq. 12 value `v_i = P_i`, in the same relative
+/// weight `COARSE_RIDGE` pulls each towards its eq. 12 value `v_i = P_i`, in the same relative
 /// units as the fit. Bands without power are left out of the fit; weights are at most
 /// [`crate::Model::MAX_VALUE`].
 ///
@@ -135,7 +135,7 @@ pub fn leakage_weights(powers: &[f64], leakage: &[Vec<f64>], sigma2: f64) -> Res
     leakage_weights_with(powers, leakage, sigma2, COARSE_RIDGE)
 }
 
-/// [`leakage_weights`] with the ridge weight `ridge` instead of [`COARSE_RIDGE`].
+/// [`leakage_weights`] with the ridge weight `ridge` instead of `COARSE_RIDGE`.
 pub(crate) fn leakage_weights_with(
     powers: &[f64],
     leakage: &[Vec<f64>],

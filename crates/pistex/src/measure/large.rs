@@ -19,10 +19,10 @@ pub(crate) const COARSE_WINDOW: usize = 512;
 /// Longest side of the whole, further averaged copy that gives the coarsest octaves.
 pub(crate) const WHOLE_EDGE: usize = 512;
 
-/// How a large photo's octaves are measured: octaves `0 … split − 1` from [`FINE_WINDOW`]² windows
-/// of the photo, octaves `split … whole_first − 1` from [`COARSE_WINDOW`]² windows of the photo
+/// How a large photo's octaves are measured: octaves `0 … split − 1` from `FINE_WINDOW`² windows
+/// of the photo, octaves `split … whole_first − 1` from `COARSE_WINDOW`² windows of the photo
 /// averaged over `2^level × 2^level` blocks, `split = level + 2`, and the coarsest octaves from the
-/// whole photo averaged down to at most [`WHOLE_EDGE`] px a side (`whole_first = whole_level + 2`):
+/// whole photo averaged down to at most `WHOLE_EDGE` px a side (`whole_first = whole_level + 2`):
 /// each octave at most at 1/8 cycle per averaged pixel, where the box passes at least 88% of the
 /// power per axis.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -31,11 +31,11 @@ pub(crate) struct LargePlan {
     height: usize,
     bands: usize,
     level: usize,
-    /// Edges of the fine and coarse windows: [`FINE_WINDOW`] and [`COARSE_WINDOW`] (other sizes
+    /// Edges of the fine and coarse windows: `FINE_WINDOW` and `COARSE_WINDOW` (other sizes
     /// in tests only).
     fine_n: usize,
     coarse_n: usize,
-    /// Averaging level of the whole copy, [`WHOLE_EDGE`] px or less on its longer side.
+    /// Averaging level of the whole copy, `WHOLE_EDGE` px or less on its longer side.
     whole_level: usize,
 }
 
@@ -51,7 +51,7 @@ pub(crate) struct LeakageSizes {
 
 impl LargePlan {
     /// The plan for `bands` octaves of a `width × height` photo measured through `window`, or
-    /// `None` where the photo is analysed whole: at most [`LARGE_PHOTO_PIXELS`], a window other
+    /// `None` where the photo is analysed whole: at most `LARGE_PHOTO_PIXELS`, a window other
     /// than Hann (the windows of a photo never wrap around), a short side below
     /// `2·COARSE_WINDOW`, more octaves between the fine windows' and the whole copy's than the coarse
     /// windows resolve, or no coarse octave.
@@ -139,7 +139,7 @@ impl LargePlan {
     }
 
     /// The composite leakage matrix of this plan's estimate: rows of the fine octaves from the
-    /// [`FINE_WINDOW`]² matrix, rows of the coarse ones from the [`COARSE_WINDOW`]² matrix with
+    /// `FINE_WINDOW`² matrix, rows of the coarse ones from the `COARSE_WINDOW`² matrix with
     /// bands moved up by `level` (the noise is self-similar, docs/METHOD.md §5.2). The shares of
     /// bands a window does not resolve, and of bands finer than the average into coarse octaves,
     /// are taken as 0.

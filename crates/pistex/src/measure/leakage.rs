@@ -38,10 +38,10 @@ pub(crate) const SLICE_DEPTHS: [f32; 2] = [17.3, 3001.7];
 /// How finely a leakage matrix is measured.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub(crate) enum Precision {
-    /// Bands up to [`REFERENCE_BAND`] rendered, slices at the first of [`SLICE_DEPTHS`]: the
+    /// Bands up to `REFERENCE_BAND` rendered, slices at the first of `SLICE_DEPTHS`: the
     /// analysis, and the solid refit of models written before `SolidOptions`.
     Standard,
-    /// Bands up to [`SLICE_REFERENCE_BAND`] rendered, slices at every depth: the solid refit.
+    /// Bands up to `SLICE_REFERENCE_BAND` rendered, slices at every depth: the solid refit.
     Fine,
 }
 
@@ -120,8 +120,8 @@ pub(crate) fn leakage_matrix_at(
 }
 
 /// The leakage matrix of planar slices of the solid (3D) noise `noise`: row `j` the 2D octave
-/// measured on `size × size` slices at the depths [`SLICE_DEPTHS`] (averaged; bands up to
-/// [`SLICE_REFERENCE_BAND`] rendered), column `i` the 3D band. A slice of a 3D band holds its variance lower than a 2D band does (3D frequencies with a
+/// measured on `size × size` slices at the depths `SLICE_DEPTHS` (averaged; bands up to
+/// `SLICE_REFERENCE_BAND` rendered), column `i` the 3D band. A slice of a 3D band holds its variance lower than a 2D band does (3D frequencies with a
 /// large `z` component project onto low 2D frequencies). Normalised per unit of the 3D band's
 /// variance `σ_N²(3D)`. Cached per process.
 ///

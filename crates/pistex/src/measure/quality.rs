@@ -55,10 +55,10 @@ pub(crate) const PERIODICITY_MIN_LAG: f64 = 8.0;
 pub(crate) const PERIODICITY_BLUR_RADIUS: usize = 4;
 
 /// Periodicity: the largest normalized autocorrelation of the high-passed luminance at lags of at
-/// least [`PERIODICITY_MIN_LAG`] px and at most half the image on each axis. 1 means exact
+/// least `PERIODICITY_MIN_LAG` px and at most half the image on each axis. 1 means exact
 /// repetition; a random texture gives a few hundredths.
 ///
-/// High pass: luminance minus its box blur of radius [`PERIODICITY_BLUR_RADIUS`] (edges clamped).
+/// High pass: luminance minus its box blur of radius `PERIODICITY_BLUR_RADIUS` (edges clamped).
 /// Autocorrelation: linear (zero-padded FFT), each lag divided by its overlap area, then by the
 /// lag-0 value.
 ///
@@ -100,7 +100,7 @@ pub(crate) const ANISOTROPY_RINGS: [[f64; 2]; 4] =
 /// Half-width in degrees of the sectors around the axes and the diagonals of [`anisotropy_db`].
 pub(crate) const ANISOTROPY_SECTOR_DEGREES: f64 = 11.25;
 
-/// Axis/diagonal ratio of the luminance power spectrum per ring of [`ANISOTROPY_RINGS`], in dB
+/// Axis/diagonal ratio of the luminance power spectrum per ring of `ANISOTROPY_RINGS`, in dB
 /// (docs/QUALITY.md): `10·log10(mean power within 11.25° of the axes / mean power within 11.25°
 /// of the diagonals)` over the DFT bins of each ring, after removing the mean and applying a 2D
 /// Hann window. 0 for an isotropic texture; positive where detail lines up with x and y. A ring
@@ -133,7 +133,7 @@ pub fn anisotropy_db(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<[f6
 }
 
 /// Calls `f(ring, angle, power)` for every DFT bin of the luminance power spectrum (mean removed,
-/// 2D Hann window) that falls in a ring of [`ANISOTROPY_RINGS`]: `angle` in `[0°, 180°)` is the
+/// 2D Hann window) that falls in a ring of `ANISOTROPY_RINGS`: `angle` in `[0°, 180°)` is the
 /// frequency's direction, `atan2(f_y, f_x)` with `y` down as in the image (the half-plane
 /// `f_x ≥ 0` of the real spectrum, which holds every direction once).
 fn ring_bins(
@@ -175,7 +175,7 @@ fn ring_bins(
 pub(crate) const ANGULAR_SECTORS: usize = 8;
 
 /// The luminance power spectrum by ring and direction (docs/QUALITY.md, "Direction"): per ring of
-/// [`ANISOTROPY_RINGS`], the mean power of the bins in each of [`ANGULAR_SECTORS`] sectors of the
+/// `ANISOTROPY_RINGS`, the mean power of the bins in each of `ANGULAR_SECTORS` sectors of the
 /// frequency direction, divided by the sum over the sectors (so a ring's total is 1 and only its
 /// angular shape is left), and the texture's dominant direction.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -483,7 +483,7 @@ mod tests {
     use super::*;
 
     /// A `size²` grey image of gratings whose streaks run along `deg` (from `+x` towards `+y`),
-    /// one per ring of [`ANISOTROPY_RINGS`], at unrelated phases.
+    /// one per ring of `ANISOTROPY_RINGS`, at unrelated phases.
     fn streaks(size: u32, deg: f64) -> Vec<[f32; 3]> {
         let (s, c) = deg.to_radians().sin_cos();
         (0..size * size)

@@ -49,8 +49,8 @@ impl SolidNoise {
 /// 3D gains for the 2D band gains `gains`: the powers `T_j = Σ_i L2[j][i] g_i² σ_N²(2D)` the 2D bands
 /// give a `2^(b+1)`-pixel render (`b = min(bands, SOLID_FIT_BANDS)`, 32 to 2048 px), refitted by NNLS
 /// through the leakage `L3` of planar slices of 3D bands (bands up to
-/// [`super::SLICE_REFERENCE_BAND`] rendered, slices at two depths). Bands beyond
-/// [`SOLID_FIT_BANDS`], and
+/// `SLICE_REFERENCE_BAND` rendered, slices at two depths). Bands beyond
+/// `SOLID_FIT_BANDS`, and
 /// all bands of a channel without gain, keep [`SolidNoise::plain_gain`].
 ///
 /// # Errors
@@ -123,7 +123,7 @@ pub(super) fn refit_size(b: usize) -> u32 {
 pub(crate) const SOLID_RIDGE: f64 = 0.01;
 
 /// Band variances `v ≥ 0` with `Σ_i L3[j][i] v_i ≈ T_j` in relative terms (rows divided by `T_j`),
-/// each pulled towards `v0_i` by a ridge row of weight [`SOLID_RIDGE`] (relative to `v0_i`): where the
+/// each pulled towards `v0_i` by a ridge row of weight `SOLID_RIDGE` (relative to `v0_i`): where the
 /// slices cannot hold the 2D spectrum exactly (a band's slices leak into coarser octaves that the
 /// target leaves no room for), the fit compromises across bands instead of zeroing one.
 fn refit(target: &[f64], l3: &[Vec<f64>], v0: &[f64]) -> Result<Vec<f64>> {
