@@ -13,10 +13,17 @@ export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$ROOT/target}"
 # `cargo test` also builds the command-line tool the Python tests compare with, byte for byte, at
 # target/debug/pistex. A separate `cargo build -p pistex-cli` would resolve the CLI's features
 # alone, not unified with the whole workspace's, and rebuild most of its dependencies.
+#
+# The examples are left out of the test build (`cargo test` would compile all six at opt-level 2,
+# about 2 CPU-minutes, only to check that they compile); `cargo clippy --all-targets` in .ci/run
+# checks them. pistex-bench has no tests (its lib sets `test = false`; naming `--lib` would
+# override that and build the peers' crates).
+TARGETS=(--workspace --exclude pistex-bench --all-features --lib --bins --tests)
 if [ "${PISTEX_SKIP_CARGO_TEST:-0}" != 1 ]; then
-    cargo test --workspace --all-features
+    cargo test "${TARGETS[@]}"
+    cargo test --workspace --all-features --doc
 else
-    cargo test --workspace --all-features --no-run
+    cargo test "${TARGETS[@]}" --no-run
 fi
 export PISTEX_CLI="$CARGO_TARGET_DIR/debug/pistex"
 
