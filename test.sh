@@ -14,16 +14,15 @@ export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$ROOT/target}"
 # target/debug/pistex. A separate `cargo build -p pistex-cli` would resolve the CLI's features
 # alone, not unified with the whole workspace's, and rebuild most of its dependencies.
 #
-# The examples are left out of the test build (`cargo test` would compile all six at opt-level 2,
-# about 2 CPU-minutes, only to check that they compile); `cargo clippy --all-targets` in .ci/run
-# checks them. pistex-bench has no tests (its lib sets `test = false`; naming `--lib` would
-# override that and build the peers' crates).
-TARGETS=(--workspace --exclude pistex-bench --all-features --lib --bins --tests)
+# `--tests` selects every library's and binary's unit tests and the integration tests, not the
+# examples (`cargo test` would compile all six at opt-level 2, about 2 CPU-minutes, only to check
+# that they compile; `cargo clippy --all-targets` in .ci/run checks them). The doctests follow with
+# the same packages and features, so they reuse the libraries already built.
 if [ "${PISTEX_SKIP_CARGO_TEST:-0}" != 1 ]; then
-    cargo test "${TARGETS[@]}"
+    cargo test --workspace --all-features --tests
     cargo test --workspace --all-features --doc
 else
-    cargo test "${TARGETS[@]}" --no-run
+    cargo test --workspace --all-features --tests --no-run
 fi
 export PISTEX_CLI="$CARGO_TARGET_DIR/debug/pistex"
 

@@ -12,7 +12,7 @@ use crate::material::Material;
 /// The name of the map that is fitted, not analysed.
 const NORMAL: &str = "normal";
 use crate::measure::{LARGE_PHOTO_PIXELS, band_powers};
-use crate::model::{Channel, MATERIAL_FORMAT, MapInfo, Model, NormalFit, SolidOptions};
+use crate::model::{Channel, MATERIAL_FORMAT, MapInfo, Model, NormalFit};
 use crate::noise::{Dims, Tile};
 use crate::params::AnalysisParams;
 use crate::params::Window;
@@ -76,19 +76,11 @@ pub fn analyze_maps_with_progress(
     drop(decorrelated);
     let model = Model {
         format: MATERIAL_FORMAT,
-        seed: params.seed,
-        tile_size: params.tile_size,
-        tile_size_3d: params.tile_size_3d,
-        tiling: params.tiling,
-        noise: params.noise,
-        example_size: [example.width(), example.height()],
-        channels,
         rgb_range: None,
-        solid: Some(SolidOptions::DEFAULT),
-        anisotropy,
         maps: Some(map_infos(maps, &counts, &values)),
         band_coherence: Some(target.iter().map(|m| factor(m.clone(), n)).collect()),
         normal_map,
+        ..super::model(example, params, channels, anisotropy)
     };
     let material = Material::from_model(model)?;
     correct_coherence(material, &target, &axes, [w, h], bands, fit.window)
