@@ -76,11 +76,10 @@ pub fn analyze_maps_with_progress(
     drop(decorrelated);
     let model = Model {
         format: MATERIAL_FORMAT,
-        rgb_range: None,
         maps: Some(map_infos(maps, &counts, &values)),
         band_coherence: Some(target.iter().map(|m| factor(m.clone(), n)).collect()),
         normal_map,
-        ..super::model(example, params, channels, anisotropy)
+        ..super::model(example, params, channels, anisotropy, None)
     };
     let material = Material::from_model(model)?;
     correct_coherence(material, &target, &axes, [w, h], bands, fit.window)

@@ -113,7 +113,8 @@ fn fit_planned(
         progress.report(Stage::Analyze, c as u64 + 1, values.len() as u64);
     }
     let anisotropy = shared_anisotropy(example, params, bands, fit.window, &spectral)?;
-    Ok((model(example, params, channels, anisotropy), tile))
+    let rgb = Some(rgb_range(example));
+    Ok((model(example, params, channels, anisotropy, rgb), tile))
 }
 
 /// The angular profiles the channels share (docs/METHOD.md §16.1), fitted to their `spectral`
@@ -140,12 +141,14 @@ fn shared_anisotropy(
     )?))
 }
 
-/// The model of `example` analysed with `params` into `channels` and `anisotropy`.
+/// The model of `example` analysed with `params` into `channels` and `anisotropy`, with the colour
+/// clamp `rgb_range` (a photo's [`rgb_range`]; none for a material).
 fn model(
     example: &Example,
     params: &AnalysisParams,
     channels: Vec<Channel>,
     anisotropy: Option<crate::model::Anisotropy>,
+    rgb_range: Option<[[f32; 3]; 2]>,
 ) -> Model {
     Model {
         format: FORMAT,
@@ -156,7 +159,7 @@ fn model(
         noise: params.noise,
         example_size: [example.width(), example.height()],
         channels,
-        rgb_range: Some(rgb_range(example)),
+        rgb_range,
         solid: Some(SolidOptions::DEFAULT),
         anisotropy,
         maps: None,
@@ -217,7 +220,8 @@ fn fit_large(
     } else {
         None
     };
-    Ok(model(example, params, channels, anisotropy))
+    let rgb = Some(rgb_range(example));
+    Ok(model(example, params, channels, anisotropy, rgb))
 }
 
 /// [`fit_large`]'s channel `c` with the histogram (`counts`): its weights (with the histogram
