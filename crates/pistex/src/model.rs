@@ -293,17 +293,35 @@ pub struct SolidOptions {
     /// option) or blended over a simplex lattice, without repetition (docs/METHOD.md §10.3).
     #[serde(default = "periodic")]
     pub tiling: Tiling,
+    /// Which refit gives the 3D gains of a file without `weights_3d` (docs/METHOD.md §10.1):
+    /// 1 (files without the field) fits the octaves of a `2^(b+1)`-pixel render with a ridge
+    /// towards the plain gains; 2 (what analysis writes) fits the octaves of a 1024² render, as
+    /// close to the best slice of an isotropic solid as the slices' leakage allows.
+    #[serde(default = "refit_1", skip_serializing_if = "is_refit_1")]
+    pub refit: u32,
 }
 
 fn periodic() -> Tiling {
     Tiling::Periodic
 }
 
+fn refit_1() -> u32 {
+    1
+}
+
+fn is_refit_1(refit: &u32) -> bool {
+    *refit == 1
+}
+
 impl SolidOptions {
-    /// What analysis writes: phase gains on, blended 3D bands.
+    /// The newest refit of the 3D gains (docs/METHOD.md §10.1).
+    pub const LATEST_REFIT: u32 = 2;
+
+    /// What analysis writes: phase gains on, blended 3D bands, the newest refit.
     pub const DEFAULT: Self = Self {
         phase_gain: true,
         tiling: Tiling::Blend,
+        refit: Self::LATEST_REFIT,
     };
 }
 
@@ -578,6 +596,18 @@ impl Model {
         let outputs = self.check_maps()?;
         self.check_channels(outputs)?;
         self.check_rgb_range()?;
+        if let Some(solid) = &self.solid
+            && !(1..=SolidOptions::LATEST_REFIT).contains(&solid.refit)
+        {
+            return Err(bad(
+                "solid.refit",
+                format!(
+                    "= {} is not 1 or {}",
+                    solid.refit,
+                    SolidOptions::LATEST_REFIT
+                ),
+            ));
+        }
         if let Some(a) = &self.anisotropy {
             if self.noise != NoiseKind::Isotropic {
                 return Err(bad(

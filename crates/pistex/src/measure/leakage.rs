@@ -235,9 +235,9 @@ mod table {
     }
 
     /// The keys the table holds: the analysis of square photos of 16 to 2048 px with all their
-    /// bands, with and without a window; and the solid refit of models analysed with
-    /// [`AnalysisParams::default`] and [`SolidOptions::DEFAULT`], for 1 to
-    /// `SOLID_FIT_BANDS` bands.
+    /// bands, with and without a window; and the solid refits of models analysed with
+    /// [`AnalysisParams::default`] and [`SolidOptions::DEFAULT`]: refit 1 for 1 to
+    /// `SOLID_FIT_BANDS` bands, refit 2.
     #[cfg(test)]
     pub(super) fn keys() -> Vec<Key> {
         let p = AnalysisParams::default();
@@ -276,6 +276,23 @@ mod table {
                 if !keys.contains(&key) {
                     keys.push(key);
                 }
+            }
+        }
+        // Refit 2 of every band count (docs/METHOD.md §10.1): one 2D and one slice matrix.
+        let refit_2 = super::super::solid::REFIT_2_SIZE;
+        for (noise, precision) in [
+            (Noise::Plane(plane), Precision::Standard),
+            (Noise::Slice(slices), Precision::Fine),
+        ] {
+            let key = Key {
+                size: [refit_2, refit_2],
+                bands: natural_bands(refit_2, refit_2) as usize,
+                noise,
+                window: Window::Hann,
+                precision,
+            };
+            if !keys.contains(&key) {
+                keys.push(key);
             }
         }
         // A large photo's plan (docs/METHOD.md §4.4) combines three matrices: its fine and coarse

@@ -30,5 +30,5 @@ pub use quality::{
     luminance, periodicity, wasserstein_1,
 };
 pub use render::{PlaneNoise, SliceNoise};
-pub use solid::{SolidNoise, solid_gains};
+pub use solid::{SolidNoise, best_slice_powers, solid_gains};
 pub use spectrum::{band_of, band_powers, natural_bands, wraps_around};

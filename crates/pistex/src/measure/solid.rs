@@ -35,6 +35,9 @@ pub struct SolidNoise {
     /// The refit of models written before `SolidOptions` (`2^b`-pixel renders, coarser bands from
     /// sub-images of band 3, slices at one depth), kept so that they render as before.
     pub legacy: bool,
+    /// Which refit of a model with [`crate::SolidOptions`] ([`crate::SolidOptions::refit`]): 1 or
+    /// 2 (ignored when `legacy`).
+    pub refit: u32,
 }
 
 impl SolidNoise {
@@ -60,6 +63,9 @@ pub fn solid_gains(gains: &[f32], noise: &SolidNoise) -> Result<Vec<f32>> {
     let b = gains.len().min(SOLID_FIT_BANDS);
     if b == 0 || gains.iter().all(|&g| g == 0.0) {
         return Ok(plain);
+    }
+    if !noise.legacy && noise.refit >= 2 {
+        return best_slice_gains(gains, noise, plain);
     }
     // One octave larger than the bands need, so that the window's main lobe biases the coarse
     // bands' leakage less.
@@ -111,6 +117,94 @@ pub fn solid_gains(gains: &[f32], noise: &SolidNoise) -> Result<Vec<f32>> {
     Ok(out)
 }
 
+/// Edge of the renders the leakage of refit 2 is measured on (docs/METHOD.md §10.1).
+pub(crate) const REFIT_2_SIZE: u32 = 1024;
+/// Octaves of a `REFIT_2_SIZE` render whose powers refit 2 matches: band 7 is the coarsest one
+/// such a render resolves with more than a few DFT bins per octave.
+pub(crate) const REFIT_2_ROWS: usize = 7;
+/// Weight of the rows that keep each fitted band near its plain variance in refit 2: small, so
+/// that it only decides what the octaves leave free (a band can be zero where that fits best).
+pub(crate) const REFIT_2_RIDGE: f64 = 1e-4;
+/// Reweighting rounds of refit 2 after its first, relative, fit.
+pub(crate) const REFIT_2_REWEIGHTS: usize = 6;
+
+/// Refit 2 (docs/METHOD.md §10.1): the 3D variances of bands `0..REFIT_2_ROWS` that bring the
+/// octaves of a slice of a `REFIT_2_SIZE` render as close as non-negative gains can to the 2D
+/// texture's, in relative terms; coarser bands keep the plain gain.
+fn best_slice_gains(gains: &[f32], noise: &SolidNoise, plain: Vec<f32>) -> Result<Vec<f32>> {
+    let size = REFIT_2_SIZE;
+    let measured = 31 - size.leading_zeros() as usize;
+    let cols = gains.len().min(measured);
+    let b = gains.len().min(REFIT_2_ROWS);
+    let l2 = leakage_matrix_at(
+        [size, size],
+        measured,
+        PlaneNoise {
+            tile_size: noise.tile_size,
+            tiling: noise.tiling,
+            kind: noise.kind,
+        },
+        Window::Hann,
+        Precision::Standard,
+    )?;
+    let slices = SliceNoise {
+        tile_size_3d: noise.tile_size_3d,
+        phase_gain: noise.phase_gain,
+        tiling: noise.tiling_3d,
+        kind: noise.kind,
+    };
+    let l3 = slice_leakage_matrix_at(size, measured, slices, Window::Hann, Precision::Fine)?;
+    let v_plain = |i: usize| f64::from(plain[i]).powi(2) * noise.sigma2_3d;
+    let target: Vec<f64> = (0..b)
+        .map(|j| {
+            (0..cols)
+                .map(|i| l2[j][i] * f64::from(gains[i]).powi(2) * noise.sigma2_2d)
+                .sum()
+        })
+        .collect();
+    // What the bands that keep their plain gain put in the fitted octaves.
+    let fixed: Vec<f64> = (0..b)
+        .map(|j| (b..cols).map(|i| l3[j][i] * v_plain(i)).sum())
+        .collect();
+    let floor = target.iter().copied().fold(0.0, f64::max) * 1e-12;
+    // Each octave's row is divided by `sqrt(S_j T_j)` (S_j: the slice's power at the previous
+    // solution; T_j at the first), so that a slice twice too strong costs what one half as strong
+    // does: `Σ_j (S_j − T_j)² / (S_j T_j)`, by iteratively reweighted NNLS.
+    let mut scale = target.clone();
+    let mut v = Vec::new();
+    for _ in 0..=REFIT_2_REWEIGHTS {
+        let mut a = Vec::new();
+        let mut rhs = Vec::new();
+        for j in 0..b {
+            let (t, s) = (target[j], scale[j]);
+            if t > floor && s > 0.0 {
+                let d = (s * t).sqrt();
+                a.extend((0..b).map(|i| l3[j][i] / d));
+                rhs.push((t - fixed[j]) / d);
+            }
+        }
+        let ridge = REFIT_2_RIDGE.sqrt();
+        for i in 0..b {
+            let vp = v_plain(i);
+            if vp > 0.0 {
+                a.extend((0..b).map(|k| if k == i { ridge / vp } else { 0.0 }));
+                rhs.push(ridge);
+            }
+        }
+        v = nnls(&a, rhs.len(), b, &rhs)?;
+        for j in 0..b {
+            let s: f64 = fixed[j] + (0..b).map(|i| l3[j][i] * v[i]).sum::<f64>();
+            scale[j] = s.max(target[j] * 1e-3);
+        }
+    }
+    let mut out: Vec<f32> = v
+        .into_iter()
+        .map(|v| (v.max(0.0) / noise.sigma2_3d).sqrt() as f32)
+        .collect();
+    out.extend_from_slice(&plain[b..]);
+    Ok(out)
+}
+
 /// Edge of the renders the leakage of a `b`-band refit is measured on: `2^(b+1)`, clamped to 32 …
 /// 2048 px (docs/METHOD.md §10.1).
 pub(super) fn refit_size(b: usize) -> u32 {
@@ -145,4 +239,52 @@ fn refit(target: &[f64], l3: &[Vec<f64>], v0: &[f64]) -> Result<Vec<f64>> {
         }
     }
     nnls(&a, b.len(), n, &b)
+}
+
+/// The octave powers of the best planar slice any isotropic 3D field can give for the 2D octave
+/// powers `target` (band `j` = radii `[2^-(j+2), 2^-(j+1)]` cycles per pixel, as
+/// [`crate::measure::band_powers`] splits them): the bound a solid texture's slices are measured
+/// against (docs/METHOD.md §10.4).
+///
+/// A thin 3D shell of radius `K` and power `E` slices (Abel projection) into the 2D radial density
+/// `E / (2πK √(K² − k²))` for `k < K`, so the share it puts in the annulus `[a, b]` is
+/// `(√(K² − a²) − √(K² − b²)) / K`. One shell at each octave's upper edge (the radius that puts
+/// the most of its power in its own octave: 86.6%) per band, combined by non-negative least
+/// squares on relative errors (each row divided by `target_j`); bands of zero target are left out
+/// of the fit. Bands coarser than the last do not reach finer ones, so what the shells put below
+/// the last band is not counted: pass the bands to be matched (not `band_powers`' last band, which
+/// also collects everything coarser).
+///
+/// # Errors
+/// [`crate::Error::InvalidParam`] if `target` is empty.
+pub fn best_slice_powers(target: &[f64]) -> Result<Vec<f64>> {
+    let n = target.len();
+    if n == 0 {
+        return Err(crate::Error::InvalidParam {
+            name: "target",
+            value: 0.0,
+            range: "at least one band",
+        });
+    }
+    // share[j][i]: the part of shell i (radius 2^-(i+1)) that lands in band j.
+    let edge = |j: usize| 0.5f64.powi(j as i32 + 1);
+    let share = |j: usize, i: usize| -> f64 {
+        if j < i {
+            return 0.0;
+        }
+        let k = edge(i);
+        let hi = edge(j).min(k);
+        let lo = edge(j + 1);
+        ((k * k - lo * lo).max(0.0).sqrt() - (k * k - hi * hi).max(0.0).sqrt()) / k
+    };
+    let floor = target.iter().copied().fold(0.0, f64::max) * 1e-12;
+    let rows: Vec<usize> = (0..n).filter(|&j| target[j] > floor).collect();
+    let mut a = Vec::with_capacity(rows.len() * n);
+    for &j in &rows {
+        a.extend((0..n).map(|i| share(j, i) / target[j]));
+    }
+    let v = nnls(&a, rows.len(), n, &vec![1.0; rows.len()])?;
+    Ok((0..n)
+        .map(|j| (0..n).map(|i| share(j, i) * v[i]).sum())
+        .collect())
 }

@@ -1075,6 +1075,7 @@ mod tests {
                 Some(SolidOptions {
                     phase_gain: true,
                     tiling: Tiling::Periodic,
+                    refit: SolidOptions::LATEST_REFIT,
                 }),
             ),
             anisotropic(Tiling::Blend),

@@ -118,6 +118,7 @@ impl Texture {
         self.model.solid.unwrap_or(SolidOptions {
             phase_gain: false,
             tiling: Tiling::Periodic,
+            refit: 1,
         })
     }
 
@@ -136,6 +137,7 @@ impl Texture {
             phase_gain: options.phase_gain,
             tiling_3d: options.tiling,
             legacy: m.solid.is_none(),
+            refit: options.refit,
         }
     }
 

@@ -186,6 +186,7 @@ proptest! {
             phase_gain: true,
             tiling_3d: Tiling::Blend,
             legacy: false,
+            refit: 2,
         };
         prop_assert!(solid_gains(&[0.5, 0.2], &noise).is_err(), "tiny tiles refused");
     }

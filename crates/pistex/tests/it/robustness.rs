@@ -83,7 +83,8 @@ fn model() -> impl Strategy<Value = Model> {
             Just(Some(SolidOptions::DEFAULT)),
             Just(Some(SolidOptions {
                 phase_gain: true,
-                tiling: Tiling::Periodic
+                tiling: Tiling::Periodic,
+                refit: 1,
             })),
         ],
     )

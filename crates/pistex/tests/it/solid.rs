@@ -151,6 +151,132 @@ fn blended_slices_do_not_repeat() {
     assert!(p < 0.1, "slice periodicity {p}");
 }
 
+#[test]
+fn refitted_slices_come_close_to_the_best_isotropic_slice() {
+    // The refit's octave powers of a 1024² slice, predicted by the slices' leakage matrix (which
+    // predicts rendered slices to within their realisation noise: walnut's band 6 −1.87 predicted,
+    // −2.11 rendered with the earlier refit), against the best slice any isotropic solid can give
+    // for the 2D texture's octaves (docs/METHOD.md §10.4), bands 0–6, first channel. Measured
+    // (mean |dB| / largest): asphalt 0.14 / 0.51, grass 0.24 / 0.59, walnut 0.09 / 0.33, rock
+    // 0.00 / 0.00; the earlier refit (fitted on a 2^(b+1)-pixel render with a stronger ridge) put
+    // walnut's band 6 at −1.87, asphalt's at −1.29 and grass's band 5 at −3.49.
+    use pistex::measure::{PlaneNoise, SliceNoise, best_slice_powers, leakage_matrix};
+    use pistex::noise::{Dims, Tile};
+    for name in [
+        "asphalt_nexuiz",
+        "grass_skimage",
+        "walnut_gimp",
+        "rock_nexuiz",
+    ] {
+        let m = texture(name).with_weights_3d();
+        let s2 = Tile::shared(m.seed, m.tile_size, Dims::Two, m.noise)
+            .expect("tile")
+            .variance();
+        let s3 = Tile::shared(m.seed, m.tile_size_3d, Dims::Three, m.noise)
+            .expect("tile")
+            .variance();
+        let solid = m.solid.expect("analysis writes solid options");
+        let l2 = leakage_matrix(
+            1024,
+            1024,
+            10,
+            PlaneNoise {
+                tile_size: m.tile_size,
+                tiling: m.tiling,
+                kind: m.noise,
+            },
+            pistex::Window::Hann,
+        )
+        .expect("leakage");
+        let l3 = pistex::measure::slice_leakage_matrix(
+            1024,
+            10,
+            SliceNoise {
+                tile_size_3d: m.tile_size_3d,
+                phase_gain: solid.phase_gain,
+                tiling: solid.tiling,
+                kind: m.noise,
+            },
+            pistex::Window::Hann,
+        )
+        .expect("leakage");
+        let ch = &m.channels[0];
+        let w3 = ch.weights_3d.as_ref().expect("written");
+        let power = |l: &[Vec<f64>], w: &[f32], s: f64, j: usize| -> f64 {
+            w.iter()
+                .take(10)
+                .enumerate()
+                .map(|(i, &w)| l[j][i] * f64::from(w).powi(2) * s)
+                .sum()
+        };
+        let flat: Vec<f64> = (0..7).map(|j| power(&l2, &ch.weights, s2, j)).collect();
+        let best = best_slice_powers(&flat).expect("bands");
+        let d: Vec<f64> = (0..7)
+            .map(|j| 10.0 * (power(&l3, w3, s3, j) / best[j]).log10())
+            .collect();
+        let mean = d.iter().map(|v| v.abs()).sum::<f64>() / 7.0;
+        let max = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        eprintln!("{name}: slice − best {d:+.2?} dB, mean {mean:.2}, largest {max:.2}");
+        assert!(
+            mean <= 0.3 && max <= 1.0,
+            "{name}: slices {d:+.2?} dB off the best isotropic slice"
+        );
+    }
+}
+
+/// Mean band powers (linear) of `runs` (each a list of dB values).
+fn mean_power(runs: &[Vec<f64>]) -> Vec<f64> {
+    (0..runs[0].len())
+        .map(|b| runs.iter().map(|r| 10f64.powf(r[b] / 10.0)).sum::<f64>() / runs.len() as f64)
+        .collect()
+}
+
+/// Bands 0–6 of the 2D texture (`regions` regions far apart), of slices (`regions` depths far
+/// apart) and of the best isotropic slice of the 2D powers (docs/METHOD.md §10.4), all `size²`:
+/// returns (best − 2D, slices − best) in dB per band.
+fn slices_against_best(t: &Texture, size: u32, regions: u32) -> (Vec<f64>, Vec<f64>) {
+    let flat: Vec<Vec<f64>> = (0..regions)
+        .map(|k| energies(t, size, None, [7000.0 * f64::from(k) + 1234.5, -3000.0]))
+        .collect();
+    let slices: Vec<Vec<f64>> = (0..regions)
+        .map(|k| energies(t, size, Some(811.0 * f64::from(k) + 17.3), [0.0, 0.0]))
+        .collect();
+    let (flat, slices) = (mean_power(&flat), mean_power(&slices));
+    let best = pistex::measure::best_slice_powers(&flat[..7]).expect("bands");
+    let db = |a: f64, b: f64| 10.0 * (a / b).log10();
+    (
+        (0..7).map(|b| db(best[b], flat[b])).collect(),
+        (0..7).map(|b| db(slices[b], best[b])).collect(),
+    )
+}
+
+/// The measurement behind docs/QUALITY.md's table of slices against the best isotropic slice (run
+/// with `--ignored --nocapture`): every shipped photo, 1024² float renders, four slices and four
+/// regions of the 2D texture, bands 0–6.
+#[test]
+#[ignore = "a measurement (minutes), not a check"]
+fn measure_slices_against_the_best_slice() {
+    for name in crate::common::PHOTOS {
+        let (best, ours) = slices_against_best(&texture(name), 1024, 4);
+        let f = |v: &[f64]| {
+            v.iter()
+                .map(|d| format!("{d:+.2}"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
+        let mean = |v: &[f64]| v.iter().map(|d| d.abs()).sum::<f64>() / v.len() as f64;
+        let max = |v: &[f64]| v.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+        println!(
+            "| {name} | {} | {:.2} | {} | {:.2} | {:.2} |",
+            f(&best),
+            mean(&best),
+            f(&ours),
+            mean(&ours),
+            max(&ours)
+        );
+    }
+}
+
 /// The measurement behind docs/QUALITY.md's solid-texture table (run with `--ignored --nocapture`):
 /// for every shipped photo, luminance band powers (dB) of 2048² float renders, the 2D texture
 /// against slices at z = 10, 10.25, 10.5, 10.75: the slices' mean difference from 2D per band, and
