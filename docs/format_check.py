@@ -22,7 +22,10 @@ Section references (§) are to docs/FORMAT.md.
 import argparse
 import json
 import math
+import os
+import struct
 import sys
+import zlib
 
 import numpy as np
 
@@ -100,11 +103,11 @@ def load_model(path):
     with open(path, "rb") as fh:
         doc = json.loads(fh.read().decode("utf-8"))
     top = {"format", "seed", "tile_size", "tile_size_3d", "tiling", "noise", "example_size",
-           "channels", "rgb_range", "solid", "anisotropy"}
+           "channels", "rgb_range", "solid", "anisotropy", "maps", "band_coherence", "normal_map"}
     _keys(doc, top, ["format", "seed", "tile_size", "tile_size_3d", "tiling", "example_size",
                      "channels"], "model")
     fmt = _int(doc["format"], "format")
-    if fmt not in (1, 2):
+    if fmt not in (1, 2, 3):
         raise FormatError(f"format {fmt} not known")
     seed = _int(doc["seed"], "seed")
     if not 0 <= seed <= MASK64:
@@ -115,7 +118,7 @@ def load_model(path):
         raise FormatError("tile_size: must be even, 8..=2048")
     if n3 % 2 or not 8 <= n3 <= 256:
         raise FormatError("tile_size_3d: must be even, 8..=256")
-    tiling = doc["tiling"]
+    tiling = doc["tiling"]                            # required (Fields)
     if tiling not in ("blend", "periodic"):
         raise FormatError("tiling: must be 'blend' or 'periodic'")
     noise = doc.get("noise", "cook-derose")
@@ -127,17 +130,38 @@ def load_model(path):
     if not (isinstance(es, list) and len(es) == 2):
         raise FormatError("example_size: must be [width, height]")
     example_size = (_int(es[0], "example_size"), _int(es[1], "example_size"))
+    maps = None
+    if "maps" in doc:                                  # §2d
+        if fmt != 3 or "rgb_range" in doc:
+            raise FormatError("maps: needs format 3 and no rgb_range")
+        maps = []
+        for m in doc["maps"]:
+            _keys(m, {"name", "channels", "range"}, ["name", "channels", "range"], "maps[]")
+            k = _int(m["channels"], "maps[].channels")
+            if k not in (1, 3):
+                raise FormatError("maps[].channels: 1 or 3")
+            lo = [_f32(v, "maps[].range") for v in m["range"][0]]
+            hi = [_f32(v, "maps[].range") for v in m["range"][1]]
+            if len(lo) != k or len(hi) != k:
+                raise FormatError("maps[].range: one [min, max] pair per channel")
+            maps.append(dict(name=m["name"], channels=k, lo=lo, hi=hi))
+        if not 1 <= len(maps) <= 8 or len({m["name"] for m in maps}) != len(maps):
+            raise FormatError("maps: 1..=8 entries with distinct names")
+    elif fmt == 3:
+        raise FormatError("format 3 needs maps")
+    outputs = 3 if maps is None else sum(m["channels"] for m in maps)
     chans = doc["channels"]
-    if not isinstance(chans, list) or len(chans) not in (1, 3):
-        raise FormatError("channels: must have 1 or 3 entries")
+    if not isinstance(chans, list) or (maps is None and len(chans) not in (1, 3)) \
+            or not 1 <= len(chans) <= 16:
+        raise FormatError("channels: must have 1 or 3 entries (with maps, 1..=16)")
     channels = []
     for c, ch in enumerate(chans):
         what = f"channels[{c}]"
         _keys(ch, {"axis", "weights", "transfer", "weights_3d", "sigma", "range"},
               ["axis", "weights", "transfer"], what)
         axis = np.array([_f32(v, what + ".axis") for v in ch["axis"]], dtype=F32)
-        if axis.shape != (3,):
-            raise FormatError(what + ".axis: must have 3 entries")
+        if axis.shape != (outputs,):
+            raise FormatError(what + f".axis: must have {outputs} entries")
         w = np.array([_f32(v, what + ".weights") for v in ch["weights"]], dtype=F32)
         if not 1 <= len(w) <= 16 or np.any(w < 0) or np.any(w > 1e6):
             raise FormatError(what + ".weights: 1..=16 entries in 0..=1e6")
@@ -206,9 +230,33 @@ def load_model(path):
             if float(np.sum(np.abs(pr.astype(np.float64)))) > 24:
                 raise FormatError(what + ": Σ |a_k| + |b_k| must be <= 24")
             anisotropy.append(pr)
+    coherence = None
+    if "band_coherence" in doc:                        # §2d item 2
+        if maps is None:
+            raise FormatError("band_coherence: needs maps")
+        cc = len(channels)
+        coherence = []
+        for lst in doc["band_coherence"]:
+            lv = [_f32(v, "band_coherence") for v in lst]
+            if len(lv) != cc * (cc + 1) // 2:
+                raise FormatError("band_coherence: C(C+1)/2 numbers per band")
+            full = np.zeros((cc, cc), dtype=F32)
+            for c in range(cc):
+                full[c, :c + 1] = lv[c * (c + 1) // 2:c * (c + 1) // 2 + c + 1]
+            coherence.append(full)
+    normal_map = None
+    if "normal_map" in doc:                            # §2d item 4
+        nm = doc["normal_map"]
+        _keys(nm, {"strength", "convention", "correlation"}, ["strength", "convention"],
+              "normal_map")
+        if maps is None or nm["convention"] not in ("opengl", "directx"):
+            raise FormatError("normal_map: needs maps; convention opengl or directx")
+        normal_map = (_f32(nm["strength"], "normal_map.strength"), nm["convention"])
     return dict(format=fmt, seed=seed, n=n, n3=n3, tiling=tiling, noise=noise,
                 example_size=example_size, channels=channels, rgb_range=rgb_range,
-                phase_gain=phase_gain, solid_tiling=solid_tiling, anisotropy=anisotropy)
+                phase_gain=phase_gain, solid_tiling=solid_tiling, anisotropy=anisotropy,
+                legacy_solid="solid" not in doc, maps=maps, outputs=outputs,
+                coherence=coherence, normal_map=normal_map)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -493,6 +541,19 @@ def band_taps_2d(tile, n, cx, cy, ox, oy):
     return acc
 
 
+def band_taps_2d_f32(tile, n, cx, cy, ox, oy):
+    """band_taps_2d in the f32 order of §5 "Precision": per x tap the column sum
+    (w_{-1} N_{-1} + w_0 N_0) + w_{+1} N_{+1} over y, then the same over x."""
+    t32 = tile.astype(F32).ravel()
+    ys = [(iy, wy.astype(F32)) for iy, wy in _axis_taps(cy, oy, n, n)]
+    cols = []
+    for ix, wx in _axis_taps(cx, ox, n, 1):
+        p = [(wy * t32[iy + ix]).astype(F32) for iy, wy in ys]
+        cols.append(((((p[0] + p[1]).astype(F32) + p[2]).astype(F32)), wx.astype(F32)))
+    q = [(c * w).astype(F32) for c, w in cols]
+    return ((q[0] + q[1]).astype(F32) + q[2]).astype(F32)
+
+
 def band_taps_3d(tile, n3, cx, cy, cz, ox, oy, oz):
     """§3 in 3D (§7): 27 taps, index x + n3·y + n3²·z, in f64.  `tile` is (n3, n3, n3) [z, y, x]."""
     if np.ndim(cz[0]) == 0 or np.size(cz[0]) == 1:
@@ -582,6 +643,92 @@ def band_2d(tile, n, cx, cy, o2, salt, corners):
     return num / np.sqrt(den)
 
 
+def band_2d_f32(tile, n, cx, cy, o2, salt, corners, up):
+    """§5 "Precision": one 2D band in the f32 order pistex uses, as (sum, factor): periodic,
+    (band(q), 1); blended, (Σ_k w_k·band_k in the order (b_x+1, b_y), (b_x, b_y+1), (b_x, b_y) in a
+    lower triangle and (b_x+1, b_y+1), (b_x+1, b_y), (b_x, b_y+1) in an upper one, and
+    f32(1/sqrt((w_0² + w_1²) + w_2²)) with the weights in §4b's order)."""
+    ox, oy = o2
+    if corners is None:
+        return band_taps_2d_f32(tile, n, cx, cy, ox, oy), F32(1.0)
+    key = blend_key(salt)
+    terms = []
+    for idx, idy, w in corners:
+        h = hash32(_u32(idx) ^ hash32(_u32(idy) ^ key))
+        hx = (h % U32(n)).astype(np.int64)
+        hy = ((h >> U32(16)) % U32(n)).astype(np.int64)
+        terms.append((band_taps_2d_f32(tile, n, cx, cy, ox + hx, oy + hy) * w).astype(F32))
+    lower_sum = (((terms[2] + terms[1]).astype(F32)) + terms[0]).astype(F32)
+    upper_sum = (((terms[0] + terms[1]).astype(F32)) + terms[2]).astype(F32)
+    w2 = [(w * w).astype(F32) for _, _, w in corners]
+    ss = ((w2[0] + w2[1]).astype(F32) + w2[2]).astype(F32)
+    return np.where(up, upper_sum, lower_sum), (F32(1.0) / np.sqrt(ss)).astype(F32)
+
+
+def cell_slopes(u, n):
+    """§7d: the derivatives of the weights (w_{-1}, w_0, w_{+1}) with respect to the coordinate:
+    (−t, 2t − 1, 1 − t), f32, t as in `cells`."""
+    v = (u + PHI).astype(F32)
+    v = np.where(np.abs(v) >= EXACT_LIMIT, np.fmod(v, F32(n)), v).astype(F32)
+    vm = (v - F32(0.5)).astype(F32)
+    t = (np.ceil(vm).astype(F32) - vm).astype(F32)
+    return (-t, (F32(2.0) * t - F32(1.0)).astype(F32), (F32(1.0) - t).astype(F32))
+
+
+def blend_upper(ux, uy):
+    """§4b: whether each point lies in the upper triangle of its cell (t ≤ 0)."""
+    ax = (ux / BLEND_CELL).astype(F32)
+    ay = (uy / BLEND_CELL).astype(F32)
+    sx = (ax - (ay * INV_SQRT3).astype(F32)).astype(F32)
+    sy = (ay * TWO_OVER_SQRT3).astype(F32)
+    sx, sy = np.broadcast_arrays(sx, sy)
+    fx = (sx - np.floor(sx)).astype(F32)
+    fy = (sy - np.floor(sy)).astype(F32)
+    return ~(((F32(1.0) - fx) - fy).astype(F32) > 0)
+
+
+# §7d: d(f_x)/du, d(f_y)/du of the skew, and d(t)/du = −(d f_x + d f_y), in f32
+DFX = (F32(1.0) / BLEND_CELL, F32(-INV_SQRT3 / BLEND_CELL))
+DFY = (F32(0.0), F32(TWO_OVER_SQRT3 / BLEND_CELL))
+DT = (F32(-(DFX[0] + DFY[0])), F32(-(DFX[1] + DFY[1])))
+
+
+def band_2d_grad(tile, n, ux, uy, o2, salt, corners):
+    """§7d: one 2D band's value and its gradient with respect to the band coordinates u (f64
+    sums of f32 terms), periodic or blended."""
+    cx, cy = cells(ux, n), cells(uy, n)
+    cxd, cyd = (cx[0], cell_slopes(ux, n)), (cy[0], cell_slopes(uy, n))
+    ox, oy = o2
+
+    def taps(hx, hy):
+        t = band_taps_2d(tile, n, cx, cy, ox + hx, oy + hy)
+        tx = band_taps_2d(tile, n, cxd, cy, ox + hx, oy + hy)
+        ty = band_taps_2d(tile, n, cx, cyd, ox + hx, oy + hy)
+        return t, np.stack(np.broadcast_arrays(tx, ty), axis=-1)
+
+    if corners is None:
+        return taps(0, 0)
+    up = blend_upper(ux, uy)
+    sgn = np.where(up, -1.0, 1.0)[..., None]
+    slopes = [np.array(DT, dtype=np.float64), np.array(DFY, dtype=np.float64),
+              np.array(DFX, dtype=np.float64)]
+    key = blend_key(salt)
+    num, dnum, dss, den = 0.0, 0.0, 0.0, 0.0
+    for (idx, idy, w), sl in zip(corners, slopes):
+        h = hash32(_u32(idx) ^ hash32(_u32(idy) ^ key))
+        hx = (h % U32(n)).astype(np.int64)
+        hy = ((h >> U32(16)) % U32(n)).astype(np.int64)
+        t, dt = taps(hx, hy)
+        w64 = w.astype(np.float64)
+        dw = sgn * sl                                   # the upper triangle's slopes: negated
+        num = num + w64 * t
+        dnum = dnum + dw * t[..., None] + w64[..., None] * dt
+        dss = dss + w64[..., None] * dw
+        den = den + w64 * w64
+    norm = 1.0 / np.sqrt(den)
+    return num * norm, norm[..., None] * dnum - (norm ** 3)[..., None] * dss * num[..., None]
+
+
 # ---------------------------------------------------------------------------------------------
 # §7 The solid texture: blended 3D bands and phase gains
 # ---------------------------------------------------------------------------------------------
@@ -665,6 +812,48 @@ def band_3d(tile, n3, cx, cy, uz, o3, salt, corners, kc):
     return num / np.sqrt(den)
 
 
+def band_taps_3d_f32(t32, n3, cx, cy, cz, ox, oy, oz):
+    """§5 "Precision" in 3D: per z tap, per y tap the x sum (w_{-1} N + w_0 N) + w_{+1} N, summed
+    over y as ((w_y N_y) …) in order, then over z the same way; f32."""
+    xs = [(ix, wx.astype(F32)) for ix, wx in _axis_taps(cx, ox, n3, 1)]
+    total = None
+    for iz, wz in _axis_taps(cz, oz, n3, n3 * n3):
+        plane = None
+        for iy, wy in _axis_taps(cy, oy, n3, n3):
+            q = [(wx * t32[iz + iy + ix]).astype(F32) for ix, wx in xs]
+            row = ((q[0] + q[1]).astype(F32) + q[2]).astype(F32)
+            term = (wy.astype(F32) * row).astype(F32)
+            plane = term if plane is None else (plane + term).astype(F32)
+        term = (wz.astype(F32) * plane).astype(F32)
+        total = term if total is None else (total + term).astype(F32)
+    return total
+
+
+def band_3d_blend_f32(t32, n3, cx, cy, uz, o3, salt, corners, kc):
+    """§7 blended 3D band in pistex's f32 order: Σ_k (w_k · 1/sqrt(v_k)) · band_k over the corners
+    in order (w_k = 0 skipped), times f32(1/sqrt(((w_0² + w_1²) + w_2²) + w_3²))."""
+    ox, oy, oz = o3
+    key = blend_key(salt)
+    total = None
+    for idx, idy, idz, w in corners:
+        h = hash32(_u32(idx) ^ hash32(_u32(idy) ^ hash32(_u32(idz) ^ key)))
+        hx = (h % U32(n3)).astype(np.int64)
+        hy = ((h >> U32(10)) % U32(n3)).astype(np.int64)
+        hz = ((h >> U32(20)) % U32(n3)).astype(np.int64)
+        cz = cells(uz, n3, shift=z_fraction(h))
+        val = band_taps_3d_f32(t32, n3, cx, cy, cz, ox + hx, oy + hy, oz + hz)
+        wg = w.astype(F32)
+        if kc is not None:
+            wg = (wg * (F32(1.0) / phase_gain(kc, cx, cy, cz)).astype(F32)).astype(F32)
+        term = np.where(w == 0, F32(0.0), (wg * val).astype(F32)).astype(F32)
+        total = term if total is None else (total + term).astype(F32)
+    ss = None
+    for _, _, _, w in corners:
+        w2 = (w * w).astype(F32)
+        ss = w2 if ss is None else (ss + w2).astype(F32)
+    return total, (F32(1.0) / np.sqrt(ss)).astype(F32)
+
+
 def z_fraction(h):
     """§7: the corner's depth shift dz = (hash32(h) >> 8)·2^-24, in [0, 1), exact in f32
     (hash32(h)/2^32 rounded to f32 instead is off by an ulp of v_z far from z = 0)."""
@@ -677,54 +866,88 @@ def z_fraction(h):
 
 class Curve:
     """§5: the monotone cubic through (z_j, q_j), z_j = −2.5 + j·h, h = f32(5/(K−1)), linear tails,
-    then clamped to the channel's range (if any).  Evaluated in f64."""
+    then clamped to the channel's range (if any); every step in f32 in the order §5 gives."""
 
     def __init__(self, q, rng):
-        q = np.asarray(q, dtype=np.float64)
+        q = np.asarray(q, dtype=F32)
         k = len(q)
         self.k = k
         self.q = q
-        self.h = float(F32(5.0 / (k - 1)))
-        self.z0 = -2.5
+        self.h = F32(F32(5.0) / F32(k - 1))
+        self.inv_h = F32(F32(1.0) / self.h)
+        self.z0 = F32(-2.5)
         h = self.h
-        delta = (q[1:] - q[:-1]) / h
-        m = np.empty(k)
+        delta = [F32((q[j + 1] - q[j]) / h) for j in range(k - 1)]
+        m = [F32(0.0)] * k
         m[0] = delta[0]
         m[-1] = delta[-1]
         for j in range(1, k - 1):
-            m[j] = 0.0 if delta[j - 1] * delta[j] <= 0 else (delta[j - 1] + delta[j]) / 2
+            m[j] = F32(0.0) if F32(delta[j - 1] * delta[j]) <= 0 else \
+                F32(F32(0.5) * F32(delta[j - 1] + delta[j]))
         for j in range(k - 1):
-            if delta[j] == 0:
-                m[j] = 0.0
-                m[j + 1] = 0.0
-            else:
-                a = m[j] / delta[j]
-                b = m[j + 1] / delta[j]
-                if a * a + b * b > 9:
-                    tau = 3.0 / math.sqrt(a * a + b * b)
-                    m[j] = tau * a * delta[j]
-                    m[j + 1] = tau * b * delta[j]
-        self.m = m
-        self.range = None if rng is None else (float(rng[0]), float(rng[1]))
+            d = delta[j]
+            if d == 0:
+                m[j] = F32(0.0)
+                m[j + 1] = F32(0.0)
+                continue
+            a = F32(m[j] / d)
+            b = F32(m[j + 1] / d)
+            ss = F32(F32(a * a) + F32(b * b))
+            if ss > 9:
+                tau = F32(F32(3.0) / np.sqrt(ss))
+                m[j] = F32(F32(tau * a) * d)
+                m[j + 1] = F32(F32(tau * b) * d)
+        self.m = np.array(m, dtype=F32)
+        c = np.zeros((k - 1, 4), dtype=F32)
+        for j in range(k - 1):
+            p0, p1 = q[j], q[j + 1]
+            m0, m1 = F32(h * self.m[j]), F32(h * self.m[j + 1])
+            c[j, 0] = p0
+            c[j, 1] = m0
+            c[j, 2] = F32(F32(F32(F32(F32(-3.0) * p0) - F32(F32(2.0) * m0)) + F32(F32(3.0) * p1)) - m1)
+            c[j, 3] = F32(F32(F32(F32(F32(2.0) * p0) + m0) - F32(F32(2.0) * p1)) + m1)
+        self.c = c
+        self.range = None if rng is None else (F32(rng[0]), F32(rng[1]))
+
+    def _pieces(self, z):
+        z = np.asarray(z, dtype=F32)
+        k = self.k
+        d = (z - self.z0).astype(F32)
+        s = (d * self.inv_h).astype(F32)
+        last = F32(k - 1)
+        j = np.clip(np.floor(s), 0, k - 2).astype(np.int64)
+        t = (s - j.astype(F32)).astype(F32)
+        return z, d, s, last, j, t
+
+    def unclamped(self, z):
+        z, d, s, last, j, t = self._pieces(z)
+        c = self.c[j]
+        inside = (c[..., 0] + t * (c[..., 1] + t * (c[..., 2] + t * c[..., 3]).astype(F32)
+                                   ).astype(F32)).astype(F32)
+        below = (self.q[0] + (self.m[0] * d).astype(F32)).astype(F32)
+        above = (self.q[-1] + ((self.m[-1] * (s - last).astype(F32)).astype(F32)
+                               * self.h).astype(F32)).astype(F32)
+        return np.where(s <= 0, below, np.where(s >= last, above, inside)).astype(F32)
 
     def __call__(self, z):
-        z = np.asarray(z, dtype=np.float64)
-        q, m, h, k = self.q, self.m, self.h, self.k
-        zend = self.z0 + (k - 1) * h
-        s = (z - self.z0) / h
-        j = np.clip(np.floor(s), 0, k - 2).astype(np.int64)
-        t = s - j
-        t2, t3 = t * t, t * t * t
-        h00 = 2 * t3 - 3 * t2 + 1
-        h10 = t3 - 2 * t2 + t
-        h01 = -2 * t3 + 3 * t2
-        h11 = t3 - t2
-        mid = h00 * q[j] + h10 * h * m[j] + h01 * q[j + 1] + h11 * h * m[j + 1]
-        out = np.where(z <= self.z0, q[0] + m[0] * (z - self.z0),
-                       np.where(z >= zend, q[-1] + m[-1] * (z - zend), mid))
+        v = self.unclamped(z)
         if self.range is not None:
-            out = np.minimum(np.maximum(out, self.range[0]), self.range[1])
-        return out
+            v = np.minimum(np.maximum(v, self.range[0]), self.range[1])
+        return v.astype(F32)
+
+    def slope(self, z):
+        """§7d: dS/dz: the cubic's derivative inside, the end slopes outside, 0 where the range
+        clamps."""
+        z, d, s, last, j, t = self._pieces(z)
+        c = self.c[j]
+        inner = (c[..., 1] + t * (F32(2.0) * c[..., 2] + (t * F32(3.0)).astype(F32) * c[..., 3]
+                                  ).astype(F32)).astype(F32)
+        inner = (inner * self.inv_h).astype(F32)
+        out = np.where(s <= 0, self.m[0], np.where(s >= last, self.m[-1], inner)).astype(F32)
+        if self.range is not None:
+            u = self.unclamped(z)
+            out = np.where((u < self.range[0]) | (u > self.range[1]), F32(0.0), out)
+        return out.astype(F32)
 
 
 def sigma_m(ch, var2):
@@ -737,18 +960,19 @@ def sigma_m(ch, var2):
 
 def channel_gains(ch, var2, var3):
     """§5 / §7: the 2D gains g_i (w_i/σ_M, or w_i for Gaussian channels) and the 3D gains
-    (weights_3d[i]/σ_M or weights_3d[i]; without weights_3d the plain ratio of §7), f32."""
+    (weights_3d[i]/σ_M or weights_3d[i]; None without weights_3d: §7c), f32; the quotients as
+    w · (1/σ_M) in f64."""
     w = ch["weights"].astype(np.float64)
     quant = ch["transfer"][0] == "quantiles"
     sm = sigma_m(ch, var2)
     if quant:
-        g2 = (w / sm if sm > 0 else np.zeros_like(w)).astype(F32)
+        g2 = (w * (1.0 / sm) if sm > 0 else np.zeros_like(w)).astype(F32)
     else:
         g2 = w.astype(F32)
     g3 = None
     if ch["weights_3d"] is not None:
         w3 = ch["weights_3d"].astype(np.float64)
-        g3 = ((w3 / sm if sm > 0 else np.zeros_like(w3)) if quant else w3).astype(F32)
+        g3 = ((w3 * (1.0 / sm) if sm > 0 else np.zeros_like(w3)) if quant else w3).astype(F32)
     return g2, g3
 
 
@@ -766,13 +990,15 @@ def filtered_curve(curve, g2, fade, var2, rng):
     """§7b step 2: the curve averaged over the missing detail (quantile channels), or None."""
     g = g2.astype(np.float64)
     f2 = (fade * fade).astype(F32).astype(np.float64)
-    v = float(np.sum(g * g * var2 * (1.0 - f2)))
+    v = 0.0
+    for i in range(len(g)):                    # in band order, f64
+        v += g[i] * g[i] * var2 * (1.0 - f2[i])
     if not v > 0:
         return None
     kk = np.arange(160)
     uk = -4.0 + (kk + 0.5) * 0.05
     wk = np.exp(-uk * uk / 2)
-    zj = curve.z0 + np.arange(curve.k) * curve.h
+    zj = float(curve.z0) + np.arange(curve.k) * float(curve.h)
     arg = (zj[:, None] + math.sqrt(v) * uk[None, :]).astype(F32).astype(np.float64)
     qn = (curve(arg) * wk[None, :]).sum(axis=1) / wk.sum()
     qn = qn.astype(F32)
@@ -798,6 +1024,7 @@ class Evaluator:
         self.tile2 = make_tile(model, 2)
         self.var2 = noise_variance(self.tile2)
         self.tiles2_f64 = None                            # §2c, made by the first 2D render
+        self.tile3_f32 = None
         self.need_3d = need_3d
         if need_3d:
             self.tile3 = make_tile(model, 3)
@@ -812,7 +1039,7 @@ class Evaluator:
                         for c, ch in enumerate(model["channels"])]
 
     def channel_setup(self, ch, F, aa):
-        """Gains and curve of one channel for a footprint F (§5, §7, §7b)."""
+        """Gains and curve of one channel for a footprint F (§5, §7, §7b, §7c)."""
         g2, g3 = channel_gains(ch, self.var2, self.var3)
         kind = ch["transfer"][0]
         curve = Curve(ch["transfer"][1], ch["range"]) if kind == "quantiles" else None
@@ -826,20 +1053,90 @@ class Evaluator:
             if g3 is not None:
                 g3 = (g3 * fade).astype(F32)
         if g3 is None and self.var3 is not None:
-            # §7: without weights_3d, the plain ratio w_i · sqrt(σ_N²(2D)/σ_N²(3D)) (pistex refits)
-            g3 = (g2.astype(np.float64) * math.sqrt(self.var2 / self.var3)).astype(F32)
+            g3 = refit_gains(g2, self.model, self.var2, self.var3)     # §7c, on the faded gains
         return g2, g3, curve
 
-    def render(self, width, height, origin, scale, z=None, aa=True):
-        """The (height, width, 3) f32 image of §4 "Pixels": 2D, or the slice at depth z (§7)."""
+    def render(self, width, height, origin, scale, z=None, aa=True, grad=False):
+        """§4 "Pixels": the (height, width, C) f32 channel values (after the transfer, §5) of a 2D
+        render or of the slice at depth z (§7); with grad, also their gradients (H, W, C, 2)."""
         F = float(F32(1.0 / scale))                               # §7b footprint, f32
         setups = [self.channel_setup(ch, F, aa) for ch in self.model["channels"]]
         xs = pixel_coords(width, origin[0], scale)[None, :]       # (1, W)
         ys = pixel_coords(height, origin[1], scale)[:, None]      # (H, 1)
         zf = None if z is None else F32(z)
-        rows = max(1, (1 << 17) // width)                         # bounded memory per block
-        return np.concatenate([self._render_block(xs, ys[r:r + rows], zf, setups)
-                               for r in range(0, height, rows)], axis=0)
+        rows = max(1, (1 << 16) // width)                         # bounded memory per block
+        parts = [self._render_block(xs, ys[r:r + rows], zf, setups, grad)
+                 for r in range(0, height, rows)]
+        vals = np.concatenate([p[0] for p in parts], axis=0)
+        if not grad:
+            return vals, None
+        return vals, np.concatenate([p[1] for p in parts], axis=0)
+
+    def outputs(self, vals, dvals=None):
+        """§6 (a photo: RGB, clamped to rgb_range) or §2d item 1 (a material: one value per map
+        channel, clamped to its map's range); gradients 0 where a clamp acts (§7d)."""
+        model = self.model
+        nout = model["outputs"]
+        out = np.zeros(vals.shape[:2] + (nout,), dtype=F32)
+        dout = None if dvals is None else np.zeros(vals.shape[:2] + (nout, 2), dtype=F32)
+        for c, ch in enumerate(model["channels"]):                 # Σ_c value_c · axis_c, f32
+            for j in range(nout):
+                out[..., j] = (out[..., j] + (ch["axis"][j] * vals[..., c]).astype(F32)).astype(F32)
+                if dout is not None:
+                    dout[..., j, :] = (dout[..., j, :] + (ch["axis"][j] * dvals[..., c, :])
+                                       .astype(F32)).astype(F32)
+        if model["maps"] is None:
+            lo = hi = None
+            if model["rgb_range"] is not None:
+                lo, hi = model["rgb_range"][0], model["rgb_range"][1]
+        else:
+            lo = np.array([v for m in model["maps"] for v in m["lo"]], dtype=F32)
+            hi = np.array([v for m in model["maps"] for v in m["hi"]], dtype=F32)
+        if lo is not None:
+            if dout is not None:
+                clamped = (out < lo) | (out > hi)
+                dout = np.where(clamped[..., None], F32(0.0), dout)
+            out = np.minimum(np.maximum(out, lo), hi).astype(F32)
+        return out, dout
+
+    def map_layout(self):
+        """The maps (name, first output, channels): a photo is one map, `albedo` (§2d)."""
+        if self.model["maps"] is None:
+            return [("albedo", 0, 3)]
+        out, start = [], 0
+        for m in self.model["maps"]:
+            out.append((m["name"], start, m["channels"]))
+            start += m["channels"]
+        return out
+
+    def height_weights(self):
+        """§2d item 4: the height's weights per output."""
+        w = np.zeros(self.model["outputs"], dtype=F32)
+        layout = self.map_layout()
+        pick = next((m for m in layout if m[0] == "height" and m[2] == 1), None) \
+            or next((m for m in layout if m[2] == 3), None) or layout[0]
+        if pick[2] == 3:
+            w[pick[1]:pick[1] + 3] = np.array([0.299, 0.587, 0.114], dtype=F32)
+        else:
+            w[pick[1]] = F32(1.0)
+        return w
+
+    def normals(self, dout, strength, convention):
+        """§2d item 4: n = normalize(−k h_x, ±k h_y, 1), f32."""
+        w = self.height_weights()
+        hx = np.zeros(dout.shape[:2], dtype=F32)
+        hy = np.zeros(dout.shape[:2], dtype=F32)
+        for j in range(len(w)):
+            hx = (hx + (w[j] * dout[..., j, 0]).astype(F32)).astype(F32)
+            hy = (hy + (w[j] * dout[..., j, 1]).astype(F32)).astype(F32)
+        k = F32(strength)
+        sign = F32(1.0) if convention == "opengl" else F32(-1.0)
+        n0 = (-k * hx).astype(F32)
+        n1 = ((sign * k).astype(F32) * hy).astype(F32)
+        ln = np.sqrt(((n0 * n0).astype(F32) + (n1 * n1).astype(F32)).astype(F32)
+                     + F32(1.0)).astype(F32)
+        return np.stack([(n0 / ln).astype(F32), (n1 / ln).astype(F32),
+                         (F32(1.0) / ln).astype(F32)], axis=-1)
 
     def band_tiles_2d(self):
         """§2c: the 2D tile of each band as f64 arrays of its f32 values: the isotropic tile N,
@@ -850,57 +1147,382 @@ class Evaluator:
                                for t in directional_tiles(self.model, self.tile2, self.var2)]
         return self.tiles2_f64
 
-    def _render_block(self, xs, ys, zf, setups):
-        """§4, §4b, §5, §6, §7 on a block of rows."""
+    def _render_block(self, xs, ys, zf, setups, grad):
+        """§4, §4b, §5, §7, §2d item 2 (coherence) and §7d (gradients) on a block of rows."""
         model = self.model
         n, n3, D = model["n"], model["n3"], self.D
         height, width = ys.shape[0], xs.shape[1]
-        nb = max(len(ch["weights"]) for ch in model["channels"])
-        sums = [np.zeros((height, width)) for _ in model["channels"]]
+        chans = model["channels"]
+        nb = max(len(ch["weights"]) for ch in chans)
+        coh = model["coherence"] if zf is None else None        # §2d item 3: none in 3D
+        sums = [np.zeros((height, width)) for _ in chans]
+        dsums = [np.zeros((height, width, 2)) for _ in chans]
         for i in range(nb):
             ux, uy = band_coords(xs, i, D), band_coords(ys, i, D)
+            s_i = float(F32(D * 2.0 ** -i))
             if zf is None:
-                nn = n
                 cx, cy = cells(ux, n), cells(uy, n)
                 corners = blend_corners_2d(ux, uy) if model["tiling"] == "blend" else None
+                up = None if corners is None else blend_upper(ux, uy)
             else:
-                nn = n3
                 uz = band_coords(np.array(zf, dtype=F32), i, D)
                 cx, cy = cells(ux, n3), cells(uy, n3)
                 corners = (blend_corners_3d(ux, uy, uz)
                            if model["solid_tiling"] == "blend" else None)
-            for c, ch in enumerate(model["channels"]):
-                if i >= len(ch["weights"]):
+            li = coh[i] if coh is not None and i < len(coh) else None
+            gains = [(setups[c][0] if zf is None else setups[c][1])[i]
+                     if i < len(ch["weights"]) else F32(0.0) for c, ch in enumerate(chans)]
+            need = [g != 0 for g in gains]
+            if li is not None:                  # channel c reads the bands of channels e ≤ c
+                need = [any(need[c] and li[c, e] != 0 for c in range(e, len(chans)))
+                        for e in range(len(chans))]
+            band = {}
+            for e, ch in enumerate(chans):
+                if i >= len(ch["weights"]) or not need[e]:
                     continue
-                g2, g3, _ = setups[c]
-                o2, o3, salt = self.offsets[c][i]
+                o2, o3, salt = self.offsets[e][i]
                 if zf is None:
-                    gain = g2[i]
-                    if gain == 0:
-                        continue
-                    val = band_2d(self.band_tiles_2d()[i], nn, cx, cy, o2, salt, corners)
+                    tile = self.band_tiles_2d()[i]
+                    if grad:
+                        v, dv = band_2d_grad(tile, n, ux, uy, o2, salt, corners)
+                        band[e] = (v, dv * s_i)                 # per exemplar pixel (§7d)
+                    elif li is None:
+                        band[e] = band_2d_f32(tile, n, cx, cy, o2, salt, corners, up)
+                    else:
+                        band[e] = (band_2d(tile, n, cx, cy, o2, salt, corners), None)
+                elif corners is not None:
+                    if self.tile3_f32 is None:
+                        self.tile3_f32 = self.tile3.ravel().astype(F32)
+                    num, norm = band_3d_blend_f32(self.tile3_f32, n3, cx, cy, uz, o3, salt,
+                                                  corners, self.kc)
+                    band[e] = ((num * norm).astype(F32), F32(1.0))
                 else:
-                    gain = g3[i]
-                    if gain == 0:
-                        continue
-                    val = band_3d(self.tile3_f64, nn, cx, cy, uz, o3, salt, corners, self.kc)
-                sums[c] = sums[c] + float(gain) * val
-        rgb = np.zeros((height, width, 3))
-        for c, ch in enumerate(model["channels"]):
+                    band[e] = (band_3d(self.tile3_f64, n3, cx, cy, uz, o3, salt, corners,
+                                       self.kc), None)
+            for c in range(len(chans)):
+                if gains[c] == 0:
+                    continue
+                if li is None and not grad and (zf is None or corners is not None):
+                    # §5 Precision: z += f32(band sum) · f32(g · norm), in f32, band by band
+                    num, norm = band[c]
+                    g = (gains[c] * norm).astype(F32)
+                    sums[c] = (sums[c].astype(F32) + (num * g).astype(F32)).astype(F32)
+                    continue
+                if li is None:
+                    v, dv = band[c]
+                else:
+                    v = sum(float(li[c, e]) * band[e][0] for e in range(c + 1) if li[c, e] != 0)
+                    dv = sum(float(li[c, e]) * band[e][1] for e in range(c + 1)
+                             if li[c, e] != 0) if grad else None
+                sums[c] = sums[c] + float(gains[c]) * v
+                if grad:
+                    dsums[c] = dsums[c] + float(gains[c]) * dv
+        vals = np.zeros((height, width, len(chans)), dtype=F32)
+        dvals = np.zeros((height, width, len(chans), 2), dtype=F32) if grad else None
+        for c, ch in enumerate(chans):
             _, _, curve = setups[c]
+            z = sums[c].astype(F32)
             if ch["transfer"][0] == "quantiles":
-                value = curve(sums[c])          # §5: z = M/σ_M = Σ g_i band_i
+                value = curve(z)                # §5: z = M/σ_M = Σ g_i band_i
+                slope = curve.slope(z) if grad else None
             else:
-                value = float(ch["transfer"][1]) + sums[c]
+                value = (F32(ch["transfer"][1]) + z).astype(F32)
+                slope = np.ones_like(value)
                 if ch["range"] is not None:
-                    value = np.minimum(np.maximum(value, float(ch["range"][0])),
-                                       float(ch["range"][1]))
-            value = value.astype(F32).astype(np.float64)
-            rgb += value[:, :, None] * ch["axis"].astype(np.float64)[None, None, :]   # §6
-        rgb = rgb.astype(F32)
-        if model["rgb_range"] is not None:
-            rgb = np.minimum(np.maximum(rgb, model["rgb_range"][0]), model["rgb_range"][1])
-        return rgb.astype(F32)
+                    lo, hi = ch["range"]
+                    slope = np.where((value < lo) | (value > hi), F32(0.0), slope)
+                    value = np.minimum(np.maximum(value, lo), hi).astype(F32)
+            vals[..., c] = value
+            if grad:
+                dvals[..., c, :] = (slope[..., None] * dsums[c].astype(F32)).astype(F32)
+        return vals, dvals
+
+
+# ---------------------------------------------------------------------------------------------
+# §7c The refit of the 3D gains (files without weights_3d)
+# ---------------------------------------------------------------------------------------------
+
+LEAKAGE_TABLE = os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir, "crates",
+                             "pistex", "src", "measure", "leakage_table.txt")
+_TABLE = None
+
+
+def leakage_table(path=None):
+    """§7c: the shipped leakage matrices, {key line: list of rows}; each entry is a line starting
+    with 'Key {' and a line of b·b numbers, row-major (row = measured octave j, column = band i)."""
+    global _TABLE
+    if _TABLE is None:
+        _TABLE = {}
+        with open(path or LEAKAGE_TABLE, encoding="utf-8") as fh:
+            lines = [ln.strip() for ln in fh if ln.strip() and not ln.startswith("#")]
+        for key, row in zip(lines[0::2], lines[1::2]):
+            nums = [float(v) for v in row.split()]
+            b = int(round(math.sqrt(len(nums))))
+            _TABLE[key] = [nums[j * b:(j + 1) * b] for j in range(b)]
+    return _TABLE
+
+
+def _kind(noise):
+    return "Isotropic" if noise == "isotropic" else "CookDeRose"
+
+
+def _tiling(t):
+    return "Blend" if t == "blend" else "Periodic"
+
+
+def plane_key(size, b, model):
+    return (f"Key {{ size: [{size}, {size}], bands: {b}, noise: Plane(PlaneNoise {{ tile_size: "
+            f"{model['n']}, tiling: {_tiling(model['tiling'])}, kind: {_kind(model['noise'])} }}),"
+            f" window: Hann, precision: Standard }}")
+
+
+def slice_key(size, b, model):
+    return (f"Key {{ size: [{size}, {size}], bands: {b}, noise: Slice(SliceNoise {{ "
+            f"tile_size_3d: {model['n3']}, phase_gain: {str(model['phase_gain']).lower()}, "
+            f"tiling: {_tiling(model['solid_tiling'])}, kind: {_kind(model['noise'])} }}), "
+            f"window: Hann, precision: Fine }}")
+
+
+def nnls(a, b):
+    """§7c: non-negative least squares, min |A v − b| over v ≥ 0 (Lawson & Hanson)."""
+    rows, cols = a.shape
+    x = np.zeros(cols)
+    passive = np.zeros(cols, dtype=bool)
+    tol = 1e-12 * np.linalg.norm(a) * max(np.linalg.norm(b), 1e-300)
+    for _ in range(3 * cols):
+        grad = a.T @ (b - a @ x)
+        cand = [j for j in range(cols) if not passive[j] and grad[j] > tol]
+        if not cand:
+            break
+        passive[max(cand, key=lambda j: grad[j])] = True
+        while True:
+            idx = np.flatnonzero(passive)
+            z = np.linalg.lstsq(a[:, idx], b, rcond=None)[0]
+            if np.all(z > 0):
+                x[idx] = z
+                break
+            alpha = 1.0
+            for c, k in enumerate(idx):
+                if z[c] <= 0 and x[k] - z[c] > 0:
+                    alpha = min(alpha, x[k] / (x[k] - z[c]))
+            for c, k in enumerate(idx):
+                x[k] += alpha * (z[c] - x[k])
+                if x[k] <= 1e-15:
+                    x[k] = 0.0
+                    passive[k] = False
+            if not passive.any():
+                break
+    return x
+
+
+class NotSpecified(Exception):
+    """What FORMAT.md leaves to the implementation."""
+
+
+def refit_gains(g2, model, var2, var3):
+    """§7c: the 3D gains of a channel without weights_3d, from its 2D gains g2 (f32)."""
+    ratio = F32(math.sqrt(var2 / var3))
+    plain = (g2 * ratio).astype(F32)
+    b = min(len(g2), 10)
+    if b == 0 or not np.any(g2 != 0):
+        return plain
+    if model["legacy_solid"]:
+        raise NotSpecified("a file without `solid` refits with measured leakage (§7c)")
+    size = 1 << min(max(b + 1, 5), 11)
+    table = leakage_table()
+    kp, ks = plane_key(size, b, model), slice_key(size, b, model)
+    if kp not in table or ks not in table:
+        raise NotSpecified("leakage of this configuration is not in the shipped table (§7c)")
+    l2, l3 = np.array(table[kp]), np.array(table[ks])
+    g = g2[:b].astype(np.float64)
+    target = np.array([sum(l2[j][i] * g[i] ** 2 * var2 for i in range(b)) for j in range(b)])
+    v0 = plain[:b].astype(np.float64) ** 2 * var3
+    floor = target.max() * 1e-12
+    rows, rhs = [], []
+    for j in range(b):
+        if target[j] > floor:
+            rows.append(l3[j] / target[j])
+            rhs.append(1.0)
+    ridge = math.sqrt(0.01)
+    for i in range(b):
+        if v0[i] > 0:
+            r = np.zeros(b)
+            r[i] = ridge / v0[i]
+            rows.append(r)
+            rhs.append(ridge)
+    v = nnls(np.array(rows), np.array(rhs))
+    out = np.sqrt(np.maximum(v, 0.0) / var3).astype(F32)
+    return np.concatenate([out, plain[b:]]).astype(F32)
+
+# ---------------------------------------------------------------------------------------------
+# Output files (FORMAT.md §9): PNG and OpenEXR readers (zlib and the standard library only)
+# ---------------------------------------------------------------------------------------------
+
+def quantise(values, bits):
+    """§9: q = round(min(max(v, 0), 1) · (2^bits − 1)) in f32, halves away from zero."""
+    v = np.clip(np.asarray(values, dtype=F32), F32(0.0), F32(1.0)).astype(F32)
+    scaled = (v * F32((1 << bits) - 1)).astype(F32)
+    return np.floor(scaled.astype(np.float64) + 0.5).astype(np.int64)   # scaled ≥ 0: half up
+
+
+def _paeth(a, b, c):
+    p = a + b - c
+    pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
+    if pa <= pb and pa <= pc:
+        return a
+    return b if pb <= pc else c
+
+
+def read_png(path):
+    """A non-interlaced PNG of bit depth 8 or 16, grey (1), RGB (3) or RGBA (4 channels): an integer
+    array (H, W, channels) and the bit depth."""
+    with open(path, "rb") as fh:
+        data = fh.read()
+    if data[:8] != b"\x89PNG\r\n\x1a\n":
+        raise ValueError("not a PNG file")
+    pos, idat, ihdr = 8, [], None
+    while pos < len(data):
+        (length,) = struct.unpack(">I", data[pos:pos + 4])
+        kind = data[pos + 4:pos + 8]
+        body = data[pos + 8:pos + 8 + length]
+        pos += 12 + length
+        if kind == b"IHDR":
+            ihdr = struct.unpack(">IIBBBBB", body)
+        elif kind == b"IDAT":
+            idat.append(body)
+        elif kind == b"IEND":
+            break
+    width, height, depth, color, _, _, interlace = ihdr
+    channels = {0: 1, 2: 3, 6: 4}.get(color)
+    if channels is None or depth not in (8, 16) or interlace:
+        raise ValueError(f"PNG colour type {color}, depth {depth}, interlace {interlace}")
+    raw = zlib.decompress(b"".join(idat))
+    bpp = channels * depth // 8
+    stride = width * bpp
+    out = np.zeros((height, stride), dtype=np.uint8)
+    prev = np.zeros(stride, dtype=np.int64)
+    for y in range(height):
+        ftype = raw[y * (stride + 1)]
+        line = np.frombuffer(raw, dtype=np.uint8, count=stride,
+                             offset=y * (stride + 1) + 1).astype(np.int64)
+        if ftype == 0:
+            cur = line
+        elif ftype == 2:
+            cur = (line + prev) & 0xFF
+        else:                                   # Sub, Average, Paeth: byte by byte
+            cur = line.copy()
+            for i in range(stride):
+                a = int(cur[i - bpp]) if i >= bpp else 0
+                b = int(prev[i])
+                if ftype == 1:
+                    cur[i] = (cur[i] + a) & 0xFF
+                elif ftype == 3:
+                    cur[i] = (cur[i] + (a + b) // 2) & 0xFF
+                elif ftype == 4:
+                    c = int(prev[i - bpp]) if i >= bpp else 0
+                    cur[i] = (cur[i] + _paeth(a, b, c)) & 0xFF
+                else:
+                    raise ValueError(f"PNG filter {ftype}")
+        out[y] = cur
+        prev = cur
+    if depth == 16:
+        img = out.reshape(height, width * channels, 2).astype(np.int64)
+        img = (img[..., 0] << 8) | img[..., 1]
+    else:
+        img = out.astype(np.int64)
+    return img.reshape(height, width, channels), depth
+
+
+def _exr_rle(data, size):
+    out = bytearray()
+    i = 0
+    while i < len(data):
+        count = struct.unpack("b", data[i:i + 1])[0]
+        i += 1
+        if count < 0:
+            out += data[i:i - count]
+            i -= count
+        else:
+            out += data[i:i + 1] * (count + 1)
+            i += 1
+    return bytes(out[:size])
+
+
+def _exr_unpredict(buf):
+    """The EXR predictor and byte interleaving of RLE and ZIP blocks, undone."""
+    t = np.frombuffer(buf, dtype=np.uint8).astype(np.int64)
+    t = (np.cumsum(t - 128) + 128 * 1) & 0xFF if len(t) else t
+    # cumulative form of t[i] = t[i-1] + t[i] - 128: fix the first element's offset
+    half = (len(t) + 1) // 2
+    out = np.empty(len(t), dtype=np.uint8)
+    out[0::2] = t[:half]
+    out[1::2] = t[half:]
+    return out.tobytes()
+
+
+def read_exr(path):
+    """A single-part OpenEXR file of 32-bit float channels (scan lines or one-level tiles,
+    uncompressed, RLE, ZIPS or ZIP): a float32 array (H, W, channels) in the order R, G, B, A."""
+    with open(path, "rb") as fh:
+        data = fh.read()
+    if struct.unpack("<I", data[:4])[0] != 20000630:
+        raise ValueError("not an OpenEXR file")
+    flags = struct.unpack("<I", data[4:8])[0]
+    tiled = bool(flags & 0x200)
+    pos, attrs = 8, {}
+    while data[pos] != 0:
+        end = data.index(b"\0", pos)
+        name = data[pos:end].decode()
+        end2 = data.index(b"\0", end + 1)
+        typ = data[end + 1:end2].decode()
+        (size,) = struct.unpack("<i", data[end2 + 1:end2 + 5])
+        attrs[name] = (typ, data[end2 + 5:end2 + 5 + size])
+        pos = end2 + 5 + size
+    pos += 1
+    chans, blob = [], attrs["channels"][1]
+    p = 0
+    while blob[p] != 0:
+        end = blob.index(b"\0", p)
+        ptype = struct.unpack("<i", blob[end + 1:end + 5])[0]
+        if ptype != 2:
+            raise ValueError("only 32-bit float channels")
+        chans.append(blob[p:end].decode())
+        p = end + 17
+    x0, y0, x1, y1 = struct.unpack("<iiii", attrs["dataWindow"][1])
+    width, height = x1 - x0 + 1, y1 - y0 + 1
+    comp = attrs["compression"][1][0]
+    if comp not in (0, 1, 2, 3):
+        raise ValueError(f"EXR compression {comp}")
+    nc = len(chans)
+    img = np.zeros((height, width, nc), dtype=np.float32)
+
+    def decode(buf, w, h):
+        size = w * h * nc * 4
+        if len(buf) < size:
+            buf = _exr_rle(buf, size) if comp == 1 else zlib.decompress(buf)
+            buf = _exr_unpredict(buf)
+        a = np.frombuffer(buf[:size], dtype="<f4").reshape(h, nc, w)
+        return np.transpose(a, (0, 2, 1))
+
+    if tiled:
+        tw, th, _ = struct.unpack("<IIB", attrs["tiles"][1])
+        count = ((width + tw - 1) // tw) * ((height + th - 1) // th)
+        offsets = struct.unpack(f"<{count}Q", data[pos:pos + 8 * count])
+        for off in offsets:
+            tx, ty, _, _, size = struct.unpack("<iiiii", data[off:off + 20])
+            bx, by = tx * tw, ty * th
+            w, h = min(tw, width - bx), min(th, height - by)
+            img[by:by + h, bx:bx + w] = decode(data[off + 20:off + 20 + size], w, h)
+    else:
+        lines = {0: 1, 1: 1, 2: 1, 3: 16}[comp]
+        count = (height + lines - 1) // lines
+        offsets = struct.unpack(f"<{count}Q", data[pos:pos + 8 * count])
+        for off in offsets:
+            y, size = struct.unpack("<ii", data[off:off + 8])
+            h = min(lines, y1 + 1 - y)
+            img[y - y0:y - y0 + h] = decode(data[off + 8:off + 8 + size], width, h)
+    order = [chans.index(c) for c in "RGBA" if c in chans]
+    return img[:, :, order]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -920,6 +1542,67 @@ def parse_size(s):
     return w, h
 
 
+def render_file(ev, args, width, height, origin):
+    """What `pistex render` writes: the RGB image of a photo (no --map), or map NAME (its
+    channels) or `normal` ((n + 1)/2, §2d item 4) of `pistex render --maps NAME`."""
+    want = args.map
+    grad = want == "normal"
+    vals, dvals = ev.render(width, height, origin, args.scale, z=args.z, aa=not args.no_aa,
+                            grad=grad)
+    out, dout = ev.outputs(vals, dvals)
+    if want is None:
+        if ev.model["maps"] is not None:
+            raise ValueError("a material renders with --map NAME (its maps) or --map normal")
+        return out
+    if grad:
+        nm = ev.model["normal_map"]
+        strength = args.normal_strength if args.normal_strength is not None else \
+            (float(nm[0]) if nm else 8.0)
+        conv = args.normal_convention or (nm[1] if nm else "opengl")
+        nrm = ev.normals(dout, strength, conv)
+        return (F32(0.5) * (nrm + F32(1.0)).astype(F32)).astype(F32)
+    for name, start, k in ev.map_layout():
+        if name == want:
+            return out[..., start:start + k]
+    raise ValueError(f"the model has no map {want!r}")
+
+
+def compare(img, ref_path, tol, share):
+    """Compares our float image with REF (.npy or .exr: values; .png: quantised, §9)."""
+    ext = ref_path.lower().rsplit(".", 1)[-1]
+    if ext == "png":
+        ref, bits = read_png(ref_path)
+        ours = quantise(img, bits)
+    else:
+        ref = np.load(ref_path, allow_pickle=False) if ext == "npy" else read_exr(ref_path)
+        ours = img
+        bits = None
+    if ours.shape[2] == 1 and ref.shape[2] == 3:          # a grey map in RGB (EXR: R = G = B)
+        ours = np.repeat(ours, 3, axis=2)
+    if ref.shape != ours.shape:
+        print(f"error: {ref_path} has shape {ref.shape}, the render {ours.shape}", file=sys.stderr)
+        return 2
+    diff = np.abs(ours.astype(np.float64) - ref.astype(np.float64))
+    diff = np.where(np.isnan(diff), np.inf, diff)
+    k = int(np.argmax(diff))
+    py, px, c = np.unravel_index(k, diff.shape)
+    err = float(diff.flat[k])
+    where = (f"at pixel ({px}, {py}) channel {c}: ours {ours[py, px, c]:.7g}, "
+             f"ref {ref[py, px, c]:.7g}")
+    if bits is None:
+        ok = err <= tol
+        print(f"max abs diff {err:.3e} {where}; mean {float(np.mean(diff)):.3e}; "
+              f"tol {tol:g}: {'OK' if ok else 'FAIL'}")
+    else:
+        off = np.any(diff > 0, axis=2)
+        frac = float(np.mean(off))
+        ok = err <= 1 and frac <= share
+        print(f"{bits}-bit: max {err:.0f} LSB {where}; pixels 1 LSB off {int(off.sum())} of "
+              f"{off.size} ({100 * frac:.4f}%); allowed 1 LSB on {100 * share:g}%: "
+              f"{'OK' if ok else 'FAIL'}")
+    return 0 if ok else 1
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description="Evaluate a pistex model file (docs/FORMAT.md).")
     ap.add_argument("model")
@@ -929,11 +1612,16 @@ def main(argv=None):
     ap.add_argument("--scale", type=float, default=1.0)
     ap.add_argument("--z", type=float)
     ap.add_argument("--no-aa", action="store_true")
+    ap.add_argument("--map")
+    ap.add_argument("--normal-strength", type=float)
+    ap.add_argument("--normal-convention", choices=["opengl", "directx"])
     ap.add_argument("--compare")
-    ap.add_argument("--tol", type=float, default=1e-5)
+    ap.add_argument("--tol", type=float, default=1e-6)
+    ap.add_argument("--share", type=float, default=0.001)
     argv = list(sys.argv[1:] if argv is None else argv)
     # values such as "--origin -1e5,3" start with '-': glue them to their option for argparse
-    valued = {"-o", "--output", "--size", "--origin", "--scale", "--z", "--compare", "--tol"}
+    valued = {"-o", "--output", "--size", "--origin", "--scale", "--z", "--compare", "--tol",
+              "--map", "--normal-strength", "--normal-convention", "--share"}
     glued = []
     i = 0
     while i < len(argv):
@@ -958,40 +1646,31 @@ def main(argv=None):
         ox, oy = (float(v) for v in args.origin.split(","))
         if not args.scale > 0 or not math.isfinite(args.scale):
             raise ValueError("scale must be > 0")
+        if args.map == "normal" and args.z is not None:
+            raise ValueError("the normal map is 2D")
     except ValueError as e:
         print(f"error: bad argument: {e}", file=sys.stderr)
         return 2
-    ref = None
-    if args.compare:
-        try:
-            ref = np.load(args.compare, allow_pickle=False)
-            if ref.ndim != 3 or ref.shape[2] != 3:
-                raise ValueError(f"shape {ref.shape}, expected (H, W, 3)")
-        except Exception as e:      # unreadable or not a (H, W, 3) .npy array
-            print(f"error: cannot read {args.compare}: {e}", file=sys.stderr)
-            return 2
-        if ref.shape[:2] != (height, width):
-            print(f"error: {args.compare} is {ref.shape[1]}x{ref.shape[0]}, "
-                  f"the render is {width}x{height}", file=sys.stderr)
-            return 2
-    if args.output is None and ref is None:
-        print("error: nothing to do: give -o OUT.npy and/or --compare REF.npy", file=sys.stderr)
+    if args.output is None and args.compare is None:
+        print("error: nothing to do: give -o OUT.npy and/or --compare REF", file=sys.stderr)
         return 2
     ev = Evaluator(model, need_3d=args.z is not None)
-    img = ev.render(width, height, (ox, oy), args.scale, z=args.z, aa=not args.no_aa)
+    try:
+        img = render_file(ev, args, width, height, (ox, oy))
+    except NotSpecified as e:
+        print(f"not specified: {e}", file=sys.stderr)
+        return 3
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     if args.output:
         np.save(args.output, img)
-    if ref is not None:
-        diff = np.abs(img.astype(np.float64) - ref.astype(np.float64))
-        diff = np.where(np.isnan(diff), np.inf, diff)
-        k = int(np.argmax(diff))
-        py, px, c = np.unravel_index(k, diff.shape)
-        err = float(diff.flat[k])
-        print(f"max abs diff {err:.3e} at pixel ({px}, {py}) channel {c}: "
-              f"ours {img[py, px, c]:.7g}, ref {ref[py, px, c]:.7g}; "
-              f"mean {float(np.mean(diff)):.3e}; tol {args.tol:g}: "
-              f"{'OK' if err <= args.tol else 'FAIL'}")
-        return 0 if err <= args.tol else 1
+    if args.compare:
+        try:
+            return compare(img, args.compare, args.tol, args.share)
+        except (OSError, ValueError, KeyError, struct.error, zlib.error) as e:
+            print(f"error: cannot read {args.compare}: {e}", file=sys.stderr)
+            return 2
     return 0
 
 
