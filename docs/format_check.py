@@ -1,20 +1,32 @@
 #!/usr/bin/env python3
-"""Independent evaluator of the pistex model file (docs/FORMAT.md, formats 1 and 2).
+"""Independent evaluator of the pistex model file (docs/FORMAT.md, formats 1 to 3).
 
-Written from docs/FORMAT.md alone (no pistex source), numpy and the standard library only. Its
+Written from docs/FORMAT.md alone (no pistex source), numpy and the standard library only; it reads
+the leakage table that FORMAT.md §7c names (data, not code) for files without `weights_3d`. Its
 first version showed FORMAT.md §7 lacking two facts (the blended 3D corners' depth shift and the
-f32 form of the 3D skew), found by measurement against `pistex render` and now in FORMAT.md.
-The directional tiles of §2c (`anisotropy`) were added from FORMAT.md alone and matched at once.
-`cargo test` compares it with `pistex render` on 2D, slice and anti-aliased renders (test
-`an_independent_evaluator_renders_what_pistex_renders`, max difference 1e-5).
+f32 form of the 3D skew); its extension to every output path showed the refit of the 3D gains, the
+gradients of normal maps, the quantisation of PNGs and pistex's f32 order of operations missing,
+all now in FORMAT.md (§5 "Precision", §7c, §7d, §7e).
+
+Measured against `pistex render` (tests `an_independent_evaluator_renders_what_pistex_renders` and
+`…_of_materials`): photos' 2D renders (scale 1, far from the origin, zoomed in, zoomed out with
+and without anti-aliasing), slices (with `weights_3d` and refitted), and maps of materials without
+band coherence are equal to the bit (0 pixels off in 8- and 16-bit PNGs: it follows the f32 order
+of FORMAT.md §5); materials with band coherence and normal maps, summed here in f64, are within
+4.2e-7 and 1 LSB on at most 0.5% of 16-bit pixels at 48–64 px.
 
 Usage:
     format_check.py MODEL.pistex.json [-o OUT.npy] [--size W|WxH] [--origin X,Y]
-                    [--scale S] [--z Z] [--no-aa] [--compare REF.npy [--tol 1e-5]]
+                    [--scale S] [--z Z] [--no-aa] [--map NAME|normal]
+                    [--normal-strength K] [--normal-convention opengl|directx]
+                    [--compare REF.npy|REF.exr|REF.png [--tol 1e-6] [--share 0.001]]
 
-Renders what `pistex render MODEL -o OUT.npy ...` renders: a float32 array of shape (H, W, 3), RGB.
-With --compare the render is compared with REF.npy: prints the maximum absolute difference and its
-pixel; exit status 0 if it is <= tol, 1 otherwise, 2 for unreadable inputs.
+Renders what `pistex render MODEL -o OUT ...` renders: a float32 array (H, W, 3), RGB; with --map,
+the map's channels (or the normal map as (n + 1)/2) of `pistex render --maps NAME`. With --compare
+the render is compared with REF: values (.npy, .exr) within tol; a PNG's samples (8 or 16 bits,
+quantised as FORMAT.md §7e) equal except 1 LSB on at most `share` of the pixels. Exit status 0 if
+they agree, 1 otherwise, 2 for unreadable inputs, 3 where FORMAT.md leaves the result to the
+implementation (the refit of §7c outside the shipped table).
 
 Section references (§) are to docs/FORMAT.md.
 """
@@ -1355,11 +1367,11 @@ def refit_gains(g2, model, var2, var3):
     return np.concatenate([out, plain[b:]]).astype(F32)
 
 # ---------------------------------------------------------------------------------------------
-# Output files (FORMAT.md §9): PNG and OpenEXR readers (zlib and the standard library only)
+# Output files (FORMAT.md §7e): PNG and OpenEXR readers (zlib and the standard library only)
 # ---------------------------------------------------------------------------------------------
 
 def quantise(values, bits):
-    """§9: q = round(min(max(v, 0), 1) · (2^bits − 1)) in f32, halves away from zero."""
+    """§7e: q = round(min(max(v, 0), 1) · (2^bits − 1)) in f32, halves away from zero."""
     v = np.clip(np.asarray(values, dtype=F32), F32(0.0), F32(1.0)).astype(F32)
     scaled = (v * F32((1 << bits) - 1)).astype(F32)
     return np.floor(scaled.astype(np.float64) + 0.5).astype(np.int64)   # scaled ≥ 0: half up
@@ -1568,7 +1580,7 @@ def render_file(ev, args, width, height, origin):
 
 
 def compare(img, ref_path, tol, share):
-    """Compares our float image with REF (.npy or .exr: values; .png: quantised, §9)."""
+    """Compares our float image with REF (.npy or .exr: values; .png: quantised, §7e)."""
     ext = ref_path.lower().rsplit(".", 1)[-1]
     if ext == "png":
         ref, bits = read_png(ref_path)

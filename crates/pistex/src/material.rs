@@ -216,6 +216,27 @@ impl Material {
         &self.model
     }
 
+    /// The model with every channel's `weights_3d` filled in (docs/FORMAT.md §7): the solid gains
+    /// this material evaluates, times σ_M, group by group as [`Texture::with_weights_3d`] gives
+    /// them, so that the file alone defines the solid texture. What the command-line tool writes.
+    #[must_use]
+    pub fn with_weights_3d(&self) -> Model {
+        if let Some(t) = self.as_texture() {
+            return t.with_weights_3d();
+        }
+        let mut model = self.model.clone();
+        for (g, t) in self.groups.iter().enumerate() {
+            let group = t.with_weights_3d();
+            // A padding channel (the third of a last group of two) has no channel of its own.
+            for (ch, from) in model.channels[g * GROUP..].iter_mut().zip(group.channels) {
+                if ch.weights_3d.is_none() {
+                    ch.weights_3d = from.weights_3d;
+                }
+            }
+        }
+        model
+    }
+
     /// The maps, in output order.
     #[must_use]
     pub fn maps(&self) -> &[MapInfo] {

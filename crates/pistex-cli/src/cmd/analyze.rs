@@ -65,10 +65,8 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
         }
         Input::Maps(maps) => {
             let material = analyze_maps(maps, &c.params, c.verbose, quiet)?;
-            let json = match material.as_texture() {
-                Some(t) => t.with_weights_3d().to_json(),
-                None => material.model().to_json(),
-            };
+            // With `weights_3d`, so that the file alone defines the solid texture (FORMAT.md §7).
+            let json = material.with_weights_3d().to_json();
             write_atomic(&c.output, |f| {
                 f.write_all(json.as_bytes())?;
                 Ok(())

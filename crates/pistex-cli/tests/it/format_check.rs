@@ -1,14 +1,26 @@
 //! docs/FORMAT.md is complete: `docs/format_check.py`, an evaluator written from FORMAT.md alone
-//! (Python and numpy, no pistex code), renders what `pistex render` renders.
+//! (Python and numpy, no pistex code), renders what `pistex render` renders: `.npy`, 8- and
+//! 16-bit PNGs and EXR maps, of photos, materials and normal maps, 2D, slices and zoomed out.
 
 use std::path::{Path, PathBuf};
 use std::process::Command as Process;
 
 use crate::common::{pistex, testdata};
 
-/// Largest difference allowed between the two evaluators (values in 0..1): `f32` rounding in a
+/// Largest difference allowed between the two evaluators' values (in 0..1): `f32` rounding in a
 /// different order of operations, and FFTs of different libraries for the isotropic tiles.
-const TOLERANCE: &str = "1e-5";
+/// Measured: 0 on photos' renders and slices (the script follows pistex's `f32` order,
+/// docs/FORMAT.md §5 "Precision"), at most 4.2e-7 on materials with band coherence and on
+/// normal maps.
+const TOLERANCE: &str = "1e-6";
+
+/// Share of a PNG's pixels allowed 1 LSB off where the script follows pistex's `f32` order
+/// (photos' renders, slices, materials without band coherence): measured 0.
+const PHOTO_SHARE: &str = "0.001";
+
+/// The same for the paths it sums in `f64` (band coherence, normal maps): measured up to 0.5% of
+/// 16-bit pixels at 48–64 px, none off by more.
+const POINT_SHARE: &str = "0.02";
 
 /// A Python interpreter with numpy: `PISTEX_PYTHON`, else the first of `python3` and
 /// `/usr/bin/python3` (Debian's, where `apt-get install python3-numpy` puts numpy even when another
@@ -39,35 +51,119 @@ fn script() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/format_check.py")
 }
 
-/// Renders `model` with `pistex render … ARGS` to `.npy` and has the script render the same and
-/// compare.
-fn check(python: &Path, model: &Path, args: &[&str], dir: &Path) {
-    let reference = dir.join("pistex.npy");
-    pistex()
-        .arg("render")
-        .arg(model)
-        .arg("-o")
-        .arg(&reference)
-        .args(args)
-        .assert()
-        .success();
+/// Runs `format_check.py MODEL ARGS --compare REFERENCE` (the script renders the same and compares:
+/// values within [`TOLERANCE`], PNGs exactly except 1 LSB on at most `share` of the pixels).
+fn compare(python: &Path, model: &Path, args: &[&str], reference: &Path, share: &str) {
     let out = Process::new(python)
         .arg(script())
         .arg(model)
         .args(args)
         .arg("--compare")
-        .arg(&reference)
-        .args(["--tol", TOLERANCE])
+        .arg(reference)
+        .args(["--tol", TOLERANCE, "--share", share])
         .output()
         .expect("run format_check.py");
     let text =
         String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
-    eprintln!("{} {args:?}: {}", model.display(), text.trim());
+    eprintln!(
+        "{} {args:?} {}: {}",
+        model.display(),
+        reference.display(),
+        text.trim()
+    );
     assert!(
         out.status.success(),
-        "format_check.py disagrees with pistex on {} {args:?}: {text}",
-        model.display()
+        "format_check.py disagrees with pistex on {} {args:?} ({}): {text}",
+        model.display(),
+        reference.display()
     );
+}
+
+/// Renders `model` with `pistex render … ARGS` to `.npy` (and, with `png`, to 8- and 16-bit PNGs)
+/// and has the script render the same and compare.
+fn check(python: &Path, model: &Path, args: &[&str], dir: &Path, png: bool) {
+    let mut outputs = vec![(dir.join("pistex.npy"), "8")];
+    if png {
+        outputs.push((dir.join("pistex8.png"), "8"));
+        outputs.push((dir.join("pistex16.png"), "16"));
+    }
+    for (reference, depth) in &outputs {
+        pistex()
+            .arg("render")
+            .arg(model)
+            .arg("-o")
+            .arg(reference)
+            .args(["--depth", *depth])
+            .args(args)
+            .assert()
+            .success();
+        compare(python, model, args, reference, PHOTO_SHARE);
+    }
+}
+
+/// Renders the maps `maps` (and `normal`) of `model` with `pistex render --maps … ARGS` as EXR and
+/// as 8- and 16-bit PNGs, and has the script render and compare each.
+fn check_maps(python: &Path, model: &Path, maps: &[&str], args: &[&str], dir: &Path) {
+    let folder = dir.join("maps");
+    std::fs::create_dir_all(&folder).expect("maps folder");
+    for (format, depth) in [("exr", "8"), ("png", "8"), ("png", "16")] {
+        pistex()
+            .arg("render")
+            .arg(model)
+            .arg("--maps")
+            .arg(maps.join(","))
+            .arg("-o")
+            .arg(&folder)
+            .args(["--map-format", format, "--depth", depth])
+            .args(args)
+            .assert()
+            .success();
+        for name in maps {
+            let mut script_args = vec!["--map", *name];
+            script_args.extend_from_slice(args);
+            let share = if *name == "normal" || model_has(model, "\"band_coherence\"") {
+                POINT_SHARE
+            } else {
+                PHOTO_SHARE
+            };
+            compare(
+                python,
+                model,
+                &script_args,
+                &folder.join(format!("{name}.{format}")),
+                share,
+            );
+        }
+    }
+}
+
+/// Whether the model file at `path` contains `text`.
+fn model_has(path: &Path, text: &str) -> bool {
+    std::fs::read_to_string(path).expect("model").contains(text)
+}
+
+/// A copy of the model file `from` without the channels' `weights_3d`, at `to`: the solid
+/// texture then comes from the refit of docs/FORMAT.md §7c.
+fn without_weights_3d(from: &Path, to: &Path) {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(from).expect("model")).expect("json");
+    for ch in v["channels"].as_array_mut().expect("channels") {
+        ch.as_object_mut().expect("channel").remove("weights_3d");
+    }
+    std::fs::write(to, v.to_string()).expect("write model");
+}
+
+fn analyze(dir: &Path, name: &str, inputs: &[String], flags: &[&str]) -> PathBuf {
+    let model = dir.join(format!("{name}.pistex.json"));
+    pistex()
+        .arg("analyze")
+        .args(inputs)
+        .arg("-o")
+        .arg(&model)
+        .args(flags)
+        .assert()
+        .success();
+    model
 }
 
 #[test]
@@ -91,24 +187,18 @@ fn an_independent_evaluator_renders_what_pistex_renders() {
             &["--noise", "cook-derose", "--no-histogram"][..],
         ),
     ] {
-        let model = dir.path().join(photo.replace(".png", ".pistex.json"));
-        pistex()
-            .arg("analyze")
-            .arg(testdata(photo))
-            .arg("-o")
-            .arg(&model)
-            .args(flags)
-            .assert()
-            .success();
-        models.push(model);
+        let input = testdata(photo).display().to_string();
+        models.push(analyze(
+            dir.path(),
+            &photo.replace(".png", ""),
+            &[input],
+            flags,
+        ));
     }
-    let directional = |m: &PathBuf| {
-        std::fs::read_to_string(m)
-            .expect("model")
-            .contains("\"anisotropy\"")
-    };
     assert!(
-        directional(&models[0]) && directional(&models[1]) && !directional(&models[2]),
+        model_has(&models[0], "\"anisotropy\"")
+            && model_has(&models[1], "\"anisotropy\"")
+            && !model_has(&models[2], "\"anisotropy\""),
         "the default analyses of rock and wood are directional, walnut --isotropic is not"
     );
     let renders: [&[&str]; 7] = [
@@ -121,13 +211,117 @@ fn an_independent_evaluator_renders_what_pistex_renders() {
         &["--size", "40", "--z", "-3.25", "--scale", "0.5"],
     ];
     for model in &models {
-        for args in renders {
-            check(&python, model, args, dir.path());
+        for (k, args) in renders.iter().enumerate() {
+            // PNGs of a plain render, a zoomed-out one and a slice.
+            check(&python, model, args, dir.path(), matches!(k, 0 | 2 | 5));
         }
     }
-    // A format-1 file: 2D only (its solid is implementation-defined, docs/FORMAT.md §7).
+    // Without `weights_3d` the slices come from the refit of the shipped leakage table
+    // (docs/FORMAT.md §7c; default tiles), also of the faded gains of a zoomed-out slice.
+    let refit = dir.path().join("rock_without_weights_3d.pistex.json");
+    without_weights_3d(&models[0], &refit);
+    check(&python, &refit, renders[5], dir.path(), true);
+    check(&python, &refit, renders[6], dir.path(), false);
+    // A format-1 file: 2D only (its solid is not specified, docs/FORMAT.md §7c).
     let old = testdata("format1/rock_nexuiz.pistex.json");
     for args in &renders[..5] {
-        check(&python, &old, args, dir.path());
+        check(&python, &old, args, dir.path(), false);
     }
+    // A photo's normal map (from the albedo's luminance, docs/FORMAT.md §2d), both conventions.
+    check_maps(
+        &python,
+        &models[0],
+        &["albedo", "normal"],
+        &["--size", "48"],
+        dir.path(),
+    );
+    check_maps(
+        &python,
+        &models[3],
+        &["normal"],
+        &[
+            "--size",
+            "40",
+            "--scale",
+            "0.5",
+            "--normal-convention",
+            "directx",
+            "--normal-strength",
+            "3",
+        ],
+        dir.path(),
+    );
+}
+
+/// Materials (format 3, docs/FORMAT.md §2d): maps with band coherence and a fitted normal map,
+/// both noise kinds and tilings, slices from the stored `weights_3d` and from the refit.
+#[test]
+fn an_independent_evaluator_renders_what_pistex_renders_of_materials() {
+    let Some(python) = python() else {
+        return;
+    };
+    let dir = tempfile::tempdir().expect("tmp");
+    let set = |name: &str, maps: &[&str]| -> Vec<String> {
+        maps.iter()
+            .flat_map(|m| {
+                [
+                    "--map".to_string(),
+                    format!(
+                        "{m}={}",
+                        testdata(&format!("maps/{name}/{m}.png")).display()
+                    ),
+                ]
+            })
+            .collect()
+    };
+    let bark = analyze(
+        dir.path(),
+        "bark",
+        &set("bark_nexuiz", &["albedo", "height", "normal"]),
+        &[],
+    );
+    let plaster = analyze(
+        dir.path(),
+        "plaster",
+        &set("plaster_cube2", &["albedo", "height", "specular"]),
+        &["--noise", "cook-derose", "--tiling", "periodic"],
+    );
+    for model in [&bark, &plaster] {
+        assert!(
+            model_has(model, "\"weights_3d\"") && model_has(model, "\"maps\""),
+            "analyze writes a material with weights_3d: {}",
+            model.display()
+        );
+    }
+    assert!(
+        model_has(&bark, "\"normal_map\""),
+        "bark's normal map is fitted"
+    );
+    check_maps(
+        &python,
+        &bark,
+        &["albedo", "height", "normal"],
+        &["--size", "48"],
+        dir.path(),
+    );
+    check_maps(
+        &python,
+        &bark,
+        &["albedo", "normal"],
+        &["--size", "40", "--scale", "0.5", "--origin", "3000,-200"],
+        dir.path(),
+    );
+    check_maps(
+        &python,
+        &plaster,
+        &["albedo", "specular", "normal"],
+        &["--size", "48", "--scale", "1.5"],
+        dir.path(),
+    );
+    let slice = ["--size", "40", "--z", "7.5"];
+    check_maps(&python, &bark, &["albedo", "height"], &slice, dir.path());
+    check_maps(&python, &plaster, &["height"], &slice, dir.path());
+    let refit = dir.path().join("bark_without_weights_3d.pistex.json");
+    without_weights_3d(&bark, &refit);
+    check_maps(&python, &refit, &["albedo", "height"], &slice, dir.path());
 }
