@@ -13,7 +13,8 @@ Measured against `pistex render` (tests `an_independent_evaluator_renders_what_p
 and without anti-aliasing), slices (with `weights_3d` and refitted), and maps of materials without
 band coherence are equal to the bit (0 pixels off in 8- and 16-bit PNGs: it follows the f32 order
 of FORMAT.md §5); materials with band coherence and normal maps, summed here in f64, are within
-4.2e-7 and 1 LSB on at most 0.5% of 16-bit pixels at 48–64 px.
+4.2e-7 and 1 LSB on at most 0.7% of 16-bit pixels (normal maps; maps 0.1–0.3%; no
+8-bit pixel off) at 48–128 px.
 
 Usage:
     format_check.py MODEL.pistex.json [-o OUT.npy] [--size W|WxH] [--origin X,Y]

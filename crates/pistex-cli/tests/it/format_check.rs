@@ -18,8 +18,9 @@ const TOLERANCE: &str = "1e-6";
 /// (photos' renders, slices, materials without band coherence): measured 0.
 const PHOTO_SHARE: &str = "0.001";
 
-/// The same for the paths it sums in `f64` (band coherence, normal maps): measured up to 0.5% of
-/// 16-bit pixels at 48–64 px, none off by more.
+/// The same for the paths it sums in `f64` (band coherence, normal maps): measured on bark at
+/// 128 px, 16 bits, 0.66% of the normal map's pixels, 0.25% of the albedo's, 0.12% of the
+/// height's (none in 8 bits, none off by more than 1 LSB).
 const POINT_SHARE: &str = "0.02";
 
 /// A Python interpreter with numpy: `PISTEX_PYTHON`, else the first of `python3` and
