@@ -217,11 +217,14 @@ def load_model(path):
                 or np.any(np.abs(rgb_range) > 1e6)):
             raise FormatError("rgb_range: must be [[min ×3], [max ×3]]")
     solid = doc.get("solid", {})
-    _keys(solid, {"phase_gain", "tiling"}, [], "solid")
+    _keys(solid, {"phase_gain", "tiling", "refit"}, [], "solid")
     phase_gain = solid.get("phase_gain", False)
     solid_tiling = solid.get("tiling", "periodic")
+    refit = solid.get("refit", 1)
     if not isinstance(phase_gain, bool) or solid_tiling not in ("blend", "periodic"):
         raise FormatError("solid: phase_gain bool, tiling 'blend' or 'periodic'")
+    if refit not in (1, 2) or isinstance(refit, bool):
+        raise FormatError("solid: refit 1 or 2")
     anisotropy = None
     if "anisotropy" in doc:
         an = doc["anisotropy"]
@@ -267,7 +270,8 @@ def load_model(path):
         normal_map = (_f32(nm["strength"], "normal_map.strength"), nm["convention"])
     return dict(format=fmt, seed=seed, n=n, n3=n3, tiling=tiling, noise=noise,
                 example_size=example_size, channels=channels, rgb_range=rgb_range,
-                phase_gain=phase_gain, solid_tiling=solid_tiling, anisotropy=anisotropy,
+                phase_gain=phase_gain, solid_tiling=solid_tiling, refit=refit,
+                anisotropy=anisotropy,
                 legacy_solid="solid" not in doc, maps=maps, outputs=outputs,
                 coherence=coherence, normal_map=normal_map)
 
@@ -1341,6 +1345,8 @@ def refit_gains(g2, model, var2, var3):
         return plain
     if model["legacy_solid"]:
         raise NotSpecified("a file without `solid` refits with measured leakage (§7c)")
+    if model["refit"] == 2:
+        return refit_2_gains(g2, model, var2, var3, plain)
     size = 1 << min(max(b + 1, 5), 11)
     table = leakage_table()
     kp, ks = plane_key(size, b, model), slice_key(size, b, model)
@@ -1366,6 +1372,44 @@ def refit_gains(g2, model, var2, var3):
     v = nnls(np.array(rows), np.array(rhs))
     out = np.sqrt(np.maximum(v, 0.0) / var3).astype(F32)
     return np.concatenate([out, plain[b:]]).astype(F32)
+
+def refit_2_gains(g2, model, var2, var3, plain):
+    """§7c, refit 2: the octaves of a 1024² render, reweighted NNLS."""
+    size, m = 1024, 10
+    cols, b = min(len(g2), m), min(len(g2), 7)
+    table = leakage_table()
+    kp, ks = plane_key(size, m, model), slice_key(size, m, model)
+    if kp not in table or ks not in table:
+        raise NotSpecified("leakage of this configuration is not in the shipped table (§7c)")
+    l2, l3 = np.array(table[kp]), np.array(table[ks])
+    g = g2.astype(np.float64)
+    vp = plain.astype(np.float64) ** 2 * var3
+    target = np.array([sum(l2[j][i] * g[i] ** 2 * var2 for i in range(cols)) for j in range(b)])
+    fixed = np.array([sum(l3[j][i] * vp[i] for i in range(b, cols)) for j in range(b)])
+    floor = target.max() * 1e-12
+    ridge = math.sqrt(1e-4)
+    scale = target.copy()
+    v = np.zeros(b)
+    for _ in range(7):
+        rows, rhs = [], []
+        for j in range(b):
+            if target[j] > floor and scale[j] > 0:
+                d = math.sqrt(scale[j] * target[j])
+                rows.append(l3[j][:b] / d)
+                rhs.append((target[j] - fixed[j]) / d)
+        for i in range(b):
+            if vp[i] > 0:
+                r = np.zeros(b)
+                r[i] = ridge / vp[i]
+                rows.append(r)
+                rhs.append(ridge)
+        v = nnls(np.array(rows), np.array(rhs))
+        for j in range(b):
+            s_j = fixed[j] + sum(l3[j][i] * v[i] for i in range(b))
+            scale[j] = max(s_j, target[j] * 1e-3)
+    out = np.sqrt(np.maximum(v, 0.0) / var3).astype(F32)
+    return np.concatenate([out, plain[b:]]).astype(F32)
+
 
 # ---------------------------------------------------------------------------------------------
 # Output files (FORMAT.md §7e): PNG and OpenEXR readers (zlib and the standard library only)
