@@ -11,6 +11,8 @@
 #   docs/quality.sh                      # "The photos: paper vs defaults"
 #   docs/quality.sh 2x iso='--isotropic --noise isotropic' cd='--isotropic --noise cook-derose' default=
 # PISTEX=path/to/pistex uses that binary instead of building target/release/pistex.
+# ORIGIN=X,Y renders at that origin (an unseen realisation: `analyze`, then `render --origin`)
+# instead of `synth`'s frame, e.g. `ORIGIN=20000,-30000 docs/quality.sh 2x`.
 set -euo pipefail
 size=${1:-2048}
 shift || true
@@ -36,7 +38,13 @@ for photo in testdata/*.png; do
   for config in "${configs[@]}"; do
     label=${config%%=*}
     read -r -a flags <<<"${config#*=}"
-    "$bin" synth "$photo" -o "$tmp/$name.png" --size "$render_size" -q ${flags[@]+"${flags[@]}"}
+    if [ -n "${ORIGIN:-}" ]; then
+      "$bin" analyze "$photo" -o "$tmp/$name.pistex.json" -q ${flags[@]+"${flags[@]}"}
+      "$bin" render "$tmp/$name.pistex.json" -o "$tmp/$name.png" --size "$render_size" \
+        --origin "$ORIGIN" -q
+    else
+      "$bin" synth "$photo" -o "$tmp/$name.png" --size "$render_size" -q ${flags[@]+"${flags[@]}"}
+    fi
     printf '%s\t%s\t' "$name" "$label"
     "$bin" compare "$photo" "$tmp/$name.png" --json
   done
