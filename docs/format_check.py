@@ -10,20 +10,20 @@ all now in FORMAT.md (§5 "Precision", §7c, §7d, §7e).
 
 Measured against `pistex render` (tests `an_independent_evaluator_renders_what_pistex_renders` and
 `…_of_materials`): photos' 2D renders (scale 1, far from the origin, zoomed in, zoomed out with
-and without anti-aliasing), slices (with `weights_3d` and refitted), and maps of materials without
-band coherence are equal to the bit (0 pixels off in 8- and 16-bit PNGs: it follows the f32 order
-of FORMAT.md §5); materials with band coherence and normal maps, summed here in f64, are within
-4.2e-7 and 1 LSB on at most 0.7% of 16-bit pixels (normal maps; maps 0.1–0.3%; no
-8-bit pixel off) at 48–128 px.
+and without anti-aliasing), slices (with `weights_3d` and refitted), maps of materials with and
+without band coherence, and normal maps of photos and materials are equal to the bit (0 pixels
+off in 8- and 16-bit PNGs, EXR values equal) at 32–128 px: it follows the f32 orders of
+FORMAT.md §5, §2d and §7d "Precision".
 
 Usage:
     format_check.py MODEL.pistex.json [-o OUT.npy] [--size W|WxH] [--origin X,Y]
                     [--scale S] [--z Z] [--no-aa] [--map NAME|normal]
                     [--normal-strength K] [--normal-convention opengl|directx]
-                    [--compare REF.npy|REF.exr|REF.png [--tol 1e-6] [--share 0.001]]
+                    [--with-normal] [--compare REF.npy|REF.exr|REF.png [--tol 1e-6] [--share 0.001]]
 
 Renders what `pistex render MODEL -o OUT ...` renders: a float32 array (H, W, 3), RGB; with --map,
-the map's channels (or the normal map as (n + 1)/2) of `pistex render --maps NAME`. With --compare
+the map's channels (or the normal map as (n + 1)/2) of `pistex render --maps NAME`; --with-normal:
+of `pistex render --maps NAME,normal` (FORMAT.md §7d "Precision"). With --compare
 the render is compared with REF: values (.npy, .exr) within tol; a PNG's samples (8 or 16 bits,
 quantised as FORMAT.md §7e) equal except 1 LSB on at most `share` of the pixels. Exit status 0 if
 they agree, 1 otherwise, 2 for unreadable inputs, 3 where FORMAT.md leaves the result to the
@@ -57,6 +57,7 @@ STREAM_2D, STREAM_3D, STREAM_OFFSETS = 1, 2, 0x1000
 # §4 constants
 PHI = F32(0.2597)
 EXACT_LIMIT = F32(2.0 ** 24)
+RASTER_LIMIT = 2.0 ** 22         # §5 "Precision": 2D frames beyond it evaluate point by point
 # §4b constants
 BLEND_CELL = F32(16.0)
 INV_SQRT3 = F32(0.57735026)
@@ -642,24 +643,6 @@ def blend_key(salt):
     return hash32(salt)
 
 
-def band_2d(tile, n, cx, cy, o2, salt, corners):
-    """§4 (periodic) or §4b (blend, when `corners` is given): one 2D band's value, f64."""
-    ox, oy = o2
-    if corners is None:
-        return band_taps_2d(tile, n, cx, cy, ox, oy)
-    key = blend_key(salt)
-    num = 0.0
-    den = 0.0
-    for idx, idy, w in corners:
-        h = hash32(_u32(idx) ^ hash32(_u32(idy) ^ key))        # ids reinterpreted as u32
-        hx = (h % U32(n)).astype(np.int64)
-        hy = ((h >> U32(16)) % U32(n)).astype(np.int64)
-        w64 = w.astype(np.float64)
-        num = num + w64 * band_taps_2d(tile, n, cx, cy, ox + hx, oy + hy)
-        den = den + w64 * w64
-    return num / np.sqrt(den)
-
-
 def band_2d_f32(tile, n, cx, cy, o2, salt, corners, up):
     """§5 "Precision": one 2D band in the f32 order pistex uses, as (sum, factor): periodic,
     (band(q), 1); blended, (Σ_k w_k·band_k in the order (b_x+1, b_y), (b_x, b_y+1), (b_x, b_y) in a
@@ -710,40 +693,65 @@ DFY = (F32(0.0), F32(TWO_OVER_SQRT3 / BLEND_CELL))
 DT = (F32(-(DFX[0] + DFY[0])), F32(-(DFX[1] + DFY[1])))
 
 
-def band_2d_grad(tile, n, ux, uy, o2, salt, corners):
-    """§7d: one 2D band's value and its gradient with respect to the band coordinates u (f64
-    sums of f32 terms), periodic or blended."""
+def band_taps_2d_point(t32, n, cx, cy, dx, dy, ox, oy):
+    """§7d "Precision": §3 in 2D with its gradient in pistex's point order, f32: per tap row f_y
+    in order, h = (w_{-1}(x)·N_{-1} + w_0(x)·N_0) + w_{+1}(x)·N_{+1} along x and dh the same with
+    the x weights' slopes dx; value = Σ_rows w(y)·h, ∂/∂v_x = Σ_rows w(y)·dh, ∂/∂v_y =
+    Σ_rows w'(y)·h, each summed over the rows in order.  `t32` is the flat f32 tile."""
+    mx, wx = cx
+    my, wy = cy
+    ix = [(mx + ox + f) % n for f in (-1, 0, 1)]
+    iy = [((my + oy + f) % n) * n for f in (-1, 0, 1)]
+    v = gx = gy = None
+    for r in range(3):
+        row = [t32[iy[r] + ix[j]] for j in range(3)]
+        h = ((((wx[0] * row[0]).astype(F32) + (wx[1] * row[1]).astype(F32)).astype(F32)
+              + (wx[2] * row[2]).astype(F32))).astype(F32)
+        dh = ((((dx[0] * row[0]).astype(F32) + (dx[1] * row[1]).astype(F32)).astype(F32)
+               + (dx[2] * row[2]).astype(F32))).astype(F32)
+        a, b, c = ((wy[r] * h).astype(F32), (wy[r] * dh).astype(F32),
+                   (dy[r] * h).astype(F32))
+        v = a if v is None else (v + a).astype(F32)
+        gx = b if gx is None else (gx + b).astype(F32)
+        gy = c if gy is None else (gy + c).astype(F32)
+    return v, gx, gy
+
+
+def band_2d_point(t32, n, ux, uy, o2, salt, corners):
+    """§7d "Precision": one 2D band's value and gradient with respect to u (not yet times D·2^-i)
+    in pistex's point order, f32, periodic or blended over `corners` (§4b order: lower
+    (b_x, b_y), (b_x, b_y+1), (b_x+1, b_y); upper (b_x+1, b_y+1), (b_x+1, b_y), (b_x, b_y+1)):
+    S = Σ_k w_k·band_k (w_k = 0 skipped), ∂S = Σ_k (∂w_k·band_k + w_k·∂band_k) (the pair summed
+    first, every corner), Σ_k w_k ∂w_k, in corner order; value S·norm, gradient
+    norm·∂S − ((norm³)·Σ w ∂w)·S with norm³ = (norm·norm)·norm."""
     cx, cy = cells(ux, n), cells(uy, n)
-    cxd, cyd = (cx[0], cell_slopes(ux, n)), (cy[0], cell_slopes(uy, n))
+    dx, dy = cell_slopes(ux, n), cell_slopes(uy, n)
     ox, oy = o2
-
-    def taps(hx, hy):
-        t = band_taps_2d(tile, n, cx, cy, ox + hx, oy + hy)
-        tx = band_taps_2d(tile, n, cxd, cy, ox + hx, oy + hy)
-        ty = band_taps_2d(tile, n, cx, cyd, ox + hx, oy + hy)
-        return t, np.stack(np.broadcast_arrays(tx, ty), axis=-1)
-
     if corners is None:
-        return taps(0, 0)
+        return band_taps_2d_point(t32, n, cx, cy, dx, dy, ox, oy)
     up = blend_upper(ux, uy)
-    sgn = np.where(up, -1.0, 1.0)[..., None]
-    slopes = [np.array(DT, dtype=np.float64), np.array(DFY, dtype=np.float64),
-              np.array(DFX, dtype=np.float64)]
     key = blend_key(salt)
-    num, dnum, dss, den = 0.0, 0.0, 0.0, 0.0
-    for (idx, idy, w), sl in zip(corners, slopes):
+    zero = np.zeros(np.broadcast(ux, uy).shape, dtype=F32)
+    s, dsx, dsy, wwx, wwy, ss = zero, zero, zero, zero, zero, None
+    for (idx, idy, w), sl in zip(corners, (DT, DFY, DFX)):
         h = hash32(_u32(idx) ^ hash32(_u32(idy) ^ key))
         hx = (h % U32(n)).astype(np.int64)
         hy = ((h >> U32(16)) % U32(n)).astype(np.int64)
-        t, dt = taps(hx, hy)
-        w64 = w.astype(np.float64)
-        dw = sgn * sl                                   # the upper triangle's slopes: negated
-        num = num + w64 * t
-        dnum = dnum + dw * t[..., None] + w64[..., None] * dt
-        dss = dss + w64[..., None] * dw
-        den = den + w64 * w64
-    norm = 1.0 / np.sqrt(den)
-    return num * norm, norm[..., None] * dnum - (norm ** 3)[..., None] * dss * num[..., None]
+        t, tx, ty = band_taps_2d_point(t32, n, cx, cy, dx, dy, ox + hx, oy + hy)
+        dwx = np.where(up, -sl[0], sl[0]).astype(F32)     # the upper triangle's slopes: negated
+        dwy = np.where(up, -sl[1], sl[1]).astype(F32)
+        s = np.where(w != 0, (s + (w * t).astype(F32)).astype(F32), s)
+        dsx = (dsx + ((dwx * t).astype(F32) + (w * tx).astype(F32)).astype(F32)).astype(F32)
+        dsy = (dsy + ((dwy * t).astype(F32) + (w * ty).astype(F32)).astype(F32)).astype(F32)
+        wwx = (wwx + (w * dwx).astype(F32)).astype(F32)
+        wwy = (wwy + (w * dwy).astype(F32)).astype(F32)
+        w2 = (w * w).astype(F32)
+        ss = w2 if ss is None else (ss + w2).astype(F32)
+    norm = (F32(1.0) / np.sqrt(ss)).astype(F32)
+    norm3 = ((norm * norm).astype(F32) * norm).astype(F32)
+    vx = ((norm * dsx).astype(F32) - ((norm3 * wwx).astype(F32) * s).astype(F32)).astype(F32)
+    vy = ((norm * dsy).astype(F32) - ((norm3 * wwy).astype(F32) * s).astype(F32)).astype(F32)
+    return (s * norm).astype(F32), vx, vy
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1041,6 +1049,7 @@ class Evaluator:
         self.tile2 = make_tile(model, 2)
         self.var2 = noise_variance(self.tile2)
         self.tiles2_f64 = None                            # §2c, made by the first 2D render
+        self.tiles2_f32 = None
         self.tile3_f32 = None
         self.need_3d = need_3d
         if need_3d:
@@ -1055,9 +1064,12 @@ class Evaluator:
                          for i in range(len(ch["weights"]))]
                         for c, ch in enumerate(model["channels"])]
 
-    def channel_setup(self, ch, F, aa):
-        """Gains and curve of one channel for a footprint F (§5, §7, §7b, §7c)."""
+    def channel_setup(self, ch, F, aa, nb):
+        """Gains and curve of one channel for a footprint F (§5, §7, §7b, §7c): the 2D and 3D
+        gains, the curve, the unfaded 2D gains and the fades of nb bands (ones without §7b)."""
         g2, g3 = channel_gains(ch, self.var2, self.var3)
+        g2_file = g2
+        fade_all = fades(F, nb) if aa and F > 1 else np.ones(nb, dtype=F32)
         kind = ch["transfer"][0]
         curve = Curve(ch["transfer"][1], ch["range"]) if kind == "quantiles" else None
         if aa and F > 1:
@@ -1071,18 +1083,22 @@ class Evaluator:
                 g3 = (g3 * fade).astype(F32)
         if g3 is None and self.var3 is not None:
             g3 = refit_gains(g2, self.model, self.var2, self.var3)     # §7c, on the faded gains
-        return g2, g3, curve
+        return g2, g3, curve, g2_file, fade_all
 
     def render(self, width, height, origin, scale, z=None, aa=True, grad=False):
         """§4 "Pixels": the (height, width, C) f32 channel values (after the transfer, §5) of a 2D
         render or of the slice at depth z (§7); with grad, also their gradients (H, W, C, 2)."""
         F = float(F32(1.0 / scale))                               # §7b footprint, f32
-        setups = [self.channel_setup(ch, F, aa) for ch in self.model["channels"]]
+        nb = max(len(ch["weights"]) for ch in self.model["channels"])
+        setups = [self.channel_setup(ch, F, aa, nb) for ch in self.model["channels"]]
         xs = pixel_coords(width, origin[0], scale)[None, :]       # (1, W)
         ys = pixel_coords(height, origin[1], scale)[:, None]      # (H, 1)
         zf = None if z is None else F32(z)
         rows = max(1, (1 << 16) // width)                         # bounded memory per block
-        parts = [self._render_block(xs, ys[r:r + rows], zf, setups, grad)
+        # §5 "Precision": 2D frames reaching 2^22 px or beyond are evaluated point by point
+        far = max(abs(origin[0]) + width / scale, abs(origin[1]) + height / scale)
+        point = z is None and far >= RASTER_LIMIT
+        parts = [self._render_block(xs, ys[r:r + rows], zf, setups, grad, point)
                  for r in range(0, height, rows)]
         vals = np.concatenate([p[0] for p in parts], axis=0)
         if not grad:
@@ -1164,8 +1180,15 @@ class Evaluator:
                                for t in directional_tiles(self.model, self.tile2, self.var2)]
         return self.tiles2_f64
 
-    def _render_block(self, xs, ys, zf, setups, grad):
-        """§4, §4b, §5, §7, §2d item 2 (coherence) and §7d (gradients) on a block of rows."""
+    def band_tiles_2d_f32(self):
+        """band_tiles_2d as flat f32 arrays."""
+        if self.tiles2_f32 is None:
+            self.tiles2_f32 = [t.astype(F32).ravel() for t in self.band_tiles_2d()]
+        return self.tiles2_f32
+
+    def _render_block(self, xs, ys, zf, setups, grad, point=False):
+        """§4, §4b, §5, §7, §2d item 2 (coherence) and §7d (gradients) on a block of rows; `point`:
+        2D values in the point order (§5 "Precision": frames beyond the raster's range)."""
         model = self.model
         n, n3, D = model["n"], model["n3"], self.D
         height, width = ys.shape[0], xs.shape[1]
@@ -1173,7 +1196,11 @@ class Evaluator:
         nb = max(len(ch["weights"]) for ch in chans)
         coh = model["coherence"] if zf is None else None        # §2d item 3: none in 3D
         sums = [np.zeros((height, width)) for _ in chans]
-        dsums = [np.zeros((height, width, 2)) for _ in chans]
+        dsums = [[np.zeros((height, width), dtype=F32)] * 2 for _ in chans]
+        # the file's (unfaded) 2D gains per band and channel, and the fades of §7b
+        file_gains = [[setups[c][3][i] if i < len(ch["weights"]) else F32(0.0)
+                       for c, ch in enumerate(chans)] for i in range(nb)]
+        fade = setups[0][4]
         for i in range(nb):
             ux, uy = band_coords(xs, i, D), band_coords(ys, i, D)
             s_i = float(F32(D * 2.0 ** -i))
@@ -1193,6 +1220,13 @@ class Evaluator:
             if li is not None:                  # channel c reads the bands of channels e ≤ c
                 need = [any(need[c] and li[c, e] != 0 for c in range(e, len(chans)))
                         for e in range(len(chans))]
+            if li is not None:
+                # pistex evaluates the channels in groups of three (0–2, 3–5, …): a group whose
+                # channels all have gain 0 on band i reads 0 there, also in the other channels'
+                # sums (§2d item 2)
+                live = [any(g != 0 for g in file_gains[i][3 * (e // 3):3 * (e // 3) + 3])
+                        for e in range(len(chans))]
+                need = [need[e] and live[e] for e in range(len(chans))]
             band = {}
             for e, ch in enumerate(chans):
                 if i >= len(ch["weights"]) or not need[e]:
@@ -1200,13 +1234,22 @@ class Evaluator:
                 o2, o3, salt = self.offsets[e][i]
                 if zf is None:
                     tile = self.band_tiles_2d()[i]
-                    if grad:
-                        v, dv = band_2d_grad(tile, n, ux, uy, o2, salt, corners)
-                        band[e] = (v, dv * s_i)                 # per exemplar pixel (§7d)
+                    if grad or point:
+                        # §7d "Precision": the point order; the gradient per exemplar pixel
+                        v, vx, vy = band_2d_point(self.band_tiles_2d_f32()[i], n, ux, uy, o2,
+                                                  salt, corners)
+                        if grad:
+                            band[e] = (v, (vx * F32(s_i)).astype(F32),
+                                       (vy * F32(s_i)).astype(F32))
+                        else:   # §5 "Precision", beyond the raster's range; §2d: faded
+                            band[e] = (v if li is None else (fade[i] * v).astype(F32),)
                     elif li is None:
                         band[e] = band_2d_f32(tile, n, cx, cy, o2, salt, corners, up)
                     else:
-                        band[e] = (band_2d(tile, n, cx, cy, o2, salt, corners), None)
+                        # §2d "Precision": the raster band at unit gain, faded, f32
+                        num, norm = band_2d_f32(tile, n, cx, cy, o2, salt, corners, up)
+                        fn = (fade[i] * norm).astype(F32)
+                        band[e] = ((num * fn).astype(F32),)
                 elif corners is not None:
                     if self.tile3_f32 is None:
                         self.tile3_f32 = self.tile3.ravel().astype(F32)
@@ -1219,25 +1262,40 @@ class Evaluator:
             for c in range(len(chans)):
                 if gains[c] == 0:
                     continue
-                if li is None and not grad and (zf is None or corners is not None):
+                if zf is not None and corners is None:
+                    # periodic 3D bands: summed in f64
+                    sums[c] = sums[c] + float(gains[c]) * band[c][0]
+                    continue
+                if li is None and not grad and not point:
                     # §5 Precision: z += f32(band sum) · f32(g · norm), in f32, band by band
                     num, norm = band[c]
                     g = (gains[c] * norm).astype(F32)
                     sums[c] = (sums[c].astype(F32) + (num * g).astype(F32)).astype(F32)
                     continue
                 if li is None:
-                    v, dv = band[c]
+                    parts = band[c]
                 else:
-                    v = sum(float(li[c, e]) * band[e][0] for e in range(c + 1) if li[c, e] != 0)
-                    dv = sum(float(li[c, e]) * band[e][1] for e in range(c + 1)
-                             if li[c, e] != 0) if grad else None
-                sums[c] = sums[c] + float(gains[c]) * v
+                    # §2d item 2 "Precision": Σ_{e ≤ c} L_i[c][e]·band_e in increasing e, f32
+                    parts = None
+                    for e in range(c + 1):
+                        if li[c, e] == 0 or e not in band:
+                            continue
+                        terms = [(li[c, e] * x).astype(F32) for x in band[e]]
+                        parts = terms if parts is None else \
+                            [(p + t).astype(F32) for p, t in zip(parts, terms)]
+                    if parts is None:
+                        continue
+                # band coherence: the values' paths add the unfaded gain (the fade is in the
+                # band), the gradient's the faded one
+                g = file_gains[i][c] if li is not None and not grad else gains[c]
+                sums[c] = (sums[c].astype(F32) + (g * parts[0]).astype(F32)).astype(F32)
                 if grad:
-                    dsums[c] = dsums[c] + float(gains[c]) * dv
+                    dsums[c] = [(d.astype(F32) + (g * p).astype(F32)).astype(F32)
+                                for d, p in zip(dsums[c], parts[1:])]
         vals = np.zeros((height, width, len(chans)), dtype=F32)
         dvals = np.zeros((height, width, len(chans), 2), dtype=F32) if grad else None
         for c, ch in enumerate(chans):
-            _, _, curve = setups[c]
+            curve = setups[c][2]
             z = sums[c].astype(F32)
             if ch["transfer"][0] == "quantiles":
                 value = curve(z)                # §5: z = M/σ_M = Σ g_i band_i
@@ -1251,7 +1309,8 @@ class Evaluator:
                     value = np.minimum(np.maximum(value, lo), hi).astype(F32)
             vals[..., c] = value
             if grad:
-                dvals[..., c, :] = (slope[..., None] * dsums[c].astype(F32)).astype(F32)
+                dvals[..., c, :] = (slope[..., None]
+                                    * np.stack(dsums[c], axis=-1)).astype(F32)
         return vals, dvals
 
 
@@ -1603,7 +1662,10 @@ def render_file(ev, args, width, height, origin):
     """What `pistex render` writes: the RGB image of a photo (no --map), or map NAME (its
     channels) or `normal` ((n + 1)/2, §2d item 4) of `pistex render --maps NAME`."""
     want = args.map
-    grad = want == "normal"
+    # a material with band coherence rendered together with its normal map takes its values from
+    # the point evaluation of the normal map (§7d "Precision")
+    grad = want == "normal" or (args.with_normal and args.z is None
+                                and ev.model["coherence"] is not None)
     vals, dvals = ev.render(width, height, origin, args.scale, z=args.z, aa=not args.no_aa,
                             grad=grad)
     out, dout = ev.outputs(vals, dvals)
@@ -1611,7 +1673,7 @@ def render_file(ev, args, width, height, origin):
         if ev.model["maps"] is not None:
             raise ValueError("a material renders with --map NAME (its maps) or --map normal")
         return out
-    if grad:
+    if want == "normal":
         nm = ev.model["normal_map"]
         strength = args.normal_strength if args.normal_strength is not None else \
             (float(nm[0]) if nm else 8.0)
@@ -1672,6 +1734,7 @@ def main(argv=None):
     ap.add_argument("--map")
     ap.add_argument("--normal-strength", type=float)
     ap.add_argument("--normal-convention", choices=["opengl", "directx"])
+    ap.add_argument("--with-normal", action="store_true")
     ap.add_argument("--compare")
     ap.add_argument("--tol", type=float, default=1e-6)
     ap.add_argument("--share", type=float, default=0.001)

@@ -7,21 +7,15 @@ use std::process::Command as Process;
 
 use crate::common::{pistex, testdata};
 
-/// Largest difference allowed between the two evaluators' values (in 0..1): `f32` rounding in a
-/// different order of operations, and FFTs of different libraries for the isotropic tiles.
-/// Measured: 0 on photos' renders and slices (the script follows pistex's `f32` order,
-/// docs/FORMAT.md §5 "Precision"), at most 4.2e-7 on materials with band coherence and on
-/// normal maps.
+/// Largest difference allowed between the two evaluators' values (in 0..1): FFTs of different
+/// libraries for the isotropic tiles (docs/FORMAT.md §2b: within 1e-6). Measured: 0 on every path
+/// (photos' renders and slices, materials with and without band coherence, normal maps: the script
+/// follows pistex's `f32` orders, docs/FORMAT.md §5, §2d and §7d "Precision").
 const TOLERANCE: &str = "1e-6";
 
-/// Share of a PNG's pixels allowed 1 LSB off where the script follows pistex's `f32` order
-/// (photos' renders, slices, materials without band coherence): measured 0.
-const PHOTO_SHARE: &str = "0.001";
-
-/// The same for the paths it sums in `f64` (band coherence, normal maps): measured on bark at
-/// 128 px, 16 bits, 0.66% of the normal map's pixels, 0.25% of the albedo's, 0.12% of the
-/// height's (none in 8 bits, none off by more than 1 LSB).
-const POINT_SHARE: &str = "0.02";
+/// Share of a PNG's pixels allowed 1 LSB off (where a tile's FFT rounding lands a sample on a
+/// quantisation boundary): measured 0 on every path, in 8 and 16 bits.
+const SHARE: &str = "0.001";
 
 /// A Python interpreter with numpy: `PISTEX_PYTHON`, else the first of `python3` and
 /// `/usr/bin/python3` (Debian's, where `apt-get install python3-numpy` puts numpy even when another
@@ -53,15 +47,15 @@ fn script() -> PathBuf {
 }
 
 /// Runs `format_check.py MODEL ARGS --compare REFERENCE` (the script renders the same and compares:
-/// values within [`TOLERANCE`], PNGs exactly except 1 LSB on at most `share` of the pixels).
-fn compare(python: &Path, model: &Path, args: &[&str], reference: &Path, share: &str) {
+/// values within [`TOLERANCE`], PNGs exactly except 1 LSB on at most [`SHARE`] of the pixels).
+fn compare(python: &Path, model: &Path, args: &[&str], reference: &Path) {
     let out = Process::new(python)
         .arg(script())
         .arg(model)
         .args(args)
         .arg("--compare")
         .arg(reference)
-        .args(["--tol", TOLERANCE, "--share", share])
+        .args(["--tol", TOLERANCE, "--share", SHARE])
         .output()
         .expect("run format_check.py");
     let text =
@@ -98,7 +92,7 @@ fn check(python: &Path, model: &Path, args: &[&str], dir: &Path, png: bool) {
             .args(args)
             .assert()
             .success();
-        compare(python, model, args, reference, PHOTO_SHARE);
+        compare(python, model, args, reference);
     }
 }
 
@@ -122,17 +116,16 @@ fn check_maps(python: &Path, model: &Path, maps: &[&str], args: &[&str], dir: &P
         for name in maps {
             let mut script_args = vec!["--map", *name];
             script_args.extend_from_slice(args);
-            let share = if *name == "normal" || model_has(model, "\"band_coherence\"") {
-                POINT_SHARE
-            } else {
-                PHOTO_SHARE
-            };
+            // Rendered with the normal map, a material with band coherence takes its maps' values
+            // from the normal map's point evaluation (docs/FORMAT.md §7d "Precision").
+            if maps.contains(&"normal") {
+                script_args.push("--with-normal");
+            }
             compare(
                 python,
                 model,
                 &script_args,
                 &folder.join(format!("{name}.{format}")),
-                share,
             );
         }
     }
