@@ -1025,7 +1025,8 @@ def filtered_curve(curve, g2, fade, var2, rng):
     wk = np.exp(-uk * uk / 2)
     zj = float(curve.z0) + np.arange(curve.k) * float(curve.h)
     arg = (zj[:, None] + math.sqrt(v) * uk[None, :]).astype(F32).astype(np.float64)
-    qn = (curve(arg) * wk[None, :]).sum(axis=1) / wk.sum()
+    # both sums in increasing k (cumsum is sequential; numpy's sum is pairwise)
+    qn = np.cumsum(curve(arg) * wk[None, :], axis=1)[:, -1] / np.cumsum(wk)[-1]
     qn = qn.astype(F32)
     qn = np.maximum.accumulate(qn).astype(F32)
     return Curve(qn, rng)
