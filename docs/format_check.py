@@ -1422,16 +1422,20 @@ def refit_gains(g2, model, var2, var3):
         if target[j] > floor:
             rows.append(l3[j] / target[j])
             rhs.append(1.0)
-    ridge = math.sqrt(0.01)
-    for i in range(b):
-        if v0[i] > 0:
-            r = np.zeros(b)
-            r[i] = ridge / v0[i]
-            rows.append(r)
-            rhs.append(ridge)
+    add_ridge_rows(rows, rhs, v0[:b], math.sqrt(0.01))
     v = nnls(np.array(rows), np.array(rhs))
     out = np.sqrt(np.maximum(v, 0.0) / var3).astype(F32)
     return np.concatenate([out, plain[b:]]).astype(F32)
+
+def add_ridge_rows(rows, rhs, v0, ridge):
+    """§7c: a row `ridge/v0_i` in column i `= ridge` for each band i with v0_i > 0."""
+    for i, v in enumerate(v0):
+        if v > 0:
+            r = np.zeros(len(v0))
+            r[i] = ridge / v
+            rows.append(r)
+            rhs.append(ridge)
+
 
 def refit_2_gains(g2, model, var2, var3, plain):
     """§7c, refit 2: the octaves of a 1024² render, reweighted NNLS."""
@@ -1457,12 +1461,7 @@ def refit_2_gains(g2, model, var2, var3, plain):
                 d = math.sqrt(scale[j] * target[j])
                 rows.append(l3[j][:b] / d)
                 rhs.append((target[j] - fixed[j]) / d)
-        for i in range(b):
-            if vp[i] > 0:
-                r = np.zeros(b)
-                r[i] = ridge / vp[i]
-                rows.append(r)
-                rhs.append(ridge)
+        add_ridge_rows(rows, rhs, vp[:b], ridge)
         v = nnls(np.array(rows), np.array(rhs))
         for j in range(b):
             s_j = fixed[j] + sum(l3[j][i] * v[i] for i in range(b))

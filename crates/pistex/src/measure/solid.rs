@@ -2,7 +2,7 @@
 //! powers (docs/METHOD.md §10, docs/FORMAT.md §7).
 
 use super::fit::{LEGACY_COARSE_RIDGE, leakage_weights_with, nnls};
-use super::leakage::{Precision, leakage_matrix_at, slice_leakage_matrix_at};
+use super::leakage::{Leakage, Precision, leakage_matrix_at, slice_leakage_matrix_at};
 use super::render::{PlaneNoise, SliceNoise};
 use crate::error::Result;
 use crate::noise::{NoiseKind, Tiling};
@@ -74,26 +74,7 @@ pub fn solid_gains(gains: &[f32], noise: &SolidNoise) -> Result<Vec<f32>> {
     } else {
         (refit_size(b), Precision::Fine)
     };
-    // The 2D side as the analysis measures it; the slices more finely (their leakage spreads
-    // over more octaves): measured on rock at 2048², finer 2D leakage put band 5 0.8 dB off.
-    let l2 = leakage_matrix_at(
-        [size, size],
-        b,
-        PlaneNoise {
-            tile_size: noise.tile_size,
-            tiling: noise.tiling,
-            kind: noise.kind,
-        },
-        Window::Hann,
-        Precision::Standard,
-    )?;
-    let slices = SliceNoise {
-        tile_size_3d: noise.tile_size_3d,
-        phase_gain: noise.phase_gain,
-        tiling: noise.tiling_3d,
-        kind: noise.kind,
-    };
-    let l3 = slice_leakage_matrix_at(size, b, slices, Window::Hann, precision)?;
+    let (l2, l3) = leakage_pair(noise, size, b, precision)?;
     let target: Vec<f64> = (0..b)
         .map(|j| {
             (0..b)
@@ -117,6 +98,38 @@ pub fn solid_gains(gains: &[f32], noise: &SolidNoise) -> Result<Vec<f32>> {
     Ok(out)
 }
 
+/// The leakage matrices of a refit: `L2` of the 2D bands and `L3` of slices of the 3D bands, for
+/// `bands` octaves of `size²` renders (Hann window). The 2D side as the analysis measures it; the
+/// slices at `precision` (their leakage spreads over more octaves): measured on rock at 2048²,
+/// finer 2D leakage put band 5 0.8 dB off.
+fn leakage_pair(
+    noise: &SolidNoise,
+    size: u32,
+    bands: usize,
+    precision: Precision,
+) -> Result<(Leakage, Leakage)> {
+    let plane = PlaneNoise {
+        tile_size: noise.tile_size,
+        tiling: noise.tiling,
+        kind: noise.kind,
+    };
+    let l2 = leakage_matrix_at(
+        [size, size],
+        bands,
+        plane,
+        Window::Hann,
+        Precision::Standard,
+    )?;
+    let slices = SliceNoise {
+        tile_size_3d: noise.tile_size_3d,
+        phase_gain: noise.phase_gain,
+        tiling: noise.tiling_3d,
+        kind: noise.kind,
+    };
+    let l3 = slice_leakage_matrix_at(size, bands, slices, Window::Hann, precision)?;
+    Ok((l2, l3))
+}
+
 /// Edge of the renders the leakage of refit 2 is measured on (docs/METHOD.md §10.1).
 pub(crate) const REFIT_2_SIZE: u32 = 1024;
 /// Octaves of a `REFIT_2_SIZE` render whose powers refit 2 matches: band 7 is the coarsest one
@@ -136,24 +149,7 @@ fn best_slice_gains(gains: &[f32], noise: &SolidNoise, plain: Vec<f32>) -> Resul
     let measured = 31 - size.leading_zeros() as usize;
     let cols = gains.len().min(measured);
     let b = gains.len().min(REFIT_2_ROWS);
-    let l2 = leakage_matrix_at(
-        [size, size],
-        measured,
-        PlaneNoise {
-            tile_size: noise.tile_size,
-            tiling: noise.tiling,
-            kind: noise.kind,
-        },
-        Window::Hann,
-        Precision::Standard,
-    )?;
-    let slices = SliceNoise {
-        tile_size_3d: noise.tile_size_3d,
-        phase_gain: noise.phase_gain,
-        tiling: noise.tiling_3d,
-        kind: noise.kind,
-    };
-    let l3 = slice_leakage_matrix_at(size, measured, slices, Window::Hann, Precision::Fine)?;
+    let (l2, l3) = leakage_pair(noise, size, measured, Precision::Fine)?;
     let v_plain = |i: usize| f64::from(plain[i]).powi(2) * noise.sigma2_3d;
     let target: Vec<f64> = (0..b)
         .map(|j| {
