@@ -2,7 +2,7 @@
 
 use pistex::{AnalysisParams, Example, MapExample, Texture};
 
-/// Every photo of `testdata/`.
+/// The photos of `testdata/` of the isotropic and structured classes (testdata/SOURCES.md).
 pub(crate) const PHOTOS: [&str; 11] = [
     "asphalt_nexuiz",
     "bark_nexuiz",
@@ -15,6 +15,13 @@ pub(crate) const PHOTOS: [&str; 11] = [
     "sand_etr",
     "soil_ufoai",
     "walnut_gimp",
+];
+
+/// The photos of `testdata/` of the anisotropic class.
+pub(crate) const DIRECTIONAL_PHOTOS: [&str; 3] = [
+    "bark_fissured_ufoai",
+    "sand_ripples_wide_ufoai",
+    "wood_grain_straight_ufoai",
 ];
 
 /// A photo of `testdata/` (`name` without `.png`).

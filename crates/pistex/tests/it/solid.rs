@@ -251,12 +251,15 @@ fn slices_against_best(t: &Texture, size: u32, regions: u32) -> (Vec<f64>, Vec<f
 }
 
 /// The measurement behind docs/QUALITY.md's table of slices against the best isotropic slice (run
-/// with `--ignored --nocapture`): every shipped photo, 1024² float renders, four slices and four
+/// with `--ignored --nocapture`): every photo of `testdata/`, 1024² float renders, four slices and four
 /// regions of the 2D texture, bands 0–6.
 #[test]
 #[ignore = "a measurement (minutes), not a check"]
 fn measure_slices_against_the_best_slice() {
-    for name in crate::common::PHOTOS {
+    for name in crate::common::PHOTOS
+        .into_iter()
+        .chain(crate::common::DIRECTIONAL_PHOTOS)
+    {
         let (best, ours) = slices_against_best(&texture(name), 1024, 4);
         let f = |v: &[f64]| {
             v.iter()
