@@ -250,6 +250,131 @@ mod tests {
         );
     }
 
+    #[test]
+    fn pixels_with_two_equal_components_are_not_grey() {
+        // R = G everywhere but B varies: a colour photo (three channels), not a grey one.
+        let pixels: Vec<[f32; 3]> = correlated_pixels(4000)
+            .iter()
+            .map(|p| [p[0], p[0], p[2]])
+            .collect();
+        assert_eq!(ColorBasis::fit(&pixels).channels(), 3, "R = G, B free");
+        let pixels: Vec<[f32; 3]> = pixels.iter().map(|p| [p[2], p[0], p[0]]).collect();
+        assert_eq!(ColorBasis::fit(&pixels).channels(), 3, "G = B, R free");
+        assert_eq!(
+            ColorBasis::fit(&correlated_pixels(100)).channels(),
+            3,
+            "a colour example has three channels"
+        );
+    }
+
+    #[test]
+    fn a_grey_chunk_does_not_make_a_colour_photo_grey() {
+        // The first chunk of 2^16 pixels grey, the rest in colour: three channels, as `fit` says.
+        let mut pixels: Vec<[f32; 3]> = (0..1 << 16).map(|i| [(i % 97) as f32 / 97.0; 3]).collect();
+        pixels.extend(correlated_pixels(1 << 16));
+        assert_eq!(ColorBasis::fit(&pixels).channels(), 3, "fit");
+        assert_eq!(
+            ColorBasis::fit_chunked(&pixels).channels(),
+            3,
+            "fit_chunked"
+        );
+    }
+
+    /// A rotation from a seeded random unit quaternion.
+    fn random_rotation(rng: &mut SplitMix64) -> Matrix3<f64> {
+        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            rng.next_gaussian(),
+            rng.next_gaussian(),
+            rng.next_gaussian(),
+            rng.next_gaussian(),
+        ));
+        *q.to_rotation_matrix().matrix()
+    }
+
+    /// The sign convention of the type's documentation, on the exact covariance `E diag(λ) Eᵀ`
+    /// of many orientations `E` (the eigensolver's own signs are arbitrary, so some of the axes
+    /// need flipping), and of axes whose components sum to zero.
+    #[test]
+    fn axes_follow_the_sign_convention() {
+        let mut rng = SplitMix64::new(TEST_SEED, 11);
+        let mut rotations: Vec<Matrix3<f64>> = (0..24).map(|_| random_rotation(&mut rng)).collect();
+        // Axes summing to zero: (2, −1, −1)/√6 (largest component first) and (−1, −1, 2)/√6
+        // (largest component last).
+        let a = Vector3::new(1.0, 1.0, 1.0).normalize();
+        for b in [Vector3::new(2.0, -1.0, -1.0), Vector3::new(-1.0, -1.0, 2.0)] {
+            let b = b.normalize();
+            rotations.push(Matrix3::from_columns(&[a, b, a.cross(&b)]));
+            rotations.push(Matrix3::from_columns(&[a, -b, -a.cross(&b)]));
+            rotations.push(Matrix3::from_columns(&[b, a, b.cross(&a)]));
+            rotations.push(Matrix3::from_columns(&[-b, a, -b.cross(&a)]));
+        }
+        let lambda = Matrix3::from_diagonal(&Vector3::new(0.09, 0.01, 0.0009));
+        let mut zero_sums = 0;
+        for (r, e) in rotations.iter().enumerate() {
+            let basis = ColorBasis::from_covariance(e * lambda * e.transpose());
+            let axes: Vec<Vector3<f64>> = basis
+                .axes()
+                .iter()
+                .map(|v| Vector3::new(f64::from(v[0]), f64::from(v[1]), f64::from(v[2])))
+                .collect();
+            for (k, axis) in axes.iter().enumerate() {
+                let dot = axis.dot(&e.column(k));
+                assert!(
+                    (dot.abs() - 1.0).abs() < 1e-5,
+                    "rotation {r}, axis {k}: {axis:?} vs {:?}",
+                    e.column(k)
+                );
+            }
+            let third = axes[0].cross(&axes[1]);
+            assert!(
+                (axes[2] - third).norm() < 1e-5,
+                "rotation {r}: third axis {:?}",
+                axes[2]
+            );
+            for (k, axis) in axes.iter().take(2).enumerate() {
+                let sum = axis.sum();
+                if sum.abs() > 1e-4 {
+                    assert!(sum > 0.0, "rotation {r}, axis {k} sums to {sum}: {axis:?}");
+                } else {
+                    zero_sums += 1;
+                    let big = axis[axis.iamax()];
+                    assert!(big > 0.0, "rotation {r}, axis {k}: {axis:?}");
+                }
+            }
+        }
+        assert_eq!(zero_sums, 8, "axes summing to zero");
+    }
+
+    /// Pixels of covariance `E diag(0.3², 0.1², 0.03²) Eᵀ` around grey 0.5.
+    fn pixels_along(e: &Matrix3<f64>, n: usize) -> Vec<[f32; 3]> {
+        let mut rng = SplitMix64::new(TEST_SEED, 12);
+        (0..n)
+            .map(|_| {
+                let g = Vector3::new(
+                    0.3 * rng.next_gaussian(),
+                    0.1 * rng.next_gaussian(),
+                    0.03 * rng.next_gaussian(),
+                );
+                let p = e * g;
+                [0.5 + p[0] as f32, 0.5 + p[1] as f32, 0.5 + p[2] as f32]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn axes_come_in_order_of_decreasing_variance() {
+        let mut rng = SplitMix64::new(TEST_SEED, 13);
+        let e = random_rotation(&mut rng);
+        let pixels = pixels_along(&e, 50_000);
+        for basis in [ColorBasis::fit(&pixels), ColorBasis::fit_chunked(&pixels)] {
+            for (k, axis) in basis.axes().iter().enumerate() {
+                let dot: f64 = (0..3).map(|i| f64::from(axis[i]) * e[(i, k)]).sum();
+                // Measured |dot| ≥ 0.999997 (sampling error of 50000 pixels).
+                assert!(dot.abs() > 0.999, "axis {k}: {axis:?} vs {:?}", e.column(k));
+            }
+        }
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(64))]
         #[test]

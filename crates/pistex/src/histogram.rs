@@ -602,6 +602,196 @@ mod tests {
         }
     }
 
+    #[test]
+    fn quantile_approximation_has_acklams_accuracy() {
+        // Acklam: relative error below 1.15e-9 over (0, 1); the refined quantile is exact to about
+        // 1e-15, so the difference is the approximation's own error. Both tails and the centre.
+        let mut us: Vec<f64> = (1..1000).map(|i| f64::from(i) / 1000.0).collect();
+        for e in 2..=12 {
+            let t = 10f64.powi(-e);
+            us.extend([t, 3.0 * t, 1.0 - t, 1.0 - 3.0 * t]);
+        }
+        us.extend([0.02425, 0.0242, 0.0243, 1.0 - 0.02425, 0.9758, 0.9757]);
+        for u in us {
+            let (approx, exact) = (normal_quantile_approx(u), normal_quantile(u));
+            assert!(
+                (approx - exact).abs() <= 1.2e-9 * exact.abs().max(1e-3),
+                "u = {u}: {approx} vs {exact}"
+            );
+        }
+        assert_eq!(normal_quantile_approx(0.0), f64::NEG_INFINITY, "u = 0");
+        assert_eq!(normal_quantile_approx(1.0), f64::INFINITY, "u = 1");
+        assert_eq!(normal_quantile_approx(-0.5), f64::NEG_INFINITY, "u < 0");
+        assert_eq!(normal_quantile_approx(1.5), f64::INFINITY, "u > 1");
+    }
+
+    /// The documented quantile, `u·n − 0.5` between order statistics, from a full sort of the
+    /// exact values.
+    fn reference_quantiles(values: &[f64], k: usize) -> Vec<f32> {
+        let mut sorted = values.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        let n = sorted.len();
+        quantile_levels(k)
+            .iter()
+            .map(|&z| {
+                let pos = (normal_cdf(z) * n as f64 - 0.5).clamp(0.0, (n - 1) as f64);
+                let i = pos.floor() as usize;
+                let f = pos - i as f64;
+                (sorted[i] + f * (sorted[(i + 1).min(n - 1)] - sorted[i])) as f32
+            })
+            .collect()
+    }
+
+    #[test]
+    fn quantiles_use_the_exact_values_within_f32_ties() {
+        // Groups of values that round to one f32 but differ in f64, in scrambled order: the
+        // quantiles interpolate the exact order statistics, as a full f64 sort gives them.
+        let mut rng = SplitMix64::new(TEST_SEED, 12);
+        let values: Vec<f64> = (0..20_000)
+            .map(|_| {
+                let level = f64::from(rng.next_below(40)) / 40.0;
+                level + 1e-9 * rng.next_f64()
+            })
+            .collect();
+        for k in [2, 7, 10, 33] {
+            let got = quantile_samples(&values, k);
+            let want = reference_quantiles(&values, k);
+            assert_eq!(got, want, "k = {k}");
+        }
+        // Distinct values, a value at the clamped ends (n = 3), and a single value.
+        let values: Vec<f64> = (0..1001)
+            .map(|i| f64::from(i * 37 % 1001) * 0.001)
+            .collect();
+        assert_eq!(
+            quantile_samples(&values, 10),
+            reference_quantiles(&values, 10),
+            "1001 values"
+        );
+        assert_eq!(
+            quantile_samples(&[3.0, 1.0, 2.0], 5),
+            reference_quantiles(&[3.0, 1.0, 2.0], 5),
+            "3 values"
+        );
+        assert_eq!(quantile_samples(&[0.25], 4), vec![0.25; 4], "one value");
+    }
+
+    #[test]
+    fn gaussianize_gives_tied_values_their_mid_rank() {
+        // Ranks 0..3 tied, 4 alone, 5..6 tied (n = 7): mid-ranks 1.5, 4, 5.5.
+        let values = [0.2, 0.2, 0.9, 0.2, 0.2, 0.5, 0.9];
+        let z = gaussianize(&values);
+        let at = |r: f64| normal_quantile((r + 0.5) / 7.0);
+        let want = [
+            at(1.5),
+            at(1.5),
+            at(5.5),
+            at(1.5),
+            at(1.5),
+            at(4.0),
+            at(5.5),
+        ];
+        for (i, (g, w)) in z.iter().zip(want).enumerate() {
+            assert!((g - w).abs() < 1e-8, "value {i}: {g} vs {w}");
+        }
+    }
+
+    fn test_curve() -> TransferCurve {
+        TransferCurve::new(&[0.05f32, 0.1, 0.12, 0.3, 0.31, 0.31, 0.5, 0.7, 0.71, 0.95])
+    }
+
+    #[test]
+    fn accessors_describe_the_curve() {
+        let curve = test_curve().with_range(Some([0.07, 0.9]));
+        assert_eq!(curve.range(), Some([0.07, 0.9]), "range");
+        assert_eq!(test_curve().range(), None, "no range");
+        assert!(
+            (curve.step() - 5.0 / 9.0).abs() < 1e-7,
+            "step {}",
+            curve.step()
+        );
+        assert_eq!(curve.values()[3], 0.3, "knot values");
+        assert_eq!(curve.cubics().len(), 9, "one cubic per interval");
+        // The cubics are what `eval` uses: c0 + t(c1 + t(c2 + t·c3)) at z = −2.5 + (j + t)·step.
+        for (j, c) in curve.cubics().iter().enumerate() {
+            for t in [0.0f32, 0.25, 0.5, 0.9] {
+                let z = -Z_MAX + (j as f32 + t) * curve.step();
+                let v = c[0] + t * (c[1] + t * (c[2] + t * c[3]));
+                let want = test_curve().eval(z);
+                assert!(
+                    (v - want).abs() < 1e-6,
+                    "interval {j}, t = {t}: {v} vs {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn slope_is_the_difference_quotient_and_zero_where_clamped() {
+        // docs/METHOD.md §17.1. Central differences in f64 of `eval`, away from the knots (where
+        // the second derivative jumps) and from the clamp's edges.
+        let curve = test_curve().with_range(Some([0.07, 0.9]));
+        let h = 1e-3f32;
+        let mut clamped = 0;
+        for i in 0..=700 {
+            let z = -3.5 + 0.01 * i as f32 + 0.003;
+            let (v, slope) = curve.eval_with_slope(z);
+            assert_eq!(v, curve.eval(z), "value at z = {z}");
+            let (lo, hi) = (curve.eval(z - h), curve.eval(z + h));
+            if lo <= 0.07 || hi >= 0.9 {
+                if v == 0.07 || v == 0.9 {
+                    assert_eq!(slope, 0.0, "slope where clamped, z = {z}");
+                    clamped += 1;
+                }
+                continue;
+            }
+            let want = (f64::from(hi) - f64::from(lo)) / (2.0 * f64::from(h));
+            // Measured: ≤ 2e-3 (f32 differences and the cubic's curvature over ±h).
+            assert!(
+                (f64::from(slope) - want).abs() < 5e-3,
+                "z = {z}: slope {slope} vs {want}"
+            );
+        }
+        assert!(clamped > 20, "{clamped} clamped points");
+        // Without a range: the end slopes beyond the knots.
+        let free = test_curve();
+        assert_eq!(
+            free.eval_with_slope(-4.0).1,
+            free.slopes()[0],
+            "below the knots"
+        );
+        assert_eq!(
+            free.eval_with_slope(4.0).1,
+            free.slopes()[9],
+            "above the knots"
+        );
+    }
+
+    #[test]
+    fn smoothed_curve_is_the_gaussian_average() {
+        // S_v(z) = E[S(z + √v·u)] at the knots, against a fine midpoint rule over ±8 σ.
+        let curve = test_curve().with_range(Some([0.07, 0.9]));
+        for v in [0.05, 0.4] {
+            let smooth = curve.smoothed(v);
+            assert_eq!(smooth.range(), curve.range(), "range kept");
+            for (j, (&got, z)) in smooth.values().iter().zip(quantile_levels(10)).enumerate() {
+                let steps = 4000;
+                let (mut s, mut total) = (0.0f64, 0.0f64);
+                for i in 0..steps {
+                    let u = -8.0 + 16.0 * (f64::from(i) + 0.5) / f64::from(steps);
+                    let w = (-0.5 * u * u).exp();
+                    s += w * f64::from(curve.eval((z + v.sqrt() * u) as f32));
+                    total += w;
+                }
+                let want = s / total;
+                // Measured ≤ 1.4e-5: the implementation's rule stops at ±4 σ.
+                assert!(
+                    (f64::from(got) - want).abs() < 5e-5,
+                    "v = {v}, knot {j}: {got} vs {want}"
+                );
+            }
+        }
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(64))]
         #[test]

@@ -31,3 +31,37 @@ pub fn band_offsets(seed: u64, channel: usize, band: usize, n2: u32, n3: u32) ->
         key: hash32(salt),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// docs/FORMAT.md §4, step by step from the generator's definition.
+    #[test]
+    fn offsets_follow_the_documented_stream() {
+        let seed = 0x5EED_u64;
+        for (channel, band) in [(0, 0), (0, 3), (2, 1), (1, 7)] {
+            let (n2, n3) = (128, 32);
+            let got = band_offsets(seed, channel, band, n2, n3);
+            let stream = 0x1000 + 64 * channel as u64 + band as u64;
+            let mut rng = SplitMix64::new(seed, stream);
+            let mut draw = |n: u32| ((rng.next_f64() * f64::from(n)) as u32).min(n - 1);
+            let tile_2d = [draw(n2), draw(n2)];
+            let tile_3d = [draw(n3), draw(n3), draw(n3)];
+            let salt = (rng.next_u64() / (1u64 << 32)) as u32;
+            assert_eq!(
+                got.tile_2d, tile_2d,
+                "2D offsets of channel {channel}, band {band}"
+            );
+            assert_eq!(
+                got.tile_3d, tile_3d,
+                "3D offsets of channel {channel}, band {band}"
+            );
+            assert_eq!(
+                got.key,
+                hash32(salt),
+                "key of channel {channel}, band {band}"
+            );
+        }
+    }
+}

@@ -102,6 +102,76 @@ mod tests {
     }
 
     #[test]
+    fn stream_sets_the_initial_state_as_documented() {
+        // Module documentation: the initial state is `seed XOR (stream · 0xD6E8FEB86659FD93)`, and
+        // stream 0 leaves the seed as it is.
+        for (seed, stream) in [(TEST_SEED, 3u64), (u64::MAX, 0x1041), (0, 7)] {
+            let state = seed ^ stream.wrapping_mul(0xD6E8_FEB8_6659_FD93);
+            let mut a = SplitMix64::new(seed, stream);
+            let mut b = SplitMix64::new(state, 0);
+            for _ in 0..4 {
+                assert_eq!(
+                    a.next_u64(),
+                    b.next_u64(),
+                    "seed {seed:#x}, stream {stream}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn uniform_values_fill_the_unit_interval() {
+        let mut rng = SplitMix64::new(TEST_SEED, 5);
+        let n = 100_000;
+        let (mut s, mut s2) = (0.0, 0.0);
+        let (mut lo, mut hi) = (1.0f64, 0.0f64);
+        for _ in 0..n {
+            let v = rng.next_f64();
+            assert!((0.0..1.0).contains(&v), "next_f64 gave {v}");
+            s += v;
+            s2 += v * v;
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+        let mean = s / f64::from(n);
+        let var = s2 / f64::from(n) - mean * mean;
+        // Uniform on [0, 1): mean 1/2 (standard error 0.0009), variance 1/12 = 0.0833.
+        assert!((mean - 0.5).abs() < 0.005, "mean {mean}");
+        assert!((var - 1.0 / 12.0).abs() < 0.002, "variance {var}");
+        assert!(lo < 1e-3 && hi > 1.0 - 1e-3, "range [{lo}, {hi}]");
+        // The top 53 bits of one output, exactly.
+        let mut a = SplitMix64::new(TEST_SEED, 6);
+        let mut b = SplitMix64::new(TEST_SEED, 6);
+        let bits = a.next_u64() >> 11;
+        assert_eq!(
+            b.next_f64(),
+            bits as f64 / 9_007_199_254_740_992.0,
+            "53-bit value"
+        );
+    }
+
+    #[test]
+    fn integers_below_n_are_uniform() {
+        let mut rng = SplitMix64::new(TEST_SEED, 8);
+        let mut counts = [0u32; 10];
+        let n = 50_000;
+        for _ in 0..n {
+            let k = rng.next_below(10);
+            assert!(k < 10, "next_below(10) gave {k}");
+            counts[k as usize] += 1;
+        }
+        // 5000 expected per value, standard deviation 67.
+        for (k, &c) in counts.iter().enumerate() {
+            assert!(
+                (4700..=5300).contains(&c),
+                "value {k} drawn {c} times of {n}"
+            );
+        }
+        assert_eq!(SplitMix64::new(TEST_SEED, 8).next_below(0), 0, "n = 0");
+        assert_eq!(SplitMix64::new(TEST_SEED, 8).next_below(1), 0, "n = 1");
+    }
+
+    #[test]
     fn streams_differ() {
         let a = SplitMix64::new(TEST_SEED, 1).next_u64();
         let b = SplitMix64::new(TEST_SEED, 2).next_u64();

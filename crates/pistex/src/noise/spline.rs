@@ -145,6 +145,16 @@ mod tests {
     }
 
     #[test]
+    fn coordinates_from_the_exact_limit_on_are_reduced() {
+        // 2^24 itself is reduced (modulo 8 to 0): its weights are those of v = 0, t = 1/2.
+        let at = cell(EXACT_LIMIT, 8);
+        let zero = cell(0.0, 8);
+        assert_eq!(at.w, zero.w, "weights at 2^24");
+        assert_eq!(at.mid.rem_euclid(8), zero.mid.rem_euclid(8), "cell at 2^24");
+        assert_eq!(cell(-EXACT_LIMIT, 8).w, zero.w, "weights at -2^24");
+    }
+
+    #[test]
     fn huge_coordinates_stay_on_the_periodic_grid() {
         // 2^25 + 4 (exact in f32, whose spacing there is 4) reduces modulo 8 to 4.
         let far = cell(33_554_436.0, 8);
