@@ -980,4 +980,33 @@ mod tests {
             "two isotropic ends"
         );
     }
+
+    #[test]
+    fn lerp_mixes_both_ends_coefficient_by_coefficient() {
+        // Ends of different lengths: the missing coefficients and bands read as zero.
+        let a = Anisotropy {
+            bands: vec![vec![0.8, -0.4], vec![0.2, 0.6, -0.3, 0.1]],
+        };
+        let b = Anisotropy {
+            bands: vec![vec![-0.2, 0.4, 0.5, 0.5], vec![], vec![1.0, -1.0]],
+        };
+        for t in [0.0, 0.25, 0.5, 1.0] {
+            let m = Anisotropy::lerp(Some(&a), Some(&b), t).expect("profile");
+            assert_eq!(m.bands.len(), 3, "bands at t = {t}");
+            for i in 0..3 {
+                let n = a.band(i).len().max(b.band(i).len());
+                assert_eq!(m.band(i).len(), n, "band {i} at t = {t}");
+                for j in 0..n {
+                    let x = f64::from(a.band(i).get(j).copied().unwrap_or(0.0));
+                    let y = f64::from(b.band(i).get(j).copied().unwrap_or(0.0));
+                    let want = x + t * (y - x);
+                    let got = f64::from(m.band(i)[j]);
+                    assert!(
+                        (got - want).abs() < 1e-6,
+                        "band {i}[{j}] at t = {t}: {got} vs {want}"
+                    );
+                }
+            }
+        }
+    }
 }
