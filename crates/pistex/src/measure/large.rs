@@ -621,6 +621,51 @@ mod tests {
         }
     }
 
+    /// The bins of an angular profile: the half plane of the spectrum that measures the band, at
+    /// frequencies within that spectrum's Nyquist radius, with the powers of its bins weighted
+    /// and summed over the spectra, and the number of windows they average.
+    #[test]
+    fn profile_bins_are_the_weighted_half_plane_of_the_bands_spectrum() {
+        let plan = LargePlan::with_windows(512, 512, 9, Window::Hann, 64, 128).expect("plan");
+        let v: Vec<f32> = (0..512 * 512)
+            .map(|i| (((i * 7919) % 1013) as f32).sin())
+            .collect();
+        let s = plan.spectra(&v);
+        for band in [0, plan.split() - 1, plan.split(), plan.whole_first() - 1] {
+            let coarse = band >= plan.split();
+            let (grid, windows) = if coarse {
+                (&s.coarse, s.coarse_windows)
+            } else {
+                (&s.fine, s.fine_windows)
+            };
+            let n = if coarse { plan.coarse_n } else { plan.fine_n };
+            let (bins, count) = plan.profile_bins(band, &[(&s, 1.0), (&s, 2.0)]);
+            assert_eq!(bins.len(), n * (n / 2 + 1), "band {band}: the half plane");
+            assert_eq!(count, windows, "band {band}: windows");
+            assert!(count >= 1.0, "band {band}: {count} windows");
+            let nyquist = plan.nyquist(band);
+            let mut fy_max = 0.0f64;
+            for (&(fx, fy, p), &g) in bins.iter().zip(grid) {
+                assert!((0.0..=nyquist).contains(&fx), "band {band}: f_x = {fx}");
+                assert!(fy.abs() <= nyquist, "band {band}: f_y = {fy}");
+                assert!(
+                    (p - 3.0 * g).abs() <= 1e-12 * g.abs(),
+                    "band {band}: {p} vs 3 × {g}"
+                );
+                fy_max = fy_max.max(fy.abs());
+            }
+            assert!(
+                (fy_max - nyquist).abs() < 1e-12,
+                "band {band}: reaches Nyquist"
+            );
+            let (fx, fy, _) = bins[n / 2 + 2];
+            assert!(
+                (fx - 2.0 * nyquist / n as f64).abs() < 1e-12 && (fy - fx).abs() < 1e-12,
+                "band {band}: bin (1, 1) at ({fx}, {fy})"
+            );
+        }
+    }
+
     /// One window covering the whole image gives what `band_powers` gives, bin for bin.
     #[test]
     fn one_window_is_band_powers() {
