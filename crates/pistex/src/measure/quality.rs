@@ -482,6 +482,26 @@ pub fn channel_255(pixels: &[[f32; 3]], k: usize) -> Vec<f64> {
 mod tests {
     use super::*;
 
+    #[test]
+    fn periodicity_counts_the_shortest_lag() {
+        // White noise plus itself shifted by exactly PERIODICITY_MIN_LAG px: correlated at that lag
+        // (≈ 0.5) and at no longer one.
+        let (w, h) = (128usize, 128usize);
+        let mut rng = crate::noise::SplitMix64::new(0x5EED, 21);
+        let noise: Vec<f32> = (0..w * h).map(|_| rng.next_gaussian() as f32).collect();
+        let lag = PERIODICITY_MIN_LAG as usize;
+        let pixels: Vec<[f32; 3]> = (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                let v = 0.5 + 0.05 * (noise[i] + noise[y * w + (x + lag) % w]);
+                [v; 3]
+            })
+            .collect();
+        let p = periodicity(&pixels, w as u32, h as u32).expect("valid");
+        // Measured 0.497.
+        assert!((0.35..0.65).contains(&p), "periodicity {p}");
+    }
+
     /// A `size²` grey image of gratings whose streaks run along `deg` (from `+x` towards `+y`),
     /// one per ring of `ANISOTROPY_RINGS`, at unrelated phases.
     fn streaks(size: u32, deg: f64) -> Vec<[f32; 3]> {

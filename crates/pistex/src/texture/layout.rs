@@ -196,3 +196,44 @@ impl Texture {
         bytemuck::cast_slice(&[self.shader_model()]).to_vec()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::histogram::TransferCurve;
+
+    /// The curve as a shader reads it from [`ShaderChannel`] (docs/FORMAT.md §5): the tails
+    /// beyond the end knots, the interval's cubic inside.
+    fn shader_curve(c: &ShaderChannel, z: f32) -> f32 {
+        let [z0, inv_step, step, last] = c.curve;
+        let [q0, m0, q1, m1] = c.tails;
+        let s = (z - z0) * inv_step;
+        if s <= 0.0 {
+            q0 + m0 * (z - z0)
+        } else if s >= last {
+            q1 + m1 * (s - last) * step
+        } else {
+            let j = s as usize;
+            let t = s - j as f32;
+            let [c0, c1, c2, c3] = c.cubics[j];
+            c0 + t * (c1 + t * (c2 + t * c3))
+        }
+    }
+
+    #[test]
+    fn shader_parameters_evaluate_to_the_curve() {
+        let curve = TransferCurve::new(&[0.05, 0.1, 0.12, 0.3, 0.31, 0.31, 0.5, 0.7, 0.71, 0.95]);
+        let mut out = ShaderChannel::zeroed();
+        Texture::shader_output(&Output::Curve(curve.clone()), &mut out);
+        assert_eq!(out.kind[0], 0, "a quantile channel");
+        for i in 0..=800 {
+            let z = -4.0 + 0.01 * i as f32;
+            let (got, want) = (shader_curve(&out, z), curve.eval(z));
+            // The same f32 operations as `eval`: measured equal.
+            assert!((got - want).abs() < 1e-6, "z = {z}: {got} vs {want}");
+        }
+        let mut out = ShaderChannel::zeroed();
+        Texture::shader_output(&Output::Gaussian(0.4, None), &mut out);
+        assert_eq!((out.kind[0], out.tails[0]), (1, 0.4), "a Gaussian channel");
+    }
+}
