@@ -970,6 +970,43 @@ mod tests {
     use super::*;
     use crate::model::{Channel, FORMAT, Model, SolidOptions, Transfer};
 
+    /// The raster tables take a frame whose farthest coordinate on each axis, `|origin| + size/scale`
+    /// (and `|z|`), is below `RASTER_LIMIT`.
+    #[test]
+    fn raster_fits_bounds_every_axis_in_exemplar_pixels() {
+        let limit = RASTER_LIMIT;
+        let fits = |f: Frame| Texture::raster_fits(&f);
+        assert!(fits(Frame::new(1000, 1000)), "a small frame");
+        // 1000 px at scale 1e-4 cover 1e7 exemplar pixels, on either axis.
+        assert!(
+            !fits(Frame::new(1000, 10).with_scale(1e-4)),
+            "wide, zoomed out"
+        );
+        assert!(
+            !fits(Frame::new(10, 1000).with_scale(1e-4)),
+            "tall, zoomed out"
+        );
+        assert!(
+            fits(Frame::new(10, 1000).with_scale(1e3)),
+            "tall, zoomed in"
+        );
+        assert!(
+            !fits(Frame::new(10, 10).with_origin([0.0, -limit])),
+            "far origin in y"
+        );
+        assert!(
+            !fits(Frame::new(10, 10).with_origin([limit, 0.0])),
+            "far origin in x"
+        );
+        assert!(
+            fits(Frame::new(10, 10).with_origin([limit - 20.0, 20.0 - limit])),
+            "just inside"
+        );
+        let mut deep = Frame::new(10, 10);
+        deep.z = Some(-limit);
+        assert!(!fits(deep), "far depth");
+    }
+
     /// A colour model without a photo: 9 bands of decreasing weight, a skewed histogram, a rotated
     /// colour basis.
     fn model(tiling: Tiling, solid: Option<SolidOptions>) -> Texture {
