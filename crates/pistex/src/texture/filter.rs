@@ -162,6 +162,48 @@ mod tests {
     use crate::noise::Tiling;
     use crate::texture::Texture;
 
+    /// A footprint picks the levels `2·log2(f)` falls between, with its fractional part as the
+    /// weight; footprints up to one pixel are the unfiltered texture.
+    #[test]
+    fn levels_are_blended_by_the_log_of_the_footprint() {
+        let q = [0.0f32, 0.05, 0.2, 0.5, 0.9, 1.6];
+        let mut m = Model::noise(3, 32, Tiling::Periodic, vec![1.0, 0.8, 0.6, 0.4]);
+        m.channels[0].transfer = Transfer::Quantiles(q.to_vec());
+        let t = Texture::from_model(m).expect("valid model");
+        let levels = t.filtered_levels();
+        for p in [[3.3f32, 7.1], [-20.5, 4.25], [11.0, -9.75]] {
+            assert_eq!(levels.eval(p, 0.5), t.eval(p), "footprint 1/2 at {p:?}");
+            assert_eq!(levels.eval(p, 1.0), t.eval(p), "footprint 1 at {p:?}");
+            assert_eq!(
+                levels.eval(p, 4.0),
+                t.filtered(4.0).eval(p),
+                "footprint 4 at {p:?}"
+            );
+            // 2·log2(2√2) = 3 exactly.
+            let f = 2.0 * std::f32::consts::SQRT_2;
+            let (a, b) = (t.filtered(f).eval(p), levels.eval(p, f));
+            for k in 0..3 {
+                assert!(
+                    (a[k] - b[k]).abs() < 1e-5,
+                    "footprint 2√2 at {p:?}: {a:?} vs {b:?}"
+                );
+            }
+            // Between levels 4 and 5 (footprints 4 and 4√2), at weight 1/2.
+            let (lo, hi) = (
+                t.filtered(4.0).eval(p),
+                t.filtered(4.0 * std::f32::consts::SQRT_2).eval(p),
+            );
+            let mid = levels.eval(p, 4.0 * 2f32.powf(0.25));
+            for k in 0..3 {
+                let want = 0.5 * (lo[k] + hi[k]);
+                assert!(
+                    (mid[k] - want).abs() < 1e-5,
+                    "between levels at {p:?}: {mid:?} vs {want}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn removed_variance_is_that_of_the_faded_amplitudes() {
         // Footprint 6 px: bands 0 and 1 (1 and 2 px per coefficient) go, band 2 (4 px) is faded to
