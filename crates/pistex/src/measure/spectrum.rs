@@ -171,6 +171,25 @@ mod tests {
     use crate::noise::SplitMix64;
     use crate::params::Window;
 
+    #[test]
+    fn a_periodic_image_wraps_and_a_ramp_does_not() {
+        let (w, h) = (64usize, 48usize);
+        // A ramp in x: a jump of almost 1 across the left and right edges, steps of 1/64 inside.
+        let ramp: Vec<f64> = (0..w * h).map(|i| (i % w) as f64 / w as f64).collect();
+        assert!(!wraps_around(&ramp, w, h), "ramp in x");
+        let ramp_y: Vec<f64> = (0..w * h).map(|i| (i / w) as f64 / h as f64).collect();
+        assert!(!wraps_around(&ramp_y, w, h), "ramp in y");
+        // Whole periods of a sine on both axes: the jumps across the edges are like those inside.
+        let tau = std::f64::consts::TAU;
+        let periodic: Vec<f64> = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f64, (i / w) as f64);
+                (tau * 3.0 * x / w as f64).sin() + (tau * 2.0 * y / h as f64).cos()
+            })
+            .collect();
+        assert!(wraps_around(&periodic, w, h), "periodic");
+    }
+
     const TEST_SEED: u64 = 0x5EED;
 
     /// Octave of eq. 13 by its definition, independently of `band_of`: band `i` holds
