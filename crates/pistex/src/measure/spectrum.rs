@@ -188,6 +188,13 @@ mod tests {
             })
             .collect();
         assert!(wraps_around(&periodic, w, h), "periodic");
+        // White noise along x, constant along y: its jumps across the edges are like those
+        // between neighbours in x.
+        let mut rng = SplitMix64::new(0x5EED, 3);
+        let row: Vec<f64> = (0..w).map(|_| rng.next_gaussian()).collect();
+        let stripes: Vec<f64> = (0..w * h).map(|i| row[i % w]).collect();
+        assert!(wraps_around(&stripes, w, h), "noise along x");
+        assert!(!wraps_around(&periodic[1..], w, h), "one value short");
     }
 
     const TEST_SEED: u64 = 0x5EED;
