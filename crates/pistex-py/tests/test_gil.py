@@ -45,4 +45,7 @@ def test_render_releases_the_gil(gravel):
 
 
 def test_analysis_releases_the_gil():
-    assert count_during(lambda: pistex.analyze(GRAVEL, seed=11)) > 200_000
+    # One analysis of the 512² gravel photo takes about 0.1 s on 2 cores, which gave 185 000
+    # iterations once, too close to the bar; five of them run long enough that a released GIL
+    # clears it several times over, while a held one would still give a few thousand.
+    assert count_during(lambda: [pistex.analyze(GRAVEL, seed=s) for s in range(11, 16)]) > 200_000
