@@ -4,6 +4,7 @@
 use super::fit::{LEGACY_COARSE_RIDGE, leakage_weights_with, nnls};
 use super::leakage::{Leakage, Precision, leakage_matrix_at, slice_leakage_matrix_at};
 use super::render::{PlaneNoise, SliceNoise};
+use super::spectrum::natural_bands;
 use crate::error::Result;
 use crate::noise::{NoiseKind, Tiling};
 use crate::params::Window;
@@ -49,12 +50,13 @@ impl SolidNoise {
     }
 }
 
-/// 3D gains for the 2D band gains `gains`: the powers `T_j = Σ_i L2[j][i] g_i² σ_N²(2D)` the 2D bands
-/// give a `2^(b+1)`-pixel render (`b = min(bands, SOLID_FIT_BANDS)`, 32 to 2048 px), refitted by NNLS
-/// through the leakage `L3` of planar slices of 3D bands (bands up to
-/// `SLICE_REFERENCE_BAND` rendered, slices at two depths). Bands beyond
-/// `SOLID_FIT_BANDS`, and
-/// all bands of a channel without gain, keep [`SolidNoise::plain_gain`].
+/// 3D gains for the 2D band gains `gains`, by the refit `noise` names (docs/METHOD.md §10.1).
+/// Refit 2: the octaves 0–6 of a `REFIT_2_SIZE` render, see `refit_2`. Refit 1 (and the legacy
+/// refit): the powers `T_j = Σ_i L2[j][i] g_i² σ_N²(2D)` the 2D bands give a `2^(b+1)`-pixel render
+/// (`b = min(bands, SOLID_FIT_BANDS)`, 32 to 2048 px), refitted by NNLS through the leakage `L3`
+/// of planar slices of 3D bands (bands up to `SLICE_REFERENCE_BAND` rendered, slices at two
+/// depths); bands beyond `SOLID_FIT_BANDS` keep [`SolidNoise::plain_gain`]. A channel without
+/// gain keeps the plain gains.
 ///
 /// # Errors
 /// [`crate::Error::InvalidParam`] for a tile size that is not valid.
@@ -65,7 +67,7 @@ pub fn solid_gains(gains: &[f32], noise: &SolidNoise) -> Result<Vec<f32>> {
         return Ok(plain);
     }
     if !noise.legacy && noise.refit >= 2 {
-        return best_slice_gains(gains, noise, plain);
+        return refit_2(gains, noise, plain);
     }
     // One octave larger than the bands need, so that the window's main lobe biases the coarse
     // bands' leakage less.
@@ -132,8 +134,8 @@ fn leakage_pair(
 
 /// Edge of the renders the leakage of refit 2 is measured on (docs/METHOD.md §10.1).
 pub(crate) const REFIT_2_SIZE: u32 = 1024;
-/// Octaves of a `REFIT_2_SIZE` render whose powers refit 2 matches: band 7 is the coarsest one
-/// such a render resolves with more than a few DFT bins per octave.
+/// Octaves of a `REFIT_2_SIZE` render whose powers refit 2 matches (bands 0–6): octave 7 of such a
+/// render holds a few DFT bins, and its small target vetoed the bands above it (grass, §10.1).
 pub(crate) const REFIT_2_ROWS: usize = 7;
 /// Weight of the rows that keep each fitted band near its plain variance in refit 2: small, so
 /// that it only decides what the octaves leave free (a band can be zero where that fits best).
@@ -144,9 +146,9 @@ pub(crate) const REFIT_2_REWEIGHTS: usize = 6;
 /// Refit 2 (docs/METHOD.md §10.1): the 3D variances of bands `0..REFIT_2_ROWS` that bring the
 /// octaves of a slice of a `REFIT_2_SIZE` render as close as non-negative gains can to the 2D
 /// texture's, in relative terms; coarser bands keep the plain gain.
-fn best_slice_gains(gains: &[f32], noise: &SolidNoise, plain: Vec<f32>) -> Result<Vec<f32>> {
+fn refit_2(gains: &[f32], noise: &SolidNoise, plain: Vec<f32>) -> Result<Vec<f32>> {
     let size = REFIT_2_SIZE;
-    let measured = 31 - size.leading_zeros() as usize;
+    let measured = natural_bands(size, size) as usize;
     let cols = gains.len().min(measured);
     let b = gains.len().min(REFIT_2_ROWS);
     let (l2, l3) = leakage_pair(noise, size, measured, Precision::Fine)?;
