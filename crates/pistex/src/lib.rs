@@ -92,7 +92,7 @@ pub use model::{
 pub use params::{AnalysisParams, Estimator, Window};
 pub use progress::{Progress, Stage};
 pub use texture::{
-    EVAL_BATCH, FilteredLevels, Frame, Gradient, MAX_EVAL_COORDINATE, MODEL_WORDS,
+    EVAL_BATCH, FilteredLevels, Frame, Gradient, MAX_EVAL_COORDINATE, MODEL_WORDS, Point,
     SHADER_MAX_BANDS, SHADER_MAX_INTERVALS, ShaderChannel, ShaderModel, Texture, band_fade,
 };
 

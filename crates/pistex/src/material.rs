@@ -13,7 +13,7 @@ use std::sync::Arc;
 use crate::error::{Error, Result};
 use crate::model::{Channel, FORMAT, MapInfo, Model, NormalConvention, Transfer};
 use crate::noise::{Dims, Tile};
-use crate::texture::{Frame, Texture};
+use crate::texture::{Frame, Point, Texture};
 
 /// Decorrelated channels per group: the channel count of the single-photo evaluation.
 pub(crate) const GROUP: usize = 3;
@@ -277,7 +277,8 @@ impl Material {
     ///
     /// # Panics
     /// If `out` is shorter than [`Self::outputs`].
-    pub fn eval_into(&self, p: [f32; 2], out: &mut [f32]) {
+    pub fn eval_into(&self, p: impl Point<2>, out: &mut [f32]) {
+        let p = p.coords();
         let mut v = [0.0f32; LANES];
         match &self.coherence {
             None => {
@@ -298,9 +299,9 @@ impl Material {
 
     /// The channel sums (lanes `3g + k`, before the transfer curves) with each band's noise shared
     /// between the channels by its coherence factor (docs/METHOD.md §18.2).
-    fn coherent_sums(&self, l: &[Vec<f32>], p: [f32; 2]) -> [f32; LANES] {
+    fn coherent_sums(&self, l: &[Vec<f32>], p: [f64; 2]) -> [f32; LANES] {
         let groups = &self.groups;
-        let p = p.map(|v| v.clamp(-crate::MAX_EVAL_COORDINATE, crate::MAX_EVAL_COORDINATE));
+        let p = p.map(crate::noise::limit_coordinate);
         let c = self.lanes.len();
         let (bands, mut s) = groups[0].band_layout();
         let mut z = [0.0f32; LANES];
@@ -330,9 +331,9 @@ impl Material {
         &self,
         groups: &[Texture],
         l: &[Vec<f32>],
-        p: [f32; 2],
+        p: [f64; 2],
     ) -> ([f32; LANES], [[f32; 2]; LANES]) {
-        let p = p.map(|v| v.clamp(-crate::MAX_EVAL_COORDINATE, crate::MAX_EVAL_COORDINATE));
+        let p = p.map(crate::noise::limit_coordinate);
         let c = self.lanes.len();
         let (bands, mut s) = groups[0].band_layout();
         let mut z = [0.0f32; LANES];
@@ -371,7 +372,7 @@ impl Material {
 
     /// [`Self::eval_into`] as a new vector.
     #[must_use]
-    pub fn eval(&self, p: [f32; 2]) -> Vec<f32> {
+    pub fn eval(&self, p: impl Point<2>) -> Vec<f32> {
         let mut out = vec![0.0; self.outputs()];
         self.eval_into(p, &mut out);
         out
@@ -379,7 +380,8 @@ impl Material {
 
     /// [`Self::eval`] of the solid texture at `p = [x, y, z]` ([`Texture::eval_3d`]).
     #[must_use]
-    pub fn eval_3d(&self, p: [f32; 3]) -> Vec<f32> {
+    pub fn eval_3d(&self, p: impl Point<3>) -> Vec<f32> {
+        let p = p.coords();
         let mut v = [0.0f32; LANES];
         for (g, t) in self.groups.iter().enumerate() {
             v[g * GROUP..g * GROUP + GROUP].copy_from_slice(&t.eval_3d(p));
@@ -392,11 +394,11 @@ impl Material {
     /// [`Self::eval`] with the analytic gradient of every output ([`Texture::eval_with_gradient`]
     /// per group, then the same rotation and clamps: 0 where an output is clamped).
     #[must_use]
-    pub fn eval_with_gradient(&self, p: [f32; 2]) -> MaterialGradient {
-        self.gradient_of(&self.groups, p)
+    pub fn eval_with_gradient(&self, p: impl Point<2>) -> MaterialGradient {
+        self.gradient_of(&self.groups, p.coords())
     }
 
-    fn gradient_of(&self, groups: &[Texture], p: [f32; 2]) -> MaterialGradient {
+    fn gradient_of(&self, groups: &[Texture], p: [f64; 2]) -> MaterialGradient {
         let n = self.outputs();
         let mut value = vec![0.0f32; n];
         let mut gradient = vec![[0.0f32; 2]; n];
@@ -409,7 +411,7 @@ impl Material {
     fn gradient_into(
         &self,
         groups: &[Texture],
-        p: [f32; 2],
+        p: [f64; 2],
         value: &mut [f32],
         gradient: &mut [[f32; 2]],
     ) {
@@ -650,13 +652,13 @@ impl Material {
     fn render_rows_solid(&self, frame: &Frame, first_row: u32, out: &mut [f32]) -> Result<()> {
         frame.validate()?;
         let n = self.outputs();
-        let z = frame.z.unwrap_or(0.0) as f32;
+        let z = frame.z.unwrap_or(0.0);
         let w = frame.width as usize;
         let row = |(r, line): (usize, &mut [f32])| {
             let y = frame.origin[1] + (f64::from(first_row) + r as f64 + 0.5) / frame.scale;
             for (i, px) in line.chunks_exact_mut(n).enumerate() {
                 let x = frame.origin[0] + (i as f64 + 0.5) / frame.scale;
-                px.copy_from_slice(&self.eval_3d([x as f32, y as f32, z]));
+                px.copy_from_slice(&self.eval_3d([x, y, z]));
             }
         };
         #[cfg(feature = "rayon")]
@@ -810,7 +812,7 @@ impl Material {
             let mut g = [[0.0f32; 2]; LANES];
             for (i, px) in line.iter_mut().enumerate() {
                 let x = frame.origin[0] + (i as f64 + 0.5) / frame.scale;
-                self.gradient_into(&groups, [x as f32, y as f32], &mut v[..n], &mut g[..n]);
+                self.gradient_into(&groups, [x, y], &mut v[..n], &mut g[..n]);
                 let (mut hx, mut hy) = (0.0f32, 0.0f32);
                 for (k, &wk) in weights.iter().enumerate() {
                     hx += wk * g[k][0];
@@ -897,14 +899,14 @@ mod tests {
     }
 
     /// Central difference of output `j` along `axis` with step `h`.
-    fn central(m: &Material, p: [f32; 2], axis: usize, h: f32) -> Vec<f64> {
+    fn central(m: &Material, p: [f64; 2], axis: usize, h: f64) -> Vec<f64> {
         let (mut a, mut b) = (p, p);
         a[axis] += h;
         b[axis] -= h;
         let (fa, fb) = (m.eval(a), m.eval(b));
         fa.iter()
             .zip(&fb)
-            .map(|(x, y)| (f64::from(*x) - f64::from(*y)) / (2.0 * f64::from(h)))
+            .map(|(x, y)| (f64::from(*x) - f64::from(*y)) / (2.0 * h))
             .collect()
     }
 
@@ -921,8 +923,8 @@ mod tests {
         assert!(m.coherence.is_some(), "a material has band coherence");
         let (h1, h2) = (1.0 / 128.0, 1.0 / 256.0);
         let mut rng = crate::noise::SplitMix64::new(0x5EED, 5);
-        let points: Vec<[f32; 2]> = (0..600)
-            .map(|_| [0, 1].map(|_| (rng.next_f64() * 80.0 - 40.0) as f32))
+        let points: Vec<[f64; 2]> = (0..600)
+            .map(|_| [0, 1].map(|_| (rng.next_f64() * 80.0 - 40.0) as f32).map(f64::from))
             .collect();
         let grads: Vec<MaterialGradient> =
             points.iter().map(|&p| m.eval_with_gradient(p)).collect();
@@ -981,10 +983,7 @@ mod tests {
             let mut worst = 0.0f32;
             for y in 0..40u32 {
                 for x in 0..48u32 {
-                    let p = [
-                        (-17.25 + f64::from(x) + 0.5) as f32,
-                        (300.5 + f64::from(y) + 0.5) as f32,
-                    ];
+                    let p = [-17.25 + f64::from(x) + 0.5, 300.5 + f64::from(y) + 0.5];
                     let e = mat.eval(p);
                     let i = (y * 48 + x) as usize * n;
                     for j in 0..n {

@@ -6,6 +6,7 @@
 
 mod band;
 mod blend;
+mod far;
 mod isotropic;
 mod offsets;
 mod rng;
@@ -23,6 +24,10 @@ pub use blend::{
     blend_corners_3d, blend_corners_with_slopes, corner_offset, corner_offset_3d, hash32,
 };
 pub(crate) use blend::{blended_band_3d, blended_taps, blended_taps_gradient, skew_x, skew_y};
+pub(crate) use far::{
+    MAX_EVAL_COORDINATE, SUPER_CELL, Split2, lattice_2d, lattice_3d, limit_coordinate, split_2d,
+    split_3d, split_axis_3d, split_x, split_y,
+};
 pub use isotropic::{
     ISOTROPIC_BAND_LOW, ISOTROPIC_SHOULDER, NoiseKind, angular_power, isotropic_band,
     spline_response,

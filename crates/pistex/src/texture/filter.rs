@@ -132,14 +132,14 @@ impl FilteredLevels {
 
     /// The texture at `p` for a pixel of `footprint` exemplar pixels.
     #[must_use]
-    pub fn eval(&self, p: [f32; 2], footprint: f32) -> [f32; 3] {
+    pub fn eval(&self, p: impl super::Point<2>, footprint: f32) -> [f32; 3] {
         let (a, b, t) = self.around(footprint);
         blend(a.eval(p), || b.eval(p), t)
     }
 
     /// The solid texture at `p` for a pixel of `footprint` exemplar pixels.
     #[must_use]
-    pub fn eval_3d(&self, p: [f32; 3], footprint: f32) -> [f32; 3] {
+    pub fn eval_3d(&self, p: impl super::Point<3>, footprint: f32) -> [f32; 3] {
         let (a, b, t) = self.around(footprint);
         blend(a.eval_3d(p), || b.eval_3d(p), t)
     }

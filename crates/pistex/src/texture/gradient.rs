@@ -2,11 +2,10 @@
 //! its gradient, through the B-spline, the blend, the transfer curves, the colour rotation and the
 //! clamps, for normal maps and for any use that needs slopes without finite differences.
 
-use super::{Frame, Output, Texture, limit_coordinate};
+use super::{Frame, Output, Point, Texture, limit_coordinate};
 use crate::error::Result;
 use crate::noise::{
-    SAMPLE_PHASE, Tiling, blend_corners_with_slopes, blended_taps_gradient, cell_with_slopes,
-    taps_2d_gradient,
+    SAMPLE_PHASE, Tiling, blended_taps_gradient, cell_with_slopes, split_2d, taps_2d_gradient,
 };
 
 /// A colour and its gradient: `value[c]` as [`Texture::eval`] gives it, `gradient[c] = [∂/∂x,
@@ -28,8 +27,8 @@ impl Texture {
     /// triangle decides, and where a transfer curve or the RGB range clamps, where the gradient is
     /// 0. It costs 1.18× [`Self::eval`] (docs/PERFORMANCE.md, `eval/2d-blend-gradient`).
     #[must_use]
-    pub fn eval_with_gradient(&self, p: [f32; 2]) -> Gradient {
-        let (z, dz) = self.sums_with_gradient(p);
+    pub fn eval_with_gradient(&self, p: impl Point<2>) -> Gradient {
+        let (z, dz) = self.sums_with_gradient(p.coords());
         self.finish_with_gradient(z, dz)
     }
 
@@ -57,7 +56,7 @@ impl Texture {
             let y = frame.origin[1] + (r as f64 + 0.5) / frame.scale;
             for (i, px) in line.iter_mut().enumerate() {
                 let x = frame.origin[0] + (i as f64 + 0.5) / frame.scale;
-                *px = t.eval_with_gradient([x as f32, y as f32]);
+                *px = t.eval_with_gradient([x, y]);
             }
         };
         #[cfg(feature = "rayon")]
@@ -71,20 +70,22 @@ impl Texture {
     }
 
     /// [`Self::band_noise`] with its gradient: per channel `[v, ∂v/∂x, ∂v/∂y]` (per exemplar pixel).
-    pub(crate) fn band_noise_with_gradient(&self, i: usize, p: [f32; 2], s: f32) -> [[f32; 3]; 3] {
+    pub(crate) fn band_noise_with_gradient(&self, i: usize, p: [f64; 2], s: f64) -> [[f32; 3]; 3] {
         let mut out = [[0.0f32; 3]; 3];
         if !self.active[i] {
             return out;
         }
         let tile = self.band_tile(i);
         let (n, data) = (tile.size(), tile.data());
-        let u = [(p[0] - 0.5) * s, (p[1] - 0.5) * s];
+        let split = split_2d([(p[0] - 0.5) * s, (p[1] - 0.5) * s]);
+        let u = split.tile(n);
         let (cx, sx) = cell_with_slopes(u[0] + SAMPLE_PHASE, n);
         let (cy, sy) = cell_with_slopes(u[1] + SAMPLE_PHASE, n);
         let corners = match self.model.tiling {
-            Tiling::Blend => Some(blend_corners_with_slopes(u)),
+            Tiling::Blend => Some(split.corners_with_slopes()),
             Tiling::Periodic => None,
         };
+        let s = s as f32;
         for (c, ch) in self.channels.iter().enumerate() {
             let Some(&o) = ch.off.get(i) else {
                 continue;
@@ -117,11 +118,11 @@ impl Texture {
     }
 
     /// The channel sums `z_c` at `p` (before the transfer curves) and their gradients.
-    fn sums_with_gradient(&self, p: [f32; 2]) -> ([f32; 3], [[f32; 2]; 3]) {
+    fn sums_with_gradient(&self, p: [f64; 2]) -> ([f32; 3], [[f32; 2]; 3]) {
         let p = p.map(limit_coordinate);
         let mut z = [0.0f32; 3];
         let mut dz = [[0.0f32; 2]; 3];
-        let mut s = self.model.noise.density();
+        let mut s = f64::from(self.model.noise.density());
         for i in 0..self.bands {
             let noise = self.band_noise_with_gradient(i, p, s);
             for (c, ch) in self.channels.iter().enumerate() {
@@ -204,16 +205,16 @@ mod tests {
     /// The central difference of `eval` along `axis` with step `h`, per channel. Between the cells'
     /// boundaries the bands are quadratic in each axis, for which it is exact; what is left is the
     /// transfer curves' and the blend norm's curvature, and the `f32` rounding of `eval`.
-    fn central(t: &Texture, p: [f32; 2], axis: usize, h: f32) -> [f32; 3] {
+    fn central(t: &Texture, p: [f64; 2], axis: usize, h: f64) -> [f32; 3] {
         let (mut a, mut b) = (p, p);
         a[axis] += h;
         b[axis] -= h;
         let (fa, fb) = (t.eval(a), t.eval(b));
-        [0, 1, 2].map(|c| ((f64::from(fa[c]) - f64::from(fb[c])) / (2.0 * f64::from(h))) as f32)
+        [0, 1, 2].map(|c| ((f64::from(fa[c]) - f64::from(fb[c])) / (2.0 * h)) as f32)
     }
 
     /// The knot interval of each channel's transfer curve at `p`.
-    fn knots(t: &Texture, p: [f32; 2]) -> [i64; 3] {
+    fn knots(t: &Texture, p: [f64; 2]) -> [i64; 3] {
         let (z, _) = t.sums_with_gradient(p);
         let mut k = [0; 3];
         for (c, ch) in t.channels.iter().enumerate() {
@@ -227,17 +228,19 @@ mod tests {
     /// Whether a kink lies within `h` of `p` along an axis: a knot of a transfer curve or a
     /// boundary of a band's spline cells (where the second derivative jumps), or an edge of a
     /// band's blending triangles (where the first does).
-    fn near_a_kink(t: &Texture, p: [f32; 2], h: f32) -> bool {
+    fn near_a_kink(t: &Texture, p: [f64; 2], h: f64) -> bool {
         let steps = [[-h, 0.0], [h, 0.0], [0.0, -h], [0.0, h]].map(|d| [p[0] + d[0], p[1] + d[1]]);
         let mut near = steps.iter().any(|&q| knots(t, q) != knots(t, p));
-        let mut s = t.model.noise.density();
+        let mut s = f64::from(t.model.noise.density());
         for i in 0..t.bands {
             let n = t.band_tile(i).size();
-            let at = |q: [f32; 2]| {
-                let u = q.map(|v| (v - 0.5) * s);
-                let mids = u.map(|v| crate::noise::cell(v + SAMPLE_PHASE, n).mid);
+            let at = |q: [f64; 2]| {
+                let split = split_2d(q.map(|v| (v - 0.5) * s));
+                let mids = split
+                    .tile(n)
+                    .map(|v| crate::noise::cell(v + SAMPLE_PHASE, n).mid);
                 let ids = match t.model.tiling {
-                    Tiling::Blend => Some(crate::noise::blend_corners(u).ids),
+                    Tiling::Blend => Some(split.corners().ids),
                     Tiling::Periodic => None,
                 };
                 (mids, ids)
@@ -257,8 +260,8 @@ mod tests {
     fn check(t: &Texture) -> (f64, f64) {
         let (h1, h2) = (1.0 / 128.0, 1.0 / 256.0);
         let mut rng = crate::noise::SplitMix64::new(0x5EED, 3);
-        let points: Vec<[f32; 2]> = (0..1500)
-            .map(|_| [0, 1].map(|_| (rng.next_f64() * 80.0 - 40.0) as f32))
+        let points: Vec<[f64; 2]> = (0..1500)
+            .map(|_| [0, 1].map(|_| (rng.next_f64() * 80.0 - 40.0) as f32).map(f64::from))
             .collect();
         // The gradient's scale: its RMS over the points, per channel.
         let grads: Vec<Gradient> = points.iter().map(|&p| t.eval_with_gradient(p)).collect();

@@ -7,8 +7,8 @@ use crate::error::{Error, Result};
 use crate::histogram::TransferCurve;
 use crate::model::{Model, Transfer};
 use crate::noise::{
-    Cell, Dims, SAMPLE_PHASE, Tile, Tiling, band_offsets, blend_corners, blend_corners_3d,
-    blended_band_3d, blended_taps, cell, phase_gain_3d, taps_2d, taps_3d,
+    Cell, Dims, SAMPLE_PHASE, Tile, Tiling, band_offsets, blended_band_3d, blended_taps, cell,
+    phase_gain_3d, split_2d, split_3d, taps_2d, taps_3d,
 };
 use crate::progress::{Progress, Stage};
 use wide::f32x4;
@@ -149,14 +149,34 @@ fn is_flat(profile: &[f32]) -> bool {
     profile.iter().all(|&v| v == 0.0)
 }
 
-/// Largest coordinate magnitude the point evaluation distinguishes: beyond it a coordinate is
-/// evaluated at ±this limit, so that band coordinates (`D·(x − ½)`, docs/FORMAT.md §4) stay
-/// finite in `f32`. (At such magnitudes an `f32` no longer resolves the noise anyway.)
-pub const MAX_EVAL_COORDINATE: f32 = 1.0e38;
+use crate::noise::limit_coordinate;
 
-#[inline]
-fn limit_coordinate(v: f32) -> f32 {
-    v.clamp(-MAX_EVAL_COORDINATE, MAX_EVAL_COORDINATE)
+/// The largest coordinate magnitude (exemplar pixels) evaluated as given: beyond it a coordinate
+/// is evaluated at ±this limit (`2^52`, where an `f64` still resolves a pixel). Below `2^42`
+/// (4.4·10¹²) a coordinate keeps better than a thousandth of a pixel: every band's coordinate is
+/// split into a super-cell shift and an `f32` remainder (docs/METHOD.md §20).
+pub const MAX_EVAL_COORDINATE: f64 = crate::noise::MAX_EVAL_COORDINATE;
+
+/// A point's coordinates in exemplar pixels, as `[f64; N]` or `[f32; N]`: what the evaluation
+/// functions take. `f64` keeps the precision of coordinates far from the origin (an `f32` of 10⁹
+/// is a multiple of 64); an `f32` point evaluates as the same point in `f64`.
+pub trait Point<const N: usize>: Copy {
+    /// The coordinates in `f64`.
+    fn coords(self) -> [f64; N];
+}
+
+impl<const N: usize> Point<N> for [f64; N] {
+    #[inline(always)]
+    fn coords(self) -> [f64; N] {
+        self
+    }
+}
+
+impl<const N: usize> Point<N> for [f32; N] {
+    #[inline(always)]
+    fn coords(self) -> [f64; N] {
+        self.map(f64::from)
+    }
 }
 
 /// Points per parallel task of [`Texture::eval_many`]: enough to outweigh a task's overhead (about
@@ -316,9 +336,9 @@ impl Texture {
     /// compiled for the processor's instruction-set level ([`crate::simd::level`]): the same bits
     /// at every level.
     #[must_use]
-    pub fn eval(&self, p: [f32; 2]) -> [f32; 3] {
+    pub fn eval(&self, p: impl Point<2>) -> [f32; 3] {
         let mut out = [[0.0; 3]];
-        self.eval_batch_at(crate::simd::level(), &[p], &mut out);
+        self.eval_batch_at(crate::simd::level(), &[p.coords()], &mut out);
         out[0]
     }
 
@@ -327,21 +347,27 @@ impl Texture {
     /// time in SIMD lanes (about 2.3× `eval` point by point on one core). For points on a grid,
     /// [`Self::render`] is much faster (docs/PERFORMANCE.md).
     #[must_use]
-    pub fn eval_many(&self, points: &[[f32; 2]]) -> Vec<[f32; 3]> {
+    pub fn eval_many<P: Point<2> + Sync>(&self, points: &[P]) -> Vec<[f32; 3]> {
         self.eval_many_at(crate::simd::level(), points)
     }
 
     /// [`Self::eval_many`] at instruction-set level `level` (or the best available below it): each
     /// batch runs eight points at a time in lanes (points.rs), compiled for that level (raster.rs,
     /// `eval_batch_at`), with [`Self::eval`]'s bits at every level.
-    pub(crate) fn eval_many_at(
+    pub(crate) fn eval_many_at<P: Point<2> + Sync>(
         &self,
         level: crate::simd::Level,
-        points: &[[f32; 2]],
+        points: &[P],
     ) -> Vec<[f32; 3]> {
         let level = level.available_at_most();
         let mut out = vec![[0.0f32; 3]; points.len()];
-        let batch = |(p, o): (&[[f32; 2]], &mut [[f32; 3]])| self.eval_batch_at(level, p, o);
+        let batch = |(p, o): (&[P], &mut [[f32; 3]])| {
+            let mut at = [[0.0f64; 2]; EVAL_BATCH];
+            for (a, p) in at.iter_mut().zip(p) {
+                *a = p.coords();
+            }
+            self.eval_batch_at(level, &at[..p.len()], o);
+        };
         #[cfg(feature = "rayon")]
         {
             use rayon::prelude::*;
@@ -365,10 +391,10 @@ impl Texture {
     /// [`Self::filtered`] does for a whole frame.
     #[must_use]
     #[inline(always)]
-    pub fn eval_filtered(&self, p: [f32; 2], footprint: f32) -> [f32; 3] {
-        let p = p.map(limit_coordinate);
+    pub fn eval_filtered(&self, p: impl Point<2>, footprint: f32) -> [f32; 3] {
+        let p = p.coords().map(limit_coordinate);
         let mut z = [0.0f32; 3];
-        let mut s = self.model.noise.density();
+        let mut s = f64::from(self.model.noise.density());
         for i in 0..self.bands {
             let fade = band_fade(i as u32, footprint);
             if fade > 0.0 {
@@ -387,19 +413,22 @@ impl Texture {
     /// Band `i`'s unit-gain noise at `p` (already within [`MAX_EVAL_COORDINATE`]) for each channel,
     /// `s` the band's coefficients per pixel: what [`Self::eval_filtered`] multiplies by the
     /// channel's gain; 0 for a channel without band `i`. A material with band coherence mixes
-    /// these between channels before the gains (docs/METHOD.md §18.2).
+    /// these between channels before the gains (docs/METHOD.md §18.2). The band coordinate
+    /// `(p − 0.5)·s` is split into a super-cell shift and an `f32` remainder ([`split_2d`],
+    /// docs/METHOD.md §20), so that any coordinate keeps its precision.
     #[inline(always)]
-    pub(crate) fn band_noise(&self, i: usize, p: [f32; 2], s: f32) -> [f32; 3] {
+    pub(crate) fn band_noise(&self, i: usize, p: [f64; 2], s: f64) -> [f32; 3] {
         let mut out = [0.0f32; 3];
         if !self.active[i] {
             return out;
         }
         let tile = self.band_tile(i);
         let (n, data) = (tile.size(), tile.data());
-        let u = [(p[0] - 0.5) * s, (p[1] - 0.5) * s];
-        let (cx, cy) = (cell(u[0] + SAMPLE_PHASE, n), cell(u[1] + SAMPLE_PHASE, n));
+        let split = split_2d([(p[0] - 0.5) * s, (p[1] - 0.5) * s]);
+        let v = split.tile(n);
+        let (cx, cy) = (cell(v[0] + SAMPLE_PHASE, n), cell(v[1] + SAMPLE_PHASE, n));
         let corners = match self.model.tiling {
-            Tiling::Blend => Some(blend_corners(u)),
+            Tiling::Blend => Some(split.corners()),
             Tiling::Periodic => None,
         };
         for (c, ch) in self.channels.iter().enumerate() {
@@ -443,8 +472,8 @@ impl Texture {
     }
 
     /// The band count and band 0's coefficients per pixel.
-    pub(crate) fn band_layout(&self) -> (usize, f32) {
-        (self.bands, self.model.noise.density())
+    pub(crate) fn band_layout(&self) -> (usize, f64) {
+        (self.bands, f64::from(self.model.noise.density()))
     }
 
     /// The transfer of each channel's sum, without the rotation into RGB or its clamp.
@@ -513,20 +542,21 @@ impl Texture {
     /// the same histograms, its band gains refitted so that planar slices have the 2D texture's
     /// octave powers ([`Self::solid_gains`], docs/METHOD.md §10). 3 channels × bands × 27 taps.
     #[must_use]
-    pub fn eval_3d(&self, p: [f32; 3]) -> [f32; 3] {
-        let p = p.map(limit_coordinate);
+    pub fn eval_3d(&self, p: impl Point<3>) -> [f32; 3] {
+        let p = p.coords().map(limit_coordinate);
         let solid = self.solid();
         let n = solid.tile.size();
         let data = solid.tile.data();
         let mut z = [0.0f32; 3];
-        let mut s = self.model.noise.density();
+        let mut s = f64::from(self.model.noise.density());
         for i in 0..self.bands {
             if solid.active.get(i).copied().unwrap_or(false) {
-                let u = p.map(|v| (v - 0.5) * s);
+                let split = split_3d(p.map(|v| (v - 0.5) * s));
+                let u = split.tile(n);
                 let cells: [Cell; 3] = u.map(|v| cell(v + SAMPLE_PHASE, n));
                 let pg = solid.phase.map_or(1.0, |k| phase_gain_3d(&k, &cells));
                 let corners = match solid.tiling {
-                    Tiling::Blend => Some(blend_corners_3d(u)),
+                    Tiling::Blend => Some(split.corners()),
                     Tiling::Periodic => None,
                 };
                 let qz = u[2] + SAMPLE_PHASE;
@@ -655,8 +685,7 @@ impl Texture {
     /// the same for any number of threads. This is the building block of streaming renders.
     ///
     /// Uses the raster path (shared spline weights and filtered tile rows, 3 taps per band, channel
-    /// and corner), which equals [`Self::eval`] up to rounding; frames reaching beyond 2^22 exemplar
-    /// pixels from the origin are evaluated point by point.
+    /// and corner), which equals [`Self::eval`] up to rounding, at any origin (docs/METHOD.md §20).
     ///
     /// # Errors
     /// [`Error::InvalidParam`] if the frame is not valid (see [`Frame::validate`]), or if `out` is
@@ -668,11 +697,7 @@ impl Texture {
         }
         let filtered = self.for_frame(frame);
         let t = filtered.as_ref().unwrap_or(self);
-        if Self::raster_fits(frame) {
-            t.render_rows_raster(frame, first_row, out);
-        } else {
-            t.render_rows_points(frame, first_row, out);
-        }
+        t.render_rows_raster(frame, first_row, out);
         Ok(())
     }
 
@@ -693,7 +718,7 @@ impl Texture {
             .render_rows_points(frame, first_row, out);
     }
 
-    /// [`Self::render_rows`] of a whole frame that passes [`Self::raster_fits`], by the raster path
+    /// [`Self::render_rows`] of a whole frame, by the raster path
     /// at instruction-set level `level`: for the tests of the levels.
     #[cfg(test)]
     pub(crate) fn render_rows_at(
@@ -702,7 +727,6 @@ impl Texture {
         frame: &Frame,
         out: &mut [[f32; 3]],
     ) {
-        assert!(Self::raster_fits(frame), "a frame for the raster path");
         let filtered = self.for_frame(frame);
         filtered
             .as_ref()
@@ -710,6 +734,7 @@ impl Texture {
             .render_rows_raster_at(level, frame, 0, out);
     }
 
+    #[cfg(test)]
     fn render_rows_points(&self, frame: &Frame, first_row: u32, out: &mut [[f32; 3]]) {
         let w = frame.width as usize;
         let level = crate::simd::level();
@@ -719,13 +744,12 @@ impl Texture {
             match frame.z {
                 Some(z) => {
                     for (i, px) in line.iter_mut().enumerate() {
-                        *px = self.eval_3d([x(i) as f32, y as f32, z as f32]);
+                        *px = self.eval_3d([x(i), y, z]);
                     }
                 }
                 // The row's points through `eval`'s batches, eight in lanes: `eval`'s values.
                 None => {
-                    let points: Vec<[f32; 2]> =
-                        (0..line.len()).map(|i| [x(i) as f32, y as f32]).collect();
+                    let points: Vec<[f64; 2]> = (0..line.len()).map(|i| [x(i), y]).collect();
                     self.eval_batch_at(level, &points, line);
                 }
             }

@@ -7,12 +7,11 @@
 //! gathers. Every lane performs [`Texture::eval`]'s operations in its order (with the same helper
 //! functions where there are any), so each value is `eval`'s, bit for bit (test
 //! `eval_many_is_eval_at_each_point_in_order`). Batches that the lanes do not cover (tiles whose
-//! edge is not a power of two, coordinates beyond [`LANES_LIMIT`], NaN) are evaluated point by
-//! point.
+//! edge is not a power of two, NaN coordinates) are evaluated point by point.
 
 use super::{Texture, limit_coordinate};
 use crate::noise::{
-    SAMPLE_PHASE, Tiling, blend_corners, cell_position_exact, corner_offset, spline_weights,
+    SAMPLE_PHASE, Split2, Tiling, cell_position_exact, corner_offset, split_2d, spline_weights,
 };
 
 /// Points per batch of lanes.
@@ -23,10 +22,6 @@ type Lanes = [f32; POINTS];
 
 /// One `i32` per point of a batch.
 type Ints = [i32; POINTS];
-
-/// Coordinates (exemplar pixels) below which the lanes apply: band coordinates stay below
-/// `2^24` (where [`crate::noise::cell`] reduces them first) and blending cells fit an `i32`.
-const LANES_LIMIT: f32 = 4_194_304.0;
 
 /// Reads `data[idx[l]]` for each lane: the one memory access of the lanes that is not contiguous.
 /// Every level reads the same values, by its own instructions.
@@ -153,7 +148,7 @@ impl Texture {
     #[inline(always)]
     pub(super) fn eval_batch<G: TileGather>(
         &self,
-        points: &[[f32; 2]],
+        points: &[[f64; 2]],
         out: &mut [[f32; 3]],
         gather: G,
     ) {
@@ -164,8 +159,8 @@ impl Texture {
         let mut ps = points.chunks_exact(POINTS);
         let mut os = out.chunks_exact_mut(POINTS);
         for (p, o) in (&mut ps).zip(&mut os) {
-            let p: [[f32; 2]; POINTS] = std::array::from_fn(|l| p[l].map(limit_coordinate));
-            if tiles_fit && p.iter().flatten().all(|v| v.abs() < LANES_LIMIT) {
+            let p: [[f64; 2]; POINTS] = std::array::from_fn(|l| p[l].map(limit_coordinate));
+            if tiles_fit && p.iter().flatten().all(|v| !v.is_nan()) {
                 let z = self.eval_lanes(&p, gather);
                 self.finish_row(&z, o);
             } else {
@@ -179,13 +174,12 @@ impl Texture {
         }
     }
 
-    /// The channel sums of [`Self::eval_filtered`] (footprint 0) at eight points within
-    /// [`LANES_LIMIT`], on tiles whose edges are powers of two.
+    /// The channel sums of [`Self::eval_filtered`] (footprint 0) at eight points (none NaN),
+    /// on tiles whose edges are powers of two.
     #[inline(always)]
-    fn eval_lanes<G: TileGather>(&self, p: &[[f32; 2]; POINTS], gather: G) -> [[f32; 4]; POINTS] {
-        let p = [0, 1].map(|a| std::array::from_fn(|l| p[l][a]));
+    fn eval_lanes<G: TileGather>(&self, p: &[[f64; 2]; POINTS], gather: G) -> [[f32; 4]; POINTS] {
         let mut z = [[0.0f32; POINTS]; 3];
-        let mut s = self.model.noise.density();
+        let mut s = f64::from(self.model.noise.density());
         for i in 0..self.bands {
             // Footprint 0 fades no band: `eval_filtered`'s `fade · g` is `1 · g = g`, exactly.
             if self.active[i] {
@@ -208,17 +202,20 @@ impl Texture {
     fn band_noise_lanes<G: TileGather>(
         &self,
         i: usize,
-        p: &[Lanes; 2],
-        s: f32,
+        p: &[[f64; 2]; POINTS],
+        s: f64,
         gather: G,
     ) -> [Lanes; 3] {
         let mut out = [[0.0f32; POINTS]; 3];
         let tile = self.band_tile(i);
         let (n, data) = (tile.size() as i32, tile.data());
         let mask = n - 1;
-        let u: [Lanes; 2] = p.map(|p| p.map(|v| (v - 0.5) * s));
-        let cx = cells(u[0].map(|v| v + SAMPLE_PHASE));
-        let cy = cells(u[1].map(|v| v + SAMPLE_PHASE));
+        // The split of `Self::band_noise`, lane by lane (it is `f64` work, once per band).
+        let split: [Split2; POINTS] =
+            std::array::from_fn(|l| split_2d([(p[l][0] - 0.5) * s, (p[l][1] - 0.5) * s]));
+        let v: [[f32; 2]; POINTS] = std::array::from_fn(|l| split[l].tile(n as u32));
+        let cx = cells(std::array::from_fn(|l| v[l][0] + SAMPLE_PHASE));
+        let cy = cells(std::array::from_fn(|l| v[l][1] + SAMPLE_PHASE));
         let tile = (data, n);
         match self.model.tiling {
             Tiling::Periodic => {
@@ -230,7 +227,7 @@ impl Texture {
                 }
             }
             Tiling::Blend => {
-                let (ids, weights, norm) = corners(&u);
+                let (ids, weights, norm) = corners(&split);
                 for (c, ch) in self.channels.iter().enumerate() {
                     let Some(&o) = ch.off.get(i) else {
                         continue;
@@ -265,14 +262,14 @@ impl Texture {
     }
 }
 
-/// [`blend_corners`] of each lane: the corners' ids (`[corner][axis]`), weights and norm.
+/// [`Split2::corners`] of each lane: the corners' ids (`[corner][axis]`), weights and norm.
 #[inline(always)]
-fn corners(u: &[Lanes; 2]) -> ([[Ints; 2]; 3], [Lanes; 3], Lanes) {
+fn corners(split: &[Split2; POINTS]) -> ([[Ints; 2]; 3], [Lanes; 3], Lanes) {
     let mut ids = [[[0; POINTS]; 2]; 3];
     let mut weights = [[0.0; POINTS]; 3];
     let mut norm = [0.0; POINTS];
     for l in 0..POINTS {
-        let k = blend_corners([u[0][l], u[1][l]]);
+        let k = split[l].corners();
         for j in 0..3 {
             ids[j][0][l] = k.ids[j][0];
             ids[j][1][l] = k.ids[j][1];

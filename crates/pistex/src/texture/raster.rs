@@ -18,43 +18,53 @@ use super::points::Avx2;
 use super::points::Portable;
 use super::{Frame, Texture};
 use crate::noise::{
-    BLEND_CELL, Cell, SAMPLE_PHASE, Tiling, blend_corners_3d, blended_band_3d, cell, corner_offset,
-    phase_gain_3d, skew_x, skew_y, wrap_i64, wrap_u32, wrap3,
+    BLEND_CELL, Cell, SAMPLE_PHASE, Tiling, blend_corners_3d, blended_band_3d, cell,
+    corner_offset, lattice_2d, lattice_3d, limit_coordinate, phase_gain_3d, skew_x, skew_y,
+    split_axis_3d, split_x, split_y, wrap_i64, wrap_u32, wrap3,
 };
 use crate::simd::Level;
 use wide::f32x4;
 
-/// Coordinates (exemplar pixels) beyond which rows are evaluated point by point: there the `f32`
-/// grid is coarser than a tile coefficient and the per-column tables lose their order.
-const RASTER_LIMIT: f64 = 4_194_304.0;
-
 /// One column of one band: where its `x` falls on the tile grid.
 #[derive(Clone, Copy, Debug)]
 struct Column {
-    /// The cell (unwrapped index and weights).
+    /// The cell of the column's tile coordinate (weights, and `mid` unwrapped continuously along
+    /// the row: the super-cells' whole multiples of the tile edge added, docs/METHOD.md §20).
     cell: Cell,
     /// `mid mod n`.
     idx: u32,
-    /// `u`, the band coordinate before the sampling phase.
+    /// The local part of the split band coordinate ([`split_x`]; 3D: [`split_axis_3d`]), before
+    /// the sampling phase: what the blending lattice sees.
     u: f32,
+    /// The split's step count.
+    m: i64,
 }
 
 /// Per-band tables of one frame.
 #[derive(Debug)]
 struct Band {
     index: usize,
-    scale: f32,
+    scale: f64,
     cols: Vec<Column>,
     /// Per column, `u / BLEND_CELL`: the blending lattice coordinate before the skew (contiguous,
     /// so that [`lattice_row`] loads it in vectors).
     a: Vec<f32>,
+    /// Per column, its lattice `x` shift relative to the first column's (2D).
+    lat: Vec<i32>,
+    /// The first column's step count (2D).
+    m0: i64,
     /// The columns' B-spline weights, one plane per tap (the columns' `cell.w`), followed by
     /// `LANES − 1` zeros: loaded `LANES` columns at a time by [`Run::add_spans`].
     w: [Vec<f32>; 3],
     /// Cell of the frame's depth (3D only).
     z: Option<Cell>,
-    /// The frame's depth in band coordinates, before the sampling phase (3D only).
+    /// The local part of the frame's depth in band coordinates, before the sampling phase (3D
+    /// only).
     uz: f32,
+    /// The depth's tile coordinate (3D only).
+    tz: f32,
+    /// The depth split's step count (3D only).
+    mz: i64,
 }
 
 /// One channel of one band: `(gain, 2D offset, key, 3D offset)`; gain 0 where the channel has no
@@ -225,15 +235,17 @@ fn lattice_row(band: &Band, ay: f32, fy: f32, scratch: &mut Scratch) {
     // `LANES − 1` entries beyond the row, read (and not used) by `Run::add_spans`.
     fx.resize(w + LANES - 1, 0.0);
     norm.resize(w + LANES - 1, 0.0);
-    for (((&a, k), fx), norm) in band
+    for ((((&a, &lat), k), fx), norm) in band
         .a
         .iter()
+        .zip(&band.lat)
         .zip(k.iter_mut())
         .zip(fx.iter_mut())
         .zip(norm.iter_mut())
     {
         let sx = skew_x(a, ay);
         let (bx, ix) = floor_small(sx);
+        let ix = ix.wrapping_add(lat);
         let f = sx - bx;
         let t = 1.0 - f - fy;
         let upper = t <= 0.0;
@@ -276,7 +288,7 @@ const LANES: usize = 8;
 
 /// Bands with at most this many tile coefficients per pixel take [`Run::add_spans`]: their pixels
 /// share tile columns in spans of two or more.
-const SPAN_SCALE: f32 = 0.5;
+const SPAN_SCALE: f64 = 0.5;
 
 /// The pixels of one run of a blended row (see [`Texture::row_blend`]): they share their three
 /// blending corners. `fx`, `norm` and `w` go on for `LANES − 1` entries beyond the run.
@@ -466,7 +478,7 @@ macro_rules! featured {
         #[doc = concat!("[`Self::eval_batch`] compiled for ", $what, ".")]
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $features)]
-        fn $batch(&self, points: &[[f32; 2]], out: &mut [[f32; 3]]) {
+        fn $batch(&self, points: &[[f64; 2]], out: &mut [[f32; 3]]) {
             self.eval_batch(points, out, $gather);
         }
     };
@@ -475,14 +487,18 @@ macro_rules! featured {
 impl Texture {
     /// Per-band column tables for `frame` (2D, or 3D at the frame's depth).
     fn plan(&self, frame: &Frame) -> Vec<Band> {
-        let xs: Vec<f32> = (0..frame.width)
-            .map(|i| (frame.origin[0] + (f64::from(i) + 0.5) / frame.scale) as f32)
+        let xs: Vec<f64> = (0..frame.width)
+            .map(|i| limit_coordinate(frame.origin[0] + (f64::from(i) + 0.5) / frame.scale))
             .collect();
         let mut bands = Vec::new();
-        let mut s = self.model.noise.density();
+        let mut s = f64::from(self.model.noise.density());
         let active = match frame.z {
             Some(_) => &self.solid().active,
             None => &self.active,
+        };
+        let split = |u: f64| match frame.z {
+            Some(_) => split_axis_3d(u),
+            None => split_x(u),
         };
         for i in 0..self.bands {
             if active.get(i).copied().unwrap_or(false) {
@@ -490,46 +506,55 @@ impl Texture {
                     Some(_) => self.model.tile_size_3d,
                     None => self.band_tile(i).size(),
                 };
+                let first = split((xs[0] - 0.5) * s);
+                let whole0 = first.0.whole(n);
                 let cols: Vec<Column> = xs
                     .iter()
                     .map(|&p| {
-                        let u = (p - 0.5) * s;
-                        let c = cell(u + SAMPLE_PHASE, n);
+                        let (axis, m) = split((p - 0.5) * s);
+                        let c = cell(axis.tile(n) + SAMPLE_PHASE, n);
+                        let idx = wrap_i64(c.mid, i64::from(n)) as u32;
+                        let mid = c.mid + (axis.whole(n) - whole0);
                         Column {
-                            cell: c,
-                            idx: wrap_i64(c.mid, i64::from(n)) as u32,
-                            u,
+                            cell: Cell { mid, w: c.w },
+                            idx,
+                            u: axis.local,
+                            m,
                         }
                     })
                     .collect();
                 let a = cols.iter().map(|c| c.u / BLEND_CELL).collect();
+                let g = crate::noise::SUPER_CELL;
+                let lat = cols
+                    .iter()
+                    .map(|c| g.wrapping_mul(c.m.wrapping_sub(first.1)) as i32)
+                    .collect();
                 let w = std::array::from_fn(|k| {
                     let pad = std::iter::repeat_n(0.0, LANES - 1);
                     cols.iter().map(|c| c.cell.w[k]).chain(pad).collect()
                 });
-                let uz = frame.z.map_or(0.0, |z| (z as f32 - 0.5) * s);
-                let z = frame.z.map(|_| cell(uz + SAMPLE_PHASE, n));
+                let depth = frame
+                    .z
+                    .map(|z| split_axis_3d((limit_coordinate(z) - 0.5) * s));
+                let (uz, tz, mz) = depth.map_or((0.0, 0.0, 0), |(a, m)| (a.local, a.tile(n), m));
+                let z = frame.z.map(|_| cell(tz + SAMPLE_PHASE, n));
                 bands.push(Band {
                     index: i,
                     scale: s,
                     cols,
                     a,
+                    lat,
+                    m0: first.1,
                     w,
                     z,
                     uz,
+                    tz,
+                    mz,
                 });
             }
             s *= 0.5;
         }
         bands
-    }
-
-    /// Whether every coordinate of `frame` is small enough for the raster tables.
-    pub(super) fn raster_fits(frame: &Frame) -> bool {
-        let far_x = frame.origin[0].abs() + f64::from(frame.width) / frame.scale;
-        let far_y = frame.origin[1].abs() + f64::from(frame.height) / frame.scale;
-        let far_z = frame.z.map_or(0.0, f64::abs);
-        far_x.max(far_y).max(far_z) < RASTER_LIMIT
     }
 
     /// The channels of band `i` (gain 0 where a channel has no such band).
@@ -657,7 +682,7 @@ impl Texture {
         unsafe_code,
         reason = "calls of the batches compiled for AVX2 and AVX-512, once the processor has them"
     )]
-    pub(super) fn eval_batch_at(&self, level: Level, points: &[[f32; 2]], out: &mut [[f32; 3]]) {
+    pub(super) fn eval_batch_at(&self, level: Level, points: &[[f64; 2]], out: &mut [[f32; 3]]) {
         match level {
             #[cfg(target_arch = "x86_64")]
             Level::Avx512 if Level::Avx512.is_available() => {
@@ -686,8 +711,9 @@ impl Texture {
         line: &mut [[f32; 3]],
     ) {
         let frame = rows.frame;
-        let y =
-            (frame.origin[1] + (f64::from(rows.first_row) + r as f64 + 0.5) / frame.scale) as f32;
+        let y = limit_coordinate(
+            frame.origin[1] + (f64::from(rows.first_row) + r as f64 + 0.5) / frame.scale,
+        );
         scratch.z.clear();
         scratch.z.resize(frame.width as usize, [0.0; 4]);
         for (band, chans) in rows.plan.iter().zip(rows.chans) {
@@ -708,7 +734,7 @@ impl Texture {
     fn row_periodic<const NC: usize>(
         &self,
         band: &Band,
-        y: f32,
+        y: f64,
         chans: &[Chan; 3],
         scratch: &mut Scratch,
     ) {
@@ -716,7 +742,7 @@ impl Texture {
         let n = tile.size();
         let data = tile.data();
         let nu = n as usize;
-        let cy = cell((y - 0.5) * band.scale + SAMPLE_PHASE, n);
+        let cy = cell(split_y((y - 0.5) * band.scale).0.tile(n) + SAMPLE_PHASE, n);
         self.row_filtered::<NC, 3>(
             band,
             n,
@@ -772,7 +798,7 @@ impl Texture {
         &self,
         band: &Band,
         cz: Cell,
-        y: f32,
+        y: f64,
         chans: &[Chan; 3],
         scratch: &mut Scratch,
     ) {
@@ -780,7 +806,7 @@ impl Texture {
         let n = solid.tile.size();
         let data = solid.tile.data();
         let nu = n as usize;
-        let cy = cell((y - 0.5) * band.scale + SAMPLE_PHASE, n);
+        let cy = cell(split_axis_3d((y - 0.5) * band.scale).0.tile(n) + SAMPLE_PHASE, n);
         let phase = solid.phase;
         self.row_filtered::<NC, 9>(
             band,
@@ -810,20 +836,26 @@ impl Texture {
     fn row_3d_blend<const NC: usize>(
         &self,
         band: &Band,
-        y: f32,
+        y: f64,
         chans: &[Chan; 3],
         scratch: &mut Scratch,
     ) {
         let solid = self.solid();
         let n = solid.tile.size();
         let data = solid.tile.data();
-        let uy = (y - 0.5) * band.scale;
-        let cy = cell(uy + SAMPLE_PHASE, n);
+        let (ay, my) = split_axis_3d((y - 0.5) * band.scale);
+        let cy = cell(ay.tile(n) + SAMPLE_PHASE, n);
         // Each corner finds its own depth cell from `qz` (the band's `cz` is for unblended bands).
-        let qz = band.uz + SAMPLE_PHASE;
+        let qz = band.tz + SAMPLE_PHASE;
         let phase = solid.phase.as_ref();
         for (col, zx) in band.cols.iter().zip(scratch.z.iter_mut()) {
-            let corners = blend_corners_3d([col.u, uy, band.uz]);
+            let mut corners = blend_corners_3d([col.u, ay.local, band.uz]);
+            let shift = lattice_3d([col.m, my, band.mz]);
+            for id in &mut corners.ids {
+                for (v, d) in id.iter_mut().zip(shift) {
+                    *v = v.wrapping_add(d);
+                }
+            }
             for (c, &(g, _, key, o)) in chans.iter().enumerate().take(NC) {
                 if g != 0.0 {
                     let v = blended_band_3d(data, n, &corners, &col.cell, &cy, qz, o, key, phase);
@@ -844,18 +876,22 @@ impl Texture {
     fn row_blend<const NC: usize>(
         &self,
         band: &Band,
-        y: f32,
+        y: f64,
         chans: &[Chan; 3],
         scratch: &mut Scratch,
     ) {
         let n = self.model.tile_size;
-        let uy = (y - 0.5) * band.scale;
-        let cy = cell(uy + SAMPLE_PHASE, n);
-        // The same arithmetic as `blend_corners`, split into its row and column parts.
+        let (ay, j) = split_y((y - 0.5) * band.scale);
+        let cy = cell(ay.tile(n) + SAMPLE_PHASE, n);
+        // The same arithmetic as `blend_corners`, split into its row and column parts, at the
+        // split's local coordinates; the lattice shift of the first column and the row is added
+        // to the corner ids, each column's own relative to it to its triangle index.
+        let uy = ay.local;
+        let base = lattice_2d(band.m0, j);
         let sy = skew_y(uy / BLEND_CELL);
         let by_f = sy.floor();
         let fy = sy - by_f;
-        let by = by_f as i64 as i32;
+        let by = (by_f as i64 as i32).wrapping_add(base[1]);
         lattice_row(band, uy / BLEND_CELL, fy, scratch);
         let Scratch {
             z,
@@ -880,7 +916,8 @@ impl Texture {
                     while last + 1 < runs.len() && runs[last + 1].0 <= a + 2 {
                         last += 1;
                     }
-                    self.corner_row::<NC>(band, &cy, by, a, ra, runs[last].2, chans, slot);
+                    let id = [base[0], by];
+                    self.corner_row::<NC>(band, &cy, id, a, ra, runs[last].2, chans, slot);
                 }
             }
             let [c0, c1, c2] = [kr, kr - 1, kr - 2].map(|a| &corners[a.rem_euclid(3) as usize]);
@@ -931,7 +968,7 @@ impl Texture {
         &self,
         band: &Band,
         cy: &Cell,
-        by: i32,
+        [bx, by]: [i32; 2],
         a: i32,
         xa: usize,
         xb: usize,
@@ -943,9 +980,9 @@ impl Texture {
         let data = tile.data();
         let nu = n as usize;
         let id = if a.rem_euclid(2) == 0 {
-            [a.div_euclid(2) + 1, by]
+            [(a.div_euclid(2) + 1).wrapping_add(bx), by]
         } else {
-            [(a + 1).div_euclid(2), by.wrapping_add(1)]
+            [(a + 1).div_euclid(2).wrapping_add(bx), by.wrapping_add(1)]
         };
         let (layout, len, first) = Layout::of(&band.cols[xa..xb], n);
         slot.a = a;
@@ -970,45 +1007,59 @@ mod tests {
     use super::*;
     use crate::model::{Channel, FORMAT, Model, SolidOptions, Transfer};
 
-    /// The raster tables take a frame whose farthest coordinate on each axis, `|origin| + size/scale`
-    /// (and `|z|`), is below `RASTER_LIMIT`.
+    /// Far from the origin the raster keeps the precision it has near it (docs/METHOD.md §20): a
+    /// zoomed-in row (eight pixels per exemplar pixel) changes as smoothly at 10⁹ and 10¹² as at
+    /// 0 and has as many distinct values (`f32` coordinates would repeat values there), and the
+    /// raster equals the point evaluation, in 2D and 3D, blended and periodic.
     #[test]
-    fn raster_fits_bounds_every_axis_in_exemplar_pixels() {
-        let limit = RASTER_LIMIT;
-        let fits = |f: Frame| Texture::raster_fits(&f);
-        assert!(fits(Frame::new(1000, 1000)), "a small frame");
-        // 1000 px at scale 1e-4 cover 1e7 exemplar pixels, on either axis.
-        assert!(
-            !fits(Frame::new(1000, 10).with_scale(1e-4)),
-            "wide, zoomed out"
-        );
-        assert!(
-            !fits(Frame::new(10, 1000).with_scale(1e-4)),
-            "tall, zoomed out"
-        );
-        assert!(
-            fits(Frame::new(10, 1000).with_scale(1e3)),
-            "tall, zoomed in"
-        );
-        assert!(
-            !fits(Frame::new(10, 10).with_origin([0.0, -limit])),
-            "far origin in y"
-        );
-        assert!(
-            !fits(Frame::new(10, 10).with_origin([limit, 0.0])),
-            "far origin in x"
-        );
-        assert!(
-            fits(Frame::new(10, 10).with_origin([limit - 20.0, 20.0 - limit])),
-            "just inside"
-        );
-        let mut deep = Frame::new(10, 10);
-        deep.z = Some(-limit);
-        assert!(!fits(deep), "far depth");
+    fn far_origins_render_as_finely_as_the_origin() {
+        let roughness = |t: &Texture, origin: [f64; 2], z: Option<f64>| {
+            let frame = Frame::new(256, 4)
+                .with_origin(origin)
+                .with_scale(8.0)
+                .with_z(z);
+            let img = t.render(&frame).expect("render");
+            let row = &img[..256];
+            let mut distinct: Vec<u32> = row.iter().map(|p| p[0].to_bits()).collect();
+            distinct.sort_unstable();
+            distinct.dedup();
+            let step = row
+                .windows(2)
+                .map(|w| (w[1][0] - w[0][0]).abs())
+                .fold(0.0f32, f32::max);
+            let points = t.clone();
+            let mut want = vec![[0.0f32; 3]; img.len()];
+            points.render_rows_pointwise(&frame, 0, &mut want);
+            let diff = img
+                .iter()
+                .flatten()
+                .zip(want.iter().flatten())
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f32, f32::max);
+            (distinct.len(), step, diff)
+        };
+        for (what, t, z) in [
+            ("blend", model(Tiling::Blend, None), None),
+            ("periodic", model(Tiling::Periodic, None), None),
+            ("3D", model(Tiling::Blend, Some(SolidOptions::DEFAULT)), Some(7.3)),
+        ] {
+            let (count, near, _) = roughness(&t, [10.0, 20.0], z.map(|_| 7.3));
+            for origin in [[1.0e9, -3.0e9], [1.0e12, 1.0e12], [-4.0e12, 2.5e11]] {
+                let z = z.map(|v: f64| v + origin[0]);
+                let (distinct, step, diff) = roughness(&t, origin, z);
+                // The model's range clamps some pixels to equal values, near the origin too; in
+                // `f32` coordinates a row at 10⁹ has a value per 64 exemplar pixels, one at 10¹²
+                // a single value.
+                assert!(
+                    2 * distinct > count,
+                    "{what} at {origin:?}: {distinct} distinct values ({count} near the origin)"
+                );
+                assert!(step < 3.0 * near, "{what} at {origin:?}: step {step} against {near}");
+                assert!(diff < 1e-5, "{what} at {origin:?}: raster against eval {diff}");
+            }
+        }
     }
 
-    /// A colour model without a photo: 9 bands of decreasing weight, a skewed histogram, a rotated
-    /// colour basis.
     fn model(tiling: Tiling, solid: Option<SolidOptions>) -> Texture {
         model_with(tiling, solid, None)
     }
@@ -1246,13 +1297,14 @@ mod tests {
         // More points than one batch, scattered, so that a mix-up of batches or order shows; a
         // few beyond the lanes' range (their batch of eight goes point by point) and one
         // non-finite.
-        let mut points: Vec<[f32; 2]> = (0..3 * crate::texture::EVAL_BATCH + 17)
-            .map(|i| [i as f32 * 1.618 - 300.0, (i * i % 977) as f32 * -0.577])
+        let mut points: Vec<[f64; 2]> = (0..3 * crate::texture::EVAL_BATCH + 17)
+            .map(|i| [i as f32 * 1.618 - 300.0, (i * i % 977) as f32 * -0.577].map(f64::from))
             .collect();
         points[40] = [5.0e6, 3.0];
         points[41] = [-2.0, -1.0e9];
-        points[300] = [f32::NAN, 1.0];
-        points[301] = [f32::INFINITY, 1.0];
+        points[42] = [1.0e12 + 0.3, -7.0e11];
+        points[300] = [f64::NAN, 1.0];
+        points[301] = [f64::INFINITY, 1.0];
         // At every level the processor has, bit for bit, against `eval_filtered` called here (the
         // baseline build); `eval` itself dispatches.
         for t in [
@@ -1344,6 +1396,7 @@ mod tests {
                         cell: c,
                         idx: c.mid.rem_euclid(i64::from(n)) as u32,
                         u: 0.0,
+                        m: 0,
                     }
                 })
                 .collect();
