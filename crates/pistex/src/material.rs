@@ -924,7 +924,11 @@ mod tests {
         let (h1, h2) = (1.0 / 128.0, 1.0 / 256.0);
         let mut rng = crate::noise::SplitMix64::new(0x5EED, 5);
         let points: Vec<[f64; 2]> = (0..600)
-            .map(|_| [0, 1].map(|_| (rng.next_f64() * 80.0 - 40.0) as f32).map(f64::from))
+            .map(|_| {
+                [0, 1]
+                    .map(|_| (rng.next_f64() * 80.0 - 40.0) as f32)
+                    .map(f64::from)
+            })
             .collect();
         let grads: Vec<MaterialGradient> =
             points.iter().map(|&p| m.eval_with_gradient(p)).collect();

@@ -267,9 +267,12 @@ mod tests {
             let s = split_2d(u);
             let direct = blend_corners([u[0] as f32, u[1] as f32]);
             let local = blend_corners([s.axes[0].local, s.axes[1].local]);
-            let moved = local
-                .ids
-                .map(|id| [id[0].wrapping_add(s.lattice[0]), id[1].wrapping_add(s.lattice[1])]);
+            let moved = local.ids.map(|id| {
+                [
+                    id[0].wrapping_add(s.lattice[0]),
+                    id[1].wrapping_add(s.lattice[1]),
+                ]
+            });
             // Where f32 rounding puts the direct point in another triangle, skip it.
             if direct.weights.iter().all(|&w| w > 0.02) {
                 assert_eq!(moved, direct.ids, "u = {u:?}");
@@ -321,9 +324,17 @@ mod tests {
         for x in [f64::MAX, -f64::MAX, 1e300, MAX_EVAL_COORDINATE] {
             let u = limit_coordinate(x) * 2.0;
             let s = split_2d([u, -u]);
-            assert!(s.axes.iter().all(|a| a.local.is_finite() && a.local.abs() < 1e5));
+            assert!(
+                s.axes
+                    .iter()
+                    .all(|a| a.local.is_finite() && a.local.abs() < 1e5)
+            );
             let s = split_3d([u, -u, u]);
-            assert!(s.axes.iter().all(|a| a.local.is_finite() && a.local.abs() < 1e5));
+            assert!(
+                s.axes
+                    .iter()
+                    .all(|a| a.local.is_finite() && a.local.abs() < 1e5)
+            );
         }
     }
 }

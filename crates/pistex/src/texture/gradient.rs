@@ -261,7 +261,11 @@ mod tests {
         let (h1, h2) = (1.0 / 128.0, 1.0 / 256.0);
         let mut rng = crate::noise::SplitMix64::new(0x5EED, 3);
         let points: Vec<[f64; 2]> = (0..1500)
-            .map(|_| [0, 1].map(|_| (rng.next_f64() * 80.0 - 40.0) as f32).map(f64::from))
+            .map(|_| {
+                [0, 1]
+                    .map(|_| (rng.next_f64() * 80.0 - 40.0) as f32)
+                    .map(f64::from)
+            })
             .collect();
         // The gradient's scale: its RMS over the points, per channel.
         let grads: Vec<Gradient> = points.iter().map(|&p| t.eval_with_gradient(p)).collect();

@@ -11,7 +11,7 @@
 
 use super::{Texture, limit_coordinate};
 use crate::noise::{
-    SAMPLE_PHASE, Split2, Tiling, cell_position_exact, corner_offset, split_2d, spline_weights,
+    SAMPLE_PHASE, Split2, Tiling, cell_position_exact, corner_offset, spline_weights, split_2d,
 };
 
 /// Points per batch of lanes.

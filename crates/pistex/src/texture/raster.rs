@@ -18,9 +18,9 @@ use super::points::Avx2;
 use super::points::Portable;
 use super::{Frame, Texture};
 use crate::noise::{
-    BLEND_CELL, Cell, SAMPLE_PHASE, Tiling, blend_corners_3d, blended_band_3d, cell,
-    corner_offset, lattice_2d, lattice_3d, limit_coordinate, phase_gain_3d, skew_x, skew_y,
-    split_axis_3d, split_x, split_y, wrap_i64, wrap_u32, wrap3,
+    BLEND_CELL, Cell, SAMPLE_PHASE, Tiling, blend_corners_3d, blended_band_3d, cell, corner_offset,
+    lattice_2d, lattice_3d, limit_coordinate, phase_gain_3d, skew_x, skew_y, split_axis_3d,
+    split_x, split_y, wrap_i64, wrap_u32, wrap3,
 };
 use crate::simd::Level;
 use wide::f32x4;
@@ -806,7 +806,10 @@ impl Texture {
         let n = solid.tile.size();
         let data = solid.tile.data();
         let nu = n as usize;
-        let cy = cell(split_axis_3d((y - 0.5) * band.scale).0.tile(n) + SAMPLE_PHASE, n);
+        let cy = cell(
+            split_axis_3d((y - 0.5) * band.scale).0.tile(n) + SAMPLE_PHASE,
+            n,
+        );
         let phase = solid.phase;
         self.row_filtered::<NC, 9>(
             band,
@@ -1038,24 +1041,43 @@ mod tests {
                 .fold(0.0f32, f32::max);
             (distinct.len(), step, diff)
         };
+        // Without the clamps to the RGB and histogram ranges, which make pixels equal.
+        let unclamped = |t: Texture| {
+            let mut m = t.model().clone();
+            m.rgb_range = None;
+            for c in &mut m.channels {
+                c.range = None;
+            }
+            Texture::from_model(m).expect("valid model")
+        };
         for (what, t, z) in [
             ("blend", model(Tiling::Blend, None), None),
             ("periodic", model(Tiling::Periodic, None), None),
-            ("3D", model(Tiling::Blend, Some(SolidOptions::DEFAULT)), Some(7.3)),
+            (
+                "3D",
+                model(Tiling::Blend, Some(SolidOptions::DEFAULT)),
+                Some(7.3),
+            ),
         ] {
-            let (count, near, _) = roughness(&t, [10.0, 20.0], z.map(|_| 7.3));
+            let t = unclamped(t);
+            let (_, near, _) = roughness(&t, [10.0, 20.0], z.map(|_| 7.3));
             for origin in [[1.0e9, -3.0e9], [1.0e12, 1.0e12], [-4.0e12, 2.5e11]] {
                 let z = z.map(|v: f64| v + origin[0]);
                 let (distinct, step, diff) = roughness(&t, origin, z);
-                // The model's range clamps some pixels to equal values, near the origin too; in
-                // `f32` coordinates a row at 10⁹ has a value per 64 exemplar pixels, one at 10¹²
-                // a single value.
+                // In `f32` coordinates a row at 10⁹ has a value per 64 exemplar pixels, one at
+                // 10¹² a single value.
                 assert!(
-                    2 * distinct > count,
-                    "{what} at {origin:?}: {distinct} distinct values ({count} near the origin)"
+                    distinct > 250,
+                    "{what} at {origin:?}: {distinct} distinct values"
                 );
-                assert!(step < 3.0 * near, "{what} at {origin:?}: step {step} against {near}");
-                assert!(diff < 1e-5, "{what} at {origin:?}: raster against eval {diff}");
+                assert!(
+                    step < 3.0 * near,
+                    "{what} at {origin:?}: step {step} against {near}"
+                );
+                assert!(
+                    diff < 1e-5,
+                    "{what} at {origin:?}: raster against eval {diff}"
+                );
             }
         }
     }
