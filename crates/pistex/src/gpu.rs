@@ -232,10 +232,12 @@ impl Core {
         first: u32,
         rows: u32,
     ) -> Result<Vec<[f32; 4]>> {
+        // The model was uploaded with the frame's origin split per band (`frame_origin`), so the
+        // shader's points are relative to it: full precision at any origin (docs/METHOD.md §20).
         let params = FrameParams {
-            origin: [frame.origin[0] as f32, frame.origin[1] as f32],
+            origin: [0.0, 0.0],
             scale: frame.scale as f32,
-            depth: frame.z.unwrap_or(0.0) as f32,
+            depth: 0.0,
             size: [frame.width, rows],
             solid: u32::from(frame.z.is_some()),
             first_row: first,
@@ -458,8 +460,8 @@ impl GpuRenderer {
     /// The model's words as `frame` sees them (anti-aliasing when zooming out), as on the CPU.
     fn upload_for(&self, frame: &Frame) {
         let words = match self.texture.for_frame(frame) {
-            Some(t) => t.shader_words(),
-            None => self.texture.shader_words(),
+            Some(t) => t.shader_words_at(frame_origin(frame)),
+            None => self.texture.shader_words_at(frame_origin(frame)),
         };
         self.core.upload(&words);
     }
@@ -577,7 +579,10 @@ impl GpuMaterial {
     /// [`Frame::MAX_BUFFER_PIXELS`], [`Error::Gpu`] if the device fails.
     pub fn render(&self, frame: &Frame) -> Result<MaterialFrame> {
         let pixels = frame.validate_planar_buffer()?;
-        let words = self.material.for_frame(frame).shader_words();
+        let words = self
+            .material
+            .for_frame(frame)
+            .shader_words_at(frame_origin(frame));
         self.core.upload(&words);
         let n = self.material.outputs();
         let quads = n.div_ceil(4);
@@ -598,6 +603,11 @@ impl GpuMaterial {
             })?;
         Ok(out)
     }
+}
+
+/// The origin a frame's shader points are relative to: its corner, at its depth.
+fn frame_origin(frame: &Frame) -> [f64; 3] {
+    [frame.origin[0], frame.origin[1], frame.z.unwrap_or(0.0)]
 }
 
 const UNIFORM: wgpu::BufferUsages = wgpu::BufferUsages::UNIFORM.union(wgpu::BufferUsages::COPY_DST);

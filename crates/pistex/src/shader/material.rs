@@ -34,6 +34,16 @@ impl Material {
         self.groups.iter().flat_map(Texture::shader_words).collect()
     }
 
+    /// [`Self::shader_words`] for a shader whose points are relative to `origin`
+    /// ([`crate::ShaderModel::with_origin`]).
+    #[must_use]
+    pub fn shader_words_at(&self, origin: [f64; 3]) -> Vec<u32> {
+        self.groups
+            .iter()
+            .flat_map(|t| t.shader_words_at(origin))
+            .collect()
+    }
+
     /// The 2D tile texture of the material's shader (binding 1), as [`Texture::shader_tile_2d`]:
     /// the groups share it.
     #[must_use]

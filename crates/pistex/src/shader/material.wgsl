@@ -47,6 +47,8 @@ fn material_sample(p: vec2<f32>, footprint: f32) -> MaterialSample {
     // compilers dearly).
     model.info = groups[0].info;
     model.flags = groups[0].flags;
+    model.origin = groups[0].origin;
+    model.origin_lattice = groups[0].origin_lattice;
     var z: array<f32, MATERIAL_LANES>;
     var zx: array<f32, MATERIAL_LANES>;
     var zy: array<f32, MATERIAL_LANES>;
@@ -54,7 +56,7 @@ fn material_sample(p: vec2<f32>, footprint: f32) -> MaterialSample {
     for (var i = 0u; i < model.info.y; i++) {
         let fade = band_fade(i, footprint);
         if (fade > 0.0) {
-            let b = band_lattice(p, s);
+            let b = band_lattice(p, s, i);
             // Each channel's unit-gain noise of band i (Texture::band_noise_with_gradient).
             var noise: array<vec3<f32>, MATERIAL_LANES>;
             for (var r = 0u; r < MATERIAL_CHANNELS; r++) {

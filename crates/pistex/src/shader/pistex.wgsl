@@ -51,6 +51,16 @@ struct Model {
     rgb_min: vec4<f32>,
     rgb_max: vec4<f32>,
     channels: array<Channel, 3>,
+    // Per band, the split of the origin the points are relative to (ShaderModel::with_origin,
+    // docs/METHOD.md §20): e.x, e.y (the origin less the band's shift) and the shift modulo the
+    // tile edge; all 0 for absolute points.
+    origin: array<vec4<f32>, MAX_BANDS>,
+    // Per band, the blending-lattice shift of the origin's split (x, y).
+    origin_lattice: array<vec4<i32>, MAX_BANDS>,
+    // The same for the solid texture: e (xyz), the shift modulo the 3D tile edge, the lattice shift.
+    origin_3d: array<vec4<f32>, MAX_BANDS>,
+    origin_3d_tile: array<vec4<f32>, MAX_BANDS>,
+    origin_3d_lattice: array<vec4<i32>, MAX_BANDS>,
 }
 
 struct Cell {
@@ -158,6 +168,15 @@ fn hash32(x_in: u32) -> u32 {
 fn corner_offset(id: vec2<i32>, key: u32, n: u32) -> vec2<u32> {
     let h = hash32(bitcast<u32>(id.x) ^ hash32(bitcast<u32>(id.y) ^ key));
     return vec2<u32>(h % n, (h >> 16u) % n);
+}
+
+// The corners k with their ids moved by a lattice shift (Split2::corners).
+fn shift_corners(k: BlendCorners, shift: vec2<i32>) -> BlendCorners {
+    var m = k;
+    for (var j = 0; j < 3; j++) {
+        m.ids[j] += shift;
+    }
+    return m;
 }
 
 // The blending triangle around band coordinates u (FORMAT.md §4b).
@@ -327,10 +346,15 @@ fn eval_filtered(p: vec2<f32>, footprint: f32) -> vec3<f32> {
     for (var i = 0u; i < model.info.y; i++) {
         let fade = band_fade(i, footprint);
         if (fade > 0.0) {
-            let u = (p - vec2<f32>(0.5)) * s;
-            let cx = cell(u.x + SAMPLE_PHASE, n);
-            let cy = cell(u.y + SAMPLE_PHASE, n);
-            let k = blend_corners(u);
+            // The band coordinate split as Texture::band_noise splits it: the local part u sees
+            // the blending lattice (its ids moved by the origin's lattice shift), the tile is read
+            // at the shift's phase plus u.
+            let org = model.origin[i];
+            let u = (p + org.xy - vec2<f32>(0.5)) * s;
+            let q = org.zw + u;
+            let cx = cell(q.x + SAMPLE_PHASE, n);
+            let cy = cell(q.y + SAMPLE_PHASE, n);
+            let k = shift_corners(blend_corners(u), model.origin_lattice[i].xy);
             for (var c = 0u; c < model.info.x; c++) {
                 let g = gain(c, i);
                 if (g != 0.0 && i < model.channels[c].kind.y) {
@@ -372,8 +396,8 @@ fn eval_3d(p: vec3<f32>) -> vec3<f32> {
     var z = vec3<f32>(0.0);
     var s = f32(model.flags.w);
     for (var i = 0u; i < model.info.y; i++) {
-        let u = (p - vec3<f32>(0.5)) * s;
-        let q = u + vec3<f32>(SAMPLE_PHASE);
+        let u = (p + model.origin_3d[i].xyz - vec3<f32>(0.5)) * s;
+        let q = model.origin_3d_tile[i].xyz + u + vec3<f32>(SAMPLE_PHASE);
         let cx = cell(q.x, n);
         let cy = cell(q.y, n);
         let cz = cell(q.z, n);
@@ -382,7 +406,11 @@ fn eval_3d(p: vec3<f32>) -> vec3<f32> {
             pg = phase_gain_3d(cx, cy, cz);
         }
         let blend = model.flags.z == 1u;
-        let k = blend_corners_3d(u);
+        var k = blend_corners_3d(u);
+        let shift = model.origin_3d_lattice[i].xyz;
+        for (var j = 0; j < 4; j++) {
+            k.ids[j] += shift;
+        }
         for (var c = 0u; c < model.info.x; c++) {
             let g = gain_3d(c, i);
             if (g != 0.0 && i < model.channels[c].kind.y) {
@@ -524,11 +552,13 @@ struct BandLattice {
     dw: array<vec2<f32>, 3>,
 }
 
-fn band_lattice(p: vec2<f32>, s: f32) -> BandLattice {
+fn band_lattice(p: vec2<f32>, s: f32, i: u32) -> BandLattice {
     let n = model.info.z;
-    let u = (p - vec2<f32>(0.5)) * s;
-    let q = u + vec2<f32>(SAMPLE_PHASE);
-    return BandLattice(cell(q.x, n), cell(q.y, n), cell_slopes(q.x, n), cell_slopes(q.y, n), blend_corners(u), blend_corner_slopes(u));
+    let org = model.origin[i];
+    let u = (p + org.xy - vec2<f32>(0.5)) * s;
+    let q = org.zw + u + vec2<f32>(SAMPLE_PHASE);
+    let k = shift_corners(blend_corners(u), model.origin_lattice[i].xy);
+    return BandLattice(cell(q.x, n), cell(q.y, n), cell_slopes(q.x, n), cell_slopes(q.y, n), k, blend_corner_slopes(u));
 }
 
 // One channel's unit-gain band noise and its slopes per band coefficient (value, ∂/∂u, ∂/∂v) at
@@ -547,7 +577,7 @@ fn eval_with_gradient(p: vec2<f32>) -> Gradient {
     var zy = vec3<f32>(0.0);
     var s = f32(model.flags.w);
     for (var i = 0u; i < model.info.y; i++) {
-        let b = band_lattice(p, s);
+        let b = band_lattice(p, s, i);
         for (var c = 0u; c < model.info.x; c++) {
             let g = gain(c, i);
             if (g != 0.0 && i < model.channels[c].kind.y) {

@@ -66,6 +66,67 @@ pub struct ShaderModel {
     pub rgb_max: [f32; 4],
     /// Up to three channels; unused ones are zero.
     pub channels: [ShaderChannel; 3],
+    /// Per band, the split of the origin that the shader's 2D points are relative to
+    /// ([`Self::with_origin`], docs/METHOD.md §20): `e_x, e_y` (the origin less the band's
+    /// shift, in exemplar pixels) and `ρ_x, ρ_y` (the shift modulo the tile edge). All 0 for the
+    /// origin 0, where points are absolute.
+    pub origin: [[f32; 4]; SHADER_MAX_BANDS],
+    /// Per band, the blending-lattice shift of the 2D origin's split: `x`, `y`, 0, 0.
+    pub origin_lattice: [[i32; 4]; SHADER_MAX_BANDS],
+    /// Per band, `e_x, e_y, e_z, 0` of the 3D origin's split.
+    pub origin_3d: [[f32; 4]; SHADER_MAX_BANDS],
+    /// Per band, `ρ_x, ρ_y, ρ_z, 0` of the 3D origin's split.
+    pub origin_3d_tile: [[f32; 4]; SHADER_MAX_BANDS],
+    /// Per band, the blending-lattice shift of the 3D origin's split: `x`, `y`, `z`, 0.
+    pub origin_3d_lattice: [[i32; 4]; SHADER_MAX_BANDS],
+}
+
+impl ShaderModel {
+    /// This model with its points relative to `origin` (exemplar pixels; `[x, y, z]`, `z` for the
+    /// solid texture): the shader's `eval(p)` is then the texture at `origin + p`, with `origin`
+    /// kept in `f64` on the CPU and each band's coordinate split as [`Texture::eval`] splits it
+    /// (docs/METHOD.md §20). A shader far from the origin uploads this for a nearby origin and
+    /// passes small offsets from it; the origin 0 gives the plain model.
+    #[must_use]
+    pub fn with_origin(mut self, origin: [f64; 3]) -> Self {
+        use crate::noise::{
+            lattice_2d, lattice_3d, limit_coordinate, split_axis_3d, split_x, split_y,
+        };
+        let o = origin.map(limit_coordinate);
+        let (n, n3) = (self.info[2].max(1), self.info[3].max(1));
+        let mut s = f64::from(self.flags[3].max(1));
+        for i in 0..(self.info[1] as usize).min(SHADER_MAX_BANDS) {
+            let (x, m) = split_x((o[0] - 0.5) * s);
+            let (y, j) = split_y((o[1] - 0.5) * s);
+            let e = |v: f64, shift: f64| (v - shift / s) as f32;
+            let rho = |shift: f64, n: u32| shift.rem_euclid(f64::from(n)) as f32;
+            self.origin[i] = [
+                e(o[0], x.shift),
+                e(o[1], y.shift),
+                rho(x.shift, n),
+                rho(y.shift, n),
+            ];
+            let k = lattice_2d(m, j);
+            self.origin_lattice[i] = [k[0], k[1], 0, 0];
+            let a = o.map(|v| split_axis_3d((v - 0.5) * s));
+            self.origin_3d[i] = [
+                e(o[0], a[0].0.shift),
+                e(o[1], a[1].0.shift),
+                e(o[2], a[2].0.shift),
+                0.0,
+            ];
+            self.origin_3d_tile[i] = [
+                rho(a[0].0.shift, n3),
+                rho(a[1].0.shift, n3),
+                rho(a[2].0.shift, n3),
+                0.0,
+            ];
+            let k = lattice_3d(a.map(|v| v.1));
+            self.origin_3d_lattice[i] = [k[0], k[1], k[2], 0];
+            s *= 0.5;
+        }
+        self
+    }
 }
 
 impl Texture {
@@ -194,6 +255,13 @@ impl Texture {
     #[must_use]
     pub fn shader_words(&self) -> Vec<u32> {
         bytemuck::cast_slice(&[self.shader_model()]).to_vec()
+    }
+
+    /// [`Self::shader_words`] of the model [`ShaderModel::with_origin`] `origin`: for a shader
+    /// whose points are relative to `origin`.
+    #[must_use]
+    pub fn shader_words_at(&self, origin: [f64; 3]) -> Vec<u32> {
+        bytemuck::cast_slice(&[self.shader_model().with_origin(origin)]).to_vec()
     }
 }
 
