@@ -62,8 +62,20 @@ pub(crate) fn input(message: impl Into<String>) -> PyErr {
     raise(Kind::Input, message.into(), None)
 }
 
+/// The message of a library error as a Python user reads it: the library's own, except where it
+/// names Rust types.
+fn message(err: &pistex::Error) -> String {
+    match err {
+        pistex::Error::MaterialModel { maps, what } => format!(
+            "the model is a material of {maps} maps, and {} does not take materials yet",
+            what.trim_start_matches("pistex::")
+        ),
+        _ => chain(err),
+    }
+}
+
 /// The exception of a library error, its message prefixed by `context` (`"failed to read photo
 /// gravel.png"`), as the command-line tool reports it; `filename` names the file involved.
 pub(crate) fn library(err: &pistex::Error, context: &str, filename: Option<&str>) -> PyErr {
-    raise(kind_of(err), format!("{context}: {}", chain(err)), filename)
+    raise(kind_of(err), format!("{context}: {}", message(err)), filename)
 }

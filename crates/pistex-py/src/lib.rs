@@ -3,16 +3,18 @@
 //! adds the exceptions and the dask scale-out. Long calls release the GIL.
 
 mod errors;
+mod material;
 mod photo;
 mod texture;
 
 use std::path::PathBuf;
 
 use pistex::edit::Edit;
-use pistex::{AnalysisParams, Texture};
+use pistex::{AnalysisParams, Material, Model, Texture};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
+use material::PyMaterial;
 use texture::PyTexture;
 
 /// Largest model file `load` reads, in bytes, as the command-line tool: real models are a few
@@ -107,20 +109,50 @@ fn default_params(py: Python<'_>, paper: bool) -> PyResult<Bound<'_, PyAny>> {
     from_json_text(py, &text)
 }
 
-/// Loads a texture from a model file (docs/FORMAT.md): `source` is a path (str or os.PathLike)
-/// or the JSON text itself (a str starting with "{"), as Texture.to_json() gives it.
+/// A model read by `load`: a photo's texture, or a material.
+enum Loaded {
+    Texture(Texture),
+    Material(Material),
+}
+
+impl Loaded {
+    /// The object of a model: a Texture for a single photo's model, a Material for a model with
+    /// maps (or for every model, with `material`).
+    fn of(model: Model, material: bool) -> pistex::Result<Self> {
+        if material || model.maps.is_some() {
+            Material::from_model(model).map(Self::Material)
+        } else {
+            Texture::from_model(model).map(Self::Texture)
+        }
+    }
+
+    fn into_py(self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        Ok(match self {
+            Self::Texture(t) => Py::new(py, PyTexture::new(t))?.into_any(),
+            Self::Material(m) => Py::new(py, PyMaterial::new(m))?.into_any(),
+        })
+    }
+}
+
+/// Loads a model file (docs/FORMAT.md): `source` is a path (str or os.PathLike) or the JSON text
+/// itself (a str starting with "{"), as to_json() gives it.
+///
+/// Returns a Texture for a photo's model (`pistex analyze PHOTO`) and a Material for a model with
+/// maps (`pistex analyze --map NAME=FILE ...`, or pistex.analyze_maps). material=True returns a
+/// Material for a photo's model too (one map, "albedo"), so that code handles both alike.
 ///
 /// Raises FileError (an OSError) for a file that cannot be read, InputError (a ValueError) for
 /// a model that is not valid.
 #[pyfunction]
-fn load(py: Python<'_>, source: &Bound<'_, PyAny>) -> PyResult<PyTexture> {
+#[pyo3(signature = (source, *, material = false))]
+fn load(py: Python<'_>, source: &Bound<'_, PyAny>, material: bool) -> PyResult<Py<PyAny>> {
     if let Ok(s) = source.cast::<PyString>() {
         let text: String = s.extract()?;
         if text.trim_start().starts_with('{') {
-            let texture = py
-                .detach(|| Texture::from_json(&text))
+            let loaded = py
+                .detach(|| Model::from_json(&text).and_then(|m| Loaded::of(m, material)))
                 .map_err(|e| errors::library(&e, "failed to read model (JSON text)", None))?;
-            return Ok(PyTexture::new(texture));
+            return loaded.into_py(py);
         }
     }
     let path: PathBuf = source.extract().map_err(|_| {
@@ -132,7 +164,7 @@ fn load(py: Python<'_>, source: &Bound<'_, PyAny>) -> PyResult<PyTexture> {
     let shown = path.display().to_string();
     let context = format!("failed to read model {shown}");
     let fail = |e: pistex::Error| errors::library(&e, &context, Some(&shown));
-    let texture = py.detach(|| {
+    let loaded = py.detach(|| {
         let meta = std::fs::metadata(&path)?;
         if meta.len() > MAX_MODEL_BYTES {
             return Ok(Err(format!(
@@ -141,12 +173,85 @@ fn load(py: Python<'_>, source: &Bound<'_, PyAny>) -> PyResult<PyTexture> {
             )));
         }
         let text = std::fs::read_to_string(&path)?;
-        Texture::from_json(&text).map(Ok)
+        Model::from_json(&text)
+            .and_then(|m| Loaded::of(m, material))
+            .map(Ok)
     });
-    match texture.map_err(fail)? {
-        Ok(t) => Ok(PyTexture::new(t)),
+    match loaded.map_err(fail)? {
+        Ok(t) => t.into_py(py),
         Err(message) => Err(errors::input(message)),
     }
+}
+
+/// Analyses the co-registered maps of one surface into a Material (docs/METHOD.md §18 of the
+/// repository), as `pistex analyze --map NAME=FILE ...`: all the maps' channels are analysed
+/// together, so that renders keep their correlations (dark crevices that are low stay low).
+///
+/// maps: {name: photo} (or [(name, photo), ...]), each photo a path or a numpy array as
+/// `analyze` takes them, all of the same size; names are letters, digits, '_' and '-' (albedo,
+/// height, roughness, ao, metalness, ...). A map named "normal" is not analysed: the strength
+/// and convention of normals from the height are fitted to it (Material.normal_defaults).
+/// paper and the other keyword arguments as for `analyze`. One map gives that photo's model,
+/// as a Material of one map "albedo".
+///
+/// Raises FileError (an OSError) for a file that cannot be read, InputError (a ValueError) for
+/// an image that does not decode, maps of different sizes, a bad or repeated name, or an
+/// unknown or out-of-range parameter. Releases the GIL while it works.
+#[pyfunction]
+#[pyo3(signature = (maps, /, *, paper = false, **params))]
+fn analyze_maps(
+    py: Python<'_>,
+    maps: &Bound<'_, PyAny>,
+    paper: bool,
+    params: Option<&Bound<'_, PyDict>>,
+) -> PyResult<PyMaterial> {
+    let params = self::params(py, paper, params)?;
+    let given: Vec<(String, Bound<'_, PyAny>)> = match maps.cast::<PyDict>() {
+        Ok(d) => d.items().extract(),
+        Err(_) => maps.extract(),
+    }
+    .map_err(|_| {
+        errors::input(format!(
+            "maps must be {{name: photo}} or [(name, photo), ...] with str names, not {}",
+            photo::type_name(maps)
+        ))
+    })?;
+    if given.is_empty() {
+        return Err(errors::input(
+            "maps is empty; give at least one map, e.g. {\"albedo\": \"albedo.png\"}",
+        ));
+    }
+    let mut examples: Vec<pistex::MapExample> = Vec::with_capacity(given.len());
+    let mut shown: Vec<String> = Vec::with_capacity(given.len());
+    for (name, value) in &given {
+        if examples.iter().any(|e| &e.name == name) {
+            return Err(errors::input(format!("map {name:?} is given twice")));
+        }
+        let p = photo::read(py, value, &format!("map {name:?}"))?;
+        if let Some(first) = examples.first() {
+            let (w, h) = (p.example.width(), p.example.height());
+            let (fw, fh) = (first.example.width(), first.example.height());
+            if (w, h) != (fw, fh) {
+                return Err(errors::input(format!(
+                    "{} is {w}x{h} px but {} is {fw}x{fh}: the maps of a material must be the same size",
+                    p.name, shown[0]
+                )));
+            }
+        }
+        shown.push(p.name);
+        examples.push(pistex::MapExample::new(name.clone(), p.example));
+    }
+    let names: Vec<&str> = given.iter().map(|(n, _)| n.as_str()).collect();
+    let material = py
+        .detach(|| pistex::analyze_maps(&examples, &params))
+        .map_err(|e| {
+            errors::library(
+                &e,
+                &format!("failed to analyse the maps {}", names.join(", ")),
+                None,
+            )
+        })?;
+    Ok(PyMaterial::new(material))
 }
 
 /// A texture's bands, contrast or orientation edited (the paper's frequency editing, fig. 10c);
@@ -159,20 +264,24 @@ fn load(py: Python<'_>, source: &Bound<'_, PyAny>) -> PyResult<PyTexture> {
 /// directional model's direction contrast (0 isotropic); rotate=DEG turns its orientation (from
 /// +x towards +y, y down).
 ///
+/// A Material is edited as a whole (its maps' decorrelated channels) and gives a Material, where
+/// the library supports it; otherwise InputError says what it does not take.
+///
 /// Raises InputError (a ValueError) for a band beyond the model's or a value out of range.
 #[pyfunction]
 #[pyo3(signature = (texture, *, band_gains = None, lowpass = None, highpass = None, contrast = None, anisotropy = None, rotate = None))]
 #[expect(clippy::too_many_arguments, reason = "Python keyword arguments")]
 fn edit(
     py: Python<'_>,
-    texture: &PyTexture,
+    texture: &Bound<'_, PyAny>,
     band_gains: Option<&Bound<'_, PyAny>>,
     lowpass: Option<usize>,
     highpass: Option<usize>,
     contrast: Option<f32>,
     anisotropy: Option<f32>,
     rotate: Option<f64>,
-) -> PyResult<PyTexture> {
+) -> PyResult<Py<PyAny>> {
+    let (source, is_material) = model_of(texture, "texture")?;
     let band_gains: Vec<(usize, f32)> = match band_gains {
         None => Vec::new(),
         Some(g) => match g.cast::<PyDict>() {
@@ -189,25 +298,54 @@ fn edit(
         anisotropy,
         rotate,
     };
-    let source = &texture.texture;
+    let what = if is_material { "material" } else { "texture" };
     let edited = py
-        .detach(|| pistex::edit::apply(source.model(), &edit).and_then(Texture::from_model))
-        .map_err(|e| errors::library(&e, "cannot edit the texture", None))?;
-    Ok(PyTexture::new(edited))
+        .detach(|| pistex::edit::apply(source, &edit).and_then(|m| Loaded::of(m, is_material)))
+        .map_err(|e| errors::library(&e, &format!("cannot edit the {what}"), None))?;
+    edited.into_py(py)
+}
+
+/// The model of a Texture or Material argument, and whether it is a Material.
+fn model_of<'a>(value: &'a Bound<'_, PyAny>, what: &str) -> PyResult<(&'a Model, bool)> {
+    if let Ok(t) = value.cast::<PyTexture>() {
+        return Ok((t.get().texture.model(), false));
+    }
+    if let Ok(m) = value.cast::<PyMaterial>() {
+        return Ok((m.get().material.model(), true));
+    }
+    Err(errors::input(format!(
+        "the {what} must be a pistex.Texture or pistex.Material, not {}",
+        photo::type_name(value)
+    )))
 }
 
 /// The texture between a (t = 0) and b (t = 1), morphed as in the paper's fig. 12 (band weights,
 /// histograms and colour rotation interpolated); t = 0 and t = 1 give a and b exactly. As
 /// `pistex morph A B -t T`.
 ///
+/// Two Materials (with the same maps) give a Material, where the library supports it; otherwise
+/// InputError says what it does not take.
+///
 /// Raises InputError (a ValueError) for t outside 0..1 or a grey and a colour model.
 #[pyfunction]
-fn morph(py: Python<'_>, a: &PyTexture, b: &PyTexture, t: f32) -> PyResult<PyTexture> {
-    let (a, b) = (&a.texture, &b.texture);
+fn morph(
+    py: Python<'_>,
+    a: &Bound<'_, PyAny>,
+    b: &Bound<'_, PyAny>,
+    t: f32,
+) -> PyResult<Py<PyAny>> {
+    let (a, a_material) = model_of(a, "first model (a)")?;
+    let (b, b_material) = model_of(b, "second model (b)")?;
+    if a_material != b_material {
+        return Err(errors::input(
+            "cannot morph a Texture with a Material; load both as materials (pistex.load(..., material=True)) or both as textures",
+        ));
+    }
+    let what = if a_material { "materials" } else { "textures" };
     let morphed = py
-        .detach(|| pistex::edit::morph(a.model(), b.model(), t).and_then(Texture::from_model))
-        .map_err(|e| errors::library(&e, "cannot morph the textures", None))?;
-    Ok(PyTexture::new(morphed))
+        .detach(|| pistex::edit::morph(a, b, t).and_then(|m| Loaded::of(m, a_material)))
+        .map_err(|e| errors::library(&e, &format!("cannot morph the {what}"), None))?;
+    morphed.into_py(py)
 }
 
 /// The quality report of a candidate image (for example a render) against a photo, as a dict:
@@ -257,12 +395,28 @@ fn _restore(py: Python<'_>, json: &str, period: Option<u32>) -> PyResult<PyTextu
     }
 }
 
+/// Rebuilds a pickled material.
+#[pyfunction]
+fn _restore_material(py: Python<'_>, json: &str, period: Option<u32>) -> PyResult<PyMaterial> {
+    let material = py
+        .detach(|| Material::from_json(json))
+        .map_err(|e| errors::library(&e, "failed to read model (pickle)", None))?;
+    let m = PyMaterial::new(material);
+    match period {
+        Some(p) => m.tileable(py, i64::from(p)),
+        None => Ok(m),
+    }
+}
+
 #[pymodule]
 fn _pistex(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyTexture>()?;
+    m.add_class::<PyMaterial>()?;
     m.add_function(wrap_pyfunction!(analyze, m)?)?;
     m.add_function(wrap_pyfunction!(default_params, m)?)?;
     m.add_function(wrap_pyfunction!(load, m)?)?;
+    m.add_function(wrap_pyfunction!(analyze_maps, m)?)?;
+    m.add_function(wrap_pyfunction!(_restore_material, m)?)?;
     m.add_function(wrap_pyfunction!(edit, m)?)?;
     m.add_function(wrap_pyfunction!(morph, m)?)?;
     m.add_function(wrap_pyfunction!(compare, m)?)?;

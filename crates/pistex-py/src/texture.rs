@@ -54,7 +54,7 @@ type Pickled = (String, Option<u32>);
 
 /// A size argument as `u32`: an `InputError` naming the argument where it is negative or too large
 /// (PyO3 would raise `OverflowError`, which is not a `pistex.Error`).
-fn count(name: &str, v: i64) -> PyResult<u32> {
+pub(crate) fn count(name: &str, v: i64) -> PyResult<u32> {
     u32::try_from(v).map_err(|_| {
         errors::input(format!(
             "{name} {v} is out of range: it must be between 0 and {}",
@@ -63,7 +63,7 @@ fn count(name: &str, v: i64) -> PyResult<u32> {
     })
 }
 
-fn gcd(a: u32, b: u32) -> u32 {
+pub(crate) fn gcd(a: u32, b: u32) -> u32 {
     if b == 0 { a } else { gcd(b, a % b) }
 }
 
@@ -95,7 +95,7 @@ fn points_array<'py>(
 
 /// `points` as float32 coordinates of `dims` each, `dims` one of `allowed`: `(N, dims)`, or
 /// `(dims,)` for a single point (`single`). Every coordinate must be finite.
-fn points_of<'py>(
+pub(crate) fn points_of<'py>(
     py: Python<'py>,
     points: &Bound<'py, PyAny>,
     allowed: &[usize],

@@ -10,6 +10,9 @@ evaluate at any point, at any resolution, with no seams and no size limit.
 >>> rgb = texture.eval([[12.5, -3.25]])         # (1, 3), any finite coordinates
 >>> json = texture.to_json()                    # the model file, docs/FORMAT.md
 >>> big = texture.to_dask((100_000, 100_000), chunks=4096)   # lazy, rendered by dask workers
+>>> material = pistex.analyze_maps({"albedo": "albedo.png", "height": "height.png"})
+>>> maps = material.render(512, 512)            # {"albedo": (512, 512, 3), "height": (512, 512, 1),
+...                                             #  "normal": (512, 512, 3)}
 
 Coordinates are exemplar pixels (x right, y down); values are the photo's stored values scaled to
 0..1 for 8- and 16-bit photos (value / 255, / 65535), float photos' values as given. Errors are
@@ -18,9 +21,11 @@ Coordinates are exemplar pixels (x right, y down); values are the photo's stored
 
 from ._errors import Error, FileError, InputError
 from ._pistex import (
+    Material,
     Texture,
     __version__,
     analyze,
+    analyze_maps,
     compare,
     default_params,
     edit,
@@ -32,9 +37,11 @@ __all__ = [
     "Error",
     "FileError",
     "InputError",
+    "Material",
     "Texture",
     "__version__",
     "analyze",
+    "analyze_maps",
     "compare",
     "default_params",
     "edit",

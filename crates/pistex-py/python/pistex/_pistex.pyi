@@ -61,11 +61,75 @@ class Texture:
     ) -> Any:
         """A lazy dask.array.Array of shape (height, width, 3), float32."""
 
+Maps = Union[str, Iterable[str], None]
+
+class Material:
+    """A material: the co-registered maps of one surface as one procedural texture."""
+
+    @property
+    def maps(self) -> list[str]: ...
+    @property
+    def map_channels(self) -> Dict[str, int]: ...
+    @property
+    def example_size(self) -> Tuple[int, int]: ...
+    @property
+    def bands(self) -> int: ...
+    @property
+    def seed(self) -> int: ...
+    @property
+    def normal_defaults(self) -> Tuple[float, str]: ...
+    @property
+    def tileable_period(self) -> Optional[int]: ...
+    def render(
+        self,
+        width: int,
+        height: int,
+        maps: Maps = None,
+        *,
+        origin: Tuple[float, float] = (0.0, 0.0),
+        scale: float = 1.0,
+        z: Optional[float] = None,
+        aa: bool = True,
+        tileable: bool = False,
+        normal_strength: Optional[float] = None,
+        normal_convention: Optional[str] = None,
+    ) -> Union[npt.NDArray[np.float32], Dict[str, npt.NDArray[np.float32]]]:
+        """(height, width, C) float32 per map: one array for a name, else a dict."""
+    def eval(
+        self,
+        points: npt.ArrayLike,
+        maps: Maps = None,
+        *,
+        normal_strength: Optional[float] = None,
+        normal_convention: Optional[str] = None,
+    ) -> Union[npt.NDArray[np.float32], Dict[str, npt.NDArray[np.float32]]]:
+        """(N, 2) or (N, 3) points -> (N, C) per map; one array for a name, else a dict."""
+    def tileable(self, period: int) -> "Material": ...
+    def to_json(self) -> str: ...
+    def save(self, path: PathLike) -> None: ...
+    def to_dask(
+        self,
+        shape: Tuple[int, int],
+        maps: Maps = None,
+        *,
+        chunks: Any = None,
+        origin: Tuple[float, float] = (0.0, 0.0),
+        scale: float = 1.0,
+        z: Optional[float] = None,
+        aa: bool = True,
+        normal_strength: Optional[float] = None,
+        normal_convention: Optional[str] = None,
+    ) -> Any:
+        """A lazy dask.array.Array per map (one for a name, else a dict)."""
+
 def analyze(photo: Photo, /, *, paper: bool = False, **params: Any) -> Texture: ...
 def default_params(*, paper: bool = False) -> Dict[str, Any]: ...
-def load(source: PathLike) -> Texture: ...
+def load(source: PathLike, *, material: bool = False) -> Union[Texture, Material]: ...
+def analyze_maps(
+    maps: Union[Mapping[str, Photo], Iterable[Tuple[str, Photo]]], /, *, paper: bool = False, **params: Any
+) -> Material: ...
 def edit(
-    texture: Texture,
+    texture: Union[Texture, Material],
     *,
     band_gains: Optional[Union[Mapping[int, float], Iterable[Tuple[int, float]]]] = None,
     lowpass: Optional[int] = None,
@@ -73,6 +137,6 @@ def edit(
     contrast: Optional[float] = None,
     anisotropy: Optional[float] = None,
     rotate: Optional[float] = None,
-) -> Texture: ...
-def morph(a: Texture, b: Texture, t: float) -> Texture: ...
+) -> Union[Texture, Material]: ...
+def morph(a: Union[Texture, Material], b: Union[Texture, Material], t: float) -> Union[Texture, Material]: ...
 def compare(photo: Photo, candidate: Photo) -> Dict[str, Any]: ...

@@ -541,17 +541,54 @@ pub(crate) async fn compare(
 struct MaterialRequest {
     /// A material's model (`pistex analyze --map …`) or a photo's.
     model: Box<RawValue>,
+    /// Gain per band, from band 0 (finest); 1 leaves a band as it is. Only where the library
+    /// edits materials (`edits` of the answer).
+    #[serde(default)]
+    band_gains: Vec<f32>,
+    /// Contrast factor: 1 leaves it. Only where the library edits materials.
+    #[serde(default)]
+    contrast: Option<f32>,
+}
+
+impl MaterialRequest {
+    /// The model, with the band gains and contrast applied.
+    fn model(&self) -> anyhow::Result<Model> {
+        let model = Model::from_json(self.model.get()).context("failed to read model")?;
+        let edit = Edit {
+            band_gains: self
+                .band_gains
+                .iter()
+                .enumerate()
+                .filter(|&(_, &g)| g != 1.0)
+                .map(|(i, &g)| (i, g))
+                .collect(),
+            contrast: self.contrast.filter(|&c| c != 1.0),
+            ..Edit::default()
+        };
+        if edit == Edit::default() {
+            return Ok(model);
+        }
+        apply(&model, &edit).context("cannot edit the material")
+    }
 }
 
 /// The material of a request, with the CLI's message on failure.
 fn material_of(r: &MaterialRequest) -> anyhow::Result<Material> {
-    Material::from_json(r.model.get()).context("failed to read model")
+    Material::from_model(r.model()?).context("failed to read model")
 }
 
-/// `POST /api/material` `{"model": …}`: what the editor's material view needs to draw the maps —
-/// the GLSL ES fragment shader of the material (numbers baked in; one colour target per map, then
-/// the normal), the maps' names and channel counts, the normal's green sign (1 OpenGL, −1
-/// DirectX) and the tiles' sizes (the texels come from `/api/material-tiles`).
+/// Whether the library applies `edit` to `model` (materials are edited where `pistex edit`
+/// takes them).
+fn edits(model: &Model, edit: &Edit) -> bool {
+    apply(model, edit).is_ok()
+}
+
+/// `POST /api/material` `{"model": …, "band_gains": […], "contrast": C}`: what the editor's material view needs
+/// to draw the maps — the GLSL ES fragment shader of the (edited) material (numbers baked in; one
+/// colour target per map, then the normal), the maps' names and channel counts, the normal's
+/// green sign (1 OpenGL, −1 DirectX), the tiles' sizes (the texels come from
+/// `/api/material-tiles`), the band count and which edits the material takes (`edits`:
+/// `band_gains`, `contrast`, true where `pistex edit` takes them for this model).
 pub(crate) async fn material(
     State(shared): State<Arc<Shared>>,
     req: Request,
@@ -563,13 +600,24 @@ pub(crate) async fn material(
             .context("cannot export the material's shader")?;
         let (rows, _) = m.shader_tile_2d();
         let (_, convention) = m.normal_defaults();
+        let model = m.model();
+        let gains = Edit {
+            band_gains: vec![(0, 1.0)],
+            ..Edit::default()
+        };
+        let contrast = Edit {
+            contrast: Some(1.0),
+            ..Edit::default()
+        };
         Ok(serde_json::json!({
             "shader": String::from_utf8_lossy(&shader),
             "maps": m.maps().iter().map(|i| serde_json::json!({"name": i.name, "channels": i.channels})).collect::<Vec<_>>(),
             "normal_green": if convention == pistex::NormalConvention::DirectX { -1 } else { 1 },
-            "tile_size": m.model().tile_size,
+            "tile_size": model.tile_size,
             "tile_rows": rows,
             "tile_size_3d": m.shader_tile_3d().size(),
+            "bands": model.bands(),
+            "edits": {"band_gains": edits(model, &gains), "contrast": edits(model, &contrast)},
         })
         .to_string())
     })

@@ -26,6 +26,8 @@ const state = {
   anisotropy: 1,
   t: 0,
   angle: 0,
+  frameMs: 0, // time of the last synchronised frame (refresh, sphere), ms
+  fresh: false, // the next /api/view answer is the first of a newly loaded photo
   drawn: 0,
   inflight: 0,
   timer: null,
@@ -224,6 +226,159 @@ function rotation(angle) {
   return new Float32Array([c, st * s, -ct * s, 0, ct, st, s, -st * c, ct * c]);
 }
 
+// ---- what applies to the loaded model -----------------------------------------------------------
+//
+// The page shows one model at a time: a photo's texture (with its photo) or a material (from its
+// model file). Loading either resets what belonged to the previous one, and disables the controls
+// that do not apply, their tooltip saying why.
+
+// Enables or disables a control (an element or its id) and its label; `why` is the tooltip of a
+// disabled one.
+function allow(control, on, why) {
+  const el = typeof control === "string" ? $(control) : control;
+  el.disabled = !on;
+  const label = el.closest("label");
+  for (const e of label ? [el, label] : [el]) {
+    e.title = on ? "" : why;
+    e.classList.toggle("off", !on);
+  }
+}
+
+const modeInput = (mode) => document.querySelector(`input[name="mode"][value="${mode}"]`);
+
+const WHY = {
+  materialSolid: "a material's maps are drawn in 2D; the solid views (slice, sphere) show a photo's texture",
+  materialCompare: "compare measures the view against the photo it was analysed from; a material is loaded from its model file, without a photo",
+  materialMorph: "the editor morphs photos' textures; morph materials with `pistex morph A B`",
+  materialOrientation: "a material's orientation cannot be edited here",
+  materialDownload: "downloads are of a photo's texture; render a material's maps with `pistex render MODEL --maps all`",
+  materialEdit: "this version of pistex does not edit a material's bands (`pistex edit` takes single-photo models)",
+  materialContrast: "this version of pistex does not edit a material's contrast (`pistex edit` takes single-photo models)",
+  isotropic: "the texture is isotropic: it has no orientation to turn or sharpen",
+  noPhoto: "analyse a photo first",
+  noSecond: "load a second photo or model first",
+};
+
+// Sets which controls apply: `kind` "photo" (a photo's texture), "material" (with `info` from
+// /api/material) or "none" (nothing loaded yet).
+function applies(kind, info) {
+  const photo = kind === "photo", material = kind === "material";
+  const why = material ? null : WHY.noPhoto;
+  for (const mode of ["slice", "sphere"]) allow(modeInput(mode), !material, WHY.materialSolid);
+  allow("spin", !material, WHY.materialSolid);
+  allow("z", !material, WHY.materialSolid);
+  allow("compare", photo, why || WHY.materialCompare);
+  allow("second-input", photo, material ? WHY.materialMorph : WHY.noPhoto);
+  allow("morph", photo && !!state.second, material ? WHY.materialMorph : state.second ? why : WHY.noSecond);
+  allow("contrast", photo || (material && info.edits.contrast), why || WHY.materialContrast);
+  for (const id of ["rotate", "anisotropy"]) allow(id, photo, why || WHY.materialOrientation);
+  allow("reset-edits", photo || (material && (info.edits.band_gains || info.edits.contrast)), why || WHY.materialEdit);
+  for (const id of ["dl-model", "dl-png", "dl-shader", "dl-tiles", "lang"]) allow(id, photo, why || WHY.materialDownload);
+  for (const id of ["light-azimuth", "light-elevation"]) allow(id, material, "the light shades a material's albedo by its normals; load a material");
+}
+
+// Forgets the loaded model's state: the photo, the material and its GPU resources, the morph
+// target, the edits, the band sliders, the orientation and the comparison. Answers of requests
+// still in flight are dropped.
+function forget() {
+  state.seq++;
+  clearTimeout(state.timer);
+  state.timer = null;
+  state.photo = null;
+  state.model = null;
+  state.view = null;
+  state.second = null;
+  state.t = 0;
+  state.fresh = false;
+  $("second-input").value = "";
+  $("morph").value = 0;
+  $("morph-out").textContent = "0.00";
+  const m = state.material;
+  if (m) {
+    for (const t of [m.tile2d, m.tile3d, ...m.targets]) gl.deleteTexture(t);
+    gl.deleteFramebuffer(m.fbo);
+    gl.deleteProgram(m.program);
+    gl.deleteProgram(m.display);
+  }
+  state.material = null;
+  $("material-input").value = "";
+  const tabs = $("material-tabs");
+  tabs.className = "hint";
+  tabs.textContent = "no material loaded";
+  // A photo's programs are linked again for the next model (its shader may differ).
+  for (const p of Object.values(gpu.programs)) gl.deleteProgram(p);
+  gpu.programs = {};
+  gpu.tileKey2d = "";
+  state.gains = [];
+  resetEdits();
+  const box = $("band-sliders");
+  box.dataset.bands = "";
+  box.className = "hint";
+  box.textContent = "analyse a photo first";
+  $("direction-out").textContent = "–";
+  $("stats").textContent = "";
+  $("photo").removeAttribute("src");
+  $("drop-hint").hidden = false;
+}
+
+// Every edit back to its neutral value, sliders included (without a new request).
+function resetEdits() {
+  state.gains = state.gains.map(() => 1);
+  for (const s of document.querySelectorAll("#band-sliders input")) {
+    s.value = 1;
+    s.nextSibling.textContent = "1.00";
+  }
+  state.contrast = 1;
+  $("contrast").value = 1;
+  $("contrast-out").textContent = "1.00";
+  state.rotate = 0;
+  $("rotate").value = 0;
+  $("rotate-out").textContent = "0°";
+  state.anisotropy = 1;
+  $("anisotropy").value = 1;
+  $("anisotropy-out").textContent = "1.00";
+}
+
+// ---- slow frames --------------------------------------------------------------------------------
+//
+// Without GPU acceleration (a software rasteriser: SwiftShader, llvmpipe) a frame of the solid
+// texture on the sphere takes seconds to a minute, and a turning sphere freezes the page. The
+// sphere starts still where the renderer is a software one or a frame measured slow, with a line
+// saying why; ticking "rotate" turns it anyway.
+
+const renderer = (() => {
+  if (!gl) return "";
+  const ext = gl.getExtension("WEBGL_debug_renderer_info");
+  return String(gl.getParameter(ext ? ext.UNMASKED_RENDERER_WEBGL : gl.RENDERER));
+})();
+const software = /swiftshader|llvmpipe|softpipe|software|basic render/i.test(renderer);
+// A 2D frame slower than this predicts a sphere frame slower than a second (the solid texture
+// costs tens of times more per pixel).
+const SLOW_2D_MS = 40;
+// A sphere frame slower than this stops the rotation.
+const SLOW_SPHERE_MS = 250;
+
+// Draws and waits for the frame to be finished (a one-pixel read), returning its time in ms.
+function timedDraw() {
+  const t0 = performance.now();
+  draw();
+  gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, new Uint8Array(4));
+  state.frameMs = performance.now() - t0;
+  return state.frameMs;
+}
+
+function slowLine(text) {
+  $("slow").hidden = !text;
+  $("slow").textContent = text || "";
+}
+
+// Why the sphere should not turn here, or "".
+function slowReason() {
+  if (software) return `rotation off: this browser draws WebGL on the CPU (${renderer}), where a frame of the sphere takes seconds or more. Tick "rotate" to turn it anyway.`;
+  if (state.frameMs > SLOW_2D_MS) return `rotation off: a frame of the view took ${state.frameMs.toFixed(0)} ms here, and the sphere costs far more (no GPU acceleration?). Tick "rotate" to turn it anyway.`;
+  return "";
+}
+
 // ---- materials ----------------------------------------------------------------------------------
 //
 // A material's maps are drawn by its GLSL ES fragment shader from /api/material (`pistex shader
@@ -278,11 +433,10 @@ async function loadMaterial(text) {
     if (targets > gl.getParameter(gl.MAX_DRAW_BUFFERS))
       throw new Error(`the material needs ${targets} colour targets; this browser's WebGL2 draws ${gl.getParameter(gl.MAX_DRAW_BUFFERS)}`);
     const n = info.tile_size, n3 = info.tile_size_3d;
-    const m = state.material;
-    if (m) {
-      for (const t of [m.tile2d, m.tile3d, ...m.targets]) gl.deleteTexture(t);
-      gl.deleteFramebuffer(m.fbo);
-    }
+    forget();
+    state.mode = "2d";
+    modeInput("2d").checked = true;
+    slowLine("");
     const program = link(VERTEX_2D, info.shader);
     const display = link(VERTEX_DISPLAY, DISPLAY);
     const tile2d = floatTexture(gl.TEXTURE_2D, n, tiles.subarray(0, n * info.tile_rows), info.tile_rows);
@@ -311,12 +465,51 @@ async function loadMaterial(text) {
     if (albedo < 0) albedo = 0;
     state.material = { info, program, display, tile2d, tile3d, fbo, targets: list, albedo, tab: "lit", text };
     buildTabs(info);
+    $("drop-hint").innerHTML = "a material is shown (loaded from its model, no photo)<br>drop a photo here to analyse one";
+    $("direction-out").textContent = "– (a material)";
+    applies("material", info);
+    if (info.edits.band_gains) syncBandSliders(info.bands, scheduleMaterial);
+    else {
+      const box = $("band-sliders");
+      box.className = "hint off";
+      box.textContent = "band gains: " + WHY.materialEdit;
+      box.title = WHY.materialEdit;
+    }
     $("view-label").textContent = "material: " + info.maps.map((x) => x.name).join(", ") + ", normal";
     redraw();
     setStatus("ready", `material of ${info.maps.length} maps · scale ${fmt(state.scale)}`);
   } catch (e) {
     setStatus("error", e.message);
   }
+}
+
+// The material's edits (band gains, contrast) as a new shader of the same maps, after `delay` ms,
+// coalescing; only the latest answer is drawn.
+function scheduleMaterial(delay = 60) {
+  clearTimeout(state.timer);
+  state.timer = setTimeout(async () => {
+    state.timer = null;
+    const m = state.material;
+    if (!m) return;
+    const my = ++state.seq;
+    state.inflight++;
+    setStatus("busy", "editing the material…");
+    try {
+      const body = '{"model":' + m.text + ',"band_gains":' + JSON.stringify(state.gains) + ',"contrast":' + state.contrast + "}";
+      const info = await (await postJson("/api/material", body)).json();
+      if (my !== state.seq || state.material !== m) return;
+      const program = link(VERTEX_2D, info.shader);
+      gl.deleteProgram(m.program);
+      m.program = program;
+      m.key = null;
+      redraw();
+      setStatus("ready", `material of ${info.maps.length} maps, edited · scale ${fmt(state.scale)}`);
+    } catch (e) {
+      if (my === state.seq) setStatus("error", e.message);
+    } finally {
+      state.inflight--;
+    }
+  }, delay);
 }
 
 function buildTabs(info) {
@@ -433,12 +626,18 @@ function draw() {
 }
 
 function spin() {
-  if (state.mode !== "sphere" || !$("spin").checked) return;
+  if (state.mode !== "sphere" || !$("spin").checked || state.material) return;
   state.angle += 0.01;
+  let ms;
   try {
-    draw();
+    ms = timedDraw();
   } catch (e) {
     setStatus("error", e.message);
+    return;
+  }
+  if (ms > SLOW_SPHERE_MS && !state.forceSpin) {
+    $("spin").checked = false;
+    slowLine(`rotation stopped: a frame of the sphere took ${(ms / 1000).toFixed(1)} s here (no GPU acceleration?). Tick "rotate" to turn it anyway.`);
     return;
   }
   requestAnimationFrame(spin);
@@ -469,8 +668,14 @@ async function refresh() {
     if (my !== state.seq) return;
     state.view = v;
     upload(v);
-    syncBandSliders(v.bands);
-    draw();
+    syncBandSliders(v.bands, () => schedule());
+    if (state.fresh) {
+      // Orientation edits apply to a directional photo; judged on the unedited model.
+      state.fresh = false;
+      for (const id of ["rotate", "anisotropy"]) allow(id, v.direction_deg != null, WHY.isotropic);
+    }
+    if (state.mode === "sphere") draw();
+    else timedDraw();
     state.drawn++;
     const dir = v.direction_deg == null ? "isotropic" : `direction ${v.direction_deg.toFixed(1)}° (${v.direction_db.toFixed(1)} dB)`;
     $("direction-out").textContent = dir;
@@ -495,12 +700,14 @@ async function analyzePhoto(file) {
 async function loadPhoto(file) {
   try {
     const model = await analyzePhoto(file);
+    forget();
     state.photo = file;
     state.model = model;
-    state.gains = [];
+    state.fresh = true;
     $("photo").src = URL.createObjectURL(file);
     $("drop-hint").hidden = true;
     $("view-label").textContent = "procedural texture of " + file.name;
+    applies("photo");
     await refresh();
   } catch (e) {
     setStatus("error", e.message);
@@ -511,18 +718,20 @@ async function loadSecond(file) {
   try {
     const text = /\.json$/i.test(file.name) ? await file.text() : await analyzePhoto(file);
     state.second = text;
-    $("morph").disabled = false;
+    allow("morph", !!state.model, WHY.noPhoto);
     await refresh();
   } catch (e) {
     setStatus("error", e.message);
   }
 }
 
-function syncBandSliders(bands) {
+// Builds a slider per band (once per band count) whose changes call `changed`.
+function syncBandSliders(bands, changed) {
   const box = $("band-sliders");
   if (box.dataset.bands === String(bands)) return;
   box.dataset.bands = String(bands);
   box.className = "";
+  box.title = "";
   box.textContent = "";
   state.gains = state.gains.slice(0, bands);
   while (state.gains.length < bands) state.gains.push(1);
@@ -537,7 +746,7 @@ function syncBandSliders(bands) {
     input.addEventListener("input", () => {
       state.gains[i] = Number(input.value);
       out.textContent = state.gains[i].toFixed(2);
-      schedule();
+      changed();
     });
     label.append(input, out);
     box.append(label);
@@ -582,7 +791,15 @@ $("second-input").addEventListener("change", (e) => e.target.files[0] && loadSec
 for (const r of document.querySelectorAll('input[name="mode"]'))
   r.addEventListener("change", () => {
     state.mode = r.value;
-    if (state.mode === "sphere") requestAnimationFrame(spin);
+    slowLine("");
+    if (state.mode === "sphere") {
+      const why = $("spin").checked && !state.forceSpin ? slowReason() : "";
+      if (why) {
+        $("spin").checked = false;
+        slowLine(why);
+      }
+      requestAnimationFrame(spin);
+    }
     redraw();
   });
 
@@ -627,7 +844,14 @@ canvas.addEventListener("pointermove", (e) => {
 });
 canvas.addEventListener("pointerup", () => (dragFrom = null));
 
-$("spin").addEventListener("change", () => requestAnimationFrame(spin));
+$("spin").addEventListener("change", () => {
+  // Ticked by hand: the user asked for it, slow or not.
+  state.forceSpin = $("spin").checked;
+  if (state.forceSpin && state.mode === "sphere" && slowReason())
+    slowLine("the sphere turns slowly here: " + slowReason().replace(/^rotation off: /, "").replace(/ Tick .*$/, ""));
+  else if (!state.forceSpin) slowLine("");
+  requestAnimationFrame(spin);
+});
 $("zoom").addEventListener("input", (e) => setScale(2 ** Number(e.target.value)));
 $("z").addEventListener("input", (e) => {
   state.z = Number(e.target.value);
@@ -637,7 +861,8 @@ $("z").addEventListener("input", (e) => {
 $("contrast").addEventListener("input", (e) => {
   state.contrast = Number(e.target.value);
   $("contrast-out").textContent = state.contrast.toFixed(2);
-  schedule();
+  if (state.material) scheduleMaterial();
+  else schedule();
 });
 $("rotate").addEventListener("input", (e) => {
   state.rotate = Number(e.target.value);
@@ -661,24 +886,13 @@ $("reset").addEventListener("click", () => {
   redraw();
 });
 $("reset-edits").addEventListener("click", () => {
-  state.gains = state.gains.map(() => 1);
-  for (const s of document.querySelectorAll("#band-sliders input")) {
-    s.value = 1;
-    s.nextSibling.textContent = "1.00";
-  }
-  state.contrast = 1;
-  $("contrast").value = 1;
-  $("contrast-out").textContent = "1.00";
-  state.rotate = 0;
-  $("rotate").value = 0;
-  $("rotate-out").textContent = "0°";
-  state.anisotropy = 1;
-  $("anisotropy").value = 1;
-  $("anisotropy-out").textContent = "1.00";
-  schedule();
+  resetEdits();
+  if (state.material) scheduleMaterial();
+  else schedule();
 });
 
 $("compare").addEventListener("click", async () => {
+  if (state.material) return setStatus("error", WHY.materialCompare);
   if (!state.photo || !state.view) return setStatus("error", "analyse a photo first");
   try {
     const blob = await new Promise((r) => canvas.toBlob(r, "image/png"));
@@ -782,6 +996,16 @@ window.pistex = {
   setMode: (mode) => {
     document.querySelector(`input[name="mode"][value="${mode}"]`).click();
   },
+  // The renderer WebGL reports, whether the page takes it for a software one, and the time of the
+  // last synchronised frame (ms).
+  renderer: () => ({ renderer, software, frameMs: state.frameMs }),
 };
 
 if (!gl) setStatus("error", "this browser has no WebGL2; the editor needs it");
+else {
+  applies("none");
+  if (software) {
+    $("spin").checked = false;
+    $("spin").closest("label").title = slowReason();
+  }
+}
