@@ -77,5 +77,9 @@ fn message(err: &pistex::Error) -> String {
 /// The exception of a library error, its message prefixed by `context` (`"failed to read photo
 /// gravel.png"`), as the command-line tool reports it; `filename` names the file involved.
 pub(crate) fn library(err: &pistex::Error, context: &str, filename: Option<&str>) -> PyErr {
-    raise(kind_of(err), format!("{context}: {}", message(err)), filename)
+    raise(
+        kind_of(err),
+        format!("{context}: {}", message(err)),
+        filename,
+    )
 }

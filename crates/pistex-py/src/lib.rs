@@ -242,8 +242,14 @@ fn analyze_maps(
         examples.push(pistex::MapExample::new(name.clone(), p.example));
     }
     let names: Vec<&str> = given.iter().map(|(n, _)| n.as_str()).collect();
+    // Rebuilt from its model file's model (weights_3d filled in, docs/FORMAT.md §7), so that the
+    // material is the one `load` gives for its to_json(), the solid texture included, and dask
+    // chunks (which travel as that file) equal its renders bit for bit.
     let material = py
-        .detach(|| pistex::analyze_maps(&examples, &params))
+        .detach(|| {
+            pistex::analyze_maps(&examples, &params)
+                .and_then(|m| Material::from_model(m.with_weights_3d()))
+        })
         .map_err(|e| {
             errors::library(
                 &e,

@@ -64,7 +64,11 @@ impl PyMaterial {
     }
 
     fn names(&self) -> Vec<String> {
-        self.material.maps().iter().map(|m| m.name.clone()).collect()
+        self.material
+            .maps()
+            .iter()
+            .map(|m| m.name.clone())
+            .collect()
     }
 
     /// The part of map `name`, or an error listing the names there are.
@@ -129,7 +133,9 @@ impl PyMaterial {
             ))
         })?;
         if names.is_empty() {
-            return Err(errors::input("maps is an empty list; give at least one map name"));
+            return Err(errors::input(
+                "maps is an empty list; give at least one map name",
+            ));
         }
         let parts = names
             .into_iter()
@@ -211,14 +217,12 @@ impl PyMaterial {
                     Ok((values, Vec::new()))
                 }
                 Some((w, s, c)) => {
+                    // The values from the raster path whatever else is asked, so that a map is
+                    // the same with or without the normals (the combined pass of
+                    // `render_rows_with_normals` differs from it by f32 rounding).
+                    material.render_rows(frame, 0, &mut values)?;
                     let mut normals = vec![[0.0f32; 3]; pixels];
-                    material.render_rows_with_normals(
-                        frame,
-                        0,
-                        &mut values,
-                        (w, *s, *c),
-                        &mut normals,
-                    )?;
+                    material.render_normal_rows(frame, 0, (w, *s, *c), &mut normals)?;
                     Ok((values, normals))
                 }
             }
@@ -519,22 +523,19 @@ impl PyMaterial {
                 Part::Map { start, channels } => (start, channels),
                 Part::Normal => (n, 3),
             };
-            parts.append(PyTuple::new(py, [name.into_pyobject(py)?.into_any(), start.into_pyobject(py)?.into_any(), len.into_pyobject(py)?.into_any()])?)?;
+            parts.append(PyTuple::new(
+                py,
+                [
+                    name.into_pyobject(py)?.into_any(),
+                    start.into_pyobject(py)?.into_any(),
+                    len.into_pyobject(py)?.into_any(),
+                ],
+            )?)?;
         }
         py.import("pistex._dask")?
             .getattr("material_to_dask")?
             .call1((
-                slf,
-                shape,
-                parts,
-                sel.single,
-                n,
-                chunks,
-                origin,
-                scale,
-                z,
-                aa,
-                normal,
+                slf, shape, parts, sel.single, n, chunks, origin, scale, z, aa, normal,
             ))
     }
 

@@ -310,12 +310,15 @@ def test_bad_frames_and_points_are_input_errors(gravel):
 
 
 def test_every_public_callable_has_a_docstring_and_a_signature():
-    names = ["analyze", "load", "edit", "morph", "compare", "default_params"]
+    names = ["analyze", "analyze_maps", "load", "edit", "morph", "compare", "default_params"]
     methods = ["render", "eval", "eval_with_gradient", "tileable", "to_json", "save", "shader", "shader_tiles", "to_dask"]
-    for f in [getattr(pistex, n) for n in names] + [getattr(pistex.Texture, m) for m in methods]:
+    material_methods = ["render", "eval", "tileable", "to_json", "save", "to_dask"]
+    for f in ([getattr(pistex, n) for n in names] + [getattr(pistex.Texture, m) for m in methods]
+              + [getattr(pistex.Material, m) for m in material_methods]):
         assert f.__doc__ and len(f.__doc__) > 40, f
         inspect.signature(f)  # raises without a text signature
     assert "origin=(0.0, 0.0)" in str(inspect.signature(pistex.Texture.render))
+    assert "maps=None" in str(inspect.signature(pistex.Material.render))
 
 
 def test_the_notebook_example_runs(tmp_path):

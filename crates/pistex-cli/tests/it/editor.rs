@@ -1213,3 +1213,242 @@ fn editor_shows_a_material_and_lights_it() {
         c.close().await.expect("close");
     });
 }
+
+/// The state of the page's controls, as JSON: whether a photo is shown, the band sliders, the
+/// orientation and material lines, the comparison's rows, and each control's `disabled` and
+/// tooltip (its own or its label's).
+const CONTROLS: &str = r##"
+const $ = (id) => document.getElementById(id);
+const ctl = (el) => ({ disabled: el.disabled, title: el.title || (el.closest("label") || {}).title || "" });
+const ids = ["compare", "spin", "z", "morph", "second-input", "contrast", "rotate", "anisotropy",
+  "reset-edits", "dl-model", "dl-png", "dl-shader", "dl-tiles"];
+const controls = Object.fromEntries(ids.map((id) => [id, ctl($(id))]));
+for (const m of ["slice", "sphere"]) controls[m] = ctl(document.querySelector(`input[name="mode"][value="${m}"]`));
+return {
+  photo: $("photo").hasAttribute("src"),
+  bands: [...document.querySelectorAll("#band-sliders input")].map((s) => s.disabled),
+  band_box: $("band-sliders").textContent,
+  band_title: $("band-sliders").title,
+  direction: $("direction-out").textContent,
+  tabs: $("material-tabs").textContent,
+  label: $("view-label").textContent,
+  stats: $("stats").rows.length,
+  controls,
+  spin: $("spin").checked,
+  slow: $("slow").hidden ? "" : $("slow").textContent,
+  mode: window.pistex.view().mode,
+};"##;
+
+/// Uploads `photo` (a testdata file) through the photo pane's file input and waits for its view.
+async fn upload_photo(c: &Client, photo: &str, drawn: u64) -> u64 {
+    let input = c
+        .find(fantoccini::Locator::Id("photo-input"))
+        .await
+        .expect("file input");
+    let path = testdata(photo).canonicalize().expect("photo path");
+    input
+        .send_keys(&path.display().to_string())
+        .await
+        .expect("upload");
+    settle(c, drawn).await
+}
+
+/// The bands of the page's current (photo) model.
+async fn page_bands(c: &Client) -> usize {
+    let model = js(c, "return window.pistex.model();").await;
+    Texture::from_json(model.as_str().expect("model text"))
+        .expect("model")
+        .model()
+        .bands()
+}
+
+/// Each loaded model resets the page: a material after a photo clears the photo, its band
+/// sliders, orientation and comparison, and disables what does not apply to a material (with a
+/// tooltip saying why); a photo after the material brings back the photo's controls and draws
+/// the new photo's texture, not the material. On a software rasteriser the sphere starts still,
+/// with a line saying why.
+#[test]
+fn editor_resets_for_each_model_and_disables_what_does_not_apply() {
+    let maps: Vec<pistex::MapExample> = ["albedo", "height", "specular"]
+        .iter()
+        .map(|n| {
+            let path = testdata(&format!("maps/plaster_cube2/{n}.png"));
+            pistex::MapExample::new(*n, pistex::Example::open(&path).expect("map"))
+        })
+        .collect();
+    let material = pistex::analyze_maps(&maps, &pistex::AnalysisParams::default()).expect("maps");
+    let material_bands = material.model().bands();
+    on_page(async |c, _| {
+        // Before any model: nothing to compare or download.
+        let empty = js(&c, CONTROLS).await;
+        for id in ["compare", "dl-model", "second-input"] {
+            assert_eq!(empty["controls"][id]["disabled"], true, "{id}: {empty}");
+            assert_ne!(empty["controls"][id]["title"], "", "{id} has no tooltip");
+        }
+
+        // 1. A photo: its sliders, its photo, compare on; compared once.
+        let mut drawn = upload_photo(&c, "rock_nexuiz.png", 0).await;
+        let rock_bands = page_bands(&c).await;
+        let photo = js(&c, CONTROLS).await;
+        assert_eq!(photo["photo"], true, "{photo}");
+        assert_eq!(photo["bands"].as_array().map(Vec::len), Some(rock_bands));
+        for id in [
+            "compare",
+            "slice",
+            "sphere",
+            "spin",
+            "second-input",
+            "contrast",
+            "dl-model",
+        ] {
+            assert_eq!(photo["controls"][id]["disabled"], false, "{id}: {photo}");
+        }
+        c.find(fantoccini::Locator::Id("compare"))
+            .await
+            .expect("compare button")
+            .click()
+            .await
+            .expect("click");
+        let start = Instant::now();
+        while js(&c, "return document.getElementById('stats').rows.length;").await == 0 {
+            assert!(
+                start.elapsed() < Duration::from_secs(120),
+                "no compare table"
+            );
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+
+        // 2. A material: the photo's state is gone, and what does not apply is disabled.
+        let text = serde_json::to_string(&material.model().to_json()).expect("json string");
+        js(&c, &format!("window.pistex.loadMaterial({text});")).await;
+        drawn = settle(&c, drawn).await;
+        let m = js(&c, CONTROLS).await;
+        eprintln!("controls with a material: {m}");
+        assert_eq!(
+            m["photo"], false,
+            "the photo pane still shows the photo: {m}"
+        );
+        assert_eq!(m["stats"], 0, "the photo's comparison is still shown: {m}");
+        assert!(
+            !m["direction"].as_str().unwrap_or("").contains('°'),
+            "the photo's orientation is still shown: {m}"
+        );
+        assert_eq!(m["mode"], "2d");
+        for id in [
+            "compare",
+            "slice",
+            "sphere",
+            "spin",
+            "z",
+            "morph",
+            "second-input",
+            "rotate",
+            "anisotropy",
+            "dl-model",
+            "dl-png",
+            "dl-shader",
+            "dl-tiles",
+        ] {
+            assert_eq!(
+                m["controls"][id]["disabled"], true,
+                "{id} applies to a material? {m}"
+            );
+            let why = m["controls"][id]["title"].as_str().unwrap_or("");
+            assert!(why.len() > 20, "{id}: no tooltip saying why ({why:?})");
+        }
+        // The band sliders are the material's where the library edits materials, else none,
+        // with the reason.
+        let bands = m["bands"].as_array().expect("bands");
+        if bands.is_empty() {
+            assert!(
+                m["band_title"].as_str().unwrap_or("").len() > 20,
+                "no reason for the missing band sliders: {m}"
+            );
+        } else {
+            assert_eq!(bands.len(), material_bands, "{m}");
+            let (before, _) = canvas(&c).await;
+            js(
+                &c,
+                "const s = document.getElementById('band-0'); s.value = 0; s.dispatchEvent(new Event('input'));",
+            )
+            .await;
+            drawn = settle(&c, drawn).await;
+            let (after, _) = canvas(&c).await;
+            let d = mean_abs(&before, &after);
+            assert!(
+                d > 0.5,
+                "band 0's gain 0 must change the material: {d:.3}/255"
+            );
+        }
+        // The solid views cannot be chosen for a material.
+        js(&c, "window.pistex.setMode('sphere');").await;
+        assert_eq!(js(&c, "return window.pistex.view().mode;").await, "2d");
+
+        // 3. Another photo: the material is gone, and the view is the new photo's texture.
+        drawn = upload_photo(&c, "gravel_skimage.png", drawn).await;
+        let g = js(&c, CONTROLS).await;
+        assert_eq!(g["photo"], true, "{g}");
+        assert_eq!(g["tabs"], "no material loaded", "{g}");
+        assert!(
+            g["label"]
+                .as_str()
+                .unwrap_or("")
+                .contains("gravel_skimage.png"),
+            "{g}"
+        );
+        assert_eq!(
+            g["bands"].as_array().map(Vec::len),
+            Some(page_bands(&c).await),
+            "{g}"
+        );
+        for id in [
+            "compare",
+            "slice",
+            "sphere",
+            "spin",
+            "second-input",
+            "dl-model",
+        ] {
+            assert_eq!(g["controls"][id]["disabled"], false, "{id}: {g}");
+        }
+        js(&c, "window.pistex.setView([10.5, -20.25], 1, 0);").await;
+        drawn = settle(&c, drawn).await;
+        let (pixels, view) = canvas(&c).await;
+        let d = mean_abs(&pixels, &cpu_render(&c, &view).await);
+        eprintln!("after material → photo: mean |browser - CPU| {d:.4}/255");
+        assert!(
+            d <= 2.0,
+            "the view is not the new photo's texture: {d:.3}/255"
+        );
+
+        // 4. The sphere on this renderer: SwiftShader is a software one, so the sphere starts
+        // without rotation and a line says why.
+        let r = js(&c, "return window.pistex.renderer();").await;
+        eprintln!("renderer: {r}");
+        if r["software"] == true {
+            js(&c, "window.pistex.setMode('sphere');").await;
+            let s = js(&c, CONTROLS).await;
+            assert_eq!(
+                s["spin"], false,
+                "the sphere turns on a software renderer: {s}"
+            );
+            assert!(
+                s["slow"].as_str().unwrap_or("").contains("CPU"),
+                "no line saying why the sphere is still: {s}"
+            );
+            // The one frame drawn (a script waits behind it) leaves no error.
+            let state = js(
+                &c,
+                "return document.getElementById('status').dataset.state;",
+            )
+            .await;
+            assert_ne!(
+                state,
+                "error",
+                "{}",
+                js(&c, "return window.pistex.status();").await
+            );
+        }
+        c.close().await.expect("close");
+    });
+}
