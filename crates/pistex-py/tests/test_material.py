@@ -88,7 +88,8 @@ def test_render_gives_the_maps_the_cli_writes(cli, tmp_path, plaster, flags, fra
 
 
 def test_rendered_maps_have_the_photos_statistics(plaster):
-    """Each map's render, over a frame 4x the maps' area, has the mean and spread of its photo."""
+    """Each map's render, over a frame 4x the maps' area, has the mean and spread of its photo.
+    Measured over seeds 0x5EED, 1, 2: |mean difference| <= 0.005, spread ratio 0.945..1.032."""
     got = plaster.render(1024, 1024)
     for name, path in MAPS.items():
         photo = read_png(path).astype(np.float64) / 255
@@ -98,8 +99,8 @@ def test_rendered_maps_have_the_photos_statistics(plaster):
         for c in range(photo.shape[2]):
             mean_p, mean_r = photo[..., c].mean(), render[..., c].mean()
             sd_p, sd_r = photo[..., c].std(), render[..., c].std()
-            assert abs(mean_r - mean_p) < 0.03, (name, c, mean_p, mean_r)
-            assert abs(sd_r / sd_p - 1) < 0.15, (name, c, sd_p, sd_r)
+            assert abs(mean_r - mean_p) < 0.015, (name, c, mean_p, mean_r)
+            assert abs(sd_r / sd_p - 1) < 0.10, (name, c, sd_p, sd_r)
 
 
 def test_maps_picks_one_map_or_a_list(plaster):
