@@ -1050,7 +1050,9 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
         // texture, so the sphere is drawn once, for the screenshot.
         js(&c, "document.getElementById('spin').checked = false;").await;
         js(&c, "window.pistex.setMode('sphere');").await;
-        tokio::time::sleep(Duration::from_millis(1000)).await;
+        // Reading the canvas back waits for the sphere's frame (the script may take minutes;
+        // the screenshot would give up after 10 s of a frame in progress).
+        js(&c, "window.pistex.pixels(); return 0;").await;
         let state = js(
             &c,
             "return document.getElementById('status').dataset.state;",
@@ -1412,7 +1414,7 @@ fn editor_resets_for_each_model_and_disables_what_does_not_apply() {
             assert_eq!(g["controls"][id]["disabled"], false, "{id}: {g}");
         }
         js(&c, "window.pistex.setView([10.5, -20.25], 1, 0);").await;
-        drawn = settle(&c, drawn).await;
+        settle(&c, drawn).await;
         let (pixels, view) = canvas(&c).await;
         let d = mean_abs(&pixels, &cpu_render(&c, &view).await);
         eprintln!("after material → photo: mean |browser - CPU| {d:.4}/255");

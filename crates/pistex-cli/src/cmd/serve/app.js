@@ -150,12 +150,17 @@ async function loadShaders() {
     slice: link(VERTEX_SLICE, solid),
     sphere: link(VERTEX_SPHERE, solid),
   };
-  gpu.quad = gl.createBuffer();
-  gl.bindBuffer(gl.ARRAY_BUFFER, gpu.quad);
-  gl.bufferData(gl.ARRAY_BUFFER, new Float32Array([0, 0, 1, 0, 0, 1, 1, 1]), gl.STATIC_DRAW);
-  buildSphere();
-  gpu.ubo2d = gl.createBuffer();
-  gpu.ubo3d = gl.createBuffer();
+  // The geometry and uniform buffers outlive the models (the programs are linked per model).
+  if (!gpu.quad) {
+    gpu.quad = gl.createBuffer();
+    gl.bindBuffer(gl.ARRAY_BUFFER, gpu.quad);
+    gl.bufferData(gl.ARRAY_BUFFER, new Float32Array([0, 0, 1, 0, 0, 1, 1, 1]), gl.STATIC_DRAW);
+  }
+  if (!gpu.sphere) buildSphere();
+  if (!gpu.ubo2d) {
+    gpu.ubo2d = gl.createBuffer();
+    gpu.ubo3d = gl.createBuffer();
+  }
 }
 
 function buildSphere() {
@@ -249,7 +254,7 @@ const modeInput = (mode) => document.querySelector(`input[name="mode"][value="${
 const WHY = {
   materialSolid: "a material's maps are drawn in 2D; the solid views (slice, sphere) show a photo's texture",
   materialCompare: "compare measures the view against the photo it was analysed from; a material is loaded from its model file, without a photo",
-  materialMorph: "the editor morphs photos' textures; morph materials with `pistex morph A B`",
+  materialMorph: "the editor morphs photos' textures only",
   materialOrientation: "a material's orientation cannot be edited here",
   materialDownload: "downloads are of a photo's texture; render a material's maps with `pistex render MODEL --maps all`",
   materialEdit: "this version of pistex does not edit a material's bands (`pistex edit` takes single-photo models)",
@@ -793,7 +798,7 @@ for (const r of document.querySelectorAll('input[name="mode"]'))
     state.mode = r.value;
     slowLine("");
     if (state.mode === "sphere") {
-      const why = $("spin").checked && !state.forceSpin ? slowReason() : "";
+      const why = state.forceSpin ? "" : slowReason();
       if (why) {
         $("spin").checked = false;
         slowLine(why);
