@@ -33,6 +33,9 @@ pub(crate) struct PyMaterial {
     pub(crate) period: Option<u32>,
 }
 
+/// What a material pickles as: its model file and its tileable period.
+type Pickled = (String, Option<u32>);
+
 /// One array a render or an eval returns: a map's outputs, or the normals.
 #[derive(Clone, Copy)]
 enum Part {
@@ -581,10 +584,7 @@ impl PyMaterial {
             .into_any())
     }
 
-    fn __reduce__<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyAny>, (String, Option<u32>))> {
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Pickled)> {
         let restore = py.import("pistex._pistex")?.getattr("_restore_material")?;
         Ok((restore, (self.to_json(py), self.period)))
     }
