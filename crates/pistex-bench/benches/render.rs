@@ -65,8 +65,9 @@ fn render(c: &mut Criterion) {
 /// The noise kinds on the same photo and path (1024², one thread, blended bands): the directional
 /// model of the default analysis (a tile per band, docs/METHOD.md §16), the same analysis
 /// isotropic (`harmonics` 0, one shared tile) and the paper's Cook–DeRose tiles. Prints the ratios
-/// measured in this run. Rock's default model is directional in 6 of its 9 bands; `all-directional`
-/// gives every band a profile of its own (the most tiles a 9-band model reads).
+/// measured in this run, on the sand ripples (512²), whose default model is directional in 5 of its
+/// 9 bands (rock's default model has none: docs/METHOD.md §16.2);
+/// `all-directional` gives every band a profile of its own (the most tiles a 9-band model reads).
 fn render_noise(c: &mut Criterion) {
     let mut group = c.benchmark_group("render_noise");
     group.sample_size(10);
@@ -74,7 +75,7 @@ fn render_noise(c: &mut Criterion) {
     let frame = Frame::new(1024, 1024);
     group.throughput(Throughput::Elements(1024 * 1024));
     let analysed = |params: AnalysisParams| {
-        pistex::analyze_with(&photo("rock_nexuiz"), &params).expect("analysis")
+        pistex::analyze_with(&photo("sand_ripples_wide_ufoai"), &params).expect("analysis")
     };
     let directional = analysed(AnalysisParams::default());
     let mut every = directional.model().clone();

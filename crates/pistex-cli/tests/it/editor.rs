@@ -718,8 +718,8 @@ fn browser() -> Option<(Driver, String)> {
                 !required,
                 "chromium ({chromium}) and chromedriver ({driver}) are required here"
             );
-            eprintln!(
-                "skipped: chromium or chromedriver missing (apt-get install chromium chromium-driver)"
+            crate::common::skipped(
+                "chromium or chromedriver missing (apt-get install chromium chromium-driver)",
             );
             None
         }
@@ -878,7 +878,7 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
             .find(fantoccini::Locator::Id("photo-input"))
             .await
             .expect("file input");
-        let photo = testdata("rock_nexuiz.png")
+        let photo = testdata("sand_ripples_wide_ufoai.png")
             .canonicalize()
             .expect("photo path");
         input
@@ -957,7 +957,7 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
             }
         }
 
-        // 2b. The rock's model is directional: the rotation slider turns it, the view shows it
+        // 2b. The sand ripples' model is directional: the rotation slider turns it, the view shows it
         // (a tile per band, fetched from /api/tile2d), still as the CPU renders it.
         let direction = |m: &serde_json::Value| {
             pistex::Model::from_json(m.as_str().expect("model text"))

@@ -37,7 +37,7 @@ fn python() -> Option<PathBuf> {
             std::env::var_os("PISTEX_REQUIRE_TOOLS").is_none(),
             "python3 with numpy is required here but not installed (apt-get install python3-numpy)"
         );
-        eprintln!("skipped: python3 with numpy not installed (apt-get install python3-numpy)");
+        crate::common::skipped("python3 with numpy not installed (apt-get install python3-numpy)");
     }
     found
 }
@@ -171,7 +171,7 @@ fn an_independent_evaluator_renders_what_pistex_renders() {
     // (written by `analyze`), so that the slices are defined too.
     let mut models = Vec::new();
     for (photo, flags) in [
-        ("rock_nexuiz.png", &[][..]),
+        ("sand_ripples_wide_ufoai.png", &[][..]),
         ("wood_grain_straight_ufoai.png", &[][..]),
         ("walnut_gimp.png", &["--isotropic"][..]),
         ("gravel_skimage.png", &["--tiling", "periodic"][..]),
@@ -193,7 +193,7 @@ fn an_independent_evaluator_renders_what_pistex_renders() {
         model_has(&models[0], "\"anisotropy\"")
             && model_has(&models[1], "\"anisotropy\"")
             && !model_has(&models[2], "\"anisotropy\""),
-        "the default analyses of rock and wood are directional, walnut --isotropic is not"
+        "the default analyses of sand ripples and wood are directional, walnut --isotropic is not"
     );
     let renders: [&[&str]; 7] = [
         &["--size", "64"],

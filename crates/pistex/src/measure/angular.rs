@@ -22,6 +22,13 @@ pub(crate) const BAND_TEST_Z: f64 = 4.0;
 /// that harmonics lost in the noise go and the others keep their size.
 pub(crate) const SHRINK_THRESHOLD: f64 = 2.0;
 
+/// The strength a photo's profile needs somewhere to count as directional (docs/METHOD.md §16.2):
+/// at least one band whose fitted profile (after [`SHRINK_THRESHOLD`]'s shrinkage) changes its
+/// power by this many dB between directions (13 dB, a factor 20). The grain of wood, ripples and
+/// bark measures 15.9–19.5 dB in its strongest band; the isotropic photos of `testdata/` (their
+/// oblique lighting and few large grains) at most 10.8 dB.
+pub(crate) const MIN_CONTRAST_DB: f64 = 13.0;
+
 /// Variance inflation of a windowed periodogram's log power: the 2D Hann window's equivalent noise
 /// bandwidth (1.5 bins per axis) makes neighbouring bins correlated, so `n` bins carry about
 /// `n / 2.25` independent values.
@@ -50,9 +57,17 @@ pub fn profile_sectors(harmonics: usize) -> usize {
 
 /// The model's angular profiles from [`band_profiles`]: each band's kept coefficients as `f32`,
 /// scaled down if need be to [`Anisotropy::MAX_LOG_RANGE`], without trailing removed harmonics or
-/// isotropic bands. `None` when every band comes out isotropic.
+/// isotropic bands. `None` when every band comes out isotropic, or when no band's profile reaches
+/// [`MIN_CONTRAST_DB`] (docs/METHOD.md §16.2).
 #[must_use]
 pub fn fit_anisotropy(profiles: &[BandProfile]) -> Option<Anisotropy> {
+    let strongest = profiles
+        .iter()
+        .map(|p| contrast_db(&p.coefficients))
+        .fold(0.0, f64::max);
+    if strongest < MIN_CONTRAST_DB {
+        return None;
+    }
     let mut out = limit_range(Anisotropy {
         bands: profiles
             .iter()
@@ -71,6 +86,30 @@ pub fn fit_anisotropy(profiles: &[BandProfile]) -> Option<Anisotropy> {
     (!out.is_isotropic()).then_some(out)
 }
 
+/// The contrast of a band's log-power profile `coefficients` (`[a_1, b_1, …]`): its highest over
+/// its lowest power between directions, in dB, sampled every ¼°.
+fn contrast_db(coefficients: &[f64]) -> f64 {
+    if coefficients.iter().all(|&v| v == 0.0) {
+        return 0.0;
+    }
+    let steps = 720;
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for j in 0..steps {
+        let theta = (j as f64 + 0.5) / steps as f64 * std::f64::consts::PI;
+        let l: f64 = coefficients
+            .chunks_exact(2)
+            .enumerate()
+            .map(|(k, ab)| {
+                let t = 2.0 * (k + 1) as f64 * theta;
+                ab[0] * t.cos() + ab[1] * t.sin()
+            })
+            .sum();
+        lo = lo.min(l);
+        hi = hi.max(l);
+    }
+    (hi - lo) * 10.0 / std::f64::consts::LN_10
+}
+
 /// Measures and fits the angular profile of `bands` bands to the channels `values` (each `width × height`,
 /// row-major; the Gaussianised channels of the analysis): the channels' power spectra are summed
 /// (one shape per band, shared by the channels), each DFT bin of radius at most ½ cycle per pixel
@@ -78,7 +117,8 @@ pub fn fit_anisotropy(profiles: &[BandProfile]) -> Option<Anisotropy> {
 /// coefficients per pixel), and per band the log of the weighted mean power per direction sector is
 /// fitted by weighted least squares with `1, cos 2kθ, sin 2kθ` (`k ≤ harmonics`), each sector
 /// weighted by its effective number of bins; every harmonic is then shrunk by its estimated noise
-/// (`BAND_TEST_Z`, `SHRINK_THRESHOLD`). [`fit_anisotropy`] turns the result into a model's profiles.
+/// (`BAND_TEST_Z`, `SHRINK_THRESHOLD`). [`fit_anisotropy`] turns the result into a model's profiles
+/// (or none, below `MIN_CONTRAST_DB`).
 ///
 /// # Errors
 /// [`Error::InvalidParam`] if a channel does not hold `width · height` values.
@@ -381,4 +421,49 @@ fn limit_range(mut a: Anisotropy) -> Anisotropy {
         }
     }
     a
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A band profile of these fitted coefficients (sectors and statistics are not read).
+    fn profile(coefficients: Vec<f64>) -> BandProfile {
+        BandProfile {
+            sectors: Vec::new(),
+            harmonics: vec![(0.0, 1.0); coefficients.len() / 2],
+            coefficients,
+        }
+    }
+
+    #[test]
+    fn contrast_is_the_profiles_range_in_db() {
+        // ln A = a cos 2θ spans 2a nepers: 20a / ln 10 dB.
+        let a = 0.75;
+        let want = 20.0 * a / std::f64::consts::LN_10;
+        for c in [vec![a, 0.0], vec![0.0, a], vec![0.0, 0.0, a, 0.0]] {
+            let got = contrast_db(&c);
+            assert!((got - want).abs() < 1e-3, "{c:?}: {got} dB against {want}");
+        }
+        assert_eq!(contrast_db(&[0.0; 6]), 0.0, "an isotropic band has none");
+    }
+
+    #[test]
+    fn a_photo_is_directional_only_where_one_band_is_strong_enough() {
+        // Coefficient a of cos 2θ: 8.686·a dB. Just under and just over MIN_CONTRAST_DB.
+        let per_db = 20.0 / std::f64::consts::LN_10;
+        let weak = MIN_CONTRAST_DB / per_db * 0.98;
+        let strong = MIN_CONTRAST_DB / per_db * 1.02;
+        let under = [profile(vec![weak, 0.0]), profile(vec![0.0, weak])];
+        assert!(fit_anisotropy(&under).is_none(), "every band under the bar");
+        // One strong band keeps the weaker bands that the significance test kept.
+        let over = [profile(vec![weak, 0.0]), profile(vec![strong, 0.0])];
+        let a = fit_anisotropy(&over).expect("one band over the bar");
+        assert_eq!(a.bands.len(), 2, "both bands kept");
+        assert!(
+            (f64::from(a.bands[0][0]) - weak).abs() < 1e-6,
+            "{:?}",
+            a.bands
+        );
+    }
 }

@@ -17,6 +17,18 @@ pub(crate) const PHOTOS: [&str; 11] = [
     "walnut_gimp",
 ];
 
+/// The photos of `testdata/` of the isotropic class (testdata/SOURCES.md).
+pub(crate) const ISOTROPIC_PHOTOS: [&str; 8] = [
+    "asphalt_nexuiz",
+    "grass_skimage",
+    "gravel_skimage",
+    "pebbles_sweethome3d",
+    "rock_nexuiz",
+    "sand_etr",
+    "soil_ufoai",
+    "walnut_gimp",
+];
+
 /// The photos of `testdata/` of the anisotropic class.
 pub(crate) const DIRECTIONAL_PHOTOS: [&str; 3] = [
     "bark_fissured_ufoai",
@@ -68,4 +80,25 @@ pub(crate) fn mean_std_0(px: &[[f32; 3]]) -> (f64, f64) {
         .sum::<f64>()
         / n;
     (mean, var.sqrt())
+}
+
+/// Records that the running test skipped a check, and why: `skipped: REASON` on stderr and
+/// `PACKAGE TEST: REASON` appended to `target/tmp/skipped-tests.txt`, which `./test.sh` prints at
+/// its end (a test that skips still passes as `ok`).
+pub(crate) fn skipped(reason: &str) {
+    use std::io::Write;
+    eprintln!("skipped: {reason}");
+    let test = std::thread::current()
+        .name()
+        .unwrap_or("(unnamed test)")
+        .to_owned();
+    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("skipped-tests.txt");
+    if let Ok(mut file) = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+    {
+        // One write per line: lines of tests running in parallel do not interleave.
+        let _ = file.write_all(format!("{} {test}: {reason}\n", env!("CARGO_PKG_NAME")).as_bytes());
+    }
 }

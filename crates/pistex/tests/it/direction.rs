@@ -4,7 +4,7 @@
 
 use pistex::measure::{angular_spectrum, direction_difference_deg};
 
-use crate::common::photo;
+use crate::common::{DIRECTIONAL_PHOTOS, ISOTROPIC_PHOTOS, photo, texture};
 
 /// A `size²` crop of the photo `name` stretched `stretch`× along the direction `deg` (degrees from
 /// `+x` towards `+y`, y down) about its centre: bilinear resampling, nothing outside the photo.
@@ -154,9 +154,8 @@ fn a_stretched_photo_gives_a_model_of_its_direction_and_contrast() {
         (photo_db - render_db).abs() <= 2.5,
         "along/across: photo {photo_db:.2} dB, render {render_db:.2} dB"
     );
-    // Unstretched, gravel has a weak direction of its own (its rotated crop: 2.14 dB max/min, a
-    // directionality of 0.10), which the fit rightly keeps; the flat case is soil, whose own
-    // spectrum has none: measured 0.02 dB whole (224² crop: see the message).
+    // The flat case is soil, whose own spectrum has no direction: measured 0.00 dB whole (224²
+    // crop: see the message).
     let size = 224u32;
     let flat = stretched("soil_ufoai", size, 1.0, 0.0);
     let ex = pistex::Example::from_rgb(size, size, flat).expect("example");
@@ -187,5 +186,30 @@ fn an_isotropic_texture_gives_an_isotropic_model() {
         let (_, contrast) = model_direction(again.model());
         eprintln!("render {k}: profile max/min {contrast:.2} dB");
         assert!(contrast <= 0.5, "render {k}: max/min {contrast:.2} dB");
+    }
+}
+
+#[test]
+fn isotropic_photos_get_no_direction_and_directional_ones_keep_theirs() {
+    // docs/METHOD.md §16.2: a profile is kept only where a band reaches 13 dB. The isotropic
+    // photos' strongest bands measure 2.5–10.8 dB (pebbles' shadows, rock's oblique light), the
+    // directional photos' 15.9–19.5 dB.
+    for name in ISOTROPIC_PHOTOS {
+        let m = texture(name).model().clone();
+        let numbers = m.anisotropy.as_ref().map_or(0, |a| a.parameter_count());
+        assert_eq!(numbers, 0, "{name}: {numbers} direction numbers");
+        assert!(m.direction().is_none(), "{name}: {:?}", m.direction());
+    }
+    // SOURCES.md: bark fissures and wood grain vertical, sand ripples horizontal.
+    for (name, deg) in DIRECTIONAL_PHOTOS.into_iter().zip([90.0, 0.0, 90.0]) {
+        let m = texture(name).model().clone();
+        let (dir, contrast) = m
+            .direction()
+            .unwrap_or_else(|| panic!("{name}: no direction"));
+        eprintln!("{name}: direction {dir:.1}°, {contrast:.1} dB max/min");
+        assert!(
+            direction_difference_deg(dir, deg) <= 4.5,
+            "{name}: {dir:.1}° against {deg}°"
+        );
     }
 }

@@ -271,7 +271,7 @@ fn morph_keeps_unit_variance_between_disjoint_spectra() {
         m.channels[0].weights = (0..4)
             .map(|i| if (i < 2) == fine { 0.5 } else { 0.0 })
             .collect();
-        // Rock's model is directional: the morph lerps the profiles of the 4 bands too.
+        // A directional model's profiles would be cut to the 4 bands too (rock has none).
         if let Some(a) = &mut m.anisotropy {
             a.bands.truncate(4);
         }

@@ -24,9 +24,10 @@ fn colour_512_model_holds_78_numbers() {
         m.channels.iter().all(|c| c.weights.len() == 9),
         "9 bands for 512²"
     );
-    // Rock is directional: its angular profiles add their coefficients (docs/METHOD.md §16).
+    // Rock is an isotropic photo: no angular profile (docs/METHOD.md §16.2); a directional
+    // model's coefficients would add to the count (`directional_models_count_their_profiles`).
     let profile = m.anisotropy.as_ref().map_or(0, |a| a.parameter_count());
-    assert!(profile > 0 && profile <= 200, "{profile} profile numbers");
+    assert_eq!(profile, 0, "{profile} profile numbers");
     assert_eq!(
         m.parameter_count(),
         78 + profile,
@@ -48,6 +49,30 @@ fn colour_512_model_holds_78_numbers() {
         "numbers in channels and the colour range"
     );
     assert_eq!(count(&v["anisotropy"]), profile, "numbers of the profiles");
+}
+
+#[test]
+fn directional_models_count_their_profiles() {
+    // Wood grain (256², 8 bands): the profiles' coefficients add to the channels' numbers.
+    let t = crate::common::texture("wood_grain_straight_ufoai");
+    let m = t.model();
+    let profile = m.anisotropy.as_ref().map_or(0, |a| a.parameter_count());
+    assert!(profile > 0 && profile <= 200, "{profile} profile numbers");
+    let v: serde_json::Value = serde_json::from_str(&t.to_json()).expect("json");
+    fn count(v: &serde_json::Value) -> usize {
+        match v {
+            serde_json::Value::Number(_) => 1,
+            serde_json::Value::Array(a) => a.iter().map(count).sum(),
+            serde_json::Value::Object(o) => o.values().map(count).sum(),
+            _ => 0,
+        }
+    }
+    assert_eq!(count(&v["anisotropy"]), profile, "numbers of the profiles");
+    assert_eq!(
+        m.parameter_count(),
+        count(&v["channels"]) + count(&v["rgb_range"]) + profile,
+        "the channels, the colour range and the profiles"
+    );
 }
 
 #[test]

@@ -65,7 +65,7 @@ pub(crate) fn have_glslang() -> bool {
             std::env::var_os("PISTEX_REQUIRE_TOOLS").is_none(),
             "glslangValidator is required here but not installed"
         );
-        eprintln!("skipped: glslangValidator not installed (apt-get install glslang-tools)");
+        crate::common::skipped("glslangValidator not installed (apt-get install glslang-tools)");
     }
     have
 }
@@ -134,7 +134,7 @@ pub(crate) fn gpu_or_skip<T>(made: pistex::Result<T>) -> Option<T> {
                 std::env::var_os("PISTEX_REQUIRE_GPU").is_none(),
                 "PISTEX_REQUIRE_GPU is set but: {e}"
             );
-            eprintln!("skipped: {e}");
+            crate::common::skipped(&format!("no GPU: {e}"));
             None
         }
     }
@@ -145,16 +145,16 @@ pub(crate) fn gpu_or_skip<T>(made: pistex::Result<T>) -> Option<T> {
 #[cfg(feature = "gpu")]
 #[test]
 fn gpu_render_matches_cpu() {
-    let blend = rock();
+    let blend = crate::common::texture("bark_fissured_ufoai");
     let periodic = Texture::from_model(Model {
         tiling: Tiling::Periodic,
         ..blend.model().clone()
     })
     .expect("model");
-    // The default analysis of rock gives a directional model (a tile per band); this one has the
-    // single tile of an isotropic model.
+    // The default analysis of fissured bark gives a directional model (a tile per band); this one
+    // has the single tile of an isotropic model.
     let isotropic = crate::common::texture_with(
-        "rock_nexuiz",
+        "bark_fissured_ufoai",
         &pistex::AnalysisParams::default().with_harmonics(0),
     );
     assert!(blend.is_anisotropic() && !isotropic.is_anisotropic());
