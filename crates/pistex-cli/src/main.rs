@@ -9,6 +9,7 @@ mod progress;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    let _runtime_dir = private_runtime_dir();
     let cli = args::Cli::from_env();
     let quiet = cli.quiet();
     let result = cli.into_command().and_then(|c| c.run(quiet));
@@ -25,6 +26,31 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// For a `--gpu` run without an `XDG_RUNTIME_DIR`: a private empty one, removed at exit, so that
+/// the GPU driver's display libraries (Wayland's) find none there quietly instead of printing
+/// `error: XDG_RUNTIME_DIR is invalid or not set` lines that read as pistex's own.
+fn private_runtime_dir() -> Option<tempfile::TempDir> {
+    let set =
+        std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|v| std::path::Path::new(&v).is_absolute());
+    if set || !std::env::args_os().any(|a| a == "--gpu") {
+        return None;
+    }
+    let dir = tempfile::Builder::new()
+        .prefix("pistex-runtime-")
+        .tempdir()
+        .ok()?;
+    #[allow(
+        unsafe_code,
+        reason = "set_var is unsafe while other threads may read the environment"
+    )]
+    // SAFETY: the first thing main does, before any thread is started.
+    unsafe {
+        std::env::set_var("XDG_RUNTIME_DIR", dir.path());
+    }
+    output::remove_on_signal(dir.path().to_path_buf());
+    Some(dir)
 }
 
 /// The error and its causes on one line, skipping a cause whose text its parent already shows

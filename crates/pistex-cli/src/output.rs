@@ -3,7 +3,8 @@
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, PoisonError};
 
 use anyhow::{Context, Result, bail};
 use pistex::{Frame, Texture};
@@ -86,8 +87,49 @@ fn remove_stale_temporaries(dir: &Path) {
     }
 }
 
+/// The temporary files being written now (and [`remove_on_signal`]'s), which SIGINT and SIGTERM
+/// remove.
+static LIVE: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// Installs, once, the handler of SIGINT (Ctrl-C) and SIGTERM: a thread that removes the temporary
+/// files of [`LIVE`] and exits with status 128 + the signal's number (130, 143), what a shell
+/// reports for a process the signal ended. It exits holding [`LIVE`]'s lock, so no temporary file
+/// is renamed into place after it. Unix only (elsewhere the signal ends the process and the next
+/// write removes what it left, as after a `kill -9`).
+fn remove_temporaries_on_signal() {
+    #[cfg(unix)]
+    {
+        static ONCE: std::sync::Once = std::sync::Once::new();
+        ONCE.call_once(|| {
+            use signal_hook::consts::{SIGINT, SIGTERM};
+            let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) else {
+                return;
+            };
+            std::thread::spawn(move || {
+                if let Some(signal) = signals.forever().next() {
+                    let live = LIVE.lock().unwrap_or_else(PoisonError::into_inner);
+                    for tmp in live.iter() {
+                        let _ = std::fs::remove_file(tmp).or_else(|_| std::fs::remove_dir(tmp));
+                    }
+                    std::process::exit(128 + signal);
+                }
+            });
+        });
+    }
+}
+
+/// Has SIGINT and SIGTERM remove `path` too (a file, or an empty directory), as they do the
+/// temporary files of [`write_atomic`].
+pub(crate) fn remove_on_signal(path: PathBuf) {
+    remove_temporaries_on_signal();
+    LIVE.lock()
+        .unwrap_or_else(PoisonError::into_inner)
+        .push(path);
+}
+
 /// Writes `path` atomically: `fill` writes into a temporary file in the same directory, which is
-/// renamed over `path` when `fill` succeeds and removed when it fails.
+/// renamed over `path` when `fill` succeeds and removed when it fails or when SIGINT or SIGTERM
+/// arrives (then pistex exits with 130 or 143).
 pub(crate) fn write_atomic(path: &Path, fill: impl FnOnce(&mut File) -> Result<()>) -> Result<()> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
@@ -101,11 +143,43 @@ pub(crate) fn write_atomic(path: &Path, fill: impl FnOnce(&mut File) -> Result<(
         );
     }
     remove_stale_temporaries(dir);
+    remove_temporaries_on_signal();
+    let live = || LIVE.lock().unwrap_or_else(PoisonError::into_inner);
+    // Created and registered under the lock: the signal handler sees every temporary file.
+    let mut registry = live();
     let mut tmp = tempfile::Builder::new()
         .prefix(&format!("{TMP_PREFIX}{}-", std::process::id()))
         .suffix(".tmp")
         .tempfile_in(dir)
         .with_context(|| format!("cannot write {}", path.display()))?;
+    let tmp_path = tmp.path().to_path_buf();
+    registry.push(tmp_path.clone());
+    drop(registry);
+    let written = fill_and_sync(&mut tmp, path, fill);
+    // Renamed or removed under the lock, and only then forgotten by the handler.
+    let mut registry = live();
+    registry.retain(|p| *p != tmp_path);
+    let done = match written {
+        Ok(()) => tmp.persist(path).map(drop).map_err(|e| {
+            drop(e.file);
+            anyhow::Error::from(e.error).context(format!("cannot write {}", path.display()))
+        }),
+        Err(e) => {
+            drop(tmp);
+            Err(e)
+        }
+    };
+    drop(registry);
+    done
+}
+
+/// [`write_atomic`]'s temporary file `tmp` for `path`, filled by `fill`, given its permissions and
+/// synced to disk.
+fn fill_and_sync(
+    tmp: &mut tempfile::NamedTempFile,
+    path: &Path,
+    fill: impl FnOnce(&mut File) -> Result<()>,
+) -> Result<()> {
     fill(tmp.as_file_mut()).with_context(|| format!("cannot write {}", path.display()))?;
     // Temporary files are private (0600); the output gets the destination's permissions, or the
     // usual 0644 for a new file.
@@ -119,8 +193,6 @@ pub(crate) fn write_atomic(path: &Path, fill: impl FnOnce(&mut File) -> Result<(
     }
     tmp.as_file_mut()
         .sync_all()
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    tmp.persist(path)
         .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
 }
@@ -203,6 +275,15 @@ pub(crate) fn write_rows(
     Ok(())
 }
 
+/// Says on stderr, in one line, that `--gpu` got a driver that runs on the CPU (Mesa's llvmpipe,
+/// for one): such a render is usually slower than the CPU renderer's (docs/PERFORMANCE.md).
+pub(crate) fn warn_software_gpu(adapter: &str) {
+    eprintln!(
+        "pistex: warning: --gpu runs on {adapter}, a driver that renders on the CPU; \
+         without --gpu the CPU renderer is usually faster"
+    );
+}
+
 /// Rows rendered per step of a streaming render.
 const BLOCK_ROWS: u32 = 64;
 
@@ -216,6 +297,11 @@ pub(crate) fn write_render(
     bar: &Bar,
 ) -> Result<()> {
     frame.validate()?;
+    if let Rows::Gpu(g) = texture
+        && g.is_software()
+    {
+        warn_software_gpu(g.adapter());
+    }
     match kind_of(path)? {
         Kind::Png if path.as_os_str() == "-" => {
             let stdout = std::io::stdout();

@@ -570,6 +570,12 @@ impl GpuMaterial {
         &self.core.adapter
     }
 
+    /// Whether the adapter is a software rasteriser (such as Mesa's llvmpipe).
+    #[must_use]
+    pub fn is_software(&self) -> bool {
+        self.core.software
+    }
+
     /// Every output, its gradient and the height's normal at every pixel of a 2D `frame`.
     ///
     /// # Errors

@@ -27,8 +27,13 @@ pub(crate) fn run(c: &Config) -> Result<()> {
     header(&mut out, c, m, "")?;
     writeln!(
         out,
-        "noise      {} (format {}), seed {}, 2D tile {}² ({:?}), 3D tile {}³, σ_N² = {sigma2:.4}",
-        m.noise, m.format, m.seed, m.tile_size, m.tiling, m.tile_size_3d
+        "noise      {} (format {}), seed {}, 2D tile {}² ({}), 3D tile {}³, σ_N² = {sigma2:.4}",
+        m.noise,
+        m.format,
+        m.seed,
+        m.tile_size,
+        tiling(m.tiling),
+        m.tile_size_3d
     )?;
     writeln!(
         out,
@@ -127,11 +132,11 @@ fn material(c: &Config, m: &pistex::Model, maps: &[pistex::MapInfo]) -> Result<(
     header(&mut out, c, m, ", material")?;
     writeln!(
         out,
-        "noise      {}, seed {}, 2D tile {}² ({:?}), {} bands",
+        "noise      {}, seed {}, 2D tile {}² ({}), {} bands",
         m.noise,
         m.seed,
         m.tile_size,
-        m.tiling,
+        tiling(m.tiling),
         m.bands()
     )?;
     for map in maps {
@@ -158,10 +163,23 @@ fn material(c: &Config, m: &pistex::Model, maps: &[pistex::MapInfo]) -> Result<(
     if let Some(n) = &m.normal_map {
         writeln!(
             out,
-            "normal     fitted: strength {:.2}, {:?}, r = {:.2}",
-            n.strength, n.convention, n.correlation
+            "normal     fitted: strength {:.2}, {}, r = {:.2}",
+            n.strength,
+            match n.convention {
+                pistex::NormalConvention::OpenGl => "OpenGL",
+                pistex::NormalConvention::DirectX => "DirectX",
+            },
+            n.correlation
         )?;
     }
     writeln!(out, "parameters {}", m.parameter_count())?;
     Ok(())
+}
+
+/// How the 2D tile covers the plane, as `--tiling` names it (`blend`: blended).
+fn tiling(t: pistex::noise::Tiling) -> &'static str {
+    match t {
+        pistex::noise::Tiling::Periodic => "periodic",
+        pistex::noise::Tiling::Blend => "blended",
+    }
 }

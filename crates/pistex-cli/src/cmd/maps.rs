@@ -316,6 +316,9 @@ fn render_gpu(
     if !quiet {
         eprintln!("pistex: GPU {}", gpu.adapter());
     }
+    if gpu.is_software() {
+        crate::output::warn_software_gpu(gpu.adapter());
+    }
     let f = gpu.render(frame).context("GPU render failed")?;
     let n = material.outputs();
     let normals = if normal {

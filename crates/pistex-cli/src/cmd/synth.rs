@@ -36,5 +36,13 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
         &bar,
     )?;
     bar.finish();
+    if !quiet && c.output.as_os_str() != "-" {
+        let model = c
+            .model
+            .as_ref()
+            .map(|m| format!(", model {}", m.display()))
+            .unwrap_or_default();
+        eprintln!("wrote {} ({w}x{h} px){model}", c.output.display());
+    }
     Ok(())
 }

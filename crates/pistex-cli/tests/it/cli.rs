@@ -122,7 +122,8 @@ fn analyze_render_info_round_trip() {
     assert_eq!(values, img.into_raw(), "npy holds the EXR's f32 values");
 
     // 3 axes + 8 weights + 12 quantiles + 2 range bounds per channel, + 6 for the colour range =
-    // 81, plus every coefficient of the angular profiles (sand's default model has some).
+    // 81, plus every coefficient of the angular profiles (none for sand, an isotropic photo:
+    // docs/METHOD.md §16.2; `info` then says so instead of counting).
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&model).expect("model")).expect("json");
     let profile: usize = json["anisotropy"]["bands"].as_array().map_or(0, |b| {
@@ -137,7 +138,11 @@ fn analyze_render_info_round_trip() {
             "parameters {} numbers",
             81 + profile
         )))
-        .stdout(predicate::str::contains(format!("{profile} numbers\n")));
+        .stdout(predicate::str::contains(if profile == 0 {
+            "direction  isotropic (no angular profile)\n".to_owned()
+        } else {
+            format!("{profile} numbers\n")
+        }));
     assert_eq!(
         files_in(dir.path()),
         [
@@ -213,7 +218,7 @@ fn synth_is_the_main_job() {
     let dir = tempfile::tempdir().expect("tmp");
     let out = dir.path().join("gravel.png");
     let model = dir.path().join("gravel.pistex.json");
-    pistex()
+    let run = pistex()
         .args([
             "synth",
             testdata("gravel_skimage.png").to_str().unwrap(),
@@ -225,6 +230,12 @@ fn synth_is_the_main_job() {
         .args(["--size", "300x200", "--bands", "7", "--no-histogram"])
         .assert()
         .success();
+    // One line says what was written.
+    let said = String::from_utf8_lossy(&run.get_output().stderr).into_owned();
+    assert_eq!(said.lines().count(), 1, "{said:?}");
+    for part in ["wrote", "gravel.png", "300x200", "gravel.pistex.json"] {
+        assert!(said.contains(part), "{said:?} should mention {part:?}");
+    }
     assert_eq!(image::open(&out).expect("png").width(), 300, "synth size");
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
@@ -577,8 +588,8 @@ fn render_memory_does_not_grow_with_height() {
 #[test]
 fn shader_exports_and_tiles() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let model = dir.path().join("rock.pistex.json");
-    analyze(&testdata("rock_nexuiz.png"), &model);
+    let model = dir.path().join("ripples.pistex.json");
+    analyze(&testdata("sand_ripples_wide_ufoai.png"), &model);
     for (lang, name) in [
         ("wgsl", "t.wgsl"),
         ("glsl-es", "t.frag"),
@@ -597,8 +608,8 @@ fn shader_exports_and_tiles() {
             "{lang}"
         );
     }
-    // The tiles beside it: 128² and 64³ little-endian f32; rock's default model is directional,
-    // so its 2D file holds one 128² tile per band, 9 bands (docs/FORMAT.md §8).
+    // The tiles beside it: 128² and 64³ little-endian f32; the sand ripples' default model is
+    // directional, so its 2D file holds one 128² tile per band, 9 bands (docs/FORMAT.md §8).
     let t2 = std::fs::metadata(dir.path().join("t.wgsl.tile2d.f32")).expect("tile");
     assert_eq!(t2.len(), 9 * 128 * 128 * 4, "2D tile file");
     let t3 = std::fs::metadata(dir.path().join("t.wgsl.tile3d.f32")).expect("tile");
@@ -635,13 +646,23 @@ fn gpu_render_or_clear_error() {
     );
     assert!(!gpu_out.exists(), "no output without an adapter");
     let out = pistex()
-        .args(["render", "--gpu", "--size", "96x64", "-o"])
+        .env_remove("XDG_RUNTIME_DIR")
+        .args(["render", "--gpu", "-v", "--size", "96x64", "-o"])
         .arg(&gpu_out)
         .arg(&model)
         .output()
         .expect("run");
     if !crate::common::gpu_ran(&out) {
         return;
+    }
+    // Every line on stderr is pistex's, and a driver that renders on the CPU is named as such.
+    let said = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(
+        said.lines().all(|l| l.starts_with("pistex: ")),
+        "stderr of --gpu -v: {said:?}"
+    );
+    if said.contains("llvmpipe") {
+        assert!(said.contains("renders on the CPU"), "{said:?}");
     }
     let cpu_out = dir.path().join("cpu.png");
     render(&model, &cpu_out, &["--size", "96x64"]);

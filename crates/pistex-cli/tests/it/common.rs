@@ -97,7 +97,7 @@ pub(crate) fn gpu_ran(out: &std::process::Output) -> bool {
         std::env::var_os("PISTEX_REQUIRE_GPU").is_none(),
         "GPU required but: {err}"
     );
-    eprintln!("skipped: {err}");
+    skipped(&format!("no GPU: {}", error_line(&err)));
     false
 }
 
@@ -112,4 +112,37 @@ pub(crate) fn largest_difference(a: &Path, b: &Path) -> u8 {
         .map(|(x, y)| x.abs_diff(*y))
         .max()
         .expect("pixels")
+}
+
+/// Records that the running test skipped a check, and why: `skipped: REASON` on stderr and
+/// `PACKAGE TEST: REASON` appended to `target/tmp/skipped-tests.txt`, which `./test.sh` prints at
+/// its end (a test that skips still passes as `ok`).
+pub(crate) fn skipped(reason: &str) {
+    use std::io::Write;
+    eprintln!("skipped: {reason}");
+    let test = std::thread::current()
+        .name()
+        .unwrap_or("(unnamed test)")
+        .to_owned();
+    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("skipped-tests.txt");
+    if let Ok(mut file) = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+    {
+        // One write per line: lines of tests running in parallel do not interleave.
+        let _ = file.write_all(format!("{} {test}: {reason}\n", env!("CARGO_PKG_NAME")).as_bytes());
+    }
+}
+
+/// The last line of `text` that is pistex's error (`pistex: …`), else its last line: a failed
+/// run's reason without the driver's own lines.
+pub(crate) fn error_line(text: &str) -> String {
+    let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
+    lines
+        .iter()
+        .rev()
+        .find(|l| l.starts_with("pistex: "))
+        .or(lines.last())
+        .map_or_else(String::new, |l| (*l).to_owned())
 }

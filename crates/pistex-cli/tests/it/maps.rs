@@ -36,7 +36,7 @@ fn maps_render_the_librarys_values() {
         info.contains("material") && info.contains("map        height"),
         "{info}"
     );
-    assert!(info.contains("OpenGl"), "the fitted normal map: {info}");
+    assert!(info.contains("OpenGL"), "the fitted normal map: {info}");
 
     let out = dir.path().join("out");
     std::fs::create_dir(&out).expect("dir");
@@ -390,8 +390,8 @@ fn gltf_validator() -> Option<PathBuf> {
             std::env::var_os("PISTEX_REQUIRE_TOOLS").is_none(),
             "node with the npm package gltf-validator is required here (npm ci --prefix crates/pistex-cli/tests/tools)"
         );
-        eprintln!(
-            "skipped: node with gltf-validator not installed (npm ci --prefix crates/pistex-cli/tests/tools)"
+        crate::common::skipped(
+            "node with gltf-validator not installed (npm ci --prefix crates/pistex-cli/tests/tools)",
         );
         return None;
     }

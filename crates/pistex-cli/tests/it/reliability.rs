@@ -422,9 +422,9 @@ fn unwritable_outputs_f1_to_f5() {
 "$PISTEX" render "{model}" -o "$D/out.png" --size 512 2>&1; echo "rc=$?"; echo "left:$(ls -A "$D" | tr '\n' ' ')""#
         );
         let Some(out) = in_mount_namespace(&script, &mnt) else {
-            eprintln!(
-                "skipped F3/F4 ({what}): cannot mount a tmpfs here (needs root or user namespaces)"
-            );
+            crate::common::skipped(&format!(
+                "F3/F4 ({what}): cannot mount a tmpfs here (needs root or user namespaces)"
+            ));
             continue;
         };
         let lines: Vec<&str> = out.lines().collect();
@@ -517,6 +517,50 @@ fn killed_render_leaves_the_previous_file_f6() {
     );
     let img = image::open(&out).expect("still the previous PNG");
     assert_eq!(img.width(), 32);
+}
+
+/// F8: SIGINT (Ctrl-C) and SIGTERM during a render remove its temporary file, leave no output and
+/// end with the status a shell gives a process the signal ended (130, 143).
+#[cfg(target_os = "linux")]
+#[test]
+fn interrupted_render_removes_its_temporary_file_f8() {
+    let d = Dir::new();
+    for (signal, code) in [("-INT", 130), ("-TERM", 143)] {
+        let out = d.path("out.png");
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_pistex"))
+            .arg("render")
+            .arg(d.model())
+            .arg("-o")
+            .arg(&out)
+            .args(["--size", "8192", "-q"])
+            .spawn()
+            .expect("spawn");
+        let start = Instant::now();
+        while !files_in(d.dir.path()).iter().any(|n| n.ends_with(".tmp")) {
+            assert!(
+                start.elapsed() < Duration::from_secs(60),
+                "no temporary file appeared"
+            );
+            assert!(
+                child.try_wait().expect("wait").is_none(),
+                "render ended too soon"
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let sent = std::process::Command::new("kill")
+            .arg(signal)
+            .arg(child.id().to_string())
+            .status()
+            .expect("kill");
+        assert!(sent.success(), "kill {signal}");
+        let status = child.wait().expect("reap");
+        assert_eq!(status.code(), Some(code), "{signal}: {status}");
+        assert_eq!(
+            files_in(d.dir.path()),
+            ["m.pistex.json"],
+            "{signal}: no temporary file, no output"
+        );
+    }
 }
 
 /// F7: parallel renders to one path never interleave: the result is exactly one of them.
