@@ -5,10 +5,37 @@
 # The wheel is built with the workspace's dev profile into the workspace's target directory, so
 # that it reuses the dependencies `cargo test` compiled. PISTEX_VENV picks the environment's
 # folder (default target/pyvenv); PISTEX_SKIP_CARGO_TEST=1 runs the Python part alone.
+#
+# `./test.sh --quick` runs only the library's unit tests (`cargo test -p pistex --all-features
+# --lib`): no integration tests, no Python, nothing from PyPI; a first check of a checkout.
+#
+# Tests that cannot run here (no GPU adapter, no glTF validator, no browser, no glslang, no
+# NumPy) pass as `ok` and append `PACKAGE TEST: REASON` to target/tmp/skipped-tests.txt (the
+# integration tests' CARGO_TARGET_TMPDIR); the file is emptied here first and printed at the end
+# as `skipped: …` lines. pytest's own skips are in its `-rs` summary.
 set -euo pipefail
 cd "$(dirname "$0")"
 ROOT="$(pwd)"
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$ROOT/target}"
+
+SKIPPED="$CARGO_TARGET_DIR/tmp/skipped-tests.txt"
+mkdir -p "$(dirname "$SKIPPED")"
+: >"$SKIPPED"
+report_skips() {
+    if [ -s "$SKIPPED" ]; then
+        echo "Tests that passed without running their check here (see README, \"Two commands\"):"
+        sort -u "$SKIPPED" | sed 's/^/skipped: /'
+    fi
+}
+trap report_skips EXIT
+
+if [ "${1:-}" = --quick ]; then
+    cargo test -p pistex --all-features --lib
+    exit 0
+elif [ $# -gt 0 ]; then
+    echo "usage: ./test.sh [--quick]" >&2
+    exit 2
+fi
 
 # `cargo test` also builds the command-line tool the Python tests compare with, byte for byte, at
 # target/debug/pistex. A separate `cargo build -p pistex-cli` would resolve the CLI's features
