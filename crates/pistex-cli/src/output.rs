@@ -156,7 +156,7 @@ pub(crate) fn write_atomic(path: &Path, fill: impl FnOnce(&mut File) -> Result<(
     registry.push(tmp_path.clone());
     drop(registry);
     let written = fill_and_sync(&mut tmp, path, fill);
-    // Renamed or removed under the lock, and only then forgotten by the handler.
+    // Forgotten by the handler, and renamed or removed, in one hold of the lock.
     let mut registry = live();
     registry.retain(|p| *p != tmp_path);
     let done = match written {
