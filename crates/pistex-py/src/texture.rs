@@ -93,18 +93,19 @@ fn points_array<'py>(
     })
 }
 
-/// `points` as float32 coordinates of `dims` each, `dims` one of `allowed`: `(N, dims)`, or
+/// `points` as float64 coordinates of `dims` each, `dims` one of `allowed`: `(N, dims)`, or
 /// `(dims,)` for a single point (`single`). Every coordinate must be finite.
 pub(crate) fn points_of<'py>(
     py: Python<'py>,
     points: &Bound<'py, PyAny>,
     allowed: &[usize],
-) -> PyResult<(Vec<f32>, bool, usize)> {
+) -> PyResult<(Vec<f64>, bool, usize)> {
     let numpy = py.import("numpy")?;
+    // In f64: a coordinate far from the origin (1e9) keeps its fraction (docs/METHOD.md §20).
     let array = numpy
-        .call_method1("ascontiguousarray", (points, "float32"))
+        .call_method1("ascontiguousarray", (points, "float64"))
         .map_err(|e| errors::input(format!("points are not a numeric array: {e}")))?;
-    let a: PyReadonlyArrayDyn<'py, f32> = array.extract()?;
+    let a: PyReadonlyArrayDyn<'py, f64> = array.extract()?;
     let shape = a.shape().to_vec();
     let shapes = allowed
         .iter()
@@ -197,8 +198,9 @@ impl PyTexture {
     }
 
     /// The texture at points: an (N, 2) array of (x, y) or an (N, 3) array of (x, y, z) (the
-    /// solid texture) in exemplar pixels, any float or integer dtype (evaluated as float32), gives
-    /// an (N, 3) float32 array; a single point (2,) or (3,) gives (3,). Vectorised and parallel,
+    /// solid texture) in exemplar pixels, any float or integer dtype (evaluated as float64, so
+    /// that far coordinates keep their fraction), gives an (N, 3) float32 array; a single point
+    /// (2,) or (3,) gives (3,). Vectorised and parallel,
     /// without the GIL. For points on a grid, render is much faster.
     ///
     /// Raises InputError for another shape or a coordinate that is not finite.
@@ -211,7 +213,7 @@ impl PyTexture {
         let texture = &self.texture;
         let values = py.detach(|| {
             if dims == 2 {
-                let p: Vec<[f32; 2]> = flat.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
+                let p: Vec<[f64; 2]> = flat.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
                 texture.eval_many(&p)
             } else {
                 flat.par_chunks(3 * pistex::EVAL_BATCH)
