@@ -169,6 +169,12 @@ fn gpu_render_matches_cpu() {
                 .with_origin([-100.5, 37.25])
                 .with_scale(0.5),
             Frame::new(256, 256).with_z(Some(11.3)),
+            // Far from the origin: the shader's points relative to the frame's corner, whose
+            // split per band the model carries (docs/METHOD.md §20).
+            Frame::new(256, 256).with_origin([1.0e9 + 0.25, -3.0e9]),
+            Frame::new(128, 128)
+                .with_origin([1.0e12, 1.0e12])
+                .with_z(Some(-4.0e12)),
         ] {
             let cpu = t.render(&frame).expect("cpu");
             let gpu_px = gpu.render(&frame).expect("gpu");
@@ -209,6 +215,7 @@ fn gpu_gradient_matches_cpu() {
             Frame::new(128, 96)
                 .with_origin([17.0, -5.0])
                 .with_scale(0.5),
+            Frame::new(128, 96).with_origin([-4.0e12, 2.5e11]),
         ] {
             let cpu = t.render_gradient(&frame).expect("cpu");
             let gpu_g = gpu.render_gradient(&frame).expect("gpu");
