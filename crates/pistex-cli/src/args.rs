@@ -34,19 +34,24 @@ enum Command {
     Render(RenderArgs),
     /// Analyse a photo and render its procedural texture in one step.
     Synth(SynthArgs),
-    /// The paper's fig. 4 experiment: random weights → noise → weights estimated again.
+    /// Self-test of the analysis: make noise from random band weights, analyse it, and report how
+    /// closely the weights come back (docs/METHOD.md §5).
     Validate(ValidateArgs),
-    /// Print a model's bands, weights, σ, quantiles and parameter count.
+    /// Print what a model holds: its bands and their weights, its value spread, histogram
+    /// quantiles, maps and parameter count.
     Info(InfoArgs),
     /// Quality report: compare a candidate image (any tool's) with a photo (docs/QUALITY.md).
     Compare(CompareArgs),
     /// Export a shader that evaluates a model: WGSL, GLSL, GLSL ES, HLSL, MSL or SPIR-V (docs/SHADERS.md).
     Shader(ShaderArgs),
-    /// Edit a model's bands, contrast and orientation (frequency-based editing) into a new model file.
+    /// Edit a model's bands, contrast and orientation (frequency-based editing) into a new model
+    /// file; a material's maps are edited together.
     Edit(EditArgs),
-    /// Morph between two models: one model at -t, or a strip of --frames renders.
+    /// Morph between two models (two photos', or two materials with the same maps): one model at
+    /// -t, or a strip of --frames renders.
     Morph(MorphArgs),
-    /// Ray-cast a sphere, a cube and a ground plane carved out of solid textures (paper fig. 11).
+    /// Render a test scene: a sphere, a cube and a ground plane carved out of the models' solid
+    /// (3D) textures, lit by one light; a material is lit with the normals of its height map.
     Scene(SceneArgs),
     /// Write a glTF 2.0 asset (a quad or a sphere, PBR metallic-roughness) textured with a
     /// material's rendered maps: base colour, normal (from the height), occlusion-roughness-metallic.
@@ -83,19 +88,21 @@ struct ServeArgs {
 struct GltfArgs {
     /// The model file (a material, or a photo's model: its albedo, and normals from luminance).
     texture: PathBuf,
-    /// Output .gltf; `OUT.bin` and the textures (`OUT_basecolor.png`, `OUT_normal.png`,
-    /// `OUT_orm.png`) go beside it.
+    /// Output .gltf; `OUT.bin`, `OUT_basecolor.png` and `OUT_normal.png` go beside it, and
+    /// `OUT_orm.png` when the material has an ao, roughness, gloss or metalness map (stderr says
+    /// which are missing and which maps the asset leaves out).
     #[arg(short, long, value_name = "OUT.gltf")]
     output: PathBuf,
-    /// Texture edge in pixels, 8..=8192 (tileable when a multiple of 64).
-    #[arg(long, default_value_t = 1024, value_name = "N",
-          value_parser = clap::value_parser!(u32).range(8..=8192))]
+    /// Texture edge in pixels: a multiple of 64 within 64..=8192, so that the textures tile on
+    /// the repeating sampler.
+    #[arg(long, default_value_t = 1024, value_name = "N", value_parser = gltf_size)]
     size: u32,
     /// The mesh: quad or sphere.
     #[arg(long, default_value = "quad", value_name = "MESH")]
     mesh: MeshArg,
-    /// Normal strength (exemplar pixels per unit of height) [default: the model's fitted normal
-    /// map, else 8].
+    /// How strongly the height tilts the normals: a full-range step of the height map (0 to 1)
+    /// rises S exemplar pixels; 0 is flat, larger is bumpier, ≥ 0 [default: the model's fitted
+    /// normal map, else 8].
     #[arg(long, value_name = "S", value_parser = non_negative_f32)]
     normal_strength: Option<f32>,
 }
@@ -118,11 +125,16 @@ struct SceneArgs {
     /// default), 1..=32.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=32))]
     supersample: Option<u32>,
+    /// How strongly a material's height tilts its shading normals: a full-range step of the
+    /// height map (0 to 1) rises S exemplar pixels; 0 is flat, ≥ 0 [default: the model's fitted
+    /// normal map, else 8].
+    #[arg(long, value_name = "S", value_parser = non_negative_f32)]
+    normal_strength: Option<f32>,
 }
 
 #[derive(Debug, Args)]
 struct EditArgs {
-    /// The model file.
+    /// The model file (a photo's or a material's).
     texture: PathBuf,
     /// Output model file.
     #[arg(short, long, value_name = "OUT")]
@@ -221,7 +233,9 @@ struct AnalysisFlags {
     /// Seed of the noise [default: 1].
     #[arg(long, value_name = "S")]
     seed: Option<u64>,
-    /// Edge of the 2D noise tile in coefficients, even, 8..=2048 [default: 128].
+    /// Edge of the stored random-noise tile the texture is built from, in noise samples (not
+    /// pixels), even, 8..=2048: a larger tile makes each octave's noise less repetitive and takes
+    /// longer to build [default: 128].
     #[arg(long, value_name = "N", value_parser = tile_size)]
     tile_size: Option<u32>,
     /// How band tiles cover the plane: `blend` (no repetition) or `periodic` (the paper; faster)
@@ -239,20 +253,21 @@ struct AnalysisFlags {
     /// Fit no angular profile: an isotropic model (the paper's class), as `--harmonics 0`.
     #[arg(long, conflicts_with = "harmonics")]
     isotropic: bool,
-    /// Band weight estimator: `leakage` (NNLS against our noise's band leakage) or `paper` (eq. 12)
-    /// [default: leakage].
+    /// How each octave's strength is measured from the photo: `leakage` (accounts for the noise
+    /// of one octave spilling into its neighbours, so each octave's energy comes out closer to
+    /// the photo's) or `paper` (the original method, each octave on its own) [default: leakage].
     #[arg(long, value_name = "E")]
     estimator: Option<EstimatorArg>,
-    /// Experimental: fixed-point iterations correcting the weights for the histogram map, 0..=8
-    /// [default: 0, off].
+    /// Experimental: rounds of re-measuring the octave strengths after the histogram matching,
+    /// which can shift them; 0..=8 [default: 0, off].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(0..=8))]
     histogram_iterations: Option<u32>,
     /// Do not window the photo's spectrum (the paper); by default a Hann window keeps a
     /// non-periodic photo's border jump out of the spectrum.
     #[arg(long)]
     no_window: bool,
-    /// The paper exactly as written: periodic Cook–DeRose tiles, eq. 12, no window, no histogram
-    /// correction (other flags still override).
+    /// The original method exactly as published: periodic Cook–DeRose tiles, the `paper`
+    /// estimator, no window, no histogram correction (other flags still override).
     #[arg(long)]
     paper: bool,
     /// Analysis parameters from a TOML file (fields of `AnalysisParams`); flags override it.
@@ -291,6 +306,7 @@ impl From<TilingArg> for pistex::noise::Tiling {
 }
 
 #[derive(Debug, Args)]
+#[command(after_help = map_names_help())]
 struct AnalyzeArgs {
     /// The photo (any format the `image` crate reads; alpha is ignored). Omit it to analyse a
     /// material's maps given with --map.
@@ -298,8 +314,9 @@ struct AnalyzeArgs {
     photo: Option<PathBuf>,
     /// A map of a material, `NAME=PATH` (repeat it: `--map albedo=a.png --map height=h.png
     /// --map roughness=r.png`); all maps the same size, analysed together so that the render
-    /// keeps their correlations (docs/METHOD.md §18). `normal=PATH` is not analysed but fitted to
-    /// the height map (strength and convention of the normal maps `render --maps` writes).
+    /// keeps their correlations. The names are listed below; `normal=PATH` is not analysed but
+    /// fitted to the height map (strength and convention of the normal maps `render --maps`
+    /// writes).
     #[arg(long = "map", value_name = "NAME=PATH", value_parser = map_arg)]
     maps: Vec<(String, PathBuf)>,
     /// Output model file.
@@ -403,6 +420,10 @@ struct RenderArgs {
     /// --maps, every map and the normal map from the material's shader.
     #[arg(long)]
     gpu: bool,
+    /// The map of a material to render as the image [default: its albedo, else its first colour
+    /// map, else its first map].
+    #[arg(long, value_name = "NAME", conflicts_with = "maps")]
+    map: Option<String>,
     /// No anti-aliasing when zooming out (--scale below 1): point samples, as the paper.
     #[arg(long)]
     no_aa: bool,
@@ -410,15 +431,16 @@ struct RenderArgs {
     /// is their greatest common divisor). 2D, CPU only.
     #[arg(long)]
     tileable: bool,
-    /// Write maps of the same frame into the folder OUT, one file each (NAME.png, or NAME.exr
-    /// with --map-format exr): `all` (every map of the model and `normal`) or a comma-separated
-    /// list of map names and `normal`. A single photo's model has the map `albedo`; its normal
-    /// map is made from the albedo's luminance (a proxy, docs/METHOD.md §18.3).
+    /// Write maps of the same frame into the folder OUT (made if missing), one file each
+    /// (NAME.png, or NAME.exr with --map-format exr): `all` (every map of the model and `normal`)
+    /// or a comma-separated list of map names and `normal`. A single photo's model has the map
+    /// `albedo`; its normal map is made from the albedo's luminance (bright is high).
     #[arg(long, value_name = "all|NAME,...")]
     maps: Option<String>,
     /// Also write channel packings into the --maps folder, as NAME.png (repeat it): `orm`
-    /// (R = ao, G = roughness, B = metalness: glTF/Unreal occlusion-roughness-metallic; a missing
-    /// ao is 1, roughness falls back to 1 − gloss, then 1, a missing metalness is 0) or
+    /// (R = ao, G = roughness, B = metalness: glTF/Unreal occlusion-roughness-metallic;
+    /// roughness falls back to 1 − gloss; a channel without its map is constant, ao 1,
+    /// roughness 1, metalness 0, and stderr says so; a model with none of them is refused) or
     /// `NAME=SRC,SRC,SRC[,SRC]`, each SRC a grey map's name, `1-NAME` (inverted), `0` or `1`
     /// (e.g. Unity's mask map: `mask=metalness,ao,0,1-roughness`).
     #[arg(long = "pack", value_name = "orm|NAME=SRC,…", requires = "maps")]
@@ -426,8 +448,9 @@ struct RenderArgs {
     /// File format of --maps: png or exr.
     #[arg(long, default_value = "png", value_name = "FORMAT", requires = "maps")]
     map_format: MapFormatArg,
-    /// Height units per exemplar pixel of the normal map's slopes (a full-range height step
-    /// rises this many exemplar pixels), ≥ 0 [default: the model's fitted normal map, else 8].
+    /// How strongly the height tilts the normal map: a full-range step of the height map (0 to 1)
+    /// rises S exemplar pixels; 0 is flat, larger is bumpier, ≥ 0 [default: the model's fitted
+    /// normal map, else 8].
     #[arg(long, value_name = "S", value_parser = non_negative_f32, requires = "maps")]
     normal_strength: Option<f32>,
     /// Green channel of the normal map: opengl (+Y up: Blender, Unity, glTF) or directx (+Y
@@ -472,7 +495,7 @@ struct SynthArgs {
 
 #[derive(Debug, Args)]
 struct ValidateArgs {
-    /// Edge of the noise images in pixels, 16..=4096.
+    /// Edge of the test noise images in pixels, 16..=4096.
     #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(16..=4096))]
     size: u32,
     /// Number of random weight sets, 1..=1000.
@@ -555,6 +578,7 @@ impl Cli {
                 size: s.size,
                 texture_scale: s.texture_scale,
                 supersample: s.supersample,
+                normal_strength: s.normal_strength,
             }),
             Command::Edit(e) => cmd::Command::Edit(e.into_config()),
             Command::Morph(m) => cmd::Command::Morph(m.into_config()?),
@@ -621,6 +645,7 @@ impl RenderArgs {
             gpu: self.gpu,
             antialias: !self.no_aa,
             tileable: self.tileable,
+            map: self.map,
             maps: self.maps.map(|list| cmd::render::MapsConfig {
                 list,
                 packs: self.packs,
@@ -884,6 +909,46 @@ fn timeout(s: &str) -> Result<f64, String> {
         return Err(format!("{s} is outside 0.1..=86400 seconds"));
     }
     Ok(v)
+}
+
+/// `gltf --size`: a multiple of 64 within 64..=8192 (the textures tile on a repeating sampler).
+fn gltf_size(s: &str) -> Result<u32, String> {
+    let v: u32 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a whole number"))?;
+    if !(64..=8192).contains(&v) || !v.is_multiple_of(64) {
+        let lo = (v / 64 * 64).clamp(64, 8192);
+        let hi = (v.div_ceil(64) * 64).clamp(64, 8192);
+        let near = if lo == hi {
+            format!("{lo}")
+        } else {
+            format!("{lo} or {hi}")
+        };
+        return Err(format!(
+            "{v} is not a multiple of 64 within 64..=8192, which the textures need to tile on the repeating sampler (try {near})"
+        ));
+    }
+    Ok(v)
+}
+
+/// The table of map names for `analyze --help` (README, "Map names").
+fn map_names_help() -> String {
+    let mut out = String::from(
+        "Map names (any case; an alias is stored as its name; any other name is kept as a custom map that `render --maps` writes and nothing else uses):\n",
+    );
+    for m in pistex::MAP_NAMES {
+        let aliases = if m.aliases.is_empty() {
+            String::new()
+        } else {
+            format!(" (also {})", m.aliases.join(", "))
+        };
+        out.push_str(&format!(
+            "  {}{aliases}: {}. Used by: {}.\n",
+            m.name, m.meaning, m.used_by
+        ));
+    }
+    out
 }
 
 /// An even tile edge in 8..=2048.

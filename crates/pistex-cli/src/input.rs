@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use pistex::{Example, Texture};
+use pistex::Example;
 
 /// Largest model file read, in bytes: real models are a few kilobytes.
 const MAX_MODEL_BYTES: u64 = 16 << 20;
@@ -17,20 +17,6 @@ pub(crate) fn read_photo(path: &Path) -> Result<Example> {
 /// [`read_photo`] of an uploaded file's bytes; `name` is the file name the errors give.
 pub(crate) fn read_photo_bytes(bytes: &[u8], name: &str) -> Result<Example> {
     Example::decode(bytes).with_context(|| format!("failed to read photo {name}"))
-}
-
-/// Reads and validates a model file as a single photo's texture; a material's model is refused
-/// with a message that says which command takes it.
-pub(crate) fn read_texture(path: &Path) -> Result<Texture> {
-    let model = read_model(path)?;
-    if let Some(maps) = &model.maps {
-        anyhow::bail!(
-            "failed to read model {}: it is a material of {} maps, which this command does not take (`pistex render MODEL --maps all -o FOLDER` renders its maps)",
-            path.display(),
-            maps.len()
-        );
-    }
-    Texture::from_model(model).with_context(|| format!("failed to read model {}", path.display()))
 }
 
 /// Reads and validates a model file (a photo's or a material's).

@@ -1,12 +1,13 @@
 //! Frequency-based editing (paper fig. 10c) and morphing (fig. 12) of models.
 //!
-//! Both work on the numbers of a [`Model`] and return a new, validated model.
+//! Both work on the numbers of a [`Model`] (a photo's or a material's, docs/METHOD.md §18.4) and
+//! return a new, validated model.
 
-use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
+use nalgebra::{DMatrix, Matrix3, Rotation3, UnitQuaternion};
 
 use crate::error::{Error, Result};
 use crate::histogram::{TransferCurve, quantile_levels};
-use crate::model::{Channel, Model, Transfer};
+use crate::model::{Channel, MapInfo, Model, Transfer};
 use crate::noise::{Dims, Tile};
 
 /// An edit of a model's bands, contrast and orientation. Operations apply in the order: band
@@ -54,7 +55,9 @@ fn pin_sigma(model: &mut Model) -> Result<()> {
     Ok(())
 }
 
-/// Applies `edit` to `model`.
+/// Applies `edit` to `model`, a photo's or a material's. A material's band gains, filters and
+/// contrast act on each decorrelated channel as on a photo's; its band coherence, map names and
+/// fitted normal map are kept.
 ///
 /// A band gain of `g` multiplies that band's amplitude by `g` before the histogram map: its energy
 /// changes by `20·log10(g)` dB and the other bands keep theirs (with histogram matching exactly so
@@ -65,7 +68,6 @@ fn pin_sigma(model: &mut Model) -> Result<()> {
 /// contrast that is not a finite number > 0; [`Error::InvalidModel`] if the result is not valid.
 pub fn apply(model: &Model, edit: &Edit) -> Result<Model> {
     model.validate()?;
-    single_photo(model, "an edit")?;
     let bands = model.bands();
     let mut out = model.clone();
     pin_sigma(&mut out)?;
@@ -115,12 +117,13 @@ fn band_gains(edit: &Edit, bands: usize) -> Result<Vec<f32>> {
 }
 
 /// Scales every channel's values by the contrast `c` around their median (quantiles and range, or
-/// a Gaussian channel's weights), and the colour clamp around the medians' colour.
+/// a Gaussian channel's weights), and the colour clamp (a material's map clamps) around the
+/// medians' output.
 fn apply_contrast(out: &mut Model, c: f32) -> Result<()> {
     if !(c.is_finite() && c > 0.0) {
         return Err(invalid("contrast", f64::from(c), "finite numbers > 0"));
     }
-    let mut center = [0.0f32; 3];
+    let mut center = vec![0.0f32; out.outputs()];
     for ch in &mut out.channels {
         let median = match &mut ch.transfer {
             Transfer::Quantiles(q) => {
@@ -147,6 +150,18 @@ fn apply_contrast(out: &mut Model, c: f32) -> Result<()> {
             for (k, v) in bound.iter_mut().enumerate() {
                 *v = center[k] + c * (*v - center[k]);
             }
+        }
+    }
+    // So do a material's map clamps, output by output.
+    if let Some(maps) = &mut out.maps {
+        let mut start = 0;
+        for m in maps.iter_mut() {
+            for bound in &mut m.range {
+                for (k, v) in bound.iter_mut().enumerate() {
+                    *v = center[start + k] + c * (*v - center[start + k]);
+                }
+            }
+            start += m.channels as usize;
         }
     }
     Ok(())
@@ -192,17 +207,6 @@ fn knots(ch: &Channel, sigma2: f64, k: usize) -> Vec<f32> {
                 .map(|&z| mean + s * z as f32)
                 .collect()
         }
-    }
-}
-
-/// [`Error::MaterialModel`] for a material's model: `what` takes a single photo's.
-fn single_photo(model: &Model, what: &'static str) -> Result<()> {
-    match &model.maps {
-        Some(maps) => Err(Error::MaterialModel {
-            maps: maps.len(),
-            what,
-        }),
-        None => Ok(()),
     }
 }
 
@@ -261,9 +265,15 @@ fn negated(ch: &Channel) -> Channel {
 /// close to `a`'s as possible, so that colours do not swing through unrelated hues. Noise (seed,
 /// tiles, tiling) is `a`'s for t < 1; t = 0 returns `a` and t = 1 returns `b` exactly.
 ///
+/// Two materials (docs/METHOD.md §18.4) must have the same maps (in any order: `b`'s are put in
+/// `a`'s order). Their channels are matched by their axes (a permutation and signs), the axes are
+/// lerped and made orthonormal again (the nearest rotation), each band's coherence matrix is
+/// lerped and factored again, and the maps' clamps and the normal strength are lerped.
+///
 /// # Errors
 /// [`Error::InvalidParam`] for t outside `0..=1` or models with different channel counts (grey
-/// against colour).
+/// against colour); [`Error::InvalidModel`] for a material against a photo's model, or materials
+/// with different maps.
 pub fn morph(a: &Model, b: &Model, t: f32) -> Result<Model> {
     check_morph(a, b, t)?;
     if t == 0.0 {
@@ -272,6 +282,9 @@ pub fn morph(a: &Model, b: &Model, t: f32) -> Result<Model> {
     if t == 1.0 {
         return Ok(b.clone());
     }
+    if a.maps.is_some() {
+        return morph_material(a, &in_map_order(a, b), t);
+    }
     let sigma2 = [tile_variance(a)?, tile_variance(b)?];
     let (b_channels, axes) = aligned(a, b, t);
     let channels = a
@@ -279,7 +292,7 @@ pub fn morph(a: &Model, b: &Model, t: f32) -> Result<Model> {
         .iter()
         .zip(&b_channels)
         .zip(axes)
-        .map(|((ca, cb), axis)| morph_channel([ca, cb], axis, t, sigma2))
+        .map(|((ca, cb), axis)| morph_channel([ca, cb], axis.to_vec(), t, sigma2))
         .collect();
     let rgb_range = match (a.rgb_range, b.rgb_range) {
         (Some(x), Some(y)) => Some(lerp_rgb_range(x, y, t)),
@@ -301,13 +314,12 @@ pub fn morph(a: &Model, b: &Model, t: f32) -> Result<Model> {
     Ok(out)
 }
 
-/// [`morph`]'s checks of its arguments: single-photo models of the same channel count and noise,
-/// `t` in `0..=1`.
+/// [`morph`]'s checks of its arguments: two photos' models or two materials with the same maps,
+/// of the same channel count and noise, `t` in `0..=1`.
 fn check_morph(a: &Model, b: &Model, t: f32) -> Result<()> {
     a.validate()?;
     b.validate()?;
-    single_photo(a, "a morph")?;
-    single_photo(b, "a morph")?;
+    check_same_maps(a, b)?;
     if !(0.0..=1.0).contains(&t) {
         return Err(invalid("t", f64::from(t), "0..=1"));
     }
@@ -369,7 +381,7 @@ fn aligned(a: &Model, b: &Model, t: f32) -> (Vec<Channel>, Vec<[f32; 3]>) {
 
 /// One channel at `t` between the aligned channels `[ca, cb]` (tile variances `sigma2`): weights
 /// lerped, and the means (both Gaussian) or the knots of the transfer curves lerped.
-fn morph_channel(c: [&Channel; 2], axis: [f32; 3], t: f32, sigma2: [f64; 2]) -> Channel {
+fn morph_channel(c: [&Channel; 2], axis: Vec<f32>, t: f32, sigma2: [f64; 2]) -> Channel {
     let [ca, cb] = c;
     let lerp = |x: f32, y: f32| lerp_f32(x, y, t);
     let range = match (ca.range, cb.range) {
@@ -382,7 +394,7 @@ fn morph_channel(c: [&Channel; 2], axis: [f32; 3], t: f32, sigma2: [f64; 2]) -> 
     let quantiles = match (&ca.transfer, &cb.transfer) {
         (Transfer::Gaussian { mean: ma }, Transfer::Gaussian { mean: mb }) => {
             return Channel {
-                axis: axis.to_vec(),
+                axis,
                 weights,
                 weights_3d: None,
                 transfer: Transfer::Gaussian {
@@ -418,7 +430,7 @@ fn morph_channel(c: [&Channel; 2], axis: [f32; 3], t: f32, sigma2: [f64; 2]) -> 
     let pinned = ca.sigma.is_some() || cb.sigma.is_some();
     let sigma = pinned.then_some(natural * ((1.0 - t) * ra + t * rb));
     Channel {
-        axis: axis.to_vec(),
+        axis,
         weights,
         weights_3d: None,
         transfer: Transfer::Quantiles(q),
@@ -430,4 +442,235 @@ fn morph_channel(c: [&Channel; 2], axis: [f32; 3], t: f32, sigma2: [f64; 2]) -> 
 /// `(1 − t)·x + t·y`.
 fn lerp_f32(x: f32, y: f32, t: f32) -> f32 {
     (1.0 - t) * x + t * y
+}
+
+/// An error unless `a` and `b` are both photos' models or both materials with the same maps (the
+/// same names and channel counts, in any order).
+fn check_same_maps(a: &Model, b: &Model) -> Result<()> {
+    let names = |m: &[MapInfo]| {
+        let mut v: Vec<String> = m
+            .iter()
+            .map(|m| format!("{} ({})", m.name, m.channels))
+            .collect();
+        v.sort();
+        v
+    };
+    let list = |m: &[MapInfo]| {
+        m.iter()
+            .map(|m| m.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    match (&a.maps, &b.maps) {
+        (None, None) => Ok(()),
+        (Some(x), Some(y)) if names(x) == names(y) => Ok(()),
+        (Some(x), Some(y)) => Err(Error::InvalidModel {
+            field: "maps".into(),
+            problem: format!(
+                "differ: {} in the first material, {} in the second; morphing needs the same maps",
+                list(x),
+                list(y)
+            ),
+        }),
+        (Some(x), None) | (None, Some(x)) => Err(Error::InvalidModel {
+            field: "maps".into(),
+            problem: format!(
+                "are in one model only: the {} is a material ({}), the {} a photo's model; morphing needs two materials with the same maps or two photos' models",
+                if a.maps.is_some() { "first" } else { "second" },
+                list(x),
+                if a.maps.is_some() { "second" } else { "first" },
+            ),
+        }),
+    }
+}
+
+/// The material `b` with its maps (its outputs: axis entries, map clamps) in `a`'s order.
+fn in_map_order(a: &Model, b: &Model) -> Model {
+    let (Some(ma), Some(mb)) = (&a.maps, &b.maps) else {
+        return b.clone();
+    };
+    let start = |maps: &[MapInfo], i: usize| -> usize {
+        maps[..i].iter().map(|m| m.channels as usize).sum()
+    };
+    // For each output of `a`, the output of `b` with the same map and channel.
+    let mut from = Vec::new();
+    let mut maps = Vec::new();
+    for m in ma {
+        let j = mb.iter().position(|o| o.name == m.name).unwrap_or(0);
+        let s = start(mb, j);
+        from.extend(s..s + m.channels as usize);
+        maps.push(mb[j].clone());
+    }
+    let mut out = b.clone();
+    for ch in &mut out.channels {
+        ch.axis = from.iter().map(|&k| ch.axis[k]).collect();
+    }
+    out.maps = Some(maps);
+    out
+}
+
+/// For each channel of `a`, the channel of `b` whose axis is closest (largest `|a·b|`, matched
+/// greedily, best pair first) and its sign; the signs make the two bases equally handed.
+fn match_channels(a: &Model, b: &Model) -> (Vec<usize>, Vec<f32>) {
+    let n = a.channels.len();
+    let dot = |i: usize, j: usize| -> f32 {
+        a.channels[i]
+            .axis
+            .iter()
+            .zip(&b.channels[j].axis)
+            .map(|(x, y)| x * y)
+            .sum()
+    };
+    let mut pairs: Vec<(usize, usize, f32)> = (0..n)
+        .flat_map(|i| (0..n).map(move |j| (i, j)))
+        .map(|(i, j)| (i, j, dot(i, j)))
+        .collect();
+    pairs.sort_by(|x, y| {
+        y.2.abs()
+            .total_cmp(&x.2.abs())
+            .then((x.0, x.1).cmp(&(y.0, y.1)))
+    });
+    let (mut perm, mut signs) = (vec![usize::MAX; n], vec![1.0f32; n]);
+    let mut used = vec![false; n];
+    for (i, j, d) in pairs {
+        if perm[i] == usize::MAX && !used[j] {
+            perm[i] = j;
+            used[j] = true;
+            signs[i] = if d < 0.0 { -1.0 } else { 1.0 };
+        }
+    }
+    // The lerp of two bases of opposite handedness passes through a singular one: flip the
+    // least aligned channel.
+    let det = |m: &DMatrix<f64>| m.clone().determinant();
+    let basis = |f: &dyn Fn(usize, usize) -> f64| DMatrix::from_fn(n, n, |r, c| f(r, c));
+    let da = det(&basis(&|r, c| f64::from(a.channels[c].axis[r])));
+    let db = det(&basis(&|r, c| {
+        f64::from(signs[c] * b.channels[perm[c]].axis[r])
+    }));
+    if da * db < 0.0 {
+        let worst = (0..n)
+            .min_by(|&x, &y| dot(x, perm[x]).abs().total_cmp(&dot(y, perm[y]).abs()))
+            .unwrap_or(0);
+        signs[worst] = -signs[worst];
+    }
+    (perm, signs)
+}
+
+/// [`morph`] of two materials with the same maps in the same order, `0 < t < 1`.
+fn morph_material(a: &Model, b: &Model, t: f32) -> Result<Model> {
+    let sigma2 = [tile_variance(a)?, tile_variance(b)?];
+    let n = a.channels.len();
+    let (perm, signs) = match_channels(a, b);
+    let b_channels: Vec<Channel> = (0..n)
+        .map(|c| {
+            let ch = &b.channels[perm[c]];
+            if signs[c] < 0.0 {
+                negated(ch)
+            } else {
+                ch.clone()
+            }
+        })
+        .collect();
+    // The nearest rotation (the polar factor U Vᵀ) to the lerp of the two bases.
+    let outputs = a.outputs();
+    let lerped = DMatrix::from_fn(outputs, n, |r, c| {
+        f64::from(lerp_f32(a.channels[c].axis[r], b_channels[c].axis[r], t))
+    });
+    let svd = lerped.svd(true, true);
+    let axes = match (svd.u, svd.v_t) {
+        (Some(u), Some(v_t)) => u * v_t,
+        _ => {
+            return Err(invalid(
+                "t",
+                f64::from(t),
+                "a t where the bases can be blended",
+            ));
+        }
+    };
+    let channels = a
+        .channels
+        .iter()
+        .zip(&b_channels)
+        .enumerate()
+        .map(|(c, (ca, cb))| {
+            let axis = (0..outputs).map(|r| axes[(r, c)] as f32).collect();
+            morph_channel([ca, cb], axis, t, sigma2)
+        })
+        .collect();
+    let band_coherence = morph_coherence(a, b, (&perm, &signs), t);
+    let maps = match (&a.maps, &b.maps) {
+        (Some(x), Some(y)) => Some(
+            x.iter()
+                .zip(y)
+                .map(|(mx, my)| MapInfo {
+                    range: [0, 1].map(|e| {
+                        mx.range[e]
+                            .iter()
+                            .zip(&my.range[e])
+                            .map(|(&p, &q)| lerp_f32(p, q, t))
+                            .collect()
+                    }),
+                    ..mx.clone()
+                })
+                .collect(),
+        ),
+        _ => a.maps.clone(),
+    };
+    let strength = |m: &Model| {
+        m.normal_map
+            .map_or(crate::Material::DEFAULT_NORMAL_STRENGTH, |f| f.strength)
+    };
+    let normal_map = a.normal_map.or(b.normal_map).map(|f| crate::NormalFit {
+        strength: lerp_f32(strength(a), strength(b), t),
+        ..f
+    });
+    let anisotropy =
+        crate::model::Anisotropy::lerp(a.anisotropy.as_ref(), b.anisotropy.as_ref(), f64::from(t))
+            .filter(|p| !p.is_isotropic());
+    let out = Model {
+        channels,
+        maps,
+        band_coherence,
+        normal_map,
+        anisotropy,
+        ..a.clone()
+    };
+    out.validate()?;
+    Ok(out)
+}
+
+/// Each band's coherence between `a` (t = 0) and `b` (t = 1, its channels matched to `a`'s by
+/// `(perm, signs)`): the lerp of the two matrices `R = L Lᵀ` (identity where a model has no
+/// factor for the band), factored again as the analysis factors it (docs/METHOD.md §18.2).
+fn morph_coherence(
+    a: &Model,
+    b: &Model,
+    (perm, signs): (&[usize], &[f32]),
+    t: f32,
+) -> Option<Vec<Vec<f32>>> {
+    use crate::analysis::maps::{coherence_of_factor, factor};
+    let n = a.channels.len();
+    let (la, lb) = (a.band_coherence.as_ref(), b.band_coherence.as_ref());
+    let bands = la.map_or(0, Vec::len).max(lb.map_or(0, Vec::len));
+    if bands == 0 {
+        return None;
+    }
+    let matrix = |l: Option<&Vec<Vec<f32>>>, i: usize| {
+        l.and_then(|l| l.get(i))
+            .map_or_else(|| DMatrix::identity(n, n), |f| coherence_of_factor(f, n))
+    };
+    let t = f64::from(t);
+    Some(
+        (0..bands)
+            .map(|i| {
+                let ra = matrix(la, i);
+                let rb = matrix(lb, i);
+                let m = DMatrix::from_fn(n, n, |r, c| {
+                    let s = f64::from(signs[r] * signs[c]);
+                    (1.0 - t) * ra[(r, c)] + t * s * rb[(perm[r], perm[c])]
+                });
+                factor(m, n)
+            })
+            .collect(),
+    )
 }

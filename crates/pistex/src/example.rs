@@ -231,3 +231,147 @@ impl MapExample {
         }
     }
 }
+
+/// A map name pistex knows, what the map means and what uses it (docs/METHOD.md §18.5). Any other
+/// valid name is kept as a custom map: analysed and written by `render --maps`, used by nothing
+/// else.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MapName {
+    /// The canonical name: what the model stores and `render --maps` names the file.
+    pub name: &'static str,
+    /// Other names that mean the same map (matched without regard to case); analysis stores the
+    /// canonical name.
+    pub aliases: &'static [&'static str],
+    /// What the map holds.
+    pub meaning: &'static str,
+    /// What pistex does with it beyond analysing it and writing it with `render --maps`.
+    pub used_by: &'static str,
+}
+
+/// The map names pistex knows (docs/METHOD.md §18.5; the README's "Map names" table).
+pub const MAP_NAMES: &[MapName] = &[
+    MapName {
+        name: "albedo",
+        aliases: &[
+            "col",
+            "color",
+            "colour",
+            "diffuse",
+            "diff",
+            "basecolor",
+            "base_color",
+            "base-color",
+        ],
+        meaning: "surface colour (RGB or grey)",
+        used_by: "`render` without --maps, glTF base colour, `scene` colour",
+    },
+    MapName {
+        name: "height",
+        aliases: &["disp", "displacement", "bump", "heightmap"],
+        meaning: "height, bright is high (grey)",
+        used_by: "every normal map: `render --maps normal`, glTF normal texture, `scene` lighting",
+    },
+    MapName {
+        name: "normal",
+        aliases: &["nor", "nrm", "normals", "normalmap"],
+        meaning: "a photographed tangent-space normal map (RGB)",
+        used_by: "not analysed: fitted to `height` for the strength and green convention of rendered normal maps",
+    },
+    MapName {
+        name: "roughness",
+        aliases: &["rough", "rgh"],
+        meaning: "microfacet roughness, 0 smooth to 1 rough (grey)",
+        used_by: "ORM green (`--pack orm`, glTF roughness)",
+    },
+    MapName {
+        name: "gloss",
+        aliases: &["glossiness", "smoothness", "smooth"],
+        meaning: "gloss, the inverse of roughness (grey)",
+        used_by: "ORM green as 1 − gloss where there is no roughness map",
+    },
+    MapName {
+        name: "metalness",
+        aliases: &["metal", "metallic", "mtl"],
+        meaning: "metal 1, dielectric 0 (grey)",
+        used_by: "ORM blue (`--pack orm`, glTF metalness)",
+    },
+    MapName {
+        name: "ao",
+        aliases: &["occlusion", "ambientocclusion", "ambient_occlusion"],
+        meaning: "ambient occlusion, 1 unoccluded (grey)",
+        used_by: "ORM red (`--pack orm`, glTF occlusion)",
+    },
+    MapName {
+        name: "specular",
+        aliases: &["spec", "specularity", "specular_level"],
+        meaning: "specular level: how strongly the surface reflects, not how sharply (grey)",
+        used_by: "nothing else: metallic-roughness has no channel for it, and a specular level is not a roughness (pack it yourself with `--pack NAME=…`)",
+    },
+];
+
+impl MapName {
+    /// The known map that `name` names (its canonical name or an alias, any case), if any.
+    #[must_use]
+    pub fn find(name: &str) -> Option<&'static Self> {
+        MAP_NAMES.iter().find(|m| {
+            m.name.eq_ignore_ascii_case(name)
+                || m.aliases.iter().any(|a| a.eq_ignore_ascii_case(name))
+        })
+    }
+
+    /// `name`'s canonical name: the known map's, else `name` itself (a custom map).
+    #[must_use]
+    pub fn canonical(name: &str) -> &str {
+        Self::find(name).map_or(name, |m| m.name)
+    }
+
+    /// The canonical names, comma-separated (for messages).
+    #[must_use]
+    pub fn list() -> String {
+        let v: Vec<&str> = MAP_NAMES.iter().map(|m| m.name).collect();
+        v.join(", ")
+    }
+}
+
+#[cfg(test)]
+mod map_name_tests {
+    use super::*;
+
+    #[test]
+    fn aliases_find_their_canonical_map() {
+        for (alias, want) in [
+            ("rough", "roughness"),
+            ("Roughness", "roughness"),
+            ("spec", "specular"),
+            ("AO", "ao"),
+            ("occlusion", "ao"),
+            ("metal", "metalness"),
+            ("metallic", "metalness"),
+            ("disp", "height"),
+            ("displacement", "height"),
+            ("diffuse", "albedo"),
+            ("basecolor", "albedo"),
+            ("col", "albedo"),
+            ("smoothness", "gloss"),
+        ] {
+            assert_eq!(MapName::canonical(alias), want, "{alias}");
+        }
+        assert_eq!(
+            MapName::canonical("dirt"),
+            "dirt",
+            "custom maps keep their name"
+        );
+        let mut all: Vec<&str> = MAP_NAMES
+            .iter()
+            .flat_map(|m| std::iter::once(m.name).chain(m.aliases.iter().copied()))
+            .map(|n| {
+                assert!(crate::MapInfo::is_valid_name(n), "{n}");
+                n
+            })
+            .collect();
+        let n = all.len();
+        all.sort_unstable();
+        all.dedup();
+        assert_eq!(all.len(), n, "no name in two entries");
+    }
+}

@@ -82,7 +82,7 @@ pub use analysis::{
     analyze_with_progress, fit_normal_map,
 };
 pub use error::{Error, Result};
-pub use example::{Example, MAX_PHOTO_ALLOC, MAX_PHOTO_SIDE, MapExample};
+pub use example::{Example, MAP_NAMES, MAX_PHOTO_ALLOC, MAX_PHOTO_SIDE, MapExample, MapName};
 pub use histogram::{Z_MAX, quantile_levels};
 pub use material::{Material, MaterialGradient, normal_from_gradient};
 pub use model::{

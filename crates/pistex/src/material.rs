@@ -853,6 +853,42 @@ impl Material {
     }
 }
 
+impl Material {
+    /// Each group of this material filtered at every level of [`crate::FilteredLevels`] (cheap:
+    /// the tiles are shared), for [`Self::eval_3d_filtered`].
+    #[must_use]
+    pub fn filtered_levels(&self) -> Vec<crate::FilteredLevels> {
+        self.groups.iter().map(Texture::filtered_levels).collect()
+    }
+
+    /// [`Self::eval_3d`] for a sample of `footprint` exemplar pixels (a ray caster's): each group
+    /// from its `levels` ([`Self::filtered_levels`] of this material), then the rotation into
+    /// the maps and their clamps. Equal to [`Self::eval_3d`] for a footprint of 1 or less.
+    ///
+    /// # Panics
+    /// If `levels` is not this material's.
+    #[must_use]
+    pub fn eval_3d_filtered(
+        &self,
+        levels: &[crate::FilteredLevels],
+        p: [f32; 3],
+        footprint: f32,
+    ) -> Vec<f32> {
+        assert_eq!(
+            levels.len(),
+            self.groups.len(),
+            "levels of another material"
+        );
+        let mut v = [0.0f32; LANES];
+        for (g, l) in levels.iter().enumerate() {
+            v[g * GROUP..g * GROUP + GROUP].copy_from_slice(&l.eval_3d(p, footprint));
+        }
+        let mut out = vec![0.0; self.outputs()];
+        self.mix_into(&v, &mut out);
+        out
+    }
+}
+
 /// Each band's lower-triangular coherence factor (row-major packed, as the model stores it) as
 /// a full `channels × channels` matrix.
 fn full_coherence(bands: &[Vec<f32>], channels: usize) -> Vec<Vec<f32>> {

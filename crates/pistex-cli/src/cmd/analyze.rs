@@ -57,6 +57,16 @@ pub(crate) fn save_model(texture: &pistex::Texture, path: &std::path::Path) -> R
     })
 }
 
+/// [`save_model`] of a material (or a photo's model as a material of one map).
+pub(crate) fn save_material(material: &pistex::Material, path: &std::path::Path) -> Result<()> {
+    // With `weights_3d`, so that the file alone defines the solid texture (FORMAT.md §7).
+    let json = material.with_weights_3d().to_json();
+    write_atomic(path, |f| {
+        f.write_all(json.as_bytes())?;
+        Ok(())
+    })
+}
+
 pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
     match &c.input {
         Input::Photo(photo) => {
@@ -65,13 +75,34 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
         }
         Input::Maps(maps) => {
             let material = analyze_maps(maps, &c.params, c.verbose, quiet)?;
-            // With `weights_3d`, so that the file alone defines the solid texture (FORMAT.md §7).
-            let json = material.with_weights_3d().to_json();
-            write_atomic(&c.output, |f| {
-                f.write_all(json.as_bytes())?;
-                Ok(())
-            })
+            save_material(&material, &c.output)?;
+            for (name, _) in maps {
+                if let Some(note) = name_note(name) {
+                    eprintln!("pistex: {note}");
+                }
+            }
+            Ok(())
         }
+    }
+}
+
+/// The one-line note on the map name `name` (README, "Map names"): an alias is stored under its
+/// canonical name, a specular level and a custom name are kept but used by nothing beyond
+/// `render --maps`.
+fn name_note(name: &str) -> Option<String> {
+    match pistex::MapName::find(name) {
+        Some(known) if known.name == "specular" => Some(format!(
+            "map `{name}` (specular level) is kept and written by `render --maps`, but `--pack orm` and `gltf` do not use it: a specular level is not a roughness"
+        )),
+        Some(known) if known.name != name => Some(format!(
+            "map `{name}` is stored as `{}`: {}",
+            known.name, known.meaning
+        )),
+        Some(_) => None,
+        None => Some(format!(
+            "map `{name}` is not a known name ({}); it is kept as a custom map that `render --maps` writes, but `--pack orm` and `gltf` do not use it",
+            pistex::MapName::list()
+        )),
     }
 }
 
@@ -88,9 +119,13 @@ fn analyze_maps(
     }
     let mut examples: Vec<pistex::MapExample> = Vec::with_capacity(maps.len());
     for (i, (name, path)) in maps.iter().enumerate() {
-        if let Some((_, other)) = maps[..i].iter().find(|(n, _)| n == name) {
+        let canonical = pistex::MapName::canonical(name);
+        if let Some((other_name, other)) = maps[..i]
+            .iter()
+            .find(|(n, _)| pistex::MapName::canonical(n) == canonical)
+        {
             anyhow::bail!(
-                "map `{name}` is given twice ({} and {})",
+                "map `{name}` is given twice ({other_name}={} and {name}={}; both mean `{canonical}`)",
                 other.display(),
                 path.display()
             );

@@ -1,13 +1,14 @@
-//! `pistex edit TEXTURE -o OUT [--band-gain B=G,…] [--lowpass B] [--highpass B] [--contrast C]`
+//! `pistex edit MODEL -o OUT [--band-gain B=G,…] [--lowpass B] [--highpass B] [--contrast C]`: a
+//! photo's model or a material's (every map's channels, docs/METHOD.md §18.4).
 
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use pistex::Texture;
+use pistex::Material;
 use pistex::edit::Edit;
 
-use super::analyze::save_model;
-use crate::input::read_texture;
+use super::analyze::save_material;
+use crate::input::read_model;
 
 /// Validated arguments of `edit`.
 pub(crate) struct Config {
@@ -17,8 +18,9 @@ pub(crate) struct Config {
 }
 
 pub(crate) fn run(c: &Config) -> Result<()> {
-    let texture = read_texture(&c.texture)?;
-    let model = pistex::edit::apply(texture.model(), &c.edit)
+    let model = read_model(&c.texture)?;
+    let edited = pistex::edit::apply(&model, &c.edit)
+        .and_then(Material::from_model)
         .with_context(|| format!("cannot edit {}", c.texture.display()))?;
-    save_model(&Texture::from_model(model)?, &c.output)
+    save_material(&edited, &c.output)
 }

@@ -3,9 +3,10 @@
 //!
 //! Files: `OUT.gltf` (JSON), `OUT.bin` (geometry), `OUT_basecolor.png`, `OUT_normal.png` and,
 //! when the material has an ao, roughness (or gloss) or metalness map, `OUT_orm.png` (glTF's
-//! occlusion in R, roughness in G, metalness in B). Textures are tileable when the size is a
-//! multiple of 64, and the sampler repeats them: the sphere wraps twice around its equator so that
-//! the texture keeps its aspect.
+//! occlusion in R, roughness in G, metalness in B); stderr says in one line which of them is
+//! missing and which maps the asset does not carry. The size is a multiple of 64, so the textures
+//! tile, and the sampler repeats them: the sphere wraps twice around its equator so that the
+//! texture keeps its aspect.
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -13,7 +14,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use pistex::{Frame, NormalConvention};
 
-use super::maps::{pack, read_material, render_all, write_map};
+use super::maps::{Source, albedo_index, pack, read_material, render_all, unused_note, write_map};
 use crate::output::MapFormat;
 use crate::output::{Depth, write_atomic};
 use crate::progress::Bar;
@@ -41,7 +42,8 @@ pub(crate) struct Config {
 pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
     let (stem, dir) = output_names(&c.output)?;
     let (material, values, normals) = render_maps(c, quiet)?;
-    let (orm, occlusion) = write_textures(&material, (&values, &normals), &dir, &stem, c.size)?;
+    let (orm, occlusion, note) =
+        write_textures(&material, (&values, &normals), &dir, &stem, c.size)?;
     let (geometry, counts) = match c.mesh {
         Mesh::Quad => quad(),
         Mesh::Sphere => sphere(64, 32),
@@ -56,7 +58,11 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
         f.write_all(serde_json::to_string_pretty(&json)?.as_bytes())?;
         f.write_all(b"\n")?;
         Ok(())
-    })
+    })?;
+    if let Some(note) = note {
+        eprintln!("pistex: {note}");
+    }
+    Ok(())
 }
 
 /// The file stem of the `.gltf` `output` and its folder (`.` for none).
@@ -80,14 +86,14 @@ fn output_names(output: &Path) -> Result<(String, PathBuf)> {
     Ok((stem, dir))
 }
 
-/// The material of `c` (tileable when its size is a multiple of 64), every output of its square
-/// frame and its normal map in glTF's convention.
+/// The material of `c`, tileable (its size is a multiple of 64: `args`), every output of its
+/// square frame and its normal map in glTF's convention.
 fn render_maps(c: &Config, quiet: bool) -> Result<(pistex::Material, Vec<f32>, Vec<[f32; 3]>)> {
-    let mut material = read_material(&c.texture)?;
     let size = c.size;
-    if size.is_multiple_of(64) {
-        material = material.tileable(size)?;
+    if !size.is_multiple_of(64) {
+        bail!("--size {size}: the textures repeat, so their edge must be a multiple of 64");
     }
+    let material = read_material(&c.texture)?.tileable(size)?;
     super::maps::check_memory([size, size], material.outputs() + 3)?;
     let frame = Frame::new(size, size);
     let (default_strength, _) = material.normal_defaults();
@@ -105,35 +111,47 @@ fn render_maps(c: &Config, quiet: bool) -> Result<(pistex::Material, Vec<f32>, V
     Ok((material, values, normals))
 }
 
-/// Writes the base colour (the first RGB map, else the first map), normal and, when the material
-/// has one of their maps, ORM textures into `dir` as `STEM_SUFFIX.png`: returns whether the ORM
-/// texture was written and whether it holds an occlusion.
+/// Writes the base colour (the albedo, else the first RGB map, else the first map), normal and,
+/// when the material has one of their maps, ORM textures into `dir` as `STEM_SUFFIX.png`: returns
+/// whether the ORM texture was written, whether it holds an occlusion, and the one-line note of
+/// what the asset lacks or leaves out.
 fn write_textures(
     material: &pistex::Material,
     (values, normals): (&[f32], &[[f32; 3]]),
     dir: &Path,
     stem: &str,
     size: u32,
-) -> Result<(bool, bool)> {
+) -> Result<(bool, bool, Option<String>)> {
     let n = material.outputs();
-    let albedo = material
-        .maps()
-        .iter()
-        .position(|m| m.channels == 3)
-        .unwrap_or(0);
-    let outputs = material.map_outputs(albedo);
+    let outputs = material.map_outputs(albedo_index(material));
     let grey = outputs.len() == 1;
-    let has = |names: &[&str]| names.iter().any(|m| material.map_index(m).is_some());
-    let orm = has(&[
-        "ao",
-        "occlusion",
-        "roughness",
-        "gloss",
-        "smoothness",
-        "metalness",
-        "metallic",
-    ]);
-    let occlusion = has(&["ao", "occlusion"]);
+    let orm_pack = pack(material, "orm");
+    let occlusion =
+        super::maps::find_map(material, "ao").is_some_and(|m| material.maps()[m].channels == 1);
+    let unused = unused_note(material);
+    let note = match &orm_pack {
+        Err(_) => Some(format!(
+            "gltf: no {stem}_orm.png: the model has no ao, roughness, gloss or metalness map, so the asset is fully rough and not metallic{unused}"
+        )),
+        Ok((p, Some(_))) => {
+            let mut missing = Vec::new();
+            if p.sources[0] == Source::Constant(1.0) {
+                missing.push("no ao map, so no occlusion texture");
+            }
+            if p.sources[1] == Source::Constant(1.0) {
+                missing.push("no roughness or gloss map, so fully rough");
+            }
+            if p.sources[2] == Source::Constant(0.0) {
+                missing.push("no metalness map, so not metallic");
+            }
+            Some(format!(
+                "gltf: {stem}_orm.png has {}{unused}",
+                missing.join(", ")
+            ))
+        }
+        Ok((_, None)) if !unused.is_empty() => Some(format!("gltf: {}", &unused[2..])),
+        Ok((_, None)) => None,
+    };
 
     let file = |suffix: &str| format!("{stem}_{suffix}.png");
     let write = |suffix: &str, get: &dyn Fn(usize, usize) -> f32| {
@@ -150,12 +168,15 @@ fn write_textures(
     write("basecolor", &basecolor)?;
     let normal = |px: usize, k: usize| 0.5 * (normals[px][k] + 1.0);
     write("normal", &normal)?;
-    if orm {
-        let p = pack(material, "orm")?;
-        let get = |px: usize, k: usize| p.value(values, n, px, k);
-        write("orm", &get)?;
-    }
-    Ok((orm, occlusion))
+    let orm = match orm_pack {
+        Ok((p, _)) => {
+            let get = |px: usize, k: usize| p.value(values, n, px, k);
+            write("orm", &get)?;
+            true
+        }
+        Err(_) => false,
+    };
+    Ok((orm, occlusion, note))
 }
 
 /// A mesh's vertex attributes and triangle indices.

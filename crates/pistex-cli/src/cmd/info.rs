@@ -27,7 +27,7 @@ pub(crate) fn run(c: &Config) -> Result<()> {
     header(&mut out, c, m, "")?;
     writeln!(
         out,
-        "noise      {} (format {}), seed {}, 2D tile {}² ({:?}), 3D tile {}³, σ_N² = {sigma2:.4}",
+        "noise      {} (format {}), seed {}, 2D tile {}² ({:?}), 3D tile {}³, noise variance (σ_N²) {sigma2:.4}",
         m.noise, m.format, m.seed, m.tile_size, m.tiling, m.tile_size_3d
     )?;
     writeln!(
@@ -68,7 +68,7 @@ fn write_channel(
     .sqrt();
     writeln!(
         out,
-        "channel {i}  axis [{:.4}, {:.4}, {:.4}], {} bands, σ_M = {sigma_m:.4}",
+        "channel {i}  axis [{:.4}, {:.4}, {:.4}], {} bands, spread of the summed bands (σ_M) {sigma_m:.4}",
         ch.axis[0],
         ch.axis[1],
         ch.axis[2],

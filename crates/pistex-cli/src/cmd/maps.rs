@@ -5,7 +5,7 @@ use std::io::BufWriter;
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use pistex::{Frame, Material};
+use pistex::{Frame, MapName, Material};
 
 use super::render::{Config, MapsConfig};
 use crate::output::MapFormat;
@@ -52,10 +52,11 @@ impl Pack {
     }
 }
 
-/// Parses a `--pack` specification against the material's maps.
-pub(crate) fn pack(material: &Material, spec: &str) -> Result<Pack> {
+/// Parses a `--pack` specification against the material's maps; with `orm`, also the one-line
+/// note of the channels that have no map ([`orm_pack`]).
+pub(crate) fn pack(material: &Material, spec: &str) -> Result<(Pack, Option<String>)> {
     if spec == "orm" {
-        return Ok(orm_pack(material));
+        return orm_pack(material);
     }
     let (name, list) = spec
         .split_once('=')
@@ -76,41 +77,111 @@ pub(crate) fn pack(material: &Material, spec: &str) -> Result<Pack> {
             sources.len()
         );
     }
-    Ok(Pack {
-        name: name.into(),
-        sources,
+    Ok((
+        Pack {
+            name: name.into(),
+            sources,
+        },
+        None,
+    ))
+}
+
+/// The index of the material's map that `name` names: the map of that name, else the map whose
+/// name means the same (`rough` and `roughness`, [`pistex::MapName`]).
+pub(crate) fn find_map(material: &Material, name: &str) -> Option<usize> {
+    material.map_index(name).or_else(|| {
+        let want = MapName::canonical(name);
+        material
+            .maps()
+            .iter()
+            .position(|m| MapName::canonical(&m.name) == want)
     })
 }
 
-/// The output of the material's grey map `name`, if it has one.
+/// The material's albedo: the map named so (or an alias), else its first RGB map, else its first.
+pub(crate) fn albedo_index(material: &Material) -> usize {
+    find_map(material, "albedo")
+        .or_else(|| material.maps().iter().position(|m| m.channels == 3))
+        .unwrap_or(0)
+}
+
+/// The output of the material's grey map `name` (or an alias), if it has one.
 fn grey_output(material: &Material, name: &str) -> Option<usize> {
-    material
-        .map_index(name)
+    find_map(material, name)
         .filter(|&m| material.maps()[m].channels == 1)
         .map(|m| material.map_outputs(m).start)
 }
 
-/// The `orm` packing: ao (or occlusion, else 1), roughness (or one minus gloss or smoothness,
-/// else 1), metalness (or metallic, else 0).
-fn orm_pack(material: &Material) -> Pack {
+/// The `orm` packing (glTF's occlusion-roughness-metallic): R the `ao` map, G the `roughness` map
+/// or one minus the `gloss` map, B the `metalness` map (README, "Map names"). A channel without
+/// its map is constant (ao 1, roughness 1, metalness 0) and the note says so in one line; a
+/// material with none of these maps is refused: its ORM image would be constant.
+fn orm_pack(material: &Material) -> Result<(Pack, Option<String>)> {
     let grey = |name: &str| grey_output(material, name);
-    let r = grey("ao")
-        .or_else(|| grey("occlusion"))
-        .map_or(Source::Constant(1.0), Source::Output);
+    let r = grey("ao").map(Source::Output);
     let g = grey("roughness")
         .map(Source::Output)
-        .or_else(|| {
-            grey("gloss")
-                .or_else(|| grey("smoothness"))
-                .map(Source::Inverted)
+        .or_else(|| grey("gloss").map(Source::Inverted));
+    let b = grey("metalness").map(Source::Output);
+    if r.is_none() && g.is_none() && b.is_none() {
+        bail!(
+            "--pack orm: the model has no grey ao, roughness, gloss or metalness map (its maps: {}){}; the ORM image would be constant (pack other maps with --pack NAME=SRC,…)",
+            map_names(material),
+            unused_note(material)
+        );
+    }
+    let mut missing = Vec::new();
+    if r.is_none() {
+        missing.push("no ao map: R (occlusion) is 1");
+    }
+    if g.is_none() {
+        missing.push("no roughness or gloss map: G (roughness) is 1");
+    }
+    if b.is_none() {
+        missing.push("no metalness map: B (metalness) is 0");
+    }
+    let note = (!missing.is_empty()).then(|| format!("orm: {}", missing.join("; ")));
+    Ok((
+        Pack {
+            name: "orm".into(),
+            sources: vec![
+                r.unwrap_or(Source::Constant(1.0)),
+                g.unwrap_or(Source::Constant(1.0)),
+                b.unwrap_or(Source::Constant(0.0)),
+            ],
+        },
+        note,
+    ))
+}
+
+/// The maps that `--pack orm` and `gltf` do not use (`specular`, custom names), as `; NAME is
+/// not used (why), …`, or nothing.
+pub(crate) fn unused_note(material: &Material) -> String {
+    let used = [
+        "albedo",
+        "height",
+        "normal",
+        "roughness",
+        "gloss",
+        "metalness",
+        "ao",
+    ];
+    let unused: Vec<String> = material
+        .maps()
+        .iter()
+        .filter(|m| !used.contains(&MapName::canonical(&m.name)))
+        .map(|m| match MapName::find(&m.name) {
+            Some(known) if known.name == "specular" => format!(
+                "`{}` is a specular level, which has no metallic-roughness channel and is not converted",
+                m.name
+            ),
+            _ => format!("`{}` is not a known map name", m.name),
         })
-        .unwrap_or(Source::Constant(1.0));
-    let b = grey("metalness")
-        .or_else(|| grey("metallic"))
-        .map_or(Source::Constant(0.0), Source::Output);
-    Pack {
-        name: "orm".into(),
-        sources: vec![r, g, b],
+        .collect();
+    if unused.is_empty() {
+        String::new()
+    } else {
+        format!("; {}", unused.join(", "))
     }
 }
 
@@ -127,7 +198,7 @@ fn pack_source(material: &Material, spec: &str, src: &str) -> Result<Source> {
             let o = grey_output(material, map).ok_or_else(|| {
                 anyhow::anyhow!(
                     "--pack `{spec}`: `{map}` is not a grey map of the model (its maps: {})",
-                    names(material)
+                    map_names(material)
                 )
             })?;
             Ok(if inverted {
@@ -159,7 +230,7 @@ pub(crate) fn check_memory(size: [u32; 2], values: usize) -> Result<()> {
 }
 
 /// The material's map names, comma-separated.
-fn names(material: &Material) -> String {
+pub(crate) fn map_names(material: &Material) -> String {
     let v: Vec<&str> = material.maps().iter().map(|m| m.name.as_str()).collect();
     v.join(", ")
 }
@@ -171,11 +242,13 @@ pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
     let dir = &c.output;
     let material = read_material(&c.texture)?;
     let wanted = wanted(&material, &maps.list)?;
-    let packs: Vec<Pack> = maps
-        .packs
-        .iter()
-        .map(|spec| pack(&material, spec))
-        .collect::<Result<_>>()?;
+    let mut packs = Vec::new();
+    let mut notes = Vec::new();
+    for spec in &maps.packs {
+        let (p, note) = pack(&material, spec)?;
+        packs.push(p);
+        notes.extend(note);
+    }
     let [w, h] = c.raster.size_for(material.model().example_size)?;
     let normal = wanted.iter().any(|m| matches!(m, Wanted::Normal));
     if normal && c.z.is_some() {
@@ -189,6 +262,10 @@ pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
     let n = material.outputs();
     check_memory([w, h], n + if normal { 3 } else { 0 })?;
     let (values, normals) = render_maps(c, maps, &material, &frame, normal, quiet)?;
+    if !dir.is_dir() {
+        std::fs::create_dir(dir)
+            .with_context(|| format!("cannot create the maps folder {}", dir.display()))?;
+    }
     let ext = match maps.format {
         MapFormat::Png => "png",
         MapFormat::Exr => "exr",
@@ -217,6 +294,9 @@ pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
             c.raster.png.depth,
         )?;
     }
+    for note in notes {
+        eprintln!("pistex: {note}");
+    }
     Ok(())
 }
 
@@ -228,12 +308,26 @@ fn check_run(c: &Config) -> Result<()> {
     if c.gpu && c.z.is_some() {
         bail!("a material's solid texture renders on the CPU; drop --gpu");
     }
+    // With --maps, -o names a folder; a missing one is made (its parent must exist).
     let dir = &c.output;
-    if !dir.is_dir() {
+    if dir.exists() && !dir.is_dir() {
         bail!(
-            "cannot write maps into {}: with --maps, -o names an existing folder",
+            "cannot write maps into {}: it is a file; with --maps, -o names a folder",
             dir.display()
         );
+    }
+    if !dir.exists() {
+        let parent = match dir.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p,
+            _ => Path::new("."),
+        };
+        if !parent.is_dir() {
+            bail!(
+                "cannot create the maps folder {}: {} is not a folder",
+                dir.display(),
+                parent.display()
+            );
+        }
     }
     Ok(())
 }
@@ -353,14 +447,14 @@ fn wanted(material: &Material, list: &str) -> Result<Vec<Wanted>> {
     }
     let mut out = Vec::new();
     for name in list.split(',').map(str::trim) {
-        if let Some(i) = material.map_index(name) {
+        if let Some(i) = find_map(material, name).filter(|_| name != NORMAL) {
             out.push(Wanted::Map(i));
         } else if name == NORMAL {
             out.push(Wanted::Normal);
         } else {
             bail!(
                 "--maps: the model has no map `{name}` (it has {}, and `normal`)",
-                names(material)
+                map_names(material)
             );
         }
     }

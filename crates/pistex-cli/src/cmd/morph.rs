@@ -1,13 +1,15 @@
-//! `pistex morph A B -t T -o OUT.pistex.json` and `pistex morph A B --frames N -o strip.png`
+//! `pistex morph A B -t T -o OUT.pistex.json` and `pistex morph A B --frames N -o strip.png`: two
+//! photos' models, or two materials with the same maps (a strip shows their albedo).
 
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use pistex::edit::morph;
-use pistex::{Frame, Texture};
+use pistex::{Frame, Material};
 
-use super::analyze::save_model;
-use crate::input::read_texture;
+use super::analyze::save_material;
+use super::maps::albedo_index;
+use crate::input::read_model;
 use crate::output::{check_image_path, write_rows};
 
 /// What to make of the two models.
@@ -27,20 +29,20 @@ pub(crate) struct Config {
 }
 
 pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
-    let (a, b) = (read_texture(&c.a)?, read_texture(&c.b)?);
+    let (a, b) = (read_model(&c.a)?, read_model(&c.b)?);
     let at = |t: f32| {
-        morph(a.model(), b.model(), t)
-            .and_then(Texture::from_model)
+        morph(&a, &b, t)
+            .and_then(Material::from_model)
             .with_context(|| format!("cannot morph {} into {}", c.a.display(), c.b.display()))
     };
     match c.mode {
-        Mode::At(t) => save_model(&at(t)?, &c.output),
+        Mode::At(t) => save_material(&at(t)?, &c.output),
         Mode::Strip { frames, size } => {
             check_image_path(&c.output)?;
             if !(2..=64).contains(&frames) {
                 bail!("--frames {frames} is outside 2..=64");
             }
-            let textures: Vec<Texture> = (0..frames)
+            let textures: Vec<Material> = (0..frames)
                 .map(|k| at(k as f32 / (frames - 1) as f32))
                 .collect::<Result<_>>()?;
             let strip = Strip { textures, size };
@@ -56,9 +58,10 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
     }
 }
 
-/// Frames side by side, each texture in its own `size`-wide column of the strip.
+/// Frames side by side, each texture (a material's albedo) in its own `size`-wide column of the
+/// strip.
 struct Strip {
-    textures: Vec<Texture>,
+    textures: Vec<Material>,
     size: u32,
 }
 
@@ -68,12 +71,20 @@ impl Strip {
             let w = self.size as usize;
             let width = w * self.textures.len();
             let rows = out.len() / width;
-            let mut tmp = vec![[0.0f32; 3]; w * rows];
             for (k, t) in self.textures.iter().enumerate() {
+                let n = t.outputs();
+                let m = t.map_outputs(albedo_index(t));
+                let mut tmp = vec![0.0f32; w * rows * n];
                 t.render_rows(&Frame::new(self.size, self.size), first, &mut tmp)?;
                 for r in 0..rows {
-                    out[r * width + k * w..r * width + (k + 1) * w]
-                        .copy_from_slice(&tmp[r * w..(r + 1) * w]);
+                    for x in 0..w {
+                        let px = &tmp[(r * w + x) * n..(r * w + x + 1) * n];
+                        out[r * width + k * w + x] = if m.len() == 1 {
+                            [px[m.start]; 3]
+                        } else {
+                            [px[m.start], px[m.start + 1], px[m.start + 2]]
+                        };
+                    }
                 }
             }
             Ok(())

@@ -5,14 +5,18 @@
 //! pixel. Each sample evaluates the solid texture filtered for its footprint on the surface (its
 //! distance and incidence: `pistex::FilteredLevels`), so far surfaces converge to their mean colour
 //! instead of sparkling; `--supersample N` point-samples N×N per pixel instead (the reference).
+//!
+//! A material's object takes its colour from the albedo and its shading normal from the height
+//! (docs/METHOD.md §18.3): the solid height's slopes along the surface, by differences over the
+//! sample's footprint, tilt the geometric normal by the normal strength.
 
 use std::path::PathBuf;
 
 use anyhow::Result;
-use pistex::{FilteredLevels, Texture};
+use pistex::{FilteredLevels, Material};
 use rayon::prelude::*;
 
-use crate::input::read_texture;
+use super::maps::{albedo_index, read_material};
 use crate::output::{check_image_path, write_rows};
 
 /// Validated arguments of `scene`.
@@ -24,6 +28,58 @@ pub(crate) struct Config {
     pub(crate) texture_scale: f64,
     /// `Some(n)`: n×n point samples per pixel, without anti-aliasing; `None`: 2×2 filtered samples.
     pub(crate) supersample: Option<u32>,
+    /// Normal strength of materials (exemplar pixels per unit of height); `None`: each material's
+    /// default (its fitted normal map, else 8).
+    pub(crate) normal_strength: Option<f32>,
+}
+
+/// What an object is carved from: a photo's texture, or a material (its albedo for the colour,
+/// its height for the shading normal).
+struct Surface {
+    material: Material,
+    /// Each group's filtered levels ([`Material::filtered_levels`]).
+    levels: Vec<FilteredLevels>,
+    /// The albedo's outputs.
+    albedo: std::ops::Range<usize>,
+    /// The height's weights per output ([`Material::height_weights`]) and the normal strength;
+    /// `None` for a photo's texture (lit with the geometric normal).
+    height: Option<(Vec<f32>, f64)>,
+}
+
+impl Surface {
+    fn new(material: Material, strength: Option<f32>) -> Self {
+        let levels = material.filtered_levels();
+        let albedo = material.map_outputs(albedo_index(&material));
+        let height = material.model().maps.is_some().then(|| {
+            let k = strength.unwrap_or_else(|| material.normal_defaults().0);
+            (material.height_weights(), f64::from(k))
+        });
+        Self {
+            material,
+            levels,
+            albedo,
+            height,
+        }
+    }
+
+    /// Every output at `q` (exemplar pixels) for a sample of `footprint` (`None`: a point sample).
+    fn eval(&self, q: V3, footprint: Option<f64>) -> Vec<f32> {
+        let p = [q[0] as f32, q[1] as f32, q[2] as f32];
+        match footprint {
+            Some(f) => self.material.eval_3d_filtered(&self.levels, p, f as f32),
+            None => self.material.eval_3d(p),
+        }
+    }
+
+    /// The albedo of the outputs `v`.
+    fn colour(&self, v: &[f32]) -> [f32; 3] {
+        let r = &self.albedo;
+        if r.len() == 1 {
+            [v[r.start]; 3]
+        } else {
+            [v[r.start], v[r.start + 1], v[r.start + 2]]
+        }
+    }
 }
 
 type V3 = [f64; 3];
@@ -103,18 +159,17 @@ fn hit(origin: V3, dir: V3) -> Option<(f64, V3, usize)> {
 /// `scene`: ray-casts the scene with the models' solid textures and writes the image.
 pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
     check_image_path(&c.output)?;
-    let textures: Vec<Texture> = c
+    let surfaces: Vec<Surface> = c
         .textures
         .iter()
-        .map(|p| read_texture(p))
+        .map(|p| Ok(Surface::new(read_material(p)?, c.normal_strength)))
         .collect::<Result<_>>()?;
-    let levels: Vec<FilteredLevels> = textures.iter().map(Texture::filtered_levels).collect();
     let (grid, filtered) = match c.supersample {
         Some(n) => (n, false),
         None => (2, true),
     };
     let [w, h] = c.size;
-    let scene = Scene::new(c, &textures, &levels, grid, filtered);
+    let scene = Scene::new(c, &surfaces, grid, filtered);
     let rows = move |first: u32, out: &mut [[f32; 3]]| {
         out.par_chunks_mut(w as usize)
             .enumerate()
@@ -145,8 +200,7 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
 
 /// The scene's camera and light, and the textures its objects are carved from.
 struct Scene<'a> {
-    textures: &'a [Texture],
-    levels: &'a [FilteredLevels],
+    surfaces: &'a [Surface],
     /// Exemplar pixels per scene unit.
     texture_scale: f64,
     /// Filtered samples (footprints from the `grid` × `grid` sample width), or point samples.
@@ -163,14 +217,8 @@ struct Scene<'a> {
 }
 
 impl<'a> Scene<'a> {
-    /// The scene of `c` with `textures` (and their `levels`), sampled `grid` × `grid` per pixel.
-    fn new(
-        c: &Config,
-        textures: &'a [Texture],
-        levels: &'a [FilteredLevels],
-        grid: u32,
-        filtered: bool,
-    ) -> Self {
+    /// The scene of `c` with `surfaces`, sampled `grid` × `grid` per pixel.
+    fn new(c: &Config, surfaces: &'a [Surface], grid: u32, filtered: bool) -> Self {
         let [w, h] = c.size;
         let eye = [0.0, 2.2, -5.5];
         let forward = norm(add([0.0, 0.6, 0.0], mul(eye, -1.0)));
@@ -181,8 +229,7 @@ impl<'a> Scene<'a> {
         // The width of one sample in the image plane at unit distance.
         let sample = 0.9 / f64::from(h) / f64::from(grid);
         Self {
-            textures,
-            levels,
+            surfaces,
             texture_scale: c.texture_scale,
             filtered,
             size: [w, h],
@@ -209,19 +256,51 @@ impl<'a> Scene<'a> {
                 [0.75 - 0.25 * t, 0.82 - 0.2 * t, 0.95 - 0.05 * t]
             }
             Some((t, n, k)) => {
-                let albedo = self.albedo(dir, (t, n, k));
+                let (albedo, n) = self.surface(dir, (t, n, k));
                 let lit = 0.3 + 0.7 * dot(n, self.light).max(0.0);
                 albedo.map(|v| v * lit as f32)
             }
         }
     }
 
-    /// The solid texture of object `k` at the hit `t` along `dir` (surface normal `n`), filtered
-    /// for the sample's footprint or point-sampled.
-    fn albedo(&self, dir: V3, (t, n, k): (f64, V3, usize)) -> [f32; 3] {
-        let p = add(self.eye, mul(dir, t));
-        let q = mul(p, self.texture_scale);
-        let q = [q[0] as f32, q[1] as f32, q[2] as f32];
+    /// The colour and shading normal of object `k` at the hit `t` along `dir` (geometric normal
+    /// `n`), filtered for the sample's footprint or point-sampled. A material's normal is `n`
+    /// tilted by its height's slopes along two tangents `u`, `v` (forward differences over the
+    /// footprint, at least one exemplar pixel): `normalize(n − k (h_u u + h_v v))`, the tangent
+    /// frame's `normalize(−k h_u, −k h_v, 1)` of docs/METHOD.md §18.3.
+    fn surface(&self, dir: V3, (t, n, k): (f64, V3, usize)) -> ([f32; 3], V3) {
+        let s = &self.surfaces[k % self.surfaces.len()];
+        let q = mul(add(self.eye, mul(dir, t)), self.texture_scale);
+        let footprint = self.footprint(dir, t, n);
+        let v = s.eval(q, footprint);
+        let colour = s.colour(&v);
+        let Some((weights, strength)) = &s.height else {
+            return (colour, n);
+        };
+        let height = |v: &[f32]| -> f64 {
+            v.iter()
+                .zip(weights)
+                .map(|(&x, &w)| f64::from(x) * f64::from(w))
+                .sum()
+        };
+        let h0 = height(&v);
+        let step = footprint.unwrap_or(1.0).max(1.0);
+        let helper = if n[1].abs() < 0.9 {
+            [0.0, 1.0, 0.0]
+        } else {
+            [1.0, 0.0, 0.0]
+        };
+        let u = norm(cross(helper, n));
+        let w = cross(n, u);
+        let slope = |axis: V3| (height(&s.eval(add(q, mul(axis, step)), footprint)) - h0) / step;
+        let (hu, hv) = (slope(u), slope(w));
+        let tilted = add(n, add(mul(u, -strength * hu), mul(w, -strength * hv)));
+        (colour, norm(tilted))
+    }
+
+    /// The sample's footprint on the surface at distance `t` along `dir` (surface normal `n`), in
+    /// exemplar pixels; `None` for point samples.
+    fn footprint(&self, dir: V3, t: f64, n: V3) -> Option<f64> {
         if self.filtered {
             // The sample's footprint on the surface, in exemplar pixels: its angular width
             // times the distance across the ray, stretched by 1/cos(incidence) along it;
@@ -230,10 +309,9 @@ impl<'a> Scene<'a> {
             // reference's 19).
             let angular = self.sample * dot(dir, self.forward);
             let across = t * angular * self.texture_scale;
-            let footprint = across / dot(n, dir).abs().max(1e-6).sqrt();
-            self.levels[k % self.levels.len()].eval_3d(q, footprint as f32)
+            Some(across / dot(n, dir).abs().max(1e-6).sqrt())
         } else {
-            self.textures[k % self.textures.len()].eval_3d(q)
+            None
         }
     }
 }

@@ -6,7 +6,7 @@ use nalgebra::{Cholesky, DMatrix, DVector, SymmetricEigen};
 use super::normal::fit_normal_map;
 use super::{Fit, band_count, effective_window, observed_range, shared_anisotropy, variance};
 use crate::error::{Error, Result};
-use crate::example::MapExample;
+use crate::example::{MapExample, MapName};
 use crate::material::Material;
 
 /// The name of the map that is fitted, not analysed.
@@ -43,6 +43,9 @@ pub fn analyze_maps_with_progress(
     params: &AnalysisParams,
     progress: &mut dyn Progress,
 ) -> Result<Material> {
+    // Known names are stored canonically (`rough` as `roughness`, docs/METHOD.md §18.5), so that
+    // every tool finds the map by one name.
+    let maps = canonical_names(maps)?;
     // A map named `normal` is not analysed: pistex makes normals from the height's gradient. It is
     // fitted against the height map, so that rendered normal maps match its strength and
     // convention.
@@ -211,6 +214,28 @@ fn rendered_coherence(
         })
         .collect();
     coherence(&d, w, h, bands, window)
+}
+
+/// The maps with each known name in its canonical form ([`MapName::canonical`]); two maps that
+/// name the same map (`rough` and `roughness`) are an error.
+fn canonical_names(maps: &[MapExample]) -> Result<Vec<MapExample>> {
+    let mut out: Vec<MapExample> = Vec::with_capacity(maps.len());
+    for m in maps {
+        let name = MapName::canonical(&m.name).to_owned();
+        if let Some(j) = out.iter().position(|o| o.name == name)
+            && maps[j].name != m.name
+        {
+            return Err(Error::InvalidMap {
+                name: m.name.clone(),
+                problem: format!(
+                    "and `{}` both name the map `{name}`: give it once",
+                    maps[j].name
+                ),
+            });
+        }
+        out.push(MapExample::new(name, m.example.clone()));
+    }
+    Ok(out)
 }
 
 /// Names valid and distinct, sizes equal, counts and pixels within the limits.
@@ -383,7 +408,7 @@ fn coherence(
 /// The lower-triangular factor `L` (`R = L Lᵀ`) of a coherence estimate `m` (unit diagonal),
 /// lifted to be positive definite; row-major lower triangle, rows renormalised to unit length so
 /// that each channel keeps its power.
-fn factor(m: DMatrix<f64>, n: usize) -> Vec<f32> {
+pub(crate) fn factor(m: DMatrix<f64>, n: usize) -> Vec<f32> {
     let eig = SymmetricEigen::new(m);
     let lifted = eig.eigenvalues.map(|v| v.max(MIN_COHERENCE_EIGENVALUE));
     let mut p = &eig.eigenvectors * DMatrix::from_diagonal(&lifted) * eig.eigenvectors.transpose();
@@ -400,4 +425,18 @@ fn factor(m: DMatrix<f64>, n: usize) -> Vec<f32> {
         out.extend((0..=a).map(|e| (l[(a, e)] / norm) as f32));
     }
     out
+}
+
+/// The coherence matrix `R = L Lᵀ` of a band's packed lower-triangular factor `l` (`n` channels,
+/// as [`factor`] writes it).
+pub(crate) fn coherence_of_factor(l: &[f32], n: usize) -> DMatrix<f64> {
+    let at = |r: usize, e: usize| {
+        if e <= r {
+            f64::from(l[r * (r + 1) / 2 + e])
+        } else {
+            0.0
+        }
+    };
+    let lm = DMatrix::from_fn(n, n, at);
+    &lm * lm.transpose()
 }

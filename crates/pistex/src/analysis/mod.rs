@@ -5,7 +5,7 @@
 //! (paper eq. 12, or the leakage-corrected fit).
 
 mod large;
-mod maps;
+pub(crate) mod maps;
 mod normal;
 
 pub use maps::{analyze_maps, analyze_maps_with_progress};
