@@ -6,4 +6,5 @@ mod cli;
 mod editor;
 mod format_check;
 mod maps;
+mod materials;
 mod reliability;

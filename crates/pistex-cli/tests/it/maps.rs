@@ -226,9 +226,10 @@ fn bad_map_sets_fail_with_one_line_and_no_output() {
             .args(["render", "--maps", "all"])
             .arg(&model)
             .arg("-o")
-            .arg(&out),
-        &["out", "existing folder"],
+            .arg(out.join("deeper")),
+        &["out/deeper", "is not a folder"],
     );
+    assert!(!out.exists(), "no folder made");
     std::fs::create_dir(&out).expect("dir");
     assert_fails(
         pistex()
@@ -330,8 +331,6 @@ fn packs_put_grey_maps_into_channels() {
             "--maps",
             "height",
             "--pack",
-            "orm",
-            "--pack",
             "m=height,1-height,0,1",
         ])
         .args(["--size", "48"])
@@ -340,24 +339,17 @@ fn packs_put_grey_maps_into_channels() {
         .arg(&out)
         .assert()
         .success();
-    assert_eq!(
-        files_in(&out),
-        ["height.png", "m.png", "orm.png"],
-        "maps and packs"
-    );
+    assert_eq!(files_in(&out), ["height.png", "m.png"], "maps and packs");
     let height = image::open(out.join("height.png"))
         .expect("height")
         .to_luma8();
-    let orm = image::open(out.join("orm.png")).expect("orm").to_rgb8();
     let m = image::open(out.join("m.png")).expect("m");
     assert!(
         matches!(m, image::DynamicImage::ImageRgba8(_)),
         "4 sources: RGBA"
     );
     let m = m.to_rgba8();
-    for ((h, o), p) in height.pixels().zip(orm.pixels()).zip(m.pixels()) {
-        // No ao, roughness or gloss map: occlusion 1, roughness 1, metalness 0.
-        assert_eq!(o.0, [255, 255, 0], "orm of a material without those maps");
+    for (h, p) in height.pixels().zip(m.pixels()) {
         assert_eq!(p.0[0], h.0[0], "R = height");
         assert!(
             (i32::from(p.0[1]) + i32::from(h.0[0]) - 255).abs() <= 1,
@@ -372,6 +364,18 @@ fn packs_put_grey_maps_into_channels() {
             .arg("-o")
             .arg(&out),
         &["`albedo` is not a grey map", "albedo, height"],
+    );
+    // No ao, roughness, gloss or metalness map: the ORM image would be constant.
+    assert_fails(
+        pistex()
+            .args(["render", "--maps", "height", "--pack", "orm"])
+            .arg(&model)
+            .arg("-o")
+            .arg(&out),
+        &[
+            "--pack orm",
+            "no grey ao, roughness, gloss or metalness map",
+        ],
     );
 }
 
