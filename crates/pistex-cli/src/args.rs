@@ -944,7 +944,7 @@ fn map_names_help() -> String {
             format!(" (also {})", m.aliases.join(", "))
         };
         out.push_str(&format!(
-            "  {}{aliases}: {}. Used by: {}.\n",
+            "  {}{aliases}: {}; {}.\n",
             m.name, m.meaning, m.used_by
         ));
     }

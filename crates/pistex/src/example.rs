@@ -244,7 +244,8 @@ pub struct MapName {
     pub aliases: &'static [&'static str],
     /// What the map holds.
     pub meaning: &'static str,
-    /// What pistex does with it beyond analysing it and writing it with `render --maps`.
+    /// What pistex does with it beyond analysing it and writing it with `render --maps`, as a
+    /// phrase (`used as ORM red …`).
     pub used_by: &'static str,
 }
 
@@ -263,13 +264,13 @@ pub const MAP_NAMES: &[MapName] = &[
             "base-color",
         ],
         meaning: "surface colour (RGB or grey)",
-        used_by: "`render` without --maps, glTF base colour, `scene` colour",
+        used_by: "used by `render` without --maps, the glTF base colour and `scene`'s colour",
     },
     MapName {
         name: "height",
         aliases: &["disp", "displacement", "bump", "heightmap"],
         meaning: "height, bright is high (grey)",
-        used_by: "every normal map: `render --maps normal`, glTF normal texture, `scene` lighting",
+        used_by: "used for every normal map: `render --maps normal`, the glTF normal texture, `scene`'s lighting",
     },
     MapName {
         name: "normal",
@@ -281,31 +282,31 @@ pub const MAP_NAMES: &[MapName] = &[
         name: "roughness",
         aliases: &["rough", "rgh"],
         meaning: "microfacet roughness, 0 smooth to 1 rough (grey)",
-        used_by: "ORM green (`--pack orm`, glTF roughness)",
+        used_by: "used as ORM green (`--pack orm`, glTF roughness)",
     },
     MapName {
         name: "gloss",
         aliases: &["glossiness", "smoothness", "smooth"],
         meaning: "gloss, the inverse of roughness (grey)",
-        used_by: "ORM green as 1 − gloss where there is no roughness map",
+        used_by: "used as ORM green, 1 − gloss, where there is no roughness map",
     },
     MapName {
         name: "metalness",
         aliases: &["metal", "metallic", "mtl"],
         meaning: "metal 1, dielectric 0 (grey)",
-        used_by: "ORM blue (`--pack orm`, glTF metalness)",
+        used_by: "used as ORM blue (`--pack orm`, glTF metalness)",
     },
     MapName {
         name: "ao",
         aliases: &["occlusion", "ambientocclusion", "ambient_occlusion"],
         meaning: "ambient occlusion, 1 unoccluded (grey)",
-        used_by: "ORM red (`--pack orm`, glTF occlusion)",
+        used_by: "used as ORM red (`--pack orm`, glTF occlusion)",
     },
     MapName {
         name: "specular",
         aliases: &["spec", "specularity", "specular_level"],
         meaning: "specular level: how strongly the surface reflects, not how sharply (grey)",
-        used_by: "nothing else: metallic-roughness has no channel for it, and a specular level is not a roughness (pack it yourself with `--pack NAME=…`)",
+        used_by: "used by nothing else: metallic-roughness has no channel for it, and a specular level is not a roughness (pack it yourself with `--pack NAME=…`)",
     },
 ];
 
