@@ -541,12 +541,11 @@ fn match_channels(a: &Model, b: &Model) -> (Vec<usize>, Vec<f32>) {
     }
     // The lerp of two bases of opposite handedness passes through a singular one: flip the
     // least aligned channel.
-    let det = |m: &DMatrix<f64>| m.clone().determinant();
-    let basis = |f: &dyn Fn(usize, usize) -> f64| DMatrix::from_fn(n, n, |r, c| f(r, c));
-    let da = det(&basis(&|r, c| f64::from(a.channels[c].axis[r])));
-    let db = det(&basis(&|r, c| {
+    let da = DMatrix::from_fn(n, n, |r, c| f64::from(a.channels[c].axis[r])).determinant();
+    let db = DMatrix::from_fn(n, n, |r, c| {
         f64::from(signs[c] * b.channels[perm[c]].axis[r])
-    }));
+    })
+    .determinant();
     if da * db < 0.0 {
         let worst = (0..n)
             .min_by(|&x, &y| dot(x, perm[x]).abs().total_cmp(&dot(y, perm[y]).abs()))

@@ -365,10 +365,7 @@ mod map_name_tests {
         let mut all: Vec<&str> = MAP_NAMES
             .iter()
             .flat_map(|m| std::iter::once(m.name).chain(m.aliases.iter().copied()))
-            .map(|n| {
-                assert!(crate::MapInfo::is_valid_name(n), "{n}");
-                n
-            })
+            .inspect(|&n| assert!(crate::MapInfo::is_valid_name(n), "{n}"))
             .collect();
         let n = all.len();
         all.sort_unstable();
