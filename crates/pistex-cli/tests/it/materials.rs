@@ -87,6 +87,31 @@ fn render_takes_a_materials_albedo_or_a_named_map() {
         .max()
         .unwrap_or(0);
     assert!(worst <= 1, "render is the albedo map: {worst} levels apart");
+    // On the GPU (`GpuMaterial`) where there is an adapter.
+    let gpu = dir.path().join("g.png");
+    let run = pistex()
+        .args(["render", "--gpu", "--size", "64x48"])
+        .arg(&model)
+        .arg("-o")
+        .arg(&gpu)
+        .output()
+        .expect("run");
+    if run.status.success() {
+        let g = image::open(&gpu).expect("gpu").to_rgb8();
+        let worst = g
+            .pixels()
+            .zip(image.pixels())
+            .flat_map(|(a, b)| (0..3).map(move |k| a.0[k].abs_diff(b.0[k])))
+            .max()
+            .unwrap_or(0);
+        // Measured on llvmpipe: the same bytes.
+        assert!(worst <= 1, "GPU render is the CPU's: {worst} levels apart");
+    } else {
+        eprintln!(
+            "skipped the GPU render: {}",
+            String::from_utf8_lossy(&run.stderr).trim()
+        );
+    }
     for name in ["height", "disp"] {
         let h = render(
             &model,
