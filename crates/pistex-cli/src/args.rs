@@ -30,12 +30,13 @@ pub(crate) struct Cli {
 enum Command {
     /// Analyse a photo into a model file (NAME.pistex.json).
     Analyze(AnalyzeArgs),
-    /// Render a model file to PNG (8 or 16 bit) or OpenEXR (when OUT ends in .exr).
+    /// Render a model file to PNG (8 or 16 bit) or OpenEXR (when OUT ends in .exr): a photo's
+    /// texture, a material's albedo (or --map NAME), or a material's maps into a folder (--maps).
     Render(RenderArgs),
     /// Analyse a photo and render its procedural texture in one step.
     Synth(SynthArgs),
     /// Self-test of the analysis: make noise from random band weights, analyse it, and report how
-    /// closely the weights come back (docs/METHOD.md §5).
+    /// closely the weights come back (docs/METHOD.md §5.3).
     Validate(ValidateArgs),
     /// Print what a model holds: its bands and their weights, its value spread, histogram
     /// quantiles, maps and parameter count.
@@ -168,7 +169,7 @@ struct MorphArgs {
     a: PathBuf,
     /// The model at t = 1.
     b: PathBuf,
-    /// Output: a model file with -t, a PNG strip with --frames.
+    /// Output: a model file with -t, a PNG strip with --frames (a material's albedo).
     #[arg(short, long, value_name = "OUT")]
     output: PathBuf,
     /// Where between A (0) and B (1).
@@ -400,7 +401,7 @@ struct BandGains(Vec<(usize, f32)>);
 
 #[derive(Debug, Args)]
 struct RenderArgs {
-    /// The model file.
+    /// The model file (a photo's or a material's).
     texture: PathBuf,
     /// Output image: .png, .exr (32-bit float) or .npy (numpy f32 array); `-` writes PNG to stdout.
     #[arg(short, long, value_name = "OUT")]
