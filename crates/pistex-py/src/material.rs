@@ -472,15 +472,7 @@ impl PyMaterial {
     /// Writes to_json() to `path` (str or os.PathLike), a model file `pistex.load` and
     /// `pistex render --maps` read. Raises FileError (an OSError) if the file cannot be written.
     fn save(&self, py: Python<'_>, path: std::path::PathBuf) -> PyResult<()> {
-        let json = self.to_json(py);
-        std::fs::write(&path, json).map_err(|e| {
-            let shown = path.display().to_string();
-            errors::library(
-                &pistex::Error::Io(e),
-                &format!("failed to write model {shown}"),
-                Some(&shown),
-            )
-        })
+        crate::texture::write_model(&path, &self.to_json(py))
     }
 
     /// Lazy dask arrays of the frame `render` would give for this size, origin, scale, z and aa,

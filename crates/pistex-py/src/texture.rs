@@ -131,6 +131,18 @@ pub(crate) fn points_of<'py>(
     Ok((flat.to_vec(), single, dims))
 }
 
+/// Writes a model file's `json` to `path`, a FileError (an OSError) naming it on failure.
+pub(crate) fn write_model(path: &std::path::Path, json: &str) -> PyResult<()> {
+    std::fs::write(path, json).map_err(|e| {
+        let shown = path.display().to_string();
+        errors::library(
+            &pistex::Error::Io(e),
+            &format!("failed to write model {shown}"),
+            Some(&shown),
+        )
+    })
+}
+
 #[pymethods]
 impl PyTexture {
     /// Renders a width x height frame as a (height, width, 3) float32 array.
@@ -285,15 +297,7 @@ impl PyTexture {
     /// Writes to_json() to `path` (str or os.PathLike), a model file `pistex.load` and
     /// `pistex render` read. Raises FileError (an OSError) if the file cannot be written.
     fn save(&self, py: Python<'_>, path: std::path::PathBuf) -> PyResult<()> {
-        let json = self.to_json(py);
-        std::fs::write(&path, json).map_err(|e| {
-            let shown = path.display().to_string();
-            errors::library(
-                &pistex::Error::Io(e),
-                &format!("failed to write model {shown}"),
-                Some(&shown),
-            )
-        })
+        write_model(&path, &self.to_json(py))
     }
 
     /// The shader source of this texture: `lang` one of "wgsl", "glsl", "glsl-es", "hlsl",

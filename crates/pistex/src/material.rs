@@ -873,7 +873,7 @@ impl Material {
     pub fn eval_3d_filtered(
         &self,
         levels: &[crate::FilteredLevels],
-        p: [f32; 3],
+        p: impl Point<3>,
         footprint: f32,
     ) -> Vec<f32> {
         assert_eq!(
@@ -881,6 +881,7 @@ impl Material {
             self.groups.len(),
             "levels of another material"
         );
+        let p = p.coords();
         let mut v = [0.0f32; LANES];
         for (g, l) in levels.iter().enumerate() {
             v[g * GROUP..g * GROUP + GROUP].copy_from_slice(&l.eval_3d(p, footprint));

@@ -81,17 +81,24 @@ const STEP_X: f64 = (SUPER_CELL as f64) * BLEND_CELL as f64;
 /// `1/√3` as the skew uses it (the `f32` constant, widened).
 const C: f64 = INV_SQRT3 as f64;
 
-/// The `x` axis of [`split_2d`]: the axis and its step count `m`.
+/// `u` split by multiples of `step`: the axis and the multiple's count (`u/step` rounded to
+/// nearest, half away from zero).
 #[inline]
-#[must_use]
-pub(crate) fn split_x(u: f64) -> (Axis, i64) {
-    let m = (u / STEP_X).round();
-    let r = m * STEP_X;
+fn split_by(u: f64, step: f64) -> (Axis, i64) {
+    let m = (u / step).round();
+    let r = m * step;
     let axis = Axis {
         local: (u - r) as f32,
         shift: r,
     };
     (axis, m as i64)
+}
+
+/// The `x` axis of [`split_2d`]: the axis and its step count `m`.
+#[inline]
+#[must_use]
+pub(crate) fn split_x(u: f64) -> (Axis, i64) {
+    split_by(u, STEP_X)
 }
 
 /// The `y` axis of [`split_2d`]: the axis and its step count `j`.
@@ -205,14 +212,7 @@ impl Split3 {
 #[inline]
 #[must_use]
 pub(crate) fn split_axis_3d(u: f64) -> (Axis, i64) {
-    let step = 3.0 * STEP_X;
-    let m = (u / step).round();
-    let r = m * step;
-    let axis = Axis {
-        local: (u - r) as f32,
-        shift: r,
-    };
-    (axis, m as i64)
+    split_by(u, 3.0 * STEP_X)
 }
 
 /// The lattice shift of [`split_3d`]'s step counts: `3·G·m_a + G·Σm` on axis `a`, wrapping.
