@@ -12,8 +12,9 @@ Measured against `pistex render` (tests `an_independent_evaluator_renders_what_p
 `…_of_materials`): photos' 2D renders (scale 1, far from the origin, zoomed in, zoomed out with
 and without anti-aliasing), slices (with `weights_3d` and refitted), maps of materials with and
 without band coherence, and normal maps of photos and materials are equal to the bit (0 pixels
-off in 8- and 16-bit PNGs, EXR values equal) at 32–128 px: it follows the f32 orders of
-FORMAT.md §5, §2d and §7d "Precision".
+off in 8- and 16-bit PNGs, EXR values equal) at 32–128 px, near the origin and at 10⁹–10¹²: it
+follows the f32 orders of FORMAT.md §5, §2d and §7d "Precision" and the f64 coordinates with
+their super-cell splits of §4 "Splitting" and §7.
 
 Usage:
     format_check.py MODEL.pistex.json [-o OUT.npy] [--size W|WxH] [--origin X,Y]
@@ -57,7 +58,13 @@ STREAM_2D, STREAM_3D, STREAM_OFFSETS = 1, 2, 0x1000
 # §4 constants
 PHI = F32(0.2597)
 EXACT_LIMIT = F32(2.0 ** 24)
-RASTER_LIMIT = 2.0 ** 22         # §5 "Precision": 2D frames beyond it evaluate point by point
+# §4 "Splitting": super-cells of G blending cells; the steps of x and y (2D) and of each 3D axis
+SUPER_CELL = 1024
+STEP_X = 16.0 * SUPER_CELL                  # 16·G coefficients
+STEP_Y_HALF = 8.0 * SUPER_CELL              # y moves by multiples of 8·G/c
+STEP_3D = 48.0 * SUPER_CELL                 # 48·G coefficients per 3D axis
+C_SKEW = float(F32(0.57735026))             # c: the skew's f32 1/√3, widened to f64
+MAX_EVAL_COORDINATE = 2.0 ** 52             # §4 "Pixels": coordinates are limited to ±2^52
 # §4b constants
 BLEND_CELL = F32(16.0)
 INV_SQRT3 = F32(0.57735026)
@@ -507,8 +514,63 @@ def band_offsets(seed, c, i, n, n3):
 # ---------------------------------------------------------------------------------------------
 
 def band_coords(x, i, D):
-    """§4: u = (x − 0.5)·D·2^-i in f32 (x already f32)."""
-    return ((x - F32(0.5)) * F32(D * 2.0 ** -i)).astype(F32)
+    """§4: u = (x − 0.5)·D·2^-i in f64 (x in f64)."""
+    return (np.asarray(x, dtype=np.float64) - 0.5) * (D * 2.0 ** -i)
+
+
+def round_half_away(v):
+    """Rounding to the nearest integer, halves away from zero (§4 "Splitting"), in f64."""
+    t = np.trunc(v)
+    return t + np.where(np.abs(v - t) >= 0.5, np.sign(v), 0.0)
+
+
+class Axis:
+    """§4 "Splitting": one axis of a split band coordinate, u = shift + local: the shift R (f64),
+    the local f32(u − R) and the step count (int64)."""
+
+    def __init__(self, u, steps, shift):
+        self.shift = shift
+        self.local = (u - shift).astype(F32)
+        self.steps = steps.astype(np.int64)
+
+    def tile(self, n):
+        """The tile coordinate: f32(R mod n) + local in f32 (local where R = 0)."""
+        rem = np.fmod(self.shift, float(n))
+        rem = np.where(rem < 0, rem + float(n), rem)
+        return np.where(self.shift == 0, self.local,
+                        (rem.astype(F32) + self.local).astype(F32)).astype(F32)
+
+
+def split_x(u):
+    """§4 "Splitting", 2D x: m = round(u / (16·G)), R = m·16·G."""
+    m = round_half_away(u / STEP_X)
+    return Axis(u, m, m * STEP_X)
+
+
+def split_y(u):
+    """§4 "Splitting", 2D y: j = round((u·c) / (8·G)), R = (j·8·G) / c."""
+    j = round_half_away(u * C_SKEW / STEP_Y_HALF)
+    return Axis(u, j, j * STEP_Y_HALF / C_SKEW)
+
+
+def split_axis_3d(u):
+    """§7: one 3D axis, m = round(u / (48·G)), R = m·48·G."""
+    m = round_half_away(u / STEP_3D)
+    return Axis(u, m, m * STEP_3D)
+
+
+def lattice_2d(m, j):
+    """§4b: the lattice shift (G·m − (G/2)·j, G·j) of the step counts (int64; the ids wrap to 32
+    bits when hashed)."""
+    g = SUPER_CELL
+    return g * m - (g // 2) * j, g * j
+
+
+def lattice_3d(m):
+    """§7: the lattice shift 3·G·m_a + G·Σm on axis a."""
+    g = SUPER_CELL
+    total = m[0] + m[1] + m[2]
+    return [3 * g * v + g * total for v in m]
 
 
 def cells(u, n, shift=None):
@@ -717,21 +779,21 @@ def band_taps_2d_point(t32, n, cx, cy, dx, dy, ox, oy):
     return v, gx, gy
 
 
-def band_2d_point(t32, n, ux, uy, o2, salt, corners):
+def band_2d_point(t32, n, qx, qy, up, o2, salt, corners):
     """§7d "Precision": one 2D band's value and gradient with respect to u (not yet times D·2^-i)
-    in pistex's point order, f32, periodic or blended over `corners` (§4b order: lower
+    in pistex's point order, f32, at the tile coordinates (qx, qy) (§4 "Splitting"), periodic or
+    blended over `corners` (ids with the lattice shift; `up` of the locals) (§4b order: lower
     (b_x, b_y), (b_x, b_y+1), (b_x+1, b_y); upper (b_x+1, b_y+1), (b_x+1, b_y), (b_x, b_y+1)):
     S = Σ_k w_k·band_k (w_k = 0 skipped), ∂S = Σ_k (∂w_k·band_k + w_k·∂band_k) (the pair summed
     first, every corner), Σ_k w_k ∂w_k, in corner order; value S·norm, gradient
     norm·∂S − ((norm³)·Σ w ∂w)·S with norm³ = (norm·norm)·norm."""
-    cx, cy = cells(ux, n), cells(uy, n)
-    dx, dy = cell_slopes(ux, n), cell_slopes(uy, n)
+    cx, cy = cells(qx, n), cells(qy, n)
+    dx, dy = cell_slopes(qx, n), cell_slopes(qy, n)
     ox, oy = o2
     if corners is None:
         return band_taps_2d_point(t32, n, cx, cy, dx, dy, ox, oy)
-    up = blend_upper(ux, uy)
     key = blend_key(salt)
-    zero = np.zeros(np.broadcast(ux, uy).shape, dtype=F32)
+    zero = np.zeros(np.broadcast(qx, qy).shape, dtype=F32)
     s, dsx, dsy, wwx, wwy, ss = zero, zero, zero, zero, zero, None
     for (idx, idy, w), sl in zip(corners, (DT, DFY, DFX)):
         h = hash32(_u32(idx) ^ hash32(_u32(idy) ^ key))
@@ -1037,9 +1099,9 @@ def filtered_curve(curve, g2, fade, var2, rng):
 # ---------------------------------------------------------------------------------------------
 
 def pixel_coords(count, origin, scale):
-    """§4 Pixels: o + (p + 0.5)/s in f64, rounded to f32."""
+    """§4 Pixels: o + (p + 0.5)/s in f64 (not rounded), limited to ±2^52."""
     p = np.arange(count, dtype=np.float64)
-    return (origin + (p + 0.5) / scale).astype(F32)
+    return np.clip(origin + (p + 0.5) / scale, -MAX_EVAL_COORDINATE, MAX_EVAL_COORDINATE)
 
 
 class Evaluator:
@@ -1094,12 +1156,9 @@ class Evaluator:
         setups = [self.channel_setup(ch, F, aa, nb) for ch in self.model["channels"]]
         xs = pixel_coords(width, origin[0], scale)[None, :]       # (1, W)
         ys = pixel_coords(height, origin[1], scale)[:, None]      # (H, 1)
-        zf = None if z is None else F32(z)
+        zf = None if z is None else min(max(float(z), -MAX_EVAL_COORDINATE), MAX_EVAL_COORDINATE)
         rows = max(1, (1 << 16) // width)                         # bounded memory per block
-        # §5 "Precision": 2D frames reaching 2^22 px or beyond are evaluated point by point
-        far = max(abs(origin[0]) + width / scale, abs(origin[1]) + height / scale)
-        point = z is None and far >= RASTER_LIMIT
-        parts = [self._render_block(xs, ys[r:r + rows], zf, setups, grad, point)
+        parts = [self._render_block(xs, ys[r:r + rows], zf, setups, grad)
                  for r in range(0, height, rows)]
         vals = np.concatenate([p[0] for p in parts], axis=0)
         if not grad:
@@ -1187,9 +1246,8 @@ class Evaluator:
             self.tiles2_f32 = [t.astype(F32).ravel() for t in self.band_tiles_2d()]
         return self.tiles2_f32
 
-    def _render_block(self, xs, ys, zf, setups, grad, point=False):
-        """§4, §4b, §5, §7, §2d item 2 (coherence) and §7d (gradients) on a block of rows; `point`:
-        2D values in the point order (§5 "Precision": frames beyond the raster's range)."""
+    def _render_block(self, xs, ys, zf, setups, grad):
+        """§4, §4b, §5, §7, §2d item 2 (coherence) and §7d (gradients) on a block of rows."""
         model = self.model
         n, n3, D = model["n"], model["n3"], self.D
         height, width = ys.shape[0], xs.shape[1]
@@ -1203,17 +1261,31 @@ class Evaluator:
                        for c, ch in enumerate(chans)] for i in range(nb)]
         fade = setups[0][4]
         for i in range(nb):
+            # §4 "Splitting": the band coordinates in f64, split into shifts and f32 locals; the
+            # cells read the tile coordinates, the blending lattice the locals (§4b, §7)
             ux, uy = band_coords(xs, i, D), band_coords(ys, i, D)
             s_i = float(F32(D * 2.0 ** -i))
             if zf is None:
-                cx, cy = cells(ux, n), cells(uy, n)
-                corners = blend_corners_2d(ux, uy) if model["tiling"] == "blend" else None
-                up = None if corners is None else blend_upper(ux, uy)
+                sx, sy = split_x(ux), split_y(uy)
+                tx, ty = sx.tile(n), sy.tile(n)
+                cx, cy = cells(tx, n), cells(ty, n)
+                corners = up = None
+                if model["tiling"] == "blend":
+                    lat = lattice_2d(sx.steps, sy.steps)
+                    corners = [(idx + lat[0], idy + lat[1], w)
+                               for idx, idy, w in blend_corners_2d(sx.local, sy.local)]
+                    up = blend_upper(sx.local, sy.local)
             else:
-                uz = band_coords(np.array(zf, dtype=F32), i, D)
-                cx, cy = cells(ux, n3), cells(uy, n3)
-                corners = (blend_corners_3d(ux, uy, uz)
-                           if model["solid_tiling"] == "blend" else None)
+                sx, sy = split_axis_3d(ux), split_axis_3d(uy)
+                sz = split_axis_3d(band_coords(np.array(zf), i, D))
+                tx, ty, uz = sx.tile(n3), sy.tile(n3), sz.tile(n3)
+                cx, cy = cells(tx, n3), cells(ty, n3)
+                corners = None
+                if model["solid_tiling"] == "blend":
+                    lat = lattice_3d([sx.steps, sy.steps, sz.steps])
+                    corners = [(idx + lat[0], idy + lat[1], idz + lat[2], w)
+                               for idx, idy, idz, w in blend_corners_3d(sx.local, sy.local,
+                                                                        sz.local)]
             li = coh[i] if coh is not None and i < len(coh) else None
             gains = [(setups[c][0] if zf is None else setups[c][1])[i]
                      if i < len(ch["weights"]) else F32(0.0) for c, ch in enumerate(chans)]
@@ -1235,15 +1307,11 @@ class Evaluator:
                 o2, o3, salt = self.offsets[e][i]
                 if zf is None:
                     tile = self.band_tiles_2d()[i]
-                    if grad or point:
+                    if grad:
                         # §7d "Precision": the point order; the gradient per exemplar pixel
-                        v, vx, vy = band_2d_point(self.band_tiles_2d_f32()[i], n, ux, uy, o2,
-                                                  salt, corners)
-                        if grad:
-                            band[e] = (v, (vx * F32(s_i)).astype(F32),
-                                       (vy * F32(s_i)).astype(F32))
-                        else:   # §5 "Precision", beyond the raster's range; §2d: faded
-                            band[e] = (v if li is None else (fade[i] * v).astype(F32),)
+                        v, vx, vy = band_2d_point(self.band_tiles_2d_f32()[i], n, tx, ty, up,
+                                                  o2, salt, corners)
+                        band[e] = (v, (vx * F32(s_i)).astype(F32), (vy * F32(s_i)).astype(F32))
                     elif li is None:
                         band[e] = band_2d_f32(tile, n, cx, cy, o2, salt, corners, up)
                     else:
@@ -1267,7 +1335,7 @@ class Evaluator:
                     # periodic 3D bands: summed in f64
                     sums[c] = sums[c] + float(gains[c]) * band[c][0]
                     continue
-                if li is None and not grad and not point:
+                if li is None and not grad:
                     # §5 Precision: z += f32(band sum) · f32(g · norm), in f32, band by band
                     num, norm = band[c]
                     g = (gains[c] * norm).astype(F32)

@@ -9,8 +9,9 @@ use crate::common::{pistex, testdata};
 
 /// Largest difference allowed between the two evaluators' values (in 0..1): FFTs of different
 /// libraries for the isotropic tiles (docs/FORMAT.md §2b: within 1e-6). Measured: 0 on every path
-/// (photos' renders and slices, materials with and without band coherence, normal maps: the script
-/// follows pistex's `f32` orders, docs/FORMAT.md §5, §2d and §7d "Precision").
+/// (photos' renders and slices, materials with and without band coherence, normal maps, near the
+/// origin and at 10⁹–10¹²: the script follows pistex's `f32` orders, docs/FORMAT.md §5, §2d and
+/// §7d "Precision", and its coordinate splits, §4 "Splitting").
 const TOLERANCE: &str = "1e-6";
 
 /// Share of a PNG's pixels allowed 1 LSB off (where a tile's FFT rounding lands a sample on a
@@ -210,6 +211,19 @@ fn an_independent_evaluator_renders_what_pistex_renders() {
             check(&python, model, args, dir.path(), matches!(k, 0 | 2 | 5));
         }
     }
+    // Far origins, where every band coordinate is split into a super-cell shift and an `f32`
+    // local part (docs/FORMAT.md §4 "Splitting", §7 "Splitting in 3D"): plain, zoomed out and on a
+    // slice, for every model (blended and periodic, both noise kinds, directional).
+    let far: [&[&str]; 3] = [
+        &["--size", "48x32", "--origin", "1e9,-3e9"],
+        &["--size", "40", "--origin", "1e12,1e12", "--scale", "0.5"],
+        &["--size", "40", "--origin", "-4e12,2.5e11", "--z", "1e9"],
+    ];
+    for (k, model) in models.iter().enumerate() {
+        for args in far {
+            check(&python, model, args, dir.path(), k == 0);
+        }
+    }
     // Without `weights_3d` the slices come from the refit of the shipped leakage table
     // (docs/FORMAT.md §7c; default tiles), also of the faded gains of a zoomed-out slice.
     let refit = dir.path().join("rock_without_weights_3d.pistex.json");
@@ -310,6 +324,36 @@ fn an_independent_evaluator_renders_what_pistex_renders_of_materials() {
         &plaster,
         &["albedo", "specular", "normal"],
         &["--size", "48", "--scale", "1.5"],
+        dir.path(),
+    );
+    // Far origins (docs/FORMAT.md §4 "Splitting"): blended with band coherence and its normal map
+    // (the point evaluation), periodic Cook–DeRose zoomed out, and a slice.
+    check_maps(
+        &python,
+        &bark,
+        &["albedo", "height", "normal"],
+        &["--size", "40", "--origin", "1e9,-3e9"],
+        dir.path(),
+    );
+    check_maps(
+        &python,
+        &bark,
+        &["albedo"],
+        &["--size", "40", "--origin", "1e12,1e12"],
+        dir.path(),
+    );
+    check_maps(
+        &python,
+        &plaster,
+        &["albedo", "specular"],
+        &["--size", "40", "--scale", "0.5", "--origin", "-4e12,2.5e11"],
+        dir.path(),
+    );
+    check_maps(
+        &python,
+        &bark,
+        &["height"],
+        &["--size", "32", "--origin", "1e9,-3e9", "--z", "1e12"],
         dir.path(),
     );
     let slice = ["--size", "40", "--z", "7.5"];
