@@ -183,7 +183,7 @@ impl Texture {
         for i in 0..self.bands {
             // Footprint 0 fades no band: `eval_filtered`'s `fade · g` is `1 · g = g`, exactly.
             if self.active[i] {
-                let noise = self.band_noise_lanes(i, &p, s, gather);
+                let noise = self.band_noise_lanes(i, p, s, gather);
                 for (c, ch) in self.channels.iter().enumerate() {
                     if let Some(&g) = ch.gains.get(i) {
                         for l in 0..POINTS {
