@@ -15,6 +15,45 @@ import itertools
 import numpy as np
 
 
+def _frame(shape, chunks, default_chunks, origin, scale, z):
+    """The checked (height, width), the chunks' (rows, cols) and the frame's origin, scale and z
+    as floats."""
+    import dask.array as da
+
+    height, width = (int(v) for v in shape)
+    if height < 1 or width < 1:
+        from ._errors import InputError
+
+        raise InputError(f"shape {tuple(shape)} is empty; give (height, width) >= 1")
+    origin = (float(origin[0]), float(origin[1]))
+    scale = float(scale)
+    z = None if z is None else float(z)
+    if chunks is None:
+        chunks = default_chunks
+    if isinstance(chunks, tuple) and len(chunks) == 3:
+        chunks = chunks[:2]
+    rows, cols = da.core.normalize_chunks(chunks, shape=(height, width), dtype=np.float32)
+    return (height, width), (rows, cols), origin, scale, z
+
+
+def _array(name, rows, cols, channels, task):
+    """The (height, width, channels) float32 dask array whose chunk at pixel (x0, y0) of size
+    w x h is the task ``task(x0, y0, w, h)``."""
+    import dask.array as da
+    from dask.highlevelgraph import HighLevelGraph
+
+    y_starts = np.cumsum((0,) + rows[:-1])
+    x_starts = np.cumsum((0,) + cols[:-1])
+    graph = {}
+    for (i, (y0, h)), (j, (x0, w)) in itertools.product(
+        enumerate(zip(y_starts, rows)), enumerate(zip(x_starts, cols))
+    ):
+        graph[(name, i, j, 0)] = task(int(x0), int(y0), w, h)
+    hlg = HighLevelGraph.from_collections(name, graph, dependencies=())
+    return da.Array(hlg, name, chunks=(rows, cols, (channels,)), dtype=np.float32,
+                    meta=np.empty((0, 0, 0), dtype=np.float32))
+
+
 @functools.lru_cache(maxsize=8)
 def _texture(model_json: str, period):
     from . import load
@@ -32,38 +71,15 @@ def _render_chunk(model_json, period, x0, y0, width, height, origin, scale, z, a
 
 def to_dask(texture, shape, chunks=None, origin=(0.0, 0.0), scale=1.0, z=None, aa=True):
     """A lazy (height, width, 3) float32 dask array of the frame; see Texture.to_dask."""
-    import dask.array as da
     from dask.base import tokenize
-    from dask.highlevelgraph import HighLevelGraph
 
-    height, width = (int(v) for v in shape)
-    if height < 1 or width < 1:
-        from ._errors import InputError
-
-        raise InputError(f"shape {tuple(shape)} is empty; give (height, width) >= 1")
-    origin = (float(origin[0]), float(origin[1]))
-    scale = float(scale)
-    z = None if z is None else float(z)
-    if chunks is None:
-        chunks = 4096
-    if isinstance(chunks, tuple) and len(chunks) == 3:
-        chunks = chunks[:2]
-    rows, cols = da.core.normalize_chunks(chunks, shape=(height, width), dtype=np.float32)
+    (height, width), (rows, cols), origin, scale, z = _frame(shape, chunks, 4096, origin, scale, z)
     model_json = texture.to_json()
     period = texture.tileable_period
     name = "pistex-render-" + tokenize(model_json, period, height, width, rows, cols, origin, scale, z, aa)
-    y_starts = np.cumsum((0,) + rows[:-1])
-    x_starts = np.cumsum((0,) + cols[:-1])
-    graph = {}
-    for (i, (y0, h)), (j, (x0, w)) in itertools.product(
-        enumerate(zip(y_starts, rows)), enumerate(zip(x_starts, cols))
-    ):
-        graph[(name, i, j, 0)] = (
-            _render_chunk, model_json, period, int(x0), int(y0), w, h, origin, scale, z, aa,
-        )
-    hlg = HighLevelGraph.from_collections(name, graph, dependencies=())
-    return da.Array(hlg, name, chunks=(rows, cols, (3,)), dtype=np.float32,
-                    meta=np.empty((0, 0, 0), dtype=np.float32))
+    return _array(name, rows, cols, 3, lambda x0, y0, w, h: (
+        _render_chunk, model_json, period, x0, y0, w, h, origin, scale, z, aa,
+    ))
 
 
 @functools.lru_cache(maxsize=8)
@@ -87,42 +103,19 @@ def material_to_dask(material, shape, parts, single, outputs, chunks=None, origi
     """Lazy dask arrays of a material's maps; see Material.to_dask. One graph renders every
     output of each chunk (and the normals, when a part asks for them); each map is a slice of
     its channels, so maps computed together share the chunks' renders."""
-    import dask.array as da
     from dask.base import tokenize
-    from dask.highlevelgraph import HighLevelGraph
 
-    height, width = (int(v) for v in shape)
-    if height < 1 or width < 1:
-        from ._errors import InputError
-
-        raise InputError(f"shape {tuple(shape)} is empty; give (height, width) >= 1")
-    origin = (float(origin[0]), float(origin[1]))
-    scale = float(scale)
-    z = None if z is None else float(z)
-    if chunks is None:
-        chunks = 2048
-    if isinstance(chunks, tuple) and len(chunks) == 3:
-        chunks = chunks[:2]
-    rows, cols = da.core.normalize_chunks(chunks, shape=(height, width), dtype=np.float32)
+    (height, width), (rows, cols), origin, scale, z = _frame(shape, chunks, 2048, origin, scale, z)
     model_json = material.to_json()
     period = material.tileable_period
     k = outputs + (3 if normal is not None else 0)
     name = "pistex-material-" + tokenize(
         model_json, period, height, width, rows, cols, origin, scale, z, aa, normal
     )
-    y_starts = np.cumsum((0,) + rows[:-1])
-    x_starts = np.cumsum((0,) + cols[:-1])
-    graph = {}
-    for (i, (y0, h)), (j, (x0, w)) in itertools.product(
-        enumerate(zip(y_starts, rows)), enumerate(zip(x_starts, cols))
-    ):
-        graph[(name, i, j, 0)] = (
-            _render_material_chunk, model_json, period, int(x0), int(y0), w, h,
-            origin, scale, z, aa, normal,
-        )
-    hlg = HighLevelGraph.from_collections(name, graph, dependencies=())
-    whole = da.Array(hlg, name, chunks=(rows, cols, (k,)), dtype=np.float32,
-                     meta=np.empty((0, 0, 0), dtype=np.float32))
+    whole = _array(name, rows, cols, k, lambda x0, y0, w, h: (
+        _render_material_chunk, model_json, period, x0, y0, w, h,
+        origin, scale, z, aa, normal,
+    ))
     arrays = {map_name: whole[:, :, start:start + count] for map_name, start, count in parts}
     if single:
         return next(iter(arrays.values()))
