@@ -388,13 +388,20 @@ fn compare<'py>(
     from_json_text(py, &text)
 }
 
+/// The model a pickle's model file `json` gives with `from_json`, without the GIL.
+fn unpickle<T: Send>(
+    py: Python<'_>,
+    json: &str,
+    from_json: impl FnOnce(&str) -> pistex::Result<T> + Send,
+) -> PyResult<T> {
+    py.detach(|| from_json(json))
+        .map_err(|e| errors::library(&e, "failed to read model (pickle)", None))
+}
+
 /// Rebuilds a pickled texture.
 #[pyfunction]
 fn _restore(py: Python<'_>, json: &str, period: Option<u32>) -> PyResult<PyTexture> {
-    let texture = py
-        .detach(|| Texture::from_json(json))
-        .map_err(|e| errors::library(&e, "failed to read model (pickle)", None))?;
-    let t = PyTexture::new(texture);
+    let t = PyTexture::new(unpickle(py, json, Texture::from_json)?);
     match period {
         Some(p) => t.tileable_of(py, p),
         None => Ok(t),
@@ -404,12 +411,9 @@ fn _restore(py: Python<'_>, json: &str, period: Option<u32>) -> PyResult<PyTextu
 /// Rebuilds a pickled material.
 #[pyfunction]
 fn _restore_material(py: Python<'_>, json: &str, period: Option<u32>) -> PyResult<PyMaterial> {
-    let material = py
-        .detach(|| Material::from_json(json))
-        .map_err(|e| errors::library(&e, "failed to read model (pickle)", None))?;
-    let m = PyMaterial::new(material);
+    let m = PyMaterial::new(unpickle(py, json, Material::from_json)?);
     match period {
-        Some(p) => m.tileable(py, i64::from(p)),
+        Some(p) => m.tileable_of(py, p),
         None => Ok(m),
     }
 }

@@ -8,7 +8,10 @@ use pyo3::types::{PyDict, PyList, PyString, PyTuple};
 use rayon::prelude::*;
 
 use crate::errors;
-use crate::texture::{count, gcd, points_of};
+use crate::texture::{
+    Pickled, check_tileable, count, gcd, period_suffix, points_of, reduce, render_frame,
+    tileable_once, tiled,
+};
 
 /// The derived map: tangent-space unit normals from the height's analytic gradient, as
 /// `pistex render --maps normal` makes it.
@@ -33,9 +36,6 @@ pub(crate) struct PyMaterial {
     pub(crate) period: Option<u32>,
 }
 
-/// What a material pickles as: its model file and its tileable period.
-type Pickled = (String, Option<u32>);
-
 /// One array a render or an eval returns: a map's outputs, or the normals.
 #[derive(Clone, Copy)]
 enum Part {
@@ -55,6 +55,14 @@ struct Selection {
 impl Selection {
     fn normal(&self) -> bool {
         self.parts.iter().any(|(_, p)| matches!(p, Part::Normal))
+    }
+}
+
+/// The name `normal_convention` takes for `c`.
+fn convention_name(c: NormalConvention) -> &'static str {
+    match c {
+        NormalConvention::OpenGl => "opengl",
+        NormalConvention::DirectX => "directx",
     }
 }
 
@@ -185,22 +193,19 @@ impl PyMaterial {
         if !tileable {
             return Ok(self.material.clone());
         }
-        if z.is_some() {
-            return Err(errors::input("tileable=True renders 2D; drop z"));
-        }
-        if self.period.is_some() {
-            return Err(errors::input(
-                "tileable=True on a material that is tileable already; render it as it is",
-            ));
-        }
-        if !(width.is_multiple_of(64) && height.is_multiple_of(64)) {
-            return Err(errors::input(format!(
-                "tileable=True needs a width and height that are multiples of 64, not {width}x{height}"
-            )));
-        }
+        check_tileable("material", (width, height), z, self.period)?;
         let m = &self.material;
-        py.detach(|| m.tileable(gcd(width, height)))
-            .map_err(|e| errors::library(&e, "cannot make the material tileable", None))
+        tiled(py, "material", || m.tileable(gcd(width, height)))
+    }
+
+    /// [`Self::tileable`], for `_restore_material` too.
+    pub(crate) fn tileable_of(&self, py: Python<'_>, period: u32) -> PyResult<Self> {
+        let m = &self.material;
+        let tiled = tileable_once(py, "material", self.period, || m.tileable(period))?;
+        Ok(Self {
+            material: tiled,
+            period: Some(period),
+        })
     }
 
     /// Every output of the frame and, with `normal`, its normals.
@@ -310,13 +315,7 @@ impl PyMaterial {
     #[getter]
     fn normal_defaults(&self) -> (f32, &'static str) {
         let (s, c) = self.material.normal_defaults();
-        (
-            s,
-            match c {
-                NormalConvention::OpenGl => "opengl",
-                NormalConvention::DirectX => "directx",
-            },
-        )
+        (s, convention_name(c))
     }
 
     /// The period of a material made by tileable(), else None.
@@ -359,18 +358,13 @@ impl PyMaterial {
         normal_strength: Option<f32>,
         normal_convention: Option<&str>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let (width, height) = (count("width", width)?, count("height", height)?);
+        let (frame, (width, height)) = render_frame(width, height, origin, scale, z, aa)?;
         let sel = self.selection(maps, z.is_some())?;
         let normal = if sel.normal() {
             Some(self.normal_options(normal_strength, normal_convention)?)
         } else {
             None
         };
-        let frame = Frame::new(width, height)
-            .with_origin([origin.0, origin.1])
-            .with_scale(scale)
-            .with_z(z)
-            .with_antialias(aa);
         frame
             .validate_buffer()
             .map_err(|e| errors::library(&e, "invalid render options", None))?;
@@ -447,19 +441,8 @@ impl PyMaterial {
     /// A version of this material whose 2D renders repeat every `period` pixels in x and y
     /// without a seam (`period` a positive multiple of 64). Its to_json() is the source's model;
     /// the period travels with pickling and to_dask.
-    pub(crate) fn tileable(&self, py: Python<'_>, period: i64) -> PyResult<Self> {
-        if self.period.is_some() {
-            return Err(errors::input("the material is tileable already"));
-        }
-        let period = count("period", period)?;
-        let m = &self.material;
-        let tiled = py
-            .detach(|| m.tileable(period))
-            .map_err(|e| errors::library(&e, "cannot make the material tileable", None))?;
-        Ok(Self {
-            material: tiled,
-            period: Some(period),
-        })
+    fn tileable(&self, py: Python<'_>, period: i64) -> PyResult<Self> {
+        self.tileable_of(py, count("period", period)?)
     }
 
     /// The model file (JSON, docs/FORMAT.md) with the solid texture's weights_3d filled in, as
@@ -503,11 +486,7 @@ impl PyMaterial {
         let sel = this.selection(maps, z.is_some())?;
         let normal = if sel.normal() {
             let (_, s, c) = this.normal_options(normal_strength, normal_convention)?;
-            let c = match c {
-                NormalConvention::OpenGl => "opengl",
-                NormalConvention::DirectX => "directx",
-            };
-            Some((s, c).into_pyobject(py)?.into_any())
+            Some((s, convention_name(c)).into_pyobject(py)?.into_any())
         } else {
             None
         };
@@ -549,12 +528,7 @@ impl PyMaterial {
         aa: bool,
         normal: Option<(f32, String)>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let (width, height) = (count("width", width)?, count("height", height)?);
-        let frame = Frame::new(width, height)
-            .with_origin([origin.0, origin.1])
-            .with_scale(scale)
-            .with_z(z)
-            .with_antialias(aa);
+        let (frame, (width, height)) = render_frame(width, height, origin, scale, z, aa)?;
         let normal = match normal {
             None => None,
             Some((s, c)) => Some(self.normal_options(Some(s), Some(&c))?),
@@ -577,16 +551,13 @@ impl PyMaterial {
     }
 
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Pickled)> {
-        let restore = py.import("pistex._pistex")?.getattr("_restore_material")?;
-        Ok((restore, (self.to_json(py), self.period)))
+        reduce(py, "_restore_material", self.to_json(py), self.period)
     }
 
     fn __repr__(&self) -> String {
         let m = self.material.model();
         let [w, h] = m.example_size;
-        let period = self
-            .period
-            .map_or_else(String::new, |p| format!(", tileable_period={p}"));
+        let period = period_suffix(self.period);
         format!(
             "<pistex.Material maps={:?} bands={} example_size=({w}, {h}) seed={}{period}>",
             self.names(),

@@ -35,13 +35,8 @@ impl PyTexture {
 
     /// [`Self::tileable`], for `_restore` too.
     pub(crate) fn tileable_of(&self, py: Python<'_>, period: u32) -> PyResult<Self> {
-        if self.period.is_some() {
-            return Err(errors::input("the texture is tileable already"));
-        }
         let texture = &self.texture;
-        let tiled = py
-            .detach(|| texture.tileable(period))
-            .map_err(|e| errors::library(&e, "cannot make the texture tileable", None))?;
+        let tiled = tileable_once(py, "texture", self.period, || texture.tileable(period))?;
         Ok(Self {
             texture: tiled,
             period: Some(period),
@@ -49,8 +44,93 @@ impl PyTexture {
     }
 }
 
-/// What a texture pickles as: its model file and its tileable period.
-type Pickled = (String, Option<u32>);
+/// What a texture or a material pickles as: its model file and its tileable period.
+pub(crate) type Pickled = (String, Option<u32>);
+
+/// `__reduce__` of a model that `restore` (a function of `pistex._pistex`) rebuilds from its
+/// model file `json` and tileable `period`.
+pub(crate) fn reduce<'py>(
+    py: Python<'py>,
+    restore: &str,
+    json: String,
+    period: Option<u32>,
+) -> PyResult<(Bound<'py, PyAny>, Pickled)> {
+    let restore = py.import("pistex._pistex")?.getattr(restore)?;
+    Ok((restore, (json, period)))
+}
+
+/// The end of a `__repr__`: the tileable period, if any.
+pub(crate) fn period_suffix(period: Option<u32>) -> String {
+    period.map_or_else(String::new, |p| format!(", tileable_period={p}"))
+}
+
+/// The tileable version `make` gives of a `what` ("texture", "material") whose tileable period
+/// is `period`, made without the GIL: an `InputError` where it is tileable already.
+pub(crate) fn tileable_once<T: Send>(
+    py: Python<'_>,
+    what: &str,
+    period: Option<u32>,
+    make: impl FnOnce() -> pistex::Result<T> + Send,
+) -> PyResult<T> {
+    if period.is_some() {
+        return Err(errors::input(format!("the {what} is tileable already")));
+    }
+    tiled(py, what, make)
+}
+
+/// `make()` without the GIL, an error saying the `what` cannot be made tileable on failure.
+pub(crate) fn tiled<T: Send>(
+    py: Python<'_>,
+    what: &str,
+    make: impl FnOnce() -> pistex::Result<T> + Send,
+) -> PyResult<T> {
+    py.detach(make)
+        .map_err(|e| errors::library(&e, &format!("cannot make the {what} tileable"), None))
+}
+
+/// The frame of a render: `width` x `height` pixels (checked) at `origin` and `scale`, the plane
+/// at depth `z` of the solid texture, anti-aliased with `aa`; with its size.
+pub(crate) fn render_frame(
+    width: i64,
+    height: i64,
+    origin: (f64, f64),
+    scale: f64,
+    z: Option<f64>,
+    aa: bool,
+) -> PyResult<(Frame, (u32, u32))> {
+    let (width, height) = (count("width", width)?, count("height", height)?);
+    let frame = Frame::new(width, height)
+        .with_origin([origin.0, origin.1])
+        .with_scale(scale)
+        .with_z(z)
+        .with_antialias(aa);
+    Ok((frame, (width, height)))
+}
+
+/// The checks of `tileable=True` on a render of a `what` ("texture", "material") of tileable
+/// period `period`: 2D (no `z`), not tileable already, and a `width` x `height` in multiples
+/// of 64.
+pub(crate) fn check_tileable(
+    what: &str,
+    (width, height): (u32, u32),
+    z: Option<f64>,
+    period: Option<u32>,
+) -> PyResult<()> {
+    if z.is_some() {
+        return Err(errors::input("tileable=True renders 2D; drop z"));
+    }
+    if period.is_some() {
+        return Err(errors::input(format!(
+            "tileable=True on a {what} that is tileable already; render it as it is"
+        )));
+    }
+    if !(width.is_multiple_of(64) && height.is_multiple_of(64)) {
+        return Err(errors::input(format!(
+            "tileable=True needs a width and height that are multiples of 64, not {width}x{height}"
+        )));
+    }
+    Ok(())
+}
 
 /// A size argument as `u32`: an `InputError` naming the argument where it is negative or too large
 /// (PyO3 would raise `OverflowError`, which is not a `pistex.Error`).
@@ -173,28 +253,11 @@ impl PyTexture {
         aa: bool,
         tileable: bool,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let (width, height) = (count("width", width)?, count("height", height)?);
-        let frame = Frame::new(width, height)
-            .with_origin([origin.0, origin.1])
-            .with_scale(scale)
-            .with_z(z)
-            .with_antialias(aa);
+        let (frame, (width, height)) = render_frame(width, height, origin, scale, z, aa)?;
         let fail = |e: pistex::Error| errors::library(&e, "invalid render options", None);
         frame.validate_buffer().map_err(fail)?;
         if tileable {
-            if z.is_some() {
-                return Err(errors::input("tileable=True renders 2D; drop z"));
-            }
-            if self.period.is_some() {
-                return Err(errors::input(
-                    "tileable=True on a texture that is tileable already; render it as it is",
-                ));
-            }
-            if !(width.is_multiple_of(64) && height.is_multiple_of(64)) {
-                return Err(errors::input(format!(
-                    "tileable=True needs a width and height that are multiples of 64, not {width}x{height}"
-                )));
-            }
+            check_tileable("texture", (width, height), z, self.period)?;
         }
         let texture = &self.texture;
         let pixels = py
@@ -414,16 +477,13 @@ impl PyTexture {
     }
 
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Pickled)> {
-        let restore = py.import("pistex._pistex")?.getattr("_restore")?;
-        Ok((restore, (self.to_json(py), self.period)))
+        reduce(py, "_restore", self.to_json(py), self.period)
     }
 
     fn __repr__(&self) -> String {
         let m = self.texture.model();
         let [w, h] = m.example_size;
-        let period = self
-            .period
-            .map_or_else(String::new, |p| format!(", tileable_period={p}"));
+        let period = period_suffix(self.period);
         format!(
             "<pistex.Texture channels={} bands={} example_size=({w}, {h}) seed={} tiling={} noise={}{period}>",
             m.channels.len(),
