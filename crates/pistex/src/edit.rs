@@ -360,16 +360,7 @@ fn aligned(a: &Model, b: &Model, t: f32) -> (Vec<Channel>, Vec<[f32; 3]>) {
     }
     let (ra, rb) = (rotation(a), rotation(b));
     let (perm, signs) = align(&ra, &rb);
-    let chans: Vec<Channel> = (0..3)
-        .map(|c| {
-            let ch = &b.channels[perm[c]];
-            if signs[c] < 0.0 {
-                negated(ch)
-            } else {
-                ch.clone()
-            }
-        })
-        .collect();
+    let chans = matched_channels(b, &perm, &signs);
     let rb_aligned = Matrix3::from_fn(|r, c| chans[c].axis[r]);
     let qa = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(ra));
     let qb = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(rb_aligned));
@@ -555,21 +546,24 @@ fn match_channels(a: &Model, b: &Model) -> (Vec<usize>, Vec<f32>) {
     (perm, signs)
 }
 
+/// The channels of `b` in the order `perm` (channel `c` is `b`'s `perm[c]`), each negated where
+/// its sign in `signs` is negative.
+fn matched_channels(b: &Model, perm: &[usize], signs: &[f32]) -> Vec<Channel> {
+    perm.iter()
+        .zip(signs)
+        .map(|(&p, &s)| {
+            let ch = &b.channels[p];
+            if s < 0.0 { negated(ch) } else { ch.clone() }
+        })
+        .collect()
+}
+
 /// [`morph`] of two materials with the same maps in the same order, `0 < t < 1`.
 fn morph_material(a: &Model, b: &Model, t: f32) -> Result<Model> {
     let sigma2 = [tile_variance(a)?, tile_variance(b)?];
     let n = a.channels.len();
     let (perm, signs) = match_channels(a, b);
-    let b_channels: Vec<Channel> = (0..n)
-        .map(|c| {
-            let ch = &b.channels[perm[c]];
-            if signs[c] < 0.0 {
-                negated(ch)
-            } else {
-                ch.clone()
-            }
-        })
-        .collect();
+    let b_channels = matched_channels(b, &perm, &signs);
     // The nearest rotation (the polar factor U Vᵀ) to the lerp of the two bases.
     let outputs = a.outputs();
     let lerped = DMatrix::from_fn(outputs, n, |r, c| {
