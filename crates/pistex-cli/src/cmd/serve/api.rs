@@ -247,6 +247,21 @@ struct MorphTo {
     t: f32,
 }
 
+/// The edit of a page's band gains (one per band, 1 leaves it) and contrast factor (1 leaves it):
+/// only what changes the model.
+fn gain_edit(band_gains: &[f32], contrast: Option<f32>) -> Edit {
+    Edit {
+        band_gains: band_gains
+            .iter()
+            .enumerate()
+            .filter(|&(_, &g)| g != 1.0)
+            .map(|(i, &g)| (i, g))
+            .collect(),
+        contrast: contrast.filter(|&c| c != 1.0),
+        ..Edit::default()
+    }
+}
+
 impl Edited {
     /// The edited texture.
     fn texture(&self) -> anyhow::Result<Texture> {
@@ -256,17 +271,9 @@ impl Edited {
             model = pistex::edit::morph(&model, &b, m.t).context("cannot morph")?;
         }
         let edit = Edit {
-            band_gains: self
-                .band_gains
-                .iter()
-                .enumerate()
-                .filter(|&(_, &g)| g != 1.0)
-                .map(|(i, &g)| (i, g))
-                .collect(),
-            contrast: self.contrast.filter(|&c| c != 1.0),
             rotate: self.rotate.filter(|&r| r != 0.0),
             anisotropy: self.anisotropy.filter(|&a| a != 1.0),
-            ..Edit::default()
+            ..gain_edit(&self.band_gains, self.contrast)
         };
         if edit != Edit::default() {
             model = apply(&model, &edit).context("cannot edit")?;
@@ -554,17 +561,7 @@ impl MaterialRequest {
     /// The model, with the band gains and contrast applied.
     fn model(&self) -> anyhow::Result<Model> {
         let model = Model::from_json(self.model.get()).context("failed to read model")?;
-        let edit = Edit {
-            band_gains: self
-                .band_gains
-                .iter()
-                .enumerate()
-                .filter(|&(_, &g)| g != 1.0)
-                .map(|(i, &g)| (i, g))
-                .collect(),
-            contrast: self.contrast.filter(|&c| c != 1.0),
-            ..Edit::default()
-        };
+        let edit = gain_edit(&self.band_gains, self.contrast);
         if edit == Edit::default() {
             return Ok(model);
         }
