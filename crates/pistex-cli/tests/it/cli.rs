@@ -6,30 +6,10 @@ use predicates::prelude::*;
 
 #[cfg(target_os = "linux")]
 use crate::common::peak_rss;
-use crate::common::{assert_fails, assert_usage, files_in, pistex, testdata};
-
-/// Runs `pistex analyze PHOTO -o MODEL` and expects success.
-fn analyze(photo: &Path, model: &Path) {
-    pistex()
-        .arg("analyze")
-        .arg(photo)
-        .arg("-o")
-        .arg(model)
-        .assert()
-        .success();
-}
-
-/// Runs `pistex render MODEL -o OUT ARGS…` and expects success.
-fn render(model: &Path, out: &Path, args: &[&str]) {
-    pistex()
-        .arg("render")
-        .arg(model)
-        .arg("-o")
-        .arg(out)
-        .args(args)
-        .assert()
-        .success();
-}
+use crate::common::{
+    analyze_photo as analyze, assert_fails, assert_usage, files_in, pistex, render_ok as render,
+    testdata,
+};
 
 /// Reads a `.npy` file of little-endian `f32` (format 1.0): its shape and values. Checks the
 /// parts of the header numpy needs: magic, version, a 64-byte aligned header ending in a newline.

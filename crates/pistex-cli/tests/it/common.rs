@@ -14,6 +14,46 @@ pub(crate) fn testdata(name: &str) -> PathBuf {
         .join(name)
 }
 
+/// Map `name` of the testdata map set `set`: `testdata/maps/SET/NAME.png`.
+pub(crate) fn map(set: &str, name: &str) -> PathBuf {
+    testdata(&format!("maps/{set}/{name}.png"))
+}
+
+/// `pistex analyze --map NAME=SET/FILE.png … -o MODEL`, returning stderr.
+pub(crate) fn analyze_maps(model: &Path, maps: &[(&str, &str, &str)]) -> String {
+    let mut cmd = pistex();
+    cmd.arg("analyze").arg("-q");
+    for (name, set, file) in maps {
+        cmd.arg("--map")
+            .arg(format!("{name}={}", map(set, file).display()));
+    }
+    let out = cmd.arg("-o").arg(model).assert().success();
+    String::from_utf8_lossy(&out.get_output().stderr).into_owned()
+}
+
+/// Runs `pistex analyze PHOTO -o MODEL` and expects success.
+pub(crate) fn analyze_photo(photo: &Path, model: &Path) {
+    pistex()
+        .arg("analyze")
+        .arg(photo)
+        .arg("-o")
+        .arg(model)
+        .assert()
+        .success();
+}
+
+/// Runs `pistex render MODEL -o OUT ARGS…` and expects success.
+pub(crate) fn render_ok(model: &Path, out: &Path, args: &[&str]) {
+    pistex()
+        .arg("render")
+        .arg(model)
+        .arg("-o")
+        .arg(out)
+        .args(args)
+        .assert()
+        .success();
+}
+
 /// Files in `dir`, to check that nothing (no partial or temporary file) was left behind.
 pub(crate) fn files_in(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir)

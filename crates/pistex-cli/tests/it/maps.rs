@@ -4,25 +4,17 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::common::{assert_fails, assert_usage, files_in, pistex, testdata};
-
-fn map(set: &str, name: &str) -> PathBuf {
-    testdata(&format!("maps/{set}/{name}.png"))
-}
+use crate::common::{analyze_maps, assert_fails, assert_usage, files_in, map, pistex};
 
 /// `pistex analyze --map albedo=… --map height=… [--map normal=…] -o MODEL`.
 fn analyze_bark(model: &Path, with_normal: bool) {
-    let mut cmd = pistex();
-    cmd.arg("analyze")
-        .arg("--map")
-        .arg(format!("albedo={}", map("bark_nexuiz", "albedo").display()))
-        .arg("--map")
-        .arg(format!("height={}", map("bark_nexuiz", "height").display()));
-    if with_normal {
-        cmd.arg("--map")
-            .arg(format!("normal={}", map("bark_nexuiz", "normal").display()));
-    }
-    cmd.arg("-o").arg(model).assert().success();
+    let names: &[&str] = if with_normal {
+        &["albedo", "height", "normal"]
+    } else {
+        &["albedo", "height"]
+    };
+    let maps: Vec<(&str, &str, &str)> = names.iter().map(|n| (*n, "bark_nexuiz", *n)).collect();
+    analyze_maps(model, &maps);
 }
 
 #[test]

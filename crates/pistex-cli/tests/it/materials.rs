@@ -4,24 +4,10 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::common::{assert_fails, assert_usage, files_in, pistex, testdata};
-
-fn map(set: &str, name: &str) -> String {
-    testdata(&format!("maps/{set}/{name}.png"))
-        .display()
-        .to_string()
-}
-
-/// `pistex analyze --map NAME=SET/FILE.png … -o MODEL`, returning stderr.
-fn analyze(model: &Path, maps: &[(&str, &str, &str)]) -> String {
-    let mut cmd = pistex();
-    cmd.arg("analyze").arg("-q");
-    for (name, set, file) in maps {
-        cmd.arg("--map").arg(format!("{name}={}", map(set, file)));
-    }
-    let out = cmd.arg("-o").arg(model).assert().success();
-    String::from_utf8_lossy(&out.get_output().stderr).into_owned()
-}
+use crate::common::{
+    analyze_maps as analyze, analyze_photo, assert_fails, assert_usage, files_in, map, pistex,
+    render_ok, testdata,
+};
 
 fn bark(dir: &Path) -> PathBuf {
     let model = dir.join("bark.pistex.json");
@@ -37,14 +23,7 @@ fn bark(dir: &Path) -> PathBuf {
 
 /// `pistex render MODEL -o OUT ARGS…` (8-bit RGB), decoded.
 fn render(model: &Path, out: &Path, args: &[&str]) -> image::RgbImage {
-    pistex()
-        .arg("render")
-        .arg(model)
-        .arg("-o")
-        .arg(out)
-        .args(args)
-        .assert()
-        .success();
+    render_ok(model, out, args);
     image::open(out).expect("image").to_rgb8()
 }
 
@@ -295,13 +274,7 @@ fn morph_blends_two_materials() {
         ],
     );
     let photo = dir.path().join("gravel.pistex.json");
-    pistex()
-        .args(["analyze", "-q"])
-        .arg(testdata("gravel_skimage.png"))
-        .arg("-o")
-        .arg(&photo)
-        .assert()
-        .success();
+    analyze_photo(&testdata("gravel_skimage.png"), &photo);
     let out = dir.path().join("x.json");
     assert_fails(
         pistex()
@@ -331,13 +304,7 @@ fn scene_lights_a_material_with_its_normals() {
     let dir = tempfile::tempdir().expect("tmp");
     let model = bark(dir.path());
     let photo = dir.path().join("gravel.pistex.json");
-    pistex()
-        .args(["analyze", "-q"])
-        .arg(testdata("gravel_skimage.png"))
-        .arg("-o")
-        .arg(&photo)
-        .assert()
-        .success();
+    analyze_photo(&testdata("gravel_skimage.png"), &photo);
     let scene = |model: &Path, name: &str, strength: &str| {
         let out = dir.path().join(name);
         pistex()
@@ -506,9 +473,12 @@ fn map_names_are_used_or_explained() {
     assert_fails(
         pistex()
             .args(["analyze", "--map"])
-            .arg(format!("rough={}", map("bark_nexuiz", "height")))
+            .arg(format!("rough={}", map("bark_nexuiz", "height").display()))
             .arg("--map")
-            .arg(format!("roughness={}", map("bark_nexuiz", "height")))
+            .arg(format!(
+                "roughness={}",
+                map("bark_nexuiz", "height").display()
+            ))
             .arg("-o")
             .arg(dir.path().join("twice.json")),
         &["given twice", "roughness"],

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use assert_cmd::Command;
 
-use crate::common::{assert_fails, assert_usage, files_in, pistex, testdata};
+use crate::common::{analyze_photo, assert_fails, assert_usage, files_in, pistex, testdata};
 
 /// A working directory with one good model (`m.pistex.json`, the walnut photo's).
 struct Dir {
@@ -17,13 +17,10 @@ struct Dir {
 impl Dir {
     fn new() -> Self {
         let dir = tempfile::tempdir().expect("tmp");
-        pistex()
-            .arg("analyze")
-            .arg(testdata("walnut_gimp.png"))
-            .arg("-o")
-            .arg(dir.path().join("m.pistex.json"))
-            .assert()
-            .success();
+        analyze_photo(
+            &testdata("walnut_gimp.png"),
+            &dir.path().join("m.pistex.json"),
+        );
         Self { dir }
     }
 
@@ -65,20 +62,53 @@ impl Dir {
     /// `pistex analyze INPUT` succeeds with a valid model.
     fn analyze_works(&self, input: &Path) -> pistex::Texture {
         let out = self.path("works.pistex.json");
-        pistex()
-            .arg("analyze")
-            .arg(input)
-            .arg("-o")
-            .arg(&out)
-            .assert()
-            .success();
+        analyze_photo(input, &out);
         let t = pistex::Texture::from_json(&std::fs::read_to_string(&out).expect("model"))
             .expect("a valid model");
         std::fs::remove_file(&out).expect("remove");
         t
     }
 
-    /// `pistex render MODEL -o out.png ARGS` fails with one line, and writes nothing.
+    /// `pistex render MODEL -o OUT --size 8192 -q` in the background: a render long enough to
+    /// interrupt.
+    #[cfg(target_os = "linux")]
+    fn long_render(&self, out: &Path) -> std::process::Child {
+        std::process::Command::new(env!("CARGO_BIN_EXE_pistex"))
+            .arg("render")
+            .arg(self.model())
+            .arg("-o")
+            .arg(out)
+            .args(["--size", "8192", "-q"])
+            .spawn()
+            .expect("spawn")
+    }
+
+    /// Waits (up to 60 s, while `child` runs) for a temporary file of `min_len` bytes or more in
+    /// the directory, and gives its path.
+    #[cfg(target_os = "linux")]
+    fn temporary_file(&self, child: &mut std::process::Child, min_len: u64) -> PathBuf {
+        let start = Instant::now();
+        loop {
+            let found = std::fs::read_dir(self.dir.path())
+                .expect("dir")
+                .flatten()
+                .find(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+                .filter(|e| e.metadata().is_ok_and(|m| m.len() >= min_len));
+            if let Some(e) = found {
+                return e.path();
+            }
+            assert!(
+                start.elapsed() < Duration::from_secs(60),
+                "no temporary file appeared"
+            );
+            assert!(
+                child.try_wait().expect("wait").is_none(),
+                "render ended too soon"
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
     /// A render refused by clap (exit 2), with nothing written.
     fn render_usage(&self, model: &Path, args: &[&str], needles: &[&str]) {
         let before = files_in(self.dir.path());
@@ -94,6 +124,7 @@ impl Dir {
         assert_eq!(files_in(self.dir.path()), before, "no output after errors");
     }
 
+    /// `pistex render MODEL -o out.png ARGS` fails with one line, and writes nothing.
     fn render_fails(&self, model: &Path, args: &[&str], needles: &[&str]) {
         let before = files_in(self.dir.path());
         assert_fails(
@@ -465,35 +496,9 @@ fn killed_render_leaves_the_previous_file_f6() {
     let out = d.path("out.png");
     let previous = png_bytes(32, 32, noise);
     std::fs::write(&out, &previous).expect("previous");
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_pistex"))
-        .arg("render")
-        .arg(d.model())
-        .arg("-o")
-        .arg(&out)
-        .args(["--size", "8192", "-q"])
-        .spawn()
-        .expect("spawn");
+    let mut child = d.long_render(&out);
     // Wait until the temporary file has data (rendering is under way), then kill.
-    let start = Instant::now();
-    let tmp = loop {
-        let found = std::fs::read_dir(d.dir.path())
-            .expect("dir")
-            .flatten()
-            .find(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
-            .filter(|e| e.metadata().is_ok_and(|m| m.len() > 100_000));
-        if let Some(e) = found {
-            break e.path();
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(60),
-            "no temporary file appeared"
-        );
-        assert!(
-            child.try_wait().expect("wait").is_none(),
-            "render ended too soon"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    };
+    let tmp = d.temporary_file(&mut child, 100_000);
     child.kill().expect("SIGKILL");
     child.wait().expect("reap");
     assert_eq!(
@@ -527,26 +532,8 @@ fn interrupted_render_removes_its_temporary_file_f8() {
     let d = Dir::new();
     for (signal, code) in [("-INT", 130), ("-TERM", 143)] {
         let out = d.path("out.png");
-        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_pistex"))
-            .arg("render")
-            .arg(d.model())
-            .arg("-o")
-            .arg(&out)
-            .args(["--size", "8192", "-q"])
-            .spawn()
-            .expect("spawn");
-        let start = Instant::now();
-        while !files_in(d.dir.path()).iter().any(|n| n.ends_with(".tmp")) {
-            assert!(
-                start.elapsed() < Duration::from_secs(60),
-                "no temporary file appeared"
-            );
-            assert!(
-                child.try_wait().expect("wait").is_none(),
-                "render ended too soon"
-            );
-            std::thread::sleep(Duration::from_millis(10));
-        }
+        let mut child = d.long_render(&out);
+        d.temporary_file(&mut child, 0);
         let sent = std::process::Command::new("kill")
             .arg(signal)
             .arg(child.id().to_string())
