@@ -7,7 +7,7 @@
 //! (docs/editor-material.png).
 
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -15,11 +15,7 @@ use base64::Engine as _;
 use pistex::measure::band_energies_db;
 use pistex::{Frame, Texture};
 
-fn testdata(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../testdata")
-        .join(name)
-}
+use crate::common::testdata;
 
 /// A running `pistex serve --port 0`, in an empty working directory with its own TMPDIR; killed
 /// on drop.
@@ -874,18 +870,7 @@ fn energies(rgb: &[u8], view: &serde_json::Value) -> Vec<f64> {
 #[test]
 fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
     on_page(async |c, profile| {
-        let input = c
-            .find(fantoccini::Locator::Id("photo-input"))
-            .await
-            .expect("file input");
-        let photo = testdata("sand_ripples_wide_ufoai.png")
-            .canonicalize()
-            .expect("photo path");
-        input
-            .send_keys(&photo.display().to_string())
-            .await
-            .expect("upload");
-        let mut drawn = settle(&c, 0).await;
+        let mut drawn = upload_photo(&c, "sand_ripples_wide_ufoai.png", 0).await;
 
         // 1. Browser vs CPU at scale 1, zoomed out 8× (anti-aliased) and on a slice of the solid.
         let mut report = Vec::new();
@@ -935,13 +920,7 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
         drawn = settle(&c, drawn).await;
         let (before, view) = canvas(&c).await;
         let band = 2;
-        js(
-            &c,
-            &format!(
-                "const s = document.getElementById('band-{band}'); s.value = '0.3'; s.dispatchEvent(new Event('input'));"
-            ),
-        )
-        .await;
+        slide(&c, &format!("band-{band}"), "0.3").await;
         drawn = settle(&c, drawn).await;
         let (after, _) = canvas(&c).await;
         let (e0, e1) = (energies(&before, &view), energies(&after, &view));
@@ -967,11 +946,7 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
                 .0
         };
         let before = direction(&js(&c, "return window.pistex.model();").await);
-        js(
-            &c,
-            "const r = document.getElementById('rotate'); r.value = '30'; r.dispatchEvent(new Event('input'));",
-        )
-        .await;
+        slide(&c, "rotate", "30").await;
         drawn = settle(&c, drawn).await;
         let (gpu, view) = canvas(&c).await;
         let after = direction(&js(&c, "return window.pistex.model();").await);
@@ -987,11 +962,7 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
             d <= 2.0,
             "rotated: browser differs from the CPU by {d:.3}/255"
         );
-        js(
-            &c,
-            "const r = document.getElementById('rotate'); r.value = '0'; r.dispatchEvent(new Event('input'));",
-        )
-        .await;
+        slide(&c, "rotate", "0").await;
         drawn = settle(&c, drawn).await;
 
         // 3. Morph half way to a second model (a model file analysed by the CLI): still the CPU's
@@ -1012,11 +983,7 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
             .await
             .expect("upload the second model");
         drawn = settle(&c, drawn).await;
-        js(
-            &c,
-            "const m = document.getElementById('morph'); m.value = '0.5'; m.dispatchEvent(new Event('input'));",
-        )
-        .await;
+        slide(&c, "morph", "0.5").await;
         settle(&c, drawn).await;
         let (gpu, view) = canvas(&c).await;
         let model = js(&c, "return window.pistex.model();").await;
@@ -1032,20 +999,7 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
         );
 
         // 4. Compare and the sphere draw without errors; then the screenshot.
-        c.find(fantoccini::Locator::Id("compare"))
-            .await
-            .expect("compare button")
-            .click()
-            .await
-            .expect("click");
-        let start = Instant::now();
-        while js(&c, "return document.getElementById('stats').rows.length;").await == 0 {
-            assert!(
-                start.elapsed() < Duration::from_secs(120),
-                "no compare table"
-            );
-            tokio::time::sleep(Duration::from_millis(100)).await;
-        }
+        compare(&c).await;
         // Stop the rotation first: SwiftShader takes many seconds per frame of the blended solid
         // texture, so the sphere is drawn once, for the screenshot.
         js(&c, "document.getElementById('spin').checked = false;").await;
@@ -1053,17 +1007,7 @@ fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
         // Reading the canvas back waits for the sphere's frame (the script may take minutes;
         // the screenshot would give up after 10 s of a frame in progress).
         js(&c, "window.pistex.pixels(); return 0;").await;
-        let state = js(
-            &c,
-            "return document.getElementById('status').dataset.state;",
-        )
-        .await;
-        assert_ne!(
-            state,
-            "error",
-            "{}",
-            js(&c, "return window.pistex.status();").await
-        );
+        assert_no_error(&c).await;
         let png = c.screenshot().await.expect("screenshot");
         let shot = image::load_from_memory(&png).expect("screenshot is a PNG");
         assert!(
@@ -1090,17 +1034,9 @@ fn unorm(v: f32) -> u8 {
 /// and the lit view as the CPU lights the same maps, before and after the light turns.
 #[test]
 fn editor_shows_a_material_and_lights_it() {
-    let maps: Vec<pistex::MapExample> = ["albedo", "height", "specular"]
-        .iter()
-        .map(|n| {
-            let path = testdata(&format!("maps/plaster_cube2/{n}.png"));
-            pistex::MapExample::new(*n, pistex::Example::open(&path).expect("map"))
-        })
-        .collect();
-    let material = pistex::analyze_maps(&maps, &pistex::AnalysisParams::default()).expect("maps");
+    let material = plaster_material();
     on_page(async |c, _| {
-        let text = serde_json::to_string(&material.model().to_json()).expect("json string");
-        js(&c, &format!("window.pistex.loadMaterial({text});")).await;
+        load_material(&c, &material).await;
         let mut drawn = settle(&c, 0).await;
         js(&c, "window.pistex.setView([-140.5, 60.25], 1, 0);").await;
         drawn = settle(&c, drawn).await;
@@ -1241,6 +1177,64 @@ return {
   mode: window.pistex.view().mode,
 };"##;
 
+/// The material of the plaster's albedo, height and specular maps.
+fn plaster_material() -> pistex::Material {
+    let maps: Vec<pistex::MapExample> = ["albedo", "height", "specular"]
+        .iter()
+        .map(|n| {
+            let path = testdata(&format!("maps/plaster_cube2/{n}.png"));
+            pistex::MapExample::new(*n, pistex::Example::open(&path).expect("map"))
+        })
+        .collect();
+    pistex::analyze_maps(&maps, &pistex::AnalysisParams::default()).expect("maps")
+}
+
+/// Loads `material` into the page (`loadMaterial`).
+async fn load_material(c: &Client, material: &pistex::Material) {
+    let text = serde_json::to_string(&material.model().to_json()).expect("json string");
+    js(c, &format!("window.pistex.loadMaterial({text});")).await;
+}
+
+/// Sets the slider `id` to `value` as a user would (an `input` event).
+async fn slide(c: &Client, id: &str, value: &str) {
+    js(
+        c,
+        &format!(
+            "const s = document.getElementById('{id}'); s.value = '{value}'; s.dispatchEvent(new Event('input'));"
+        ),
+    )
+    .await;
+}
+
+/// Asserts that the page's status is not an error.
+async fn assert_no_error(c: &Client) {
+    let state = js(c, "return document.getElementById('status').dataset.state;").await;
+    assert_ne!(
+        state,
+        "error",
+        "{}",
+        js(c, "return window.pistex.status();").await
+    );
+}
+
+/// Clicks Compare and waits for its table.
+async fn compare(c: &Client) {
+    c.find(fantoccini::Locator::Id("compare"))
+        .await
+        .expect("compare button")
+        .click()
+        .await
+        .expect("click");
+    let start = Instant::now();
+    while js(c, "return document.getElementById('stats').rows.length;").await == 0 {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no compare table"
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
 /// Uploads `photo` (a testdata file) through the photo pane's file input and waits for its view.
 async fn upload_photo(c: &Client, photo: &str, drawn: u64) -> u64 {
     let input = c
@@ -1271,14 +1265,7 @@ async fn page_bands(c: &Client) -> usize {
 /// with a line saying why.
 #[test]
 fn editor_resets_for_each_model_and_disables_what_does_not_apply() {
-    let maps: Vec<pistex::MapExample> = ["albedo", "height", "specular"]
-        .iter()
-        .map(|n| {
-            let path = testdata(&format!("maps/plaster_cube2/{n}.png"));
-            pistex::MapExample::new(*n, pistex::Example::open(&path).expect("map"))
-        })
-        .collect();
-    let material = pistex::analyze_maps(&maps, &pistex::AnalysisParams::default()).expect("maps");
+    let material = plaster_material();
     let material_bands = material.model().bands();
     on_page(async |c, _| {
         // Before any model: nothing to compare or download.
@@ -1305,24 +1292,10 @@ fn editor_resets_for_each_model_and_disables_what_does_not_apply() {
         ] {
             assert_eq!(photo["controls"][id]["disabled"], false, "{id}: {photo}");
         }
-        c.find(fantoccini::Locator::Id("compare"))
-            .await
-            .expect("compare button")
-            .click()
-            .await
-            .expect("click");
-        let start = Instant::now();
-        while js(&c, "return document.getElementById('stats').rows.length;").await == 0 {
-            assert!(
-                start.elapsed() < Duration::from_secs(120),
-                "no compare table"
-            );
-            tokio::time::sleep(Duration::from_millis(100)).await;
-        }
+        compare(&c).await;
 
         // 2. A material: the photo's state is gone, and what does not apply is disabled.
-        let text = serde_json::to_string(&material.model().to_json()).expect("json string");
-        js(&c, &format!("window.pistex.loadMaterial({text});")).await;
+        load_material(&c, &material).await;
         drawn = settle(&c, drawn).await;
         let m = js(&c, CONTROLS).await;
         eprintln!("controls with a material: {m}");
@@ -1369,11 +1342,7 @@ fn editor_resets_for_each_model_and_disables_what_does_not_apply() {
         } else {
             assert_eq!(bands.len(), material_bands, "{m}");
             let (before, _) = canvas(&c).await;
-            js(
-                &c,
-                "const s = document.getElementById('band-0'); s.value = 0; s.dispatchEvent(new Event('input'));",
-            )
-            .await;
+            slide(&c, "band-0", "0").await;
             drawn = settle(&c, drawn).await;
             let (after, _) = canvas(&c).await;
             let d = mean_abs(&before, &after);
@@ -1439,17 +1408,7 @@ fn editor_resets_for_each_model_and_disables_what_does_not_apply() {
                 "no line saying why the sphere is still: {s}"
             );
             // The one frame drawn (a script waits behind it) leaves no error.
-            let state = js(
-                &c,
-                "return document.getElementById('status').dataset.state;",
-            )
-            .await;
-            assert_ne!(
-                state,
-                "error",
-                "{}",
-                js(&c, "return window.pistex.status();").await
-            );
+            assert_no_error(&c).await;
         }
         c.close().await.expect("close");
     });
