@@ -277,6 +277,11 @@ mod tests {
                 ("rgb_min", offset_of!(ShaderModel, rgb_min)),
                 ("rgb_max", offset_of!(ShaderModel, rgb_max)),
                 ("channels", offset_of!(ShaderModel, channels)),
+                ("origin", offset_of!(ShaderModel, origin)),
+                ("origin_lattice", offset_of!(ShaderModel, origin_lattice)),
+                ("origin_3d", offset_of!(ShaderModel, origin_3d)),
+                ("origin_3d_tile", offset_of!(ShaderModel, origin_3d_tile)),
+                ("origin_3d_lattice", offset_of!(ShaderModel, origin_3d_lattice)),
             ],
             size_of::<ShaderModel>(),
         );
