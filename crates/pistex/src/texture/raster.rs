@@ -1317,8 +1317,8 @@ mod tests {
     #[test]
     fn eval_many_is_eval_at_each_point_in_order() {
         // More points than one batch, scattered, so that a mix-up of batches or order shows; a
-        // few beyond the lanes' range (their batch of eight goes point by point) and one
-        // non-finite.
+        // few far from the origin (split into super-cells, docs/METHOD.md §20), a NaN (its batch
+        // of eight goes point by point) and an infinity (evaluated at the coordinate limit).
         let mut points: Vec<[f64; 2]> = (0..3 * crate::texture::EVAL_BATCH + 17)
             .map(|i| [i as f32 * 1.618 - 300.0, (i * i % 977) as f32 * -0.577].map(f64::from))
             .collect();
