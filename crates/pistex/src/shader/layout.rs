@@ -281,7 +281,10 @@ mod tests {
                 ("origin_lattice", offset_of!(ShaderModel, origin_lattice)),
                 ("origin_3d", offset_of!(ShaderModel, origin_3d)),
                 ("origin_3d_tile", offset_of!(ShaderModel, origin_3d_tile)),
-                ("origin_3d_lattice", offset_of!(ShaderModel, origin_3d_lattice)),
+                (
+                    "origin_3d_lattice",
+                    offset_of!(ShaderModel, origin_3d_lattice),
+                ),
             ],
             size_of::<ShaderModel>(),
         );
