@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use pistex::{Frame, MapName, Material};
 
-use super::render::{Config, MapsConfig};
+use super::{MapsConfig, RenderConfig as Config};
 use crate::output::MapFormat;
 use crate::output::{Depth, write_atomic};
 use crate::progress::Bar;
@@ -256,7 +256,7 @@ pub(crate) fn run(c: &Config, maps: &MapsConfig, quiet: bool) -> Result<()> {
     }
     let mut material = material;
     if c.tileable {
-        material = material.tileable(super::render::tileable_period(w, h, c.z)?)?;
+        material = material.tileable(super::tileable_period(w, h, c.z)?)?;
     }
     let frame = c.frame(w, h)?;
     let n = material.outputs();

@@ -14,7 +14,10 @@ pub(crate) mod shader;
 pub(crate) mod synth;
 pub(crate) mod validate;
 
-use anyhow::{Result, bail};
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use pistex::Frame;
 
 use crate::output::PngOptions;
 
@@ -84,4 +87,65 @@ impl RasterConfig {
         }
         Ok([w, h])
     }
+}
+
+/// Validated arguments of `render` (here, not in `render`, because `render` and `maps` — the
+/// one image and `render --maps` — both read them).
+pub(crate) struct RenderConfig {
+    pub(crate) texture: PathBuf,
+    pub(crate) output: PathBuf,
+    pub(crate) raster: RasterConfig,
+    pub(crate) origin: [f64; 2],
+    pub(crate) scale: f64,
+    pub(crate) z: Option<f64>,
+    pub(crate) gpu: bool,
+    pub(crate) antialias: bool,
+    pub(crate) tileable: bool,
+    /// `--map NAME`: the map of a material to render (default: its albedo).
+    pub(crate) map: Option<String>,
+    /// `--maps`: write a folder of maps instead of one image.
+    pub(crate) maps: Option<MapsConfig>,
+    pub(crate) verbose: bool,
+}
+
+/// The options of `render --maps`.
+pub(crate) struct MapsConfig {
+    /// `all` or a comma-separated list of names.
+    pub(crate) list: String,
+    /// `--pack` specifications.
+    pub(crate) packs: Vec<String>,
+    pub(crate) format: crate::output::MapFormat,
+    pub(crate) strength: Option<f32>,
+    pub(crate) convention: Option<pistex::NormalConvention>,
+}
+
+impl RenderConfig {
+    /// The validated frame of a `w × h` render with these options.
+    pub(crate) fn frame(&self, w: u32, h: u32) -> Result<Frame> {
+        let frame = Frame::new(w, h)
+            .with_origin(self.origin)
+            .with_scale(self.scale)
+            .with_z(self.z)
+            .with_antialias(self.antialias);
+        frame.validate().context("invalid render options")?;
+        Ok(frame)
+    }
+}
+
+fn gcd(a: u32, b: u32) -> u32 {
+    if b == 0 { a } else { gcd(b, a % b) }
+}
+
+/// The period of `--tileable` for a `w × h` output: both multiples of 64, their greatest common
+/// divisor; an error for a solid slice (`z`) or sizes that are not.
+pub(crate) fn tileable_period(w: u32, h: u32, z: Option<f64>) -> Result<u32> {
+    if z.is_some() {
+        anyhow::bail!("--tileable renders 2D; drop --z");
+    }
+    if !(w.is_multiple_of(64) && h.is_multiple_of(64)) {
+        anyhow::bail!(
+            "--tileable needs a size whose width and height are multiples of 64, not {w}x{h}"
+        );
+    }
+    Ok(gcd(w, h))
 }
