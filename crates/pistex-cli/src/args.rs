@@ -647,7 +647,7 @@ impl RenderArgs {
             antialias: !self.no_aa,
             tileable: self.tileable,
             map: self.map,
-            maps: self.maps.map(|list| cmd::render::MapsConfig {
+            maps: self.maps.map(|list| cmd::MapsConfig {
                 list,
                 packs: self.packs,
                 format: self.map_format.into(),

@@ -4,7 +4,6 @@
 use anyhow::{Context, Result, bail};
 use pistex::{Frame, Material};
 
-use super::RasterConfig;
 use super::maps::{albedo_index, find_map, map_names, read_material};
 use crate::output::{Rows, check_image_path, write_render};
 use crate::progress::Bar;
