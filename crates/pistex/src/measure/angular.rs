@@ -58,7 +58,7 @@ pub fn profile_sectors(harmonics: usize) -> usize {
 /// The model's angular profiles from [`band_profiles`]: each band's kept coefficients as `f32`,
 /// scaled down if need be to [`Anisotropy::MAX_LOG_RANGE`], without trailing removed harmonics or
 /// isotropic bands. `None` when every band comes out isotropic, or when no band's profile reaches
-/// [`MIN_CONTRAST_DB`] (docs/METHOD.md §16.2).
+/// `MIN_CONTRAST_DB` (13 dB) (docs/METHOD.md §16.2).
 #[must_use]
 pub fn fit_anisotropy(profiles: &[BandProfile]) -> Option<Anisotropy> {
     let strongest = profiles
