@@ -271,9 +271,36 @@ struct AnalysisFlags {
     /// estimator, no window, no histogram correction (other flags still override).
     #[arg(long)]
     paper: bool,
+    /// Keep the photo's own shapes: `on` adds a structure layer (the photo's fine detail,
+    /// placed at random without seams over the procedural coarse octaves: stones, leaves and
+    /// flakes come out as themselves, not as noise), `off` gives the Gaussian model alone, `auto`
+    /// adds it when the photo's detail is made of edges and blobs [default: auto].
+    #[arg(long, value_name = "MODE")]
+    structure: Option<StructureArg>,
+    /// Largest edge in pixels of the photo detail the structure layer keeps (a central crop at
+    /// full resolution), 16..=4096: smaller model files, fewer distinct patches [default: 1024].
+    #[arg(long, value_name = "PX", value_parser = clap::value_parser!(u32).range(16..=4096))]
+    structure_size: Option<u32>,
     /// Analysis parameters from a TOML file (fields of `AnalysisParams`); flags override it.
     #[arg(long, value_name = "FILE")]
     params: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum StructureArg {
+    Auto,
+    On,
+    Off,
+}
+
+impl From<StructureArg> for pistex::StructureMode {
+    fn from(s: StructureArg) -> Self {
+        match s {
+            StructureArg::Auto => Self::Auto,
+            StructureArg::On => Self::On,
+            StructureArg::Off => Self::Off,
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -744,6 +771,12 @@ impl AnalysisFlags {
         }
         if self.no_window {
             p.window = pistex::Window::None;
+        }
+        if let Some(s) = self.structure {
+            p.structure = s.into();
+        }
+        if let Some(n) = self.structure_size {
+            p.structure_size = n;
         }
         p.validate().context("invalid analysis parameters")?;
         Ok(p)

@@ -73,6 +73,7 @@ mod progress;
 #[cfg(feature = "shader")]
 pub mod shader;
 pub mod simd;
+pub mod structure;
 mod texture;
 
 #[cfg(feature = "image")]
@@ -87,9 +88,9 @@ pub use histogram::{Z_MAX, quantile_levels};
 pub use material::{Material, MaterialGradient, normal_from_gradient};
 pub use model::{
     Anisotropy, Channel, FORMAT, MATERIAL_FORMAT, MIN_FORMAT, MapInfo, Model, NormalConvention,
-    NormalFit, SolidOptions, Transfer,
+    NormalFit, STRUCTURE_FORMAT, SolidOptions, Transfer,
 };
-pub use params::{AnalysisParams, Estimator, Window};
+pub use params::{AnalysisParams, Estimator, StructureMode, Window};
 pub use progress::{Progress, Stage};
 pub use texture::{
     EVAL_BATCH, FilteredLevels, Frame, Gradient, MAX_EVAL_COORDINATE, MODEL_WORDS, Point,

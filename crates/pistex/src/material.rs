@@ -193,6 +193,7 @@ impl Material {
                 maps: None,
                 band_coherence: None,
                 normal_map: None,
+                structure: None,
                 ..model.clone()
             };
             sub.validate()?;

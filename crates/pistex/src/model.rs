@@ -4,11 +4,15 @@ use crate::error::{Error, Result};
 use crate::noise::{Dims, NoiseKind, Tiling};
 
 /// The model format this version writes for a single photo. It reads this one, every earlier one
-/// ([`MIN_FORMAT`]) and [`MATERIAL_FORMAT`].
+/// ([`MIN_FORMAT`]), [`MATERIAL_FORMAT`] and [`STRUCTURE_FORMAT`].
 pub const FORMAT: u32 = 2;
 /// The model format of a material (a set of maps, [`Model::maps`]): format 2 plus the `maps`
 /// field, written only when there is more than one map, so that single-photo files stay format 2.
 pub const MATERIAL_FORMAT: u32 = 3;
+/// The model format of a photo's model with a structure layer ([`Model::structure`], docs/FORMAT.md
+/// §9): format 2 plus the `structure` field, written only when the model has the layer. The newest
+/// format this version reads.
+pub const STRUCTURE_FORMAT: u32 = 4;
 /// The oldest model format this version reads: format 1 (no `noise` field, Cook–DeRose tiles).
 pub const MIN_FORMAT: u32 = 1;
 
@@ -65,6 +69,11 @@ pub struct Model {
     /// Absent: strength [`crate::Material::DEFAULT_NORMAL_STRENGTH`], OpenGL. Needs `maps`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub normal_map: Option<NormalFit>,
+    /// The structure layer (format 4, docs/FORMAT.md §9, docs/METHOD.md §21): the photo's own
+    /// fine detail, hash-placed over a triangle lattice and blended over the procedural model's
+    /// coarse octaves in 2D. Absent: the Gaussian model alone, as in formats 1–3.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub structure: Option<crate::structure::Layer>,
 }
 
 /// One map of a material model (docs/FORMAT.md §2d).
@@ -553,6 +562,7 @@ impl Model {
             maps: None,
             band_coherence: None,
             normal_map: None,
+            structure: None,
         }
     }
 
@@ -564,11 +574,11 @@ impl Model {
     pub fn from_json(text: &str) -> Result<Self> {
         let value: serde_json::Value = serde_json::from_str(text)?;
         match value.get("format").and_then(serde_json::Value::as_u64) {
-            Some(f) if (u64::from(MIN_FORMAT)..=u64::from(MATERIAL_FORMAT)).contains(&f) => {}
+            Some(f) if (u64::from(MIN_FORMAT)..=u64::from(STRUCTURE_FORMAT)).contains(&f) => {}
             Some(f) => {
                 return Err(Error::UnsupportedFormat {
                     found: u32::try_from(f).unwrap_or(u32::MAX),
-                    supported: MATERIAL_FORMAT,
+                    supported: STRUCTURE_FORMAT,
                 });
             }
             None => return Err(bad("format", "is missing or not a whole number")),
@@ -596,6 +606,7 @@ impl Model {
         let outputs = self.check_maps()?;
         self.check_channels(outputs)?;
         self.check_rgb_range()?;
+        self.check_structure()?;
         if let Some(solid) = &self.solid
             && !(1..=SolidOptions::LATEST_REFIT).contains(&solid.refit)
         {
@@ -625,10 +636,10 @@ impl Model {
 
     /// The format, its noise kind and the tile sizes of [`Self::validate`].
     fn check_format_and_tiles(&self) -> Result<()> {
-        if !(MIN_FORMAT..=MATERIAL_FORMAT).contains(&self.format) {
+        if !(MIN_FORMAT..=STRUCTURE_FORMAT).contains(&self.format) {
             return Err(Error::UnsupportedFormat {
                 found: self.format,
-                supported: MATERIAL_FORMAT,
+                supported: STRUCTURE_FORMAT,
             });
         }
         if self.format < 2 && self.noise != NoiseKind::CookDeRose {
@@ -694,6 +705,52 @@ impl Model {
                 ));
             }
             ch.validate(c)?;
+        }
+        Ok(())
+    }
+
+    /// `structure` of [`Self::validate`]: format 4, a photo's model (not a material), one plane
+    /// and one list of band gains per channel, as many gains as the channel's weights.
+    fn check_structure(&self) -> Result<()> {
+        let Some(layer) = &self.structure else {
+            return Ok(());
+        };
+        if self.format < STRUCTURE_FORMAT {
+            return Err(bad(
+                "structure",
+                format!(
+                    "needs format {STRUCTURE_FORMAT} (this file says {})",
+                    self.format
+                ),
+            ));
+        }
+        if self.maps.is_some() {
+            return Err(bad(
+                "structure",
+                "is not supported for materials (models with maps)",
+            ));
+        }
+        if layer.channels() != self.channels.len() {
+            return Err(bad(
+                "structure",
+                format!(
+                    "has {} channels; the model has {}",
+                    layer.channels(),
+                    self.channels.len()
+                ),
+            ));
+        }
+        for (c, (g, ch)) in layer.band_gain().iter().zip(&self.channels).enumerate() {
+            if g.len() != ch.weights.len() {
+                return Err(bad(
+                    format!("structure.band_gain[{c}]"),
+                    format!(
+                        "has {} entries; channel {c} has {} bands",
+                        g.len(),
+                        ch.weights.len()
+                    ),
+                ));
+            }
         }
         Ok(())
     }

@@ -35,6 +35,21 @@ pub enum Estimator {
     #[default]
     Leakage,
 }
+/// Whether the analysis adds a structure layer (docs/METHOD.md §21).
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum StructureMode {
+    /// Add it when the photo's detail band is not Gaussian (edges and blobs: objects).
+    #[default]
+    Auto,
+    /// Always add it.
+    On,
+    /// Never: the Gaussian model alone, as before the layer existed.
+    Off,
+}
+
 /// Parameters of [`crate::analyze_with`]. Every field has a default; ranges are checked by
 /// [`AnalysisParams::validate`], which rejects (never clamps) out-of-range values.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -80,6 +95,12 @@ pub struct AnalysisParams {
     /// The fit decides per band: harmonics within the estimate's noise are removed, so an
     /// isotropic photo still gives an isotropic model. Only for isotropic noise.
     pub harmonics: u32,
+    /// Whether to add a structure layer (docs/METHOD.md §21); default [`StructureMode::Auto`].
+    pub structure: StructureMode,
+    /// Largest edge of the structure layer's detail image in pixels (a central crop of the photo
+    /// at full resolution), `16..=4096`, default [`Self::DEFAULT_STRUCTURE_SIZE`]. Smaller
+    /// models, fewer photo patches to draw from.
+    pub structure_size: u32,
 }
 
 impl AnalysisParams {
@@ -95,6 +116,8 @@ impl AnalysisParams {
     pub const DEFAULT_HISTOGRAM_ITERATIONS: u32 = 0;
     /// Default [`Self::harmonics`]: 6 (12 numbers per band).
     pub const DEFAULT_HARMONICS: u32 = 6;
+    /// Default [`Self::structure_size`]: 1024 (at most 6 MiB of 16-bit RGB in the model file).
+    pub const DEFAULT_STRUCTURE_SIZE: u32 = 1024;
     /// Largest number of bands: [`Model::MAX_BANDS`].
     pub const MAX_BANDS: u32 = Model::MAX_BANDS as u32;
 
@@ -158,6 +181,7 @@ impl AnalysisParams {
             window: Window::None,
             histogram_iterations: 0,
             harmonics: 0,
+            structure: StructureMode::Off,
             ..Self::default()
         }
     }
@@ -166,6 +190,13 @@ impl AnalysisParams {
     #[must_use]
     pub fn with_harmonics(mut self, harmonics: u32) -> Self {
         self.harmonics = harmonics;
+        self
+    }
+
+    /// Sets [`Self::structure`].
+    #[must_use]
+    pub fn with_structure(mut self, structure: StructureMode) -> Self {
+        self.structure = structure;
         self
     }
 
@@ -192,6 +223,11 @@ impl AnalysisParams {
         }
         if self.harmonics > crate::model::Anisotropy::MAX_HARMONICS as u32 {
             return Err(invalid("harmonics", self.harmonics, "0..=16"));
+        }
+        if !(crate::structure::MIN_DETAIL_SIZE..=crate::structure::MAX_DETAIL_SIZE)
+            .contains(&self.structure_size)
+        {
+            return Err(invalid("structure_size", self.structure_size, "16..=4096"));
         }
         if self.histogram_iterations > 8 {
             return Err(invalid(
@@ -235,6 +271,8 @@ impl Default for AnalysisParams {
             window: Window::Hann,
             histogram_iterations: Self::DEFAULT_HISTOGRAM_ITERATIONS,
             harmonics: Self::DEFAULT_HARMONICS,
+            structure: StructureMode::Auto,
+            structure_size: Self::DEFAULT_STRUCTURE_SIZE,
         }
     }
 }

@@ -7,6 +7,7 @@
 mod large;
 pub(crate) mod maps;
 mod normal;
+mod structure;
 
 pub use maps::{analyze_maps, analyze_maps_with_progress};
 pub use normal::fit_normal_map;
@@ -22,7 +23,7 @@ use crate::measure::{
     fit_anisotropy, large_band_profiles, leakage_matrix, leakage_weights, luminance, natural_bands,
     wraps_around,
 };
-use crate::model::{Channel, FORMAT, Model, SolidOptions, Transfer};
+use crate::model::{Channel, FORMAT, Model, STRUCTURE_FORMAT, SolidOptions, Transfer};
 use crate::noise::{Dims, NoiseKind, Tile};
 use crate::params::{AnalysisParams, Estimator, Window};
 use crate::progress::{Progress, Stage};
@@ -88,7 +89,7 @@ fn fit_planned(
         let basis = ColorBasis::fit_chunked(example.pixels());
         let fit = Fit::new(example, params, bands, tile.variance(), window, Some(&plan))?;
         let model = fit_large(example, &basis, &fit, &plan, progress)?;
-        return Ok((model, tile));
+        return Ok((with_structure(example, &basis, model, params)?, tile));
     }
     let basis = ColorBasis::fit(example.pixels());
     let values = decorrelated_channels(example, &basis);
@@ -114,7 +115,23 @@ fn fit_planned(
     }
     let anisotropy = shared_anisotropy(example, params, bands, fit.window, &spectral)?;
     let rgb = Some(rgb_range(example));
-    Ok((model(example, params, channels, anisotropy, rgb), tile))
+    let model = model(example, params, channels, anisotropy, rgb);
+    Ok((with_structure(example, &basis, model, params)?, tile))
+}
+
+/// `model` with the structure layer `params` ask for (docs/METHOD.md §21), in format 4 when it
+/// has one.
+fn with_structure(
+    example: &Example,
+    basis: &ColorBasis,
+    mut model: Model,
+    params: &AnalysisParams,
+) -> Result<Model> {
+    if let Some(layer) = structure::layer(example, basis, &model, params)? {
+        model.structure = Some(layer);
+        model.format = STRUCTURE_FORMAT;
+    }
+    Ok(model)
 }
 
 /// The angular profiles the channels share (docs/METHOD.md §16.1), fitted to their `spectral`
@@ -165,6 +182,7 @@ fn model(
         maps: None,
         band_coherence: None,
         normal_map: None,
+        structure: None,
     }
 }
 

@@ -6,7 +6,7 @@
 //! a [`crate::Texture`], which is built on these measurements.
 
 mod angular;
-mod fft;
+pub(crate) mod fft;
 mod fig4;
 mod fit;
 mod large;

@@ -53,8 +53,18 @@ impl Texture {
         let sigma2: Vec<f64> = (0..self.bands)
             .map(|i| self.band_tile(i).variance())
             .collect();
-        for ch in &mut out.channels {
-            let mut removed = 0.0f64;
+        let detail = self
+            .structure
+            .as_ref()
+            .map(|s| s.layer.removed_variance(footprint));
+        if fade_gains && let Some(s) = &mut out.structure {
+            s.lod = s.layer.lod(footprint);
+        }
+        for (c, ch) in out.channels.iter_mut().enumerate() {
+            // The detail the structure layer's mips and fade take away (docs/FORMAT.md §9).
+            let mut removed = detail
+                .as_ref()
+                .map_or(0.0, |d| d.get(c).copied().unwrap_or(0.0));
             for (i, g) in ch.gains.iter_mut().enumerate() {
                 let f = band_fade(i as u32, footprint);
                 removed += f64::from(*g).powi(2) * sigma2[i] * (1.0 - f64::from(f * f));

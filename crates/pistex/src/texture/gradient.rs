@@ -136,6 +136,10 @@ impl Texture {
             }
             s *= 0.5;
         }
+        if let Some(st) = &self.structure {
+            st.layer
+                .add_with_gradient(&st.lattice, &st.lod, p, &mut z, &mut dz);
+        }
         (z, dz)
     }
 

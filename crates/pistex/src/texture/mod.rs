@@ -50,6 +50,17 @@ pub struct Texture {
     solid_basis: Arc<Vec<SolidSource>>,
     /// Per band, its own 2D tile (tileable textures, [`Self::tileable`]); `None`: the model's tile.
     band_tiles: Option<Arc<Vec<Arc<Tile>>>>,
+    /// The structure layer, the lattice it is placed on and the level of detail it is read at
+    /// (docs/METHOD.md §21); `None` without one.
+    structure: Option<Structure>,
+}
+
+/// A texture's structure layer as it evaluates it.
+#[derive(Clone, Debug)]
+struct Structure {
+    layer: crate::structure::Layer,
+    lattice: crate::structure::Lattice,
+    lod: crate::structure::Lod,
 }
 
 #[derive(Clone, Debug)]
@@ -215,7 +226,7 @@ impl Texture {
             "tile must be the model's 2D tile"
         );
         let sigma2 = tile.variance();
-        let channels: Vec<ChannelEval> = model
+        let mut channels: Vec<ChannelEval> = model
             .channels
             .iter()
             .enumerate()
@@ -229,7 +240,6 @@ impl Texture {
                 .collect(),
         );
         let bands = model.bands();
-        let active = active_bands(&channels, bands);
         let solid_basis = Arc::new(
             model
                 .channels
@@ -241,8 +251,24 @@ impl Texture {
                 })
                 .collect(),
         );
+        // In 2D the procedural bands keep only the low band under a structure layer (the solid
+        // texture above keeps the full gains: it has no layer, docs/METHOD.md §21.5).
+        let structure = model.structure.as_ref().map(|layer| {
+            for (ch, g) in channels.iter_mut().zip(layer.band_gain()) {
+                for (x, &k) in ch.gains.iter_mut().zip(g) {
+                    *x *= k;
+                }
+            }
+            Structure {
+                lattice: crate::structure::Lattice::new(layer.placement().edge),
+                layer: layer.clone(),
+                lod: crate::structure::Lod::FULL,
+            }
+        });
+        let active = active_bands(&channels, bands);
         let band_tiles = anisotropic_tiles(&model, &tile);
         Self {
+            structure,
             bands,
             active,
             channel_base,
@@ -407,7 +433,43 @@ impl Texture {
             }
             s *= 0.5;
         }
+        self.add_structure(p, footprint, &mut z);
         self.finish(z)
+    }
+
+    /// Adds the structure layer's value at `p` (within [`MAX_EVAL_COORDINATE`]) to the channel
+    /// sums `z`: read at `footprint` when it is positive, else at the texture's own level of detail
+    /// (full resolution, or [`Self::filtered`]'s).
+    #[inline(always)]
+    pub(crate) fn add_structure(&self, p: [f64; 2], footprint: f32, z: &mut [f32]) {
+        if let Some(s) = &self.structure {
+            let lod = if footprint > 0.0 {
+                s.layer.lod(footprint)
+            } else {
+                s.lod
+            };
+            s.layer.add(&s.lattice, &lod, p, z);
+        }
+    }
+
+    /// Whether the texture has a structure layer (docs/METHOD.md §21).
+    #[must_use]
+    pub fn has_structure(&self) -> bool {
+        self.structure.is_some()
+    }
+
+    /// This texture without its structure layer: the Gaussian model it was refitted from, with
+    /// every band at its full gain (what `--structure off` analyses, and what the solid texture
+    /// evaluates). The same texture when it has no layer.
+    #[must_use]
+    pub fn without_structure(&self) -> Texture {
+        if self.structure.is_none() {
+            return self.clone();
+        }
+        let mut model = self.model.clone();
+        model.structure = None;
+        model.format = crate::model::FORMAT;
+        Self::with_tile_at(model, Arc::clone(&self.tile), self.channel_base)
     }
 
     /// Band `i`'s unit-gain noise at `p` (already within [`MAX_EVAL_COORDINATE`]) for each channel,
@@ -646,6 +708,9 @@ impl Texture {
         }
         out.active = active_bands(&out.channels, out.bands);
         out.band_tiles = Some(Arc::new(tiles));
+        if let Some(s) = &mut out.structure {
+            s.lattice = crate::structure::Lattice::periodic(s.layer.placement().edge, period);
+        }
         // `solid` and `solid_basis` stay shared with the source: the same solid texture.
         Ok(out)
     }

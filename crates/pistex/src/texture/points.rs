@@ -161,7 +161,10 @@ impl Texture {
         for (p, o) in (&mut ps).zip(&mut os) {
             let p: [[f64; 2]; POINTS] = std::array::from_fn(|l| p[l].map(limit_coordinate));
             if tiles_fit && p.iter().flatten().all(|v| !v.is_nan()) {
-                let z = self.eval_lanes(&p, gather);
+                let mut z = self.eval_lanes(&p, gather);
+                for (z, p) in z.iter_mut().zip(&p) {
+                    self.add_structure(*p, 0.0, &mut z[..3]);
+                }
                 self.finish_row(&z, o);
             } else {
                 for (p, o) in p.iter().zip(o) {

@@ -726,6 +726,13 @@ impl Texture {
                 (None, Tiling::Blend) => self.row_blend::<NC>(band, y, chans, scratch),
             }
         }
+        if frame.z.is_none() && self.structure.is_some() {
+            // The layer at each pixel centre, at `eval`'s coordinates (docs/METHOD.md §21.4).
+            for (i, z) in scratch.z.iter_mut().enumerate() {
+                let x = limit_coordinate(frame.origin[0] + (i as f64 + 0.5) / frame.scale);
+                self.add_structure([x, y], 0.0, &mut z[..3]);
+            }
+        }
         self.finish_row(&scratch.z, line);
     }
 
@@ -1150,6 +1157,7 @@ mod tests {
             maps: None,
             band_coherence: None,
             normal_map: None,
+            structure: None,
         })
         .expect("valid model")
     }

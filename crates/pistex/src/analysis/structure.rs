@@ -1,0 +1,252 @@
+//! The structure layer's analysis (docs/METHOD.md §21.1–21.2): the photo's detail band, split
+//! from the procedural band by a power-complementary pair, and the band gains that refit the
+//! procedural model to the low band.
+
+use crate::color::ColorBasis;
+use crate::error::Result;
+use crate::example::Example;
+use crate::histogram::Ranked;
+use crate::measure::band_of;
+use crate::measure::fft::{forward, signed};
+use crate::model::{Model, Transfer};
+use crate::params::{AnalysisParams, StructureMode};
+use crate::structure::{Layer, MAX_LEVELS, MIN_DETAIL_SIZE, Placement};
+
+/// The lattice edge as a share of the detail image's shorter side.
+pub(crate) const EDGE_SHARE: f64 = 0.29;
+/// The split frequency times the lattice edge: objects smaller than about a third of a patch
+/// lie wholly in the detail band.
+pub(crate) const SPLIT_TIMES_EDGE: f64 = 1.16;
+/// The weight exponent γ.
+pub(crate) const SHARPNESS: u32 = 4;
+/// The excess kurtosis of the luminance detail band above which `auto` adds the layer (a
+/// Gaussian texture's is 0).
+pub(crate) const AUTO_EXCESS_KURTOSIS: f64 = 1.0;
+
+/// The detail band and the layer of `example` for the model `model` (fitted with `basis`), or
+/// `None` when `params` leave the layer out (`off`, or `auto` on a photo without structure).
+pub(crate) fn layer(
+    example: &Example,
+    basis: &ColorBasis,
+    model: &Model,
+    params: &AnalysisParams,
+) -> Result<Option<Layer>> {
+    if params.structure == StructureMode::Off {
+        return Ok(None);
+    }
+    let (w, h) = (example.width(), example.height());
+    let cap = params.structure_size;
+    let (w0, h0) = (w.min(cap), h.min(cap));
+    let edge = EDGE_SHARE * f64::from(w0.min(h0));
+    // The layer fades over the octave below the level where a mip texel is half a patch edge.
+    let end = (edge / 2.0).log2() as f32;
+    let levels = ((end.floor() as u32) + 2).min(MAX_LEVELS);
+    let end = end.min((levels - 1) as f32);
+    let fade = [(end - 1.0).max(0.0), end];
+    let step = 1u32 << (levels - 1);
+    let (dw, dh) = (w0 / step * step, h0 / step * step);
+    if dw < MIN_DETAIL_SIZE || dh < MIN_DETAIL_SIZE || f64::from(dw.min(dh)) < edge {
+        return Ok(None);
+    }
+    // The central crop.
+    let (x0, y0) = ((w - dw) / 2, (h - dh) / 2);
+    let px = example.pixels();
+    let n = (dw * dh) as usize;
+    let mut planes = vec![Vec::with_capacity(n); basis.channels()];
+    for y in 0..dh {
+        let row = ((y0 + y) * w + x0) as usize;
+        for p in &px[row..row + dw as usize] {
+            for (c, v) in basis.decorrelate(*p).into_iter().enumerate() {
+                planes[c].push(v);
+            }
+        }
+    }
+    let split = SPLIT_TIMES_EDGE / edge;
+    let mut detail = Vec::with_capacity(planes.len());
+    let mut band_gain = Vec::with_capacity(planes.len());
+    for (d, ch) in planes.iter().zip(&model.channels) {
+        // The channel's z (docs/FORMAT.md §5): Gaussianised by rank, or centred values.
+        let z = match ch.transfer {
+            Transfer::Quantiles(_) => Ranked::new(d).gaussianize(),
+            Transfer::Gaussian { mean } => d.iter().map(|v| v - f64::from(mean)).collect(),
+        };
+        let (hi, ratios) = split_bands(&z, dw as usize, dh as usize, split, ch.weights.len());
+        detail.push(hi);
+        band_gain.push(ratios.iter().map(|r| r.sqrt() as f32).collect());
+    }
+    if params.structure == StructureMode::Auto && excess_kurtosis(&detail[0]) < AUTO_EXCESS_KURTOSIS
+    {
+        return Ok(None);
+    }
+    let placement = Placement {
+        edge,
+        sharpness: SHARPNESS,
+        seed: (params.seed as u32) ^ 0x5354_5255,
+        flip: false,
+        levels,
+        fade,
+    };
+    Ok(Some(Layer::new(&detail, [dw, dh], placement, band_gain)?))
+}
+
+/// The excess kurtosis `E[x⁴]/E[x²]² − 3` of zero-mean values (0 for a Gaussian).
+pub(crate) fn excess_kurtosis(v: &[f32]) -> f64 {
+    let (m2, m4) = v.iter().fold((0.0f64, 0.0f64), |(a, b), &x| {
+        let x2 = f64::from(x) * f64::from(x);
+        (a + x2, b + x2 * x2)
+    });
+    let n = v.len().max(1) as f64;
+    let (m2, m4) = (m2 / n, m4 / n);
+    if m2 > 0.0 { m4 / (m2 * m2) - 3.0 } else { 0.0 }
+}
+
+/// The power-complementary pair at `f_c` cycles per pixel (docs/METHOD.md §21.1): the high-pass
+/// share of the power at radial frequency `f`, `sin²(π/2·t)` with `t` rising from 0 to 1 over the
+/// octave centred on `f_c` (`|H_lo|² = 1 − |H_hi|²`).
+pub(crate) fn high_share(f: f64, fc: f64) -> f64 {
+    if f <= 0.0 {
+        return 0.0;
+    }
+    let t = ((f / fc).log2() + 0.5).clamp(0.0, 1.0);
+    (std::f64::consts::FRAC_PI_2 * t).sin().powi(2)
+}
+
+/// The detail band of `z` (`w × h`, row-major) above `fc`, after removing the smooth component
+/// of its border jump (Moisan's periodic-plus-smooth decomposition, so the band is periodic), and
+/// per octave band `i < bands` the share of the power the low band keeps (1 beyond the bands the
+/// image resolves).
+fn split_bands(z: &[f64], w: usize, h: usize, fc: f64, bands: usize) -> (Vec<f32>, Vec<f64>) {
+    let mut spec = forward::<f64>(w, h, |y, row| row.copy_from_slice(&z[y * w..(y + 1) * w]));
+    // Moisan 2011: the smooth component's spectrum is V(q, r) / (2cos(2πq/w) + 2cos(2πr/h) − 4),
+    // V the spectrum of the border jumps.
+    let boundary = forward::<f64>(w, h, |y, row| {
+        row.fill(0.0);
+        let at = |x: usize, y: usize| z[y * w + x];
+        for (x, v) in row.iter_mut().enumerate() {
+            if y == 0 {
+                *v += at(x, h - 1) - at(x, 0);
+            }
+            if y == h - 1 {
+                *v += at(x, 0) - at(x, h - 1);
+            }
+        }
+        row[0] += at(w - 1, y) - at(0, y);
+        row[w - 1] += at(0, y) - at(w - 1, y);
+    });
+    let tau = std::f64::consts::TAU;
+    let mut low = vec![0.0f64; bands];
+    let mut all = vec![0.0f64; bands];
+    let half = spec.half;
+    for ky in 0..h {
+        for kx in 0..half {
+            let k = ky * half + kx;
+            let denom = 2.0 * (tau * kx as f64 / w as f64).cos()
+                + 2.0 * (tau * ky as f64 / h as f64).cos()
+                - 4.0;
+            if denom != 0.0 {
+                spec.bins[k] -= boundary.bins[k] / denom;
+            } else {
+                spec.bins[k] = rustfft::num_complex::Complex::new(0.0, 0.0);
+            }
+            let (fx, fy) = (kx as f64 / w as f64, signed(ky, h) / h as f64);
+            let share = high_share((fx * fx + fy * fy).sqrt(), fc);
+            let power = spec.bins[k].norm_sqr();
+            // Columns 1..w/2 stand for their mirror images too.
+            let twice = if kx == 0 || (w % 2 == 0 && kx == half - 1) {
+                1.0
+            } else {
+                2.0
+            };
+            if let Some(i) = band_of(fx, fy).filter(|&i| i < bands) {
+                low[i] += twice * power * (1.0 - share);
+                all[i] += twice * power;
+            }
+            spec.bins[k] *= share.sqrt() / (w * h) as f64;
+        }
+    }
+    let ratios = low
+        .iter()
+        .zip(&all)
+        .map(|(&l, &a)| {
+            if a > 0.0 {
+                (l / a).clamp(0.0, 1.0)
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    let hi = spec.inverse().into_iter().map(|v| v as f32).collect();
+    (hi, ratios)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The pair is power-complementary, all low at DC and far below the split, all high far
+    /// above it.
+    #[test]
+    fn the_split_is_power_complementary() {
+        let fc = 1.0 / 64.0;
+        assert_eq!(high_share(0.0, fc), 0.0);
+        assert!(high_share(fc / 2.0, fc) < 1e-12);
+        assert!((high_share(fc * 2.0, fc) - 1.0).abs() < 1e-12);
+        assert!((high_share(fc, fc) - 0.5).abs() < 1e-12);
+        let mut last = 0.0;
+        for k in 1..200 {
+            let s = high_share(fc * f64::from(k) / 50.0, fc);
+            assert!(s >= last, "monotone");
+            last = s;
+        }
+    }
+
+    /// The detail band of a fine and a coarse sinusoid is the fine one (away from the border,
+    /// where the periodic-plus-smooth split alters it), and the band gains keep the coarse one.
+    #[test]
+    fn the_detail_band_is_the_fine_part() {
+        let (w, h) = (64usize, 32usize);
+        let tau = std::f64::consts::TAU;
+        let fine =
+            |x: usize, y: usize| (tau * (8.0 * x as f64 / 64.0 + 4.0 * y as f64 / 32.0)).sin();
+        let coarse = |x: usize, _y: usize| (tau * x as f64 / 64.0).cos();
+        let z: Vec<f64> = (0..w * h)
+            .map(|k| fine(k % w, k / w) + 2.0 * coarse(k % w, k / w))
+            .collect();
+        let (hi, ratios) = split_bands(&z, w, h, 1.0 / 16.0, 6);
+        let (mut num, mut den_a, mut den_b) = (0.0, 0.0, 0.0);
+        for y in 8..h - 8 {
+            for x in 8..w - 8 {
+                let (a, b) = (f64::from(hi[y * w + x]), fine(x, y));
+                num += a * b;
+                den_a += a * a;
+                den_b += b * b;
+            }
+        }
+        let r = num / (den_a * den_b).sqrt();
+        // Measured: 0.999.
+        assert!(r > 0.99, "detail against the fine sinusoid: r = {r}");
+        // The coarse sinusoid (|f|∞ = 1/64 cycles/px: band 5) stays in the low band.
+        assert!(ratios[5] > 0.999, "{ratios:?}");
+        // The fine one (|f|∞ = 1/8: band 2) goes to the detail.
+        assert!(ratios[2] < 1e-6, "{ratios:?}");
+    }
+
+    /// A ramp's border jump does not leak into the detail band (the periodic-plus-smooth split).
+    #[test]
+    fn a_border_jump_stays_out_of_the_detail() {
+        let (w, h) = (64usize, 64usize);
+        let z: Vec<f64> = (0..w * h)
+            .map(|k| (k % w) as f64 / 16.0 + (k / w) as f64 / 32.0)
+            .collect();
+        let (hi, _) = split_bands(&z, w, h, 1.0 / 16.0, 6);
+        let var_z = variance_of(&z);
+        let var_hi = hi.iter().map(|&v| f64::from(v).powi(2)).sum::<f64>() / hi.len() as f64;
+        // Without the split the jump's 1/f spectrum puts ~3 % of the ramp's variance above 1/16.
+        assert!(var_hi < 1e-4 * var_z, "detail variance {var_hi} of {var_z}");
+    }
+
+    fn variance_of(v: &[f64]) -> f64 {
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64
+    }
+}
