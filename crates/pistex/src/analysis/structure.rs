@@ -19,9 +19,12 @@ pub(crate) const EDGE_SHARE: f64 = 0.29;
 pub(crate) const SPLIT_TIMES_EDGE: f64 = 1.16;
 /// The weight exponent γ.
 pub(crate) const SHARPNESS: u32 = 4;
-/// The excess kurtosis of the luminance detail band above which `auto` adds the layer (a
-/// Gaussian texture's is 0).
-pub(crate) const AUTO_EXCESS_KURTOSIS: f64 = 1.0;
+/// The excess kurtosis of the first channel's detail differences (lags 1 and 2 px, averaged;
+/// [`edge_kurtosis`]) from which `auto` adds the layer: a Gaussian texture's is 0. Measured on
+/// the shipped photos: asphalt 0.07, rock 0.23, sand 0.25, wood grain 0.38, soil 0.42, walnut
+/// 0.43 stay Gaussian; bark 1.14 and 1.80, sand ripples 1.19, pebbles 1.26, gravel 2.22, flagstone
+/// 3.17, grass 3.01, brick 12.5 take the layer.
+pub(crate) const AUTO_EDGE_KURTOSIS: f64 = 0.7;
 
 /// The detail band and the layer of `example` for the model `model` (fitted with `basis`), or
 /// `None` when `params` leave the layer out (`off`, or `auto` on a photo without structure).
@@ -74,9 +77,11 @@ pub(crate) fn layer(
         detail.push(hi);
         band_gain.push(ratios.iter().map(|r| r.sqrt() as f32).collect());
     }
-    if params.structure == StructureMode::Auto && excess_kurtosis(&detail[0]) < AUTO_EXCESS_KURTOSIS
-    {
-        return Ok(None);
+    if params.structure == StructureMode::Auto {
+        let k = edge_kurtosis(&detail[0], dw as usize, dh as usize);
+        if 0.5 * (k[0] + k[1]) < AUTO_EDGE_KURTOSIS {
+            return Ok(None);
+        }
     }
     let placement = Placement {
         edge,
@@ -98,6 +103,23 @@ pub(crate) fn excess_kurtosis(v: &[f32]) -> f64 {
     let n = v.len().max(1) as f64;
     let (m2, m4) = (m2 / n, m4 / n);
     if m2 > 0.0 { m4 / (m2 * m2) - 3.0 } else { 0.0 }
+}
+
+/// The excess kurtosis of the detail's differences at lags 1, 2, 4 and 8 pixels (x and y
+/// averaged): edges and blobs make them heavy-tailed, Gaussian detail keeps them at 0.
+pub(crate) fn edge_kurtosis(v: &[f32], w: usize, h: usize) -> [f64; 4] {
+    [1usize, 2, 4, 8].map(|s| {
+        let mut dx = Vec::with_capacity(w * h);
+        let mut dy = Vec::with_capacity(w * h);
+        for y in 0..h {
+            for x in 0..w {
+                let at = |x: usize, y: usize| v[(y % h) * w + (x % w)];
+                dx.push(at(x + s, y) - at(x, y));
+                dy.push(at(x, y + s) - at(x, y));
+            }
+        }
+        0.5 * (excess_kurtosis(&dx) + excess_kurtosis(&dy))
+    })
 }
 
 /// The power-complementary pair at `f_c` cycles per pixel (docs/METHOD.md §21.1): the high-pass
@@ -248,5 +270,56 @@ mod tests {
     fn variance_of(v: &[f64]) -> f64 {
         let m = v.iter().sum::<f64>() / v.len() as f64;
         v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64
+    }
+}
+
+#[cfg(all(test, feature = "image"))]
+mod photo_tests {
+    use super::*;
+    use crate::analysis::analyze_with;
+
+    /// `auto` adds the layer to photos of objects and leaves it out for photos whose detail is
+    /// Gaussian (the edge kurtosis of the detail band, [`AUTO_EDGE_KURTOSIS`]), on the shipped
+    /// photos; `on` always adds it.
+    #[test]
+    fn auto_adds_the_layer_to_photos_of_objects() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../testdata");
+        let objects = [
+            "bark_fissured_ufoai",
+            "bark_nexuiz",
+            "brick_skimage",
+            "flagstone_gimp",
+            "grass_skimage",
+            "gravel_skimage",
+            "pebbles_sweethome3d",
+            "sand_ripples_wide_ufoai",
+        ];
+        let gaussian = [
+            "asphalt_nexuiz",
+            "rock_nexuiz",
+            "sand_etr",
+            "soil_ufoai",
+            "walnut_gimp",
+            "wood_grain_straight_ufoai",
+        ];
+        let on = AnalysisParams::default().with_structure(StructureMode::On);
+        for (names, want) in [(&objects[..], true), (&gaussian[..], false)] {
+            for name in names {
+                let example = Example::open(format!("{dir}/{name}.png")).expect("photo");
+                let t = analyze_with(&example, &on).expect("analysis");
+                let layer = t.model().structure.as_ref().expect("on adds the layer");
+                let lum: Vec<f32> = layer
+                    .level(0)
+                    .iter()
+                    .step_by(layer.channels())
+                    .copied()
+                    .collect();
+                let [w, h] = layer.size();
+                let k = edge_kurtosis(&lum, w as usize, h as usize);
+                eprintln!("{name}: edge kurtosis {:.2}", 0.5 * (k[0] + k[1]));
+                let auto = analyze_with(&example, &AnalysisParams::default()).expect("analysis");
+                assert_eq!(auto.model().structure.is_some(), want, "{name}: {k:?}");
+            }
+        }
     }
 }
