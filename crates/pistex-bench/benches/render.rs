@@ -9,7 +9,7 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use pistex::noise::{NoiseKind, Tiling};
-use pistex::{AnalysisParams, Frame, Model, Texture};
+use pistex::{AnalysisParams, Frame, Model, StructureMode, Texture};
 use pistex_bench::{median_ns, one_thread, photo, rock};
 use std::hint::black_box;
 
@@ -239,5 +239,83 @@ fn eval(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, render, render_noise, render_scaling, eval);
+/// The structure layer's cost (docs/METHOD.md §21): a structured render against the default
+/// blended Gaussian render of the same photo (gravel, 512², whose default model has the layer),
+/// and against rock's default model (Gaussian), 1024², one thread; the point path too. Prints
+/// the ratios measured in this run.
+fn render_structure(c: &mut Criterion) {
+    let mut group = c.benchmark_group("render_structure");
+    group.sample_size(10);
+    let pool = one_thread();
+    let frame = Frame::new(1024, 1024);
+    group.throughput(Throughput::Elements(1024 * 1024));
+    let gravel = |mode| {
+        pistex::analyze_with(
+            &photo("gravel_skimage"),
+            &AnalysisParams::default().with_structure(mode),
+        )
+        .expect("analysis")
+    };
+    let variants = [
+        ("structured", gravel(StructureMode::On)),
+        ("gaussian", gravel(StructureMode::Off)),
+        ("rock-default", rock(Tiling::Blend)),
+    ];
+    for (name, texture) in &variants {
+        group.bench_function(format!("{name}-1-thread/1024x1024"), |b| {
+            b.iter(|| pool.install(|| texture.render(black_box(&frame)).expect("render")));
+        });
+    }
+    let points: Vec<[f64; 2]> = (0..4096)
+        .map(|i| {
+            [
+                f64::from(i % 64) * 1.37 + 0.5,
+                f64::from(i / 64) * 2.11 + 0.5,
+            ]
+        })
+        .collect();
+    group.throughput(Throughput::Elements(points.len() as u64));
+    for (name, texture) in &variants[..2] {
+        group.bench_function(format!("{name}-eval/4096-points"), |b| {
+            b.iter(|| {
+                for &p in &points {
+                    black_box(texture.eval(black_box(p)));
+                }
+            });
+        });
+    }
+    group.finish();
+    let id = |name: &str, what: &str| {
+        median_ns(
+            "render_structure",
+            &format!("{name}-{}", what.replace('/', "_")),
+        )
+    };
+    for what in ["1-thread/1024x1024", "eval/4096-points"] {
+        if let (Some(s), Some(g)) = (id("structured", what), id("gaussian", what)) {
+            println!(
+                "render_structure {what}: structured / gaussian = {:.2}",
+                s / g
+            );
+        }
+    }
+    if let (Some(s), Some(r)) = (
+        id("structured", "1-thread/1024x1024"),
+        id("rock-default", "1-thread/1024x1024"),
+    ) {
+        println!(
+            "render_structure: structured gravel / rock default = {:.2}",
+            s / r
+        );
+    }
+}
+
+criterion_group!(
+    benches,
+    render,
+    render_noise,
+    render_structure,
+    render_scaling,
+    eval
+);
 criterion_main!(benches);

@@ -65,9 +65,12 @@ fn pin_sigma(model: &mut Model) -> Result<()> {
 ///
 /// # Errors
 /// [`Error::InvalidParam`] for a band beyond the model's, a negative or non-finite gain, or a
-/// contrast that is not a finite number > 0; [`Error::InvalidModel`] if the result is not valid.
+/// contrast that is not a finite number > 0; [`Error::InvalidModel`] if the result is not valid;
+/// [`Error::StructuredModel`] for a model with a structure layer (its fine detail is the photo's,
+/// not bands a gain could scale).
 pub fn apply(model: &Model, edit: &Edit) -> Result<Model> {
     model.validate()?;
+    refuse_structure(model, "editing")?;
     let bands = model.bands();
     let mut out = model.clone();
     pin_sigma(&mut out)?;
@@ -273,8 +276,10 @@ fn negated(ch: &Channel) -> Channel {
 /// # Errors
 /// [`Error::InvalidParam`] for t outside `0..=1` or models with different channel counts (grey
 /// against colour); [`Error::InvalidModel`] for a material against a photo's model, or materials
-/// with different maps.
+/// with different maps; [`Error::StructuredModel`] for models with a structure layer.
 pub fn morph(a: &Model, b: &Model, t: f32) -> Result<Model> {
+    refuse_structure(a, "morphing")?;
+    refuse_structure(b, "morphing")?;
     check_morph(a, b, t)?;
     if t == 0.0 {
         return Ok(a.clone());
@@ -666,4 +671,12 @@ fn morph_coherence(
             })
             .collect(),
     )
+}
+
+/// [`Error::StructuredModel`] for a model with a structure layer.
+fn refuse_structure(model: &Model, what: &'static str) -> Result<()> {
+    if model.structure.is_some() {
+        return Err(Error::StructuredModel { what });
+    }
+    Ok(())
 }

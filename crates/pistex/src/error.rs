@@ -100,6 +100,15 @@ pub enum Error {
         what: &'static str,
     },
 
+    /// The model has a structure layer (format 4), which this operation does not take.
+    #[error(
+        "the model has a structure layer (format 4); {what} takes only models without one (analyse with `--structure off`)"
+    )]
+    StructuredModel {
+        /// What needed a model without the layer.
+        what: &'static str,
+    },
+
     // --- material maps ---
     /// The maps of a material are not all the same size, or not a valid set.
     #[error("map `{name}` {problem}")]

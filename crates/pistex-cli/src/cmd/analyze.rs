@@ -71,7 +71,16 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
     match &c.input {
         Input::Photo(photo) => {
             let texture = analyze(photo, &c.params, c.verbose, quiet)?;
-            save_model(&texture, &c.output)
+            save_model(&texture, &c.output)?;
+            if !quiet && let Some(layer) = &texture.model().structure {
+                let [w, h] = layer.size();
+                eprintln!(
+                    "pistex: added a structure layer: {w}x{h} px of the photo's detail ({} kB),                      patches of {:.0} px (--structure off for the Gaussian model alone)",
+                    layer.encoded_len() / 1000,
+                    layer.placement().edge
+                );
+            }
+            Ok(())
         }
         Input::Maps(maps) => {
             let material = analyze_maps(maps, &c.params, c.verbose, quiet)?;

@@ -49,6 +49,20 @@ pub(crate) fn run(c: &Config) -> Result<()> {
         write_channel(&mut out, i, ch, sigma2)?;
     }
     write_direction(&mut out, m)?;
+    if let Some(layer) = &m.structure {
+        let [w, h] = layer.size();
+        let p = layer.placement();
+        writeln!(
+            out,
+            "structure layer  {w}x{h} px of the photo's detail ({} kB), {} mip levels, patches of {:.1} px, weight exponent {}, fading out between footprints 2^{:.2} and 2^{:.2} px",
+            layer.encoded_len() / 1000,
+            p.levels,
+            p.edge,
+            p.sharpness,
+            p.fade[0],
+            p.fade[1]
+        )?;
+    }
     writeln!(
         out,
         "parameters {} numbers (+ seed and sizes)",

@@ -569,7 +569,14 @@ fn render_memory_does_not_grow_with_height() {
 fn shader_exports_and_tiles() {
     let dir = tempfile::tempdir().expect("tempdir");
     let model = dir.path().join("ripples.pistex.json");
-    analyze(&testdata("sand_ripples_wide_ufoai.png"), &model);
+    // The shader evaluates models without a structure layer.
+    pistex()
+        .arg("analyze")
+        .arg(testdata("sand_ripples_wide_ufoai.png"))
+        .args(["--structure", "off", "-q", "-o"])
+        .arg(&model)
+        .assert()
+        .success();
     for (lang, name) in [
         ("wgsl", "t.wgsl"),
         ("glsl-es", "t.frag"),
@@ -604,6 +611,56 @@ fn shader_exports_and_tiles() {
         &["compute", "GLSL ES"],
     );
     assert!(!bad.exists(), "no output after an error");
+}
+
+/// A structured model (format 4) renders on the CPU; the shader and `render --gpu`, which do not
+/// evaluate the layer, refuse it in one line that says what to do, and write nothing.
+#[test]
+fn structured_models_render_and_the_shader_refuses_them() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let model = dir.path().join("pebbles.pistex.json");
+    let out = pistex()
+        .arg("analyze")
+        .arg(testdata("pebbles_sweethome3d.png"))
+        .args(["--structure", "on", "--structure-size", "128", "-o"])
+        .arg(&model)
+        .assert()
+        .success();
+    let said = String::from_utf8_lossy(&out.get_output().stderr).into_owned();
+    assert!(
+        said.contains("structure"),
+        "analyze names the layer: {said}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
+    assert_eq!(json["format"], 4, "format 4");
+    assert_eq!(json["structure"]["size"], serde_json::json!([128, 128]));
+    let png = dir.path().join("p.png");
+    pistex()
+        .args(["render", "--size", "64", "-q", "-o"])
+        .arg(&png)
+        .arg(&model)
+        .assert()
+        .success();
+    assert!(png.exists());
+    let info = pistex().arg("info").arg(&model).assert().success();
+    let info = String::from_utf8_lossy(&info.get_output().stdout).into_owned();
+    assert!(info.contains("structure layer"), "info: {info}");
+    let shader = dir.path().join("t.wgsl");
+    assert_fails(
+        pistex().args(["shader", "-o"]).arg(&shader).arg(&model),
+        &["structure layer", "--structure off"],
+    );
+    assert!(!shader.exists(), "no shader written");
+    let gpu = dir.path().join("gpu.png");
+    assert_fails(
+        pistex()
+            .args(["render", "--gpu", "--size", "64", "-o"])
+            .arg(&gpu)
+            .arg(&model),
+        &["structure layer", "--structure off"],
+    );
+    assert!(!gpu.exists(), "no GPU render written");
 }
 
 /// `render --gpu` gives the CPU's image (8-bit, within one level), and without an adapter a

@@ -59,7 +59,12 @@ pub fn analyze_maps_with_progress(
     check_maps(maps)?;
     let normal_map = normal.map(|n| fit_to_height(maps, n)).transpose()?;
     if maps.len() == 1 && normal_map.is_none() {
-        let texture = super::analyze_with_progress(&first.example, params, progress)?;
+        // A material takes no structure layer (docs/METHOD.md §21.6).
+        let params = AnalysisParams {
+            structure: crate::params::StructureMode::Off,
+            ..params.clone()
+        };
+        let texture = super::analyze_with_progress(&first.example, &params, progress)?;
         return Material::from_model(texture.model().clone());
     }
     params.validate()?;

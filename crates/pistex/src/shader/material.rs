@@ -276,8 +276,14 @@ fn render(@builtin(global_invocation_id) id: vec3<u32>) {{
 ///
 /// # Errors
 /// [`crate::Error::Shader`] for the solid entry (materials have none in the shader), a fragment
-/// entry with more targets than [`MAX_TARGETS`], or a layout the shader cannot read (a bug).
+/// entry with more targets than [`MAX_TARGETS`], or a layout the shader cannot read (a bug);
+/// [`crate::Error::StructuredModel`] for a photo's model with a structure layer.
 pub fn material_wgsl(material: &Material, binding: Binding, entry: Entry) -> Result<String> {
+    if material.model().structure.is_some() {
+        return Err(crate::Error::StructuredModel {
+            what: "the shader (and the GPU renderer)",
+        });
+    }
     Ok(format!(
         "{}\n{SOURCE}\n{MATERIAL_SOURCE}\n{}",
         header(material, binding)?,

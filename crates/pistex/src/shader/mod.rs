@@ -265,8 +265,14 @@ fn render_gradient(@builtin(global_invocation_id) id: vec3<u32>) {
 ///
 /// # Errors
 /// [`Error::Shader`] if the shader's own `Model` struct cannot be read (a bug, caught by the
-/// layout test).
+/// layout test); [`Error::StructuredModel`] for a texture with a structure layer, which the
+/// shader does not evaluate.
 pub fn wgsl(texture: &Texture, binding: Binding, entry: Entry) -> Result<String> {
+    if texture.has_structure() {
+        return Err(Error::StructuredModel {
+            what: "the shader (and the GPU renderer)",
+        });
+    }
     Ok(format!(
         "{}\n{SOURCE}\n{}",
         header(texture, binding)?,

@@ -53,6 +53,15 @@ pub(crate) fn texture(name: &str) -> Texture {
     texture_with(name, &AnalysisParams::default())
 }
 
+/// The texture of `testdata/{name}.png` with the default analysis but no structure layer: the
+/// Gaussian model, which the shader evaluates.
+pub(crate) fn gaussian_texture(name: &str) -> Texture {
+    texture_with(
+        name,
+        &AnalysisParams::default().with_structure(pistex::StructureMode::Off),
+    )
+}
+
 /// The maps `names` of `testdata/maps/{set}/`.
 pub(crate) fn map_set(set: &str, names: &[&str]) -> Vec<MapExample> {
     names

@@ -19,4 +19,5 @@ mod roundtrip;
 mod shader;
 mod solid;
 mod statistics;
+mod structure;
 mod tidy;

@@ -103,14 +103,20 @@ fn band_coherence_keeps_the_height_spectrum() {
     assert!(with < 1.5 && without > 2.0 * with, "{with} vs {without}");
 }
 
-/// One map is exactly the single-photo analysis, and a material model refuses to be a
+/// One map is exactly the single-photo analysis (without a structure layer: materials take
+/// none), and a material model refuses to be a
 /// `Texture`.
 #[test]
 fn one_map_is_a_photo_and_materials_are_not_textures() {
     let maps = map_set("bark_nexuiz", &["albedo", "height"]);
     let one = pistex::analyze_maps(&maps[..1], &AnalysisParams::default()).expect("one map");
-    let photo = pistex::analyze_with(&maps[0].example, &AnalysisParams::default()).expect("photo");
-    assert_eq!(one.model(), photo.model(), "one map = the photo's model");
+    let off = AnalysisParams::default().with_structure(pistex::StructureMode::Off);
+    let photo = pistex::analyze_with(&maps[0].example, &off).expect("photo");
+    assert_eq!(
+        one.model(),
+        photo.model(),
+        "one map = the photo's model without a structure layer"
+    );
     assert_eq!(
         one.model().format,
         pistex::FORMAT,

@@ -228,7 +228,7 @@ fn small_and_odd_sizes() {
 fn bad_models_are_rejected_with_the_field() {
     let json = rock().to_json();
     let cases = [
-        ("\"format\": 2", "\"format\": 4", "format 4"),
+        ("\"format\": 2", "\"format\": 5", "format 5"),
         ("\"format\": 2", "\"format\": 1", "needs format 2"),
         (
             "\"noise\": \"isotropic\"",

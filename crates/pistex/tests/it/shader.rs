@@ -20,6 +20,19 @@ pub(crate) const LANGS: [Lang; 6] = [
 
 /// Every language × entry × binding that can exist is written by naga after validation; the ones
 /// that cannot (GLSL or SPIR-V without an entry point, GLSL ES compute) fail with a clear message.
+/// The shader does not evaluate the structure layer, so it refuses a structured texture with the
+/// error that says so, rather than rendering the low band alone.
+#[test]
+fn the_shader_refuses_a_structured_texture() {
+    let t = crate::common::texture_with(
+        "pebbles_sweethome3d",
+        &pistex::AnalysisParams::default().with_structure(pistex::StructureMode::On),
+    );
+    let e = wgsl(&t, Binding::Bound, Entry::Compute).expect_err("structured");
+    assert!(matches!(e, pistex::Error::StructuredModel { .. }), "{e}");
+    assert!(wgsl(&t.without_structure(), Binding::Bound, Entry::Compute).is_ok());
+}
+
 #[test]
 fn every_export_is_valid() {
     let t = rock();
@@ -145,7 +158,7 @@ pub(crate) fn gpu_or_skip<T>(made: pistex::Result<T>) -> Option<T> {
 #[cfg(feature = "gpu")]
 #[test]
 fn gpu_render_matches_cpu() {
-    let blend = crate::common::texture("bark_fissured_ufoai");
+    let blend = crate::common::gaussian_texture("bark_fissured_ufoai");
     let periodic = Texture::from_model(Model {
         tiling: Tiling::Periodic,
         ..blend.model().clone()
@@ -155,7 +168,9 @@ fn gpu_render_matches_cpu() {
     // has the single tile of an isotropic model.
     let isotropic = crate::common::texture_with(
         "bark_fissured_ufoai",
-        &pistex::AnalysisParams::default().with_harmonics(0),
+        &pistex::AnalysisParams::default()
+            .with_harmonics(0)
+            .with_structure(pistex::StructureMode::Off),
     );
     assert!(blend.is_anisotropic() && !isotropic.is_anisotropic());
     for t in [&blend, &periodic, &isotropic] {

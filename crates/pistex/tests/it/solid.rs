@@ -3,7 +3,9 @@
 use pistex::measure::{band_energies_db, compare};
 use pistex::{AnalysisParams, Frame, Texture};
 
-use crate::common::{photo as load, texture};
+// The solid texture is the Gaussian model's (a structure layer is 2D, docs/METHOD.md §21.5): the
+// tests compare slices with the 2D texture of that model.
+use crate::common::{gaussian_texture as texture, photo as load};
 
 /// Luminance band energies (dB) of a `size²` render of `t` at depth `z` (2D for `None`), at
 /// `origin`.

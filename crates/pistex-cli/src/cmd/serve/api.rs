@@ -211,7 +211,9 @@ pub(crate) async fn analyze(
     let (name, bytes) = field(&mut up, "photo")?;
     let json = work(&shared, move || {
         let example = read_photo_bytes(&bytes, &name)?;
-        let texture = pistex::analyze_with(&example, &AnalysisParams::default())
+        // The editor's WebGL view evaluates the Gaussian model: no structure layer.
+        let params = AnalysisParams::default().with_structure(pistex::StructureMode::Off);
+        let texture = pistex::analyze_with(&example, &params)
             .with_context(|| format!("cannot analyse {name}"))?;
         // As the CLI writes it: with the solid's weights (the leakage they are fitted from is
         // measured once per server and configuration, then cached).
