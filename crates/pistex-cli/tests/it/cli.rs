@@ -648,7 +648,10 @@ fn structured_models_render_and_the_shader_refuses_them() {
     assert!(info.contains("structure layer"), "info: {info}");
     let shader = dir.path().join("t.wgsl");
     assert_fails(
-        pistex().args(["shader", "-o"]).arg(&shader).arg(&model),
+        pistex()
+            .args(["shader", "--lang", "wgsl", "-o"])
+            .arg(&shader)
+            .arg(&model),
         &["structure layer", "--structure off"],
     );
     assert!(!shader.exists(), "no shader written");
