@@ -8,7 +8,7 @@ use crate::error::{Error, Result};
 use crate::params::Window;
 
 /// Checks that `pixels` holds a `width × height` image with at least one pixel.
-fn check_size(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<()> {
+pub(super) fn check_size(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<()> {
     let expected = u64::from(width) * u64::from(height);
     if pixels.is_empty() || pixels.len() as u64 != expected {
         return Err(Error::ExampleSize {
