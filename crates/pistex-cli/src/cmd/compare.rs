@@ -111,5 +111,55 @@ fn write_metrics(out: &mut impl std::io::Write, r: &pistex::measure::Comparison)
         r.directionality_photo,
         r.directionality_candidate
     )?;
+    write_structure(out, r)
+}
+
+/// The structure block: each gap beside the photo's own half-to-half floor, then the verdict.
+fn write_structure(out: &mut impl std::io::Write, r: &pistex::measure::Comparison) -> Result<()> {
+    let per_scale = |s: &pistex::measure::StructureStats| {
+        s.kurtosis_by_scale()
+            .iter()
+            .map(|k| format!("{k:.2}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let line = |out: &mut dyn std::io::Write, label: &str, value: String| {
+        writeln!(out, "{label:<39}{value}")
+    };
+    line(
+        out,
+        "kurtosis by scale photo (finest first)",
+        per_scale(&r.structure_photo),
+    )?;
+    line(
+        out,
+        "kurtosis by scale candidate",
+        per_scale(&r.structure_candidate),
+    )?;
+    line(
+        out,
+        "kurtosis gap (photo's own floor)",
+        format!(
+            "{:.3}  ({:.3}; Gaussian texture {:.3})",
+            r.kurtosis_gap, r.kurtosis_gap_floor, r.kurtosis_gap_gaussian
+        ),
+    )?;
+    line(
+        out,
+        "kurtosis gap per channel (floor)",
+        format!(
+            "{:.3}  ({:.3})",
+            r.kurtosis_gap_channels, r.kurtosis_gap_channels_floor
+        ),
+    )?;
+    line(
+        out,
+        "magnitude correlation gap (floor)",
+        format!(
+            "{:.3}  ({:.3})",
+            r.magnitude_correlation_gap, r.magnitude_correlation_gap_floor
+        ),
+    )?;
+    line(out, "structure", r.structure_verdict.to_string())?;
     Ok(())
 }

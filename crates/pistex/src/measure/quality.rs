@@ -4,6 +4,10 @@ use rustfft::num_complex::Complex;
 
 use super::fft::{forward, signed};
 use super::spectrum::{band_powers, hann, natural_bands};
+use super::structure::{
+    StructureStats, crop_structure_stats, gaussian_kurtosis_gap, kurtosis_gap,
+    kurtosis_gap_channels, kurtosis_log_ratio, magnitude_correlation_gap, structure_scales,
+};
 use crate::error::{Error, Result};
 use crate::params::Window;
 
@@ -429,12 +433,169 @@ pub struct Comparison {
     pub directionality_photo: f64,
     /// [`AngularSpectrum::directionality`] of the candidate.
     pub directionality_candidate: f64,
+    /// [`super::structure_stats`] of the photo, at the scales of its halves
+    /// ([`super::structure_scales`] of `width × height/2`).
+    pub structure_photo: StructureStats,
+    /// [`super::structure_stats`] of the candidate at the same scales: on photo-sized crops
+    /// (raster order, as many as hold about `STRUCTURE_CANDIDATE_PIXELS`, 2 to 16; moments
+    /// pooled) if it is at least as large as the photo, else whole.
+    pub structure_candidate: StructureStats,
+    /// [`super::kurtosis_gap`] (luminance) of the candidate against the photo.
+    pub kurtosis_gap: f64,
+    /// [`super::kurtosis_gap_channels`] (per RGB channel) of the candidate against the photo.
+    pub kurtosis_gap_channels: f64,
+    /// [`super::magnitude_correlation_gap`] of the candidate against the photo.
+    pub magnitude_correlation_gap: f64,
+    /// The floor: [`super::kurtosis_gap`] between the photo's top and bottom halves, each
+    /// measured on its own (the natural variation a candidate cannot beat).
+    pub kurtosis_gap_floor: f64,
+    /// The floor of `kurtosis_gap_channels`.
+    pub kurtosis_gap_channels_floor: f64,
+    /// The floor of `magnitude_correlation_gap`.
+    pub magnitude_correlation_gap_floor: f64,
+    /// [`super::gaussian_kurtosis_gap`] of the photo: the kurtosis gap of a Gaussian texture with
+    /// the photo's spectrum (kurtosis 3 in every subband), the reference for "noise".
+    pub kurtosis_gap_gaussian: f64,
+    /// What the kurtosis gap says, against the floor and the Gaussian reference.
+    pub structure_verdict: StructureVerdict,
+}
+
+/// What [`Comparison::structure_verdict`] says of the candidate's shapes (docs/QUALITY.md, "The
+/// statistics"). Serialized in snake case (`"like_the_photo"`, ...).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StructureVerdict {
+    /// The kurtosis gap is within the photo's own half-to-half variation: at most
+    /// `STRUCTURE_LIKE_FACTOR` times the floor, or the floor plus `STRUCTURE_LIKE_SLACK`.
+    LikeThePhoto,
+    /// Between that and noise.
+    SomeShapes,
+    /// As far from the photo as a Gaussian texture with its spectrum (at least
+    /// `STRUCTURE_NOISE_FRACTION` of [`Comparison::kurtosis_gap_gaussian`]), and less kurtotic
+    /// than the photo: static, no shapes.
+    NoiseLike,
+    /// Beyond the photo's variation, and more kurtotic than the photo: sharper or sparser shapes
+    /// than it has.
+    OtherShapes,
+    /// The images are too small for the pyramid ([`super::STRUCTURE_MIN_SIZE`]).
+    NotMeasured,
+}
+
+impl StructureVerdict {
+    /// The verdict in words, as `pistex compare` prints it.
+    #[must_use]
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::LikeThePhoto => "shapes like the photo",
+            Self::SomeShapes => "some shapes",
+            Self::NoiseLike => "noise-like, no shapes",
+            Self::OtherShapes => "shapes unlike the photo's (sharper or sparser)",
+            Self::NotMeasured => "not measured (image too small)",
+        }
+    }
+}
+
+impl std::fmt::Display for StructureVerdict {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.label())
+    }
+}
+
+/// [`StructureVerdict::LikeThePhoto`] up to this many times the floor ...
+pub(crate) const STRUCTURE_LIKE_FACTOR: f64 = 1.3;
+/// ... or up to the floor plus this (photos whose halves agree closely).
+pub(crate) const STRUCTURE_LIKE_SLACK: f64 = 0.03;
+/// [`StructureVerdict::NoiseLike`] from this fraction of the Gaussian reference's gap.
+pub(crate) const STRUCTURE_NOISE_FRACTION: f64 = 0.8;
+/// The candidate's structure statistics are measured on about this many pixels of photo-sized
+/// crops.
+pub(crate) const STRUCTURE_CANDIDATE_PIXELS: u64 = 1 << 20;
+
+/// The verdict on a kurtosis `gap` (and its sign: `log_ratio` < 0 where the candidate is nearer
+/// Gaussian than the photo), given the photo's `floor` and the Gaussian reference `gaussian`.
+fn structure_verdict(gap: f64, log_ratio: f64, floor: f64, gaussian: f64) -> StructureVerdict {
+    if !gap.is_finite() || !floor.is_finite() {
+        return StructureVerdict::NotMeasured;
+    }
+    let like = (STRUCTURE_LIKE_FACTOR * floor).max(floor + STRUCTURE_LIKE_SLACK);
+    if gap <= like {
+        StructureVerdict::LikeThePhoto
+    } else if log_ratio > 0.0 {
+        StructureVerdict::OtherShapes
+    } else if gap >= STRUCTURE_NOISE_FRACTION * gaussian {
+        StructureVerdict::NoiseLike
+    } else {
+        StructureVerdict::SomeShapes
+    }
+}
+
+/// The structure fields of [`Comparison`], in its order.
+struct Structure {
+    photo: StructureStats,
+    candidate: StructureStats,
+    gap: f64,
+    gap_channels: f64,
+    magnitude: f64,
+    floor: f64,
+    floor_channels: f64,
+    floor_magnitude: f64,
+    gaussian: f64,
+    verdict: StructureVerdict,
+}
+
+/// The structure statistics of [`compare`].
+fn structure(
+    photo: &[[f32; 3]],
+    photo_size: [u32; 2],
+    candidate: &[[f32; 3]],
+    candidate_size: [u32; 2],
+) -> Result<Structure> {
+    let [w, h] = photo_size;
+    let half = [w, h / 2];
+    let scales = structure_scales(half[0], half[1]);
+    let sp = crop_structure_stats(photo, photo_size, photo_size, 1, scales)?;
+    let pixels = u64::from(w) * u64::from(h);
+    let tiles = STRUCTURE_CANDIDATE_PIXELS
+        .div_ceil(pixels.max(1))
+        .clamp(2, 16) as usize;
+    let sc = crop_structure_stats(candidate, candidate_size, photo_size, tiles, scales)?;
+    let n = (w as usize) * (h as usize / 2);
+    let (top, bottom) = (&photo[..n], &photo[n..2 * n]);
+    let (st, sb) = if n == 0 {
+        (sp.clone(), sp.clone())
+    } else {
+        (
+            crop_structure_stats(top, half, half, 1, scales)?,
+            crop_structure_stats(bottom, half, half, 1, scales)?,
+        )
+    };
+    let gap = kurtosis_gap(&sp, &sc);
+    let floor = if n == 0 {
+        f64::NAN
+    } else {
+        kurtosis_gap(&st, &sb)
+    };
+    let gaussian = gaussian_kurtosis_gap(&sp);
+    Ok(Structure {
+        gap,
+        gap_channels: kurtosis_gap_channels(&sp, &sc),
+        magnitude: magnitude_correlation_gap(&sp, &sc),
+        floor,
+        floor_channels: kurtosis_gap_channels(&st, &sb),
+        floor_magnitude: magnitude_correlation_gap(&st, &sb),
+        gaussian,
+        verdict: structure_verdict(gap, kurtosis_log_ratio(&sp, &sc), floor, gaussian),
+        photo: sp,
+        candidate: sc,
+    })
 }
 
 /// Compares a candidate image (any size) with a photo. Band energies are per-pixel powers in
 /// frequency bands defined in cycles per pixel; a candidate at least as large as the photo is
 /// measured on photo-sized crops (at most 16, non-overlapping, averaged), so that both are measured
-/// through the same window and the same finite extent; a smaller one is measured whole.
+/// through the same window and the same finite extent; a smaller one is measured whole. The
+/// structure statistics are measured likewise (see [`Comparison::structure_candidate`]), with the
+/// photo's halves as the floor.
 ///
 /// # Errors
 /// [`Error::ExampleSize`] if an image does not hold its size's pixels (at least one).
@@ -454,6 +615,7 @@ pub fn compare(
         [0, 1, 2].map(|k| wasserstein_1(&channel_255(photo, k), &channel_255(candidate, k)));
     let angular_photo = angular_spectrum(photo, photo_size[0], photo_size[1])?;
     let angular_candidate = angular_spectrum(candidate, candidate_size[0], candidate_size[1])?;
+    let st = structure(photo, photo_size, candidate, candidate_size)?;
     Ok(Comparison {
         angular_error_db: angular_error_db(&angular_photo, &angular_candidate),
         direction_photo_deg: angular_photo.direction_deg,
@@ -469,6 +631,16 @@ pub fn compare(
         periodicity_candidate: periodicity(candidate, candidate_size[0], candidate_size[1])?,
         anisotropy_photo_db: anisotropy_db(photo, photo_size[0], photo_size[1])?,
         anisotropy_candidate_db: anisotropy_db(candidate, candidate_size[0], candidate_size[1])?,
+        structure_photo: st.photo,
+        structure_candidate: st.candidate,
+        kurtosis_gap: st.gap,
+        kurtosis_gap_channels: st.gap_channels,
+        magnitude_correlation_gap: st.magnitude,
+        kurtosis_gap_floor: st.floor,
+        kurtosis_gap_channels_floor: st.floor_channels,
+        magnitude_correlation_gap_floor: st.floor_magnitude,
+        kurtosis_gap_gaussian: st.gaussian,
+        structure_verdict: st.verdict,
     })
 }
 

@@ -710,6 +710,56 @@ mod tests {
     }
 
     #[test]
+    fn compare_gives_the_verdict_on_shapes() {
+        use crate::measure::{StructureVerdict, compare};
+        let n = 256;
+        let d = discs(n, 60, 5);
+        let photo = grey(&d);
+        let size = [n as u32; 2];
+        let run = |name: &str, c: &[[f32; 3]], c_size: [u32; 2]| {
+            let r = compare(&photo, size, c, c_size).expect("size");
+            eprintln!(
+                "{name}: gap {:.3} (floor {:.3}, Gaussian {:.3}), channels {:.3} ({:.3}), \
+                 magnitude {:.3} ({:.3}): {}",
+                r.kurtosis_gap,
+                r.kurtosis_gap_floor,
+                r.kurtosis_gap_gaussian,
+                r.kurtosis_gap_channels,
+                r.kurtosis_gap_channels_floor,
+                r.magnitude_correlation_gap,
+                r.magnitude_correlation_gap_floor,
+                r.structure_verdict
+            );
+            r
+        };
+        // Measured: floor 0.42 (the halves hold some 30 discs each), Gaussian reference 1.56;
+        // another realisation 0.06, the random-phase copy 1.56, the discs plus that copy 0.83,
+        // a quarter as many discs 1.26 (more kurtotic than the photo).
+        let same = run("itself", &photo, size);
+        assert_eq!(same.kurtosis_gap, 0.0);
+        assert_eq!(same.structure_verdict, StructureVerdict::LikeThePhoto);
+        assert!(same.kurtosis_gap_floor > 0.0 && same.kurtosis_gap_floor < same.kurtosis_gap_gaussian / 2.0);
+        // Another realisation, twice as large (measured on crops).
+        let other = grey(&discs(2 * n, 240, 6));
+        let r = run("other discs", &other, [2 * n as u32; 2]);
+        assert_eq!(r.structure_verdict, StructureVerdict::LikeThePhoto);
+        // The photo's spectrum with random phases: Gaussian.
+        let rp = random_phase(&d, n, 77);
+        let r = run("random phase", &grey(&rp), size);
+        assert_eq!(r.structure_verdict, StructureVerdict::NoiseLike);
+        // The discs plus their Gaussian copy, of equal power.
+        let mix: Vec<f64> = d.iter().zip(&rp).map(|(a, b)| a + b).collect();
+        let r = run("mix", &grey(&mix), size);
+        assert_eq!(r.structure_verdict, StructureVerdict::SomeShapes);
+        // Fewer, so sparser, discs.
+        let sparse = grey(&discs(n, 15, 7));
+        let r = run("sparser", &sparse, size);
+        assert_eq!(r.structure_verdict, StructureVerdict::OtherShapes);
+        let r = run("tiny", &photo[..8 * 8], [8, 8]);
+        assert_eq!(r.structure_verdict, StructureVerdict::NotMeasured);
+    }
+
+    #[test]
     fn colour_channels_are_measured_apart() {
         // Discs in red only, Gaussian noise in green and blue.
         let n = 128;
