@@ -334,6 +334,7 @@ impl Moments {
 /// The statistics of `tiles` (each `size`), every channel's moments pooled over the tiles.
 fn pooled_stats(tiles: &[&[[f32; 3]]], size: [u32; 2], scales: usize) -> StructureStats {
     let (w, h) = (size[0] as usize, size[1] as usize);
+    let filters = scale_filters(w, h, scales);
     // Channel 0 is the luminance, 1–3 are R, G, B.
     let job = |t: usize, c: usize| {
         let values: Vec<f64> = tiles[t]
@@ -348,7 +349,7 @@ fn pooled_stats(tiles: &[&[[f32; 3]]], size: [u32; 2], scales: usize) -> Structu
                 }
             })
             .collect();
-        channel_moments(&values, w, h, scales)
+        channel_moments(&values, w, h, &filters)
     };
     let jobs: Vec<(usize, usize)> = (0..tiles.len())
         .flat_map(|t| (0..4).map(move |c| (t, c)))
@@ -416,40 +417,95 @@ fn periodic_spectrum(values: &[f64], w: usize, h: usize) -> HalfSpectrum<f64> {
     u
 }
 
-/// The moments of the subbands of one `w × h` channel.
-fn channel_moments(values: &[f64], w: usize, h: usize, scales: usize) -> Moments {
-    let mut m = Moments::new(scales);
-    if scales == 0 {
+/// The filters of one scale on a `w × h` image: the bins of its decimated `ws × hs` grid that the
+/// band reaches, each with its bin in the image's half spectrum and its gain per orientation.
+struct ScaleFilter {
+    ws: usize,
+    hs: usize,
+    taps: Vec<Tap>,
+}
+
+struct Tap {
+    /// Index in the decimated grid (row-major).
+    dst: usize,
+    /// Index in the half spectrum; the conjugate is taken where `conj`.
+    src: usize,
+    conj: bool,
+    gain: [f32; STRUCTURE_ORIENTATIONS],
+}
+
+/// The filters of `scales` scales on a `w × h` image (see [`structure_stats`]).
+fn scale_filters(w: usize, h: usize, scales: usize) -> Vec<ScaleFilter> {
+    let half = w / 2 + 1;
+    let k_n = STRUCTURE_ORIENTATIONS;
+    let dirs: Vec<[f64; 2]> = (0..k_n)
+        .map(|k| {
+            let (sin, cos) = (std::f64::consts::PI * k as f64 / k_n as f64).sin_cos();
+            [cos, sin]
+        })
+        .collect();
+    (0..scales)
+        .map(|s| {
+            let fc = STRUCTURE_FINEST / f64::from(1u32 << s);
+            let (ws, hs) = (w.div_ceil(1 << s), h.div_ceil(1 << s));
+            let mut taps = Vec::new();
+            for jy in 0..hs {
+                let sy = signed(jy, hs);
+                let fy = sy / h as f64;
+                for jx in 0..ws {
+                    let sx = signed(jx, ws);
+                    let fx = sx / w as f64;
+                    let r = (fx * fx + fy * fy).sqrt();
+                    if r <= fc / 2.0 || r >= 2.0 * fc {
+                        continue;
+                    }
+                    let radial = (std::f64::consts::FRAC_PI_2 * (r / fc).log2()).cos();
+                    let mut gain = [0.0f32; STRUCTURE_ORIENTATIONS];
+                    for (g, d) in gain.iter_mut().zip(&dirs) {
+                        // cos(θ − θ_k) of the frequency's direction θ.
+                        let c = (fx * d[0] + fy * d[1]) / r;
+                        if c > 0.0 {
+                            *g = (radial * c.powi(k_n as i32 - 1)) as f32;
+                        }
+                    }
+                    // The full spectrum's bin (sx, sy) from the half spectrum: the conjugate of
+                    // (−sx, −sy) where sx < 0.
+                    let (sx, sy) = (sx as i64, sy as i64);
+                    let (kx, ky, conj) = if sx >= 0 {
+                        (sx, sy, false)
+                    } else {
+                        (-sx, -sy, true)
+                    };
+                    taps.push(Tap {
+                        dst: jy * ws + jx,
+                        src: ky.rem_euclid(h as i64) as usize * half + kx as usize,
+                        conj,
+                        gain,
+                    });
+                }
+            }
+            ScaleFilter { ws, hs, taps }
+        })
+        .collect()
+}
+
+/// The moments of the subbands of one `w × h` channel through `filters`.
+fn channel_moments(values: &[f64], w: usize, h: usize, filters: &[ScaleFilter]) -> Moments {
+    let mut m = Moments::new(filters.len());
+    if filters.is_empty() {
         return m;
     }
     let p = periodic_spectrum(values, w, h);
     let k_n = STRUCTURE_ORIENTATIONS;
     let mut scratch = Vec::new();
-    for s in 0..scales {
-        let fc = STRUCTURE_FINEST / f64::from(1u32 << s);
-        let (ws, hs) = (w.div_ceil(1 << s), h.div_ceil(1 << s));
+    for (s, f) in filters.iter().enumerate() {
+        let (ws, hs) = (f.ws, f.hs);
         let mut bands = vec![vec![Complex::new(0.0f32, 0.0); ws * hs]; k_n];
-        for jy in 0..hs {
-            let sy = signed(jy, hs);
-            let fy = sy / h as f64;
-            for jx in 0..ws {
-                let sx = signed(jx, ws);
-                let fx = sx / w as f64;
-                let r = fx.hypot(fy);
-                if r <= fc / 2.0 || r >= 2.0 * fc {
-                    continue;
-                }
-                let radial = (std::f64::consts::FRAC_PI_2 * (r / fc).log2()).cos();
-                let z = bin(&p, sx as i64, sy as i64);
-                let theta = fy.atan2(fx);
-                for (k, band) in bands.iter_mut().enumerate() {
-                    let c = (theta - std::f64::consts::PI * k as f64 / k_n as f64).cos();
-                    if c > 0.0 {
-                        let g = radial * c.powi(k_n as i32 - 1);
-                        let v = z * g;
-                        band[jy * ws + jx] = Complex::new(v.re as f32, v.im as f32);
-                    }
-                }
+        for t in &f.taps {
+            let z = p.bins[t.src];
+            let z = Complex::new(z.re as f32, if t.conj { -z.im } else { z.im } as f32);
+            for (band, g) in bands.iter_mut().zip(t.gain) {
+                band[t.dst] = z * g;
             }
         }
         for band in &mut bands {
@@ -460,13 +516,14 @@ fn channel_moments(values: &[f64], w: usize, h: usize, scales: usize) -> Moments
             let mut mag = [0.0f64; STRUCTURE_ORIENTATIONS];
             for k in 0..k_n {
                 let z = bands[k][i];
-                let x = f64::from(z.re);
-                let x2 = x * x;
+                let (re, im) = (f64::from(z.re), f64::from(z.im));
+                let x2 = re * re;
                 m.x2[s * k_n + k] += x2;
                 m.x4[s * k_n + k] += x2 * x2;
-                mag[k] = f64::from(z.norm());
+                let m2 = x2 + im * im;
+                mag[k] = m2.sqrt();
                 m.m1[s * k_n + k] += mag[k];
-                m.m2[s * k_n + k] += mag[k] * mag[k];
+                m.m2[s * k_n + k] += m2;
             }
             let mut pair = 0;
             for k in 0..k_n {
@@ -478,17 +535,6 @@ fn channel_moments(values: &[f64], w: usize, h: usize, scales: usize) -> Moments
         }
     }
     m
-}
-
-/// Bin `(sx, sy)` (signed frequency indices) of the full spectrum whose non-redundant half `p`
-/// holds: the conjugate of `(−sx, −sy)` where `sx < 0`.
-fn bin(p: &HalfSpectrum<f64>, sx: i64, sy: i64) -> Complex<f64> {
-    let h = p.height as i64;
-    if sx >= 0 {
-        p.bins[sy.rem_euclid(h) as usize * p.half + sx as usize]
-    } else {
-        p.bins[(-sy).rem_euclid(h) as usize * p.half + (-sx) as usize].conj()
-    }
 }
 
 /// The inverse 2D DFT of the row-major `ws × hs` array `a`, left in `a` transposed (column-major):
@@ -738,7 +784,10 @@ mod tests {
         let same = run("itself", &photo, size);
         assert_eq!(same.kurtosis_gap, 0.0);
         assert_eq!(same.structure_verdict, StructureVerdict::LikeThePhoto);
-        assert!(same.kurtosis_gap_floor > 0.0 && same.kurtosis_gap_floor < same.kurtosis_gap_gaussian / 2.0);
+        assert!(
+            same.kurtosis_gap_floor > 0.0
+                && same.kurtosis_gap_floor < same.kurtosis_gap_gaussian / 2.0
+        );
         // Another realisation, twice as large (measured on crops).
         let other = grey(&discs(2 * n, 240, 6));
         let r = run("other discs", &other, [2 * n as u32; 2]);
