@@ -501,12 +501,18 @@ impl std::fmt::Display for StructureVerdict {
     }
 }
 
+// The thresholds of the verdict, from `pistex synth PHOTO --size 1024` against each shipped photo
+// (docs/QUALITY.md, "Structure"): the Gaussian model's renders score 0.72–1.04 of the Gaussian
+// reference (brick 0.61, where the histogram map makes the render's fine scales kurtotic); the
+// photos nearest Gaussian (asphalt, rock, sand, wood grain) score within 1.3× their floor or 0.03
+// above it, and the photos with objects 1.8–6.9× theirs.
+
 /// [`StructureVerdict::LikeThePhoto`] up to this many times the floor ...
 pub(crate) const STRUCTURE_LIKE_FACTOR: f64 = 1.3;
 /// ... or up to the floor plus this (photos whose halves agree closely).
 pub(crate) const STRUCTURE_LIKE_SLACK: f64 = 0.03;
 /// [`StructureVerdict::NoiseLike`] from this fraction of the Gaussian reference's gap.
-pub(crate) const STRUCTURE_NOISE_FRACTION: f64 = 0.8;
+pub(crate) const STRUCTURE_NOISE_FRACTION: f64 = 0.75;
 /// The candidate's structure statistics are measured on about this many pixels of photo-sized
 /// crops.
 pub(crate) const STRUCTURE_CANDIDATE_PIXELS: u64 = 1 << 20;
