@@ -404,9 +404,9 @@ fn periodic_spectrum(values: &[f64], w: usize, h: usize) -> HalfSpectrum<f64> {
         .collect();
     for ky in 0..h {
         let cy = 2.0 * (tau * ky as f64 / h as f64).cos();
-        for kx in 0..u.half {
+        for (kx, c) in cx.iter().enumerate() {
             let i = ky * u.half + kx;
-            let d = cx[kx] + cy - 4.0;
+            let d = c + cy - 4.0;
             if d.abs() < 1e-12 {
                 u.bins[i] = Complex::new(0.0, 0.0);
             } else {
@@ -512,10 +512,12 @@ fn channel_moments(values: &[f64], w: usize, h: usize, filters: &[ScaleFilter]) 
             inverse_2d(band, &mut scratch, ws, hs);
         }
         m.n[s] += (ws * hs) as f64;
-        for i in 0..ws * hs {
+        let samples = (0..ws * hs).map(|i| -> [Complex<f32>; STRUCTURE_ORIENTATIONS] {
+            std::array::from_fn(|k| bands[k][i])
+        });
+        for zs in samples {
             let mut mag = [0.0f64; STRUCTURE_ORIENTATIONS];
-            for k in 0..k_n {
-                let z = bands[k][i];
+            for (k, z) in zs.into_iter().enumerate() {
                 let (re, im) = (f64::from(z.re), f64::from(z.im));
                 let x2 = re * re;
                 m.x2[s * k_n + k] += x2;
