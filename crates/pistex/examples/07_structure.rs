@@ -1,7 +1,8 @@
 //! Photos of objects beside their Gaussian model and their structured model (docs/METHOD.md §21),
 //! one row per photo, each panel `SIZE` px square (a crop of the photo; renders at scale 1 at an
 //! origin far from anything the analysis saw):
-//! `cargo run --release -p pistex --example 07_structure -- OUT.png SIZE PHOTO…`.
+//! `cargo run --release -p pistex --example 07_structure -- [--pair] OUT.png SIZE PHOTO…`;
+//! `--pair` leaves the Gaussian panel out (photo | structured, the README's first picture).
 
 use pistex::{AnalysisParams, Example, Frame, StructureMode};
 
@@ -9,8 +10,9 @@ use pistex::{AnalysisParams, Example, Frame, StructureMode};
 const GAP: u32 = 8;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    const USAGE: &str = "usage: 07_structure OUT.png SIZE PHOTO...";
-    let mut args = std::env::args().skip(1);
+    const USAGE: &str = "usage: 07_structure [--pair] OUT.png SIZE PHOTO...";
+    let mut args = std::env::args().skip(1).peekable();
+    let pair = args.next_if(|a| a == "--pair").is_some();
     let out = args.next().ok_or(USAGE)?;
     let size: u32 = args.next().ok_or(USAGE)?.parse()?;
     let photos: Vec<String> = args.collect();
@@ -18,8 +20,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         return Err(USAGE.into());
     }
     let rows = photos.len() as u32;
+    let panels: &[(u32, StructureMode)] = if pair {
+        &[(1, StructureMode::On)]
+    } else {
+        &[(1, StructureMode::Off), (2, StructureMode::On)]
+    };
+    let columns = panels.len() as u32 + 1;
     let mut sheet = image::RgbImage::from_pixel(
-        3 * size + 2 * GAP,
+        columns * size + (columns - 1) * GAP,
         rows * size + (rows - 1) * GAP,
         image::Rgb([255, 255, 255]),
     );
@@ -44,7 +52,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let example = Example::open(photo)?;
         let row = row as u32;
         put(0, row, example.pixels(), example.width(), example.height());
-        for (panel, mode) in [(1, StructureMode::Off), (2, StructureMode::On)] {
+        for &(panel, mode) in panels {
             let params = AnalysisParams::default().with_structure(mode);
             let texture = pistex::analyze_with(&example, &params)?;
             put(panel, row, &texture.render(&frame)?, size, size);
