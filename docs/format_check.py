@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Independent evaluator of the pistex model file (docs/FORMAT.md, formats 1 to 3).
+"""Independent evaluator of the pistex model file (docs/FORMAT.md, formats 1 to 4).
 
 Written from docs/FORMAT.md alone (no pistex source), numpy and the standard library only; it reads
 the leakage table that FORMAT.md §7c names (data, not code) for files without `weights_3d`. Its
@@ -15,6 +15,11 @@ without band coherence, and normal maps of photos and materials are equal to the
 off in 8- and 16-bit PNGs, EXR values equal) at 32–128 px, near the origin and at 10⁹–10¹²: it
 follows the f32 orders of FORMAT.md §5, §2d and §7d "Precision" and the f64 coordinates with
 their super-cell splits of §4 "Splitting" and §7.
+
+Format 4 (FORMAT.md §9, the structure layer): it decodes the embedded 16-bit PNG itself (zlib and
+struct; refusing damaged, truncated and oversized images), builds the mips and adds the layer to 2D
+renders, zoomed in and out, with and without anti-aliasing, at any origin; slices ignore the layer
+(§9 "Solid texture"). Gradients of the layer (normal maps) are outside §9: exit status 3.
 
 Usage:
     format_check.py MODEL.pistex.json [-o OUT.npy] [--size W|WxH] [--origin X,Y]
@@ -34,6 +39,8 @@ Section references (§) are to docs/FORMAT.md.
 """
 
 import argparse
+import base64
+import binascii
 import json
 import math
 import os
@@ -120,16 +127,19 @@ def _keys(obj, allowed, required, what):
 
 
 def load_model(path):
-    """Fields table: parse and validate a format-1 or format-2 model file."""
+    """Fields table: parse and validate a model file of formats 1 to 4."""
     with open(path, "rb") as fh:
         doc = json.loads(fh.read().decode("utf-8"))
     top = {"format", "seed", "tile_size", "tile_size_3d", "tiling", "noise", "example_size",
-           "channels", "rgb_range", "solid", "anisotropy", "maps", "band_coherence", "normal_map"}
+           "channels", "rgb_range", "solid", "anisotropy", "maps", "band_coherence", "normal_map",
+           "structure"}
     _keys(doc, top, ["format", "seed", "tile_size", "tile_size_3d", "tiling", "example_size",
                      "channels"], "model")
     fmt = _int(doc["format"], "format")
-    if fmt not in (1, 2, 3):
+    if fmt not in (1, 2, 3, 4):
         raise FormatError(f"format {fmt} not known")
+    if (fmt == 4) != ("structure" in doc):
+        raise FormatError("structure: format 4 has a structure layer, other formats none")
     seed = _int(doc["seed"], "seed")
     if not 0 <= seed <= MASK64:
         raise FormatError("seed: not a 64-bit unsigned integer")
@@ -276,7 +286,8 @@ def load_model(path):
         if maps is None or nm["convention"] not in ("opengl", "directx"):
             raise FormatError("normal_map: needs maps; convention opengl or directx")
         normal_map = (_f32(nm["strength"], "normal_map.strength"), nm["convention"])
-    return dict(format=fmt, seed=seed, n=n, n3=n3, tiling=tiling, noise=noise,
+    structure = parse_structure(doc, channels) if fmt == 4 else None     # §9
+    return dict(format=fmt, seed=seed, n=n, n3=n3, tiling=tiling, noise=noise, structure=structure,
                 example_size=example_size, channels=channels, rgb_range=rgb_range,
                 phase_gain=phase_gain, solid_tiling=solid_tiling, refit=refit,
                 anisotropy=anisotropy,
@@ -1073,13 +1084,15 @@ def fades(F, nbands):
     return np.clip(F32(2.0) - (F32(F) / F32(2.0) ** i.astype(F32)).astype(F32), 0, 1).astype(F32)
 
 
-def filtered_curve(curve, g2, fade, var2, rng):
-    """§7b step 2: the curve averaged over the missing detail (quantile channels), or None."""
+def filtered_curve(curve, g2, fade, var2, rng, extra=0.0):
+    """§7b step 2: the curve averaged over the missing detail (quantile channels), or None;
+    `extra`: the structure layer's removed variance (§9 "Anti-aliasing"), added last."""
     g = g2.astype(np.float64)
     f2 = (fade * fade).astype(F32).astype(np.float64)
     v = 0.0
     for i in range(len(g)):                    # in band order, f64
         v += g[i] * g[i] * var2 * (1.0 - f2[i])
+    v += float(extra)
     if not v > 0:
         return None
     kk = np.arange(160)
@@ -1092,6 +1105,329 @@ def filtered_curve(curve, g2, fade, var2, rng):
     qn = qn.astype(F32)
     qn = np.maximum.accumulate(qn).astype(F32)
     return Curve(qn, rng)
+
+
+# ---------------------------------------------------------------------------------------------
+# §9 The structure layer (format 4): the embedded image, its mips and the lattice of patches
+# ---------------------------------------------------------------------------------------------
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+SQRT3 = math.sqrt(3.0)                      # §9 "Lattice": e_y = e·√3/2 in f64
+DETAIL_ZERO = 32768                         # §9 "Dequantisation": value = (q − 32768)·s_c
+MAX_DETAIL = 4096                           # §9 Fields: W, H in 16..=4096
+
+
+def _unfilter(raw, width, height, bpp):
+    """PNG filters 0–4 undone, row by row: the image's bytes, (height, width·bpp) uint8."""
+    stride = width * bpp
+    out = np.zeros((height, stride), dtype=np.uint8)
+    prev = np.zeros(stride, dtype=np.int64)
+    for y in range(height):
+        start = y * (stride + 1)
+        ftype = raw[start]
+        line = np.frombuffer(raw, dtype=np.uint8, count=stride, offset=start + 1).astype(np.int64)
+        if ftype == 0:
+            cur = line
+        elif ftype == 1:                                   # Sub: running sums per byte lane
+            cur = (np.cumsum(line.reshape(width, bpp), axis=0) & 0xFF).ravel()
+        elif ftype == 2:                                   # Up
+            cur = (line + prev) & 0xFF
+        elif ftype in (3, 4):                              # Average, Paeth: byte by byte
+            lb, pb = line.tolist(), prev.tolist()
+            cb = [0] * stride
+            for i in range(stride):
+                a = cb[i - bpp] if i >= bpp else 0
+                b = pb[i]
+                if ftype == 3:
+                    cb[i] = (lb[i] + ((a + b) >> 1)) & 0xFF
+                else:
+                    c = pb[i - bpp] if i >= bpp else 0
+                    cb[i] = (lb[i] + _paeth(a, b, c)) & 0xFF
+            cur = np.array(cb, dtype=np.int64)
+        else:
+            raise FormatError(f"structure.detail: PNG filter type {ftype} in row {y}")
+        out[y] = cur
+        prev = cur
+    return out
+
+
+def decode_detail(text, width, height, channels):
+    """§9 "The embedded image": the `detail` string → the (H, W, C) 16-bit samples (int64).
+    Refuses (FormatError) what a reader must refuse: text that is not base64, data that is not a
+    PNG (signature, chunk lengths and CRCs, IHDR first, IEND last), a PNG other than 16-bit grey
+    (C = 1) or RGB (C = 3) of W × H without interlace, and image data that does not inflate to
+    exactly H·(1 + 2·C·W) bytes: a truncated stream or a decompression bomb, which is never
+    inflated beyond that size."""
+    what = "structure.detail"
+    if not isinstance(text, str):
+        raise FormatError(f"{what}: not a string")
+    try:
+        data = base64.b64decode(text.encode("ascii"), validate=True)
+    except (ValueError, UnicodeEncodeError, binascii.Error) as e:
+        raise FormatError(f"{what}: not base64 ({e})") from None
+    if data[:8] != PNG_SIGNATURE:
+        raise FormatError(f"{what}: not a PNG (no PNG signature)")
+    pos, ihdr, idat, ended = 8, None, [], False
+    while pos < len(data):
+        if pos + 12 > len(data):
+            raise FormatError(f"{what}: PNG truncated inside a chunk header")
+        (length,) = struct.unpack(">I", data[pos:pos + 4])
+        kind = data[pos + 4:pos + 8]
+        if length > 0x7FFFFFFF or pos + 12 + length > len(data):
+            raise FormatError(f"{what}: PNG truncated (chunk {kind!r} of {length} bytes)")
+        body = data[pos + 8:pos + 8 + length]
+        (crc,) = struct.unpack(">I", data[pos + 8 + length:pos + 12 + length])
+        if zlib.crc32(kind + body) & 0xFFFFFFFF != crc:
+            raise FormatError(f"{what}: PNG chunk {kind!r} fails its CRC")
+        pos += 12 + length
+        if ihdr is None and kind != b"IHDR":
+            raise FormatError(f"{what}: PNG does not start with IHDR")
+        if kind == b"IHDR":
+            if ihdr is not None or length != 13:
+                raise FormatError(f"{what}: bad PNG IHDR")
+            ihdr = struct.unpack(">IIBBBBB", body)
+        elif kind == b"IDAT":
+            idat.append(body)
+        elif kind == b"IEND":
+            ended = True
+            break
+        elif kind[0:1].isupper() and kind != b"PLTE":
+            raise FormatError(f"{what}: unknown critical PNG chunk {kind!r}")
+    if not ended:
+        raise FormatError(f"{what}: PNG truncated (no IEND)")
+    w, h, depth, color, comp, filt, interlace = ihdr
+    want_color = {1: 0, 3: 2}[channels]
+    if depth != 16 or color != want_color:
+        raise FormatError(f"{what}: PNG of bit depth {depth}, colour type {color}; want 16-bit "
+                          f"{'grey' if channels == 1 else 'RGB'} (colour type {want_color})")
+    if (w, h) != (width, height):
+        raise FormatError(f"{what}: PNG of {w}x{h}, structure.size is {width}x{height}")
+    if comp != 0 or filt != 0 or interlace != 0:
+        raise FormatError(f"{what}: PNG compression {comp}, filter {filt}, interlace "
+                          f"{interlace}; want 0, 0, 0")
+    expected = height * (1 + 2 * channels * width)
+    inflater = zlib.decompressobj()
+    try:
+        raw = inflater.decompress(b"".join(idat), expected + 1)   # never more than that
+    except zlib.error as e:
+        raise FormatError(f"{what}: PNG image data damaged ({e})") from None
+    if len(raw) > expected:
+        raise FormatError(f"{what}: PNG image data inflates beyond {expected} bytes "
+                          "(H·(1 + 2·C·W): a decompression bomb)")
+    if not inflater.eof or len(raw) < expected:
+        raise FormatError(f"{what}: PNG image data truncated ({len(raw)} of {expected} bytes)")
+    if inflater.unused_data:
+        raise FormatError(f"{what}: PNG image data has bytes after its zlib stream")
+    rows = _unfilter(raw, width, height, 2 * channels)
+    return rows.view(">u2").reshape(height, width, channels).astype(np.int64)
+
+
+def parse_structure(doc, channels):
+    """§9 Fields: the `structure` object, validated; its image decoded and its mips built."""
+    s = doc["structure"]
+    keys = {"size", "levels", "edge", "sharpness", "seed", "flip", "fade", "scale", "band_gain",
+            "detail"}
+    _keys(s, keys, keys, "structure")
+    levels = _int(s["levels"], "structure.levels")
+    if not 1 <= levels <= 12:
+        raise FormatError("structure.levels: must be 1..=12")
+    size = s["size"]
+    if not (isinstance(size, list) and len(size) == 2):
+        raise FormatError("structure.size: must be [W, H]")
+    width, height = (_int(v, "structure.size") for v in size)
+    step = 1 << (levels - 1)
+    for v in (width, height):
+        if not 16 <= v <= MAX_DETAIL or v % step:
+            raise FormatError(f"structure.size: each in 16..=4096 and a multiple of {step} "
+                              "(2^(levels − 1))")
+    edge = s["edge"]
+    if isinstance(edge, bool) or not isinstance(edge, (int, float)):
+        raise FormatError("structure.edge: not a number")
+    edge = float(edge)                                        # §9: read as f64
+    if not (math.isfinite(edge) and 4.0 <= edge <= min(width, height)):
+        raise FormatError("structure.edge: must be in 4..=min(W, H)")
+    gamma = _int(s["sharpness"], "structure.sharpness")
+    if not 1 <= gamma <= 16:
+        raise FormatError("structure.sharpness: must be 1..=16")
+    seed = _int(s["seed"], "structure.seed")
+    if not 0 <= seed <= 0xFFFFFFFF:
+        raise FormatError("structure.seed: must be a 32-bit unsigned integer")
+    flip = s["flip"]
+    if not isinstance(flip, bool):
+        raise FormatError("structure.flip: must be true or false")
+    fade = s["fade"]
+    if not (isinstance(fade, list) and len(fade) == 2):
+        raise FormatError("structure.fade: must be [λ0, λ1]")
+    lam0, lam1 = (_f32(v, "structure.fade") for v in fade)
+    if not (0 <= lam0 < lam1 <= levels - 1):
+        raise FormatError("structure.fade: must have 0 <= λ0 < λ1 <= levels − 1")
+    nc = len(channels)
+    scale = s["scale"]
+    if not (isinstance(scale, list) and len(scale) == nc):
+        raise FormatError(f"structure.scale: one number per channel ({nc})")
+    scale = np.array([_f32(v, "structure.scale") for v in scale], dtype=F32)
+    if np.any(scale < 0) or np.any(scale > 1e6):
+        raise FormatError("structure.scale: each in 0..=1e6")
+    gains = s["band_gain"]
+    if not (isinstance(gains, list) and len(gains) == nc):
+        raise FormatError(f"structure.band_gain: one list per channel ({nc})")
+    band_gain = []
+    for c, lst in enumerate(gains):
+        nw = len(channels[c]["weights"])
+        if not (isinstance(lst, list) and len(lst) == nw):
+            raise FormatError(f"structure.band_gain[{c}]: as many as the channel's weights ({nw})")
+        g = np.array([_f32(v, "structure.band_gain") for v in lst], dtype=F32)
+        if np.any(g < 0) or np.any(g > 1):
+            raise FormatError(f"structure.band_gain[{c}]: each in 0..=1")
+        band_gain.append(g)
+    q = decode_detail(s["detail"], width, height, nc)
+    mips = detail_mips(q, scale, levels)
+    return dict(size=(width, height), levels=levels, edge=edge, sharpness=gamma, seed=seed,
+                flip=flip, fade=(lam0, lam1), scale=scale, band_gain=band_gain, mips=mips,
+                variances=[np.mean(m.astype(np.float64) ** 2, axis=(0, 1)) for m in mips])
+
+
+def detail_mips(q, scale, levels):
+    """§9 "Mips": level 0 = f32(q − 32768)·s_c; level l+1's texel (m, n) =
+    (((t(2m, 2n) + t(2m+1, 2n)) + t(2m, 2n+1)) + t(2m+1, 2n+1))·0.25, all in f32.
+    Each level is an (H_l, W_l, C) f32 array."""
+    base = ((q - DETAIL_ZERO).astype(F32) * scale[None, None, :]).astype(F32)
+    mips = [base]
+    for _ in range(1, levels):
+        p = mips[-1]
+        s = (((p[0::2, 0::2] + p[0::2, 1::2]).astype(F32) + p[1::2, 0::2]).astype(F32)
+             + p[1::2, 1::2]).astype(F32)
+        mips.append((s * F32(0.25)).astype(F32))
+    return mips
+
+
+def structure_level(st, footprint, aa):
+    """§9 "Mip level and fade": (α, l, t) of a render of footprint F (f32; 1 without
+    anti-aliasing), or None where the layer has faded out (λ ≥ λ1)."""
+    lam = F32(np.log2(F32(footprint))) if aa and footprint > 1 else F32(0.0)
+    lam0, lam1 = st["fade"]
+    if lam >= lam1:
+        return None
+    alpha = F32(min(max(F32(F32(lam1 - lam) / F32(lam1 - lam0)), F32(0.0)), F32(1.0)))
+    level = min(int(np.floor(lam)), st["levels"] - 1)
+    t = F32(0.0) if level == st["levels"] - 1 else F32(lam - F32(level))
+    return alpha, level, t
+
+
+def structure_removed_variance(st, lvl):
+    """§9 "Anti-aliasing": the detail variance a render of mip state `lvl` leaves out, per
+    channel, in z units: var_0 − α²·((1 − t)·var_l + t·var_(l+1)) (f64)."""
+    var = st["variances"]
+    if lvl is None:
+        return var[0].copy()
+    alpha, level, t = float(lvl[0]), lvl[1], float(lvl[2])
+    kept = (1.0 - t) * var[level]
+    if t != 0:
+        kept = kept + t * var[level + 1]
+    return var[0] - alpha * alpha * kept
+
+
+def _bilinear(img, sx, sy):
+    """§9 step 5: level image (h, w, C) read bilinearly at texel coordinates (sx, sy) (f32, texel
+    centres at integers), wrapping: per channel ((1 − t_x)·a + t_x·b along x, then the same
+    along y), f32.  Returns a list of C arrays."""
+    h, w, nc = img.shape
+    fx, fy = np.floor(sx), np.floor(sy)
+    tx, ty = (sx - fx).astype(F32), (sy - fy).astype(F32)
+    x0 = np.mod(fx.astype(np.int64), w)
+    y0 = np.mod(fy.astype(np.int64), h)
+    x1, y1 = (x0 + 1) % w, (y0 + 1) % h
+    one = F32(1.0)
+    ux, uy = (one - tx).astype(F32), (one - ty).astype(F32)
+    out = []
+    for c in range(nc):
+        plane = img[..., c]
+        top = ((ux * plane[y0, x0]).astype(F32) + (tx * plane[y0, x1]).astype(F32)).astype(F32)
+        bot = ((ux * plane[y1, x0]).astype(F32) + (tx * plane[y1, x1]).astype(F32)).astype(F32)
+        out.append(((uy * top).astype(F32) + (ty * bot).astype(F32)).astype(F32))
+    return out
+
+
+def structure_vertices(st, X, Y):
+    """§9 steps 1–2: the three lattice vertices of each point (X, Y) (f64 exemplar pixels,
+    broadcastable) as (a, b) ids (int64), their barycentric weights β (f32) and d = p − c (f32)."""
+    ex = st["edge"]
+    ey = ex * SQRT3 / 2.0
+    bp = Y / ey
+    ap = X / ex - bp / 2.0
+    ap, bp = np.broadcast_arrays(ap, bp)
+    fi, fj = np.floor(ap), np.floor(bp)
+    i, j = fi.astype(np.int64), fj.astype(np.int64)
+    fa, fb = (ap - fi).astype(F32), (bp - fj).astype(F32)
+    one = F32(1.0)
+    z = ((one - fa).astype(F32) - fb).astype(F32)
+    low = z > 0
+    verts = [
+        (np.where(low, i, i + 1), np.where(low, j, j + 1), np.where(low, z, -z)),
+        (np.where(low, i, i + 1), np.where(low, j + 1, j), np.where(low, fb, one - fb)),
+        (np.where(low, i + 1, i), np.where(low, j, j + 1), np.where(low, fa, one - fa)),
+    ]
+    out = []
+    for a, b, beta in verts:
+        cx = np.floor(ex * (a.astype(np.float64) + b.astype(np.float64) / 2.0))
+        cy = np.floor(ey * b.astype(np.float64))
+        out.append((a, b, beta.astype(F32), (X - cx).astype(F32), (Y - cy).astype(F32)))
+    return out
+
+
+def structure_detail(st, X, Y, lvl):
+    """§9 steps 1–6: hi_c at the points (X, Y) for the mip state `lvl` (structure_level), a list
+    of f32 arrays, one per channel (None where the layer has faded out)."""
+    if lvl is None:
+        return None
+    alpha, level, t = lvl
+    width, height = st["size"]
+    gamma = st["sharpness"]
+    key = hash32(U32(st["seed"]))
+    samples, powers = [], []
+    for a, b, beta, dx, dy in structure_vertices(st, X, Y):
+        h = hash32(hash32(key ^ _u32(a)) ^ _u32(b))
+        with np.errstate(over="ignore"):
+            ox = (h % U32(width)).astype(F32)
+            oy = (hash32(h + U32(1)) % U32(height)).astype(F32)
+            if st["flip"]:
+                f = hash32(h + U32(2)) >> U32(29)
+                swap = (f & U32(1)) != 0
+                dx, dy = np.where(swap, dy, dx), np.where(swap, dx, dy)
+                dx = np.where((f & U32(2)) != 0, -dx, dx).astype(F32)
+                dy = np.where((f & U32(4)) != 0, -dy, dy).astype(F32)
+        ux, uy = (dx + ox).astype(F32), (dy + oy).astype(F32)
+        x_k = None
+        for lv, share in ((level, None), (level + 1, t)):
+            if share is not None and share == 0:
+                break
+            inv = F32(2.0 ** -lv)
+            sx = ((ux * inv).astype(F32) - F32(0.5)).astype(F32)
+            sy = ((uy * inv).astype(F32) - F32(0.5)).astype(F32)
+            s = _bilinear(st["mips"][lv], sx, sy)
+            if share is None:
+                x_k = s
+            else:
+                keep = F32(F32(1.0) - share)
+                x_k = [((keep * p).astype(F32) + (share * q).astype(F32)).astype(F32)
+                       for p, q in zip(x_k, s)]
+        p = beta
+        for _ in range(gamma - 1):                                  # β^γ by repeated products
+            p = (p * beta).astype(F32)
+        samples.append(x_k)
+        powers.append(p)
+    total = ((powers[0] + powers[1]).astype(F32) + powers[2]).astype(F32)
+    w = [(p / total).astype(F32) for p in powers]
+    ss = (((w[0] * w[0]).astype(F32) + (w[1] * w[1]).astype(F32)).astype(F32)
+          + (w[2] * w[2]).astype(F32)).astype(F32)
+    root = np.sqrt(ss).astype(F32)
+    k = [(wk / root).astype(F32) for wk in w]
+    out = []
+    for c in range(len(samples[0])):
+        acc = (((k[0] * samples[0][c]).astype(F32) + (k[1] * samples[1][c]).astype(F32))
+               .astype(F32) + (k[2] * samples[2][c]).astype(F32)).astype(F32)
+        out.append((alpha * acc).astype(F32))
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1127,10 +1463,15 @@ class Evaluator:
                          for i in range(len(ch["weights"]))]
                         for c, ch in enumerate(model["channels"])]
 
-    def channel_setup(self, ch, F, aa, nb):
+    def channel_setup(self, ch, F, aa, nb, layer=None):
         """Gains and curve of one channel for a footprint F (§5, §7, §7b, §7c): the 2D and 3D
-        gains, the curve, the unfaded 2D gains and the fades of nb bands (ones without §7b)."""
+        gains, the curve, the unfaded 2D gains and the fades of nb bands (ones without §7b).
+        `layer` (2D renders of format 4, §9): the channel's band gains g_ci and the detail
+        variance the render leaves out (§9 "Anti-aliasing")."""
         g2, g3 = channel_gains(ch, self.var2, self.var3)
+        g3_from = g2                          # §9: the solid texture takes the full 2D gains
+        if layer is not None:
+            g2 = (g2 * layer[0]).astype(F32)  # §9 "Band gains": f32(w_i·(1/σ_M))·g_ci
         g2_file = g2
         fade_all = fades(F, nb) if aa and F > 1 else np.ones(nb, dtype=F32)
         kind = ch["transfer"][0]
@@ -1138,14 +1479,16 @@ class Evaluator:
         if aa and F > 1:
             fade = fades(F, len(g2))
             if curve is not None:
-                fc = filtered_curve(curve, g2, fade, self.var2, ch["range"])
+                extra = 0.0 if layer is None else layer[1]
+                fc = filtered_curve(curve, g2, fade, self.var2, ch["range"], extra)
                 if fc is not None:
                     curve = fc
             g2 = (g2 * fade).astype(F32)
+            g3_from = (g3_from * fade).astype(F32)
             if g3 is not None:
                 g3 = (g3 * fade).astype(F32)
         if g3 is None and self.var3 is not None:
-            g3 = refit_gains(g2, self.model, self.var2, self.var3)     # §7c, on the faded gains
+            g3 = refit_gains(g3_from, self.model, self.var2, self.var3)   # §7c, on the faded gains
         return g2, g3, curve, g2_file, fade_all
 
     def render(self, width, height, origin, scale, z=None, aa=True, grad=False):
@@ -1153,7 +1496,17 @@ class Evaluator:
         render or of the slice at depth z (§7); with grad, also their gradients (H, W, C, 2)."""
         F = float(F32(1.0 / scale))                               # §7b footprint, f32
         nb = max(len(ch["weights"]) for ch in self.model["channels"])
-        setups = [self.channel_setup(ch, F, aa, nb) for ch in self.model["channels"]]
+        st = self.model["structure"] if z is None else None      # §9: 3D ignores the layer
+        self.layer = None
+        layers = [None] * len(self.model["channels"])
+        if st is not None:
+            if grad:
+                raise NotSpecified("gradients of the structure layer (§9)")
+            self.layer = structure_level(st, F, aa)
+            removed = structure_removed_variance(st, self.layer)
+            layers = [(st["band_gain"][c], removed[c]) for c in range(len(layers))]
+        setups = [self.channel_setup(ch, F, aa, nb, layers[c])
+                  for c, ch in enumerate(self.model["channels"])]
         xs = pixel_coords(width, origin[0], scale)[None, :]       # (1, W)
         ys = pixel_coords(height, origin[1], scale)[:, None]      # (H, 1)
         zf = None if z is None else min(max(float(z), -MAX_EVAL_COORDINATE), MAX_EVAL_COORDINATE)
@@ -1361,11 +1714,17 @@ class Evaluator:
                 if grad:
                     dsums[c] = [(d.astype(F32) + (g * p).astype(F32)).astype(F32)
                                 for d, p in zip(dsums[c], parts[1:])]
+        hi = None
+        if zf is None and model["structure"] is not None:
+            # §9 step 6: z_c += hi_c after the bands, before the transfer curve
+            hi = structure_detail(model["structure"], xs, ys, self.layer)
         vals = np.zeros((height, width, len(chans)), dtype=F32)
         dvals = np.zeros((height, width, len(chans), 2), dtype=F32) if grad else None
         for c, ch in enumerate(chans):
             curve = setups[c][2]
             z = sums[c].astype(F32)
+            if hi is not None:
+                z = (z + hi[c]).astype(F32)
             if ch["transfer"][0] == "quantiles":
                 value = curve(z)                # §5: z = M/σ_M = Σ g_i band_i
                 slope = curve.slope(z) if grad else None
