@@ -19,7 +19,10 @@ their super-cell splits of §4 "Splitting" and §7.
 Format 4 (FORMAT.md §9, the structure layer): it decodes the embedded 16-bit PNG itself (zlib and
 struct; refusing damaged, truncated and oversized images), builds the mips and adds the layer to 2D
 renders, zoomed in and out, with and without anti-aliasing, at any origin; slices ignore the layer
-(§9 "Solid texture"). Gradients of the layer (normal maps) are outside §9: exit status 3.
+(§9 "Solid texture"). Gradients of the layer (normal maps) have no f32 order in §9: exit status 3.
+Measured against `pistex render` (test `…_of_structured_models`, and gravel, pebbles, rock and
+brick at 40–96 px, scale 1, 0.5, 0.37, 0.3, 0.13, 0.05, 0.02, 0.01 and 3, origins up to 4·10¹²,
+flips on and off): equal to the bit.
 
 Usage:
     format_check.py MODEL.pistex.json [-o OUT.npy] [--size W|WxH] [--origin X,Y]
@@ -1086,13 +1089,12 @@ def fades(F, nbands):
 
 def filtered_curve(curve, g2, fade, var2, rng, extra=0.0):
     """§7b step 2: the curve averaged over the missing detail (quantile channels), or None;
-    `extra`: the structure layer's removed variance (§9 "Anti-aliasing"), added last."""
+    `extra`: the structure layer's removed variance (§9 "Anti-aliased renders"), the sum's start."""
     g = g2.astype(np.float64)
     f2 = (fade * fade).astype(F32).astype(np.float64)
-    v = 0.0
+    v = float(extra)                           # §9: the detail's share first
     for i in range(len(g)):                    # in band order, f64
         v += g[i] * g[i] * var2 * (1.0 - f2[i])
-    v += float(extra)
     if not v > 0:
         return None
     kk = np.arange(160)
@@ -1153,7 +1155,8 @@ def _unfilter(raw, width, height, bpp):
 
 def decode_detail(text, width, height, channels):
     """§9 "The embedded image": the `detail` string → the (H, W, C) 16-bit samples (int64).
-    Refuses (FormatError) what a reader must refuse: text that is not base64, data that is not a
+    Refuses (FormatError) what a reader must refuse: text longer than a W × H image needs or
+    that is not base64, data that is not a
     PNG (signature, chunk lengths and CRCs, IHDR first, IEND last), a PNG other than 16-bit grey
     (C = 1) or RGB (C = 3) of W × H without interlace, and image data that does not inflate to
     exactly H·(1 + 2·C·W) bytes: a truncated stream or a decompression bomb, which is never
@@ -1161,6 +1164,11 @@ def decode_detail(text, width, height, channels):
     what = "structure.detail"
     if not isinstance(text, str):
         raise FormatError(f"{what}: not a string")
+    samples = 2 * channels * width * height
+    bound = samples + samples // 64 + 65536            # a PNG of noise: a little over its samples
+    if len(text) > -(-bound // 3) * 4 + 4:
+        raise FormatError(f"{what}: {len(text)} base64 characters, more than a {width}x{height} "
+                          "image needs")
     try:
         data = base64.b64decode(text.encode("ascii"), validate=True)
     except (ValueError, UnicodeEncodeError, binascii.Error) as e:
@@ -1266,8 +1274,8 @@ def parse_structure(doc, channels):
     if not (isinstance(scale, list) and len(scale) == nc):
         raise FormatError(f"structure.scale: one number per channel ({nc})")
     scale = np.array([_f32(v, "structure.scale") for v in scale], dtype=F32)
-    if np.any(scale < 0) or np.any(scale > 1e6):
-        raise FormatError("structure.scale: each in 0..=1e6")
+    if np.any(scale <= 0) or np.any(scale > 1):
+        raise FormatError("structure.scale: each in (0, 1]")
     gains = s["band_gain"]
     if not (isinstance(gains, list) and len(gains) == nc):
         raise FormatError(f"structure.band_gain: one list per channel ({nc})")
@@ -1315,36 +1323,36 @@ def structure_level(st, footprint, aa):
 
 
 def structure_removed_variance(st, lvl):
-    """§9 "Anti-aliasing": the detail variance a render of mip state `lvl` leaves out, per
-    channel, in z units: var_0 − α²·((1 − t)·var_l + t·var_(l+1)) (f64)."""
+    """§9 "Anti-aliased renders": the detail variance a render of mip state `lvl` leaves out, per
+    channel, in z units: max(var_0 − α²·((1 − t)·var_l + t·var_(l+1)), 0) (f64)."""
     var = st["variances"]
     if lvl is None:
         return var[0].copy()
     alpha, level, t = float(lvl[0]), lvl[1], float(lvl[2])
-    kept = (1.0 - t) * var[level]
-    if t != 0:
-        kept = kept + t * var[level + 1]
-    return var[0] - alpha * alpha * kept
+    kept = alpha * alpha * ((1.0 - t) * var[level] + t * var[level + 1])
+    return np.maximum(var[0] - kept, 0.0)
 
 
 def _bilinear(img, sx, sy):
     """§9 step 5: level image (h, w, C) read bilinearly at texel coordinates (sx, sy) (f32, texel
-    centres at integers), wrapping: per channel ((1 − t_x)·a + t_x·b along x, then the same
-    along y), f32.  Returns a list of C arrays."""
+    centres at integers), wrapping: per channel top = a + r_x·(b − a), bottom likewise,
+    top + r_y·(bottom − top), f32.  Returns a list of C arrays."""
     h, w, nc = img.shape
     fx, fy = np.floor(sx), np.floor(sy)
     tx, ty = (sx - fx).astype(F32), (sy - fy).astype(F32)
     x0 = np.mod(fx.astype(np.int64), w)
     y0 = np.mod(fy.astype(np.int64), h)
     x1, y1 = (x0 + 1) % w, (y0 + 1) % h
-    one = F32(1.0)
-    ux, uy = (one - tx).astype(F32), (one - ty).astype(F32)
     out = []
+
+    def lerp(a, b, r):
+        return (a + (r * (b - a).astype(F32)).astype(F32)).astype(F32)
+
     for c in range(nc):
         plane = img[..., c]
-        top = ((ux * plane[y0, x0]).astype(F32) + (tx * plane[y0, x1]).astype(F32)).astype(F32)
-        bot = ((ux * plane[y1, x0]).astype(F32) + (tx * plane[y1, x1]).astype(F32)).astype(F32)
-        out.append(((uy * top).astype(F32) + (ty * bot).astype(F32)).astype(F32))
+        top = lerp(plane[y0, x0], plane[y0, x1], tx)
+        bottom = lerp(plane[y1, x0], plane[y1, x1], tx)
+        out.append(lerp(top, bottom, ty))
     return out
 
 

@@ -363,3 +363,103 @@ fn an_independent_evaluator_renders_what_pistex_renders_of_materials() {
     without_weights_3d(&bark, &refit);
     check_maps(&python, &refit, &["albedo", "height"], &slice, dir.path());
 }
+
+/// Format 4 (docs/FORMAT.md §9): photos with the structure layer, grey and colour (a grey and an
+/// RGB embedded PNG), as `analyze --structure on` writes them and with flips, another exponent,
+/// edge and fade; rendered at scale 1, far from the origin (10⁹ and 10¹², where the lattice runs
+/// in `f64` with integer vertex ids), zoomed in, zoomed out between mip levels (with and without
+/// anti-aliasing) and beyond the fade, and on a slice (which ignores the layer). A truncated
+/// embedded image is refused by both.
+#[test]
+fn an_independent_evaluator_renders_what_pistex_renders_of_structured_models() {
+    let Some(python) = python() else {
+        return;
+    };
+    let dir = tempfile::tempdir().expect("tmp");
+    let mut models = Vec::new();
+    for photo in ["gravel_skimage.png", "pebbles_sweethome3d.png"] {
+        let input = testdata(photo).display().to_string();
+        let model = analyze(
+            dir.path(),
+            &photo.replace(".png", ""),
+            &[input],
+            &["--structure", "on", "--structure-size", "128"],
+        );
+        assert!(
+            model_has(&model, "\"structure\"") && model_has(&model, "\"format\": 4"),
+            "analyze --structure on writes format 4: {}",
+            model.display()
+        );
+        models.push(model);
+    }
+    // Flips and swaps, γ = 7, a fractional edge and an earlier fade (docs/FORMAT.md §9 step 3–5).
+    let flipped = dir.path().join("pebbles_flipped.pistex.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&models[1]).expect("model")).expect("json");
+    for (key, value) in [
+        ("flip", serde_json::json!(true)),
+        ("sharpness", serde_json::json!(7)),
+        ("edge", serde_json::json!(37.3)),
+        ("fade", serde_json::json!([1.5, 3.25])),
+    ] {
+        v["structure"][key] = value;
+    }
+    std::fs::write(&flipped, v.to_string()).expect("write model");
+    models.push(flipped.clone());
+    let renders: [&[&str]; 7] = [
+        &["--size", "64"],
+        &["--size", "48x32", "--origin", "1e9,-3e9"],
+        &["--size", "40", "--origin", "1e12,1e12", "--scale", "0.5"],
+        &["--size", "40", "--scale", "3", "--origin", "-7.3,2.1"],
+        &["--size", "40", "--scale", "0.3"],
+        &["--size", "40", "--scale", "0.3", "--no-aa"],
+        &["--size", "32", "--scale", "0.05"],
+    ];
+    for model in &models {
+        for (k, args) in renders.iter().enumerate() {
+            check(&python, model, args, dir.path(), k == 0);
+        }
+        check(
+            &python,
+            model,
+            &["--size", "40", "--z", "7.5"],
+            dir.path(),
+            false,
+        );
+    }
+    // A truncated embedded image: pistex refuses it in one line naming the field, the script too.
+    let detail = v["structure"]["detail"]
+        .as_str()
+        .expect("detail")
+        .to_string();
+    v["structure"]["detail"] = serde_json::json!(detail[..detail.len() / 8 * 4]);
+    let broken = dir.path().join("truncated.pistex.json");
+    std::fs::write(&broken, v.to_string()).expect("write model");
+    let out = pistex()
+        .arg("render")
+        .arg(&broken)
+        .arg("-o")
+        .arg(dir.path().join("never.npy"))
+        .output()
+        .expect("run pistex");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success()
+            && err.trim().lines().count() == 1
+            && err.contains("structure.detail"),
+        "pistex renders a truncated detail image: {err}"
+    );
+    assert!(!dir.path().join("never.npy").exists(), "no partial output");
+    let script = Process::new(&python)
+        .arg(script())
+        .arg(&broken)
+        .args(["-o", &dir.path().join("never2.npy").display().to_string()])
+        .output()
+        .expect("run format_check.py");
+    assert_eq!(
+        script.status.code(),
+        Some(2),
+        "format_check.py reads a truncated detail image: {}",
+        String::from_utf8_lossy(&script.stderr)
+    );
+}
