@@ -1722,17 +1722,17 @@ class Evaluator:
                 if grad:
                     dsums[c] = [(d.astype(F32) + (g * p).astype(F32)).astype(F32)
                                 for d, p in zip(dsums[c], parts[1:])]
-        hi = None
+        detail = None
         if zf is None and model["structure"] is not None:
             # §9 step 6: z_c += hi_c after the bands, before the transfer curve
-            hi = structure_detail(model["structure"], xs, ys, self.layer)
+            detail = structure_detail(model["structure"], xs, ys, self.layer)
         vals = np.zeros((height, width, len(chans)), dtype=F32)
         dvals = np.zeros((height, width, len(chans), 2), dtype=F32) if grad else None
         for c, ch in enumerate(chans):
             curve = setups[c][2]
             z = sums[c].astype(F32)
-            if hi is not None:
-                z = (z + hi[c]).astype(F32)
+            if detail is not None:
+                z = (z + detail[c]).astype(F32)
             if ch["transfer"][0] == "quantiles":
                 value = curve(z)                # §5: z = M/σ_M = Σ g_i band_i
                 slope = curve.slope(z) if grad else None
