@@ -183,11 +183,13 @@ fn an_independent_evaluator_renders_what_pistex_renders() {
         ),
     ] {
         let input = testdata(photo).display().to_string();
+        // The Gaussian models (formats 1–3); the structure layer has its own test below.
+        let flags = [flags, &["--structure", "off"][..]].concat();
         models.push(analyze(
             dir.path(),
             &photo.replace(".png", ""),
             &[input],
-            flags,
+            &flags,
         ));
     }
     assert!(
