@@ -19,10 +19,10 @@ their super-cell splits of §4 "Splitting" and §7.
 Format 4 (FORMAT.md §9, the structure layer): it decodes the embedded 16-bit PNG itself (zlib and
 struct; refusing damaged, truncated and oversized images), builds the mips and adds the layer to 2D
 renders, zoomed in and out, with and without anti-aliasing, at any origin; slices ignore the layer
-(§9 "Solid texture"). Gradients of the layer (normal maps) have no f32 order in §9: exit status 3.
+(§9 "Solid texture"), and to normal maps (§9 "Gradients").
 Measured against `pistex render` (test `…_of_structured_models`, and gravel, pebbles, rock and
 brick at 40–96 px, scale 1, 0.5, 0.37, 0.3, 0.13, 0.05, 0.02, 0.01 and 3, origins up to 4·10¹²,
-flips on and off): equal to the bit.
+flips on and off, normal maps included): equal to the bit.
 
 Usage:
     format_check.py MODEL.pistex.json [-o OUT.npy] [--size W|WxH] [--origin X,Y]
@@ -1333,6 +1333,131 @@ def structure_removed_variance(st, lvl):
     return np.maximum(var[0] - kept, 0.0)
 
 
+def structure_detail_with_gradient(st, X, Y, lvl):
+    """§9 "Gradients": hi_c and its [∂/∂x, ∂/∂y] per exemplar pixel, in pistex's f32 order: per
+    vertex with w_k ≠ 0, κ_k = w_k/‖w‖ and ∂κ_k = (∂p_k·‖p‖ − p_k·∂‖p‖)/‖p‖², ∂p_k =
+    (γ·β^(γ−1))·∂β_k, ∂‖p‖ = (Σ_k p_k·∂p_k)/‖p‖; the bilinear slopes (∂_x, ∂_y) =
+    ((d_t + r_y·(d_b − d_t))·2^-l, (bottom − top)·2^-l), d_t and d_b the rows' differences, mixed
+    between levels like the values; through the flip's signed permutation; summed over the
+    vertices from 0; times α.  Returns (values, gradients): lists of C arrays and C pairs."""
+    nc = len(st["scale"])
+    shape = np.broadcast(X, Y).shape
+    zero = np.zeros(shape, dtype=F32)
+    if lvl is None:
+        return [zero] * nc, [[zero, zero] for _ in range(nc)]
+    alpha, level, t = lvl
+    width, height = st["size"]
+    gamma = st["sharpness"]
+    key = hash32(U32(st["seed"]))
+    verts = structure_vertices(st, X, Y)
+    low = verts[0][0] == verts[2][0] - 1          # the lower triangle: (i, j), (i, j+1), (i+1, j)
+    low = low & (verts[0][1] == verts[2][1])
+    ex = st["edge"]
+    ey = ex * SQRT3 / 2.0
+    da = (F32(1.0 / ex), F32(-0.5 / ey))
+    db = (F32(0.0), F32(1.0 / ey))
+    first = [F32(F32(-da[0]) - db[0]), F32(F32(-da[1]) - db[1])]
+    lows = [first, list(db), list(da)]
+    ups = [[F32(da[0] + db[0]), F32(da[1] + db[1])], [-db[0], -db[1]], [-da[0], -da[1]]]
+    dbeta = [[np.where(low, lows[k][a], ups[k][a]).astype(F32) for a in range(2)] for k in range(3)]
+    pw, dpw = [], []
+    for k, (_, _, beta, _, _) in enumerate(verts):
+        p = np.ones(shape, dtype=F32)
+        for _ in range(gamma):
+            p = (p * beta).astype(F32)
+        q = np.ones(shape, dtype=F32)
+        for _ in range(gamma - 1):
+            q = (q * beta).astype(F32)
+        g = (F32(gamma) * q).astype(F32)
+        pw.append(p)
+        dpw.append([(g * dbeta[k][a]).astype(F32) for a in range(2)])
+    n2 = (((pw[0] * pw[0]).astype(F32) + (pw[1] * pw[1]).astype(F32)).astype(F32)
+          + (pw[2] * pw[2]).astype(F32)).astype(F32)
+    norm = np.sqrt(n2).astype(F32)
+    dn = []
+    for a in range(2):
+        s = (((pw[0] * dpw[0][a]).astype(F32) + (pw[1] * dpw[1][a]).astype(F32)).astype(F32)
+             + (pw[2] * dpw[2][a]).astype(F32)).astype(F32)
+        dn.append((s / norm).astype(F32))
+    total = ((pw[0] + pw[1]).astype(F32) + pw[2]).astype(F32)
+    w = [(p / total).astype(F32) for p in pw]
+    wn = np.sqrt((((w[0] * w[0]).astype(F32) + (w[1] * w[1]).astype(F32)).astype(F32)
+                  + (w[2] * w[2]).astype(F32)).astype(F32)).astype(F32)
+    acc = [zero] * nc
+    dacc = [[zero, zero] for _ in range(nc)]
+    for k, (a, b, beta, dx, dy) in enumerate(verts):
+        live = w[k] != 0
+        kk = (w[k] / wn).astype(F32)
+        dk = [((((dpw[k][ax] * norm).astype(F32) - (pw[k] * dn[ax]).astype(F32)).astype(F32))
+               / n2).astype(F32) for ax in range(2)]
+        h = hash32(hash32(key ^ _u32(a)) ^ _u32(b))
+        jac = [[np.ones(shape, dtype=F32), zero], [zero, np.ones(shape, dtype=F32)]]
+        with np.errstate(over="ignore"):
+            ox = (h % U32(width)).astype(F32)
+            oy = (hash32(h + U32(1)) % U32(height)).astype(F32)
+            if st["flip"]:
+                f = hash32(h + U32(2)) >> U32(29)
+                swap = (f & U32(1)) != 0
+                dx, dy = np.where(swap, dy, dx), np.where(swap, dx, dy)
+                jac = [[np.where(swap, jac[1][c], jac[0][c]) for c in range(2)],
+                       [np.where(swap, jac[0][c], jac[1][c]) for c in range(2)]]
+                nx, ny = (f & U32(2)) != 0, (f & U32(4)) != 0
+                dx = np.where(nx, -dx, dx).astype(F32)
+                jac[0] = [np.where(nx, -v, v).astype(F32) for v in jac[0]]
+                dy = np.where(ny, -dy, dy).astype(F32)
+                jac[1] = [np.where(ny, -v, v).astype(F32) for v in jac[1]]
+        ux, uy = (dx + ox).astype(F32), (dy + oy).astype(F32)
+        x_k = dx_k = None
+        for lv, share in ((level, None), (level + 1, t)):
+            if share is not None and share == 0:
+                break
+            s, ds = _bilinear_with_slopes(st["mips"][lv], ux, uy, lv)
+            if share is None:
+                x_k, dx_k = s, ds
+            else:
+                keep = F32(F32(1.0) - share)
+                x_k = [((keep * p).astype(F32) + (share * q).astype(F32)).astype(F32)
+                       for p, q in zip(x_k, s)]
+                dx_k = [[((keep * p[ax]).astype(F32) + (share * q[ax]).astype(F32)).astype(F32)
+                         for ax in range(2)] for p, q in zip(dx_k, ds)]
+        for c in range(nc):
+            acc[c] = np.where(live, (acc[c] + (kk * x_k[c]).astype(F32)).astype(F32), acc[c])
+            for ax in range(2):
+                dxa = ((dx_k[c][0] * jac[0][ax]).astype(F32)
+                       + (dx_k[c][1] * jac[1][ax]).astype(F32)).astype(F32)
+                term = ((dk[ax] * x_k[c]).astype(F32) + (kk * dxa).astype(F32)).astype(F32)
+                dacc[c][ax] = np.where(live, (dacc[c][ax] + term).astype(F32), dacc[c][ax])
+    vals = [(alpha * v).astype(F32) for v in acc]
+    grads = [[(alpha * g).astype(F32) for g in pair] for pair in dacc]
+    return vals, grads
+
+
+def _bilinear_with_slopes(img, ux, uy, lv):
+    """_bilinear at level lv's coordinates of u, with its slopes per level-0 texel."""
+    h, w, nc = img.shape
+    inv = F32(2.0 ** -lv)
+    sx = ((ux * inv).astype(F32) - F32(0.5)).astype(F32)
+    sy = ((uy * inv).astype(F32) - F32(0.5)).astype(F32)
+    fx, fy = np.floor(sx), np.floor(sy)
+    tx, ty = (sx - fx).astype(F32), (sy - fy).astype(F32)
+    x0 = np.mod(fx.astype(np.int64), w)
+    y0 = np.mod(fy.astype(np.int64), h)
+    x1, y1 = (x0 + 1) % w, (y0 + 1) % h
+    vals, slopes = [], []
+    for c in range(nc):
+        plane = img[..., c]
+        a, b, cc, d = plane[y0, x0], plane[y0, x1], plane[y1, x0], plane[y1, x1]
+        dt = (b - a).astype(F32)
+        dbm = (d - cc).astype(F32)
+        top = (a + (tx * dt).astype(F32)).astype(F32)
+        bottom = (cc + (tx * dbm).astype(F32)).astype(F32)
+        vb = (bottom - top).astype(F32)
+        vals.append((top + (ty * vb).astype(F32)).astype(F32))
+        gx = ((dt + (ty * (dbm - dt).astype(F32)).astype(F32)).astype(F32) * inv).astype(F32)
+        slopes.append([gx, (vb * inv).astype(F32)])
+    return vals, slopes
+
+
 def _bilinear(img, sx, sy):
     """§9 step 5: level image (h, w, C) read bilinearly at texel coordinates (sx, sy) (f32, texel
     centres at integers), wrapping: per channel top = a + r_x·(b − a), bottom likewise,
@@ -1508,8 +1633,6 @@ class Evaluator:
         self.layer = None
         layers = [None] * len(self.model["channels"])
         if st is not None:
-            if grad:
-                raise NotSpecified("gradients of the structure layer (§9)")
             self.layer = structure_level(st, F, aa)
             removed = structure_removed_variance(st, self.layer)
             layers = [(st["band_gain"][c], removed[c]) for c in range(len(layers))]
@@ -1725,7 +1848,14 @@ class Evaluator:
         detail = None
         if zf is None and model["structure"] is not None:
             # §9 step 6: z_c += hi_c after the bands, before the transfer curve
-            detail = structure_detail(model["structure"], xs, ys, self.layer)
+            if grad:                          # §9 "Gradients": the value and its gradient
+                detail, ddetail = structure_detail_with_gradient(model["structure"], xs, ys,
+                                                                 self.layer)
+                for c in range(len(chans)):
+                    dsums[c] = [(d.astype(F32) + g).astype(F32)
+                                for d, g in zip(dsums[c], ddetail[c])]
+            else:
+                detail = structure_detail(model["structure"], xs, ys, self.layer)
         vals = np.zeros((height, width, len(chans)), dtype=F32)
         dvals = np.zeros((height, width, len(chans), 2), dtype=F32) if grad else None
         for c, ch in enumerate(chans):

@@ -370,8 +370,8 @@ fn an_independent_evaluator_renders_what_pistex_renders_of_materials() {
 /// RGB embedded PNG), as `analyze --structure on` writes them and with flips, another exponent,
 /// edge and fade; rendered at scale 1, far from the origin (10⁹ and 10¹², where the lattice runs
 /// in `f64` with integer vertex ids), zoomed in, zoomed out between mip levels (with and without
-/// anti-aliasing) and beyond the fade, and on a slice (which ignores the layer). A truncated
-/// embedded image is refused by both.
+/// anti-aliasing) and beyond the fade, on a slice (which ignores the layer), and normal maps. A
+/// truncated embedded image is refused by both.
 #[test]
 fn an_independent_evaluator_renders_what_pistex_renders_of_structured_models() {
     let Some(python) = python() else {
@@ -429,6 +429,21 @@ fn an_independent_evaluator_renders_what_pistex_renders_of_structured_models() {
             false,
         );
     }
+    // Normal maps: the layer's analytic gradient (docs/FORMAT.md §9 "Gradients").
+    check_maps(
+        &python,
+        &models[0],
+        &["normal"],
+        &["--size", "48"],
+        dir.path(),
+    );
+    check_maps(
+        &python,
+        &flipped,
+        &["albedo", "normal"],
+        &["--size", "40", "--scale", "0.3", "--origin", "1e9,-2e9"],
+        dir.path(),
+    );
     // A truncated embedded image: pistex refuses it in one line naming the field, the script too.
     let detail = v["structure"]["detail"]
         .as_str()
