@@ -268,7 +268,7 @@ fn decode_png(detail: &str, size: [u32; 2], channels: usize) -> Result<Vec<u16>>
         .decode(detail)
         .map_err(|e| bad("detail", format!("is not valid base64 ({e})")))?;
     let mut decoder = png::Decoder::new_with_limits(
-        std::io::Cursor::new(bytes),
+        std::io::Cursor::new(&bytes),
         png::Limits {
             bytes: raw + (1 << 16),
         },
@@ -303,14 +303,70 @@ fn decode_png(detail: &str, size: [u32; 2], channels: usize) -> Result<Vec<u16>>
             ),
         ));
     }
+    if info.interlaced {
+        return Err(bad(
+            "detail",
+            "is an interlaced PNG; a non-interlaced one expected",
+        ));
+    }
+    check_image_data(&bytes, size, channels)?;
     let mut buf = vec![0u8; raw];
     reader
         .next_frame(&mut buf)
         .map_err(|e| bad("detail", format!("cannot be decoded ({e})")))?;
+    // The rest of the stream: more image data than the size holds, or damaged chunks after it,
+    // are refused too (at most the length bound above is ever inflated).
+    reader
+        .finish()
+        .map_err(|e| bad("detail", format!("has data beyond its image ({e})")))?;
     Ok(buf
         .chunks_exact(2)
         .map(|b| u16::from_be_bytes([b[0], b[1]]))
         .collect())
+}
+
+/// Checks that the PNG `bytes` hold exactly the image data of a non-interlaced 16-bit `size`
+/// image of `channels` channels: its IDAT stream inflates to `H·(1 + 2·C·W)` bytes, never more
+/// (a decompression bomb is refused after inflating at most that much).
+fn check_image_data(bytes: &[u8], size: [u32; 2], channels: usize) -> Result<()> {
+    let expected = size[1] as usize * (1 + 2 * channels * size[0] as usize);
+    let mut idat = Vec::new();
+    let mut at = 8;
+    while at + 8 <= bytes.len() {
+        let len = u32::from_be_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]]);
+        let kind = &bytes[at + 4..at + 8];
+        let end = at + 12 + len as usize;
+        if end > bytes.len() {
+            return Err(bad("detail", "is a truncated PNG"));
+        }
+        if kind == b"IDAT" {
+            idat.extend_from_slice(&bytes[at + 8..end - 4]);
+        }
+        if kind == b"IEND" {
+            break;
+        }
+        at = end;
+    }
+    match miniz_oxide::inflate::decompress_to_vec_zlib_with_limit(&idat, expected) {
+        Ok(data) if data.len() == expected => Ok(()),
+        Ok(data) => Err(bad(
+            "detail",
+            format!(
+                "holds {} bytes of image data; a {}×{} image needs {expected}",
+                data.len(),
+                size[0],
+                size[1]
+            ),
+        )),
+        Err(e) if e.status == miniz_oxide::inflate::TINFLStatus::HasMoreOutput => Err(bad(
+            "detail",
+            format!(
+                "inflates to more than the {expected} bytes a {}×{} image holds",
+                size[0], size[1]
+            ),
+        )),
+        Err(_) => Err(bad("detail", "holds damaged image data")),
+    }
 }
 
 /// The 16-bit PNG of quantised samples `q` (texel-major, `channels` interleaved), base64.
@@ -429,19 +485,15 @@ impl Layer {
             }
         }
         mips.push(level);
+        // Level 0 as a scale-1 render reads it (texel centres); coarser levels as zoomed-out
+        // renders do, between texels: the mean square of the bilinear sample over 16 phases.
         let variance = mips
             .iter()
-            .map(|m| {
-                let n = (m.len() / nc).max(1) as f64;
+            .enumerate()
+            .map(|(l, m)| {
+                let (w, h) = ((size[0] >> l) as usize, (size[1] >> l) as usize);
                 (0..nc)
-                    .map(|c| {
-                        m.iter()
-                            .skip(c)
-                            .step_by(nc)
-                            .map(|&v| f64::from(v).powi(2))
-                            .sum::<f64>()
-                            / n
-                    })
+                    .map(|c| mean_square(m, w, h, nc, c, l > 0))
                     .collect()
             })
             .collect();
@@ -741,6 +793,30 @@ impl Layer {
     }
 }
 
+/// The mean square of channel `c` of a `w × h` level `m` (`nc` channels interleaved): of its texels,
+/// or with `between` of its bilinear samples at the 16 phases `(k + 0.5)/4` between texels.
+fn mean_square(m: &[f32], w: usize, h: usize, nc: usize, c: usize, between: bool) -> f64 {
+    let at = |x: usize, y: usize| f64::from(m[((y % h) * w + x % w) * nc + c]);
+    if !between {
+        let n = (w * h).max(1) as f64;
+        return (0..w * h).map(|k| at(k % w, k / w).powi(2)).sum::<f64>() / n;
+    }
+    let mut sum = 0.0;
+    for py in 0..4 {
+        for px in 0..4 {
+            let (fx, fy) = ((px as f64 + 0.5) / 4.0, (py as f64 + 0.5) / 4.0);
+            for y in 0..h {
+                for x in 0..w {
+                    let top = at(x, y) + fx * (at(x + 1, y) - at(x, y));
+                    let bottom = at(x, y + 1) + fx * (at(x + 1, y + 1) - at(x, y + 1));
+                    sum += (top + fy * (bottom - top)).powi(2);
+                }
+            }
+        }
+    }
+    sum / (16 * w * h).max(1) as f64
+}
+
 /// `b^n` by repeated multiplication (`1` for `n = 0`): the same bits in every language.
 #[inline(always)]
 fn power(b: f32, n: u32) -> f32 {
@@ -948,6 +1024,46 @@ mod tests {
         v["size"] = serde_json::json!([32, 32]);
         let e = serde_json::from_value::<Layer>(v).expect_err("wrong size");
         assert!(e.to_string().contains("64×32"), "{e}");
+    }
+
+    /// The CRC-32 of PNG chunks (for the test's hand-made files).
+    fn crc32(bytes: &[u8]) -> u32 {
+        let mut c = !0u32;
+        for &b in bytes {
+            c ^= u32::from(b);
+            for _ in 0..8 {
+                c = if c & 1 != 0 {
+                    0xEDB8_8320 ^ (c >> 1)
+                } else {
+                    c >> 1
+                };
+            }
+        }
+        !c
+    }
+
+    /// More image data than the size holds (a decompression bomb's shape: a PNG whose stream
+    /// inflates past its image) is refused, not silently cut.
+    #[test]
+    fn data_beyond_the_image_is_refused() {
+        use base64::Engine as _;
+        let l = layer(false);
+        let [w, h] = l.size();
+        // A valid PNG one row taller, its header then made to say `h` rows.
+        let q = vec![32768u16; (w * (h + 1) * 3) as usize];
+        let tall = encode_png(&q, [w, h + 1], 3).expect("encodes");
+        let mut png = base64::engine::general_purpose::STANDARD
+            .decode(tall)
+            .expect("base64");
+        // IHDR data starts at byte 16 (8 signature, 4 length, 4 type); height at 20..24.
+        png[20..24].copy_from_slice(&h.to_be_bytes());
+        let crc = crc32(&png[12..29]);
+        png[29..33].copy_from_slice(&crc.to_be_bytes());
+        let mut v: serde_json::Value = serde_json::to_value(&l).expect("serializes");
+        v["detail"] =
+            serde_json::Value::String(base64::engine::general_purpose::STANDARD.encode(&png));
+        let e = serde_json::from_value::<Layer>(v).expect_err("an extra row");
+        assert!(e.to_string().contains("structure.detail"), "{e}");
     }
 
     /// Whole-texel offsets: at pixel centres every patch reads a texel centre (no bilinear

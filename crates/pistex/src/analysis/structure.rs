@@ -174,7 +174,7 @@ fn split_bands(z: &[f64], w: usize, h: usize, fc: f64, bands: usize) -> (Vec<f32
             let share = high_share((fx * fx + fy * fy).sqrt(), fc);
             let power = spec.bins[k].norm_sqr();
             // Columns 1..w/2 stand for their mirror images too.
-            let twice = if kx == 0 || (w % 2 == 0 && kx == half - 1) {
+            let twice = if kx == 0 || (w.is_multiple_of(2) && kx == half - 1) {
                 1.0
             } else {
                 2.0
