@@ -1292,7 +1292,27 @@ def parse_structure(doc, channels):
     mips = detail_mips(q, scale, levels)
     return dict(size=(width, height), levels=levels, edge=edge, sharpness=gamma, seed=seed,
                 flip=flip, fade=(lam0, lam1), scale=scale, band_gain=band_gain, mips=mips,
-                variances=[np.mean(m.astype(np.float64) ** 2, axis=(0, 1)) for m in mips])
+                variances=[level_mean_square(m, l > 0) for l, m in enumerate(mips)])
+
+
+def level_mean_square(m, between):
+    """§9 "Dequantisation and mips": per channel, the mean square of level `m` (H_l, W_l, C): of its
+    texels for level 0, of its bilinear samples at the 16 phases ((k + 0.5)/4, (j + 0.5)/4) between
+    texels (with wrap-around) for the coarser levels."""
+    a = m.astype(np.float64)
+    if not between:
+        return np.mean(a ** 2, axis=(0, 1))
+    r = np.roll(a, -1, axis=1)
+    d = np.roll(a, -1, axis=0)
+    dr = np.roll(r, -1, axis=0)
+    total = np.zeros(a.shape[2])
+    for py in range(4):
+        for px in range(4):
+            fx, fy = (px + 0.5) / 4.0, (py + 0.5) / 4.0
+            top = a + fx * (r - a)
+            bottom = d + fx * (dr - d)
+            total += np.sum((top + fy * (bottom - top)) ** 2, axis=(0, 1))
+    return total / (16 * a.shape[0] * a.shape[1])
 
 
 def detail_mips(q, scale, levels):
