@@ -423,6 +423,29 @@ fn print_rows(rows: &[Row], large: bool) {
             },
         );
     }
+    let mut candidates: Vec<&'static str> = Vec::new();
+    for r in rows.iter().filter(|r| r.candidate != "floor") {
+        if !candidates.contains(&r.candidate) {
+            candidates.push(r.candidate);
+        }
+    }
+    let totals: Vec<String> = candidates
+        .into_iter()
+        .map(|candidate| {
+            let total: f64 = rows
+                .iter()
+                .filter(|r| r.candidate == candidate)
+                .map(|r| r.seconds)
+                .sum();
+            format!("{candidate} {total:.1}")
+        })
+        .collect();
+    println!();
+    println!(
+        "Seconds in all (analysis and 2x render, or synthesis; {} threads): {}.",
+        rayon::current_num_threads(),
+        totals.join(", ")
+    );
 }
 
 /// Means of one candidate over a set of photos.
@@ -488,13 +511,14 @@ fn print_summary(rows: &[Row], large: bool) {
         "| photos | candidate | n | band dB | W1 | cov | {periodicity_head} | kurtosis gap | goals missed |"
     );
     println!("|---|---|---|---|---|---|---|---|---|");
-    let classes: [(&str, fn(Class) -> bool); 3] = [
-        ("with objects", |c| c == Class::Objects),
-        ("without objects", |c| c == Class::Without),
-        ("all", |_| true),
+    // `None`: every photo.
+    let classes = [
+        ("with objects", Some(Class::Objects)),
+        ("without objects", Some(Class::Without)),
+        ("all", None),
     ];
-    for (label, member) in classes {
-        let in_class = |r: &&Row| member(r.class);
+    for (label, class) in classes {
+        let in_class = |r: &&Row| class.is_none_or(|c| c == r.class);
         let Some(floor) = Means::of(
             rows.iter()
                 .filter(in_class)
