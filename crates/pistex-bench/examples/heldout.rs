@@ -9,9 +9,9 @@
 //! bottom half by [`pistex::measure::compare`]:
 //!
 //! - `floor`: the top half itself, the photo's own variation from one half to the other;
-//! - `pistex`: the default analysis of the top half, rendered at an origin the analysis never
-//!   renders, at scale 1;
-//! - `pistex+structure` (`--structure`): the same with the structure layer;
+//! - `pistex`: the default analysis of the top half without the structure layer (the Gaussian
+//!   model), rendered at an origin the analysis never renders, at scale 1;
+//! - `pistex+structure` (`--structure`): the same with the structure layer on;
 //! - `texture-synthesis`: Embark's texture-synthesis with the top half as its example, its default
 //!   settings and a fixed seed.
 //!
@@ -24,7 +24,7 @@
 //! `--save DIR` writes every candidate as a PNG. With no photos, every PNG of `testdata/`.
 
 use pistex::measure::{Comparison, compare, periodicity};
-use pistex::{AnalysisParams, Example, Frame, Texture};
+use pistex::{AnalysisParams, Example, Frame, StructureMode, Texture};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -168,11 +168,12 @@ fn kurtosis_gap(_c: &Comparison) -> Option<f64> {
     None
 }
 
-/// The analysis parameters of the structured candidate, where the library has the structure layer.
-// TODO: `Some(AnalysisParams { structure: pistex::StructureMode::On, ..AnalysisParams::default() })`
-// once the analysis has the structure layer.
-fn structure_params() -> Option<AnalysisParams> {
-    None
+/// The analysis of a pistex candidate: the default one, with the structure layer `structure`.
+fn params(structure: StructureMode) -> AnalysisParams {
+    AnalysisParams {
+        structure,
+        ..AnalysisParams::default()
+    }
 }
 
 fn main() -> ExitCode {
@@ -210,9 +211,6 @@ fn parse_args() -> Result<Options, String> {
             }
             _ => options.photos.push(PathBuf::from(arg)),
         }
-    }
-    if options.structure && structure_params().is_none() {
-        return Err("--structure: this build of pistex has no structure layer".into());
     }
     if options.photos.is_empty() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata");
@@ -308,10 +306,12 @@ fn run() -> Result<(), String> {
         let own_periodicity =
             periodicity(&bottom.pixels, bottom.width, half).map_err(|e| e.to_string())?;
 
-        let mut candidates: Vec<(&'static str, Option<AnalysisParams>)> =
-            vec![("floor", None), ("pistex", Some(AnalysisParams::default()))];
+        let mut candidates: Vec<(&'static str, Option<AnalysisParams>)> = vec![
+            ("floor", None),
+            ("pistex", Some(params(StructureMode::Off))),
+        ];
         if options.structure {
-            candidates.push(("pistex+structure", structure_params()));
+            candidates.push(("pistex+structure", Some(params(StructureMode::On))));
         }
         if options.peer {
             candidates.push(("texture-synthesis", None));
