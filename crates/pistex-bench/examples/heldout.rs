@@ -31,7 +31,8 @@ use std::time::Instant;
 
 /// Where the renders start: far from the frame at the origin that the analysis renders.
 const ORIGIN: [f64; 2] = [20000.0, -30000.0];
-/// Seed of texture-synthesis, so that its row can be reproduced.
+/// Seed of texture-synthesis (with more than one thread, its output still varies a little from run
+/// to run).
 const PEER_SEED: u64 = 1;
 /// Side of the large renders of `--large`.
 const LARGE: u32 = 4096;
