@@ -162,11 +162,17 @@ impl Row {
     }
 }
 
-/// The structure statistic of a comparison (docs/QUALITY.md, "Structure"), where the library
-/// measures it.
-// TODO: return `Some(c.kurtosis_gap)` once `Comparison` reports the subband kurtosis gap.
-fn kurtosis_gap(_c: &Comparison) -> Option<f64> {
-    None
+/// The subband kurtosis gaps of a comparison, of the luminance and per RGB channel (docs/QUALITY.md,
+/// "The statistics"); `None` where the images are too small for the pyramid.
+fn kurtosis_gap(c: &Comparison) -> [Option<f64>; 2] {
+    [c.kurtosis_gap, c.kurtosis_gap_channels].map(|k| k.is_finite().then_some(k))
+}
+
+fn fmt_kurtosis(k: [Option<f64>; 2]) -> String {
+    match k {
+        [None, None] => "-".into(),
+        [a, b] => format!("{} / {}", fmt_opt(a, 3), fmt_opt(b, 3)),
+    }
 }
 
 /// The analysis of a pistex candidate: the default one, with the structure layer `structure`.
@@ -396,7 +402,7 @@ fn print_rows(rows: &[Row], large: bool) {
         " |"
     };
     println!(
-        "| photo | class | candidate | band dB | W1 | cov | periodicity | kurtosis gap | s{large_head}"
+        "| photo | class | candidate | band dB | W1 | cov | periodicity | kurtosis gap (Y / RGB) | s{large_head}"
     );
     let large_rule = if large { "---|" } else { "" };
     println!("|---|---|---|---|---|---|---|---|---|{large_rule}");
@@ -416,7 +422,7 @@ fn print_rows(rows: &[Row], large: bool) {
             c.mean_wasserstein,
             c.covariance_error,
             r.periodicity_gap(),
-            fmt_opt(kurtosis_gap(c), 3),
+            fmt_kurtosis(kurtosis_gap(c)),
             if r.candidate == "floor" {
                 "-".to_string()
             } else {
@@ -458,7 +464,8 @@ struct Means {
     periodicity_max: f64,
     /// The largest [`Row::periodicity_large`], where every row has one.
     periodicity_large_max: Option<f64>,
-    kurtosis: Option<f64>,
+    /// Means of [`kurtosis_gap`] over the photos that have it.
+    kurtosis: [Option<f64>; 2],
 }
 
 impl Means {
@@ -469,7 +476,13 @@ impl Means {
         }
         let n = rows.len() as f64;
         let mean = |f: &dyn Fn(&Row) -> f64| rows.iter().map(|r| f(r)).sum::<f64>() / n;
-        let kurtosis: Option<Vec<f64>> = rows.iter().map(|r| kurtosis_gap(&r.comparison)).collect();
+        let kurtosis = [0, 1].map(|i| {
+            let k: Vec<f64> = rows
+                .iter()
+                .filter_map(|r| kurtosis_gap(&r.comparison)[i])
+                .collect();
+            (!k.is_empty()).then(|| k.iter().sum::<f64>() / k.len() as f64)
+        });
         Some(Self {
             count: rows.len(),
             band: mean(&|r| r.comparison.mean_band_error_db),
@@ -484,7 +497,7 @@ impl Means {
                 .map(|r| r.periodicity_large)
                 .collect::<Option<Vec<f64>>>()
                 .map(|p| p.into_iter().fold(f64::NEG_INFINITY, f64::max)),
-            kurtosis: kurtosis.map(|k| k.iter().sum::<f64>() / n),
+            kurtosis,
         })
     }
 }
@@ -509,7 +522,7 @@ fn print_summary(rows: &[Row], large: bool) {
         "periodicity"
     };
     println!(
-        "| photos | candidate | n | band dB | W1 | cov | {periodicity_head} | kurtosis gap | goals missed |"
+        "| photos | candidate | n | band dB | W1 | cov | {periodicity_head} | kurtosis gap (Y / RGB) | goals missed |"
     );
     println!("|---|---|---|---|---|---|---|---|---|");
     // `None`: every photo.
@@ -539,7 +552,8 @@ fn print_summary(rows: &[Row], large: bool) {
             let band_gap = m.band - floor.band;
             let w1_ratio = m.w1 / floor.w1;
             let cov_ratio = m.cov / floor.cov;
-            let kurtosis_ratio = m.kurtosis.zip(floor.kurtosis).map(|(k, f)| k / f);
+            let kurtosis_ratio =
+                [0, 1].map(|i| m.kurtosis[i].zip(floor.kurtosis[i]).map(|(k, f)| k / f));
             let mut missed = Vec::new();
             if !is_floor {
                 if band_gap > GOAL_BAND_DB {
@@ -559,7 +573,7 @@ fn print_summary(rows: &[Row], large: bool) {
                 {
                     missed.push("periodicity 4096²");
                 }
-                if kurtosis_ratio.is_some_and(|k| k > GOAL_KURTOSIS) {
+                if kurtosis_ratio[0].is_some_and(|k| k > GOAL_KURTOSIS) {
                     missed.push("kurtosis");
                 }
             }
@@ -578,10 +592,12 @@ fn print_summary(rows: &[Row], large: bool) {
                 } else {
                     String::new()
                 },
-                match (m.kurtosis, kurtosis_ratio) {
-                    (Some(k), Some(r)) => against(format!("{k:.3}"), format!("×{r:.2}")),
-                    (k, _) => fmt_opt(k, 3),
-                },
+                [0, 1]
+                    .map(|i| match (m.kurtosis[i], kurtosis_ratio[i]) {
+                        (Some(k), Some(r)) => against(format!("{k:.3}"), format!("×{r:.2}")),
+                        (k, _) => fmt_opt(k, 3),
+                    })
+                    .join(" / "),
                 if is_floor {
                     "-".to_string()
                 } else if missed.is_empty() {
