@@ -608,6 +608,21 @@ impl Layer {
     /// channel sums `z` (docs/FORMAT.md §9).
     #[inline]
     pub fn add(&self, lattice: &Lattice, lod: &Lod, p: [f64; 2], z: &mut [f32]) {
+        self.add_cached(lattice, lod, p, z, &mut PatchCache::default());
+    }
+
+    /// [`Self::add`], remembering the patches of the last vertices in `cache`: neighbouring
+    /// points share them (a raster row's pixels, a patch ~100 px wide), so that their hashes and
+    /// offsets are computed once. The same bits as [`Self::add`].
+    #[inline]
+    pub fn add_cached(
+        &self,
+        lattice: &Lattice,
+        lod: &Lod,
+        p: [f64; 2],
+        z: &mut [f32],
+        cache: &mut PatchCache,
+    ) {
         if lod.alpha <= 0.0 {
             return;
         }
@@ -623,7 +638,7 @@ impl Layer {
                 continue;
             }
             let k = wk / norm;
-            let (u, _) = self.patch(lattice, *v, p);
+            let (u, _) = cache.get(self, lattice, *v).at(p);
             let mut x = [0.0f32; 3];
             self.sample(lod.level, u, &mut x);
             if lod.t > 0.0 {
@@ -642,33 +657,31 @@ impl Layer {
         }
     }
 
-    /// Where the patch of lattice vertex `v` reads the detail for the point `p` (level-0 texels,
-    /// docs/FORMAT.md §9), and `∂u/∂p` (a signed permutation: the patch's flip).
+    /// The patch of lattice vertex `v` (docs/FORMAT.md §9): its centre, offset and flip.
     #[inline(always)]
-    fn patch(&self, lattice: &Lattice, v: Vertex, p: [f64; 2]) -> ([f32; 2], [[f32; 2]; 2]) {
+    fn patch_of(&self, lattice: &Lattice, v: Vertex) -> Patch {
         let (ids, c) = lattice.vertex(v);
         let key = lowbias32(self.placement.seed);
         let h = lowbias32(lowbias32(key ^ ids[0] as u32) ^ ids[1] as u32);
         let ox = h % self.size[0];
         let oy = lowbias32(h.wrapping_add(1)) % self.size[1];
-        let mut d = [(p[0] - c[0]) as f32, (p[1] - c[1]) as f32];
-        let mut jac = [[1.0f32, 0.0], [0.0, 1.0]];
-        if self.placement.flip {
-            let t = lowbias32(h.wrapping_add(2)) >> 29;
-            if t & 1 != 0 {
-                d = [d[1], d[0]];
-                jac = [jac[1], jac[0]];
-            }
-            if t & 2 != 0 {
-                d[0] = -d[0];
-                jac[0] = jac[0].map(|v| -v);
-            }
-            if t & 4 != 0 {
-                d[1] = -d[1];
-                jac[1] = jac[1].map(|v| -v);
-            }
+        let flip = if self.placement.flip {
+            lowbias32(h.wrapping_add(2)) >> 29
+        } else {
+            0
+        };
+        Patch {
+            centre: c,
+            offset: [ox as f32, oy as f32],
+            flip,
         }
-        ([d[0] + ox as f32, d[1] + oy as f32], jac)
+    }
+
+    /// Where the patch of lattice vertex `v` reads the detail for the point `p` (level-0 texels),
+    /// and `∂u/∂p` (a signed permutation: the patch's flip).
+    #[cfg(test)]
+    fn patch(&self, lattice: &Lattice, v: Vertex, p: [f64; 2]) -> ([f32; 2], [[f32; 2]; 2]) {
+        self.patch_of(lattice, v).at(p)
     }
 
     /// [`Self::add`] with the gradient: the value added to `z` and its `[∂/∂x, ∂/∂y]` added to
@@ -709,7 +722,7 @@ impl Layer {
             }
             let kk = w[k] / wnorm;
             let dk: [f32; 2] = std::array::from_fn(|a| (dpw[k][a] * norm - pw[k] * dn[a]) / n2);
-            let (u, jac) = self.patch(lattice, *v, p);
+            let (u, jac) = self.patch_of(lattice, *v).at(p);
             let mut x = [0.0f32; 3];
             let mut dx = [[0.0f32; 2]; 3];
             self.sample_with_slopes(lod.level, u, &mut x, &mut dx);
@@ -780,8 +793,8 @@ impl Layer {
         let gx = u[0] * inv - 0.5;
         let gy = u[1] * inv - 0.5;
         let (fx, fy) = (gx.floor(), gy.floor());
-        let x0 = (fx as i32).rem_euclid(w);
-        let y0 = (fy as i32).rem_euclid(h);
+        let x0 = wrap(fx as i32, w);
+        let y0 = wrap(fy as i32, h);
         let x1 = if x0 + 1 == w { 0 } else { x0 + 1 };
         let y1 = if y0 + 1 == h { 0 } else { y0 + 1 };
         let nc = self.channels();
@@ -790,6 +803,77 @@ impl Layer {
             [at(x0, y0), at(x1, y0), at(x0, y1), at(x1, y1)],
             [gx - fx, gy - fy],
         )
+    }
+}
+
+/// `i mod n` (non-negative) for the `i` of a patch coordinate, which lies within one period of
+/// `0..n` but for the rare point near a patch's far corner.
+#[inline(always)]
+fn wrap(i: i32, n: i32) -> i32 {
+    if i < 0 {
+        if i >= -n { i + n } else { i.rem_euclid(n) }
+    } else if i >= n {
+        if i < 2 * n { i - n } else { i.rem_euclid(n) }
+    } else {
+        i
+    }
+}
+
+/// A lattice vertex's patch: its centre in whole exemplar pixels, its offset into the detail in
+/// whole texels and its flip bits (docs/FORMAT.md §9).
+#[derive(Clone, Copy, Debug)]
+struct Patch {
+    centre: [f64; 2],
+    offset: [f32; 2],
+    flip: u32,
+}
+
+impl Patch {
+    /// Where the patch reads the detail for the point `p` (level-0 texels), and `∂u/∂p`.
+    #[inline(always)]
+    fn at(&self, p: [f64; 2]) -> ([f32; 2], [[f32; 2]; 2]) {
+        let mut d = [
+            (p[0] - self.centre[0]) as f32,
+            (p[1] - self.centre[1]) as f32,
+        ];
+        let mut jac = [[1.0f32, 0.0], [0.0, 1.0]];
+        let t = self.flip;
+        if t & 1 != 0 {
+            d = [d[1], d[0]];
+            jac = [jac[1], jac[0]];
+        }
+        if t & 2 != 0 {
+            d[0] = -d[0];
+            jac[0] = jac[0].map(|v| -v);
+        }
+        if t & 4 != 0 {
+            d[1] = -d[1];
+            jac[1] = jac[1].map(|v| -v);
+        }
+        ([d[0] + self.offset[0], d[1] + self.offset[1]], jac)
+    }
+}
+
+/// The patches of the last few lattice vertices a run of points used ([`Layer::add_cached`]).
+#[derive(Clone, Debug, Default)]
+pub struct PatchCache {
+    entries: [Option<(Vertex, Patch)>; 6],
+    next: usize,
+}
+
+impl PatchCache {
+    /// The patch of vertex `v` of `lattice` in `layer`, from the cache or computed.
+    #[inline(always)]
+    fn get(&mut self, layer: &Layer, lattice: &Lattice, v: Vertex) -> Patch {
+        for (w, p) in self.entries.iter().flatten() {
+            if *w == v {
+                return *p;
+            }
+        }
+        let p = layer.patch_of(lattice, v);
+        self.entries[self.next] = Some((v, p));
+        self.next = (self.next + 1) % self.entries.len();
+        p
     }
 }
 

@@ -452,6 +452,19 @@ impl Texture {
         }
     }
 
+    /// [`Self::add_structure`] at the pixel centres of row `y` of `frame` (at `eval`'s
+    /// coordinates), the patches of neighbouring pixels computed once: the same bits.
+    pub(crate) fn add_structure_row(&self, frame: &Frame, y: f64, z: &mut [[f32; 4]]) {
+        if let Some(s) = &self.structure {
+            let mut cache = crate::structure::PatchCache::default();
+            for (i, z) in z.iter_mut().enumerate() {
+                let x = limit_coordinate(frame.origin[0] + (i as f64 + 0.5) / frame.scale);
+                s.layer
+                    .add_cached(&s.lattice, &s.lod, [x, y], &mut z[..3], &mut cache);
+            }
+        }
+    }
+
     /// Whether the texture has a structure layer (docs/METHOD.md §21).
     #[must_use]
     pub fn has_structure(&self) -> bool {

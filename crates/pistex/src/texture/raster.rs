@@ -728,10 +728,7 @@ impl Texture {
         }
         if frame.z.is_none() && self.structure.is_some() {
             // The layer at each pixel centre, at `eval`'s coordinates (docs/METHOD.md §21.4).
-            for (i, z) in scratch.z.iter_mut().enumerate() {
-                let x = limit_coordinate(frame.origin[0] + (i as f64 + 0.5) / frame.scale);
-                self.add_structure([x, y], 0.0, &mut z[..3]);
-            }
+            self.add_structure_row(frame, y, &mut scratch.z);
         }
         self.finish_row(&scratch.z, line);
     }
