@@ -78,7 +78,9 @@ fn serde_json_value(params: &AnalysisParams) -> Result<serde_json::Value, String
 /// their defaults): bands (None: all the photo supports), quantiles (2..64), histogram (bool),
 /// seed (int), tile_size (even, 8..2048), tiling ("blend" or "periodic"), noise ("isotropic"
 /// or "cook-derose"), estimator ("leakage" or "paper"), window ("hann", "none" or "auto"),
-/// histogram_iterations (0..8), tile_size_3d (even, 8..256), harmonics (0..16; 0 isotropic).
+/// histogram_iterations (0..8), tile_size_3d (even, 8..256), harmonics (0..16; 0 isotropic),
+/// structure ("auto", "on" or "off": the photo's own detail over the coarse octaves, for photos
+/// of objects; docs/METHOD.md §21) and structure_size (16..4096 px, the largest edge it keeps).
 ///
 /// Raises FileError (an OSError) for a file that cannot be read, InputError (a ValueError) for
 /// an image that does not decode, an unknown or out-of-range parameter, or a photo too small.

@@ -28,7 +28,8 @@ def read_png(path):
 
 @pytest.fixture(scope="session")
 def gravel():
-    return pistex.analyze(GRAVEL, seed=TEST_SEED)
+    # The Gaussian model (no structure layer): the tests edit it and export it as a shader.
+    return pistex.analyze(GRAVEL, seed=TEST_SEED, structure="off")
 
 
 @pytest.fixture(scope="session")
