@@ -11,7 +11,8 @@
 //! - `floor`: the top half itself, the photo's own variation from one half to the other;
 //! - `pistex`: the default analysis of the top half without the structure layer (the Gaussian
 //!   model), rendered at an origin the analysis never renders, at scale 1;
-//! - `pistex+structure` (`--structure`): the same with the structure layer on;
+//! - `pistex+structure` (`--structure`): the same with the structure layer on, and `pistex auto`
+//!   with `--structure auto`, the default (the layer where the half's detail has edges);
 //! - `texture-synthesis`: Embark's texture-synthesis with the top half as its example, its default
 //!   settings and a fixed seed.
 //!
@@ -319,6 +320,7 @@ fn run() -> Result<(), String> {
         ];
         if options.structure {
             candidates.push(("pistex+structure", Some(params(StructureMode::On))));
+            candidates.push(("pistex auto", Some(params(StructureMode::Auto))));
         }
         if options.peer {
             candidates.push(("texture-synthesis", None));
