@@ -1410,23 +1410,7 @@ def structure_detail_with_gradient(st, X, Y, lvl):
         kk = (w[k] / wn).astype(F32)
         dk = [((((dpw[k][ax] * norm).astype(F32) - (pw[k] * dn[ax]).astype(F32)).astype(F32))
                / n2).astype(F32) for ax in range(2)]
-        h = hash32(hash32(key ^ _u32(a)) ^ _u32(b))
-        jac = [[np.ones(shape, dtype=F32), zero], [zero, np.ones(shape, dtype=F32)]]
-        with np.errstate(over="ignore"):
-            ox = (h % U32(width)).astype(F32)
-            oy = (hash32(h + U32(1)) % U32(height)).astype(F32)
-            if st["flip"]:
-                f = hash32(h + U32(2)) >> U32(29)
-                swap = (f & U32(1)) != 0
-                dx, dy = np.where(swap, dy, dx), np.where(swap, dx, dy)
-                jac = [[np.where(swap, jac[1][c], jac[0][c]) for c in range(2)],
-                       [np.where(swap, jac[0][c], jac[1][c]) for c in range(2)]]
-                nx, ny = (f & U32(2)) != 0, (f & U32(4)) != 0
-                dx = np.where(nx, -dx, dx).astype(F32)
-                jac[0] = [np.where(nx, -v, v).astype(F32) for v in jac[0]]
-                dy = np.where(ny, -dy, dy).astype(F32)
-                jac[1] = [np.where(ny, -v, v).astype(F32) for v in jac[1]]
-        ux, uy = (dx + ox).astype(F32), (dy + oy).astype(F32)
+        ux, uy, jac = structure_patch(st, key, a, b, dx, dy)
         x_k = dx_k = None
         for lv, share in ((level, None), (level + 1, t)):
             if share is not None and share == 0:
@@ -1528,6 +1512,32 @@ def structure_vertices(st, X, Y):
     return out
 
 
+def structure_patch(st, key, a, b, dx, dy):
+    """§9 step 3: where the patches of the vertices (a, b) read the detail for the points at
+    (dx, dy) from their centres: (ux, uy) in level-0 texels, and ∂u/∂p (the flip's signed
+    permutation) as [[∂ux/∂x, ∂ux/∂y], [∂uy/∂x, ∂uy/∂y]]."""
+    width, height = st["size"]
+    shape = np.shape(dx)
+    zero = np.zeros(shape, dtype=F32)
+    h = hash32(hash32(key ^ _u32(a)) ^ _u32(b))
+    jac = [[np.ones(shape, dtype=F32), zero], [zero, np.ones(shape, dtype=F32)]]
+    with np.errstate(over="ignore"):
+        ox = (h % U32(width)).astype(F32)
+        oy = (hash32(h + U32(1)) % U32(height)).astype(F32)
+        if st["flip"]:
+            f = hash32(h + U32(2)) >> U32(29)
+            swap = (f & U32(1)) != 0
+            dx, dy = np.where(swap, dy, dx), np.where(swap, dx, dy)
+            jac = [[np.where(swap, jac[1][c], jac[0][c]) for c in range(2)],
+                   [np.where(swap, jac[0][c], jac[1][c]) for c in range(2)]]
+            nx, ny = (f & U32(2)) != 0, (f & U32(4)) != 0
+            dx = np.where(nx, -dx, dx).astype(F32)
+            jac[0] = [np.where(nx, -v, v).astype(F32) for v in jac[0]]
+            dy = np.where(ny, -dy, dy).astype(F32)
+            jac[1] = [np.where(ny, -v, v).astype(F32) for v in jac[1]]
+    return (dx + ox).astype(F32), (dy + oy).astype(F32), jac
+
+
 def structure_detail(st, X, Y, lvl):
     """§9 steps 1–6: hi_c at the points (X, Y) for the mip state `lvl` (structure_level), a list
     of f32 arrays, one per channel (None where the layer has faded out)."""
@@ -1539,17 +1549,7 @@ def structure_detail(st, X, Y, lvl):
     key = hash32(U32(st["seed"]))
     samples, powers = [], []
     for a, b, beta, dx, dy in structure_vertices(st, X, Y):
-        h = hash32(hash32(key ^ _u32(a)) ^ _u32(b))
-        with np.errstate(over="ignore"):
-            ox = (h % U32(width)).astype(F32)
-            oy = (hash32(h + U32(1)) % U32(height)).astype(F32)
-            if st["flip"]:
-                f = hash32(h + U32(2)) >> U32(29)
-                swap = (f & U32(1)) != 0
-                dx, dy = np.where(swap, dy, dx), np.where(swap, dx, dy)
-                dx = np.where((f & U32(2)) != 0, -dx, dx).astype(F32)
-                dy = np.where((f & U32(4)) != 0, -dy, dy).astype(F32)
-        ux, uy = (dx + ox).astype(F32), (dy + oy).astype(F32)
+        ux, uy, _ = structure_patch(st, key, a, b, dx, dy)
         x_k = None
         for lv, share in ((level, None), (level + 1, t)):
             if share is not None and share == 0:

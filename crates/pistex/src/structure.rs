@@ -21,18 +21,10 @@ pub const MAX_LEVELS: u32 = 12;
 /// Largest weight exponent γ.
 pub const MAX_SHARPNESS: u32 = 16;
 
-/// The integer hash of the layer (docs/FORMAT.md §9): Chris Wellons' `lowbias32`, the same bits
-/// in every language with 32-bit wrapping multiplication.
-#[inline(always)]
-#[must_use]
-pub fn lowbias32(mut x: u32) -> u32 {
-    x ^= x >> 16;
-    x = x.wrapping_mul(0x7feb_352d);
-    x ^= x >> 15;
-    x = x.wrapping_mul(0x846c_a68b);
-    x ^= x >> 16;
-    x
-}
+/// The integer hash of the layer (docs/FORMAT.md §9): `lowbias32` (C. Wellons), the hash the
+/// noise's blending corners use, the same bits in every language with 32-bit wrapping
+/// multiplication.
+pub use crate::noise::hash32 as lowbias32;
 
 /// How a layer is placed (everything but its detail image and band gains).
 #[derive(Clone, Copy, Debug, PartialEq)]
