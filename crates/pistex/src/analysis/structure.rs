@@ -6,8 +6,8 @@ use crate::color::ColorBasis;
 use crate::error::Result;
 use crate::example::Example;
 use crate::histogram::Ranked;
-use crate::measure::band_of;
 use crate::measure::fft::{forward, signed};
+use crate::measure::{band_of, gaussian_kurtosis_gap, kurtosis_gap, structure_stats};
 use crate::model::{Model, Transfer};
 use crate::params::{AnalysisParams, StructureMode};
 use crate::structure::{Layer, MAX_LEVELS, MIN_DETAIL_SIZE, Placement};
@@ -19,12 +19,11 @@ pub(crate) const EDGE_SHARE: f64 = 0.29;
 pub(crate) const SPLIT_TIMES_EDGE: f64 = 1.16;
 /// The weight exponent γ.
 pub(crate) const SHARPNESS: u32 = 4;
-/// The excess kurtosis of the first channel's detail differences (lags 1 and 2 px, averaged;
-/// [`edge_kurtosis`]) from which `auto` adds the layer: a Gaussian texture's is 0. Measured on
-/// the shipped photos: asphalt 0.07, rock 0.23, sand 0.25, wood grain 0.38, soil 0.42, walnut
-/// 0.43 stay Gaussian; bark 1.14 and 1.80, sand ripples 1.19, pebbles 1.26, gravel 2.22, flagstone
-/// 3.17, grass 3.01, brick 12.5 take the layer.
-pub(crate) const AUTO_EDGE_KURTOSIS: f64 = 0.7;
+/// The [`kurtosis_ratio`] from which `auto` adds the layer (a Gaussian texture's is about 1).
+/// Measured on the shipped photos: asphalt 1.03, wood grain 1.14, sand 1.23, rock 1.36 stay
+/// Gaussian; bark 1.84 and 2.22, walnut 1.93, soil 2.24, pebbles 2.67, brick 2.83, gravel 3.06,
+/// grass 3.08, flagstone 3.37 and sand ripples 6.90 take the layer.
+pub(crate) const AUTO_KURTOSIS_RATIO: f64 = 1.5;
 
 /// The detail band and the layer of `example` for the model `model` (fitted with `basis`), or
 /// `None` when `params` leave the layer out (`off`, or `auto` on a photo without structure).
@@ -64,6 +63,11 @@ pub(crate) fn layer(
             }
         }
     }
+    if params.structure == StructureMode::Auto
+        && kurtosis_ratio(example, [x0, y0], [dw, dh])? < AUTO_KURTOSIS_RATIO
+    {
+        return Ok(None);
+    }
     let split = SPLIT_TIMES_EDGE / edge;
     let mut detail = Vec::with_capacity(planes.len());
     let mut band_gain = Vec::with_capacity(planes.len());
@@ -77,12 +81,6 @@ pub(crate) fn layer(
         detail.push(hi);
         band_gain.push(ratios.iter().map(|r| r.sqrt() as f32).collect());
     }
-    if params.structure == StructureMode::Auto {
-        let k = edge_kurtosis(&detail[0], dw as usize, dh as usize);
-        if 0.5 * (k[0] + k[1]) < AUTO_EDGE_KURTOSIS {
-            return Ok(None);
-        }
-    }
     let placement = Placement {
         edge,
         sharpness: SHARPNESS,
@@ -94,6 +92,7 @@ pub(crate) fn layer(
     Ok(Some(Layer::new(&detail, [dw, dh], placement, band_gain)?))
 }
 
+#[cfg(test)]
 /// The excess kurtosis `E[x⁴]/E[x²]² − 3` of zero-mean values (0 for a Gaussian).
 pub(crate) fn excess_kurtosis(v: &[f32]) -> f64 {
     let (m2, m4) = v.iter().fold((0.0f64, 0.0f64), |(a, b), &x| {
@@ -105,6 +104,36 @@ pub(crate) fn excess_kurtosis(v: &[f32]) -> f64 {
     if m2 > 0.0 { m4 / (m2 * m2) - 3.0 } else { 0.0 }
 }
 
+/// How far the photo's subband kurtosis lies from a Gaussian texture's, in units of its own
+/// variation: on the crop at `at` of size `size`, the mean over its top and bottom halves of the
+/// gap to a Gaussian (mean `|ln(κ/3)|` over the oriented subbands, luminance,
+/// [`crate::measure::gaussian_kurtosis_gap`]) divided by the gap between the halves (the
+/// photo's floor). A Gaussian texture gives about 1; edges and blobs give more.
+pub(crate) fn kurtosis_ratio(example: &Example, at: [u32; 2], size: [u32; 2]) -> Result<f64> {
+    let w = example.width() as usize;
+    let (cw, half) = (size[0] as usize, size[1] as usize / 2);
+    let rows = |first: usize| -> Vec<[f32; 3]> {
+        (0..half)
+            .flat_map(|y| {
+                let row = (at[1] as usize + first + y) * w + at[0] as usize;
+                example.pixels()[row..row + cw].iter().copied()
+            })
+            .collect()
+    };
+    let (top, bottom) = (rows(0), rows(half));
+    let a = structure_stats(&top, cw as u32, half as u32)?;
+    let b = structure_stats(&bottom, cw as u32, half as u32)?;
+    let floor = kurtosis_gap(&a, &b);
+    let gauss = 0.5 * (gaussian_kurtosis_gap(&a) + gaussian_kurtosis_gap(&b));
+    // Halves too small to measure (NaN) count as Gaussian.
+    Ok(if floor > 0.0 && gauss.is_finite() {
+        gauss / floor
+    } else {
+        0.0
+    })
+}
+
+#[cfg(test)]
 /// The excess kurtosis of the detail's differences at lags 1, 2, 4 and 8 pixels (x and y
 /// averaged): edges and blobs make them heavy-tailed, Gaussian detail keeps them at 0.
 pub(crate) fn edge_kurtosis(v: &[f32], w: usize, h: usize) -> [f64; 4] {
@@ -279,7 +308,7 @@ mod photo_tests {
     use crate::analysis::analyze_with;
 
     /// `auto` adds the layer to photos of objects and leaves it out for photos whose detail is
-    /// Gaussian (the edge kurtosis of the detail band, [`AUTO_EDGE_KURTOSIS`]), on the shipped
+    /// Gaussian (the subband kurtosis against the photo's floor, [`AUTO_KURTOSIS_RATIO`]), on the shipped
     /// photos; `on` always adds it.
     #[test]
     fn auto_adds_the_layer_to_photos_of_objects() {
@@ -293,13 +322,13 @@ mod photo_tests {
             "gravel_skimage",
             "pebbles_sweethome3d",
             "sand_ripples_wide_ufoai",
+            "soil_ufoai",
+            "walnut_gimp",
         ];
         let gaussian = [
             "asphalt_nexuiz",
             "rock_nexuiz",
             "sand_etr",
-            "soil_ufoai",
-            "walnut_gimp",
             "wood_grain_straight_ufoai",
         ];
         let on = AnalysisParams::default().with_structure(StructureMode::On);
@@ -316,9 +345,16 @@ mod photo_tests {
                     .collect();
                 let [w, h] = layer.size();
                 let k = edge_kurtosis(&lum, w as usize, h as usize);
-                eprintln!("{name}: edge kurtosis {:.2}", 0.5 * (k[0] + k[1]));
+                let (pw, ph) = (example.width(), example.height());
+                let (cw, ch) = (w.min(pw), h.min(ph));
+                let r = kurtosis_ratio(&example, [(pw - cw) / 2, (ph - ch) / 2], [cw, ch])
+                    .expect("ratio");
+                eprintln!(
+                    "{name}: edge kurtosis {:.2}, kurtosis ratio {r:.2}",
+                    0.5 * (k[0] + k[1])
+                );
                 let auto = analyze_with(&example, &AnalysisParams::default()).expect("analysis");
-                assert_eq!(auto.model().structure.is_some(), want, "{name}: {k:?}");
+                assert_eq!(auto.model().structure.is_some(), want, "{name}: ratio {r}");
             }
         }
     }

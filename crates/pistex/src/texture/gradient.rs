@@ -198,7 +198,9 @@ mod tests {
     }
 
     fn texture(name: &str, tiling: Tiling) -> Texture {
-        let t = crate::analyze_with(&photo(name), &AnalysisParams::default()).expect("analysis");
+        // The Gaussian model: the structure layer's gradient has its own test (structure.rs).
+        let params = AnalysisParams::default().with_structure(crate::StructureMode::Off);
+        let t = crate::analyze_with(&photo(name), &params).expect("analysis");
         Texture::from_model(Model {
             tiling,
             ..t.model().clone()
