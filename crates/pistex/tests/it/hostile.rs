@@ -54,7 +54,9 @@ fn texture() -> &'static Texture {
             })
             .collect();
         let example = Example::from_rgb(32, 32, px).expect("example");
-        pistex::analyze(&example).expect("analysis")
+        // The Gaussian model: edits and morphs refuse a structure layer.
+        let params = pistex::AnalysisParams::default().with_structure(pistex::StructureMode::Off);
+        pistex::analyze_with(&example, &params).expect("analysis")
     })
 }
 
