@@ -12,6 +12,7 @@ mod fit;
 mod large;
 mod leakage;
 mod maps;
+mod pixels;
 mod quality;
 mod render;
 mod solid;
@@ -25,10 +26,11 @@ pub use fit::{band_weights, leakage_weights, nnls};
 pub(crate) use large::{LARGE_PHOTO_PIXELS, LargePlan, LargeSpectra};
 pub use leakage::{Leakage, MAX_LEAKAGE_PIXELS, leakage_matrix, slice_leakage_matrix};
 pub use maps::{MapsComparison, compare_maps, correlation_matrix};
+pub use pixels::luminance;
 pub use quality::{
     AngularSpectrum, Comparison, StructureVerdict, angular_error_db, angular_spectrum,
     anisotropy_db, band_energies_db, channel_255, compare, covariance, covariance_error,
-    direction_difference_deg, luminance, periodicity, wasserstein_1,
+    direction_difference_deg, periodicity, wasserstein_1,
 };
 pub use render::{PlaneNoise, SliceNoise};
 pub use solid::{SolidNoise, best_slice_powers, solid_gains};

@@ -3,45 +3,20 @@
 use rustfft::num_complex::Complex;
 
 use super::fft::{forward, signed};
+use super::pixels::{check_size, luminance};
 use super::spectrum::{band_powers, hann, natural_bands};
 use super::structure::{
     StructureStats, crop_structure_stats, gaussian_kurtosis_gap, kurtosis_gap,
     kurtosis_gap_channels, kurtosis_log_ratio, magnitude_correlation_gap, structure_scales,
 };
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::params::Window;
-
-/// Checks that `pixels` holds a `width × height` image with at least one pixel.
-pub(super) fn check_size(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<()> {
-    let expected = u64::from(width) * u64::from(height);
-    if pixels.is_empty() || pixels.len() as u64 != expected {
-        return Err(Error::ExampleSize {
-            width,
-            height,
-            len: pixels.len(),
-            expected: usize::try_from(expected).unwrap_or(usize::MAX),
-        });
-    }
-    Ok(())
-}
-
-/// Rec. 709 luma weights applied to the stored (encoded) values.
-pub(crate) const LUMA: [f64; 3] = [0.2126, 0.7152, 0.0722];
-
-/// Luminance of every pixel.
-#[must_use]
-pub fn luminance(pixels: &[[f32; 3]]) -> Vec<f64> {
-    pixels
-        .iter()
-        .map(|p| LUMA[0] * f64::from(p[0]) + LUMA[1] * f64::from(p[1]) + LUMA[2] * f64::from(p[2]))
-        .collect()
-}
 
 /// Power of the luminance in each octave band (Hann-windowed), in dB (`10·log10`), bands 0 to
 /// `floor(log2(max(w, h))) − 1`. A band with no power reads −300 dB; a 1×1 image has no bands.
 ///
 /// # Errors
-/// [`Error::ExampleSize`] if `pixels` does not hold `width · height` pixels (at least one).
+/// [`Error::ExampleSize`](crate::Error::ExampleSize) if `pixels` does not hold `width · height` pixels (at least one).
 pub fn band_energies_db(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<Vec<f64>> {
     check_size(pixels, width, height)?;
     let bands = natural_bands(width, height) as usize;
@@ -67,7 +42,7 @@ pub(crate) const PERIODICITY_BLUR_RADIUS: usize = 4;
 /// lag-0 value.
 ///
 /// # Errors
-/// [`Error::ExampleSize`] if `pixels` does not hold `width · height` pixels (at least one).
+/// [`Error::ExampleSize`](crate::Error::ExampleSize) if `pixels` does not hold `width · height` pixels (at least one).
 pub fn periodicity(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<f64> {
     check_size(pixels, width, height)?;
     let (w, h) = (width as usize, height as usize);
@@ -111,7 +86,7 @@ pub(crate) const ANISOTROPY_SECTOR_DEGREES: f64 = 11.25;
 /// with no bins in a sector or no power (tiny images) reads NaN.
 ///
 /// # Errors
-/// [`Error::ExampleSize`] if `pixels` does not hold `width · height` pixels (at least one).
+/// [`Error::ExampleSize`](crate::Error::ExampleSize) if `pixels` does not hold `width · height` pixels (at least one).
 pub fn anisotropy_db(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<[f64; 4]> {
     // Per ring: [axis power, axis bins, diagonal power, diagonal bins].
     let mut acc = [[0.0f64; 4]; 4];
@@ -198,7 +173,7 @@ pub struct AngularSpectrum {
 /// The [`AngularSpectrum`] of an image.
 ///
 /// # Errors
-/// [`Error::ExampleSize`] if `pixels` does not hold `width · height` pixels (at least one).
+/// [`Error::ExampleSize`](crate::Error::ExampleSize) if `pixels` does not hold `width · height` pixels (at least one).
 pub fn angular_spectrum(pixels: &[[f32; 3]], width: u32, height: u32) -> Result<AngularSpectrum> {
     let sector = 180.0 / ANGULAR_SECTORS as f64;
     // Per ring and sector: power, bins; per ring: Σ P cos 2θ, Σ P sin 2θ, Σ P.
@@ -604,7 +579,7 @@ fn structure(
 /// photo's halves as the floor.
 ///
 /// # Errors
-/// [`Error::ExampleSize`] if an image does not hold its size's pixels (at least one).
+/// [`Error::ExampleSize`](crate::Error::ExampleSize) if an image does not hold its size's pixels (at least one).
 pub fn compare(
     photo: &[[f32; 3]],
     photo_size: [u32; 2],

@@ -9,7 +9,7 @@
 use rustfft::num_complex::Complex;
 
 use super::fft::{Float, HalfSpectrum, forward, signed};
-use super::quality::{LUMA, check_size};
+use super::pixels::{LUMA, check_size};
 use crate::error::Result;
 
 /// Orientations of the pyramid: `K = 4` angular filters `cos^(K−1)(θ − πk/K)`, `k = 0..K`.
