@@ -274,7 +274,14 @@ fn morph_blends_two_materials() {
         ],
     );
     let photo = dir.path().join("gravel.pistex.json");
-    analyze_photo(&testdata("gravel_skimage.png"), &photo);
+    // The Gaussian model, so that the material-against-photo refusal is the one that speaks.
+    pistex()
+        .arg("analyze")
+        .arg(testdata("gravel_skimage.png"))
+        .args(["--structure", "off", "-q", "-o"])
+        .arg(&photo)
+        .assert()
+        .success();
     let out = dir.path().join("x.json");
     assert_fails(
         pistex()

@@ -304,6 +304,8 @@ fn non_finite_float_photo_is_refused_p15() {
 fn bad_models_m1_to_m10() {
     let d = Dir::new();
     let text = std::fs::read_to_string(d.model()).expect("model");
+    // 2, or 4 where the analysis added a structure layer.
+    let format = serde_json::from_str::<serde_json::Value>(&text).expect("json")["format"].clone();
     let cases: Vec<(&str, String, &[&str])> = vec![
         // M1 NaN, M2 Infinity, M3 negative weight
         (
@@ -342,7 +344,7 @@ fn bad_models_m1_to_m10() {
         // M7 unknown format
         (
             "format.json",
-            text.replacen("\"format\": 2", "\"format\": 99", 1),
+            text.replacen(&format!("\"format\": {format}"), "\"format\": 99", 1),
             &["format 99"],
         ),
         // M9 truncated JSON, M10 empty file
