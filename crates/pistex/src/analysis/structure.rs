@@ -39,7 +39,8 @@ pub(crate) fn layer(
     let (w, h) = (example.width(), example.height());
     let cap = params.structure_size;
     let (w0, h0) = (w.min(cap), h.min(cap));
-    let edge = EDGE_SHARE * f64::from(w0.min(h0));
+    // In 1/64 px, so that its decimal form in the model file reads back as the same f64.
+    let edge = (EDGE_SHARE * f64::from(w0.min(h0)) * 64.0).round() / 64.0;
     // The layer fades over the octave below the level where a mip texel is half a patch edge.
     let end = (edge / 2.0).log2() as f32;
     let levels = ((end.floor() as u32) + 2).min(MAX_LEVELS);
