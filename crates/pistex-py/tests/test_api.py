@@ -19,7 +19,7 @@ from conftest import GRAVEL, ROCK, SAND, TEST_SEED, read_png
 def test_an_array_gives_the_texture_its_png_gives(gravel):
     pixels = read_png(GRAVEL)  # decoded by Pillow, independently of pistex
     assert pixels.dtype == np.uint8
-    from_array = pistex.analyze(pixels, seed=TEST_SEED)
+    from_array = pistex.analyze(pixels, seed=TEST_SEED, structure="off")
     assert from_array.to_json() == gravel.to_json()
 
 
@@ -30,14 +30,14 @@ def test_uint16_and_float_arrays_follow_the_documented_ranges(gravel):
     v = read_png(GRAVEL)
     expected = gravel.to_json()
     as_u16 = v.astype(np.uint16) * np.uint16(257)
-    assert pistex.analyze(as_u16, seed=TEST_SEED).to_json() == expected
+    assert pistex.analyze(as_u16, seed=TEST_SEED, structure="off").to_json() == expected
     as_f32 = v.astype(np.float32) / np.float32(255)
-    assert pistex.analyze(as_f32, seed=TEST_SEED).to_json() == expected
+    assert pistex.analyze(as_f32, seed=TEST_SEED, structure="off").to_json() == expected
     as_f64 = v.astype(np.float64) / 255.0
-    assert pistex.analyze(as_f64, seed=TEST_SEED).to_json() == expected
+    assert pistex.analyze(as_f64, seed=TEST_SEED, structure="off").to_json() == expected
     # Not C-contiguous: a view with negative strides reads in logical order.
     flipped = np.ascontiguousarray(v[::-1, ::-1])[::-1, ::-1]
-    assert pistex.analyze(flipped, seed=TEST_SEED).to_json() == expected
+    assert pistex.analyze(flipped, seed=TEST_SEED, structure="off").to_json() == expected
 
 
 def test_grey_arrays_give_one_channel_in_every_layout():
