@@ -11,12 +11,15 @@
 use std::sync::Arc;
 
 use crate::error::{Error, Result};
-use crate::model::{Channel, FORMAT, MapInfo, Model, NormalConvention, Transfer};
+use crate::model::{
+    Channel, FORMAT, MATERIAL_FORMAT, MapInfo, Model, NormalConvention, STRUCTURE_FORMAT, Transfer,
+};
 use crate::noise::{Dims, Tile};
 use crate::texture::{Frame, Point, Texture};
 
-/// Decorrelated channels per group: the channel count of the single-photo evaluation.
-pub(crate) const GROUP: usize = 3;
+/// Decorrelated channels per group: the channel count of the single-photo evaluation (and of
+/// each image of a material's structure layer).
+pub(crate) const GROUP: usize = crate::structure::GROUP;
 /// Lanes of the group values: every channel of the largest material, in whole groups.
 const LANES: usize = MapInfo::MAX_CHANNELS.div_ceil(GROUP) * GROUP;
 
@@ -186,14 +189,24 @@ impl Material {
                     range: None,
                 });
             }
+            // Every group reads its slice of the one layer with the one placement, so that every
+            // map's patches coincide (docs/METHOD.md §21.6).
+            let structure = model
+                .structure
+                .as_ref()
+                .map(|layer| layer.group(g, bands.max(1)));
             let sub = Model {
-                format: FORMAT,
+                format: if structure.is_some() {
+                    STRUCTURE_FORMAT
+                } else {
+                    FORMAT
+                },
                 channels: group,
                 rgb_range: None,
                 maps: None,
                 band_coherence: None,
                 normal_map: None,
-                structure: None,
+                structure,
                 ..model.clone()
             };
             sub.validate()?;
@@ -215,6 +228,32 @@ impl Material {
     #[must_use]
     pub fn model(&self) -> &Model {
         &self.model
+    }
+
+    /// Whether the material has a structure layer (docs/METHOD.md §21.6).
+    #[must_use]
+    pub fn has_structure(&self) -> bool {
+        self.model.structure.is_some()
+    }
+
+    /// This material without its structure layer: the Gaussian material it was fitted as, every
+    /// band at its full gain (what `--structure off` analyses). The same material when it has no
+    /// layer.
+    ///
+    /// # Errors
+    /// As [`Self::from_model`] (never for a material built from a valid model).
+    pub fn without_structure(&self) -> Result<Material> {
+        if !self.has_structure() {
+            return Ok(self.clone());
+        }
+        let mut model = self.model.clone();
+        model.structure = None;
+        model.format = if model.maps.is_some() {
+            MATERIAL_FORMAT
+        } else {
+            FORMAT
+        };
+        Self::from_model(model)
     }
 
     /// The model with every channel's `weights_3d` filled in (docs/FORMAT.md §7): the solid gains
@@ -324,6 +363,9 @@ impl Material {
             }
             s *= 0.5;
         }
+        for (g, t) in groups.iter().enumerate() {
+            t.add_structure(p, 0.0, &mut z[g * GROUP..g * GROUP + GROUP]);
+        }
         z
     }
 
@@ -367,6 +409,10 @@ impl Material {
                 dz[lr][1] += gain * shared[2];
             }
             s *= 0.5;
+        }
+        for (g, t) in groups.iter().enumerate() {
+            let k = g * GROUP;
+            t.add_structure_with_gradient(p, &mut z[k..k + GROUP], &mut dz[k..k + GROUP]);
         }
         (z, dz)
     }
@@ -580,12 +626,33 @@ impl Material {
             self.add_coherent_band(i, l.get(i), &noise, w * stride, &mut z);
         }
         let transfer = self.for_frame(frame).groups;
-        let finish = |(zs, o): (&[f32], &mut [f32])| {
+        let finish = |(r, (zs, o)): (usize, (&[f32], &mut [f32]))| {
             let mut v = [0.0f32; LANES];
-            for (zp, op) in zs.chunks_exact(stride).zip(o.chunks_exact_mut(n)) {
+            // The structure layer of every group at the row's pixel centres (docs/METHOD.md §21.6).
+            let mut layer = Vec::new();
+            if transfer.iter().any(Texture::has_structure) {
+                let y = crate::noise::limit_coordinate(
+                    frame.origin[1] + (f64::from(first_row) + r as f64 + 0.5) / frame.scale,
+                );
+                layer = vec![[0.0f32; 4]; w * transfer.len()];
+                for (g, t) in transfer.iter().enumerate() {
+                    t.add_structure_row(frame, y, &mut layer[g * w..(g + 1) * w]);
+                }
+            }
+            for (i, (zp, op)) in zs
+                .chunks_exact(stride)
+                .zip(o.chunks_exact_mut(n))
+                .enumerate()
+            {
                 for (g, t) in transfer.iter().enumerate() {
                     let k = g * GROUP;
-                    v[k..k + GROUP].copy_from_slice(&t.transfer([zp[k], zp[k + 1], zp[k + 2]]));
+                    let mut zg = [zp[k], zp[k + 1], zp[k + 2]];
+                    if let Some(hi) = layer.get(g * w + i) {
+                        for (a, b) in zg.iter_mut().zip(hi) {
+                            *a += b;
+                        }
+                    }
+                    v[k..k + GROUP].copy_from_slice(&t.transfer(zg));
                 }
                 self.mix_into(&v, op);
             }
@@ -595,11 +662,13 @@ impl Material {
             use rayon::prelude::*;
             z.par_chunks(w * stride)
                 .zip(out.par_chunks_mut(w * n))
+                .enumerate()
                 .for_each(finish);
         }
         #[cfg(not(feature = "rayon"))]
         z.chunks(w * stride)
             .zip(out.chunks_mut(w * n))
+            .enumerate()
             .for_each(finish);
         Ok(())
     }

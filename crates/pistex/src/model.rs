@@ -9,9 +9,9 @@ pub const FORMAT: u32 = 2;
 /// The model format of a material (a set of maps, [`Model::maps`]): format 2 plus the `maps`
 /// field, written only when there is more than one map, so that single-photo files stay format 2.
 pub const MATERIAL_FORMAT: u32 = 3;
-/// The model format of a photo's model with a structure layer ([`Model::structure`], docs/FORMAT.md
-/// §9): format 2 plus the `structure` field, written only when the model has the layer. The newest
-/// format this version reads.
+/// The model format of a model with a structure layer ([`Model::structure`], docs/FORMAT.md §9):
+/// format 2 plus the `structure` field (and for a material format 3's fields), written only when
+/// the model has the layer. The newest format this version reads.
 pub const STRUCTURE_FORMAT: u32 = 4;
 /// The oldest model format this version reads: format 1 (no `noise` field, Cook–DeRose tiles).
 pub const MIN_FORMAT: u32 = 1;
@@ -709,8 +709,9 @@ impl Model {
         Ok(())
     }
 
-    /// `structure` of [`Self::validate`]: format 4, a photo's model (not a material), one plane
-    /// and one list of band gains per channel, as many gains as the channel's weights.
+    /// `structure` of [`Self::validate`]: format 4, one plane and one list of band gains per
+    /// channel, as many gains as the channel's weights; a material's detail stored as one image per
+    /// group of channels, a photo's as one image (docs/FORMAT.md §9).
     fn check_structure(&self) -> Result<()> {
         let Some(layer) = &self.structure else {
             return Ok(());
@@ -724,11 +725,20 @@ impl Model {
                 ),
             ));
         }
-        if self.maps.is_some() {
-            return Err(bad(
-                "structure",
-                "is not supported for materials (models with maps)",
-            ));
+        match (self.maps.is_some(), layer.is_grouped()) {
+            (true, false) => {
+                return Err(bad(
+                    "structure.detail",
+                    "is one image; a material's (a model with maps) is a list of images, one per 3 channels",
+                ));
+            }
+            (false, true) => {
+                return Err(bad(
+                    "structure.detail",
+                    "is a list of images; a photo's model (no maps) has one image",
+                ));
+            }
+            _ => {}
         }
         if layer.channels() != self.channels.len() {
             return Err(bad(

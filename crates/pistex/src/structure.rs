@@ -20,6 +20,9 @@ pub const MAX_DETAIL_SIZE: u32 = 4096;
 pub const MAX_LEVELS: u32 = 12;
 /// Largest weight exponent γ.
 pub const MAX_SHARPNESS: u32 = 16;
+/// Channels per embedded image of a material's layer (docs/FORMAT.md §9, "Materials"): the
+/// channel count of a material's evaluation groups.
+pub const GROUP: usize = 3;
 
 /// The integer hash of the layer (docs/FORMAT.md §9): `lowbias32` (C. Wellons), the hash the
 /// noise's blending corners use, the same bits in every language with 32-bit wrapping
@@ -53,8 +56,11 @@ pub struct Layer {
     placement: Placement,
     scale: Vec<f32>,
     band_gain: Vec<Vec<f32>>,
-    /// The embedded PNG, base64, as stored.
-    detail: Arc<str>,
+    /// The embedded PNGs, base64, as stored: one (a photo's layer), or one per [`GROUP`]
+    /// channels (a material's, `grouped`).
+    detail: Arc<[String]>,
+    /// A material's layer: the detail is stored as a list of images (docs/FORMAT.md §9).
+    grouped: bool,
     /// Per level, texel-major with the channels interleaved.
     mips: Arc<Vec<Vec<f32>>>,
     /// Per level, per channel: the mean square of the texels.
@@ -68,7 +74,8 @@ impl std::fmt::Debug for Layer {
             .field("placement", &self.placement)
             .field("scale", &self.scale)
             .field("band_gain", &self.band_gain)
-            .field("detail_base64_len", &self.detail.len())
+            .field("grouped", &self.grouped)
+            .field("detail_base64_len", &self.encoded_len())
             .finish_non_exhaustive()
     }
 }
@@ -79,6 +86,7 @@ impl PartialEq for Layer {
             && self.placement == other.placement
             && self.scale == other.scale
             && self.band_gain == other.band_gain
+            && self.grouped == other.grouped
             && self.detail == other.detail
     }
 }
@@ -96,7 +104,15 @@ struct LayerFile {
     fade: [f32; 2],
     scale: Vec<f32>,
     band_gain: Vec<Vec<f32>>,
-    detail: String,
+    detail: DetailFile,
+}
+
+/// `detail` as the file stores it: one image (a photo's layer) or a list of them (a material's).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+#[serde(untagged)]
+enum DetailFile {
+    One(String),
+    Groups(Vec<String>),
 }
 
 impl From<Layer> for LayerFile {
@@ -112,7 +128,11 @@ impl From<Layer> for LayerFile {
             fade: p.fade,
             scale: l.scale,
             band_gain: l.band_gain,
-            detail: l.detail.to_string(),
+            detail: if l.grouped {
+                DetailFile::Groups(l.detail.to_vec())
+            } else {
+                DetailFile::One(l.detail[0].clone())
+            },
         }
     }
 }
@@ -131,15 +151,19 @@ impl TryFrom<LayerFile> for Layer {
         };
         check_placement(f.size, &placement)?;
         let channels = f.scale.len();
-        check_scales(&f.scale)?;
+        let grouped = matches!(f.detail, DetailFile::Groups(_));
+        check_scales(&f.scale, grouped)?;
         check_band_gain(&f.band_gain, channels)?;
-        let q = decode_png(&f.detail, f.size, channels)?;
+        let (q, detail) = match f.detail {
+            DetailFile::One(d) => (decode_png(&d, f.size, channels)?, vec![d]),
+            DetailFile::Groups(d) => (decode_groups(&d, f.size, channels)?, d),
+        };
         Ok(Self::from_quantised(
             f.size,
             placement,
             f.scale,
             f.band_gain,
-            f.detail.into(),
+            (detail.into(), grouped),
             &q,
         ))
     }
@@ -196,8 +220,18 @@ fn check_placement(size: [u32; 2], p: &Placement) -> Result<()> {
     Ok(())
 }
 
-fn check_scales(scale: &[f32]) -> Result<()> {
-    if scale.len() != 1 && scale.len() != 3 {
+fn check_scales(scale: &[f32], grouped: bool) -> Result<()> {
+    let max = crate::model::MapInfo::MAX_CHANNELS;
+    if grouped && !(1..=max).contains(&scale.len()) {
+        return Err(bad(
+            "scale",
+            format!(
+                "has {} entries; 1 to {max} (a material's channels) expected",
+                scale.len()
+            ),
+        ));
+    }
+    if !grouped && scale.len() != 1 && scale.len() != 3 {
         return Err(bad(
             "scale",
             format!("has {} entries; 1 or 3 expected", scale.len()),
@@ -270,11 +304,7 @@ fn decode_png(detail: &str, size: [u32; 2], channels: usize) -> Result<Vec<u16>>
         .read_info()
         .map_err(|e| bad("detail", format!("is not a readable PNG ({e})")))?;
     let info = reader.info();
-    let colour = if channels == 1 {
-        png::ColorType::Grayscale
-    } else {
-        png::ColorType::Rgb
-    };
+    let colour = png_colour(channels);
     if info.width != size[0] || info.height != size[1] {
         return Err(bad(
             "detail",
@@ -291,7 +321,7 @@ fn decode_png(detail: &str, size: [u32; 2], channels: usize) -> Result<Vec<u16>>
                 "is a {:?} {:?}-bit image; 16-bit {} expected",
                 info.color_type,
                 info.bit_depth as u8,
-                if channels == 1 { "grey" } else { "RGB" }
+                colour_name(channels)
             ),
         ));
     }
@@ -315,6 +345,62 @@ fn decode_png(detail: &str, size: [u32; 2], channels: usize) -> Result<Vec<u16>>
         .chunks_exact(2)
         .map(|b| u16::from_be_bytes([b[0], b[1]]))
         .collect())
+}
+
+/// The PNG colour type of an image of `channels` channels: grey, grey and alpha, or RGB.
+fn png_colour(channels: usize) -> png::ColorType {
+    match channels {
+        1 => png::ColorType::Grayscale,
+        2 => png::ColorType::GrayscaleAlpha,
+        _ => png::ColorType::Rgb,
+    }
+}
+
+/// How docs/FORMAT.md §9 names the colour type of [`png_colour`].
+fn colour_name(channels: usize) -> &'static str {
+    match channels {
+        1 => "grey",
+        2 => "grey and alpha",
+        _ => "RGB",
+    }
+}
+
+/// The channels of image `g` of a material's layer of `channels` channels: [`GROUP`], or what
+/// is left for the last one.
+fn group_channels(g: usize, channels: usize) -> usize {
+    (channels - g * GROUP).min(GROUP)
+}
+
+/// The 16-bit samples of a material's layer (`channels` interleaved per texel) from its images
+/// `detail`, one per [`GROUP`] channels ([`decode_png`] each, errors naming `detail[g]`).
+fn decode_groups(detail: &[String], size: [u32; 2], channels: usize) -> Result<Vec<u16>> {
+    let groups = channels.div_ceil(GROUP);
+    if detail.len() != groups {
+        return Err(bad(
+            "detail",
+            format!(
+                "has {} images; one per {GROUP} channels ({groups} for {channels} channels) expected",
+                detail.len()
+            ),
+        ));
+    }
+    let texels = size[0] as usize * size[1] as usize;
+    let mut q = vec![0u16; texels * channels];
+    for (g, d) in detail.iter().enumerate() {
+        let k = group_channels(g, channels);
+        let part = decode_png(d, size, k).map_err(|e| match e {
+            Error::InvalidModel { field, problem } => Error::InvalidModel {
+                field: field.replacen("structure.detail", &format!("structure.detail[{g}]"), 1),
+                problem,
+            },
+            e => e,
+        })?;
+        for t in 0..texels {
+            q[t * channels + g * GROUP..t * channels + g * GROUP + k]
+                .copy_from_slice(&part[t * k..(t + 1) * k]);
+        }
+    }
+    Ok(q)
 }
 
 /// Checks that the PNG `bytes` hold exactly the image data of a non-interlaced 16-bit `size`
@@ -367,11 +453,7 @@ fn encode_png(q: &[u16], size: [u32; 2], channels: usize) -> Result<String> {
     let mut out = Vec::new();
     {
         let mut e = png::Encoder::new(&mut out, size[0], size[1]);
-        e.set_color(if channels == 1 {
-            png::ColorType::Grayscale
-        } else {
-            png::ColorType::Rgb
-        });
+        e.set_color(png_colour(channels));
         e.set_depth(png::BitDepth::Sixteen);
         e.set_compression(png::Compression::Balanced);
         let mut w = e
@@ -412,40 +494,153 @@ impl Layer {
             ));
         }
         check_band_gain(&band_gain, channels)?;
-        let scale: Vec<f32> = detail
-            .iter()
-            .map(|d| {
-                let m = d.iter().fold(
-                    0.0f32,
-                    |m, v| if v.is_finite() { m.max(v.abs()) } else { m },
-                );
-                if m > 0.0 { (m / 32767.0).min(1.0) } else { 1.0 }
-            })
-            .collect();
-        let mut q = vec![0u16; texels * channels];
-        for (c, (d, &s)) in detail.iter().zip(&scale).enumerate() {
-            for (t, &v) in d.iter().enumerate() {
-                let v = if v.is_finite() { v } else { 0.0 };
-                q[t * channels + c] = ((v / s).round().clamp(-32767.0, 32767.0) + 32768.0) as u16;
-            }
-        }
+        let (scale, q) = quantise(detail, texels);
         let png = encode_png(&q, size, channels)?;
         Ok(Self::from_quantised(
             size,
             placement,
             scale,
             band_gain,
-            png.into(),
+            (vec![png].into(), false),
             &q,
         ))
     }
 
+    /// [`Self::new`] for a material (docs/FORMAT.md §9, "Materials"): `detail` holds one plane per
+    /// decorrelated channel of the material (1 to [`crate::MapInfo::MAX_CHANNELS`]), stored as one
+    /// 16-bit image per [`GROUP`] channels. A material evaluates it group by group
+    /// ([`Self::group`]), every group with the same placement.
+    ///
+    /// # Errors
+    /// As [`Self::new`].
+    pub fn grouped(
+        detail: &[Vec<f32>],
+        size: [u32; 2],
+        placement: Placement,
+        band_gain: Vec<Vec<f32>>,
+    ) -> Result<Self> {
+        check_placement(size, &placement)?;
+        let channels = detail.len();
+        let texels = size[0] as usize * size[1] as usize;
+        let max = crate::model::MapInfo::MAX_CHANNELS;
+        if !(1..=max).contains(&channels) || detail.iter().any(|d| d.len() != texels) {
+            return Err(bad(
+                "detail",
+                format!("needs 1 to {max} planes of {texels} values"),
+            ));
+        }
+        check_band_gain(&band_gain, channels)?;
+        let (scale, q) = quantise(detail, texels);
+        let pngs = (0..channels.div_ceil(GROUP))
+            .map(|g| {
+                let k = group_channels(g, channels);
+                let part: Vec<u16> = q
+                    .chunks_exact(channels)
+                    .flat_map(|t| t[g * GROUP..g * GROUP + k].iter().copied())
+                    .collect();
+                encode_png(&part, size, k)
+            })
+            .collect::<Result<Vec<String>>>()?;
+        Ok(Self::from_quantised(
+            size,
+            placement,
+            scale,
+            band_gain,
+            (pngs.into(), true),
+            &q,
+        ))
+    }
+
+    /// Whether this is a material's layer ([`Self::grouped`]): its detail is stored as one image
+    /// per [`GROUP`] channels.
+    #[must_use]
+    pub fn is_grouped(&self) -> bool {
+        self.grouped
+    }
+
+    /// Group `g` of a material's layer (channels `GROUP·g..`, as a material's evaluation groups
+    /// cut them): a layer of 1 or 3 channels with the same size, placement and mips, so that
+    /// [`Self::add`] places its patches where every other group's are. A group of two channels is
+    /// padded with a third of zeros (band gains 1, `pad_bands` of them), as a material pads its
+    /// group of two. Its detail is the group's stored image.
+    ///
+    /// # Panics
+    /// If the layer has no channel `GROUP·g`.
+    #[must_use]
+    pub fn group(&self, g: usize, pad_bands: usize) -> Layer {
+        let nc = self.channels();
+        let (first, k) = (g * GROUP, group_channels(g, nc));
+        let out = if k == 1 { 1 } else { GROUP };
+        let pick = |v: &[f32]| -> Vec<f32> {
+            v.chunks_exact(nc)
+                .flat_map(|t| (0..out).map(move |c| if c < k { t[first + c] } else { 0.0 }))
+                .collect()
+        };
+        let mips = self.mips.iter().map(|m| pick(m)).collect();
+        let variance = self
+            .variance
+            .iter()
+            .map(|v| {
+                (0..out)
+                    .map(|c| if c < k { v[first + c] } else { 0.0 })
+                    .collect()
+            })
+            .collect();
+        let mut scale = self.scale[first..first + k].to_vec();
+        let mut band_gain = self.band_gain[first..first + k].to_vec();
+        if out > k {
+            scale.resize(out, 1.0);
+            band_gain.resize(out, vec![1.0; pad_bands]);
+        }
+        let detail = if self.grouped {
+            vec![self.detail[g].clone()]
+        } else {
+            self.detail.to_vec()
+        };
+        Self {
+            size: self.size,
+            placement: self.placement,
+            scale,
+            band_gain,
+            detail: detail.into(),
+            grouped: false,
+            mips: Arc::new(mips),
+            variance: Arc::new(variance),
+        }
+    }
+}
+
+/// The quantisation of docs/FORMAT.md §9: per plane of `detail` its step, and the 16-bit samples,
+/// texel-major with the channels interleaved.
+fn quantise(detail: &[Vec<f32>], texels: usize) -> (Vec<f32>, Vec<u16>) {
+    let channels = detail.len();
+    let scale: Vec<f32> = detail
+        .iter()
+        .map(|d| {
+            let m = d.iter().fold(
+                0.0f32,
+                |m, v| if v.is_finite() { m.max(v.abs()) } else { m },
+            );
+            if m > 0.0 { (m / 32767.0).min(1.0) } else { 1.0 }
+        })
+        .collect();
+    let mut q = vec![0u16; texels * channels];
+    for (c, (d, &s)) in detail.iter().zip(&scale).enumerate() {
+        for (t, &v) in d.iter().enumerate() {
+            let v = if v.is_finite() { v } else { 0.0 };
+            q[t * channels + c] = ((v / s).round().clamp(-32767.0, 32767.0) + 32768.0) as u16;
+        }
+    }
+    (scale, q)
+}
+
+impl Layer {
     fn from_quantised(
         size: [u32; 2],
         placement: Placement,
         scale: Vec<f32>,
         band_gain: Vec<Vec<f32>>,
-        detail: Arc<str>,
+        (detail, grouped): (Arc<[String]>, bool),
         q: &[u16],
     ) -> Self {
         let nc = scale.len();
@@ -495,6 +690,7 @@ impl Layer {
             scale,
             band_gain,
             detail,
+            grouped,
             mips: Arc::new(mips),
             variance: Arc::new(variance),
         }
@@ -512,7 +708,8 @@ impl Layer {
         &self.placement
     }
 
-    /// The number of channels (1 or 3).
+    /// The number of channels (1 or 3; a material's layer, [`Self::grouped`], has one per
+    /// decorrelated channel of the material).
     #[must_use]
     pub fn channels(&self) -> usize {
         self.scale.len()
@@ -543,10 +740,10 @@ impl Layer {
         &self.mips[l]
     }
 
-    /// The size of the embedded image in bytes of base64.
+    /// The size of the embedded images in bytes of base64.
     #[must_use]
     pub fn encoded_len(&self) -> usize {
-        self.detail.len()
+        self.detail.iter().map(String::len).sum()
     }
 
     /// Where a footprint of `footprint` exemplar pixels per pixel samples the layer.
@@ -751,7 +948,8 @@ impl Layer {
     fn sample(&self, l: usize, u: [f32; 2], out: &mut [f32; 3]) {
         let (taps, f) = self.taps(l, u);
         let m = &self.mips[l];
-        let nc = self.channels();
+        // A material's layer is read group by group ([`Self::group`]): at most 3 channels here.
+        let nc = self.channels().min(GROUP);
         for c in 0..nc {
             let t = |k: usize| m[taps[k] + c];
             let top = t(0) + f[0] * (t(1) - t(0));
@@ -765,7 +963,7 @@ impl Layer {
         let (taps, f) = self.taps(l, u);
         let m = &self.mips[l];
         let inv = 1.0 / (1u32 << l) as f32;
-        for c in 0..self.channels() {
+        for c in 0..self.channels().min(GROUP) {
             let t = |k: usize| m[taps[k] + c];
             let top = t(0) + f[0] * (t(1) - t(0));
             let bottom = t(2) + f[0] * (t(3) - t(2));

@@ -12,7 +12,7 @@ use crate::material::Material;
 /// The name of the map that is fitted, not analysed.
 const NORMAL: &str = "normal";
 use crate::measure::{LARGE_PHOTO_PIXELS, band_powers};
-use crate::model::{Channel, MATERIAL_FORMAT, MapInfo, Model, NormalFit};
+use crate::model::{Channel, MATERIAL_FORMAT, MapInfo, Model, NormalFit, STRUCTURE_FORMAT};
 use crate::noise::{Dims, Tile};
 use crate::params::AnalysisParams;
 use crate::params::Window;
@@ -59,12 +59,7 @@ pub fn analyze_maps_with_progress(
     check_maps(maps)?;
     let normal_map = normal.map(|n| fit_to_height(maps, n)).transpose()?;
     if maps.len() == 1 && normal_map.is_none() {
-        // A material takes no structure layer (docs/METHOD.md §21.6).
-        let params = AnalysisParams {
-            structure: crate::params::StructureMode::Off,
-            ..params.clone()
-        };
-        let texture = super::analyze_with_progress(&first.example, &params, progress)?;
+        let texture = super::analyze_with_progress(&first.example, params, progress)?;
         return Material::from_model(texture.model().clone());
     }
     params.validate()?;
@@ -81,6 +76,14 @@ pub fn analyze_maps_with_progress(
     let anisotropy = shared_anisotropy(example, params, bands, fit.window, &spectral)?;
     let (w, h) = (example.width() as usize, example.height() as usize);
     let target = coherence(&decorrelated, w, h, bands, fit.window)?;
+    // One layer for every map, from all the decorrelated channels (docs/METHOD.md §21.6); the
+    // Gaussian material below is fitted without it, so that dropping it gives `off`'s.
+    let layer = super::structure::material_layer(
+        &maps[albedo_index(maps)].example,
+        &decorrelated,
+        &channels,
+        params,
+    )?;
     drop(decorrelated);
     let model = Model {
         format: MATERIAL_FORMAT,
@@ -90,7 +93,24 @@ pub fn analyze_maps_with_progress(
         ..super::model(example, params, channels, anisotropy, None)
     };
     let material = Material::from_model(model)?;
-    correct_coherence(material, &target, &axes, [w, h], bands, fit.window)
+    let material = correct_coherence(material, &target, &axes, [w, h], bands, fit.window)?;
+    match layer {
+        None => Ok(material),
+        Some(layer) => Material::from_model(Model {
+            format: STRUCTURE_FORMAT,
+            structure: Some(layer),
+            ..material.model().clone()
+        }),
+    }
+}
+
+/// The map whose statistics decide `--structure auto` for a material (docs/METHOD.md §21.6): the
+/// one named `albedo`, else the first colour map, else the first map.
+fn albedo_index(maps: &[MapExample]) -> usize {
+    maps.iter()
+        .position(|m| m.name == "albedo")
+        .or_else(|| maps.iter().position(|m| m.channels() == 3))
+        .unwrap_or(0)
 }
 
 /// Each decorrelated channel's fit, as a photo's channel: the channels, their values scaled for

@@ -8,7 +8,7 @@ use crate::example::Example;
 use crate::histogram::Ranked;
 use crate::measure::fft::{forward, signed};
 use crate::measure::{band_of, gaussian_kurtosis_gap, kurtosis_gap, structure_stats};
-use crate::model::{Model, Transfer};
+use crate::model::{Channel, Model, Transfer};
 use crate::params::{AnalysisParams, StructureMode};
 use crate::structure::{Layer, MAX_LEVELS, MIN_DETAIL_SIZE, Placement};
 
@@ -37,60 +37,144 @@ pub(crate) fn layer(
         return Ok(None);
     }
     let (w, h) = (example.width(), example.height());
-    let cap = params.structure_size;
-    let (w0, h0) = (w.min(cap), h.min(cap));
-    // In 1/64 px, so that its decimal form in the model file reads back as the same f64.
-    let edge = (EDGE_SHARE * f64::from(w0.min(h0)) * 64.0).round() / 64.0;
-    // The layer fades over the octave below the level where a mip texel is half a patch edge.
-    let end = (edge / 2.0).log2() as f32;
-    let levels = ((end.floor() as u32) + 2).min(MAX_LEVELS);
-    let end = end.min((levels - 1) as f32);
-    let fade = [(end - 1.0).max(0.0), end];
-    let step = 1u32 << (levels - 1);
-    let (dw, dh) = (w0 / step * step, h0 / step * step);
-    if dw < MIN_DETAIL_SIZE || dh < MIN_DETAIL_SIZE || f64::from(dw.min(dh)) < edge {
+    let Some(crop) = Crop::new(w, h, params) else {
         return Ok(None);
-    }
-    // The central crop.
-    let (x0, y0) = ((w - dw) / 2, (h - dh) / 2);
+    };
     let px = example.pixels();
-    let n = (dw * dh) as usize;
+    let n = (crop.size[0] * crop.size[1]) as usize;
     let mut planes = vec![Vec::with_capacity(n); basis.channels()];
-    for y in 0..dh {
-        let row = ((y0 + y) * w + x0) as usize;
-        for p in &px[row..row + dw as usize] {
+    for y in 0..crop.size[1] {
+        let row = ((crop.at[1] + y) * w + crop.at[0]) as usize;
+        for p in &px[row..row + crop.size[0] as usize] {
             for (c, v) in basis.decorrelate(*p).into_iter().enumerate() {
                 planes[c].push(v);
             }
         }
     }
     if params.structure == StructureMode::Auto
-        && kurtosis_ratio(example, [x0, y0], [dw, dh])? < AUTO_KURTOSIS_RATIO
+        && kurtosis_ratio(example, crop.at, crop.size)? < AUTO_KURTOSIS_RATIO
     {
         return Ok(None);
     }
-    let split = SPLIT_TIMES_EDGE / edge;
-    let mut detail = Vec::with_capacity(planes.len());
-    let mut band_gain = Vec::with_capacity(planes.len());
-    for (d, ch) in planes.iter().zip(&model.channels) {
-        // The channel's z (docs/FORMAT.md §5): Gaussianised by rank, or centred values.
-        let z = match ch.transfer {
-            Transfer::Quantiles(_) => Ranked::new(d).gaussianize(),
-            Transfer::Gaussian { mean } => d.iter().map(|v| v - f64::from(mean)).collect(),
-        };
-        let (hi, ratios) = split_bands(&z, dw as usize, dh as usize, split, ch.weights.len());
-        detail.push(hi);
-        band_gain.push(ratios.iter().map(|r| r.sqrt() as f32).collect());
+    let (detail, band_gain) = crop.detail(&planes, &model.channels);
+    Ok(Some(Layer::new(
+        &detail,
+        crop.size,
+        crop.placement(params),
+        band_gain,
+    )?))
+}
+
+/// The layer of a material (docs/METHOD.md §21.6): the detail band of each of its decorrelated
+/// channels `decorrelated` (`w × h` values each, fitted as `channels`), one layer for all of
+/// them, or `None` when `params` leave it out. `auto` decides on `albedo`, the map the photo rule
+/// ([`kurtosis_ratio`]) is measured on, so that a material takes the layer when its albedo alone
+/// would.
+pub(crate) fn material_layer(
+    albedo: &Example,
+    decorrelated: &[Vec<f64>],
+    channels: &[Channel],
+    params: &AnalysisParams,
+) -> Result<Option<Layer>> {
+    if params.structure == StructureMode::Off {
+        return Ok(None);
     }
-    let placement = Placement {
-        edge,
-        sharpness: SHARPNESS,
-        seed: (params.seed as u32) ^ 0x5354_5255,
-        flip: false,
-        levels,
-        fade,
+    let (w, h) = (albedo.width(), albedo.height());
+    let Some(crop) = Crop::new(w, h, params) else {
+        return Ok(None);
     };
-    Ok(Some(Layer::new(&detail, [dw, dh], placement, band_gain)?))
+    if params.structure == StructureMode::Auto
+        && kurtosis_ratio(albedo, crop.at, crop.size)? < AUTO_KURTOSIS_RATIO
+    {
+        return Ok(None);
+    }
+    let planes: Vec<Vec<f64>> = decorrelated
+        .iter()
+        .map(|d| {
+            (0..crop.size[1])
+                .flat_map(|y| {
+                    let row = ((crop.at[1] + y) * w + crop.at[0]) as usize;
+                    d[row..row + crop.size[0] as usize].iter().copied()
+                })
+                .collect()
+        })
+        .collect();
+    let (detail, band_gain) = crop.detail(&planes, channels);
+    Ok(Some(Layer::grouped(
+        &detail,
+        crop.size,
+        crop.placement(params),
+        band_gain,
+    )?))
+}
+
+/// The central crop the detail is taken from and the lattice it is placed on (docs/METHOD.md
+/// §21.1, §21.3).
+struct Crop {
+    /// The crop's top-left corner in the photo.
+    at: [u32; 2],
+    /// The detail image's size (a multiple of `2^(levels − 1)`).
+    size: [u32; 2],
+    edge: f64,
+    levels: u32,
+    fade: [f32; 2],
+}
+
+impl Crop {
+    /// The crop of a `w × h` photo for `params`, `None` when the photo is too small for a layer.
+    fn new(w: u32, h: u32, params: &AnalysisParams) -> Option<Self> {
+        let cap = params.structure_size;
+        let (w0, h0) = (w.min(cap), h.min(cap));
+        // In 1/64 px, so that its decimal form in the model file reads back as the same f64.
+        let edge = (EDGE_SHARE * f64::from(w0.min(h0)) * 64.0).round() / 64.0;
+        // The layer fades over the octave below the level where a mip texel is half a patch edge.
+        let end = (edge / 2.0).log2() as f32;
+        let levels = ((end.floor() as u32) + 2).min(MAX_LEVELS);
+        let end = end.min((levels - 1) as f32);
+        let fade = [(end - 1.0).max(0.0), end];
+        let step = 1u32 << (levels - 1);
+        let (dw, dh) = (w0 / step * step, h0 / step * step);
+        if dw < MIN_DETAIL_SIZE || dh < MIN_DETAIL_SIZE || f64::from(dw.min(dh)) < edge {
+            return None;
+        }
+        Some(Self {
+            at: [(w - dw) / 2, (h - dh) / 2],
+            size: [dw, dh],
+            edge,
+            levels,
+            fade,
+        })
+    }
+
+    fn placement(&self, params: &AnalysisParams) -> Placement {
+        Placement {
+            edge: self.edge,
+            sharpness: SHARPNESS,
+            seed: (params.seed as u32) ^ 0x5354_5255,
+            flip: false,
+            levels: self.levels,
+            fade: self.fade,
+        }
+    }
+
+    /// The detail band of each channel's crop `planes` in the channel's z (docs/FORMAT.md §5:
+    /// Gaussianised by rank, or centred values), and its band gains.
+    fn detail(&self, planes: &[Vec<f64>], channels: &[Channel]) -> (Vec<Vec<f32>>, Vec<Vec<f32>>) {
+        let [dw, dh] = self.size;
+        let split = SPLIT_TIMES_EDGE / self.edge;
+        let mut detail = Vec::with_capacity(planes.len());
+        let mut band_gain = Vec::with_capacity(planes.len());
+        for (d, ch) in planes.iter().zip(channels) {
+            let z = match ch.transfer {
+                Transfer::Quantiles(_) => Ranked::new(d).gaussianize(),
+                Transfer::Gaussian { mean } => d.iter().map(|v| v - f64::from(mean)).collect(),
+            };
+            let (hi, ratios) = split_bands(&z, dw as usize, dh as usize, split, ch.weights.len());
+            detail.push(hi);
+            band_gain.push(ratios.iter().map(|r| r.sqrt() as f32).collect());
+        }
+        (detail, band_gain)
+    }
 }
 
 #[cfg(test)]

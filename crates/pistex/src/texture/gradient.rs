@@ -136,11 +136,22 @@ impl Texture {
             }
             s *= 0.5;
         }
-        if let Some(st) = &self.structure {
-            st.layer
-                .add_with_gradient(&st.lattice, &st.lod, p, &mut z, &mut dz);
-        }
+        self.add_structure_with_gradient(p, &mut z, &mut dz);
         (z, dz)
+    }
+
+    /// [`Self::add_structure`] at the texture's own level of detail with the layer's gradient
+    /// added to `dz` (`p` within the coordinate limit).
+    #[inline]
+    pub(crate) fn add_structure_with_gradient(
+        &self,
+        p: [f64; 2],
+        z: &mut [f32],
+        dz: &mut [[f32; 2]],
+    ) {
+        if let Some(st) = &self.structure {
+            st.layer.add_with_gradient(&st.lattice, &st.lod, p, z, dz);
+        }
     }
 
     /// [`Self::finish`] with the chain rule through the transfer curves, the rotation and the

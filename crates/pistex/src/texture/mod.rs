@@ -525,6 +525,8 @@ impl Texture {
     /// noise through these one band at a time (docs/METHOD.md §18.2).
     pub(crate) fn band_probe(&self, i: usize) -> Texture {
         let mut t = self.clone();
+        // The band's noise alone: a structure layer is added to the sums by the caller.
+        t.structure = None;
         let on = self.active.get(i).copied().unwrap_or(false);
         for ch in &mut t.channels {
             for (b, g) in ch.gains.iter_mut().enumerate() {

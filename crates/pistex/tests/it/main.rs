@@ -12,6 +12,7 @@ mod isotropy;
 mod material;
 #[cfg(feature = "shader")]
 mod material_shader;
+mod material_structure;
 mod model;
 mod robustness;
 mod roundtrip;
