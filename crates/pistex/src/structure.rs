@@ -234,7 +234,11 @@ fn check_scales(scale: &[f32], grouped: bool) -> Result<()> {
     if !grouped && scale.len() != 1 && scale.len() != 3 {
         return Err(bad(
             "scale",
-            format!("has {} entries; 1 or 3 expected", scale.len()),
+            format!(
+                "has {} entries; 1 or 3 expected (a material's layer stores `detail` as a list of \
+                 images, one per {GROUP} channels)",
+                scale.len()
+            ),
         ));
     }
     for (c, &s) in scale.iter().enumerate() {
