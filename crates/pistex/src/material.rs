@@ -1024,8 +1024,16 @@ mod tests {
     /// agree to 1e-3 of the output's RMS gradient.
     #[test]
     fn material_gradient_matches_finite_differences() {
+        for structure in [crate::StructureMode::Off, crate::StructureMode::On] {
+            gradient_matches_finite_differences(structure);
+        }
+    }
+
+    fn gradient_matches_finite_differences(structure: crate::StructureMode) {
         let maps = map_set("bark_nexuiz", &["albedo", "height"]);
-        let m = crate::analyze_maps(&maps, &AnalysisParams::default()).expect("analysis");
+        let m = crate::analyze_maps(&maps, &AnalysisParams::default().with_structure(structure))
+            .expect("analysis");
+        assert_eq!(m.has_structure(), structure == crate::StructureMode::On);
         assert_eq!(m.outputs(), 4, "albedo RGB + height");
         assert!(m.coherence.is_some(), "a material has band coherence");
         let (h1, h2) = (1.0 / 128.0, 1.0 / 256.0);
@@ -1074,8 +1082,11 @@ mod tests {
             }
         }
         let skipped = skipped as f64 / points.len() as f64;
-        eprintln!("bark material: skipped {skipped:.3}, worst relative error {worst:.2e}");
-        // Measured: 28.7% skipped, worst 2.4e-4 (as a photo's texture: the differences' own error).
+        eprintln!(
+            "bark material ({structure:?}): skipped {skipped:.3}, worst relative error {worst:.2e}"
+        );
+        // Measured: 28.5% skipped, worst 2.4e-4 (as a photo's texture: the differences' own
+        // error); with the structure layer 24.3%, 2.6e-4.
         assert!(skipped < 0.4, "too many points near kinks: {skipped}");
         assert!(worst < 1e-3, "worst relative error {worst:.2e}");
     }
@@ -1085,8 +1096,16 @@ mod tests {
     #[test]
     fn render_equals_eval() {
         let maps = map_set("bark_nexuiz", &["albedo", "height"]);
-        let m = crate::analyze_maps(&maps, &AnalysisParams::default()).expect("analysis");
-        let photo = crate::analyze_maps(&maps[..1], &AnalysisParams::default()).expect("photo");
+        let m = crate::analyze_maps(
+            &maps,
+            &AnalysisParams::default().with_structure(crate::StructureMode::Off),
+        )
+        .expect("analysis");
+        let photo = crate::analyze_maps(
+            &maps[..1],
+            &AnalysisParams::default().with_structure(crate::StructureMode::Off),
+        )
+        .expect("photo");
         for (what, mat) in [("material", &m), ("photo", &photo)] {
             let frame = Frame::new(48, 40).with_origin([-17.25, 300.5]);
             let img = mat.render(&frame).expect("render");
@@ -1114,7 +1133,11 @@ mod tests {
     #[test]
     fn values_and_normals_in_one_pass_equal_two_passes() {
         let maps = map_set("bark_nexuiz", &["albedo", "height"]);
-        let m = crate::analyze_maps(&maps, &AnalysisParams::default()).expect("analysis");
+        let m = crate::analyze_maps(
+            &maps,
+            &AnalysisParams::default().with_structure(crate::StructureMode::Off),
+        )
+        .expect("analysis");
         let mut off = m.model().clone();
         off.band_coherence = None;
         let off = Material::from_model(off).expect("material");
@@ -1174,7 +1197,11 @@ mod tests {
     #[test]
     fn normal_conventions_follow_the_height_slope() {
         let maps = map_set("bark_nexuiz", &["albedo", "height"]);
-        let m = crate::analyze_maps(&maps, &AnalysisParams::default()).expect("analysis");
+        let m = crate::analyze_maps(
+            &maps,
+            &AnalysisParams::default().with_structure(crate::StructureMode::Off),
+        )
+        .expect("analysis");
         let (w, h) = (96u32, 96u32);
         let frame = Frame::new(w, h);
         let values = m.render(&frame).expect("render");

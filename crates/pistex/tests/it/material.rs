@@ -39,7 +39,11 @@ fn materials_keep_cross_map_correlations() {
         ),
     ] {
         let maps = map_set(set, names);
-        let material = pistex::analyze_maps(&maps, &AnalysisParams::default()).expect("analysis");
+        let material = pistex::analyze_maps(
+            &maps,
+            &AnalysisParams::default().with_structure(pistex::StructureMode::Off),
+        )
+        .expect("analysis");
         assert_eq!(
             material.maps().len(),
             names.len(),
@@ -81,7 +85,11 @@ fn materials_keep_cross_map_correlations() {
 #[test]
 fn band_coherence_keeps_the_height_spectrum() {
     let maps = map_set("bark_nexuiz", &["albedo", "height"]);
-    let material = pistex::analyze_maps(&maps, &AnalysisParams::default()).expect("analysis");
+    let material = pistex::analyze_maps(
+        &maps,
+        &AnalysisParams::default().with_structure(pistex::StructureMode::Off),
+    )
+    .expect("analysis");
     let independent = Material::from_model(Model {
         band_coherence: None,
         ..material.model().clone()
@@ -103,13 +111,17 @@ fn band_coherence_keeps_the_height_spectrum() {
     assert!(with < 1.5 && without > 2.0 * with, "{with} vs {without}");
 }
 
-/// One map is exactly the single-photo analysis (without a structure layer: materials take
-/// none), and a material model refuses to be a
+/// One map is exactly the single-photo analysis with the same parameters (here the Gaussian
+/// model; structured materials: material_structure.rs), and a material model refuses to be a
 /// `Texture`.
 #[test]
 fn one_map_is_a_photo_and_materials_are_not_textures() {
     let maps = map_set("bark_nexuiz", &["albedo", "height"]);
-    let one = pistex::analyze_maps(&maps[..1], &AnalysisParams::default()).expect("one map");
+    let one = pistex::analyze_maps(
+        &maps[..1],
+        &AnalysisParams::default().with_structure(pistex::StructureMode::Off),
+    )
+    .expect("one map");
     let off = AnalysisParams::default().with_structure(pistex::StructureMode::Off);
     let photo = pistex::analyze_with(&maps[0].example, &off).expect("photo");
     assert_eq!(
@@ -122,7 +134,11 @@ fn one_map_is_a_photo_and_materials_are_not_textures() {
         pistex::FORMAT,
         "single-map files stay format 2"
     );
-    let both = pistex::analyze_maps(&maps, &AnalysisParams::default()).expect("two maps");
+    let both = pistex::analyze_maps(
+        &maps,
+        &AnalysisParams::default().with_structure(pistex::StructureMode::Off),
+    )
+    .expect("two maps");
     assert_eq!(both.model().format, pistex::MATERIAL_FORMAT, "format 3");
     let json = both.model().to_json();
     let back = Material::from_json(&json).expect("round trip");
@@ -141,7 +157,7 @@ fn one_map_is_a_photo_and_materials_are_not_textures() {
 fn bad_map_sets_are_refused() {
     let bark = map_set("bark_nexuiz", &["albedo", "height", "normal"]);
     let plaster = map_set("plaster_cube2", &["height"]);
-    let params = AnalysisParams::default();
+    let params = AnalysisParams::default().with_structure(pistex::StructureMode::Off);
     let size = pistex::analyze_maps(&[bark[0].clone(), plaster[0].clone()], &params)
         .expect_err("sizes differ");
     assert!(
@@ -177,10 +193,13 @@ fn bad_map_sets_are_refused() {
 #[test]
 fn bad_material_files_are_rejected_with_the_field() {
     let maps = map_set("bark_nexuiz", &["albedo", "height"]);
-    let json = pistex::analyze_maps(&maps, &AnalysisParams::default())
-        .expect("analysis")
-        .model()
-        .to_json();
+    let json = pistex::analyze_maps(
+        &maps,
+        &AnalysisParams::default().with_structure(pistex::StructureMode::Off),
+    )
+    .expect("analysis")
+    .model()
+    .to_json();
     assert!(Material::from_json(&json).is_ok(), "the file as written");
     let model = Material::from_json(&json)
         .expect("material")

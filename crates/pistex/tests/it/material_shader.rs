@@ -9,7 +9,11 @@ use pistex::{AnalysisParams, Frame, Material};
 /// `plaster_cube2`'s albedo, height and specular analysed together (band coherence on, the default).
 fn plaster() -> Material {
     let maps = map_set("plaster_cube2", &["albedo", "height", "specular"]);
-    pistex::analyze_maps(&maps, &AnalysisParams::default()).expect("analysis")
+    pistex::analyze_maps(
+        &maps,
+        &AnalysisParams::default().with_structure(pistex::StructureMode::Off),
+    )
+    .expect("analysis")
 }
 
 /// Every language × entry × binding a material's shader can have is written by naga after
@@ -90,10 +94,13 @@ fn material_exports_pass_glslang() {
 fn gpu_material_matches_cpu() {
     let bark = {
         let maps = map_set("bark_nexuiz", &["albedo", "height"]);
-        let mut model = pistex::analyze_maps(&maps, &AnalysisParams::default())
-            .expect("analysis")
-            .model()
-            .clone();
+        let mut model = pistex::analyze_maps(
+            &maps,
+            &AnalysisParams::default().with_structure(pistex::StructureMode::Off),
+        )
+        .expect("analysis")
+        .model()
+        .clone();
         model.band_coherence = None;
         Material::from_model(model).expect("material")
     };

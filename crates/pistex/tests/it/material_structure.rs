@@ -382,3 +382,18 @@ fn the_material_shader_refuses_a_structured_material() {
     .expect_err("refused");
     assert!(matches!(e, pistex::Error::StructuredModel { .. }), "{e}");
 }
+
+/// A set of one map is the photo's analysis with the same parameters: with the layer, the photo's
+/// format-4 model (its detail one image).
+#[test]
+fn one_structured_map_is_the_photos_model() {
+    let maps = map_set("bark_nexuiz", &["albedo"]);
+    let on = AnalysisParams::default().with_structure(StructureMode::On);
+    let one = pistex::analyze_maps(&maps, &on).expect("one map");
+    let photo = pistex::analyze_with(&maps[0].example, &on).expect("photo");
+    assert_eq!(one.model(), photo.model());
+    let layer = one.model().structure.as_ref().expect("a layer");
+    assert!(!layer.is_grouped(), "a photo's layer");
+    let json: serde_json::Value = serde_json::from_str(&one.model().to_json()).expect("json");
+    assert!(json["structure"]["detail"].is_string(), "one image");
+}
