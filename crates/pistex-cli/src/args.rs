@@ -274,7 +274,8 @@ struct AnalysisFlags {
     /// Keep the photo's own shapes: `on` adds a structure layer (the photo's fine detail,
     /// placed at random without seams over the procedural coarse octaves: stones, leaves and
     /// flakes come out as themselves, not as noise), `off` gives the Gaussian model alone, `auto`
-    /// adds it when the photo's detail is made of edges and blobs [default: auto].
+    /// adds it when the photo's detail is made of edges and blobs [default: auto]. Maps (--map)
+    /// take one layer for all of them, cut in the same places; `auto` decides on the albedo.
     #[arg(long, value_name = "MODE")]
     structure: Option<StructureArg>,
     /// Largest edge in pixels of the photo detail the structure layer keeps (a central crop at

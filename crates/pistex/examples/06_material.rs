@@ -54,7 +54,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 ))
             })
             .collect::<pistex::Result<_>>()?;
-        let material = pistex::analyze_maps(&maps, &AnalysisParams::default())?;
+        // The Gaussian material, as docs/QUALITY.md "Materials: map sets" tabulates it.
+        let params = AnalysisParams::default().with_structure(pistex::StructureMode::Off);
+        let material = pistex::analyze_maps(&maps, &params)?;
         let (w, h) = (maps[0].example.width(), maps[0].example.height());
         // Far from the frame the analysis renders to correct the coherence: an unseen realisation.
         let frame = Frame::new(2 * w, 2 * h).with_origin([20_000.0, -30_000.0]);

@@ -85,6 +85,14 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
         Input::Maps(maps) => {
             let material = analyze_maps(maps, &c.params, c.verbose, quiet)?;
             save_material(&material, &c.output)?;
+            if !quiet && let Some(layer) = &material.model().structure {
+                let [w, h] = layer.size();
+                eprintln!(
+                    "pistex: added a structure layer for every map: {w}x{h} px of the maps' detail ({} kB), patches of {:.0} px (--structure off for the Gaussian material alone)",
+                    layer.encoded_len() / 1000,
+                    layer.placement().edge
+                );
+            }
             for (name, _) in maps {
                 if let Some(note) = name_note(name) {
                     eprintln!("pistex: {note}");

@@ -1186,7 +1186,9 @@ fn plaster_material() -> pistex::Material {
             pistex::MapExample::new(*n, pistex::Example::open(&path).expect("map"))
         })
         .collect();
-    pistex::analyze_maps(&maps, &pistex::AnalysisParams::default()).expect("maps")
+    // The Gaussian material: the editor takes no structure layer yet.
+    let params = pistex::AnalysisParams::default().with_structure(pistex::StructureMode::Off);
+    pistex::analyze_maps(&maps, &params).expect("maps")
 }
 
 /// Loads `material` into the page (`loadMaterial`).

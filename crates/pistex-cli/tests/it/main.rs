@@ -6,5 +6,6 @@ mod cli;
 mod editor;
 mod format_check;
 mod maps;
+mod material_structure;
 mod materials;
 mod reliability;

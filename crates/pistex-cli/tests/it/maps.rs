@@ -374,7 +374,7 @@ fn packs_put_grey_maps_into_channels() {
 /// `node` and the Khronos validator's npm package (`npm ci --prefix crates/pistex-cli/tests/tools`
 /// installs the pinned version beside the script; `NODE_PATH` works too), or `None` (the test is
 /// skipped, except in CI, which installs them and sets `PISTEX_REQUIRE_TOOLS`).
-fn gltf_validator() -> Option<PathBuf> {
+pub(crate) fn gltf_validator() -> Option<PathBuf> {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/tools/gltf_validate.cjs");
     let found = std::process::Command::new("node")
         .args(["-e", "require.resolve('gltf-validator')"])
