@@ -19,10 +19,11 @@ pub(crate) fn map(set: &str, name: &str) -> PathBuf {
     testdata(&format!("maps/{set}/{name}.png"))
 }
 
-/// `pistex analyze --map NAME=SET/FILE.png … -o MODEL`, returning stderr.
+/// `pistex analyze --map NAME=SET/FILE.png … --structure off -o MODEL` (the Gaussian material,
+/// which the shader, `edit` and `morph` take), returning stderr.
 pub(crate) fn analyze_maps(model: &Path, maps: &[(&str, &str, &str)]) -> String {
     let mut cmd = pistex();
-    cmd.arg("analyze").arg("-q");
+    cmd.arg("analyze").arg("-q").args(["--structure", "off"]);
     for (name, set, file) in maps {
         cmd.arg("--map")
             .arg(format!("{name}={}", map(set, file).display()));

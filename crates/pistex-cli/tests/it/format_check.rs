@@ -288,13 +288,21 @@ fn an_independent_evaluator_renders_what_pistex_renders_of_materials() {
         dir.path(),
         "bark",
         &set("bark_nexuiz", &["albedo", "height", "normal"]),
-        &[],
+        // The Gaussian material: format_check.py reads no material structure layer.
+        &["--structure", "off"],
     );
     let plaster = analyze(
         dir.path(),
         "plaster",
         &set("plaster_cube2", &["albedo", "height", "specular"]),
-        &["--noise", "cook-derose", "--tiling", "periodic"],
+        &[
+            "--noise",
+            "cook-derose",
+            "--tiling",
+            "periodic",
+            "--structure",
+            "off",
+        ],
     );
     for model in [&bark, &plaster] {
         assert!(

@@ -397,27 +397,3 @@ fn one_structured_map_is_the_photos_model() {
     let json: serde_json::Value = serde_json::from_str(&one.model().to_json()).expect("json");
     assert!(json["structure"]["detail"].is_string(), "one image");
 }
-
-#[test]
-fn zz_timing() {
-    let maps = map_set("bark_nexuiz", &["albedo", "height"]);
-    let frame = Frame::new(512, 512);
-    let mut out = Vec::new();
-    for mode in [
-        StructureMode::On,
-        StructureMode::Off,
-        StructureMode::On,
-        StructureMode::Off,
-    ] {
-        let m = with(&maps, mode);
-        let mut best = f64::MAX;
-        for _ in 0..7 {
-            let t = std::time::Instant::now();
-            std::hint::black_box(m.render(&frame).expect("render"));
-            best = best.min(t.elapsed().as_secs_f64());
-        }
-        eprintln!("{mode:?}: {:.1} ms", best * 1e3);
-        out.push(best);
-    }
-    eprintln!("ratio {:.2} {:.2}", out[0] / out[1], out[2] / out[3]);
-}
