@@ -1033,7 +1033,11 @@ mod tests {
         let maps = map_set("bark_nexuiz", &["albedo", "height"]);
         let m = crate::analyze_maps(&maps, &AnalysisParams::default().with_structure(structure))
             .expect("analysis");
-        assert_eq!(m.has_structure(), structure == crate::StructureMode::On);
+        assert_eq!(
+            m.has_structure(),
+            structure == crate::StructureMode::On,
+            "{structure:?}"
+        );
         assert_eq!(m.outputs(), 4, "albedo RGB + height");
         assert!(m.coherence.is_some(), "a material has band coherence");
         let (h1, h2) = (1.0 / 128.0, 1.0 / 256.0);

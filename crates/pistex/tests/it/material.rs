@@ -112,7 +112,7 @@ fn band_coherence_keeps_the_height_spectrum() {
 }
 
 /// One map is exactly the single-photo analysis with the same parameters (here the Gaussian
-/// model; structured materials: material_structure.rs), and a material model refuses to be a
+/// model; structured materials: `material_structure.rs`), and a material model refuses to be a
 /// `Texture`.
 #[test]
 fn one_map_is_a_photo_and_materials_are_not_textures() {

@@ -21,7 +21,7 @@ fn with(maps: &[MapExample], structure: StructureMode) -> Material {
 }
 
 fn max_diff(a: &[f32], b: &[f32]) -> f32 {
-    assert_eq!(a.len(), b.len());
+    assert_eq!(a.len(), b.len(), "the same pixels");
     a.iter()
         .zip(b)
         .map(|(x, y)| (x - y).abs())
