@@ -12,8 +12,7 @@
 use crate::error::{Error, Result};
 use crate::noise::Tile;
 use crate::shader::{
-    Binding, Entry, FrameParams, Resource, compute_resources, compute_texels, material_wgsl,
-    resources_of, wgsl,
+    Binding, Entry, FrameParams, Resource, compute_texels, material_wgsl, resources_of, wgsl,
 };
 use crate::{Frame, Material, Texture};
 
@@ -91,6 +90,75 @@ fn texels_texture(
     texture.create_view(&wgpu::TextureViewDescriptor::default())
 }
 
+/// The structure layer's detail texture (rgba16float, its mips as mip levels) and its sampler
+/// (linear filtering between texels and levels, repeat addressing: the detail wraps).
+struct Detail {
+    view: wgpu::TextureView,
+    sampler: wgpu::Sampler,
+}
+
+impl Detail {
+    fn new(device: &wgpu::Device, queue: &wgpu::Queue, levels: &[crate::DetailLevel]) -> Self {
+        let [w, h] = levels[0].size;
+        let texture = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("pistex detail"),
+            size: wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: levels.len() as u32,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba16Float,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        for (l, level) in levels.iter().enumerate() {
+            let [w, h] = level.size;
+            let data: Vec<u16> = level
+                .texels
+                .iter()
+                .flatten()
+                .map(|&v| half::f16::from_f32(v).to_bits())
+                .collect();
+            queue.write_texture(
+                wgpu::TexelCopyTextureInfo {
+                    texture: &texture,
+                    mip_level: l as u32,
+                    origin: wgpu::Origin3d::ZERO,
+                    aspect: wgpu::TextureAspect::All,
+                },
+                bytemuck::cast_slice(&data),
+                wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(8 * w),
+                    rows_per_image: Some(h),
+                },
+                wgpu::Extent3d {
+                    width: w,
+                    height: h,
+                    depth_or_array_layers: 1,
+                },
+            );
+        }
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("pistex detail"),
+            address_mode_u: wgpu::AddressMode::Repeat,
+            address_mode_v: wgpu::AddressMode::Repeat,
+            address_mode_w: wgpu::AddressMode::Repeat,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            mipmap_filter: wgpu::MipmapFilterMode::Linear,
+            ..Default::default()
+        });
+        Self {
+            view: texture.create_view(&wgpu::TextureViewDescriptor::default()),
+            sampler,
+        }
+    }
+}
+
 /// The bind group layout entry of a resource the shader declares.
 fn layout_entry(binding: u32, resource: Resource) -> wgpu::BindGroupLayoutEntry {
     let ty = match resource {
@@ -104,8 +172,9 @@ fn layout_entry(binding: u32, resource: Resource) -> wgpu::BindGroupLayoutEntry 
             has_dynamic_offset: false,
             min_binding_size: None,
         },
-        Resource::Texture { dims } => wgpu::BindingType::Texture {
-            sample_type: wgpu::TextureSampleType::Float { filterable: false },
+        Resource::Sampler => wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+        Resource::Texture { dims, filterable } => wgpu::BindingType::Texture {
+            sample_type: wgpu::TextureSampleType::Float { filterable },
             view_dimension: if dims == 3 {
                 wgpu::TextureViewDimension::D3
             } else {
@@ -156,6 +225,8 @@ struct Core {
     model: wgpu::Buffer,
     tile_2d: wgpu::TextureView,
     tile_3d: wgpu::TextureView,
+    /// The structure layer's detail, for a shader that reads one.
+    detail: Option<Detail>,
     adapter: String,
     software: bool,
 }
@@ -198,6 +269,7 @@ impl Core {
             model,
             tile_2d,
             tile_3d,
+            detail: None,
             adapter: format!("{} ({:?})", info.name, info.backend),
             software: info.device_type == wgpu::DeviceType::Cpu,
         })
@@ -286,6 +358,16 @@ impl Core {
                     "model" | "groups" => self.model.as_entire_binding(),
                     "tile_2d" => wgpu::BindingResource::TextureView(&self.tile_2d),
                     "tile_3d" => wgpu::BindingResource::TextureView(&self.tile_3d),
+                    "detail" | "detail_sampler" => {
+                        let d = self.detail.as_ref().ok_or_else(|| {
+                            gpu_error("the shader reads a structure layer the model lacks")
+                        })?;
+                        if name == "detail" {
+                            wgpu::BindingResource::TextureView(&d.view)
+                        } else {
+                            wgpu::BindingResource::Sampler(&d.sampler)
+                        }
+                    }
                     "frame" => frame.as_entire_binding(),
                     "pixels" => pixels.as_entire_binding(),
                     other => return Err(gpu_error(format!("the shader binds an unknown {other}"))),
@@ -416,15 +498,18 @@ impl GpuRenderer {
     /// rejected.
     pub fn new(texture: &Texture) -> Result<Self> {
         let source = wgsl(texture, Binding::Bound, Entry::Compute)?;
-        crate::shader::validate(&source)?;
+        let (module, _) = crate::shader::validate(&source)?;
         let (rows, texels) = texture.shader_tile_2d();
-        let core = Core::new(
+        let mut core = Core::new(
             source,
-            compute_resources()?,
+            resources_of(&module)?,
             size_of::<crate::ShaderModel>() as u64,
             (texture.model().tile_size, rows, &texels),
             texture.tile_3d(),
         )?;
+        if let Some(levels) = texture.shader_detail() {
+            core.detail = Some(Detail::new(&core.device, &core.queue, &levels));
+        }
         Ok(Self {
             pipeline: core.pipeline("render"),
             gradient: core.pipeline("render_gradient"),

@@ -93,8 +93,9 @@ pub use model::{
 pub use params::{AnalysisParams, Estimator, StructureMode, Window};
 pub use progress::{Progress, Stage};
 pub use texture::{
-    EVAL_BATCH, FilteredLevels, Frame, Gradient, MAX_EVAL_COORDINATE, MODEL_WORDS, Point,
-    SHADER_MAX_BANDS, SHADER_MAX_INTERVALS, ShaderChannel, ShaderModel, Texture, band_fade,
+    DetailLevel, EVAL_BATCH, FilteredLevels, Frame, Gradient, MAX_EVAL_COORDINATE, MODEL_WORDS,
+    Point, SHADER_MAX_BANDS, SHADER_MAX_INTERVALS, ShaderChannel, ShaderModel, ShaderStructure,
+    Texture, band_fade,
 };
 
 /// The `image` crate, whose types [`Example::from_image`] and [`Error::Image`] use.

@@ -969,6 +969,18 @@ impl Lattice {
         }
     }
 
+    /// The edges `[e_x, e_y]`: the spacing of vertices along a row and of the rows.
+    #[must_use]
+    pub fn edges(&self) -> [f64; 2] {
+        [self.ex, self.ey]
+    }
+
+    /// Whether the lattice repeats ([`Self::periodic`]).
+    #[must_use]
+    pub fn is_periodic(&self) -> bool {
+        self.period.is_some()
+    }
+
     /// The triangle around `p`: its vertices and barycentric weights.
     #[inline(always)]
     fn triangle(&self, p: [f64; 2]) -> ([Vertex; 3], [f32; 3]) {

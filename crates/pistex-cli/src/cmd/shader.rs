@@ -34,10 +34,18 @@ fn write_f32(path: &Path, data: &[f32]) -> Result<()> {
     })
 }
 
+/// Raw little-endian `u32` words.
+fn write_u32(path: &Path, words: &[u32]) -> Result<()> {
+    write_atomic(path, |file| {
+        let bytes: Vec<u8> = words.iter().flat_map(|v| v.to_le_bytes()).collect();
+        file.write_all(&bytes).context("write failed")
+    })
+}
+
 pub(crate) fn run(c: &Config) -> Result<()> {
     let model = read_model(&c.texture)?;
     let context = || format!("failed to read model {}", c.texture.display());
-    let (code, (rows, tile_2d), tile_3d, n, anisotropic);
+    let (code, (rows, tile_2d), tile_3d, n, n3, words, detail);
     let texture;
     let material;
     if model.maps.is_some() {
@@ -46,26 +54,70 @@ pub(crate) fn run(c: &Config) -> Result<()> {
         (rows, tile_2d) = material.shader_tile_2d();
         tile_3d = material.shader_tile_3d().data();
         n = material.model().tile_size;
-        anisotropic = material.model().anisotropy.is_some();
+        n3 = material.model().tile_size_3d;
+        words = material.shader_words();
+        detail = None;
     } else {
         texture = Texture::from_model(model).with_context(context)?;
         code = export(&texture, c.lang, c.entry, c.binding);
         (rows, tile_2d) = texture.shader_tile_2d();
         tile_3d = texture.tile_3d().data();
         n = texture.model().tile_size;
-        anisotropic = texture.is_anisotropic();
+        n3 = texture.model().tile_size_3d;
+        words = texture.shader_words();
+        detail = texture.shader_detail();
     }
     let code = code.with_context(|| format!("cannot export {}", c.texture.display()))?;
+    // Each file is written whole (a temporary file renamed into place), the shader last, so that
+    // a shader never sits beside another model's resources.
+    let file = |suffix: &str| beside(&c.output, suffix);
+    let mut binds = Vec::new();
+    if c.binding == Binding::Bound {
+        write_u32(&file(".model.u32"), &words)?;
+        binds.push(format!(
+            "binding 0 model: uniform buffer of {} bytes <- {}",
+            4 * words.len(),
+            file(".model.u32").display()
+        ));
+    }
+    write_f32(&file(".tile2d.f32"), &tile_2d)?;
+    let stacked = if rows > n {
+        " (a directional model: one tile per band, stacked)"
+    } else {
+        ""
+    };
+    binds.push(format!(
+        "binding 1 tile_2d: r32float {n}×{rows}{stacked} <- {}",
+        file(".tile2d.f32").display()
+    ));
+    write_f32(&file(".tile3d.f32"), tile_3d)?;
+    binds.push(format!(
+        "binding 2 tile_3d: r32float {n3}×{n3}×{n3} <- {}",
+        file(".tile3d.f32").display()
+    ));
+    if let Some(levels) = &detail {
+        let texels: Vec<f32> = levels
+            .iter()
+            .flat_map(|l| l.texels.iter().flatten().copied())
+            .collect();
+        write_f32(&file(".detail.f32"), &texels)?;
+        let [w, h] = levels[0].size;
+        binds.push(format!(
+            "binding 5 detail: rgba16float {w}×{h}, {} mip levels (RGBA f32 texels, level 0 first) <- {}",
+            levels.len(),
+            file(".detail.f32").display()
+        ));
+        binds.push(
+            "binding 6 detail_sampler: linear min, mag and mip filters, repeat addressing"
+                .to_owned(),
+        );
+    }
     write_atomic(&c.output, |file| {
         file.write_all(&code).context("write failed")
     })?;
-    write_f32(&beside(&c.output, ".tile2d.f32"), &tile_2d)?;
-    if anisotropic && rows > n {
-        eprintln!(
-            "{}: directional model: the 2D tile file holds one {n}×{n} tile per band, {n}×{rows} texels",
-            beside(&c.output, ".tile2d.f32").display(),
-        );
+    eprintln!("{}: bind (group 0):", c.output.display());
+    for b in &binds {
+        eprintln!("  {b}");
     }
-    write_f32(&beside(&c.output, ".tile3d.f32"), tile_3d)?;
     Ok(())
 }

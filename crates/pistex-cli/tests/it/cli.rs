@@ -616,7 +616,7 @@ fn shader_exports_and_tiles() {
 /// A structured model (format 4) renders on the CPU; the shader and `render --gpu`, which do not
 /// evaluate the layer, refuse it in one line that says what to do, and write nothing.
 #[test]
-fn structured_models_render_and_the_shader_refuses_them() {
+fn structured_models_render_on_the_cpu_and_the_gpu() {
     let dir = tempfile::tempdir().expect("tempdir");
     let model = dir.path().join("pebbles.pistex.json");
     let out = pistex()
@@ -646,24 +646,47 @@ fn structured_models_render_and_the_shader_refuses_them() {
     let info = pistex().arg("info").arg(&model).assert().success();
     let info = String::from_utf8_lossy(&info.get_output().stdout).into_owned();
     assert!(info.contains("structure layer"), "info: {info}");
+    // The shader evaluates the layer: `shader` writes the detail texture beside the tiles (every
+    // mip level, RGBA f32) and names every resource to bind; `--bind` writes the model's words.
     let shader = dir.path().join("t.wgsl");
-    assert_fails(
-        pistex()
-            .args(["shader", "--lang", "wgsl", "-o"])
-            .arg(&shader)
-            .arg(&model),
-        &["structure layer", "--structure off"],
+    let out = pistex()
+        .args(["shader", "--lang", "wgsl", "--bind", "-o"])
+        .arg(&shader)
+        .arg(&model)
+        .assert()
+        .success();
+    let said = String::from_utf8_lossy(&out.get_output().stderr).into_owned();
+    for name in ["model", "tile_2d", "tile_3d", "detail", "detail_sampler"] {
+        assert!(said.contains(&format!(" {name}: ")), "{name} in {said}");
+    }
+    let levels = json["structure"]["levels"].as_u64().expect("levels") as usize;
+    let texels: usize = (0..levels).map(|l| (128usize >> l).pow(2)).sum();
+    let detail = std::fs::metadata(dir.path().join("t.wgsl.detail.f32")).expect("detail file");
+    assert_eq!(
+        detail.len() as usize,
+        texels * 16,
+        "RGBA f32 texels of every level"
     );
-    assert!(!shader.exists(), "no shader written");
+    let words = std::fs::metadata(dir.path().join("t.wgsl.model.u32")).expect("model words");
+    assert_eq!(words.len() as usize, pistex::MODEL_WORDS * 4);
+    // `render --gpu` gives the CPU's image (16-bit, within 2e-3 of full scale).
     let gpu = dir.path().join("gpu.png");
-    assert_fails(
-        pistex()
-            .args(["render", "--gpu", "--size", "64", "-o"])
-            .arg(&gpu)
-            .arg(&model),
-        &["structure layer", "--structure off"],
+    let out = pistex()
+        .args(["render", "--gpu", "--size", "96x64", "--depth", "16", "-o"])
+        .arg(&gpu)
+        .arg(&model)
+        .output()
+        .expect("run");
+    if !crate::common::gpu_ran(&out) {
+        return;
+    }
+    let cpu = dir.path().join("cpu.png");
+    render(&model, &cpu, &["--size", "96x64", "--depth", "16"]);
+    let worst = crate::common::largest_difference_16(&gpu, &cpu);
+    assert!(
+        f64::from(worst) <= 2e-3 * 65535.0,
+        "GPU and CPU 16-bit PNGs differ by {worst} levels"
     );
-    assert!(!gpu.exists(), "no GPU render written");
 }
 
 /// `render --gpu` gives the CPU's image (8-bit, within one level), and without an adapter a

@@ -154,6 +154,20 @@ pub(crate) fn largest_difference(a: &Path, b: &Path) -> u8 {
         .expect("pixels")
 }
 
+/// The largest difference of two images' samples at 16 bits (an 8-bit image's samples scaled by
+/// 257).
+pub(crate) fn largest_difference_16(a: &Path, b: &Path) -> u16 {
+    let a = image::open(a).expect("image").to_rgb16();
+    let b = image::open(b).expect("image").to_rgb16();
+    assert_eq!(a.dimensions(), b.dimensions(), "sizes differ");
+    a.as_raw()
+        .iter()
+        .zip(b.as_raw())
+        .map(|(x, y)| x.abs_diff(*y))
+        .max()
+        .expect("pixels")
+}
+
 /// Records that the running test skipped a check, and why: `skipped: REASON` on stderr and
 /// `PACKAGE TEST: REASON` appended to `target/tmp/skipped-tests.txt`, which `./test.sh` prints at
 /// its end (a test that skips still passes as `ok`).

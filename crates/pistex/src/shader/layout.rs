@@ -10,7 +10,7 @@ use std::sync::OnceLock;
 use bytemuck::{Pod, Zeroable};
 use naga::{ArraySize, Module, ScalarKind, TypeInner, VectorSize};
 
-use super::{Entry, SOURCE, entry_source, prelude, shader_error, validate};
+use super::{Entry, SOURCE, STRUCTURE_STUBS, entry_source, prelude, shader_error, validate};
 use crate::error::Result;
 
 /// The frame of the compute entry: the WGSL `FrameParams` struct (binding 3).
@@ -41,7 +41,7 @@ fn module() -> Result<&'static Module> {
             let source = format!(
                 "{}@group(0) @binding(0) var<uniform> model: Model;\n\
                  @group(0) @binding(1) var tile_2d: texture_2d<f32>;\n\
-                 @group(0) @binding(2) var tile_3d: texture_3d<f32>;\n{SOURCE}\n{}",
+                 @group(0) @binding(2) var tile_3d: texture_3d<f32>;\n{SOURCE}\n{STRUCTURE_STUBS}\n{}",
                 prelude(),
                 entry_source(Entry::Compute)
             );
@@ -178,15 +178,20 @@ pub(crate) enum Resource {
     Texture {
         /// 2 or 3.
         dims: u32,
+        /// Whether it is read through a filtering sampler (the structure layer's detail); the
+        /// noise tiles are r32float, read texel by texel.
+        filterable: bool,
     },
+    /// A filtering sampler.
+    Sampler,
 }
 
 /// The compute entry's resources of group 0: (binding, variable name, kind), in binding order.
 #[cfg(any(feature = "gpu", test))]
 pub(crate) type Resources = Vec<(u32, String, Resource)>;
 
-/// The compute entry's resources and its workgroup size.
-#[cfg(any(feature = "gpu", test))]
+/// The compute entry's resources and its workgroup size (of a model without a structure layer).
+#[cfg(test)]
 pub(crate) fn compute_resources() -> Result<(Resources, [u32; 3])> {
     resources_of(module()?)
 }
@@ -209,7 +214,9 @@ pub(crate) fn resources_of(module: &Module) -> Result<(Resources, [u32; 3])> {
                     } else {
                         2
                     },
+                    filterable: var.name.as_deref() == Some("detail"),
                 },
+                TypeInner::Sampler { comparison: false } => Resource::Sampler,
                 _ => return Err(shader_error("unexpected handle resource")),
             },
             _ => continue,
@@ -232,7 +239,7 @@ pub(crate) fn resources_of(module: &Module) -> Result<(Resources, [u32; 3])> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{ShaderChannel, ShaderModel};
+    use crate::{ShaderChannel, ShaderModel, ShaderStructure};
     use std::mem::offset_of;
 
     /// The members of the WGSL struct `name`: (member name, offset), and its size.
@@ -285,8 +292,24 @@ mod tests {
                     "origin_3d_lattice",
                     offset_of!(ShaderModel, origin_3d_lattice),
                 ),
+                ("structure", offset_of!(ShaderModel, structure)),
             ],
             size_of::<ShaderModel>(),
+        );
+        check(
+            "Structure",
+            &[
+                ("info", offset_of!(ShaderStructure, info)),
+                ("size", offset_of!(ShaderStructure, size)),
+                ("lattice", offset_of!(ShaderStructure, lattice)),
+                ("edge", offset_of!(ShaderStructure, edge)),
+                ("centre", offset_of!(ShaderStructure, centre)),
+                ("origin", offset_of!(ShaderStructure, origin)),
+                ("origin_ids", offset_of!(ShaderStructure, origin_ids)),
+                ("lod", offset_of!(ShaderStructure, lod)),
+                ("edge_f64", offset_of!(ShaderStructure, edge_f64)),
+            ],
+            size_of::<ShaderStructure>(),
         );
         check(
             "Channel",
@@ -379,8 +402,22 @@ mod tests {
             kinds,
             vec![
                 (0, "model", Resource::Uniform),
-                (1, "tile_2d", Resource::Texture { dims: 2 }),
-                (2, "tile_3d", Resource::Texture { dims: 3 }),
+                (
+                    1,
+                    "tile_2d",
+                    Resource::Texture {
+                        dims: 2,
+                        filterable: false
+                    }
+                ),
+                (
+                    2,
+                    "tile_3d",
+                    Resource::Texture {
+                        dims: 3,
+                        filterable: false
+                    }
+                ),
                 (3, "frame", Resource::Uniform),
                 (4, "pixels", Resource::Storage { read_only: false }),
             ],

@@ -10,8 +10,8 @@
 use std::fmt::Write as _;
 
 use super::{
-    Binding, COMPUTE_RESOURCES, Entry, Lang, SOURCE, Stage, layout, prelude, shader_error,
-    stage_of, translate,
+    Binding, COMPUTE_RESOURCES, Entry, Lang, SOURCE, STRUCTURE_STUBS, Stage, layout, prelude,
+    shader_error, stage_of, translate,
 };
 use crate::error::Result;
 use crate::material::GROUP;
@@ -285,7 +285,7 @@ pub fn material_wgsl(material: &Material, binding: Binding, entry: Entry) -> Res
         });
     }
     Ok(format!(
-        "{}\n{SOURCE}\n{MATERIAL_SOURCE}\n{}",
+        "{}\n{SOURCE}\n{STRUCTURE_STUBS}\n{MATERIAL_SOURCE}\n{}",
         header(material, binding)?,
         entry_source(material, entry)?
     ))

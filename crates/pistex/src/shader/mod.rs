@@ -25,11 +25,40 @@ use crate::noise::{BLEND_CELL, EXACT_LIMIT, INV_SQRT3, SAMPLE_PHASE};
 use crate::{SHADER_MAX_BANDS, SHADER_MAX_INTERVALS, Texture};
 
 #[cfg(feature = "gpu")]
-pub(crate) use layout::{FrameParams, Resource, compute_resources, resources_of};
+pub(crate) use layout::{FrameParams, Resource, resources_of};
 
 /// The WGSL source of the evaluation functions (no constants, bindings or entry point: see
 /// [`prelude`] and [`wgsl`]).
 pub const SOURCE: &str = include_str!("pistex.wgsl");
+
+/// The WGSL source of the structure layer (docs/METHOD.md §21), written after [`SOURCE`] for a
+/// texture with a layer: the functions `structure` and `structure_gradient`, which read the detail
+/// texture `detail` (group 0, binding 5) through `detail_sampler` (binding 6).
+pub const STRUCTURE_SOURCE: &str = include_str!("structure.wgsl");
+
+/// What a shader of a model without a structure layer has in place of [`STRUCTURE_SOURCE`].
+const STRUCTURE_STUBS: &str = "
+fn structure(p: vec2<f32>, footprint: f32) -> vec3<f32> {
+    return vec3<f32>(0.0);
+}
+fn structure_gradient(p: vec2<f32>) -> Gradient {
+    return Gradient(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
+}
+";
+
+/// The bindings of the structure layer's detail texture and its sampler.
+const STRUCTURE_BINDINGS: &str = "@group(0) @binding(5) var detail: texture_2d<f32>;
+     @group(0) @binding(6) var detail_sampler: sampler;
+";
+
+/// The structure layer's source for `texture` (with its bindings), or the stubs.
+fn structure_part(texture: &Texture) -> String {
+    if texture.has_structure() {
+        format!("{STRUCTURE_BINDINGS}{STRUCTURE_SOURCE}")
+    } else {
+        STRUCTURE_STUBS.to_owned()
+    }
+}
 
 /// Where the model's numbers come from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -265,17 +294,18 @@ fn render_gradient(@builtin(global_invocation_id) id: vec3<u32>) {
 ///
 /// # Errors
 /// [`Error::Shader`] if the shader's own `Model` struct cannot be read (a bug, caught by the
-/// layout test); [`Error::StructuredModel`] for a texture with a structure layer, which the
-/// shader does not evaluate.
+/// layout test), or for a tileable texture with a structure layer (its periodic lattice renders on
+/// the CPU).
 pub fn wgsl(texture: &Texture, binding: Binding, entry: Entry) -> Result<String> {
-    if texture.has_structure() {
-        return Err(Error::StructuredModel {
-            what: "the shader (and the GPU renderer)",
-        });
+    if texture.structure().is_some_and(|(_, l)| l.is_periodic()) {
+        return Err(shader_error(
+            "a tileable texture with a structure layer renders on the CPU (its lattice repeats)",
+        ));
     }
     Ok(format!(
-        "{}\n{SOURCE}\n{}",
+        "{}\n{SOURCE}\n{}\n{}",
         header(texture, binding)?,
+        structure_part(texture),
         entry_source(entry)
     ))
 }

@@ -13,6 +13,9 @@
 //
 // Exported through naga to GLSL, GLSL ES, HLSL, MSL and SPIR-V; no hand-written second copy.
 
+// The structure layer's functions `structure` and `structure_gradient` follow this source:
+// structure.wgsl for a model with a layer, stubs that add nothing for one without.
+//
 // The constants MAX_BANDS, MAX_INTERVALS, SAMPLE_PHASE, BLEND_CELL, INV_SQRT3 and EXACT_LIMIT are
 // written before this source from the Rust constants of the same meaning (`pistex::shader::prelude`).
 
@@ -61,6 +64,30 @@ struct Model {
     origin_3d: array<vec4<f32>, MAX_BANDS>,
     origin_3d_tile: array<vec4<f32>, MAX_BANDS>,
     origin_3d_lattice: array<vec4<i32>, MAX_BANDS>,
+    // The structure layer (structure.wgsl; all zero without one).
+    structure: Structure,
+}
+
+// The structure layer's numbers (pistex::ShaderStructure, docs/SHADERS.md).
+struct Structure {
+    // 1 with a layer, the weight exponent γ, the hash key hash32(seed), 1 if patches flip.
+    info: vec4<u32>,
+    // The detail image's width and height in texels, its mip levels, 0.
+    size: vec4<u32>,
+    // 1/e_x, 1/e_y of the lattice, the fade's start and end (log2 of the footprint).
+    lattice: vec4<f32>,
+    // e_x hi, lo, e_y hi, lo (hi with 8 fractional bits).
+    edge: vec4<f32>,
+    // The origin vertex's centre fractions: x hi, lo, y hi, lo.
+    centre: vec4<f32>,
+    // The origin's lattice coordinates less its vertex (a, b), the vertex's centre less the origin.
+    origin: vec4<f32>,
+    // The origin's lattice vertex (a, b), 0, 0.
+    origin_ids: vec4<i32>,
+    // The level of detail of `eval`: alpha, mip level, 0, 0.
+    lod: vec4<f32>,
+    // e_x as the words of an f64 (read on the CPU only).
+    edge_f64: vec4<u32>,
 }
 
 struct Cell {
@@ -371,6 +398,7 @@ fn eval_filtered(p: vec2<f32>, footprint: f32) -> vec3<f32> {
         }
         s *= 0.5;
     }
+    z += structure(p, footprint);
     return finish(z);
 }
 
@@ -589,6 +617,10 @@ fn eval_with_gradient(p: vec2<f32>) -> Gradient {
         }
         s *= 0.5;
     }
+    let st = structure_gradient(p);
+    z += st.value;
+    zx += st.dx;
+    zy += st.dy;
     var rgb = vec3<f32>(0.0);
     var gx = vec3<f32>(0.0);
     var gy = vec3<f32>(0.0);

@@ -79,6 +79,84 @@ pub struct ShaderModel {
     pub origin_3d_tile: [[f32; 4]; SHADER_MAX_BANDS],
     /// Per band, the blending-lattice shift of the 3D origin's split: `x`, `y`, `z`, 0.
     pub origin_3d_lattice: [[i32; 4]; SHADER_MAX_BANDS],
+    /// The structure layer (docs/METHOD.md §21): all zero for a model without one.
+    pub structure: ShaderStructure,
+}
+
+/// The structure layer of [`ShaderModel`]: the WGSL `Structure` struct, read by
+/// `shader/structure.wgsl` (docs/SHADERS.md, "The structure layer").
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct ShaderStructure {
+    /// 1 with a layer, the weight exponent γ, the hash key `lowbias32(seed)`, 1 if patches flip.
+    pub info: [u32; 4],
+    /// The detail image's width and height in texels, its mip levels, 0.
+    pub size: [u32; 4],
+    /// `1/e_x`, `1/e_y` of the lattice (per exemplar pixel), the fade's start and end (`log2` of
+    /// the footprint).
+    pub lattice: [f32; 4],
+    /// `e_x` and `e_y` each split into a part with 8 fractional bits and the rest (`hi`, `lo`,
+    /// `hi`, `lo`), so that vertex centres are whole pixels as in `f64`.
+    pub edge: [f32; 4],
+    /// The fractions of the origin vertex's centre before rounding (`x` hi, lo, `y` hi, lo).
+    pub centre: [f32; 4],
+    /// The origin's lattice coordinates less its vertex (`a`, `b`), and that vertex's rounded
+    /// centre less the origin (`x`, `y`, exemplar pixels).
+    pub origin: [f32; 4],
+    /// The origin's lattice vertex (`a`, `b`, wrapped to 32 bits as the hash reads them), 0, 0.
+    pub origin_ids: [i32; 4],
+    /// The level of detail of `eval`: the layer's share `alpha`, the mip level `level + t`, 0, 0.
+    pub lod: [f32; 4],
+    /// The lattice edge `e_x` as the low and high words of an `f64` (for
+    /// [`ShaderModel::with_origin`]; the shader does not read it), 0, 0.
+    pub edge_f64: [u32; 4],
+}
+
+/// One mip level of the structure layer's detail texture ([`Texture::shader_detail`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct DetailLevel {
+    /// Width and height in texels.
+    pub size: [u32; 2],
+    /// RGBA texels, row by row.
+    pub texels: Vec<[f32; 4]>,
+}
+
+impl ShaderStructure {
+    /// The layer placed for points relative to `origin`, with its lattice edges `[e_x, e_y]`.
+    fn place(&mut self, [ex, ey]: [f64; 2], origin: [f64; 2]) {
+        // Split so that `hi + e_hi·k` is exact in f32 for |k·e| < 2^15.
+        let hi = |v: f64| ((v * 256.0).round() / 256.0) as f32;
+        let split = |v: f64| [hi(v), (v - f64::from(hi(v))) as f32];
+        let b = origin[1] / ey;
+        let a = origin[0] / ex - 0.5 * b;
+        let (ia, ib) = (a.floor(), b.floor());
+        let kx = ex * (ia + 0.5 * ib);
+        let ky = ey * ib;
+        let (cx, cy) = (kx.floor(), ky.floor());
+        let [ex_hi, ex_lo] = split(ex);
+        let [ey_hi, ey_lo] = split(ey);
+        self.edge = [ex_hi, ex_lo, ey_hi, ey_lo];
+        let [fx_hi, fx_lo] = split(kx - cx);
+        let [fy_hi, fy_lo] = split(ky - cy);
+        self.centre = [fx_hi, fx_lo, fy_hi, fy_lo];
+        self.origin = [
+            (a - ia) as f32,
+            (b - ib) as f32,
+            (cx - origin[0]) as f32,
+            (cy - origin[1]) as f32,
+        ];
+        // The hash reads a vertex's coordinates modulo 2^32 (docs/FORMAT.md §9).
+        self.origin_ids = [ia as i64 as i32, ib as i64 as i32, 0, 0];
+        self.lattice[0] = (1.0 / ex) as f32;
+        self.lattice[1] = (1.0 / ey) as f32;
+        let bits = ex.to_bits();
+        self.edge_f64 = [bits as u32, (bits >> 32) as u32, 0, 0];
+    }
+
+    /// The lattice edge `e_x` of [`Self::edge_f64`].
+    fn edge_x(&self) -> f64 {
+        f64::from_bits(u64::from(self.edge_f64[0]) | (u64::from(self.edge_f64[1]) << 32))
+    }
 }
 
 impl ShaderModel {
@@ -125,6 +203,11 @@ impl ShaderModel {
             self.origin_3d_lattice[i] = [k[0], k[1], k[2], 0];
             s *= 0.5;
         }
+        if self.structure.info[0] == 1 {
+            let ex = self.structure.edge_x();
+            let lattice = crate::structure::Lattice::new(ex);
+            self.structure.place(lattice.edges(), [o[0], o[1]]);
+        }
         self
     }
 }
@@ -157,6 +240,21 @@ impl Texture {
         m.rgb_max = [hi[0], hi[1], hi[2], 0.0];
         for (c, (ch, out)) in self.channels.iter().zip(&mut m.channels).enumerate() {
             self.shader_channel(c, ch, (&solid.gains[c], &solid.off[c]), out);
+        }
+        if let Some(s) = &self.structure {
+            let p = s.layer.placement();
+            let size = s.layer.size();
+            let st = &mut m.structure;
+            st.info = [
+                1,
+                p.sharpness,
+                crate::structure::lowbias32(p.seed),
+                u32::from(p.flip),
+            ];
+            st.size = [size[0], size[1], p.levels, 0];
+            st.lattice[2..].copy_from_slice(&p.fade);
+            st.lod = [s.lod.alpha, s.lod.level as f32 + s.lod.t, 0.0, 0.0];
+            st.place(s.lattice.edges(), [0.0, 0.0]);
         }
         m
     }
@@ -247,6 +345,32 @@ impl Texture {
         (
             self.bands as u32 * self.model.tile_size,
             std::borrow::Cow::Owned(data),
+        )
+    }
+
+    /// The structure layer's detail texture the shader reads (binding 5, `detail`; docs/SHADERS.md,
+    /// "The structure layer"): one entry per mip level, finest first, each its width and height
+    /// and its RGBA texels row by row (the layer's channels in r, g, b; the rest 0). Upload it as
+    /// rgba16float with these mip levels. `None` without a layer.
+    #[must_use]
+    pub fn shader_detail(&self) -> Option<Vec<DetailLevel>> {
+        let s = self.structure.as_ref()?;
+        let (layer, nc) = (&s.layer, s.layer.channels());
+        let size = layer.size();
+        Some(
+            (0..layer.placement().levels as usize)
+                .map(|l| {
+                    let texels = layer
+                        .level(l)
+                        .chunks_exact(nc)
+                        .map(|t| std::array::from_fn(|c| t.get(c).copied().unwrap_or(0.0)))
+                        .collect();
+                    DetailLevel {
+                        size: [size[0] >> l, size[1] >> l],
+                        texels,
+                    }
+                })
+                .collect(),
         )
     }
 

@@ -24,7 +24,10 @@ mod solid;
 pub use filter::{FilteredLevels, band_fade};
 pub use frame::Frame;
 pub use gradient::Gradient;
-pub use layout::{MODEL_WORDS, SHADER_MAX_BANDS, SHADER_MAX_INTERVALS, ShaderChannel, ShaderModel};
+pub use layout::{
+    DetailLevel, MODEL_WORDS, SHADER_MAX_BANDS, SHADER_MAX_INTERVALS, ShaderChannel, ShaderModel,
+    ShaderStructure,
+};
 use solid::Solid;
 
 /// A procedural texture: a [`Model`] with its noise tiles built, ready to evaluate.
@@ -469,6 +472,12 @@ impl Texture {
     #[must_use]
     pub fn has_structure(&self) -> bool {
         self.structure.is_some()
+    }
+
+    /// The structure layer and the lattice it is placed on, if the texture has one.
+    #[must_use]
+    pub fn structure(&self) -> Option<(&crate::structure::Layer, &crate::structure::Lattice)> {
+        self.structure.as_ref().map(|s| (&s.layer, &s.lattice))
     }
 
     /// This texture without its structure layer: the Gaussian model it was refitted from, with

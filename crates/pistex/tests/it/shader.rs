@@ -18,24 +18,19 @@ pub(crate) const LANGS: [Lang; 6] = [
     Lang::Spv,
 ];
 
-/// Every language × entry × binding that can exist is written by naga after validation; the ones
-/// that cannot (GLSL or SPIR-V without an entry point, GLSL ES compute) fail with a clear message.
-/// The shader does not evaluate the structure layer, so it refuses a structured texture with the
-/// error that says so, rather than rendering the low band alone.
-#[test]
-fn the_shader_refuses_a_structured_texture() {
+/// A texture of pebbles with the structure layer (docs/METHOD.md §21).
+fn structured() -> Texture {
     let t = crate::common::texture_with(
         "pebbles_sweethome3d",
         &pistex::AnalysisParams::default().with_structure(pistex::StructureMode::On),
     );
-    let e = wgsl(&t, Binding::Bound, Entry::Compute).expect_err("structured");
-    assert!(matches!(e, pistex::Error::StructuredModel { .. }), "{e}");
-    assert!(wgsl(&t.without_structure(), Binding::Bound, Entry::Compute).is_ok());
+    assert!(t.has_structure());
+    t
 }
 
-#[test]
-fn every_export_is_valid() {
-    let t = rock();
+/// Every language × entry × binding that can exist is written by naga after validation; the ones
+/// that cannot (GLSL or SPIR-V without an entry point, GLSL ES compute) fail with a clear message.
+fn assert_every_export_is_valid(t: &Texture) {
     for binding in [Binding::Baked, Binding::Bound] {
         for entry in [
             Entry::Fragment,
@@ -43,14 +38,14 @@ fn every_export_is_valid() {
             Entry::Compute,
             Entry::Function,
         ] {
-            validate(&wgsl(&t, binding, entry).expect("layout")).expect("WGSL module validates");
+            validate(&wgsl(t, binding, entry).expect("layout")).expect("WGSL module validates");
             for lang in LANGS {
                 let impossible = matches!(
                     (lang, entry),
                     (Lang::Glsl | Lang::GlslEs | Lang::Spv, Entry::Function)
                         | (Lang::GlslEs, Entry::Compute)
                 );
-                match export(&t, lang, entry, binding) {
+                match export(t, lang, entry, binding) {
                     Ok(code) => {
                         assert!(!impossible, "{lang:?} {entry:?} should be refused");
                         assert!(
@@ -64,6 +59,43 @@ fn every_export_is_valid() {
             }
         }
     }
+}
+
+#[test]
+fn every_export_is_valid() {
+    assert_every_export_is_valid(&rock());
+}
+
+/// The structure layer is in every export of a structured texture, with its detail texture and
+/// sampler; a Gaussian texture's shader has neither. A tileable structured texture (its lattice
+/// repeats) is refused with a message rather than rendered without the repeat.
+#[test]
+fn structured_exports_are_valid() {
+    let t = structured();
+    assert_every_export_is_valid(&t);
+    let code = wgsl(&t, Binding::Bound, Entry::Fragment).expect("wgsl");
+    assert!(code.contains("var detail: texture_2d<f32>") && code.contains("textureSampleGrad"));
+    let plain = wgsl(&t.without_structure(), Binding::Bound, Entry::Fragment).expect("wgsl");
+    assert!(
+        !plain.contains("var detail"),
+        "a Gaussian shader binds no detail"
+    );
+    let e = wgsl(
+        &t.tileable(256).expect("tileable"),
+        Binding::Bound,
+        Entry::Compute,
+    )
+    .expect_err("tileable");
+    assert!(e.to_string().contains("tileable"), "{e}");
+    let levels = t.shader_detail().expect("a layer");
+    let (layer, _) = t.structure().expect("a layer");
+    assert_eq!(levels.len() as u32, layer.placement().levels);
+    assert_eq!(levels[0].size, layer.size());
+    assert_eq!(
+        levels[1].texels.len() as u32 * 4,
+        layer.size()[0] * layer.size()[1],
+        "level 1 is half the size"
+    );
 }
 
 /// Whether `glslangValidator` runs here (Debian's glslang-tools); panics when it does not but
@@ -98,13 +130,16 @@ pub(crate) fn assert_glslang(dir: &std::path::Path, name: &str, code: &[u8]) {
     );
 }
 
-/// The exported WGSL is WGSL naga reads back, and the GLSL passes glslangValidator where it is
-/// installed (Debian's glslang-tools; CI installs it and sets `PISTEX_REQUIRE_TOOLS=1`).
+/// The exported WGSL (of a Gaussian and a structured texture) is WGSL naga reads back, and the
+/// GLSL passes glslangValidator where it is installed (Debian's glslang-tools; CI installs it and sets `PISTEX_REQUIRE_TOOLS=1`).
 #[test]
 fn exports_pass_external_validators() {
     let t = rock();
-    let text = export(&t, Lang::Wgsl, Entry::Fragment, Binding::Baked).expect("wgsl");
-    validate(std::str::from_utf8(&text).expect("utf-8")).expect("exported WGSL reparses");
+    let structured = structured();
+    for t in [&t, &structured] {
+        let text = export(t, Lang::Wgsl, Entry::Fragment, Binding::Baked).expect("wgsl");
+        validate(std::str::from_utf8(&text).expect("utf-8")).expect("exported WGSL reparses");
+    }
     if !have_glslang() {
         return;
     }
@@ -117,12 +152,14 @@ fn exports_pass_external_validators() {
         (Lang::Glsl, Entry::Solid, "frag"),
     ] {
         for binding in [Binding::Baked, Binding::Bound] {
-            let code = export(&t, lang, entry, binding).expect("export");
-            assert_glslang(
-                dir.path(),
-                &format!("{lang:?}-{entry:?}-{binding:?}.{ext}"),
-                &code,
-            );
+            for (k, t) in [&t, &structured].into_iter().enumerate() {
+                let code = export(t, lang, entry, binding).expect("export");
+                assert_glslang(
+                    dir.path(),
+                    &format!("{lang:?}-{entry:?}-{binding:?}-{k}.{ext}"),
+                    &code,
+                );
+            }
         }
     }
 }
@@ -207,6 +244,71 @@ fn gpu_render_matches_cpu() {
                 "GPU differs from CPU by {worst} on {frame:?}"
             );
         }
+    }
+}
+
+/// The largest difference of two renders, per channel.
+fn max_abs_diff(a: &[[f32; 3]], b: &[[f32; 3]]) -> f32 {
+    a.iter()
+        .zip(b)
+        .flat_map(|(x, y)| (0..3).map(move |c| (x[c] - y[c]).abs()))
+        .fold(0.0f32, f32::max)
+}
+
+/// A structured texture renders on the GPU as on the CPU (the detail a rgba16float texture read
+/// by the hardware's filtering): at scale 1, zoomed in, zoomed out with anti-aliasing (the layer
+/// at a coarser mip, faded), far from the origin, and on a grey photo. Its gradient too.
+#[cfg(feature = "gpu")]
+#[test]
+fn gpu_render_of_structured_textures_matches_cpu() {
+    let grey = crate::common::texture_with(
+        "gravel_skimage",
+        &pistex::AnalysisParams::default().with_structure(pistex::StructureMode::On),
+    );
+    for t in [&structured(), &grey] {
+        let Some(gpu) = gpu_or_skip(pistex::gpu::GpuRenderer::new(t)) else {
+            return;
+        };
+        for frame in [
+            Frame::new(256, 256),
+            Frame::new(256, 192)
+                .with_origin([-700.25, 313.5])
+                .with_scale(2.5),
+            Frame::new(256, 256)
+                .with_origin([40.0, -20.0])
+                .with_scale(0.3),
+            Frame::new(256, 256).with_origin([1.0e9 + 0.25, -3.0e9]),
+        ] {
+            let worst = max_abs_diff(
+                &t.render(&frame).expect("cpu"),
+                &gpu.render(&frame).expect("gpu"),
+            );
+            eprintln!("structured {frame:?}: max |gpu − cpu| = {worst:e}");
+            assert!(
+                worst <= 2e-3,
+                "GPU differs from CPU by {worst} on {frame:?}"
+            );
+        }
+        let frame = Frame::new(128, 96).with_origin([-300.25, 41.5]);
+        let cpu = t.render_gradient(&frame).expect("cpu");
+        let gpu_g = gpu.render_gradient(&frame).expect("gpu");
+        let rms = (cpu
+            .iter()
+            .flat_map(|g| g.gradient.iter().flatten())
+            .map(|&v| f64::from(v).powi(2))
+            .sum::<f64>()
+            / (cpu.len() * 6) as f64)
+            .sqrt();
+        let mut slope = 0.0f64;
+        for (a, b) in cpu.iter().zip(&gpu_g) {
+            for c in 0..3 {
+                for k in 0..2 {
+                    slope = slope.max(f64::from((a.gradient[c][k] - b.gradient[c][k]).abs()) / rms);
+                }
+            }
+        }
+        eprintln!("structured gradient: max |gpu − cpu| {slope:e} of its RMS {rms:.4}");
+        assert!(slope <= 2e-2, "gradients differ by {slope} of their RMS");
     }
 }
 
