@@ -1353,6 +1353,14 @@ def structure_removed_variance(st, lvl):
     return np.maximum(var[0] - kept, 0.0)
 
 
+STRUCTURE_MIN_WEIGHT = F32(1.0 / 256.0)
+
+
+def structure_share(w):
+    """§9 step 4: a vertex's share w_k, or 0 below 1/256 (the vertex is left out)."""
+    return np.where(w < STRUCTURE_MIN_WEIGHT, F32(0), w).astype(F32)
+
+
 def structure_detail_with_gradient(st, X, Y, lvl):
     """§9 "Gradients": hi_c and its [∂/∂x, ∂/∂y] per exemplar pixel, in pistex's f32 order: per
     vertex with w_k ≠ 0, κ_k = w_k/‖w‖ and ∂κ_k = (∂p_k·‖p‖ − p_k·∂‖p‖)/‖p‖², ∂p_k =
@@ -1391,6 +1399,11 @@ def structure_detail_with_gradient(st, X, Y, lvl):
         g = (F32(gamma) * q).astype(F32)
         pw.append(p)
         dpw.append([(g * dbeta[k][a]).astype(F32) for a in range(2)])
+    total = ((pw[0] + pw[1]).astype(F32) + pw[2]).astype(F32)
+    w = [structure_share((p / total).astype(F32)) for p in pw]
+    for k in range(3):                                  # a vertex left out has p_k = 0 there
+        pw[k] = np.where(w[k] != 0, pw[k], F32(0)).astype(F32)
+        dpw[k] = [np.where(w[k] != 0, d, F32(0)).astype(F32) for d in dpw[k]]
     n2 = (((pw[0] * pw[0]).astype(F32) + (pw[1] * pw[1]).astype(F32)).astype(F32)
           + (pw[2] * pw[2]).astype(F32)).astype(F32)
     norm = np.sqrt(n2).astype(F32)
@@ -1399,8 +1412,6 @@ def structure_detail_with_gradient(st, X, Y, lvl):
         s = (((pw[0] * dpw[0][a]).astype(F32) + (pw[1] * dpw[1][a]).astype(F32)).astype(F32)
              + (pw[2] * dpw[2][a]).astype(F32)).astype(F32)
         dn.append((s / norm).astype(F32))
-    total = ((pw[0] + pw[1]).astype(F32) + pw[2]).astype(F32)
-    w = [(p / total).astype(F32) for p in pw]
     wn = np.sqrt((((w[0] * w[0]).astype(F32) + (w[1] * w[1]).astype(F32)).astype(F32)
                   + (w[2] * w[2]).astype(F32)).astype(F32)).astype(F32)
     acc = [zero] * nc
@@ -1570,7 +1581,7 @@ def structure_detail(st, X, Y, lvl):
         samples.append(x_k)
         powers.append(p)
     total = ((powers[0] + powers[1]).astype(F32) + powers[2]).astype(F32)
-    w = [(p / total).astype(F32) for p in powers]
+    w = [structure_share((p / total).astype(F32)) for p in powers]
     ss = (((w[0] * w[0]).astype(F32) + (w[1] * w[1]).astype(F32)).astype(F32)
           + (w[2] * w[2]).astype(F32)).astype(F32)
     root = np.sqrt(ss).astype(F32)

@@ -98,49 +98,62 @@ struct Detail {
 }
 
 impl Detail {
-    fn new(device: &wgpu::Device, queue: &wgpu::Queue, levels: &[crate::DetailLevel]) -> Self {
-        let [w, h] = levels[0].size;
+    /// The detail of `layers` (one for a photo's layer, one per group for a material's, each its
+    /// mip levels finest first); a material's is a 2D array texture.
+    fn new(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        layers: &[Vec<crate::DetailLevel>],
+        arrayed: bool,
+    ) -> Self {
+        let [w, h] = layers[0][0].size;
         let texture = device.create_texture(&wgpu::TextureDescriptor {
             label: Some("pistex detail"),
             size: wgpu::Extent3d {
                 width: w,
                 height: h,
-                depth_or_array_layers: 1,
+                depth_or_array_layers: layers.len() as u32,
             },
-            mip_level_count: levels.len() as u32,
+            mip_level_count: layers[0].len() as u32,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
             format: wgpu::TextureFormat::Rgba16Float,
             usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
             view_formats: &[],
         });
-        for (l, level) in levels.iter().enumerate() {
-            let [w, h] = level.size;
-            let data: Vec<u16> = level
-                .texels
-                .iter()
-                .flatten()
-                .map(|&v| half::f16::from_f32(v).to_bits())
-                .collect();
-            queue.write_texture(
-                wgpu::TexelCopyTextureInfo {
-                    texture: &texture,
-                    mip_level: l as u32,
-                    origin: wgpu::Origin3d::ZERO,
-                    aspect: wgpu::TextureAspect::All,
-                },
-                bytemuck::cast_slice(&data),
-                wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(8 * w),
-                    rows_per_image: Some(h),
-                },
-                wgpu::Extent3d {
-                    width: w,
-                    height: h,
-                    depth_or_array_layers: 1,
-                },
-            );
+        for (z, levels) in layers.iter().enumerate() {
+            for (l, level) in levels.iter().enumerate() {
+                let [w, h] = level.size;
+                let data: Vec<u16> = level
+                    .texels
+                    .iter()
+                    .flatten()
+                    .map(|&v| half::f16::from_f32(v).to_bits())
+                    .collect();
+                queue.write_texture(
+                    wgpu::TexelCopyTextureInfo {
+                        texture: &texture,
+                        mip_level: l as u32,
+                        origin: wgpu::Origin3d {
+                            x: 0,
+                            y: 0,
+                            z: z as u32,
+                        },
+                        aspect: wgpu::TextureAspect::All,
+                    },
+                    bytemuck::cast_slice(&data),
+                    wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(8 * w),
+                        rows_per_image: Some(h),
+                    },
+                    wgpu::Extent3d {
+                        width: w,
+                        height: h,
+                        depth_or_array_layers: 1,
+                    },
+                );
+            }
         }
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("pistex detail"),
@@ -152,10 +165,15 @@ impl Detail {
             mipmap_filter: wgpu::MipmapFilterMode::Linear,
             ..Default::default()
         });
-        Self {
-            view: texture.create_view(&wgpu::TextureViewDescriptor::default()),
-            sampler,
-        }
+        let view = texture.create_view(&wgpu::TextureViewDescriptor {
+            dimension: Some(if arrayed {
+                wgpu::TextureViewDimension::D2Array
+            } else {
+                wgpu::TextureViewDimension::D2
+            }),
+            ..Default::default()
+        });
+        Self { view, sampler }
     }
 }
 
@@ -173,12 +191,16 @@ fn layout_entry(binding: u32, resource: Resource) -> wgpu::BindGroupLayoutEntry 
             min_binding_size: None,
         },
         Resource::Sampler => wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-        Resource::Texture { dims, filterable } => wgpu::BindingType::Texture {
+        Resource::Texture {
+            dims,
+            filterable,
+            arrayed,
+        } => wgpu::BindingType::Texture {
             sample_type: wgpu::TextureSampleType::Float { filterable },
-            view_dimension: if dims == 3 {
-                wgpu::TextureViewDimension::D3
-            } else {
-                wgpu::TextureViewDimension::D2
+            view_dimension: match (dims, arrayed) {
+                (3, _) => wgpu::TextureViewDimension::D3,
+                (_, true) => wgpu::TextureViewDimension::D2Array,
+                _ => wgpu::TextureViewDimension::D2,
             },
             multisampled: false,
         },
@@ -358,11 +380,11 @@ impl Core {
                     "model" | "groups" => self.model.as_entire_binding(),
                     "tile_2d" => wgpu::BindingResource::TextureView(&self.tile_2d),
                     "tile_3d" => wgpu::BindingResource::TextureView(&self.tile_3d),
-                    "detail" | "detail_sampler" => {
+                    "detail" | "detail_sampler" | "material_detail" => {
                         let d = self.detail.as_ref().ok_or_else(|| {
                             gpu_error("the shader reads a structure layer the model lacks")
                         })?;
-                        if name == "detail" {
+                        if name != "detail_sampler" {
                             wgpu::BindingResource::TextureView(&d.view)
                         } else {
                             wgpu::BindingResource::Sampler(&d.sampler)
@@ -508,7 +530,7 @@ impl GpuRenderer {
             texture.tile_3d(),
         )?;
         if let Some(levels) = texture.shader_detail() {
-            core.detail = Some(Detail::new(&core.device, &core.queue, &levels));
+            core.detail = Some(Detail::new(&core.device, &core.queue, &[levels], false));
         }
         Ok(Self {
             pipeline: core.pipeline("render"),
@@ -637,13 +659,16 @@ impl GpuMaterial {
         let source = material_wgsl(material, Binding::Bound, Entry::Compute)?;
         let (module, _) = crate::shader::validate(&source)?;
         let (rows, texels) = material.shader_tile_2d();
-        let core = Core::new(
+        let mut core = Core::new(
             source,
             resources_of(&module)?,
             (material.shader_words().len() * 4) as u64,
             (material.model().tile_size, rows, &texels),
             material.shader_tile_3d(),
         )?;
+        if let Some(layers) = material.shader_detail() {
+            core.detail = Some(Detail::new(&core.device, &core.queue, &layers, true));
+        }
         Ok(Self {
             pipeline: core.pipeline("render"),
             core,

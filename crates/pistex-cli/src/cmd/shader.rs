@@ -48,7 +48,8 @@ pub(crate) fn run(c: &Config) -> Result<()> {
     let (code, (rows, tile_2d), tile_3d, n, n3, words, detail);
     let texture;
     let material;
-    if model.maps.is_some() {
+    let material_model = model.maps.is_some();
+    if material_model {
         material = Material::from_model(model).with_context(context)?;
         code = export_material(&material, c.lang, c.entry, c.binding);
         (rows, tile_2d) = material.shader_tile_2d();
@@ -56,7 +57,7 @@ pub(crate) fn run(c: &Config) -> Result<()> {
         n = material.model().tile_size;
         n3 = material.model().tile_size_3d;
         words = material.shader_words();
-        detail = None;
+        detail = material.shader_detail();
     } else {
         texture = Texture::from_model(model).with_context(context)?;
         code = export(&texture, c.lang, c.entry, c.binding);
@@ -65,7 +66,7 @@ pub(crate) fn run(c: &Config) -> Result<()> {
         n = texture.model().tile_size;
         n3 = texture.model().tile_size_3d;
         words = texture.shader_words();
-        detail = texture.shader_detail();
+        detail = texture.shader_detail().map(|levels| vec![levels]);
     }
     let code = code.with_context(|| format!("cannot export {}", c.texture.display()))?;
     // Each file is written whole (a temporary file renamed into place), the shader last, so that
@@ -75,7 +76,8 @@ pub(crate) fn run(c: &Config) -> Result<()> {
     if c.binding == Binding::Bound {
         write_u32(&file(".model.u32"), &words)?;
         binds.push(format!(
-            "binding 0 model: uniform buffer of {} bytes <- {}",
+            "binding 0 {}: uniform buffer of {} bytes <- {}",
+            if material_model { "groups" } else { "model" },
             4 * words.len(),
             file(".model.u32").display()
         ));
@@ -95,22 +97,33 @@ pub(crate) fn run(c: &Config) -> Result<()> {
         "binding 2 tile_3d: r32float {n3}×{n3}×{n3} <- {}",
         file(".tile3d.f32").display()
     ));
-    if let Some(levels) = &detail {
-        let texels: Vec<f32> = levels
+    if let Some(layers) = &detail {
+        // Layer by layer (a material's groups), each layer's levels from level 0.
+        let texels: Vec<f32> = layers
             .iter()
+            .flatten()
             .flat_map(|l| l.texels.iter().flatten().copied())
             .collect();
         write_f32(&file(".detail.f32"), &texels)?;
-        let [w, h] = levels[0].size;
-        binds.push(format!(
-            "binding 5 detail: rgba16float {w}×{h}, {} mip levels (RGBA f32 texels, level 0 first) <- {}",
-            levels.len(),
-            file(".detail.f32").display()
-        ));
-        binds.push(
-            "binding 6 detail_sampler: linear min, mag and mip filters, repeat addressing"
-                .to_owned(),
-        );
+        let [w, h] = layers[0][0].size;
+        let levels = layers[0].len();
+        let path = file(".detail.f32");
+        if material_model {
+            binds.push(format!(
+                "binding 5 material_detail: rgba16float 2D array of {} layers (one per group of three channels) {w}×{h}, {levels} mip levels (RGBA f32 texels, layer by layer, each from level 0) <- {}",
+                layers.len(),
+                path.display()
+            ));
+        } else {
+            binds.push(format!(
+                "binding 5 detail: rgba16float {w}×{h}, {levels} mip levels (RGBA f32 texels, level 0 first) <- {}",
+                path.display()
+            ));
+            binds.push(
+                "binding 6 detail_sampler: linear min, mag and mip filters, repeat addressing"
+                    .to_owned(),
+            );
+        }
     }
     write_atomic(&c.output, |file| {
         file.write_all(&code).context("write failed")

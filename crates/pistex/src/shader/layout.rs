@@ -181,6 +181,8 @@ pub(crate) enum Resource {
         /// Whether it is read through a filtering sampler (the structure layer's detail); the
         /// noise tiles are r32float, read texel by texel.
         filterable: bool,
+        /// Whether it is an array of 2D textures (a material's structure layer, one per group).
+        arrayed: bool,
     },
     /// A filtering sampler.
     Sampler,
@@ -208,13 +210,14 @@ pub(crate) fn resources_of(module: &Module) -> Result<(Resources, [u32; 3])> {
                 read_only: !access.contains(naga::StorageAccess::STORE),
             },
             naga::AddressSpace::Handle => match module.types[var.ty].inner {
-                TypeInner::Image { dim, .. } => Resource::Texture {
+                TypeInner::Image { dim, arrayed, .. } => Resource::Texture {
                     dims: if dim == naga::ImageDimension::D3 {
                         3
                     } else {
                         2
                     },
                     filterable: var.name.as_deref() == Some("detail"),
+                    arrayed,
                 },
                 TypeInner::Sampler { comparison: false } => Resource::Sampler,
                 _ => return Err(shader_error("unexpected handle resource")),
@@ -407,7 +410,8 @@ mod tests {
                     "tile_2d",
                     Resource::Texture {
                         dims: 2,
-                        filterable: false
+                        filterable: false,
+                        arrayed: false
                     }
                 ),
                 (
@@ -415,7 +419,8 @@ mod tests {
                     "tile_3d",
                     Resource::Texture {
                         dims: 3,
-                        filterable: false
+                        filterable: false,
+                        arrayed: false
                     }
                 ),
                 (3, "frame", Resource::Uniform),

@@ -10,8 +10,8 @@
 use std::fmt::Write as _;
 
 use super::{
-    Binding, COMPUTE_RESOURCES, Entry, Lang, SOURCE, STRUCTURE_STUBS, Stage, layout, prelude,
-    shader_error, stage_of, translate,
+    Binding, COMPUTE_RESOURCES, Entry, Lang, SOURCE, STRUCTURE_LATTICE_SOURCE, STRUCTURE_STUBS,
+    Stage, layout, prelude, shader_error, stage_of, translate,
 };
 use crate::error::Result;
 use crate::material::GROUP;
@@ -21,6 +21,10 @@ use crate::{Material, Texture};
 /// The WGSL of a material's evaluation: `material_sample` (every output and its gradient) and
 /// `material_normal`, after [`SOURCE`] and a header from [`material_wgsl`].
 pub const MATERIAL_SOURCE: &str = include_str!("material.wgsl");
+
+/// The WGSL of a material's structure layer (`material_structure`), written with
+/// [`super::STRUCTURE_LATTICE_SOURCE`] before [`MATERIAL_SOURCE`] for a material with a layer.
+pub const MATERIAL_STRUCTURE_SOURCE: &str = include_str!("material_structure.wgsl");
 
 /// Colour targets one fragment may write (the limit of WebGPU, Direct3D 11 and most GL drivers;
 /// WebGL2 guarantees 4).
@@ -56,6 +60,20 @@ impl Material {
     #[must_use]
     pub fn shader_tile_3d(&self) -> &crate::noise::Tile {
         self.groups[0].tile_3d()
+    }
+
+    /// The structure layer's detail of the material's shader (binding 5, `material_detail`, a 2D
+    /// array texture of rgba16float, docs/SHADERS.md "The structure layer"): per group of three
+    /// decorrelated channels (array layer), its mip levels as [`Texture::shader_detail`] gives
+    /// them. `None` without a layer.
+    #[must_use]
+    pub fn shader_detail(&self) -> Option<Vec<Vec<crate::DetailLevel>>> {
+        self.groups.iter().map(Texture::shader_detail).collect()
+    }
+
+    /// Whether the material has a structure layer (docs/METHOD.md §21).
+    fn has_structure(&self) -> bool {
+        self.groups.iter().any(Texture::has_structure)
     }
 
     /// The decorrelated channels (`C`) and the `outputs × C` matrix into the maps' channels: the
@@ -158,6 +176,33 @@ fn header(material: &Material, binding: Binding) -> Result<String> {
     s.push_str("@group(0) @binding(1) var tile_2d: texture_2d<f32>;\n");
     s.push_str("@group(0) @binding(2) var tile_3d: texture_3d<f32>;\n");
     Ok(s)
+}
+
+/// What a material's shader without a structure layer has in place of
+/// [`MATERIAL_STRUCTURE_SOURCE`]: the layer's share of every channel, none.
+const MATERIAL_STRUCTURE_STUB: &str = "
+struct MaterialStructure {
+    z: array<f32, MATERIAL_LANES>,
+    zx: array<f32, MATERIAL_LANES>,
+    zy: array<f32, MATERIAL_LANES>,
+}
+fn material_structure(p: vec2<f32>, footprint: f32) -> MaterialStructure {
+    var out: MaterialStructure;
+    return out;
+}
+";
+
+/// The structure layer's part of `material`'s shader: its detail's binding, the lattice and
+/// [`MATERIAL_STRUCTURE_SOURCE`], or the stub.
+fn structure_part(material: &Material) -> String {
+    if material.has_structure() {
+        format!(
+            "@group(0) @binding(5) var material_detail: texture_2d_array<f32>;\n\
+             {STRUCTURE_LATTICE_SOURCE}\n{MATERIAL_STRUCTURE_SOURCE}"
+        )
+    } else {
+        MATERIAL_STRUCTURE_STUB.to_owned()
+    }
 }
 
 /// A WGSL identifier for each map's colour target: `map_` and the name with every character
@@ -276,17 +321,22 @@ fn render(@builtin(global_invocation_id) id: vec3<u32>) {{
 ///
 /// # Errors
 /// [`crate::Error::Shader`] for the solid entry (materials have none in the shader), a fragment
-/// entry with more targets than [`MAX_TARGETS`], or a layout the shader cannot read (a bug);
-/// [`crate::Error::StructuredModel`] for a photo's model with a structure layer.
+/// entry with more targets than [`MAX_TARGETS`], a layout the shader cannot read (a bug), or a
+/// tileable material with a structure layer (its lattice repeats: it renders on the CPU).
 pub fn material_wgsl(material: &Material, binding: Binding, entry: Entry) -> Result<String> {
-    if material.model().structure.is_some() {
-        return Err(crate::Error::StructuredModel {
-            what: "the shader (and the GPU renderer)",
-        });
+    if material
+        .groups
+        .iter()
+        .any(|g| g.structure().is_some_and(|(_, l)| l.is_periodic()))
+    {
+        return Err(shader_error(
+            "a tileable material with a structure layer renders on the CPU (its lattice repeats)",
+        ));
     }
     Ok(format!(
-        "{}\n{SOURCE}\n{STRUCTURE_STUBS}\n{MATERIAL_SOURCE}\n{}",
+        "{}\n{SOURCE}\n{STRUCTURE_STUBS}\n{}\n{MATERIAL_SOURCE}\n{}",
         header(material, binding)?,
+        structure_part(material),
         entry_source(material, entry)?
     ))
 }

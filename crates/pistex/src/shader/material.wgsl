@@ -84,6 +84,13 @@ fn material_sample(p: vec2<f32>, footprint: f32) -> MaterialSample {
         }
         s *= 0.5;
     }
+    // The structure layer's detail (material_structure.wgsl; nothing without a layer).
+    let st = material_structure(p, footprint);
+    for (var r = 0u; r < MATERIAL_LANES; r++) {
+        z[r] += st.z[r];
+        zx[r] += st.zx[r];
+        zy[r] += st.zy[r];
+    }
     // Each channel's transfer curve, with its group's numbers (transfer_with_slope).
     var v: array<f32, MATERIAL_LANES>;
     var vx: array<f32, MATERIAL_LANES>;

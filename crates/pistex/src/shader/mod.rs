@@ -18,7 +18,9 @@ mod material;
 
 #[cfg(feature = "gpu")]
 pub(crate) use material::compute_texels;
-pub use material::{MATERIAL_SOURCE, MAX_TARGETS, export_material, material_wgsl};
+pub use material::{
+    MATERIAL_SOURCE, MATERIAL_STRUCTURE_SOURCE, MAX_TARGETS, export_material, material_wgsl,
+};
 
 use crate::error::{Error, Result};
 use crate::noise::{BLEND_CELL, EXACT_LIMIT, INV_SQRT3, SAMPLE_PHASE};
@@ -31,10 +33,15 @@ pub(crate) use layout::{FrameParams, Resource, resources_of};
 /// [`prelude`] and [`wgsl`]).
 pub const SOURCE: &str = include_str!("pistex.wgsl");
 
-/// The WGSL source of the structure layer (docs/METHOD.md §21), written after [`SOURCE`] for a
-/// texture with a layer: the functions `structure` and `structure_gradient`, which read the detail
-/// texture `detail` (group 0, binding 5) through `detail_sampler` (binding 6).
+/// The WGSL source of the structure layer (docs/METHOD.md §21), written after [`SOURCE`] and
+/// [`STRUCTURE_LATTICE_SOURCE`] for a texture with a layer: the functions `structure` and
+/// `structure_gradient`, which read the detail texture `detail` (group 0, binding 5) through
+/// `detail_sampler` (binding 6).
 pub const STRUCTURE_SOURCE: &str = include_str!("structure.wgsl");
+
+/// The WGSL source of the structure layer's placement (lattice, hash, flips, blend weights), written
+/// before [`STRUCTURE_SOURCE`] (and a structured material's shader).
+pub const STRUCTURE_LATTICE_SOURCE: &str = include_str!("structure_lattice.wgsl");
 
 /// What a shader of a model without a structure layer has in place of [`STRUCTURE_SOURCE`].
 const STRUCTURE_STUBS: &str = "
@@ -54,7 +61,7 @@ const STRUCTURE_BINDINGS: &str = "@group(0) @binding(5) var detail: texture_2d<f
 /// The structure layer's source for `texture` (with its bindings), or the stubs.
 fn structure_part(texture: &Texture) -> String {
     if texture.has_structure() {
-        format!("{STRUCTURE_BINDINGS}{STRUCTURE_SOURCE}")
+        format!("{STRUCTURE_BINDINGS}{STRUCTURE_LATTICE_SOURCE}\n{STRUCTURE_SOURCE}")
     } else {
         STRUCTURE_STUBS.to_owned()
     }
@@ -106,7 +113,8 @@ pub enum Lang {
 
 /// The constants the source uses, written from the Rust constants of the same meaning, so that
 /// the shader cannot drift from the CPU: the layout's array sizes, the sampling phase, the blending
-/// lattice and the coordinate beyond which cells are reduced modulo the tile.
+/// lattice, the coordinate beyond which cells are reduced modulo the tile and the structure
+/// layer's smallest weight.
 #[must_use]
 pub fn prelude() -> String {
     format!(
@@ -115,8 +123,15 @@ pub fn prelude() -> String {
          const SAMPLE_PHASE: f32 = {:?};\n\
          const BLEND_CELL: f32 = {:?};\n\
          const INV_SQRT3: f32 = {:?};\n\
-         const EXACT_LIMIT: f32 = {:?};\n",
-        SHADER_MAX_BANDS, SHADER_MAX_INTERVALS, SAMPLE_PHASE, BLEND_CELL, INV_SQRT3, EXACT_LIMIT,
+         const EXACT_LIMIT: f32 = {:?};\n\
+         const STRUCTURE_MIN_WEIGHT: f32 = {:?};\n",
+        SHADER_MAX_BANDS,
+        SHADER_MAX_INTERVALS,
+        SAMPLE_PHASE,
+        BLEND_CELL,
+        INV_SQRT3,
+        EXACT_LIMIT,
+        crate::structure::MIN_WEIGHT,
     )
 }
 

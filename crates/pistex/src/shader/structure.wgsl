@@ -1,120 +1,11 @@
-// pistex: the structure layer (docs/METHOD.md §21, docs/FORMAT.md §9), written after the model's
-// source (pistex.wgsl) for a model with a layer; a model without one gets the two functions
-// `structure` and `structure_gradient` as stubs that add nothing.
+// pistex: the structure layer of a photo's model (docs/METHOD.md §21, docs/FORMAT.md §9),
+// written after pistex.wgsl and structure_lattice.wgsl for a model with a layer; a model without
+// one gets the two functions `structure` and `structure_gradient` as stubs that add nothing.
 //
-// The layer's numbers are `model.structure` (the Rust `ShaderStructure`); its detail image is the
-// texture `detail` (rgba16float, the layer's mips as mip levels, channels in r, g, b) read through
-// `detail_sampler` (linear minification, magnification and mip filtering, repeat addressing).
-// Twins in Rust (crates/pistex/src/structure.rs): structure_triangle is Lattice::triangle,
-// structure_centre Lattice::vertex, structure_patch Layer::patch_of, structure_flip Patch::at,
-// structure the sum of Layer::add, structure_gradient Layer::add_with_gradient. Points are
-// relative to the origin the model was written for (Texture::shader_words_at): the lattice's
-// coordinates of that origin are split into whole vertices (`origin_ids`) and a small rest.
-
-// The triangle of the lattice around p: its vertices relative to the origin's vertex, and their
-// barycentric weights.
-struct StructureTriangle {
-    v: array<vec2<i32>, 3>,
-    beta: vec3<f32>,
-    // 1 for the lower triangle (vertices (i, j), (i, j + 1), (i + 1, j)), 0 for the upper.
-    lower: bool,
-}
-
-fn structure_triangle(p: vec2<f32>) -> StructureTriangle {
-    let s = model.structure;
-    let bl = p.y * s.lattice.y;
-    let a = s.origin.x + p.x * s.lattice.x - 0.5 * bl;
-    let b = s.origin.y + bl;
-    let fi = floor(a);
-    let fj = floor(b);
-    let i = i32(fi);
-    let j = i32(fj);
-    let fa = a - fi;
-    let fb = b - fj;
-    let z = 1.0 - fa - fb;
-    if (z > 0.0) {
-        return StructureTriangle(array<vec2<i32>, 3>(vec2<i32>(i, j), vec2<i32>(i, j + 1), vec2<i32>(i + 1, j)), vec3<f32>(z, fb, fa), true);
-    }
-    return StructureTriangle(array<vec2<i32>, 3>(vec2<i32>(i + 1, j + 1), vec2<i32>(i + 1, j), vec2<i32>(i, j + 1)), vec3<f32>(-z, 1.0 - fb, 1.0 - fa), false);
-}
-
-// floor(f + e·k) for f = f_hi + f_lo and e = e_hi + e_lo split so that f_hi + e_hi·k is exact in
-// f32: the same whole pixel as the f64 arithmetic of Lattice::vertex but within a few 1e-8 of a
-// tie.
-fn structure_floor(f: vec2<f32>, e: vec2<f32>, k: f32) -> f32 {
-    let s1 = f.x + e.x * k;
-    let whole = floor(s1);
-    return whole + floor((s1 - whole) + (f.y + e.y * k));
-}
-
-// The centre of vertex v (relative to the origin's vertex) in whole exemplar pixels, relative to
-// the origin.
-fn structure_centre(v: vec2<i32>) -> vec2<f32> {
-    let s = model.structure;
-    let k = f32(v.x) + 0.5 * f32(v.y);
-    let cx = structure_floor(s.centre.xy, s.edge.xy, k);
-    let cy = structure_floor(s.centre.zw, s.edge.zw, f32(v.y));
-    return s.origin.zw + vec2<f32>(cx, cy);
-}
-
-// The patch of vertex v: its offset into the detail (texels) and its flip bits.
-fn structure_patch(v: vec2<i32>) -> vec3<u32> {
-    let s = model.structure;
-    let ids = s.origin_ids.xy + v;
-    let h = hash32(hash32(s.info.z ^ bitcast<u32>(ids.x)) ^ bitcast<u32>(ids.y));
-    var flip = 0u;
-    if (s.info.w == 1u) {
-        flip = hash32(h + 2u) >> 29u;
-    }
-    return vec3<u32>(h % s.size.x, hash32(h + 1u) % s.size.y, flip);
-}
-
-// A vector of the patch's frame (a difference of points) in the detail's: the flip bits t swap the
-// axes (1), then negate x (2) and y (4).
-fn structure_flip(d_in: vec2<f32>, t: u32) -> vec2<f32> {
-    var d = d_in;
-    if ((t & 1u) != 0u) {
-        d = d.yx;
-    }
-    if ((t & 2u) != 0u) {
-        d.x = -d.x;
-    }
-    if ((t & 4u) != 0u) {
-        d.y = -d.y;
-    }
-    return d;
-}
-
-// b^n by repeated multiplication, as the Rust `power`.
-fn structure_power(b: f32, n: u32) -> f32 {
-    var v = 1.0;
-    for (var k = 0u; k < n; k++) {
-        v *= b;
-    }
-    return v;
-}
-
-// The weights of the triangle's vertices: β^γ normalised to sum 1, then divided by their 2-norm
-// (variance-preserving blending); 0 for a vertex with no share.
-fn structure_weights(beta: vec3<f32>) -> vec3<f32> {
-    let g = model.structure.info.y;
-    let pw = vec3<f32>(structure_power(beta.x, g), structure_power(beta.y, g), structure_power(beta.z, g));
-    let w = pw / (pw.x + pw.y + pw.z);
-    return w / sqrt(w.x * w.x + w.y * w.y + w.z * w.z);
-}
-
-// The layer's share under a footprint of `footprint` exemplar pixels per pixel (Layer::lod's alpha).
-fn structure_alpha(footprint: f32) -> f32 {
-    var lambda = 0.0;
-    if (footprint > 1.0) {
-        lambda = log2(footprint);
-    }
-    let fade = model.structure.lattice.zw;
-    if (lambda >= fade.y) {
-        return 0.0;
-    }
-    return clamp((fade.y - lambda) / (fade.y - fade.x), 0.0, 1.0);
-}
+// The detail image is the texture `detail` (rgba16float, the layer's mips as mip levels, channels
+// in r, g, b) read through `detail_sampler` (linear minification, magnification and mip
+// filtering, repeat addressing). Twins in Rust: `structure` is the sum Layer::add adds,
+// structure_taps Layer::sample_with_slopes, structure_gradient Layer::add_with_gradient.
 
 // The layer's value at p, added to the channel sums before the transfer curves. A footprint > 0
 // reads the detail at the mip its gradients select (one filtered fetch per vertex of the triangle
@@ -182,17 +73,6 @@ fn structure_taps(level: i32, u: vec2<f32>) -> StructureTaps {
     return StructureTaps(top + f.y * (bottom - top), (dxt + f.y * (dxb - dxt)) * scale, (bottom - top) * scale);
 }
 
-// The slopes of the barycentric weights per exemplar pixel (Lattice::triangle_with_slopes).
-fn structure_beta_slopes(lower: bool) -> array<vec2<f32>, 3> {
-    let l = model.structure.lattice;
-    let da = vec2<f32>(l.x, -0.5 * l.y);
-    let db = vec2<f32>(0.0, l.y);
-    if (lower) {
-        return array<vec2<f32>, 3>(-da - db, db, da);
-    }
-    return array<vec2<f32>, 3>(da + db, -db, -da);
-}
-
 // The layer's value at p at the model's own level of detail and its gradient per exemplar pixel,
 // exact for the function `structure(p, 0.0)` computes on bilinear texels (Layer::add_with_gradient).
 fn structure_gradient(p: vec2<f32>) -> Gradient {
@@ -202,28 +82,14 @@ fn structure_gradient(p: vec2<f32>) -> Gradient {
         return Gradient(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
     }
     let tri = structure_triangle(p);
-    let dbeta = structure_beta_slopes(tri.lower);
-    let gamma = s.info.y;
-    var pw: vec3<f32>;
-    var dpw: array<vec2<f32>, 3>;
-    for (var n = 0u; n < 3u; n++) {
-        pw[n] = structure_power(tri.beta[n], gamma);
-        dpw[n] = (f32(gamma) * structure_power(tri.beta[n], gamma - 1u)) * dbeta[n];
-    }
-    let n2 = dot(pw, pw);
-    let norm = sqrt(n2);
-    let dn = (pw.x * dpw[0] + pw.y * dpw[1] + pw.z * dpw[2]) / norm;
-    let w = pw / (pw.x + pw.y + pw.z);
-    let wnorm = sqrt(dot(w, w));
+    let b = structure_blend(tri);
     let level = i32(floor(s.lod.y));
     let t = s.lod.y - f32(level);
     var acc = vec3<f32>(0.0);
     var ax = vec3<f32>(0.0);
     var ay = vec3<f32>(0.0);
     for (var n = 0u; n < 3u; n++) {
-        if (w[n] != 0.0) {
-            let kk = w[n] / wnorm;
-            let dk = (dpw[n] * norm - pw[n] * dn) / n2;
+        if (b.k[n] != 0.0) {
             let v = tri.v[n];
             let pt = structure_patch(v);
             let u = structure_flip(p - structure_centre(v), pt.z) + vec2<f32>(pt.xy);
@@ -235,9 +101,9 @@ fn structure_gradient(p: vec2<f32>) -> Gradient {
             // ∂X/∂p = ∂X/∂u · ∂u/∂p, ∂u/∂p the patch's flip: its columns are the flipped axes.
             let jx = structure_flip(vec2<f32>(1.0, 0.0), pt.z);
             let jy = structure_flip(vec2<f32>(0.0, 1.0), pt.z);
-            acc += kk * x.value;
-            ax += dk.x * x.value + kk * (x.du * jx.x + x.dv * jx.y);
-            ay += dk.y * x.value + kk * (x.du * jy.x + x.dv * jy.y);
+            acc += b.k[n] * x.value;
+            ax += b.dk[n].x * x.value + b.k[n] * (x.du * jx.x + x.dv * jx.y);
+            ay += b.dk[n].y * x.value + b.k[n] * (x.du * jy.x + x.dv * jy.y);
         }
     }
     return Gradient(alpha * acc, alpha * ax, alpha * ay);

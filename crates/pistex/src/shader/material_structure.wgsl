@@ -1,0 +1,89 @@
+// pistex: the structure layer of a material (docs/METHOD.md §21, docs/FORMAT.md §9), written
+// after pistex.wgsl and structure_lattice.wgsl for a material with a layer; a material without one
+// gets `material_structure` as a stub that adds nothing.
+//
+// Every group of three decorrelated channels has its slice of the one layer, placed alike (one
+// lattice, hash and set of weights for all the maps, so they are cut in the same places): the
+// placement is read from group 0's `structure`, and group g's detail is layer g of the texture
+// array `material_detail` (rgba16float, the layer's mips as mip levels). The sums and their
+// gradients are read from texel taps (4 per vertex, group and mip level), the exact slopes of the
+// bilinear interpolation the normal map needs. Twin in Rust: Layer::add_with_gradient of each
+// group's texture.
+
+// The layer's share of every decorrelated channel's sum and its gradient.
+struct MaterialStructure {
+    z: array<f32, MATERIAL_LANES>,
+    zx: array<f32, MATERIAL_LANES>,
+    zy: array<f32, MATERIAL_LANES>,
+}
+
+// Group g's bilinear sample of mip `level` at u (level-0 texels) with its slopes per level-0
+// texel (Layer::sample_with_slopes).
+fn material_structure_taps(g: u32, level: i32, u: vec2<f32>) -> array<vec3<f32>, 3> {
+    let scale = exp2(-f32(level));
+    let w = i32(model.structure.size.x) >> u32(level);
+    let h = i32(model.structure.size.y) >> u32(level);
+    let q = u * scale - vec2<f32>(0.5);
+    let f0 = floor(q);
+    let f = q - f0;
+    let x0 = rem_euclid(i32(f0.x), w);
+    let y0 = rem_euclid(i32(f0.y), h);
+    let x1 = select(x0 + 1, 0, x0 + 1 == w);
+    let y1 = select(y0 + 1, 0, y0 + 1 == h);
+    let t00 = textureLoad(material_detail, vec2<i32>(x0, y0), g, level).xyz;
+    let t10 = textureLoad(material_detail, vec2<i32>(x1, y0), g, level).xyz;
+    let t01 = textureLoad(material_detail, vec2<i32>(x0, y1), g, level).xyz;
+    let t11 = textureLoad(material_detail, vec2<i32>(x1, y1), g, level).xyz;
+    let top = t00 + f.x * (t10 - t00);
+    let bottom = t01 + f.x * (t11 - t01);
+    let dxt = t10 - t00;
+    let dxb = t11 - t01;
+    return array<vec3<f32>, 3>(top + f.y * (bottom - top), (dxt + f.y * (dxb - dxt)) * scale, (bottom - top) * scale);
+}
+
+// The layer at p for a footprint of `footprint` exemplar pixels (0: the level of detail the groups
+// were written with, `structure.lod`), with its gradient per exemplar pixel.
+fn material_structure(p: vec2<f32>, footprint: f32) -> MaterialStructure {
+    var out: MaterialStructure;
+    model.structure = groups[0].structure;
+    let s = model.structure;
+    var alpha = s.lod.x;
+    var lod = s.lod.y;
+    if (footprint > 0.0) {
+        alpha = structure_alpha(footprint);
+        lod = min(log2(max(footprint, 1.0)), f32(s.size.z - 1u));
+    }
+    if (!(alpha > 0.0)) {
+        return out;
+    }
+    let tri = structure_triangle(p);
+    let b = structure_blend(tri);
+    let level = i32(floor(lod));
+    let t = lod - f32(level);
+    for (var n = 0u; n < 3u; n++) {
+        if (b.k[n] != 0.0) {
+            let v = tri.v[n];
+            let pt = structure_patch(v);
+            let u = structure_flip(p - structure_centre(v), pt.z) + vec2<f32>(pt.xy);
+            let jx = structure_flip(vec2<f32>(1.0, 0.0), pt.z);
+            let jy = structure_flip(vec2<f32>(0.0, 1.0), pt.z);
+            for (var g = 0u; g < MATERIAL_GROUPS; g++) {
+                var x = material_structure_taps(g, level, u);
+                if (t > 0.0) {
+                    let x2 = material_structure_taps(g, level + 1, u);
+                    x = array<vec3<f32>, 3>(mix(x[0], x2[0], t), mix(x[1], x2[1], t), mix(x[2], x2[2], t));
+                }
+                let value = alpha * (b.k[n] * x[0]);
+                let dx = alpha * (b.dk[n].x * x[0] + b.k[n] * (x[1] * jx.x + x[2] * jx.y));
+                let dy = alpha * (b.dk[n].y * x[0] + b.k[n] * (x[1] * jy.x + x[2] * jy.y));
+                for (var c = 0u; c < groups[g].info.x; c++) {
+                    let r = 3u * g + c;
+                    out.z[r] += value[c];
+                    out.zx[r] += dx[c];
+                    out.zy[r] += dy[c];
+                }
+            }
+        }
+    }
+    return out;
+}

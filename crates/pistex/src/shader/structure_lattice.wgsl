@@ -1,0 +1,171 @@
+// pistex: the structure layer's placement (docs/METHOD.md §21, docs/FORMAT.md §9): the lattice,
+// the patches' hash, offsets and flips, and the blending weights, from `model.structure` (the
+// Rust `ShaderStructure`). Written after the model's source (pistex.wgsl) for a model with a
+// layer, before structure.wgsl (a photo's detail texture) or the material's reading of its
+// groups' detail (material.wgsl).
+//
+// Twins in Rust (crates/pistex/src/structure.rs): structure_triangle is Lattice::triangle,
+// structure_centre Lattice::vertex, structure_patch Layer::patch_of, structure_flip Patch::at,
+// structure_beta_slopes Lattice::triangle_with_slopes. Points are relative to the origin the model
+// was written for (Texture::shader_words_at): the lattice's coordinates of that origin are split
+// into whole vertices (`origin_ids`) and a small rest.
+
+// The triangle of the lattice around p: its vertices relative to the origin's vertex, and their
+// barycentric weights.
+struct StructureTriangle {
+    v: array<vec2<i32>, 3>,
+    beta: vec3<f32>,
+    // 1 for the lower triangle (vertices (i, j), (i, j + 1), (i + 1, j)), 0 for the upper.
+    lower: bool,
+}
+
+fn structure_triangle(p: vec2<f32>) -> StructureTriangle {
+    let s = model.structure;
+    let bl = p.y * s.lattice.y;
+    let a = s.origin.x + p.x * s.lattice.x - 0.5 * bl;
+    let b = s.origin.y + bl;
+    let fi = floor(a);
+    let fj = floor(b);
+    let i = i32(fi);
+    let j = i32(fj);
+    let fa = a - fi;
+    let fb = b - fj;
+    let z = 1.0 - fa - fb;
+    if (z > 0.0) {
+        return StructureTriangle(array<vec2<i32>, 3>(vec2<i32>(i, j), vec2<i32>(i, j + 1), vec2<i32>(i + 1, j)), vec3<f32>(z, fb, fa), true);
+    }
+    return StructureTriangle(array<vec2<i32>, 3>(vec2<i32>(i + 1, j + 1), vec2<i32>(i + 1, j), vec2<i32>(i, j + 1)), vec3<f32>(-z, 1.0 - fb, 1.0 - fa), false);
+}
+
+// floor(f + e·k) for f = f_hi + f_lo and e = e_hi + e_lo split so that f_hi + e_hi·k is exact in
+// f32: the same whole pixel as the f64 arithmetic of Lattice::vertex but within a few 1e-8 of a
+// tie.
+fn structure_floor(f: vec2<f32>, e: vec2<f32>, k: f32) -> f32 {
+    let s1 = f.x + e.x * k;
+    let whole = floor(s1);
+    return whole + floor((s1 - whole) + (f.y + e.y * k));
+}
+
+// The centre of vertex v (relative to the origin's vertex) in whole exemplar pixels, relative to
+// the origin.
+fn structure_centre(v: vec2<i32>) -> vec2<f32> {
+    let s = model.structure;
+    let k = f32(v.x) + 0.5 * f32(v.y);
+    let cx = structure_floor(s.centre.xy, s.edge.xy, k);
+    let cy = structure_floor(s.centre.zw, s.edge.zw, f32(v.y));
+    return s.origin.zw + vec2<f32>(cx, cy);
+}
+
+// The patch of vertex v: its offset into the detail (texels) and its flip bits.
+fn structure_patch(v: vec2<i32>) -> vec3<u32> {
+    let s = model.structure;
+    let ids = s.origin_ids.xy + v;
+    let h = hash32(hash32(s.info.z ^ bitcast<u32>(ids.x)) ^ bitcast<u32>(ids.y));
+    var flip = 0u;
+    if (s.info.w == 1u) {
+        flip = hash32(h + 2u) >> 29u;
+    }
+    return vec3<u32>(h % s.size.x, hash32(h + 1u) % s.size.y, flip);
+}
+
+// A vector of the patch's frame (a difference of points) in the detail's: the flip bits t swap the
+// axes (1), then negate x (2) and y (4).
+fn structure_flip(d_in: vec2<f32>, t: u32) -> vec2<f32> {
+    var d = d_in;
+    if ((t & 1u) != 0u) {
+        d = d.yx;
+    }
+    if ((t & 2u) != 0u) {
+        d.x = -d.x;
+    }
+    if ((t & 4u) != 0u) {
+        d.y = -d.y;
+    }
+    return d;
+}
+
+// b^n by repeated multiplication, as the Rust `power`.
+fn structure_power(b: f32, n: u32) -> f32 {
+    var v = 1.0;
+    for (var k = 0u; k < n; k++) {
+        v *= b;
+    }
+    return v;
+}
+
+// A vertex's share of a point's weight, or 0 below STRUCTURE_MIN_WEIGHT (Rust `share`).
+fn structure_share(w: vec3<f32>) -> vec3<f32> {
+    return select(w, vec3<f32>(0.0), w < vec3<f32>(STRUCTURE_MIN_WEIGHT));
+}
+
+// The weights of the triangle's vertices: β^γ normalised to sum 1, those below
+// STRUCTURE_MIN_WEIGHT left out, then divided by their 2-norm (variance-preserving blending); 0 for
+// a vertex left out, whose patch is not read.
+fn structure_weights(beta: vec3<f32>) -> vec3<f32> {
+    let g = model.structure.info.y;
+    let pw = vec3<f32>(structure_power(beta.x, g), structure_power(beta.y, g), structure_power(beta.z, g));
+    let w = structure_share(pw / (pw.x + pw.y + pw.z));
+    return w / sqrt(w.x * w.x + w.y * w.y + w.z * w.z);
+}
+
+// The layer's share under a footprint of `footprint` exemplar pixels per pixel (Layer::lod's alpha).
+fn structure_alpha(footprint: f32) -> f32 {
+    var lambda = 0.0;
+    if (footprint > 1.0) {
+        lambda = log2(footprint);
+    }
+    let fade = model.structure.lattice.zw;
+    if (lambda >= fade.y) {
+        return 0.0;
+    }
+    return clamp((fade.y - lambda) / (fade.y - fade.x), 0.0, 1.0);
+}
+
+// The slopes of the barycentric weights per exemplar pixel (Lattice::triangle_with_slopes).
+fn structure_beta_slopes(lower: bool) -> array<vec2<f32>, 3> {
+    let l = model.structure.lattice;
+    let da = vec2<f32>(l.x, -0.5 * l.y);
+    let db = vec2<f32>(0.0, l.y);
+    if (lower) {
+        return array<vec2<f32>, 3>(-da - db, db, da);
+    }
+    return array<vec2<f32>, 3>(da + db, -db, -da);
+}
+
+
+// The blend factors of a triangle's vertices and their slopes per exemplar pixel:
+// κ_k = p_k/‖p‖ with p_k = β_k^γ (0 for a vertex with no share), ∂κ_k = (∂p_k·‖p‖ − p_k·∂‖p‖)/‖p‖².
+struct StructureBlend {
+    k: vec3<f32>,
+    dk: array<vec2<f32>, 3>,
+}
+
+fn structure_blend(tri: StructureTriangle) -> StructureBlend {
+    let gamma = model.structure.info.y;
+    let dbeta = structure_beta_slopes(tri.lower);
+    var pw: vec3<f32>;
+    var dpw: array<vec2<f32>, 3>;
+    for (var n = 0u; n < 3u; n++) {
+        pw[n] = structure_power(tri.beta[n], gamma);
+        dpw[n] = (f32(gamma) * structure_power(tri.beta[n], gamma - 1u)) * dbeta[n];
+    }
+    let w = structure_share(pw / (pw.x + pw.y + pw.z));
+    for (var n = 0u; n < 3u; n++) {
+        if (w[n] == 0.0) {
+            pw[n] = 0.0;
+            dpw[n] = vec2<f32>(0.0);
+        }
+    }
+    let n2 = dot(pw, pw);
+    let norm = sqrt(n2);
+    let dn = (pw.x * dpw[0] + pw.y * dpw[1] + pw.z * dpw[2]) / norm;
+    let wnorm = sqrt(dot(w, w));
+    var b: StructureBlend;
+    for (var n = 0u; n < 3u; n++) {
+        if (w[n] != 0.0) {
+            b.k[n] = w[n] / wnorm;
+            b.dk[n] = (dpw[n] * norm - pw[n] * dn) / n2;
+        }
+    }
+    return b;
+}
