@@ -75,7 +75,7 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
             if !quiet && let Some(layer) = &texture.model().structure {
                 let [w, h] = layer.size();
                 eprintln!(
-                    "pistex: added a structure layer: {w}x{h} px of the photo's detail ({} kB),                      patches of {:.0} px (--structure off for the Gaussian model alone)",
+                    "pistex: added a structure layer: {w}x{h} px of the photo's detail ({} kB), patches of {:.0} px (--structure off for the Gaussian model alone)",
                     layer.encoded_len() / 1000,
                     layer.placement().edge
                 );
