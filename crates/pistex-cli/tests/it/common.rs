@@ -141,17 +141,11 @@ pub(crate) fn gpu_ran(out: &std::process::Output) -> bool {
     false
 }
 
-/// The largest difference, in 8-bit levels, between the RGB pixels of two image files of one size.
+/// The largest difference of two images' 8-bit samples.
 pub(crate) fn largest_difference(a: &Path, b: &Path) -> u8 {
-    let a = image::open(a).expect("image").to_rgb8();
-    let b = image::open(b).expect("image").to_rgb8();
-    assert_eq!(a.dimensions(), b.dimensions(), "sizes differ");
-    a.as_raw()
-        .iter()
-        .zip(b.as_raw())
-        .map(|(x, y)| x.abs_diff(*y))
-        .max()
-        .expect("pixels")
+    let d = largest_difference_16(a, b);
+    // Both at 8 bits: their 16-bit samples are multiples of 257.
+    u8::try_from(d / 257).expect("8-bit samples")
 }
 
 /// The largest difference of two images' samples at 16 bits (an 8-bit image's samples scaled by

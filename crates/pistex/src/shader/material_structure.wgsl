@@ -17,28 +17,14 @@ struct MaterialStructure {
     zy: array<f32, MATERIAL_LANES>,
 }
 
-// Group g's bilinear sample of mip `level` at u (level-0 texels) with its slopes per level-0
-// texel (Layer::sample_with_slopes).
-fn material_structure_taps(g: u32, level: i32, u: vec2<f32>) -> array<vec3<f32>, 3> {
-    let scale = exp2(-f32(level));
-    let w = i32(model.structure.size.x) >> u32(level);
-    let h = i32(model.structure.size.y) >> u32(level);
-    let q = u * scale - vec2<f32>(0.5);
-    let f0 = floor(q);
-    let f = q - f0;
-    let x0 = rem_euclid(i32(f0.x), w);
-    let y0 = rem_euclid(i32(f0.y), h);
-    let x1 = select(x0 + 1, 0, x0 + 1 == w);
-    let y1 = select(y0 + 1, 0, y0 + 1 == h);
-    let t00 = textureLoad(material_detail, vec2<i32>(x0, y0), g, level).xyz;
-    let t10 = textureLoad(material_detail, vec2<i32>(x1, y0), g, level).xyz;
-    let t01 = textureLoad(material_detail, vec2<i32>(x0, y1), g, level).xyz;
-    let t11 = textureLoad(material_detail, vec2<i32>(x1, y1), g, level).xyz;
-    let top = t00 + f.x * (t10 - t00);
-    let bottom = t01 + f.x * (t11 - t01);
-    let dxt = t10 - t00;
-    let dxb = t11 - t01;
-    return array<vec3<f32>, 3>(top + f.y * (bottom - top), (dxt + f.y * (dxb - dxt)) * scale, (bottom - top) * scale);
+// Group g's bilinear sample of mip `level` at u (level-0 texels) with its slopes.
+fn material_structure_taps(g: u32, level: i32, u: vec2<f32>) -> StructureTaps {
+    let q = structure_texels(level, u);
+    let t00 = textureLoad(material_detail, q.x0y0.xy, g, level).xyz;
+    let t10 = textureLoad(material_detail, q.x0y0.zy, g, level).xyz;
+    let t01 = textureLoad(material_detail, q.x0y0.xw, g, level).xyz;
+    let t11 = textureLoad(material_detail, q.x0y0.zw, g, level).xyz;
+    return structure_bilinear(q, t00, t10, t01, t11);
 }
 
 // The layer at p for a footprint of `footprint` exemplar pixels (0: the level of detail the groups
@@ -71,11 +57,11 @@ fn material_structure(p: vec2<f32>, footprint: f32) -> MaterialStructure {
                 var x = material_structure_taps(g, level, u);
                 if (t > 0.0) {
                     let x2 = material_structure_taps(g, level + 1, u);
-                    x = array<vec3<f32>, 3>(mix(x[0], x2[0], t), mix(x[1], x2[1], t), mix(x[2], x2[2], t));
+                    x = StructureTaps(mix(x.value, x2.value, t), mix(x.du, x2.du, t), mix(x.dv, x2.dv, t));
                 }
-                let value = alpha * (b.k[n] * x[0]);
-                let dx = alpha * (b.dk[n].x * x[0] + b.k[n] * (x[1] * jx.x + x[2] * jx.y));
-                let dy = alpha * (b.dk[n].y * x[0] + b.k[n] * (x[1] * jy.x + x[2] * jy.y));
+                let value = alpha * (b.k[n] * x.value);
+                let dx = alpha * (b.dk[n].x * x.value + b.k[n] * (x.du * jx.x + x.dv * jx.y));
+                let dy = alpha * (b.dk[n].y * x.value + b.k[n] * (x.du * jy.x + x.dv * jy.y));
                 for (var c = 0u; c < groups[g].info.x; c++) {
                     let r = 3u * g + c;
                     out.z[r] += value[c];

@@ -43,34 +43,14 @@ fn structure(p: vec2<f32>, footprint: f32) -> vec3<f32> {
     return alpha * acc;
 }
 
-// The bilinear sample of mip `level` at u (level-0 texels) with its slopes per level-0 texel,
-// from four texel loads: value, ∂/∂u, ∂/∂v per channel (Layer::sample_with_slopes).
-struct StructureTaps {
-    value: vec3<f32>,
-    du: vec3<f32>,
-    dv: vec3<f32>,
-}
-
+// The bilinear sample of mip `level` at u (level-0 texels) with its slopes, from four texel loads.
 fn structure_taps(level: i32, u: vec2<f32>) -> StructureTaps {
-    let scale = exp2(-f32(level));
-    let w = i32(model.structure.size.x) >> u32(level);
-    let h = i32(model.structure.size.y) >> u32(level);
-    let g = u * scale - vec2<f32>(0.5);
-    let f0 = floor(g);
-    let f = g - f0;
-    let x0 = rem_euclid(i32(f0.x), w);
-    let y0 = rem_euclid(i32(f0.y), h);
-    let x1 = select(x0 + 1, 0, x0 + 1 == w);
-    let y1 = select(y0 + 1, 0, y0 + 1 == h);
-    let t00 = textureLoad(detail, vec2<i32>(x0, y0), level).xyz;
-    let t10 = textureLoad(detail, vec2<i32>(x1, y0), level).xyz;
-    let t01 = textureLoad(detail, vec2<i32>(x0, y1), level).xyz;
-    let t11 = textureLoad(detail, vec2<i32>(x1, y1), level).xyz;
-    let top = t00 + f.x * (t10 - t00);
-    let bottom = t01 + f.x * (t11 - t01);
-    let dxt = t10 - t00;
-    let dxb = t11 - t01;
-    return StructureTaps(top + f.y * (bottom - top), (dxt + f.y * (dxb - dxt)) * scale, (bottom - top) * scale);
+    let q = structure_texels(level, u);
+    let t00 = textureLoad(detail, q.x0y0.xy, level).xyz;
+    let t10 = textureLoad(detail, q.x0y0.zy, level).xyz;
+    let t01 = textureLoad(detail, q.x0y0.xw, level).xyz;
+    let t11 = textureLoad(detail, q.x0y0.zw, level).xyz;
+    return structure_bilinear(q, t00, t10, t01, t11);
 }
 
 // The layer's value at p at the model's own level of detail and its gradient per exemplar pixel,

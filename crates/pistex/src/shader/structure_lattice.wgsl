@@ -169,3 +169,40 @@ fn structure_blend(tri: StructureTriangle) -> StructureBlend {
     }
     return b;
 }
+
+// The four texels of mip `level` around u (level-0 texels) and the fractions between them
+// (Layer::taps): `x0y0` holds x0, y0, x1, y1, the texels wrapped to the level's size.
+struct StructureTexels {
+    x0y0: vec4<i32>,
+    f: vec2<f32>,
+    scale: f32,
+}
+
+fn structure_texels(level: i32, u: vec2<f32>) -> StructureTexels {
+    let scale = exp2(-f32(level));
+    let w = i32(model.structure.size.x) >> u32(level);
+    let h = i32(model.structure.size.y) >> u32(level);
+    let g = u * scale - vec2<f32>(0.5);
+    let f0 = floor(g);
+    let x0 = rem_euclid(i32(f0.x), w);
+    let y0 = rem_euclid(i32(f0.y), h);
+    let x1 = select(x0 + 1, 0, x0 + 1 == w);
+    let y1 = select(y0 + 1, 0, y0 + 1 == h);
+    return StructureTexels(vec4<i32>(x0, y0, x1, y1), g - f0, scale);
+}
+
+// The bilinear sample between the texels t00 (x0, y0), t10, t01, t11 with its slopes per level-0
+// texel: value, ∂/∂u, ∂/∂v per channel (Layer::sample_with_slopes).
+struct StructureTaps {
+    value: vec3<f32>,
+    du: vec3<f32>,
+    dv: vec3<f32>,
+}
+
+fn structure_bilinear(q: StructureTexels, t00: vec3<f32>, t10: vec3<f32>, t01: vec3<f32>, t11: vec3<f32>) -> StructureTaps {
+    let top = t00 + q.f.x * (t10 - t00);
+    let bottom = t01 + q.f.x * (t11 - t01);
+    let dxt = t10 - t00;
+    let dxb = t11 - t01;
+    return StructureTaps(top + q.f.y * (bottom - top), (dxt + q.f.y * (dxb - dxt)) * q.scale, (bottom - top) * q.scale);
+}

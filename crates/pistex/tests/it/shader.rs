@@ -228,13 +228,10 @@ fn gpu_render_matches_cpu() {
                 .with_origin([1.0e12, 1.0e12])
                 .with_z(Some(-4.0e12)),
         ] {
-            let cpu = t.render(&frame).expect("cpu");
-            let gpu_px = gpu.render(&frame).expect("gpu");
-            let worst = cpu
-                .iter()
-                .zip(&gpu_px)
-                .flat_map(|(a, b)| (0..3).map(move |c| (a[c] - b[c]).abs()))
-                .fold(0.0f32, f32::max);
+            let worst = max_abs_diff(
+                &t.render(&frame).expect("cpu"),
+                &gpu.render(&frame).expect("gpu"),
+            );
             eprintln!(
                 "{:?} {frame:?}: max |gpu − cpu| = {worst:e}",
                 t.model().tiling
@@ -247,7 +244,32 @@ fn gpu_render_matches_cpu() {
     }
 }
 
+/// How far the GPU's values and gradients lie from the CPU's: the largest value difference, the
+/// largest gradient difference in units of the CPU gradient's RMS, and that RMS.
+#[cfg(feature = "gpu")]
+fn gradient_gap(cpu: &[pistex::Gradient], gpu: &[pistex::Gradient]) -> (f32, f64, f64) {
+    let rms = (cpu
+        .iter()
+        .flat_map(|g| g.gradient.iter().flatten())
+        .map(|&v| f64::from(v).powi(2))
+        .sum::<f64>()
+        / (cpu.len() * 6) as f64)
+        .sqrt();
+    let (mut value, mut slope) = (0.0f32, 0.0f64);
+    for (a, b) in cpu.iter().zip(gpu) {
+        for c in 0..3 {
+            value = value.max((a.value[c] - b.value[c]).abs());
+            for k in 0..2 {
+                let d = f64::from((a.gradient[c][k] - b.gradient[c][k]).abs());
+                slope = slope.max(d / rms);
+            }
+        }
+    }
+    (value, slope, rms)
+}
+
 /// The largest difference of two renders, per channel.
+#[cfg(feature = "gpu")]
 fn max_abs_diff(a: &[[f32; 3]], b: &[[f32; 3]]) -> f32 {
     a.iter()
         .zip(b)
@@ -290,23 +312,10 @@ fn gpu_render_of_structured_textures_matches_cpu() {
             );
         }
         let frame = Frame::new(128, 96).with_origin([-300.25, 41.5]);
-        let cpu = t.render_gradient(&frame).expect("cpu");
-        let gpu_g = gpu.render_gradient(&frame).expect("gpu");
-        let rms = (cpu
-            .iter()
-            .flat_map(|g| g.gradient.iter().flatten())
-            .map(|&v| f64::from(v).powi(2))
-            .sum::<f64>()
-            / (cpu.len() * 6) as f64)
-            .sqrt();
-        let mut slope = 0.0f64;
-        for (a, b) in cpu.iter().zip(&gpu_g) {
-            for c in 0..3 {
-                for k in 0..2 {
-                    slope = slope.max(f64::from((a.gradient[c][k] - b.gradient[c][k]).abs()) / rms);
-                }
-            }
-        }
+        let (_, slope, rms) = gradient_gap(
+            &t.render_gradient(&frame).expect("cpu"),
+            &gpu.render_gradient(&frame).expect("gpu"),
+        );
         eprintln!("structured gradient: max |gpu − cpu| {slope:e} of its RMS {rms:.4}");
         assert!(slope <= 2e-2, "gradients differ by {slope} of their RMS");
     }
@@ -334,25 +343,10 @@ fn gpu_gradient_matches_cpu() {
                 .with_scale(0.5),
             Frame::new(128, 96).with_origin([-4.0e12, 2.5e11]),
         ] {
-            let cpu = t.render_gradient(&frame).expect("cpu");
-            let gpu_g = gpu.render_gradient(&frame).expect("gpu");
-            let rms = (cpu
-                .iter()
-                .flat_map(|g| g.gradient.iter().flatten())
-                .map(|&v| f64::from(v).powi(2))
-                .sum::<f64>()
-                / (cpu.len() * 6) as f64)
-                .sqrt();
-            let (mut value, mut slope) = (0.0f32, 0.0f64);
-            for (a, b) in cpu.iter().zip(&gpu_g) {
-                for c in 0..3 {
-                    value = value.max((a.value[c] - b.value[c]).abs());
-                    for k in 0..2 {
-                        let d = f64::from((a.gradient[c][k] - b.gradient[c][k]).abs());
-                        slope = slope.max(d / rms);
-                    }
-                }
-            }
+            let (value, slope, rms) = gradient_gap(
+                &t.render_gradient(&frame).expect("cpu"),
+                &gpu.render_gradient(&frame).expect("gpu"),
+            );
             eprintln!(
                 "{:?} {frame:?}: max |gpu − cpu| value {value:e}, gradient {slope:e} of its RMS {rms:.4}",
                 t.model().tiling
