@@ -12,8 +12,7 @@
 use crate::error::{Error, Result};
 use crate::noise::Tile;
 use crate::shader::{
-    Binding, Entry, FrameParams, Resource, compute_resources, compute_texels, material_wgsl,
-    resources_of, wgsl,
+    Binding, Entry, FrameParams, Resource, compute_texels, material_wgsl, resources_of, wgsl,
 };
 use crate::{Frame, Material, Texture};
 
@@ -91,6 +90,93 @@ fn texels_texture(
     texture.create_view(&wgpu::TextureViewDescriptor::default())
 }
 
+/// The structure layer's detail texture (rgba16float, its mips as mip levels) and its sampler
+/// (linear filtering between texels and levels, repeat addressing: the detail wraps).
+struct Detail {
+    view: wgpu::TextureView,
+    sampler: wgpu::Sampler,
+}
+
+impl Detail {
+    /// The detail of `layers` (one for a photo's layer, one per group for a material's, each its
+    /// mip levels finest first); a material's is a 2D array texture.
+    fn new(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        layers: &[Vec<crate::DetailLevel>],
+        arrayed: bool,
+    ) -> Self {
+        let [w, h] = layers[0][0].size;
+        let texture = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("pistex detail"),
+            size: wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: layers.len() as u32,
+            },
+            mip_level_count: layers[0].len() as u32,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba16Float,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        for (z, levels) in layers.iter().enumerate() {
+            for (l, level) in levels.iter().enumerate() {
+                let [w, h] = level.size;
+                let data: Vec<u16> = level
+                    .texels
+                    .iter()
+                    .flatten()
+                    .map(|&v| half::f16::from_f32(v).to_bits())
+                    .collect();
+                queue.write_texture(
+                    wgpu::TexelCopyTextureInfo {
+                        texture: &texture,
+                        mip_level: l as u32,
+                        origin: wgpu::Origin3d {
+                            x: 0,
+                            y: 0,
+                            z: z as u32,
+                        },
+                        aspect: wgpu::TextureAspect::All,
+                    },
+                    bytemuck::cast_slice(&data),
+                    wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(8 * w),
+                        rows_per_image: Some(h),
+                    },
+                    wgpu::Extent3d {
+                        width: w,
+                        height: h,
+                        depth_or_array_layers: 1,
+                    },
+                );
+            }
+        }
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("pistex detail"),
+            address_mode_u: wgpu::AddressMode::Repeat,
+            address_mode_v: wgpu::AddressMode::Repeat,
+            address_mode_w: wgpu::AddressMode::Repeat,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            mipmap_filter: wgpu::MipmapFilterMode::Linear,
+            ..Default::default()
+        });
+        let view = texture.create_view(&wgpu::TextureViewDescriptor {
+            dimension: Some(if arrayed {
+                wgpu::TextureViewDimension::D2Array
+            } else {
+                wgpu::TextureViewDimension::D2
+            }),
+            ..Default::default()
+        });
+        Self { view, sampler }
+    }
+}
+
 /// The bind group layout entry of a resource the shader declares.
 fn layout_entry(binding: u32, resource: Resource) -> wgpu::BindGroupLayoutEntry {
     let ty = match resource {
@@ -104,12 +190,17 @@ fn layout_entry(binding: u32, resource: Resource) -> wgpu::BindGroupLayoutEntry 
             has_dynamic_offset: false,
             min_binding_size: None,
         },
-        Resource::Texture { dims } => wgpu::BindingType::Texture {
-            sample_type: wgpu::TextureSampleType::Float { filterable: false },
-            view_dimension: if dims == 3 {
-                wgpu::TextureViewDimension::D3
-            } else {
-                wgpu::TextureViewDimension::D2
+        Resource::Sampler => wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+        Resource::Texture {
+            dims,
+            filterable,
+            arrayed,
+        } => wgpu::BindingType::Texture {
+            sample_type: wgpu::TextureSampleType::Float { filterable },
+            view_dimension: match (dims, arrayed) {
+                (3, _) => wgpu::TextureViewDimension::D3,
+                (_, true) => wgpu::TextureViewDimension::D2Array,
+                _ => wgpu::TextureViewDimension::D2,
             },
             multisampled: false,
         },
@@ -156,6 +247,8 @@ struct Core {
     model: wgpu::Buffer,
     tile_2d: wgpu::TextureView,
     tile_3d: wgpu::TextureView,
+    /// The structure layer's detail, for a shader that reads one.
+    detail: Option<Detail>,
     adapter: String,
     software: bool,
 }
@@ -198,6 +291,7 @@ impl Core {
             model,
             tile_2d,
             tile_3d,
+            detail: None,
             adapter: format!("{} ({:?})", info.name, info.backend),
             software: info.device_type == wgpu::DeviceType::Cpu,
         })
@@ -286,6 +380,16 @@ impl Core {
                     "model" | "groups" => self.model.as_entire_binding(),
                     "tile_2d" => wgpu::BindingResource::TextureView(&self.tile_2d),
                     "tile_3d" => wgpu::BindingResource::TextureView(&self.tile_3d),
+                    "detail" | "detail_sampler" | "material_detail" => {
+                        let d = self.detail.as_ref().ok_or_else(|| {
+                            gpu_error("the shader reads a structure layer the model lacks")
+                        })?;
+                        if name != "detail_sampler" {
+                            wgpu::BindingResource::TextureView(&d.view)
+                        } else {
+                            wgpu::BindingResource::Sampler(&d.sampler)
+                        }
+                    }
                     "frame" => frame.as_entire_binding(),
                     "pixels" => pixels.as_entire_binding(),
                     other => return Err(gpu_error(format!("the shader binds an unknown {other}"))),
@@ -416,15 +520,18 @@ impl GpuRenderer {
     /// rejected.
     pub fn new(texture: &Texture) -> Result<Self> {
         let source = wgsl(texture, Binding::Bound, Entry::Compute)?;
-        crate::shader::validate(&source)?;
+        let (module, _) = crate::shader::validate(&source)?;
         let (rows, texels) = texture.shader_tile_2d();
-        let core = Core::new(
+        let mut core = Core::new(
             source,
-            compute_resources()?,
+            resources_of(&module)?,
             size_of::<crate::ShaderModel>() as u64,
             (texture.model().tile_size, rows, &texels),
             texture.tile_3d(),
         )?;
+        if let Some(levels) = texture.shader_detail() {
+            core.detail = Some(Detail::new(&core.device, &core.queue, &[levels], false));
+        }
         Ok(Self {
             pipeline: core.pipeline("render"),
             gradient: core.pipeline("render_gradient"),
@@ -552,13 +659,16 @@ impl GpuMaterial {
         let source = material_wgsl(material, Binding::Bound, Entry::Compute)?;
         let (module, _) = crate::shader::validate(&source)?;
         let (rows, texels) = material.shader_tile_2d();
-        let core = Core::new(
+        let mut core = Core::new(
             source,
             resources_of(&module)?,
             (material.shader_words().len() * 4) as u64,
             (material.model().tile_size, rows, &texels),
             material.shader_tile_3d(),
         )?;
+        if let Some(layers) = material.shader_detail() {
+            core.detail = Some(Detail::new(&core.device, &core.queue, &layers, true));
+        }
         Ok(Self {
             pipeline: core.pipeline("render"),
             core,

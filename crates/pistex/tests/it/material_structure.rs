@@ -367,22 +367,6 @@ fn structured_albedo_is_as_good_as_the_albedo_alone() {
     }
 }
 
-/// The material shader refuses a structured material (its GPU side is the shader's own work),
-/// naming the structure layer.
-#[cfg(feature = "shader")]
-#[test]
-fn the_material_shader_refuses_a_structured_material() {
-    let maps = map_set("bark_nexuiz", &["albedo", "height"]);
-    let m = with(&maps, StructureMode::On);
-    let e = pistex::shader::material_wgsl(
-        &m,
-        pistex::shader::Binding::Baked,
-        pistex::shader::Entry::Fragment,
-    )
-    .expect_err("refused");
-    assert!(matches!(e, pistex::Error::StructuredModel { .. }), "{e}");
-}
-
 /// A set of one map is the photo's analysis with the same parameters: with the layer, the photo's
 /// format-4 model (its detail one image).
 #[test]
