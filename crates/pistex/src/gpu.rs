@@ -90,8 +90,9 @@ fn texels_texture(
     texture.create_view(&wgpu::TextureViewDescriptor::default())
 }
 
-/// The structure layer's detail texture (rgba16float, its mips as mip levels) and its sampler
-/// (linear filtering between texels and levels, repeat addressing: the detail wraps).
+/// The structure layer's detail texture, its mips as mip levels: a photo's as rgba16float, read
+/// through the sampler (linear filtering between texels and levels, repeat addressing: the detail
+/// wraps); a material's as an rgba32float 2D array, one layer per group, read texel by texel.
 struct Detail {
     view: wgpu::TextureView,
     sampler: wgpu::Sampler,
@@ -117,19 +118,29 @@ impl Detail {
             mip_level_count: layers[0].len() as u32,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
-            format: wgpu::TextureFormat::Rgba16Float,
+            format: if arrayed {
+                wgpu::TextureFormat::Rgba32Float
+            } else {
+                wgpu::TextureFormat::Rgba16Float
+            },
             usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
             view_formats: &[],
         });
         for (z, levels) in layers.iter().enumerate() {
             for (l, level) in levels.iter().enumerate() {
                 let [w, h] = level.size;
-                let data: Vec<u16> = level
-                    .texels
-                    .iter()
-                    .flatten()
-                    .map(|&v| half::f16::from_f32(v).to_bits())
-                    .collect();
+                let data: Vec<u8> = if arrayed {
+                    bytemuck::cast_slice(&level.texels).to_vec()
+                } else {
+                    let half: Vec<u16> = level
+                        .texels
+                        .iter()
+                        .flatten()
+                        .map(|&v| half::f16::from_f32(v).to_bits())
+                        .collect();
+                    bytemuck::cast_slice(&half).to_vec()
+                };
+                let texel_bytes = if arrayed { 16 } else { 8 };
                 queue.write_texture(
                     wgpu::TexelCopyTextureInfo {
                         texture: &texture,
@@ -141,10 +152,10 @@ impl Detail {
                         },
                         aspect: wgpu::TextureAspect::All,
                     },
-                    bytemuck::cast_slice(&data),
+                    &data,
                     wgpu::TexelCopyBufferLayout {
                         offset: 0,
-                        bytes_per_row: Some(8 * w),
+                        bytes_per_row: Some(texel_bytes * w),
                         rows_per_image: Some(h),
                     },
                     wgpu::Extent3d {

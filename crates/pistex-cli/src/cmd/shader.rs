@@ -110,7 +110,7 @@ pub(crate) fn run(c: &Config) -> Result<()> {
         let path = file(".detail.f32");
         if material_model {
             binds.push(format!(
-                "binding 5 material_detail: rgba16float 2D array of {} layers (one per group of three channels) {w}×{h}, {levels} mip levels (RGBA f32 texels, layer by layer, each from level 0) <- {}",
+                "binding 5 material_detail: rgba32float 2D array of {} layers (one per group of three channels) {w}×{h}, {levels} mip levels (RGBA f32 texels, layer by layer, each from level 0) <- {}",
                 layers.len(),
                 path.display()
             ));

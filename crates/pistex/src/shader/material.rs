@@ -63,7 +63,7 @@ impl Material {
     }
 
     /// The structure layer's detail of the material's shader (binding 5, `material_detail`, a 2D
-    /// array texture of rgba16float, docs/SHADERS.md "The structure layer"): per group of three
+    /// array texture of rgba32float, docs/SHADERS.md "The structure layer"): per group of three
     /// decorrelated channels (array layer), its mip levels as [`Texture::shader_detail`] gives
     /// them. `None` without a layer.
     #[must_use]

@@ -5,7 +5,7 @@
 // Every group of three decorrelated channels has its slice of the one layer, placed alike (one
 // lattice, hash and set of weights for all the maps, so they are cut in the same places): the
 // placement is read from group 0's `structure`, and group g's detail is layer g of the texture
-// array `material_detail` (rgba16float, the layer's mips as mip levels). The sums and their
+// array `material_detail` (rgba32float, the layer's mips as mip levels). The sums and their
 // gradients are read from texel taps (4 per vertex, group and mip level), the exact slopes of the
 // bilinear interpolation the normal map needs. Twin in Rust: Layer::add_with_gradient of each
 // group's texture.

@@ -105,67 +105,121 @@ fn gpu_material_matches_cpu() {
         Material::from_model(model).expect("material")
     };
     for m in [plaster(), bark] {
-        let Some(gpu) = crate::shader::gpu_or_skip(pistex::gpu::GpuMaterial::new(&m)) else {
+        if !assert_gpu_material_matches_cpu(&m) {
             return;
-        };
-        let n = m.outputs();
-        let (strength, convention) = m.normal_defaults();
-        for frame in [
-            Frame::new(96, 64).with_origin([-300.25, 41.5]),
-            Frame::new(96, 64).with_origin([17.0, -5.0]).with_scale(0.5),
-        ] {
-            let cpu = m.render(&frame).expect("cpu");
-            let mut normals = vec![[0.0f32; 3]; 96 * 64];
-            m.render_normal_rows(
-                &frame,
-                0,
-                (&m.height_weights(), strength, convention),
-                &mut normals,
-            )
-            .expect("normals");
-            let g = gpu.render(&frame).expect("gpu");
-            let value = cpu
-                .iter()
-                .zip(&g.values)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0f32, f32::max);
-            let normal = normals
-                .iter()
-                .zip(&g.normals)
-                .flat_map(|(a, b)| (0..3).map(move |k| (a[k] - b[k]).abs()))
-                .fold(0.0f32, f32::max);
-            // Gradients where the CPU's point evaluation is the render's (scale 1, no filtering).
-            let mut slope = 0.0f64;
-            if frame.scale == 1.0 {
-                let mut sq = 0.0f64;
-                let mut d = 0.0f64;
-                for y in 0..64 {
-                    for x in 0..96 {
-                        let p = [
-                            (frame.origin[0] + x as f64 + 0.5) as f32,
-                            (frame.origin[1] + y as f64 + 0.5) as f32,
-                        ];
-                        let c = m.eval_with_gradient(p);
-                        let gpu_px = &g.gradients[(y * 96 + x) * n..(y * 96 + x + 1) * n];
-                        for (a, b) in c.gradient.iter().zip(gpu_px) {
-                            for (u, v) in a.iter().zip(b) {
-                                sq += f64::from(*u).powi(2);
-                                d = d.max(f64::from((u - v).abs()));
-                            }
+        }
+    }
+}
+
+/// The material's compute entry against the CPU (see `gpu_material_matches_cpu`); false when no
+/// GPU adapter exists (the test skips).
+#[cfg(feature = "gpu")]
+fn assert_gpu_material_matches_cpu(m: &Material) -> bool {
+    let Some(gpu) = crate::shader::gpu_or_skip(pistex::gpu::GpuMaterial::new(m)) else {
+        return false;
+    };
+    let n = m.outputs();
+    let (strength, convention) = m.normal_defaults();
+    for frame in [
+        Frame::new(96, 64).with_origin([-300.25, 41.5]),
+        Frame::new(96, 64).with_origin([17.0, -5.0]).with_scale(0.5),
+    ] {
+        let cpu = m.render(&frame).expect("cpu");
+        let mut normals = vec![[0.0f32; 3]; 96 * 64];
+        m.render_normal_rows(
+            &frame,
+            0,
+            (&m.height_weights(), strength, convention),
+            &mut normals,
+        )
+        .expect("normals");
+        let g = gpu.render(&frame).expect("gpu");
+        let value = cpu
+            .iter()
+            .zip(&g.values)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        let normal = normals
+            .iter()
+            .zip(&g.normals)
+            .flat_map(|(a, b)| (0..3).map(move |k| (a[k] - b[k]).abs()))
+            .fold(0.0f32, f32::max);
+        // Gradients where the CPU's point evaluation is the render's (scale 1, no filtering).
+        let mut slope = 0.0f64;
+        if frame.scale == 1.0 {
+            let mut sq = 0.0f64;
+            let mut d = 0.0f64;
+            for y in 0..64 {
+                for x in 0..96 {
+                    let p = [
+                        (frame.origin[0] + x as f64 + 0.5) as f32,
+                        (frame.origin[1] + y as f64 + 0.5) as f32,
+                    ];
+                    let c = m.eval_with_gradient(p);
+                    let gpu_px = &g.gradients[(y * 96 + x) * n..(y * 96 + x + 1) * n];
+                    for (a, b) in c.gradient.iter().zip(gpu_px) {
+                        for (u, v) in a.iter().zip(b) {
+                            sq += f64::from(*u).powi(2);
+                            d = d.max(f64::from((u - v).abs()));
                         }
                     }
                 }
-                slope = d / (sq / (96.0 * 64.0 * 2.0 * n as f64)).sqrt();
             }
-            eprintln!(
-                "{} maps, coherence {}, {frame:?}: max |gpu − cpu| values {value:e}, normals {normal:e}, gradients {slope:e} of their RMS",
-                m.maps().len(),
-                m.model().band_coherence.is_some()
-            );
-            // The bars of the model's GPU tests (renders 2e-3, gradients 1e-2 of their RMS).
-            assert!(value <= 2e-3, "values differ by {value}");
-            assert!(normal <= 2e-3, "normals differ by {normal}");
-            assert!(slope <= 1e-2, "gradients differ by {slope} of their RMS");
+            slope = d / (sq / (96.0 * 64.0 * 2.0 * n as f64)).sqrt();
+        }
+        eprintln!(
+            "{} maps, coherence {}, {frame:?}: max |gpu − cpu| values {value:e}, normals {normal:e}, gradients {slope:e} of their RMS",
+            m.maps().len(),
+            m.model().band_coherence.is_some()
+        );
+        // The bars of the model's GPU tests (renders 2e-3, gradients 1e-2 of their RMS).
+        assert!(value <= 2e-3, "values differ by {value}");
+        assert!(normal <= 2e-3, "normals differ by {normal}");
+        assert!(slope <= 1e-2, "gradients differ by {slope} of their RMS");
+    }
+    true
+}
+
+/// A structured material (bark's albedo and height, one layer for both) on the GPU: every export
+/// validates and glslangValidator takes its GLSL, and the compute entry gives the CPU's values,
+/// gradients and normals (the detail as a 2D array texture, one layer per group).
+#[test]
+fn structured_material_shaders_match_the_cpu() {
+    let maps = map_set("bark_nexuiz", &["albedo", "height"]);
+    let m = pistex::analyze_maps(
+        &maps,
+        &AnalysisParams::default().with_structure(pistex::StructureMode::On),
+    )
+    .expect("analysis");
+    assert!(m.has_structure(), "on adds the layer");
+    let source = material_wgsl(&m, Binding::Bound, Entry::Compute).expect("shader");
+    assert!(source.contains("var material_detail: texture_2d_array<f32>"));
+    for binding in [Binding::Baked, Binding::Bound] {
+        for entry in [Entry::Fragment, Entry::Compute, Entry::Function] {
+            validate(&material_wgsl(&m, binding, entry).expect("shader")).expect("validates");
+        }
+        for lang in crate::shader::LANGS {
+            export_material(&m, lang, Entry::Fragment, binding)
+                .or_else(|_| export_material(&m, lang, Entry::Compute, binding))
+                .unwrap_or_else(|e| panic!("{lang:?}: {e}"));
         }
     }
+    if crate::shader::have_glslang() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        for (lang, entry, ext) in [
+            (Lang::GlslEs, Entry::Fragment, "frag"),
+            (Lang::Glsl, Entry::Compute, "comp"),
+        ] {
+            let code = export_material(&m, lang, entry, Binding::Bound).expect("export");
+            crate::shader::assert_glslang(dir.path(), &format!("{lang:?}.{ext}"), &code);
+        }
+    }
+    let layers = m.shader_detail().expect("a layer");
+    assert_eq!(
+        layers.len(),
+        m.model().channels.len().div_ceil(3),
+        "one per group"
+    );
+    #[cfg(feature = "gpu")]
+    assert_gpu_material_matches_cpu(&m);
 }
