@@ -193,7 +193,10 @@ fn structured_material_shaders_match_the_cpu() {
     .expect("analysis");
     assert!(m.has_structure(), "on adds the layer");
     let source = material_wgsl(&m, Binding::Bound, Entry::Compute).expect("shader");
-    assert!(source.contains("var material_detail: texture_2d_array<f32>"));
+    assert!(
+        source.contains("var material_detail: texture_2d_array<f32>"),
+        "the groups' detail"
+    );
     for binding in [Binding::Baked, Binding::Bound] {
         for entry in [Entry::Fragment, Entry::Compute, Entry::Function] {
             validate(&material_wgsl(&m, binding, entry).expect("shader")).expect("validates");

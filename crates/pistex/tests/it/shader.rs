@@ -24,7 +24,7 @@ fn structured() -> Texture {
         "pebbles_sweethome3d",
         &pistex::AnalysisParams::default().with_structure(pistex::StructureMode::On),
     );
-    assert!(t.has_structure());
+    assert!(t.has_structure(), "on adds the layer");
     t
 }
 
@@ -74,7 +74,10 @@ fn structured_exports_are_valid() {
     let t = structured();
     assert_every_export_is_valid(&t);
     let code = wgsl(&t, Binding::Bound, Entry::Fragment).expect("wgsl");
-    assert!(code.contains("var detail: texture_2d<f32>") && code.contains("textureSampleGrad"));
+    assert!(
+        code.contains("var detail: texture_2d<f32>") && code.contains("textureSampleGrad"),
+        "the detail texture, read by the footprint"
+    );
     let plain = wgsl(&t.without_structure(), Binding::Bound, Entry::Fragment).expect("wgsl");
     assert!(
         !plain.contains("var detail"),
