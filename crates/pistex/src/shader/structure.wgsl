@@ -7,15 +7,19 @@
 // filtering, repeat addressing). Twins in Rust: `structure` is the sum Layer::add adds,
 // structure_taps Layer::sample_with_slopes, structure_gradient Layer::add_with_gradient.
 
-// The layer's value at p, added to the channel sums before the transfer curves. A footprint > 0
-// reads the detail at the mip its gradients select (one filtered fetch per vertex of the triangle
-// with a share, so at most 3: `textureSampleGrad`) and fades the layer by Layer::lod; 0 reads it at
-// the model's own level of detail (`model.structure.lod`: full resolution, or a filtered model's).
+// The layer's value at p, added to the channel sums before the transfer curves: one filtered
+// fetch per vertex of the triangle with a share (at most 3), at the mip level `l + t` the CPU's
+// Layer::lod gives. A footprint > 0 picks that level (λ = log2 footprint) and fades the layer;
+// 0 reads it at the model's own level of detail (`model.structure.lod`: full resolution, or a
+// filtered model's). The level is passed to `textureSampleLevel` rather than left to
+// `textureSampleGrad`, whose mip selection drivers may approximate (docs/SHADERS.md).
 fn structure(p: vec2<f32>, footprint: f32) -> vec3<f32> {
     let s = model.structure;
     var alpha = s.lod.x;
+    var lod = s.lod.y;
     if (footprint > 0.0) {
         alpha = structure_alpha(footprint);
+        lod = min(log2(max(footprint, 1.0)), f32(s.size.z - 1u));
     }
     if (!(alpha > 0.0)) {
         return vec3<f32>(0.0);
@@ -29,15 +33,7 @@ fn structure(p: vec2<f32>, footprint: f32) -> vec3<f32> {
             let v = t.v[n];
             let pt = structure_patch(v);
             let u = structure_flip(p - structure_centre(v), pt.z) + vec2<f32>(pt.xy);
-            var x: vec4<f32>;
-            if (footprint > 0.0) {
-                let dx = structure_flip(vec2<f32>(footprint, 0.0), pt.z) * inv;
-                let dy = structure_flip(vec2<f32>(0.0, footprint), pt.z) * inv;
-                x = textureSampleGrad(detail, detail_sampler, u * inv, dx, dy);
-            } else {
-                x = textureSampleLevel(detail, detail_sampler, u * inv, s.lod.y);
-            }
-            acc += k[n] * x.xyz;
+            acc += k[n] * textureSampleLevel(detail, detail_sampler, u * inv, lod).xyz;
         }
     }
     return alpha * acc;

@@ -75,8 +75,8 @@ fn structured_exports_are_valid() {
     assert_every_export_is_valid(&t);
     let code = wgsl(&t, Binding::Bound, Entry::Fragment).expect("wgsl");
     assert!(
-        code.contains("var detail: texture_2d<f32>") && code.contains("textureSampleGrad"),
-        "the detail texture, read by the footprint"
+        code.contains("var detail: texture_2d<f32>") && code.contains("textureSampleLevel"),
+        "the detail texture, read at the footprint's level"
     );
     let plain = wgsl(&t.without_structure(), Binding::Bound, Entry::Fragment).expect("wgsl");
     assert!(
