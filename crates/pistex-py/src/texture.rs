@@ -447,6 +447,25 @@ impl PyTexture {
         self.texture.is_anisotropic()
     }
 
+    /// Whether the model has a structure layer (the photo's own detail over the coarse octaves;
+    /// docs/METHOD.md §21 of the repository): analyze(..., structure="on"), or "auto" where the
+    /// photo's detail is not Gaussian.
+    #[getter]
+    fn has_structure(&self) -> bool {
+        self.texture.has_structure()
+    }
+
+    /// This texture without its structure layer: the Gaussian model it was fitted over, every
+    /// band at its full gain (what structure="off" analyses, and what edit and morph take). The
+    /// same texture when it has no layer. The tileable period, if any, is kept.
+    fn without_structure(&self, py: Python<'_>) -> PyResult<Self> {
+        let t = Self::new(self.texture.without_structure());
+        match self.period {
+            Some(p) => t.tileable_of(py, p),
+            None => Ok(t),
+        }
+    }
+
     /// The period of a texture made by tileable(), else None.
     #[getter]
     fn tileable_period(&self) -> Option<u32> {

@@ -4,7 +4,8 @@
 //! The browser test skips when chromium or chromedriver is missing, unless `PISTEX_REQUIRE_BROWSER`
 //! is set (CI sets it). `PISTEX_SCREENSHOT=PATH` saves the page's screenshot there as well
 //! (docs/editor.png was made so), `PISTEX_MATERIAL_SCREENSHOT=PATH` the material view's
-//! (docs/editor-material.png).
+//! (docs/editor-material.png), `PISTEX_STRUCTURE_SCREENSHOT=PATH` the structured texture's
+//! (docs/editor-structure.png).
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
@@ -870,6 +871,9 @@ fn energies(rgb: &[u8], view: &serde_json::Value) -> Vec<f64> {
 #[test]
 fn editor_renders_like_the_cpu_and_its_sliders_edit_bands() {
     on_page(async |c, profile| {
+        // The Gaussian model, whose bands the sliders edit (the ripples' photo has structure:
+        // `auto` would add the layer, which takes no edits).
+        js(&c, "window.pistex.setAnalysis('off', null);").await;
         let mut drawn = upload_photo(&c, "sand_ripples_wide_ufoai.png", 0).await;
 
         // 1. Browser vs CPU at scale 1, zoomed out 8× (anti-aliased) and on a slice of the solid.
@@ -1276,6 +1280,8 @@ fn editor_resets_for_each_model_and_disables_what_does_not_apply() {
         }
 
         // 1. A photo: its sliders, its photo, compare on; compared once.
+        // Gaussian models (gravel's photo has structure, which would disable the edits).
+        js(&c, "window.pistex.setAnalysis('off', null);").await;
         let mut drawn = upload_photo(&c, "rock_nexuiz.png", 0).await;
         let rock_bands = page_bands(&c).await;
         let photo = js(&c, CONTROLS).await;
@@ -1409,6 +1415,170 @@ fn editor_resets_for_each_model_and_disables_what_does_not_apply() {
             );
             // The one frame drawn (a script waits behind it) leaves no error.
             assert_no_error(&c).await;
+        }
+        c.close().await.expect("close");
+    });
+}
+
+/// Max and mean |a − b| of two 8-bit images, and how many values differ.
+fn differences(a: &[u8], b: &[u8]) -> (u8, f64, usize) {
+    let max = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| x.abs_diff(*y))
+        .max()
+        .unwrap_or(0);
+    let differ = a.iter().zip(b).filter(|(x, y)| x != y).count();
+    (max, mean_abs(a, b), differ)
+}
+
+/// The CPU render of `t` at the page's view, as 8-bit RGB.
+fn cpu_render_of(t: &Texture, view: &serde_json::Value) -> Vec<u8> {
+    t.render(&frame_of(view))
+        .expect("render")
+        .iter()
+        .flatten()
+        .map(|&v| unorm(v))
+        .collect()
+}
+
+/// A structured texture (pebbles, analysed with the layer) drawn by WebGL2 with the exported
+/// GLSL ES shader and the detail texture equals the CPU's render within 1/255, at scale 1 and
+/// zoomed out (the layer's mips and fade); the structure toggle switches to the Gaussian model
+/// (the CPU's render of `Texture::without_structure`), whose edits then apply, and back.
+#[test]
+fn editor_shows_a_structured_texture_and_toggles_its_layer() {
+    on_page(async |c, _| {
+        js(&c, "window.pistex.setAnalysis('on', 256);").await;
+        let mut drawn = upload_photo(&c, "pebbles_sweethome3d.png", 0).await;
+        let model = js(&c, "return window.pistex.model();").await;
+        let structured = Texture::from_json(model.as_str().expect("model text")).expect("model");
+        assert!(structured.has_structure(), "the page's model has no layer");
+        let status = js(&c, "return window.pistex.status();").await;
+        assert!(
+            status
+                .as_str()
+                .is_some_and(|s| s.contains("structure layer")),
+            "{status}"
+        );
+
+        // 1. The structured texture as the CPU renders it: within 1/255 at scale 1 and at
+        // power-of-two zooms. Between them (1/3) the detail's two mip levels mix by the fraction of
+        // the level of detail, which textureGrad lets a driver approximate (OpenGL ES 3.0
+        // §3.8.10): SwiftShader's differs from log2 of the footprint (measured: mean 0.30/255,
+        // max 2/255; with the exact level through textureLod, max 1/255, mean 0.0024/255), so
+        // that view has its own bar (docs/EDITOR.md).
+        let mut first = Vec::new();
+        for (setup, what, bar) in [
+            (
+                "window.pistex.setView([37.5, -120.25], 1, 0);",
+                "scale 1",
+                (1, 0.05),
+            ),
+            (
+                "window.pistex.setView([-900, 400], 1 / 2, 0);",
+                "scale 1/2",
+                (1, 0.05),
+            ),
+            (
+                "window.pistex.setView([-900, 400], 1 / 4, 0);",
+                "scale 1/4",
+                (1, 0.05),
+            ),
+            (
+                "window.pistex.setView([-900, 400], 1 / 3, 0);",
+                "scale 1/3",
+                (2, 0.5),
+            ),
+            (
+                "window.pistex.setView([0, 0], 1, 0);",
+                "scale 1, origin 0",
+                (1, 0.05),
+            ),
+        ] {
+            js(&c, setup).await;
+            drawn = settle(&c, drawn).await;
+            let (gpu, view) = canvas(&c).await;
+            let (max, mean, differ) = differences(&gpu, &cpu_render_of(&structured, &view));
+            eprintln!(
+                "structured, browser vs CPU, {what}: mean |diff| {mean:.6}/255, max {max}/255, {differ} of {} values differ",
+                gpu.len()
+            );
+            assert!(
+                max <= bar.0 && mean <= bar.1,
+                "structured {what}: browser differs from the CPU by up to {max}/255, {mean:.4}/255 on average"
+            );
+            first = gpu;
+        }
+        // While the layer is shown the edits are disabled, with a reason.
+        let controls = js(
+            &c,
+            "return ['structure', 'contrast', 'band-0', 'reset-edits'].map((id) => [document.getElementById(id).disabled, document.getElementById(id).title]);",
+        )
+        .await;
+        assert_eq!(controls[0][0], false, "the toggle is enabled: {controls}");
+        for k in 1..4 {
+            assert_eq!(controls[k][0], true, "edits are disabled: {controls}");
+            assert!(
+                controls[k][1].as_str().is_some_and(|t| t.len() > 20),
+                "{controls}"
+            );
+        }
+
+        // 2. Off: the Gaussian model, as the CPU renders `without_structure`.
+        js(&c, "window.pistex.setStructure(false);").await;
+        drawn = settle(&c, drawn).await;
+        let (off, view) = canvas(&c).await;
+        let gaussian = structured.without_structure();
+        let (max, mean, differ) = differences(&off, &cpu_render_of(&gaussian, &view));
+        let change = mean_abs(&off, &first);
+        eprintln!(
+            "structure off, browser vs CPU of the Gaussian model: mean |diff| {mean:.6}/255, max {max}/255, {differ} differ; the toggle changes the view by {change:.2}/255"
+        );
+        assert!(max <= 1, "Gaussian view differs from the CPU by {max}/255");
+        assert!(
+            change > 2.0,
+            "the toggle changed the view by {change}/255 only"
+        );
+        let page = js(&c, "return window.pistex.model();").await;
+        let page = Texture::from_json(page.as_str().expect("model text")).expect("model");
+        assert!(!page.has_structure(), "the page's model keeps its layer");
+        // The edits apply to the Gaussian model.
+        let enabled = js(
+            &c,
+            "return ['contrast', 'band-0'].map((id) => document.getElementById(id).disabled);",
+        )
+        .await;
+        assert_eq!(enabled, serde_json::json!([false, false]));
+        slide(&c, "contrast", "0.5").await;
+        drawn = settle(&c, drawn).await;
+        let (edited, view) = canvas(&c).await;
+        let (max, mean, _) = differences(&edited, &cpu_render(&c, &view).await);
+        eprintln!(
+            "Gaussian model at contrast 0.5: browser vs CPU mean |diff| {mean:.6}/255, max {max}/255"
+        );
+        assert!(
+            max <= 1,
+            "edited Gaussian view differs from the CPU by {max}/255"
+        );
+
+        // 3. On again: the edits are undone and the structured view is back.
+        js(&c, "window.pistex.setStructure(true);").await;
+        drawn = settle(&c, drawn).await;
+        let (again, view) = canvas(&c).await;
+        let (max, _, _) = differences(&again, &cpu_render_of(&structured, &view));
+        assert!(max <= 1, "structured again: {max}/255 from the CPU");
+        let contrast = js(&c, "return document.getElementById('contrast').value;").await;
+        assert_eq!(contrast, "1", "the edits are reset");
+        let _ = drawn;
+
+        assert_no_error(&c).await;
+        let png = c.screenshot().await.expect("screenshot");
+        image::load_from_memory(&png).expect("screenshot is a PNG");
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));
+        std::fs::write(dir.join("editor-structure.png"), &png).expect("save screenshot");
+        if let Some(path) = std::env::var_os("PISTEX_STRUCTURE_SCREENSHOT") {
+            std::fs::write(path, &png).expect("save screenshot");
         }
         c.close().await.expect("close");
     });

@@ -13,7 +13,7 @@ use pistex::edit::{Edit, apply};
 use pistex::measure::compare as quality;
 use pistex::noise::{Dims, NoiseKind, Tile};
 use pistex::shader::{Binding, Entry, Lang, export, export_material};
-use pistex::{AnalysisParams, Example, Frame, Material, Model, Texture};
+use pistex::{AnalysisParams, Example, Frame, Material, Model, StructureMode, Texture};
 use serde::Deserialize;
 use serde_json::value::RawValue;
 
@@ -202,17 +202,37 @@ fn field(files: &mut Vec<(String, String, Bytes)>, key: &str) -> ApiResult<(Stri
     Ok((name, bytes))
 }
 
-/// `POST /api/analyze`: a photo (raw body or the multipart field `photo`) → its model JSON.
+/// The query of `/api/analyze`: `pistex analyze --structure` and `--structure-size`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct AnalyzeQuery {
+    #[serde(default)]
+    structure: StructureMode,
+    #[serde(default)]
+    structure_size: Option<u32>,
+}
+
+/// `POST /api/analyze[?structure=auto|on|off][&structure_size=N]`: a photo (raw body or the
+/// multipart field `photo`) → its model JSON, with a structure layer where `structure` asks for
+/// one (`auto`, the default, as `pistex analyze`: where the photo's detail is not Gaussian).
 pub(crate) async fn analyze(
     State(shared): State<Arc<Shared>>,
     req: Request,
 ) -> ApiResult<Response> {
+    let query = Query::<AnalyzeQuery>::try_from_uri(req.uri()).map_err(|e| {
+        ApiError::with(
+            StatusCode::BAD_REQUEST,
+            format!("bad analyze query: {}", e.body_text()),
+        )
+    })?;
     let mut up = files(&shared, req, "photo").await?;
     let (name, bytes) = field(&mut up, "photo")?;
     let json = work(&shared, move || {
         let example = read_photo_bytes(&bytes, &name)?;
-        // The editor's WebGL view evaluates the Gaussian model: no structure layer.
-        let params = AnalysisParams::default().with_structure(pistex::StructureMode::Off);
+        let mut params = AnalysisParams::default().with_structure(query.structure);
+        if let Some(n) = query.structure_size {
+            params.structure_size = n;
+        }
         let texture = pistex::analyze_with(&example, &params)
             .with_context(|| format!("cannot analyse {name}"))?;
         // As the CLI writes it: with the solid's weights (the leakage they are fitted from is
@@ -241,6 +261,14 @@ pub(crate) struct Edited {
     /// Direction contrast factor (directional models): 1 leaves it.
     #[serde(default)]
     anisotropy: Option<f32>,
+    /// Whether the structure layer is kept (docs/METHOD.md §21); false gives the Gaussian model
+    /// beneath it (`Texture::without_structure`), which takes the edits above.
+    #[serde(default = "yes")]
+    structure: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 #[derive(Deserialize)]
@@ -265,11 +293,23 @@ fn gain_edit(band_gains: &[f32], contrast: Option<f32>) -> Edit {
 }
 
 impl Edited {
-    /// The edited texture.
-    fn texture(&self) -> anyhow::Result<Texture> {
+    /// The edited texture, and whether the request's model has a structure layer (shown or not).
+    fn texture_and_layer(&self) -> anyhow::Result<(Texture, bool)> {
         let mut model = Model::from_json(self.model.get()).context("failed to read model")?;
+        let layer = model.structure.is_some();
+        if layer && !self.structure {
+            // The Gaussian model the layer was fitted over (`Texture::without_structure`): the
+            // same model without the layer, every band at its full gain, format 2.
+            model.structure = None;
+            model.format = pistex::FORMAT;
+        }
         if let Some(m) = &self.morph {
-            let b = Model::from_json(m.model.get()).context("failed to read the second model")?;
+            let mut b =
+                Model::from_json(m.model.get()).context("failed to read the second model")?;
+            if !self.structure && b.structure.is_some() {
+                b.structure = None;
+                b.format = pistex::FORMAT;
+            }
             model = pistex::edit::morph(&model, &b, m.t).context("cannot morph")?;
         }
         let edit = Edit {
@@ -280,7 +320,12 @@ impl Edited {
         if edit != Edit::default() {
             model = apply(&model, &edit).context("cannot edit")?;
         }
-        Ok(Texture::from_model(model)?)
+        Ok((Texture::from_model(model)?, layer))
+    }
+
+    /// The edited texture.
+    fn texture(&self) -> anyhow::Result<Texture> {
+        Ok(self.texture_and_layer()?.0)
     }
 }
 
@@ -323,7 +368,7 @@ pub(crate) async fn view(State(shared): State<Arc<Shared>>, req: Request) -> Api
         ));
     }
     let body = work(&shared, move || {
-        let t = r.texture.texture()?;
+        let (t, layer) = r.texture.texture_and_layer()?;
         let footprint = (1.0 / r.scale) as f32;
         let words_2d = if footprint > 1.0 {
             t.filtered_curves(footprint).shader_words()
@@ -355,6 +400,11 @@ pub(crate) async fn view(State(shared): State<Arc<Shared>>, req: Request) -> Api
             "noise": m.noise.name(),
             "bands": m.bands(),
             "channels": m.channels.len(),
+            // The structure layer: whether the request's model has one, whether this texture
+            // shows it, and its detail texture's mip levels (fetch them from /api/detail).
+            "layer": layer,
+            "structure": t.has_structure(),
+            "detail_sizes": t.shader_detail().map(|d| d.iter().map(|l| l.size).collect::<Vec<_>>()),
         });
         Ok(out.to_string())
     })
@@ -515,6 +565,27 @@ pub(crate) async fn tile2d(State(shared): State<Arc<Shared>>, req: Request) -> A
         let (_, data) = t.shader_tile_2d();
         Ok(data
             .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect::<Vec<u8>>())
+    })
+    .await?;
+    Ok(([(header::CONTENT_TYPE, "application/octet-stream")], bytes).into_response())
+}
+
+/// `POST /api/detail` `{"texture": T}`: the structure layer's detail texture of the edited model
+/// (binding 5 of the shader, docs/SHADERS.md), every mip level's RGBA texels as little-endian
+/// `f32`, level 0 (finest) first, rows top first (the sizes are `detail_sizes` of `/api/view`), as
+/// `pistex shader` writes `OUT.detail.f32`. A 400 for a texture without the layer.
+pub(crate) async fn detail(State(shared): State<Arc<Shared>>, req: Request) -> ApiResult<Response> {
+    let r: Tile2dRequest = json_body(&shared, req).await?;
+    let bytes = work(&shared, move || {
+        let t = r.texture.texture()?;
+        let Some(levels) = t.shader_detail() else {
+            bail!("the texture has no structure layer, so no detail texture");
+        };
+        Ok(levels
+            .iter()
+            .flat_map(|l| l.texels.iter().flatten())
             .flat_map(|v| v.to_le_bytes())
             .collect::<Vec<u8>>())
     })

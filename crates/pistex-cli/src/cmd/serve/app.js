@@ -25,6 +25,8 @@ const state = {
   rotate: 0,
   anisotropy: 1,
   t: 0,
+  structure: true, // show the model's structure layer (when it has one)
+  modelId: 0, // counts loaded photos: what the detail texture belongs to
   angle: 0,
   frameMs: 0, // time of the last synchronised frame (refresh, sphere), ms
   fresh: false, // the next /api/view answer is the first of a newly loaded photo
@@ -62,7 +64,7 @@ function textureJson() {
   if (state.second && state.t > 0) s += ',"morph":{"model":' + state.second + ',"t":' + state.t + "}";
   return (
     s + ',"band_gains":' + JSON.stringify(state.gains) + ',"contrast":' + state.contrast +
-    ',"rotate":' + state.rotate + ',"anisotropy":' + state.anisotropy + "}"
+    ',"rotate":' + state.rotate + ',"anisotropy":' + state.anisotropy + ',"structure":' + state.structure + "}"
   );
 }
 
@@ -112,7 +114,12 @@ void main() {
   gl_Position = vec4(q.x * 0.92, q.y * 0.92, -q.z * 0.5, 1.0);
 }`;
 
-const gpu = { programs: {}, ubo2d: null, ubo3d: null, tile2d: null, tile3d: null, tileKey2d: "", tileKey3d: "" };
+const gpu = { programs: {}, ubo2d: null, ubo3d: null, tile2d: null, tile3d: null, tileKey2d: "", tileKey3d: "", detail: null, detailKey: "" };
+
+// The texture unit of each of the exported shader's samplers, by the binding naga names it after
+// (`_group_0_binding_N_fs`): the 2D tile (binding 1), the 3D tile (binding 2) and the structure
+// layer's detail texture (binding 5, docs/SHADERS.md).
+const UNITS = { 1: 0, 2: 1, 5: 2 };
 
 function compile(type, source) {
   const s = gl.createShader(type);
@@ -128,28 +135,36 @@ function link(vertex, fragment) {
   gl.attachShader(p, compile(gl.FRAGMENT_SHADER, fragment));
   gl.linkProgram(p);
   if (!gl.getProgramParameter(p, gl.LINK_STATUS)) throw new Error("shader link: " + gl.getProgramInfoLog(p));
-  // The exported shader's one uniform block is the model (binding point 0); its samplers are the
-  // 2D tile (unit 0) and the 3D tile (unit 1).
+  // The exported shader's one uniform block is the model (binding point 0); its samplers take
+  // the units of UNITS by their binding (a sampler of another name: by type, 2D tile or 3D tile).
   for (let i = 0; i < gl.getProgramParameter(p, gl.ACTIVE_UNIFORM_BLOCKS); i++) gl.uniformBlockBinding(p, i, 0);
   gl.useProgram(p);
   for (let i = 0; i < gl.getProgramParameter(p, gl.ACTIVE_UNIFORMS); i++) {
     const u = gl.getActiveUniform(p, i);
-    if (u.type === gl.SAMPLER_2D) gl.uniform1i(gl.getUniformLocation(p, u.name), 0);
-    if (u.type === gl.SAMPLER_3D) gl.uniform1i(gl.getUniformLocation(p, u.name), 1);
+    if (u.type !== gl.SAMPLER_2D && u.type !== gl.SAMPLER_3D) continue;
+    const m = /binding_(\d+)/.exec(u.name);
+    const unit = m && m[1] in UNITS ? UNITS[m[1]] : u.type === gl.SAMPLER_3D ? 1 : 0;
+    gl.uniform1i(gl.getUniformLocation(p, u.name), unit);
   }
   return p;
 }
 
 async function loadShaders() {
-  if (gpu.programs.flat) return;
+  // The programs are linked per model and per structure toggle (the shader of the structured
+  // texture reads the detail texture; the Gaussian model's does not).
+  const key = state.modelId + "/" + state.structure;
+  if (gpu.programs.flat && gpu.programKey === key) return;
+  for (const p of Object.values(gpu.programs)) gl.deleteProgram(p);
+  gpu.programs = {};
   const src = async (entry) =>
-    (await postJson("/api/shader", '{"texture":{"model":' + state.model + '},"lang":"glsl-es","entry":"' + entry + '","bind":true}')).text();
+    (await postJson("/api/shader", '{"texture":{"model":' + state.model + ',"structure":' + state.structure + '},"lang":"glsl-es","entry":"' + entry + '","bind":true}')).text();
   const [flat, solid] = await Promise.all([src("fragment"), src("solid")]);
   gpu.programs = {
     flat: link(VERTEX_2D, flat),
     slice: link(VERTEX_SLICE, solid),
     sphere: link(VERTEX_SPHERE, solid),
   };
+  gpu.programKey = key;
   // The geometry and uniform buffers outlive the models (the programs are linked per model).
   if (!gpu.quad) {
     gpu.quad = gl.createBuffer();
@@ -218,6 +233,33 @@ async function ensureTiles(v) {
   }
 }
 
+// The structure layer's detail texture (binding 5): RGBA16F with the layer's mip levels from
+// /api/detail, linear filtering between texels and levels, repeating (as the shader's sampler,
+// docs/SHADERS.md). It depends on the loaded model only: the edits that would change it are not
+// taken while the layer is shown.
+async function ensureDetail(v) {
+  if (!v.structure) return;
+  const key = String(state.modelId);
+  if (gpu.detailKey === key) return;
+  const data = new Float32Array(await (await postJson("/api/detail", '{"texture":' + textureJson() + "}")).arrayBuffer());
+  if (gpu.detail) gl.deleteTexture(gpu.detail);
+  const t = gl.createTexture();
+  gl.bindTexture(gl.TEXTURE_2D, t);
+  let at = 0;
+  v.detail_sizes.forEach(([w, h], level) => {
+    gl.texImage2D(gl.TEXTURE_2D, level, gl.RGBA16F, w, h, 0, gl.RGBA, gl.FLOAT, data.subarray(at, at + 4 * w * h));
+    at += 4 * w * h;
+  });
+  gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_BASE_LEVEL, 0);
+  gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAX_LEVEL, v.detail_sizes.length - 1);
+  gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.LINEAR_MIPMAP_LINEAR);
+  gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.LINEAR);
+  gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_S, gl.REPEAT);
+  gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_T, gl.REPEAT);
+  gpu.detail = t;
+  gpu.detailKey = key;
+}
+
 function upload(v) {
   gl.bindBuffer(gl.UNIFORM_BUFFER, gpu.ubo2d);
   gl.bufferData(gl.UNIFORM_BUFFER, new Uint32Array(v.words_2d), gl.DYNAMIC_DRAW);
@@ -262,7 +304,27 @@ const WHY = {
   isotropic: "the texture is isotropic: it has no orientation to turn or sharpen",
   noPhoto: "analyse a photo first",
   noSecond: "load a second photo or model first",
+  noLayer: "the model has no structure layer (its photo's detail is Gaussian, or it was analysed with structure off)",
+  structured: "edits apply to the Gaussian model: untick \"structure layer\" to edit (pistex edit takes models without the layer)",
 };
+
+// While the structure layer is shown, the edits (band gains, contrast, orientation, morph) are
+// disabled: the library edits only the Gaussian model (docs/EDITOR.md). Unticked, they apply to
+// the Gaussian model, which the view then shows.
+function structureControls(v) {
+  allow("structure", v.layer, WHY.noLayer);
+  $("structure-note").textContent = !v.layer
+    ? ""
+    : v.structure
+      ? "shown: the photo's detail over the coarse octaves; untick it to edit the Gaussian model"
+      : "off: the Gaussian model alone; the edits apply to it";
+  if (!v.layer) return;
+  const on = v.structure;
+  for (const s of document.querySelectorAll("#band-sliders input")) allow(s, !on, WHY.structured);
+  for (const id of ["contrast", "reset-edits", "second-input"]) allow(id, !on, WHY.structured);
+  allow("morph", !on && !!state.second, on ? WHY.structured : WHY.noSecond);
+  for (const id of ["rotate", "anisotropy"]) allow(id, !on && v.direction_deg != null, on ? WHY.structured : WHY.isotropic);
+}
 
 // Sets which controls apply: `kind` "photo" (a photo's texture), "material" (with `info` from
 // /api/material) or "none" (nothing loaded yet).
@@ -314,6 +376,13 @@ function forget() {
   for (const p of Object.values(gpu.programs)) gl.deleteProgram(p);
   gpu.programs = {};
   gpu.tileKey2d = "";
+  if (gpu.detail) gl.deleteTexture(gpu.detail);
+  gpu.detail = null;
+  gpu.detailKey = "";
+  state.structure = true;
+  $("structure").checked = true;
+  allow("structure", false, WHY.noLayer);
+  $("structure-note").textContent = "";
   state.gains = [];
   resetEdits();
   const box = $("band-sliders");
@@ -604,6 +673,8 @@ function draw() {
   gl.bindTexture(gl.TEXTURE_2D, gpu.tile2d);
   gl.activeTexture(gl.TEXTURE1);
   gl.bindTexture(gl.TEXTURE_3D, gpu.tile3d);
+  gl.activeTexture(gl.TEXTURE2);
+  gl.bindTexture(gl.TEXTURE_2D, state.view.structure ? gpu.detail : null);
   const u = (name) => gl.getUniformLocation(p, name);
   gl.uniform2f(u("u_origin"), state.origin[0], state.origin[1]);
   gl.uniform1f(u("u_scale"), state.scale);
@@ -670,6 +741,7 @@ async function refresh() {
     const body = '{"texture":' + textureJson() + ',"scale":' + state.scale + "}";
     const v = await (await postJson("/api/view", body)).json();
     await ensureTiles(v);
+    await ensureDetail(v);
     if (my !== state.seq) return;
     state.view = v;
     upload(v);
@@ -679,12 +751,14 @@ async function refresh() {
       state.fresh = false;
       for (const id of ["rotate", "anisotropy"]) allow(id, v.direction_deg != null, WHY.isotropic);
     }
+    structureControls(v);
     if (state.mode === "sphere") draw();
     else timedDraw();
     state.drawn++;
     const dir = v.direction_deg == null ? "isotropic" : `direction ${v.direction_deg.toFixed(1)}° (${v.direction_db.toFixed(1)} dB)`;
     $("direction-out").textContent = dir;
-    setStatus("ready", `${v.channels} channel(s) × ${v.bands} bands · ${dir} · scale ${fmt(state.scale)}`);
+    const layer = !v.layer ? "" : v.structure ? " · structure layer" : " · Gaussian model (structure layer off)";
+    setStatus("ready", `${v.channels} channel(s) × ${v.bands} bands · ${dir}${layer} · scale ${fmt(state.scale)}`);
   } catch (e) {
     if (my === state.seq) setStatus("error", e.message);
   } finally {
@@ -698,7 +772,8 @@ function fmt(x) {
 
 async function analyzePhoto(file) {
   setStatus("busy", `analysing ${file.name}…`);
-  const r = await api("/api/analyze", { method: "POST", headers: { "x-filename": file.name }, body: file });
+  const size = state.structureSize ? "&structure_size=" + state.structureSize : "";
+  const r = await api("/api/analyze?structure=" + $("structure-mode").value + size, { method: "POST", headers: { "x-filename": file.name }, body: file });
   return r.text();
 }
 
@@ -708,6 +783,7 @@ async function loadPhoto(file) {
     forget();
     state.photo = file;
     state.model = model;
+    state.modelId++;
     state.fresh = true;
     $("photo").src = URL.createObjectURL(file);
     $("drop-hint").hidden = true;
@@ -792,6 +868,17 @@ for (const id of ["light-azimuth", "light-elevation"])
     redraw();
   });
 $("second-input").addEventListener("change", (e) => e.target.files[0] && loadSecond(e.target.files[0]));
+$("structure").addEventListener("change", (e) => {
+  state.structure = e.target.checked;
+  if (state.structure) {
+    // The layer takes no edits: back to the unedited model.
+    resetEdits();
+    state.t = 0;
+    $("morph").value = 0;
+    $("morph-out").textContent = "0.00";
+  }
+  schedule(0);
+});
 
 for (const r of document.querySelectorAll('input[name="mode"]'))
   r.addEventListener("change", () => {
@@ -998,6 +1085,16 @@ window.pistex = {
     }
   },
   light: () => lightDirection(),
+  // How the next photo is analysed: structure "auto", "on" or "off" (the select), and the
+  // layer's largest edge in pixels (null: the default).
+  setAnalysis: (structure, size) => {
+    $("structure-mode").value = structure;
+    state.structureSize = size;
+  },
+  // The structure toggle, as a click on it would set it.
+  setStructure: (on) => {
+    if ($("structure").checked !== on) $("structure").click();
+  },
   setMode: (mode) => {
     document.querySelector(`input[name="mode"][value="${mode}"]`).click();
   },

@@ -76,6 +76,7 @@ pub(crate) fn router(shared: Arc<Shared>) -> Router {
         .route("/api/compare", post(api::compare))
         .route("/api/tile", get(api::tile))
         .route("/api/tile2d", post(api::tile2d))
+        .route("/api/detail", post(api::detail))
         .route("/api/material", post(api::material))
         .route("/api/material-tiles", post(api::material_tiles))
         .fallback(|| async { api::ApiError::not_found().into_response() })
