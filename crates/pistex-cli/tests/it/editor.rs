@@ -457,6 +457,16 @@ fn every_route_refuses_hostile_parameters_with_4xx() {
         ("material", r#"{"model": {"format": 99}}"#.to_owned()),
         ("material", r#"{"model": 1}"#.to_owned()),
         ("material-tiles", "not json".to_owned()),
+        ("detail", "not json".to_owned()),
+        // The Gaussian model has no detail texture.
+        (
+            "detail",
+            format!(r#"{{"texture": {}}}"#, texture(r#", "structure": false"#)),
+        ),
+        (
+            "view",
+            format!(r#"{{"texture": {}}}"#, texture(r#", "structure": "yes""#)),
+        ),
         (
             "material-tiles",
             r#"{"model": {"format": 3, "maps": []}}"#.to_owned(),
@@ -476,6 +486,9 @@ fn every_route_refuses_hostile_parameters_with_4xx() {
         ("analyze", &b""[..]),
         ("analyze", b"garbage"),
         ("compare", b"garbage"),
+        ("analyze?structure=sometimes", &photo[..]),
+        ("analyze?structure=on&structure_size=8", &photo[..]),
+        ("analyze?colour=red", &photo[..]),
     ] {
         let url = format!("{}/api/{route}", server.url);
         let (status, reply) = post(&agent, &url, &[], body);
