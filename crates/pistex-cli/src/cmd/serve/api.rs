@@ -404,7 +404,12 @@ pub(crate) async fn view(State(shared): State<Arc<Shared>>, req: Request) -> Api
             // shows it, and its detail texture's mip levels (fetch them from /api/detail).
             "layer": layer,
             "structure": t.has_structure(),
-            "detail_sizes": t.shader_detail().map(|d| d.iter().map(|l| l.size).collect::<Vec<_>>()),
+            "detail_sizes": t.structure().map(|(layer, _)| {
+                let [w, h] = layer.size();
+                (0..layer.placement().levels)
+                    .map(|l| [w >> l, h >> l])
+                    .collect::<Vec<_>>()
+            }),
         });
         Ok(out.to_string())
     })
