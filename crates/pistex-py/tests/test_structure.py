@@ -79,8 +79,8 @@ def test_eval_of_a_structured_model_is_the_cli_render_at_pixel_centres(cli, tmp_
     """Point evaluation at origin + (i + 0.5) / scale against the CLI's render of the same frame
     (without anti-aliasing: eval is the unfiltered texture). The CLI has no point evaluation, and
     its raster path sums in another order than `eval`: the two differ by float rounding (measured
-    at most 1.2e-7, one unit in the last place of values near 1, as for the Gaussian model in
-    test_api.py); the bar is 1e-6, a thousandth of what the layer's 16-bit detail resolves."""
+    at most 1.8e-7, one or two units in the last place of values near 1, as for the Gaussian model in
+    test_api.py); the bar is 1e-6, a fifteenth of a 16-bit level (1.5e-5)."""
     t = pistex.load(structured_file)
     for origin, scale in [((17.0, -33.5), 1.0), ((-313.7, 41.2), 2.5), ((1000.25, 77.5), 0.5)]:
         out = tmp_path / "eval.npy"
