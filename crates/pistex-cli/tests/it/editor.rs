@@ -1477,12 +1477,9 @@ fn editor_shows_a_structured_texture_and_toggles_its_layer() {
             "{status}"
         );
 
-        // 1. The structured texture as the CPU renders it: within 1/255 at scale 1 and at
-        // power-of-two zooms. Between them (1/3) the detail's two mip levels mix by the fraction of
-        // the level of detail, which textureGrad lets a driver approximate (OpenGL ES 3.0
-        // §3.8.10): SwiftShader's differs from log2 of the footprint (measured: mean 0.30/255,
-        // max 2/255; with the exact level through textureLod, max 1/255, mean 0.0024/255), so
-        // that view has its own bar (docs/EDITOR.md).
+        // 1. The structured texture as the CPU renders it: within 1/255 at scale 1, at
+        // power-of-two zooms and between them (1/3), where the detail's two mip levels mix (the
+        // shader passes the CPU's level of detail to textureLod, docs/SHADERS.md).
         let mut first = Vec::new();
         for (setup, what, bar) in [
             (
@@ -1503,7 +1500,7 @@ fn editor_shows_a_structured_texture_and_toggles_its_layer() {
             (
                 "window.pistex.setView([-900, 400], 1 / 3, 0);",
                 "scale 1/3",
-                (2, 0.5),
+                (1, 0.05),
             ),
             (
                 "window.pistex.setView([0, 0], 1, 0);",
