@@ -166,8 +166,8 @@ def load_model(path):
     example_size = (_int(es[0], "example_size"), _int(es[1], "example_size"))
     maps = None
     if "maps" in doc:                                  # §2d
-        if fmt != 3 or "rgb_range" in doc:
-            raise FormatError("maps: needs format 3 and no rgb_range")
+        if fmt not in (3, 4) or "rgb_range" in doc:
+            raise FormatError("maps: needs format 3 (4 with a structure layer) and no rgb_range")
         maps = []
         for m in doc["maps"]:
             _keys(m, {"name", "channels", "range"}, ["name", "channels", "range"], "maps[]")
@@ -1153,15 +1153,26 @@ def _unfilter(raw, width, height, bpp):
     return out
 
 
-def decode_detail(text, width, height, channels):
+def decode_groups(texts, width, height, channels):
+    """§9 "Materials": a material's `detail`, one image per three channels in order (the last
+    one grey, grey and alpha, or RGB for the channels left) → the (H, W, C) samples."""
+    groups = -(-channels // 3)
+    if not (isinstance(texts, list) and len(texts) == groups):
+        raise FormatError(f"structure.detail: a list of {groups} images, one per three of the "
+                          f"{channels} channels")
+    return np.concatenate([decode_detail(t, width, height, min(3, channels - 3 * g),
+                                         f"structure.detail[{g}]")
+                           for g, t in enumerate(texts)], axis=2)
+
+
+def decode_detail(text, width, height, channels, what="structure.detail"):
     """§9 "The embedded image": the `detail` string → the (H, W, C) 16-bit samples (int64).
     Refuses (FormatError) what a reader must refuse: text longer than a W × H image needs or
     that is not base64, data that is not a
     PNG (signature, chunk lengths and CRCs, IHDR first, IEND last), a PNG other than 16-bit grey
     (C = 1) or RGB (C = 3) of W × H without interlace, and image data that does not inflate to
     exactly H·(1 + 2·C·W) bytes: a truncated stream or a decompression bomb, which is never
-    inflated beyond that size."""
-    what = "structure.detail"
+    inflated beyond that size. (A material's groups of two channels are grey and alpha.)"""
     if not isinstance(text, str):
         raise FormatError(f"{what}: not a string")
     samples = 2 * channels * width * height
@@ -1204,10 +1215,11 @@ def decode_detail(text, width, height, channels):
     if not ended:
         raise FormatError(f"{what}: PNG truncated (no IEND)")
     w, h, depth, color, comp, filt, interlace = ihdr
-    want_color = {1: 0, 3: 2}[channels]
+    want_color = {1: 0, 2: 4, 3: 2}[channels]
     if depth != 16 or color != want_color:
+        name = {1: "grey", 2: "grey and alpha", 3: "RGB"}[channels]
         raise FormatError(f"{what}: PNG of bit depth {depth}, colour type {color}; want 16-bit "
-                          f"{'grey' if channels == 1 else 'RGB'} (colour type {want_color})")
+                          f"{name} (colour type {want_color})")
     if (w, h) != (width, height):
         raise FormatError(f"{what}: PNG of {w}x{h}, structure.size is {width}x{height}")
     if comp != 0 or filt != 0 or interlace != 0:
@@ -1288,7 +1300,10 @@ def parse_structure(doc, channels):
         if np.any(g < 0) or np.any(g > 1):
             raise FormatError(f"structure.band_gain[{c}]: each in 0..=1")
         band_gain.append(g)
-    q = decode_detail(s["detail"], width, height, nc)
+    if doc.get("maps") is not None:                  # §9 "Materials": one image per 3 channels
+        q = decode_groups(s["detail"], width, height, nc)
+    else:
+        q = decode_detail(s["detail"], width, height, nc)
     mips = detail_mips(q, scale, levels)
     return dict(size=(width, height), levels=levels, edge=edge, sharpness=gamma, seed=seed,
                 flip=flip, fade=(lam0, lam1), scale=scale, band_gain=band_gain, mips=mips,

@@ -264,7 +264,8 @@ fn an_independent_evaluator_renders_what_pistex_renders() {
 }
 
 /// Materials (format 3, docs/FORMAT.md §2d): maps with band coherence and a fitted normal map,
-/// both noise kinds and tilings, slices from the stored `weights_3d` and from the refit.
+/// both noise kinds and tilings, slices from the stored `weights_3d` and from the refit, and a
+/// structured material (format 4 with maps).
 #[test]
 fn an_independent_evaluator_renders_what_pistex_renders_of_materials() {
     let Some(python) = python() else {
@@ -288,7 +289,7 @@ fn an_independent_evaluator_renders_what_pistex_renders_of_materials() {
         dir.path(),
         "bark",
         &set("bark_nexuiz", &["albedo", "height", "normal"]),
-        // The Gaussian material: format_check.py reads no material structure layer.
+        // The Gaussian material (a structured one is below).
         &["--structure", "off"],
     );
     let plaster = analyze(
@@ -372,6 +373,34 @@ fn an_independent_evaluator_renders_what_pistex_renders_of_materials() {
     let refit = dir.path().join("bark_without_weights_3d.pistex.json");
     without_weights_3d(&bark, &refit);
     check_maps(&python, &refit, &["albedo", "height"], &slice, dir.path());
+    // A structured material (docs/FORMAT.md §9 "Materials"): one layer for every map, its detail
+    // one image per three decorrelated channels (bark: an RGB and a grey one), with band
+    // coherence; at scale 1 with the normal map, zoomed out (the layer's mips) and far away.
+    let structured = analyze(
+        dir.path(),
+        "bark_structured",
+        &set("bark_nexuiz", &["albedo", "height", "normal"]),
+        &["--structure", "on", "--structure-size", "128"],
+    );
+    assert!(
+        model_has(&structured, "\"structure\"") && model_has(&structured, "\"maps\""),
+        "a structured material: {}",
+        structured.display()
+    );
+    check_maps(
+        &python,
+        &structured,
+        &["albedo", "height", "normal"],
+        &["--size", "48", "--origin", "-37.5,12.25"],
+        dir.path(),
+    );
+    check_maps(
+        &python,
+        &structured,
+        &["albedo", "height"],
+        &["--size", "40", "--scale", "0.3", "--origin", "1e9,-3e9"],
+        dir.path(),
+    );
 }
 
 /// Format 4 (docs/FORMAT.md §9): photos with the structure layer, grey and colour (a grey and an
