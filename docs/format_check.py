@@ -22,7 +22,9 @@ renders, zoomed in and out, with and without anti-aliasing, at any origin; slice
 (§9 "Solid texture"), and to normal maps (§9 "Gradients").
 Measured against `pistex render` (test `…_of_structured_models`, and gravel, pebbles, rock and
 brick at 40–96 px, scale 1, 0.5, 0.37, 0.3, 0.13, 0.05, 0.02, 0.01 and 3, origins up to 4·10¹²,
-flips on and off, normal maps included): equal to the bit.
+flips on and off, normal maps included): equal to the bit. A structured material's detail (§9
+"Materials": one PNG per three decorrelated channels) too: bark's albedo, height and normal map at
+scale 1 and 0.3, origins up to 10⁹ (test `…_of_materials`), equal to the bit.
 
 Usage:
     format_check.py MODEL.pistex.json [-o OUT.npy] [--size W|WxH] [--origin X,Y]
