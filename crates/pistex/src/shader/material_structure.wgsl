@@ -32,13 +32,9 @@ fn material_structure_taps(g: u32, level: i32, u: vec2<f32>) -> StructureTaps {
 fn material_structure(p: vec2<f32>, footprint: f32) -> MaterialStructure {
     var out: MaterialStructure;
     model.structure = groups[0].structure;
-    let s = model.structure;
-    var alpha = s.lod.x;
-    var lod = s.lod.y;
-    if (footprint > 0.0) {
-        alpha = structure_alpha(footprint);
-        lod = min(log2(max(footprint, 1.0)), f32(s.size.z - 1u));
-    }
+    let al = structure_lod(footprint);
+    let alpha = al.x;
+    let lod = al.y;
     if (!(alpha > 0.0)) {
         return out;
     }

@@ -15,12 +15,9 @@
 // `textureSampleGrad`, whose mip selection drivers may approximate (docs/SHADERS.md).
 fn structure(p: vec2<f32>, footprint: f32) -> vec3<f32> {
     let s = model.structure;
-    var alpha = s.lod.x;
-    var lod = s.lod.y;
-    if (footprint > 0.0) {
-        alpha = structure_alpha(footprint);
-        lod = min(log2(max(footprint, 1.0)), f32(s.size.z - 1u));
-    }
+    let al = structure_lod(footprint);
+    let alpha = al.x;
+    let lod = al.y;
     if (!(alpha > 0.0)) {
         return vec3<f32>(0.0);
     }

@@ -121,6 +121,16 @@ fn structure_alpha(footprint: f32) -> f32 {
     return clamp((fade.y - lambda) / (fade.y - fade.x), 0.0, 1.0);
 }
 
+// The layer's share α and mip level `l + t` for a footprint of `footprint` exemplar pixels per
+// pixel (Layer::lod), or with 0 the level of detail the model was written with (`structure.lod`).
+fn structure_lod(footprint: f32) -> vec2<f32> {
+    let s = model.structure;
+    if (footprint > 0.0) {
+        return vec2<f32>(structure_alpha(footprint), min(log2(max(footprint, 1.0)), f32(s.size.z - 1u)));
+    }
+    return s.lod.xy;
+}
+
 // The slopes of the barycentric weights per exemplar pixel (Lattice::triangle_with_slopes).
 fn structure_beta_slopes(lower: bool) -> array<vec2<f32>, 3> {
     let l = model.structure.lattice;
