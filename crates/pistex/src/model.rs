@@ -94,7 +94,7 @@ impl MapInfo {
     /// Most maps a material may have.
     pub const MAX_MAPS: usize = 8;
     /// Most channels the maps of a material may have together.
-    pub const MAX_CHANNELS: usize = 16;
+    pub const MAX_CHANNELS: usize = crate::structure::MAX_CHANNELS;
     /// Longest map name.
     pub const MAX_NAME: usize = 32;
 

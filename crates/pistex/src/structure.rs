@@ -25,6 +25,9 @@ pub const MAX_SHARPNESS: u32 = 16;
 /// so that the variance is kept. About a third of the reads are saved (2.1 patches per point on
 /// average instead of 3 at γ = 4), and a blend factor moves by at most 0.006.
 pub const MIN_WEIGHT: f32 = 1.0 / 256.0;
+/// Most channels of a material's layer: a material's decorrelated channels
+/// (`MapInfo::MAX_CHANNELS`, which is this constant).
+pub const MAX_CHANNELS: usize = 16;
 /// Channels per embedded image of a material's layer (docs/FORMAT.md §9, "Materials"): the
 /// channel count of a material's evaluation groups.
 pub const GROUP: usize = 3;
@@ -226,7 +229,7 @@ fn check_placement(size: [u32; 2], p: &Placement) -> Result<()> {
 }
 
 fn check_scales(scale: &[f32], grouped: bool) -> Result<()> {
-    let max = crate::model::MapInfo::MAX_CHANNELS;
+    let max = MAX_CHANNELS;
     if grouped && !(1..=max).contains(&scale.len()) {
         return Err(bad(
             "scale",
@@ -516,7 +519,7 @@ impl Layer {
     }
 
     /// [`Self::new`] for a material (docs/FORMAT.md §9, "Materials"): `detail` holds one plane per
-    /// decorrelated channel of the material (1 to [`crate::MapInfo::MAX_CHANNELS`]), stored as one
+    /// decorrelated channel of the material (1 to [`MAX_CHANNELS`]), stored as one
     /// 16-bit image per [`GROUP`] channels. A material evaluates it group by group
     /// ([`Self::group`]), every group with the same placement.
     ///
@@ -531,7 +534,7 @@ impl Layer {
         check_placement(size, &placement)?;
         let channels = detail.len();
         let texels = size[0] as usize * size[1] as usize;
-        let max = crate::model::MapInfo::MAX_CHANNELS;
+        let max = MAX_CHANNELS;
         if !(1..=max).contains(&channels) || detail.iter().any(|d| d.len() != texels) {
             return Err(bad(
                 "detail",
