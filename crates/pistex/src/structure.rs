@@ -496,26 +496,7 @@ impl Layer {
         placement: Placement,
         band_gain: Vec<Vec<f32>>,
     ) -> Result<Self> {
-        check_placement(size, &placement)?;
-        let channels = detail.len();
-        let texels = size[0] as usize * size[1] as usize;
-        if (channels != 1 && channels != 3) || detail.iter().any(|d| d.len() != texels) {
-            return Err(bad(
-                "detail",
-                format!("needs 1 or 3 planes of {texels} values"),
-            ));
-        }
-        check_band_gain(&band_gain, channels)?;
-        let (scale, q) = quantise(detail, texels);
-        let png = encode_png(&q, size, channels)?;
-        Ok(Self::from_quantised(
-            size,
-            placement,
-            scale,
-            band_gain,
-            (vec![png].into(), false),
-            &q,
-        ))
+        Self::from_planes(detail, size, placement, band_gain, false)
     }
 
     /// [`Self::new`] for a material (docs/FORMAT.md §9, "Materials"): `detail` holds one plane per
@@ -531,34 +512,57 @@ impl Layer {
         placement: Placement,
         band_gain: Vec<Vec<f32>>,
     ) -> Result<Self> {
+        Self::from_planes(detail, size, placement, band_gain, true)
+    }
+
+    /// [`Self::new`] (`grouped` false: 1 or 3 planes in one image) or [`Self::grouped`] (1 to
+    /// [`MAX_CHANNELS`] planes, one image per [`GROUP`] channels).
+    fn from_planes(
+        detail: &[Vec<f32>],
+        size: [u32; 2],
+        placement: Placement,
+        band_gain: Vec<Vec<f32>>,
+        grouped: bool,
+    ) -> Result<Self> {
         check_placement(size, &placement)?;
         let channels = detail.len();
         let texels = size[0] as usize * size[1] as usize;
-        let max = MAX_CHANNELS;
-        if !(1..=max).contains(&channels) || detail.iter().any(|d| d.len() != texels) {
+        let (fits, counts) = if grouped {
+            (
+                (1..=MAX_CHANNELS).contains(&channels),
+                format!("1 to {MAX_CHANNELS}"),
+            )
+        } else {
+            (channels == 1 || channels == 3, "1 or 3".to_owned())
+        };
+        if !fits || detail.iter().any(|d| d.len() != texels) {
             return Err(bad(
                 "detail",
-                format!("needs 1 to {max} planes of {texels} values"),
+                format!("needs {counts} planes of {texels} values"),
             ));
         }
         check_band_gain(&band_gain, channels)?;
         let (scale, q) = quantise(detail, texels);
-        let pngs = (0..channels.div_ceil(GROUP))
-            .map(|g| {
-                let k = group_channels(g, channels);
-                let part: Vec<u16> = q
-                    .chunks_exact(channels)
-                    .flat_map(|t| t[g * GROUP..g * GROUP + k].iter().copied())
-                    .collect();
-                encode_png(&part, size, k)
-            })
-            .collect::<Result<Vec<String>>>()?;
+        let pngs = if grouped {
+            (0..channels.div_ceil(GROUP))
+                .map(|g| {
+                    let k = group_channels(g, channels);
+                    let part: Vec<u16> = q
+                        .chunks_exact(channels)
+                        .flat_map(|t| t[g * GROUP..g * GROUP + k].iter().copied())
+                        .collect();
+                    encode_png(&part, size, k)
+                })
+                .collect::<Result<Vec<String>>>()?
+        } else {
+            vec![encode_png(&q, size, channels)?]
+        };
         Ok(Self::from_quantised(
             size,
             placement,
             scale,
             band_gain,
-            (pngs.into(), true),
+            (pngs.into(), grouped),
             &q,
         ))
     }
