@@ -394,6 +394,22 @@ pub(crate) fn gltf_validator() -> Option<PathBuf> {
     Some(script)
 }
 
+/// The Khronos validator (`script`, from [`gltf_validator`]) accepts the asset `gltf` with no error
+/// and no warning; `what` names it in the failure.
+pub(crate) fn assert_gltf_valid(script: &Path, gltf: &Path, what: &str) {
+    let run = std::process::Command::new("node")
+        .arg(script)
+        .arg(gltf)
+        .output()
+        .expect("node");
+    let report = String::from_utf8_lossy(&run.stdout).into_owned();
+    eprintln!("{report}{}", String::from_utf8_lossy(&run.stderr));
+    assert!(
+        run.status.success(),
+        "{what}: the validator reports {report}"
+    );
+}
+
 /// `pistex gltf` writes assets the Khronos glTF validator accepts with no error and no warning
 /// (a quad and a sphere), and its occlusion-roughness-metallic texture holds 1 − gloss as the
 /// roughness of a material with a gloss map.
@@ -435,17 +451,7 @@ fn gltf_assets_pass_the_khronos_validator() {
             "{mesh}: the gloss map gives a roughness texture"
         );
         if let Some(script) = &validator {
-            let run = std::process::Command::new("node")
-                .arg(script)
-                .arg(&out)
-                .output()
-                .expect("node");
-            let report = String::from_utf8_lossy(&run.stdout).into_owned();
-            eprintln!("{report}{}", String::from_utf8_lossy(&run.stderr));
-            assert!(
-                run.status.success(),
-                "{mesh}: the validator reports {report}"
-            );
+            assert_gltf_valid(script, &out, mesh);
         }
     }
     let orm = image::open(dir.path().join("quad_orm.png"))

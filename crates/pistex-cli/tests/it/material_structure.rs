@@ -79,13 +79,6 @@ fn structured_materials_render_and_export_to_gltf() {
         "normals point out of the surface"
     );
     if let Some(script) = &validator {
-        let run = std::process::Command::new("node")
-            .arg(script)
-            .arg(&out)
-            .output()
-            .expect("node");
-        let report = String::from_utf8_lossy(&run.stdout).into_owned();
-        eprintln!("{report}{}", String::from_utf8_lossy(&run.stderr));
-        assert!(run.status.success(), "the validator reports {report}");
+        crate::maps::assert_gltf_valid(script, &out, "structured bark");
     }
 }
