@@ -57,12 +57,31 @@ pub(crate) fn layer(
         return Ok(None);
     }
     let (detail, band_gain) = crop.detail(&planes, &model.channels);
-    Ok(Some(Layer::new(
-        &detail,
-        crop.size,
-        crop.placement(params),
-        band_gain,
-    )?))
+    let layer = Layer::new(&detail, crop.size, crop.placement(params), band_gain)?;
+    if params.structure_priority == 0.0 {
+        return Ok(Some(layer));
+    }
+    // The luminance proxy: the first decorrelated channel, signed so that brighter wins.
+    let lum: Vec<f64> = (0..crop.size[1])
+        .flat_map(|y| {
+            let row = ((crop.at[1] + y) * w + crop.at[0]) as usize;
+            px[row..row + crop.size[0] as usize].iter().map(|p| {
+                0.2126 * f64::from(p[0]) + 0.7152 * f64::from(p[1]) + 0.0722 * f64::from(p[2])
+            })
+        })
+        .collect();
+    let mean = lum.iter().sum::<f64>() / lum.len().max(1) as f64;
+    let along: f64 = detail[0]
+        .iter()
+        .zip(&lum)
+        .map(|(&d, &l)| f64::from(d) * (l - mean))
+        .sum();
+    let strength = if along < 0.0 {
+        -params.structure_priority
+    } else {
+        params.structure_priority
+    };
+    Ok(Some(layer.with_priority(0, strength)?))
 }
 
 /// The layer of a material (docs/METHOD.md §21.6): the detail band of each of its decorrelated
@@ -78,6 +97,13 @@ pub(crate) fn material_layer(
 ) -> Result<Option<Layer>> {
     if params.structure == StructureMode::Off {
         return Ok(None);
+    }
+    if params.structure_priority != 0.0 {
+        return Err(crate::error::Error::InvalidParam {
+            name: "structure_priority",
+            value: f64::from(params.structure_priority),
+            range: "0 for material map sets (priority blending is for photos)",
+        });
     }
     let (w, h) = (albedo.width(), albedo.height());
     let Some(crop) = Crop::new(w, h, params) else {
