@@ -34,6 +34,9 @@ pub const GROUP: usize = 3;
 /// The nodes of a priority's bias correction, evenly spaced over the largest barycentric weight
 /// `1/3..=1` (docs/FORMAT.md §9, "Priority").
 pub const PRIORITY_NODES: usize = 16;
+/// A priority table's length per channel: [`PRIORITY_NODES`] for reads at texel centres, then as
+/// many for reads midway between texels.
+pub const PRIORITY_TABLE: usize = 2 * PRIORITY_NODES;
 /// The largest priority strength (in either sign).
 pub const MAX_PRIORITY: f32 = 16.0;
 
@@ -210,7 +213,7 @@ impl TryFrom<LayerFile> for Layer {
     }
 }
 
-/// A priority's table `v` (field `field`): one list of [`PRIORITY_NODES`] finite numbers per
+/// A priority's table `v` (field `field`): one list of [`PRIORITY_TABLE`] finite numbers per
 /// channel, each at most `max` in magnitude and above `min`.
 fn nodes(
     field: &str,
@@ -218,7 +221,7 @@ fn nodes(
     channels: usize,
     max: f32,
     min: f32,
-) -> Result<Vec<[f32; PRIORITY_NODES]>> {
+) -> Result<Vec<[f32; PRIORITY_TABLE]>> {
     if v.len() != channels {
         return Err(bad(
             field,
@@ -227,19 +230,19 @@ fn nodes(
     }
     v.iter()
         .map(|l| {
-            let ok = l.len() == PRIORITY_NODES
+            let ok = l.len() == PRIORITY_TABLE
                 && l.iter()
                     .all(|x| x.is_finite() && x.abs() <= max && *x > min);
             if !ok {
                 return Err(bad(
                     field,
                     format!(
-                        "needs lists of {PRIORITY_NODES} numbers in ({}, {max}]",
+                        "needs lists of {PRIORITY_TABLE} numbers in ({}, {max}]",
                         if min == f32::MIN { -max } else { min }
                     ),
                 ));
             }
-            let mut a = [0.0f32; PRIORITY_NODES];
+            let mut a = [0.0f32; PRIORITY_TABLE];
             a.copy_from_slice(l);
             Ok(a)
         })
@@ -683,13 +686,13 @@ impl Layer {
             self.detail.to_vec()
         };
         let priority = self.priority.as_ref().map(|p| {
-            let pick = |t: &[[f32; PRIORITY_NODES]], pad: f32| -> Vec<[f32; PRIORITY_NODES]> {
+            let pick = |t: &[[f32; PRIORITY_TABLE]], pad: f32| -> Vec<[f32; PRIORITY_TABLE]> {
                 (0..out)
                     .map(|c| {
                         if c < k {
                             t[first + c]
                         } else {
-                            [pad; PRIORITY_NODES]
+                            [pad; PRIORITY_TABLE]
                         }
                     })
                     .collect()
@@ -1153,16 +1156,17 @@ impl Layer {
             }
         }
         let m = beta[0].max(beta[1]).max(beta[2]);
-        let corr: [(f32, f32, f32, f32); 3] = std::array::from_fn(|c| {
+        let (ut, jt) = cache.get(self, lattice, verts[top]).at(p);
+        let (v, dv_u) = phase(ut, lod.level);
+        let corr: [Correction; 3] = std::array::from_fn(|c| {
             if c < nc {
-                pr.correction(c, m, lod.rho)
+                pr.correction(c, m, v, lod.rho)
             } else {
-                (0.0, 1.0, 0.0, 0.0)
+                Correction::NONE
             }
         });
         for c in 0..nc {
-            let (mu, g, _, _) = corr[c];
-            z[c] += lod.alpha * ((acc[c] - mu) * g);
+            z[c] += lod.alpha * ((acc[c] - corr[c].offset) * corr[c].gain);
         }
         let Some(dz) = dz.as_deref_mut() else {
             return;
@@ -1208,10 +1212,13 @@ impl Layer {
         }
         let km = (0..3).fold(0, |t, k| if beta[k] > beta[t] { k } else { t });
         for c in 0..nc {
-            let (mu, g, dmu, dg) = corr[c];
+            let k = corr[c];
             for a in 0..2 {
                 let dm = dbeta[km][a];
-                let d = (dacc[c][a] - dmu * dm) * g + (acc[c] - mu) * (dg * dm);
+                let dv = dv_u[0] * jt[0][a] + dv_u[1] * jt[1][a];
+                let doff = k.d_offset[0] * dm + k.d_offset[1] * dv;
+                let dgain = k.d_gain[0] * dm + k.d_gain[1] * dv;
+                let d = (dacc[c][a] - doff) * k.gain + (acc[c] - k.offset) * dgain;
                 dz[c][a] += lod.alpha * d;
             }
         }
@@ -1453,6 +1460,40 @@ fn mean_square(m: &[f32], w: usize, h: usize, nc: usize, c: usize, between: bool
     sum / (16 * w * h).max(1) as f64
 }
 
+/// A priority's bias correction at a point ([`Priority::correction`]): `(z − offset)·gain`, with
+/// the slopes of both per unit of the largest barycentric and of the bilinear phase.
+#[derive(Clone, Copy, Debug)]
+struct Correction {
+    offset: f32,
+    gain: f32,
+    d_offset: [f32; 2],
+    d_gain: [f32; 2],
+}
+
+impl Correction {
+    const NONE: Self = Self {
+        offset: 0.0,
+        gain: 1.0,
+        d_offset: [0.0; 2],
+        d_gain: [0.0; 2],
+    };
+}
+
+/// The bilinear phase of a read at `u` (level-0 texels) of level `l`: `((1 − f_x)² + f_x²)·((1 −
+/// f_y)² + f_y²)` of the fractions `f` between texels, the variance a bilinear sample keeps of
+/// independent texels (1 at a texel centre, 1/4 midway), and its slopes per level-0 texel.
+#[inline(always)]
+fn phase(u: [f32; 2], l: usize) -> (f32, [f32; 2]) {
+    let inv = 1.0 / (1u32 << l) as f32;
+    let f = u.map(|x| {
+        let g = x * inv - 0.5;
+        g - g.floor()
+    });
+    let k = f.map(|f| (1.0 - f) * (1.0 - f) + f * f);
+    let d = f.map(|f| (4.0 * f - 2.0) * inv);
+    (k[0] * k[1], [d[0] * k[1], d[1] * k[0]])
+}
+
 /// `2^x` in `f32`: computed in `f64` and rounded, so that every language gets the same bits.
 #[inline(always)]
 fn exp2(x: f32) -> f32 {
@@ -1471,9 +1512,9 @@ pub struct Priority {
     /// times more (negative: lower values win); 2 to 4 for objects on a darker ground.
     strength: f32,
     /// Per channel, the offset (z units) at each node of the largest barycentric weight.
-    offset: Vec<[f32; PRIORITY_NODES]>,
+    offset: Vec<[f32; PRIORITY_TABLE]>,
     /// Per channel, the gain at each node.
-    gain: Vec<[f32; PRIORITY_NODES]>,
+    gain: Vec<[f32; PRIORITY_TABLE]>,
     /// `1/σ` of the channel's detail (full resolution).
     inv_sigma: f32,
     /// The channel's mips, one value per texel.
@@ -1491,25 +1532,41 @@ impl Priority {
         }
     }
 
-    /// The bias correction of channel `c` at the largest barycentric weight `m`, scaled by the
-    /// level of detail's share `rho`: offset, gain and their slopes per unit of `m`.
+    /// The bias correction of channel `c` at the largest barycentric weight `m` and the
+    /// bilinear phase `v` (1 at a texel centre, 1/4 midway between four texels), scaled by the
+    /// level of detail's share `rho`: the offset, the gain, and their slopes per unit of `m` and
+    /// of `v`.
     #[inline(always)]
-    fn correction(&self, c: usize, m: f32, rho: f32) -> (f32, f32, f32, f32) {
+    fn correction(&self, c: usize, m: f32, v: f32, rho: f32) -> Correction {
         const SPAN: f32 = (PRIORITY_NODES - 1) as f32 * 1.5;
+        const LAST: f32 = (PRIORITY_NODES - 1) as f32;
         let raw = (m - 1.0 / 3.0) * SPAN;
-        let pos = raw.clamp(0.0, (PRIORITY_NODES - 1) as f32);
+        let pos = raw.clamp(0.0, LAST);
         let j = (pos as usize).min(PRIORITY_NODES - 2);
         let f = pos - j as f32;
-        let (o, g) = (&self.offset[c], &self.gain[c]);
-        let mu = o[j] + f * (o[j + 1] - o[j]);
-        let gg = g[j] + f * (g[j + 1] - g[j]);
-        let inside = raw > 0.0 && raw < (PRIORITY_NODES - 1) as f32;
-        let (dmu, dg) = if inside {
-            ((o[j + 1] - o[j]) * SPAN, (g[j + 1] - g[j]) * SPAN)
-        } else {
-            (0.0, 0.0)
+        let inside = raw > 0.0 && raw < LAST;
+        let at = |t: &[f32; PRIORITY_TABLE], half: usize| {
+            let (a, b) = (t[half + j], t[half + j + 1]);
+            (a + f * (b - a), if inside { (b - a) * SPAN } else { 0.0 })
         };
-        (rho * mu, 1.0 + rho * (gg - 1.0), rho * dmu, rho * dg)
+        let wv = (v - 0.25) * (4.0 / 3.0);
+        let mix = |t: &[f32; PRIORITY_TABLE]| {
+            let (centre, dc) = at(t, 0);
+            let (between, db) = at(t, PRIORITY_NODES);
+            (
+                between + wv * (centre - between),
+                db + wv * (dc - db),
+                (centre - between) * (4.0 / 3.0),
+            )
+        };
+        let (mu, dmu, dmu_v) = mix(&self.offset[c]);
+        let (g, dg, dg_v) = mix(&self.gain[c]);
+        Correction {
+            offset: rho * mu,
+            gain: 1.0 + rho * (g - 1.0),
+            d_offset: [rho * dmu, rho * dmu_v],
+            d_gain: [rho * dg, rho * dg_v],
+        }
     }
 
     /// The channel whose detail ranks the patches.
@@ -1539,8 +1596,8 @@ impl Layer {
         let identity = self.with_priority_tables(
             channel,
             strength,
-            vec![[0.0; PRIORITY_NODES]; nc],
-            vec![[1.0; PRIORITY_NODES]; nc],
+            vec![[0.0; PRIORITY_TABLE]; nc],
+            vec![[1.0; PRIORITY_TABLE]; nc],
         )?;
         let (offset, gain) = identity.calibrate();
         let Some(pr) = &identity.priority else {
@@ -1569,8 +1626,8 @@ impl Layer {
         mut self,
         channel: usize,
         strength: f32,
-        offset: Vec<[f32; PRIORITY_NODES]>,
-        gain: Vec<[f32; PRIORITY_NODES]>,
+        offset: Vec<[f32; PRIORITY_TABLE]>,
+        gain: Vec<[f32; PRIORITY_TABLE]>,
     ) -> Result<Layer> {
         let nc = self.channels();
         if channel >= nc {
@@ -1609,27 +1666,36 @@ impl Layer {
     }
 
     /// The bias correction of a layer whose priority has identity tables: per channel and node,
-    /// from 2^18 points of its lattice with hat weights on the nodes.
-    fn calibrate(&self) -> (Vec<[f32; PRIORITY_NODES]>, Vec<[f32; PRIORITY_NODES]>) {
+    /// from 2^18 pixel centres and 2^18 pixel corners of its lattice, with hat weights on the
+    /// nodes.
+    fn calibrate(&self) -> (Vec<[f32; PRIORITY_TABLE]>, Vec<[f32; PRIORITY_TABLE]>) {
         const POINTS: u32 = 1 << 18;
         const SPAN: f64 = (PRIORITY_NODES - 1) as f64 * 1.5;
         let nc = self.channels();
         let lattice = Lattice::new(self.placement.edge);
         let side = 128.0 * self.placement.edge;
-        let mut offset = vec![[0.0f32; PRIORITY_NODES]; nc];
-        let mut gain = vec![[1.0f32; PRIORITY_NODES]; nc];
+        let mut offset = vec![[0.0f32; PRIORITY_TABLE]; nc];
+        let mut gain = vec![[1.0f32; PRIORITY_TABLE]; nc];
         for g in 0..nc.div_ceil(GROUP) {
             let with = self.group(g, 0);
             let plain = with.clone().without_priority();
             let k = group_channels(g, nc);
             // Per node and channel: Σw, Σw·d, Σw·x², Σw·y², Σw·x (x prioritised, y plain, d = x − y).
-            let mut acc = vec![[[0.0f64; 5]; GROUP]; PRIORITY_NODES];
+            // Per table entry (texel centres, then midway between texels) and channel.
+            let mut acc = vec![[[0.0f64; 5]; GROUP]; PRIORITY_TABLE];
             let (mut cw, mut cp) = (PatchCache::default(), PatchCache::default());
-            for i in 0..POINTS {
-                // An R2 low-discrepancy sequence over the square.
-                let fx = (f64::from(i) * 0.754_877_666_246_692_7).fract();
-                let fy = (f64::from(i) * 0.569_840_290_998_053_3).fract();
-                let p = [fx * side, fy * side];
+            for i in 0..2 * POINTS {
+                // Pixel centres from an R2 low-discrepancy sequence over the square, where a
+                // scale-1 render reads the layer (at texel centres); then the pixel corners, where
+                // a read lies midway between four texels.
+                let (half, shift) = if i < POINTS {
+                    (0, 0.5)
+                } else {
+                    (PRIORITY_NODES, 0.0)
+                };
+                let fx = (f64::from(i % POINTS) * 0.754_877_666_246_692_7).fract();
+                let fy = (f64::from(i % POINTS) * 0.569_840_290_998_053_3).fract();
+                let p = [(fx * side).floor() + shift, (fy * side).floor() + shift];
                 let (_, beta) = lattice.triangle(p);
                 let m = f64::from(beta[0].max(beta[1]).max(beta[2]));
                 let mut x = [0.0f32; 3];
@@ -1642,7 +1708,7 @@ impl Layer {
                 for (node, hw) in [(j, 1.0 - f), (j + 1, f)] {
                     for c in 0..k {
                         let (xc, yc) = (f64::from(x[c]), f64::from(y[c]));
-                        let a = &mut acc[node][c];
+                        let a = &mut acc[half + node][c];
                         a[0] += hw;
                         a[1] += hw * (xc - yc);
                         a[2] += hw * xc * xc;
@@ -1835,6 +1901,58 @@ impl Lattice {
                 )
             }
         }
+    }
+}
+
+#[cfg(test)]
+impl Layer {
+    /// Of the seams along the rows of a `side`² render at scale 1 (where the patch with the
+    /// largest factor changes from one pixel to the next), the share of their sides where an
+    /// object of one patch (channel `channel`'s detail on the `sign` side of 0) continues across
+    /// the seam while the other patch shows ground there: seams that cut an object off.
+    pub(crate) fn object_cuts(&self, channel: usize, sign: f32, side: u32) -> f64 {
+        let lattice = Lattice::new(self.placement.edge);
+        let value = |v: Vertex, p: [f64; 2]| -> f32 {
+            let (u, _) = self.patch(&lattice, v, p);
+            let (taps, _) = self.taps(0, u);
+            sign * self.mips[0][taps[0] + channel]
+        };
+        let s = self
+            .priority()
+            .map_or(0.0, |pr| pr.strength * pr.inv_sigma * sign);
+        let dominant = |p: [f64; 2]| -> Vertex {
+            let (verts, beta) = lattice.triangle(p);
+            let pw = beta.map(|b| power(b, self.placement.sharpness));
+            let sum = pw[0] + pw[1] + pw[2];
+            let mut best = (verts[0], f32::MIN);
+            for k in 0..3 {
+                let w = share(pw[k] / sum) - MIN_WEIGHT;
+                if w > 0.0 {
+                    let score = w.log2() + s * value(verts[k], p);
+                    if score > best.1 {
+                        best = (verts[k], score);
+                    }
+                }
+            }
+            best.0
+        };
+        let (mut cuts, mut sides) = (0usize, 0usize);
+        for y in 0..side {
+            let at = |x: u32| [f64::from(x) + 0.5, f64::from(y) + 0.5];
+            let mut last = dominant(at(0));
+            for x in 1..side {
+                let now = dominant(at(x));
+                if now != last {
+                    let cut = |from: Vertex, to: Vertex, p: [f64; 2]| {
+                        usize::from(value(from, p) > 0.0 && value(to, p) < 0.0)
+                    };
+                    cuts += cut(last, now, at(x)) + cut(now, last, at(x - 1));
+                    sides += 2;
+                }
+                last = now;
+            }
+        }
+        cuts as f64 / sides.max(1) as f64
     }
 }
 
@@ -2096,13 +2214,14 @@ mod tests {
     }
 
     /// Per bin of the largest barycentric (4 bins), the mean and variance of each channel of
-    /// `l` over a 480² grid, in units of the channel's detail variance.
-    fn binned(l: &Layer) -> [[(f64, f64); 3]; 4] {
+    /// `l` over a 480² grid of points `shift` past whole pixels, in units of the channel's
+    /// detail variance.
+    fn binned(l: &Layer, shift: f64) -> [[(f64, f64); 3]; 4] {
         let lattice = Lattice::new(l.placement().edge);
         let mut acc = [[[0.0f64; 3]; 3]; 4];
         for y in 0..480 {
             for x in 0..480 {
-                let p = [x as f64 + 0.5, y as f64 + 0.5];
+                let p = [x as f64 + shift, y as f64 + shift];
                 let (_, beta) = lattice.triangle(p);
                 let m = beta.iter().fold(0.0f32, |m, &b| m.max(b));
                 let bin = (((m - 1.0 / 3.0) / (2.0 / 3.0)) * 4.0).min(3.0) as usize;
@@ -2137,98 +2256,59 @@ mod tests {
         };
         let raw = plain
             .clone()
-            .with_priority_tables(0, 3.0, vec![[0.0; 16]; 3], vec![[1.0; 16]; 3])
+            .with_priority_tables(0, 3.0, vec![[0.0; 32]; 3], vec![[1.0; 32]; 3])
             .expect("priority");
         assert_eq!(pr.channel(), 0, "the channel asked for");
-        let (b_plain, b_raw, b_with) = (binned(&plain), binned(&raw), binned(&with));
-        // Measured, bin 0 (the triple points), channel 0, mean in σ: plain ~0, uncorrected
-        // clearly positive, corrected ~0.
-        let shift = b_raw[0][0].0 - b_plain[0][0].0;
-        eprintln!(
-            "uncorrected shift {shift:.3} σ; corrected {:?}; plain {:?}",
-            b_with, b_plain
-        );
-        assert!(
-            shift > 0.1,
-            "uncorrected priority lifts the mean by {shift} σ"
-        );
-        for b in 0..4 {
-            for c in 0..3 {
-                let (m, v) = b_with[b][c];
-                let (mp, vp) = b_plain[b][c];
-                assert!(
-                    (m - mp).abs() < 0.06,
-                    "bin {b} channel {c}: mean {m} σ vs plain {mp}"
-                );
-                assert!(
-                    (v / vp - 1.0).abs() < 0.12,
-                    "bin {b} channel {c}: variance {v} vs plain {vp}"
-                );
+        // At texel centres (a scale-1 render), midway between texels and a quarter of the way
+        // (zoomed-in renders).
+        for shift in [0.5, 0.0, 0.25] {
+            let (b_plain, b_raw, b_with) = (
+                binned(&plain, shift),
+                binned(&raw, shift),
+                binned(&with, shift),
+            );
+            // Measured, bin 0 (the triple points), channel 0: the uncorrected mean 0.59 σ above
+            // the plain blend's at texel centres.
+            let lift = b_raw[0][0].0 - b_plain[0][0].0;
+            assert!(
+                lift > 0.1,
+                "uncorrected priority lifts the mean by {lift} σ"
+            );
+            for b in 0..4 {
+                for c in 0..3 {
+                    let (m, v) = b_with[b][c];
+                    let (mp, vp) = b_plain[b][c];
+                    eprintln!(
+                        "shift {shift} bin {b} channel {c}: mean {:+.3} σ, variance ×{:.3}",
+                        m - mp,
+                        v / vp
+                    );
+                    assert!(
+                        (m - mp).abs() < 0.03,
+                        "shift {shift} bin {b} channel {c}: mean {m} σ vs plain {mp}"
+                    );
+                    // Measured: within 0.007 σ and 1.1 % in every bin, channel and phase.
+                    assert!(
+                        (v / vp - 1.0).abs() < 0.05,
+                        "shift {shift} bin {b} channel {c}: variance {v} vs plain {vp}"
+                    );
+                }
             }
         }
     }
 
-    /// With priority, patches meet where their priority channel is low: where the patch read
-    /// most changes between neighbouring pixels, what each of the two patches loses there (its
-    /// value on the other side of the seam) is darker than without priority, so objects are
-    /// not cut through.
+    /// With priority, seams cut fewer objects off: see [`Layer::object_cuts`].
     #[test]
     fn priority_seams_run_through_the_low_values() {
         let plain = blobs();
         let with = plain.clone().with_priority(0, 3.0).expect("priority");
-        let lattice = Lattice::new(18.0);
-        let value = |l: &Layer, v: Vertex, p: [f64; 2]| -> f32 {
-            let (u, _) = l.patch(&lattice, v, p);
-            let mut x = [0.0f32; 3];
-            l.sample(0, u, &mut x);
-            x[0]
-        };
-        // The vertex whose patch has the largest factor at p.
-        let dominant = |l: &Layer, p: [f64; 2]| -> Vertex {
-            let (verts, beta) = lattice.triangle(p);
-            let pw = beta.map(|b| power(b, 4));
-            let sum = pw[0] + pw[1] + pw[2];
-            let s = l.priority().map_or(0.0, |pr| pr.strength * pr.inv_sigma);
-            let mut best = (verts[0], f32::MIN);
-            for k in 0..3 {
-                let w = share(pw[k] / sum);
-                if w > 0.0 {
-                    let score = w.log2() + s * value(l, verts[k], p);
-                    if score > best.1 {
-                        best = (verts[k], score);
-                    }
-                }
-            }
-            best.0
-        };
-        let lost = |l: &Layer| -> f64 {
-            let (mut sum, mut n) = (0.0f64, 0usize);
-            for y in 0..400 {
-                let row = |x: u32| [f64::from(x) + 0.5, f64::from(y) + 0.5];
-                let mut last = dominant(l, row(0));
-                for x in 1..400 {
-                    let now = dominant(l, row(x));
-                    if now != last {
-                        // An object (detail above the mean) of one patch continues across
-                        // the seam, where the other patch shows ground (below the mean): the
-                        // seam cuts the object off.
-                        let cut = |from: Vertex, to: Vertex, at: [f64; 2]| {
-                            value(l, from, at) > 0.0 && value(l, to, at) < 0.0
-                        };
-                        let cuts =
-                            u8::from(cut(last, now, row(x))) + u8::from(cut(now, last, row(x - 1)));
-                        sum += f64::from(cuts);
-                        n += 2;
-                    }
-                    last = now;
-                }
-            }
-            sum / n as f64
-        };
-        let (a, b) = (lost(&plain), lost(&with));
+        let (a, b) = (
+            plain.object_cuts(0, 1.0, 400),
+            with.object_cuts(0, 1.0, 400),
+        );
         eprintln!("seams through objects: {a:.3} plain, {b:.3} with priority");
-        // Measured: 0.172 plain; 0.135, 0.113, 0.098 and 0.090 at strengths 1, 2, 3 and 6 (the
-        // rest are cuts where a patch's share ends, at the edge of the blend zone).
+        // Measured: 0.172 plain, 0.100 at strength 3 (the rest are cuts where a patch's share
+        // ends, at the edge of the blend zone).
         assert!(
             b < 0.65 * a,
             "{b} of the seams run through objects with priority, {a} without"

@@ -469,4 +469,42 @@ mod photo_tests {
             }
         }
     }
+
+    /// `structure_priority` ranks the patches by the photo's brightness: on photos of stones and
+    /// leaves the seams cut fewer objects off ([`Layer::object_cuts`]), and the channel's sign
+    /// makes brighter win.
+    #[test]
+    fn priority_keeps_objects_whole_on_photos() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../testdata");
+        let on = AnalysisParams::default().with_structure(StructureMode::On);
+        let prio = AnalysisParams {
+            structure_priority: 3.0,
+            ..on.clone()
+        };
+        for name in [
+            "gravel_skimage",
+            "pebbles_sweethome3d",
+            "grass_skimage",
+            "bark_nexuiz",
+        ] {
+            let example = Example::open(format!("{dir}/{name}.png")).expect("photo");
+            let layer = |p: &AnalysisParams| {
+                let t = analyze_with(&example, p).expect("analysis");
+                t.model().structure.clone().expect("on adds the layer")
+            };
+            let (plain, with) = (layer(&on), layer(&prio));
+            let pr = with.priority().expect("priority");
+            let sign = pr.strength().signum();
+            let (a, b) = (
+                plain.object_cuts(0, sign, 512),
+                with.object_cuts(0, sign, 512),
+            );
+            eprintln!("{name}: seams cutting objects {a:.3} plain, {b:.3} with priority 3");
+            // Measured, plain / priority 3: gravel 0.251 / 0.128, pebbles 0.250 / 0.086, grass
+            // 0.254 / 0.099, bark 0.234 / 0.084.
+            assert!(b < 0.65 * a, "{name}: {b} with priority, {a} without");
+            // Dropping the priority gives the plain layer.
+            assert_eq!(with.without_priority(), plain, "{name}");
+        }
+    }
 }
