@@ -1580,6 +1580,18 @@ impl Priority {
     pub fn strength(&self) -> f32 {
         self.strength
     }
+
+    /// `s·(1/σ)`, the factor of a detail value in the exponent at full strength (the shader's).
+    #[must_use]
+    pub fn shader_strength(&self) -> f32 {
+        self.strength * self.inv_sigma
+    }
+
+    /// Per channel, the offset and gain tables ([`PRIORITY_TABLE`] entries each).
+    #[must_use]
+    pub fn tables(&self) -> (&[[f32; PRIORITY_TABLE]], &[[f32; PRIORITY_TABLE]]) {
+        (&self.offset, &self.gain)
+    }
 }
 
 impl Layer {

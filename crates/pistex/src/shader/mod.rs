@@ -310,20 +310,11 @@ fn render_gradient(@builtin(global_invocation_id) id: vec3<u32>) {
 /// # Errors
 /// [`Error::Shader`] if the shader's own `Model` struct cannot be read (a bug, caught by the
 /// layout test), or for a tileable texture with a structure layer (its periodic lattice renders on
-/// the CPU) or a layer with priority blending (it renders on the CPU).
+/// the CPU).
 pub fn wgsl(texture: &Texture, binding: Binding, entry: Entry) -> Result<String> {
     if texture.structure().is_some_and(|(_, l)| l.is_periodic()) {
         return Err(shader_error(
             "a tileable texture with a structure layer renders on the CPU (its lattice repeats)",
-        ));
-    }
-    if texture
-        .structure()
-        .is_some_and(|(s, _)| s.priority().is_some())
-    {
-        return Err(shader_error(
-            "a structure layer with priority blending renders on the CPU (analyse without \
-             --structure-priority for the GPU)",
         ));
     }
     Ok(format!(

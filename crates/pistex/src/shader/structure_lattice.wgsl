@@ -216,3 +216,90 @@ fn structure_bilinear(q: StructureTexels, t00: vec3<f32>, t10: vec3<f32>, t01: v
     let dxb = t11 - t01;
     return StructureTaps(top + q.f.y * (bottom - top), (dxt + q.f.y * (dxb - dxt)) * q.scale, (bottom - top) * q.scale);
 }
+
+// Priority's share at the footprint level λ (Layer::lod's rho): 1 at full resolution, 0 from the
+// layer's fade start on.
+fn structure_rho(lambda: f32) -> f32 {
+    let start = model.structure.lattice.z;
+    if (start > 0.0) {
+        return clamp(1.0 - lambda / start, 0.0, 1.0);
+    }
+    return select(1.0, 0.0, lambda > 0.0);
+}
+
+// The bilinear phase of a read at u (level-0 texels) of mip `level`: ((1 − f_x)² + f_x²)·((1 −
+// f_y)² + f_y²) of the fractions between texels (1 at a texel centre, 1/4 midway), and its slopes
+// per level-0 texel (Rust `phase`).
+struct StructurePhase {
+    v: f32,
+    dv: vec2<f32>,
+}
+
+fn structure_phase(u: vec2<f32>, level: i32) -> StructurePhase {
+    let inv = exp2(-f32(level));
+    let g = u * inv - vec2<f32>(0.5);
+    let f = g - floor(g);
+    let k = (vec2<f32>(1.0) - f) * (vec2<f32>(1.0) - f) + f * f;
+    let d = (4.0 * f - vec2<f32>(2.0)) * inv;
+    return StructurePhase(k.x * k.y, vec2<f32>(d.x * k.y, d.y * k.x));
+}
+
+// The priority's bias correction at the largest barycentric m and the phase v, scaled by rho:
+// offset, gain, and their slopes per unit of m (`dm_*`) and of v (`dv_*`) (Priority::correction).
+struct StructureCorrection {
+    offset: vec3<f32>,
+    gain: vec3<f32>,
+    dm_offset: vec3<f32>,
+    dv_offset: vec3<f32>,
+    dm_gain: vec3<f32>,
+    dv_gain: vec3<f32>,
+}
+
+fn structure_correction(m: f32, v: f32, rho: f32) -> StructureCorrection {
+    let span = 22.5;
+    let raw = (m - 1.0 / 3.0) * span;
+    let pos = clamp(raw, 0.0, 15.0);
+    let j = min(u32(pos), 14u);
+    let f = pos - f32(j);
+    let inside = raw > 0.0 && raw < 15.0;
+    let wv = (v - 0.25) * (4.0 / 3.0);
+    var out: array<vec3<f32>, 6>;
+    for (var t = 0u; t < 2u; t++) {
+        let base = t * 32u;
+        let ca = model.structure.priority_table[base + j].xyz;
+        let cb = model.structure.priority_table[base + j + 1u].xyz;
+        let ba = model.structure.priority_table[base + 16u + j].xyz;
+        let bb = model.structure.priority_table[base + 17u + j].xyz;
+        let centre = ca + f * (cb - ca);
+        let between = ba + f * (bb - ba);
+        let dc = select(vec3<f32>(0.0), (cb - ca) * span, inside);
+        let db = select(vec3<f32>(0.0), (bb - ba) * span, inside);
+        out[3u * t] = between + wv * (centre - between);
+        out[3u * t + 1u] = db + wv * (dc - db);
+        out[3u * t + 2u] = (centre - between) * (4.0 / 3.0);
+    }
+    return StructureCorrection(rho * out[0], vec3<f32>(1.0) + rho * (out[3] - vec3<f32>(1.0)), rho * out[1], rho * out[2], rho * out[4], rho * out[5]);
+}
+
+// The factors q_k = (w_k − STRUCTURE_MIN_WEIGHT)·2^(e_k − e_max) of the kept vertices (0 for the
+// others), e_k the priority exponents, and the index of the largest e_k (the first).
+struct StructurePriority {
+    q: vec3<f32>,
+    top: u32,
+}
+
+fn structure_priority(w: vec3<f32>, e: vec3<f32>) -> StructurePriority {
+    var top = 0u;
+    for (var n = 0u; n < 3u; n++) {
+        if (w[n] > 0.0 && (w[top] == 0.0 || e[n] > e[top])) {
+            top = n;
+        }
+    }
+    var q = vec3<f32>(0.0);
+    for (var n = 0u; n < 3u; n++) {
+        if (w[n] > 0.0) {
+            q[n] = (w[n] - STRUCTURE_MIN_WEIGHT) * exp2(e[n] - e[top]);
+        }
+    }
+    return StructurePriority(q, top);
+}
