@@ -1249,7 +1249,7 @@ def parse_structure(doc, channels):
     s = doc["structure"]
     keys = {"size", "levels", "edge", "sharpness", "seed", "flip", "fade", "scale", "band_gain",
             "detail"}
-    _keys(s, keys | {"priority"}, keys, "structure")
+    _keys(s, keys, keys, "structure")
     levels = _int(s["levels"], "structure.levels")
     if not 1 <= levels <= 12:
         raise FormatError("structure.levels: must be 1..=12")
@@ -1307,45 +1307,9 @@ def parse_structure(doc, channels):
     else:
         q = decode_detail(s["detail"], width, height, nc)
     mips = detail_mips(q, scale, levels)
-    variances = [level_mean_square(m, l > 0) for l, m in enumerate(mips)]
-    priority = parse_priority(s["priority"], nc, variances[0]) if "priority" in s else None
     return dict(size=(width, height), levels=levels, edge=edge, sharpness=gamma, seed=seed,
                 flip=flip, fade=(lam0, lam1), scale=scale, band_gain=band_gain, mips=mips,
-                variances=variances, priority=priority)
-
-
-PRIORITY_NODES = 16
-
-
-def parse_priority(p, nc, var0):
-    """§9 "Priority": channel, strength and the two tables of 2·16 numbers per channel."""
-    keys = {"channel", "strength", "offset", "gain"}
-    _keys(p, keys, keys, "structure.priority")
-    channel = _int(p["channel"], "structure.priority.channel")
-    if not 0 <= channel < nc:
-        raise FormatError(f"structure.priority.channel: must be below {nc}")
-    strength = _f32(p["strength"], "structure.priority.strength")
-    if not (np.isfinite(strength) and strength != 0 and abs(strength) <= 16):
-        raise FormatError("structure.priority.strength: must be non-zero, within ±16")
-    if not var0[channel] > 0:
-        raise FormatError("structure.priority.channel: has no detail")
-    tables = []
-    for name, low in (("offset", None), ("gain", 0.0)):
-        t = p[name]
-        if not (isinstance(t, list) and len(t) == nc):
-            raise FormatError(f"structure.priority.{name}: one list per channel ({nc})")
-        rows = []
-        for row in t:
-            if not (isinstance(row, list) and len(row) == 2 * PRIORITY_NODES):
-                raise FormatError(f"structure.priority.{name}: lists of {2 * PRIORITY_NODES}")
-            r = np.array([_f32(v, f"structure.priority.{name}") for v in row], dtype=F32)
-            if np.any(~np.isfinite(r)) or np.any(np.abs(r) > 16) or (low is not None
-                                                                     and np.any(r <= low)):
-                raise FormatError(f"structure.priority.{name}: out of range")
-            rows.append(r)
-        tables.append(rows)
-    return dict(channel=channel, strength=strength, offset=tables[0], gain=tables[1],
-                inv_sigma=F32(1.0 / math.sqrt(float(var0[channel]))))
+                variances=[level_mean_square(m, l > 0) for l, m in enumerate(mips)])
 
 
 def level_mean_square(m, between):
@@ -1392,11 +1356,7 @@ def structure_level(st, footprint, aa):
     alpha = F32(min(max(F32(F32(lam1 - lam) / F32(lam1 - lam0)), F32(0.0)), F32(1.0)))
     level = min(int(np.floor(lam)), st["levels"] - 1)
     t = F32(0.0) if level == st["levels"] - 1 else F32(lam - F32(level))
-    if lam0 > 0:                                    # §9 "Priority": its share ρ
-        rho = F32(min(max(F32(F32(1.0) - F32(lam / lam0)), F32(0.0)), F32(1.0)))
-    else:
-        rho = F32(0.0) if lam > 0 else F32(1.0)
-    return alpha, level, t, rho
+    return alpha, level, t
 
 
 def structure_removed_variance(st, lvl):
@@ -1430,9 +1390,7 @@ def structure_detail_with_gradient(st, X, Y, lvl):
     zero = np.zeros(shape, dtype=F32)
     if lvl is None:
         return [zero] * nc, [[zero, zero] for _ in range(nc)]
-    if st["priority"] is not None:
-        return structure_prioritised(st, X, Y, lvl, True)
-    alpha, level, t, rho = lvl
+    alpha, level, t = lvl
     width, height = st["size"]
     gamma = st["sharpness"]
     key = hash32(U32(st["seed"]))
@@ -1555,208 +1513,6 @@ def _bilinear(img, sx, sy):
     return out
 
 
-def _exp2(x):
-    """§9 "Priority": 2^x computed in f64 and rounded to f32."""
-    return np.exp2(x.astype(np.float64)).astype(F32)
-
-
-def _phase(ux, uy, lv):
-    """§9 "Priority": the bilinear phase v = ((1 − f_x)² + f_x²)·((1 − f_y)² + f_y²) of a read at
-    u of level lv, and its slopes per level-0 texel."""
-    inv = F32(2.0 ** -lv)
-    ks, ds = [], []
-    for u in (ux, uy):
-        g = ((u * inv).astype(F32) - F32(0.5)).astype(F32)
-        f = (g - np.floor(g)).astype(F32)
-        om = (F32(1.0) - f).astype(F32)
-        ks.append(((om * om).astype(F32) + (f * f).astype(F32)).astype(F32))
-        ds.append((((F32(4.0) * f).astype(F32) - F32(2.0)).astype(F32) * inv).astype(F32))
-    return (ks[0] * ks[1]).astype(F32), [(ds[0] * ks[1]).astype(F32), (ds[1] * ks[0]).astype(F32)]
-
-
-def _trilinear(st, ux, uy, level, t, channels):
-    """§9 step 5: X_k of the channels `channels` (a slice) at u, with its slopes per level-0
-    texel: lists of arrays and pairs."""
-    x_k = dx_k = None
-    for lv, share in ((level, None), (level + 1, t)):
-        if share is not None and share == 0:
-            break
-        s, ds = _bilinear_with_slopes(st["mips"][lv][..., channels], ux, uy, lv)
-        if share is None:
-            x_k, dx_k = s, ds
-        else:
-            keep = F32(F32(1.0) - share)
-            x_k = [((keep * p).astype(F32) + (share * q).astype(F32)).astype(F32)
-                   for p, q in zip(x_k, s)]
-            dx_k = [[((keep * p[ax]).astype(F32) + (share * q[ax]).astype(F32)).astype(F32)
-                     for ax in range(2)] for p, q in zip(dx_k, ds)]
-    return x_k, dx_k
-
-
-def structure_prioritised(st, X, Y, lvl, want_grad):
-    """§9 "Priority": hi_c of a layer with priority blending (and with want_grad its gradient),
-    in pistex's f32 order.  Returns (values, gradients or None)."""
-    alpha, level, t, rho = lvl
-    pr = st["priority"]
-    nc = len(st["scale"])
-    shape = np.broadcast(X, Y).shape
-    zero = np.zeros(shape, dtype=F32)
-    gamma = st["sharpness"]
-    key = hash32(U32(st["seed"]))
-    verts = structure_vertices(st, X, Y)
-    pw, beta = [], []
-    for _, _, b, _, _ in verts:
-        p = np.ones(shape, dtype=F32)
-        for _ in range(gamma):
-            p = (p * b).astype(F32)
-        pw.append(p)
-        beta.append(b)
-    total = ((pw[0] + pw[1]).astype(F32) + pw[2]).astype(F32)
-    w = [structure_share((p / total).astype(F32)) for p in pw]
-    sh = F32(F32(pr["strength"] * rho) * pr["inv_sigma"])
-    ch = pr["channel"]
-    xs, dxs, es, des, us, jacs = [], [], [], [], [], []
-    for k, (a, b, _, dx, dy) in enumerate(verts):
-        ux, uy, jac = structure_patch(st, key, a, b, dx, dy)
-        x_k, dx_k = _trilinear(st, ux, uy, level, t, slice(None))
-        h, dh = _trilinear(st, ux, uy, level, t, slice(ch, ch + 1))
-        dha = [((dh[0][0] * jac[0][ax]).astype(F32) + (dh[0][1] * jac[1][ax]).astype(F32))
-               .astype(F32) for ax in range(2)]
-        live = w[k] != 0
-        es.append(np.where(live, (sh * h[0]).astype(F32), F32(-np.inf)).astype(F32))
-        des.append([(sh * d).astype(F32) for d in dha])
-        dxs.append([[((dx_k[c][0] * jac[0][ax]).astype(F32)
-                      + (dx_k[c][1] * jac[1][ax]).astype(F32)).astype(F32) for ax in range(2)]
-                    for c in range(nc)])
-        xs.append(x_k)
-        us.append((ux, uy))
-        jacs.append(jac)
-    top = np.where(es[1] > es[0], 1, 0)                 # the first largest e_k
-    top = np.where(es[2] > np.choose(top, es), 2, top)
-    etop = np.choose(top, es)
-    q = []
-    for k in range(3):
-        live = w[k] != 0
-        with np.errstate(invalid="ignore"):
-            ek = _exp2(np.where(live, (es[k] - etop).astype(F32), F32(0)))
-        q.append(np.where(live, ((w[k] - STRUCTURE_MIN_WEIGHT).astype(F32) * ek).astype(F32),
-                          F32(0)).astype(F32))
-    qn = np.sqrt((((q[0] * q[0]).astype(F32) + (q[1] * q[1]).astype(F32)).astype(F32)
-                  + (q[2] * q[2]).astype(F32)).astype(F32)).astype(F32)
-    acc = [zero] * nc
-    kks = []
-    for k in range(3):
-        live = q[k] != 0
-        with np.errstate(invalid="ignore", divide="ignore"):
-            kk = np.where(live, (q[k] / qn).astype(F32), F32(0)).astype(F32)
-        kks.append(kk)
-        for c in range(nc):
-            acc[c] = np.where(live, (acc[c] + (kk * xs[k][c]).astype(F32)).astype(F32), acc[c])
-    m = np.maximum(np.maximum(beta[0], beta[1]), beta[2]).astype(F32)
-    ut = [np.choose(top, [u[a] for u in us]) for a in range(2)]
-    jt = [[np.choose(top, [j[r][cc] for j in jacs]) for cc in range(2)] for r in range(2)]
-    v, dv_u = _phase(ut[0], ut[1], level)
-    span = F32((PRIORITY_NODES - 1) * 1.5)
-    last = F32(PRIORITY_NODES - 1)
-    raw = ((m - (F32(1.0) / F32(3.0))).astype(F32) * span).astype(F32)
-    pos = np.clip(raw, F32(0), last).astype(F32)
-    j = np.minimum(pos.astype(np.int64), PRIORITY_NODES - 2)
-    f = (pos - j.astype(F32)).astype(F32)
-    inside = (raw > 0) & (raw < last)
-    wv = ((v - F32(0.25)).astype(F32) * (F32(4.0) / F32(3.0))).astype(F32)
-
-    def table(row):
-        def at(half):
-            a, b = row[half + j], row[half + j + 1]
-            ba = (b - a).astype(F32)
-            return ((a + (f * ba).astype(F32)).astype(F32),
-                    np.where(inside, (ba * span).astype(F32), F32(0)).astype(F32))
-        centre, dc = at(0)
-        between, db = at(PRIORITY_NODES)
-        cb = (centre - between).astype(F32)
-        return ((between + (wv * cb).astype(F32)).astype(F32),
-                (db + (wv * (dc - db).astype(F32)).astype(F32)).astype(F32),
-                (cb * (F32(4.0) / F32(3.0))).astype(F32))
-
-    vals, corr = [], []
-    for c in range(nc):
-        mu, dmu, dmu_v = table(pr["offset"][c])
-        g, dg, dg_v = table(pr["gain"][c])
-        off = (rho * mu).astype(F32)
-        gain = (F32(1.0) + (rho * (g - F32(1.0)).astype(F32)).astype(F32)).astype(F32)
-        corr.append((off, gain, ((rho * dmu).astype(F32), (rho * dmu_v).astype(F32)),
-                     ((rho * dg).astype(F32), (rho * dg_v).astype(F32))))
-        vals.append((alpha * ((acc[c] - off).astype(F32) * gain).astype(F32)).astype(F32))
-    if not want_grad:
-        return vals, None
-    # The derivatives: r_k = (p_k − c·S)·E_k, κ_k = r_k/‖r‖ (pistex's order).
-    ln2 = F32(math.log(2.0))
-    ex = st["edge"]
-    ey = ex * SQRT3 / 2.0
-    da = (F32(1.0 / ex), F32(-0.5 / ey))
-    dbl = (F32(0.0), F32(1.0 / ey))
-    low = (verts[0][0] == verts[2][0] - 1) & (verts[0][1] == verts[2][1])
-    lows = [[F32(F32(-da[0]) - dbl[0]), F32(F32(-da[1]) - dbl[1])], list(dbl), list(da)]
-    ups = [[F32(da[0] + dbl[0]), F32(da[1] + dbl[1])], [-dbl[0], -dbl[1]], [-da[0], -da[1]]]
-    dbeta = [[np.where(low, lows[k][a], ups[k][a]).astype(F32) for a in range(2)] for k in range(3)]
-    dp = []
-    for k in range(3):
-        qq = np.ones(shape, dtype=F32)
-        for _ in range(gamma - 1):
-            qq = (qq * beta[k]).astype(F32)
-        g = (F32(gamma) * qq).astype(F32)
-        dp.append([(g * dbeta[k][a]).astype(F32) for a in range(2)])
-    dsum = [((dp[0][a] + dp[1][a]).astype(F32) + dp[2][a]).astype(F32) for a in range(2)]
-    detop = [np.choose(top, [d[a] for d in des]) for a in range(2)]
-    r, dr = [], []
-    for k in range(3):
-        live = q[k] != 0
-        with np.errstate(invalid="ignore"):
-            ek = _exp2(np.where(live, (es[k] - etop).astype(F32), F32(0)))
-        base = (pw[k] - (STRUCTURE_MIN_WEIGHT * total).astype(F32)).astype(F32)
-        rk = np.where(live, (base * ek).astype(F32), F32(0)).astype(F32)
-        drk = []
-        for a in range(2):
-            dbk = (dp[k][a] - (STRUCTURE_MIN_WEIGHT * dsum[a]).astype(F32)).astype(F32)
-            term = ((rk * ln2).astype(F32) * (des[k][a] - detop[a]).astype(F32)).astype(F32)
-            drk.append(np.where(live, ((dbk * ek).astype(F32) + term).astype(F32), F32(0)))
-        r.append(rk)
-        dr.append(drk)
-    n2 = (((r[0] * r[0]).astype(F32) + (r[1] * r[1]).astype(F32)).astype(F32)
-          + (r[2] * r[2]).astype(F32)).astype(F32)
-    n = np.sqrt(n2).astype(F32)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        dn = [((((r[0] * dr[0][a]).astype(F32) + (r[1] * dr[1][a]).astype(F32)).astype(F32)
-                + (r[2] * dr[2][a]).astype(F32)).astype(F32) / n).astype(F32) for a in range(2)]
-    dacc = [[zero, zero] for _ in range(nc)]
-    for k in range(3):
-        live = q[k] != 0
-        for a in range(2):
-            with np.errstate(invalid="ignore", divide="ignore"):
-                dk = ((((dr[k][a] * n).astype(F32) - (r[k] * dn[a]).astype(F32)).astype(F32))
-                      / n2).astype(F32)
-            for c in range(nc):
-                term = ((dk * xs[k][c]).astype(F32) + (kks[k] * dxs[k][c][a]).astype(F32))
-                dacc[c][a] = np.where(live, (dacc[c][a] + term.astype(F32)).astype(F32),
-                                      dacc[c][a])
-    km = np.where(beta[1] > beta[0], 1, 0)              # the first largest β_k
-    km = np.where(beta[2] > np.choose(km, beta), 2, km)
-    grads = []
-    for c in range(nc):
-        off, gain, doff_, dgain_ = corr[c]
-        pair = []
-        for a in range(2):
-            dm = np.choose(km, [d[a] for d in dbeta])
-            dv = ((dv_u[0] * jt[0][a]).astype(F32) + (dv_u[1] * jt[1][a]).astype(F32)).astype(F32)
-            doff = ((doff_[0] * dm).astype(F32) + (doff_[1] * dv).astype(F32)).astype(F32)
-            dgain = ((dgain_[0] * dm).astype(F32) + (dgain_[1] * dv).astype(F32)).astype(F32)
-            d = (((dacc[c][a] - doff).astype(F32) * gain).astype(F32)
-                 + ((acc[c] - off).astype(F32) * dgain).astype(F32)).astype(F32)
-            pair.append((alpha * d).astype(F32))
-        grads.append(pair)
-    return vals, grads
-
-
 def structure_vertices(st, X, Y):
     """§9 steps 1–2: the three lattice vertices of each point (X, Y) (f64 exemplar pixels,
     broadcastable) as (a, b) ids (int64), their barycentric weights β (f32) and d = p − c (f32)."""
@@ -1815,9 +1571,7 @@ def structure_detail(st, X, Y, lvl):
     of f32 arrays, one per channel (None where the layer has faded out)."""
     if lvl is None:
         return None
-    if st["priority"] is not None:
-        return structure_prioritised(st, X, Y, lvl, False)[0]
-    alpha, level, t, rho = lvl
+    alpha, level, t = lvl
     width, height = st["size"]
     gamma = st["sharpness"]
     key = hash32(U32(st["seed"]))

@@ -20,8 +20,7 @@
 //! is a markdown table per photo and candidate, then the means per class of photo with the
 //! ratios to the floor that the quality goals use.
 //!
-//! Options: `--structure` adds the structured row; `--priority S` a structured row with priority
-//! blending of strength `S`; `--large` also measures the periodicity of
+//! Options: `--structure` adds the structured row; `--large` also measures the periodicity of
 //! 4096² pistex renders; `--no-peer` skips texture-synthesis (it takes minutes per large photo);
 //! `--save DIR` writes every candidate as a PNG. With no photos, every PNG of `testdata/`.
 
@@ -65,7 +64,6 @@ const GOAL_PERIODICITY: f64 = 0.05;
 
 struct Options {
     structure: bool,
-    priority: Option<f32>,
     large: bool,
     peer: bool,
     save: Option<PathBuf>,
@@ -199,7 +197,6 @@ fn main() -> ExitCode {
 fn parse_args() -> Result<Options, String> {
     let mut options = Options {
         structure: false,
-        priority: None,
         large: false,
         peer: true,
         save: None,
@@ -210,11 +207,6 @@ fn parse_args() -> Result<Options, String> {
         match arg.to_str() {
             Some("--structure") => options.structure = true,
             Some("--large") => options.large = true,
-            Some("--priority") => {
-                let s = args.next().ok_or("--priority needs a strength")?;
-                let s = s.to_str().and_then(|s| s.parse().ok());
-                options.priority = Some(s.ok_or("--priority needs a number")?);
-            }
             Some("--no-peer") => options.peer = false,
             Some("--save") => {
                 let dir = args.next().ok_or("--save needs a directory")?;
@@ -222,7 +214,7 @@ fn parse_args() -> Result<Options, String> {
             }
             Some(flag) if flag.starts_with("--") => {
                 return Err(format!(
-                    "unknown option {flag} (options: --structure, --priority S, --large, --no-peer, --save DIR)"
+                    "unknown option {flag} (options: --structure, --large, --no-peer, --save DIR)"
                 ));
             }
             _ => options.photos.push(PathBuf::from(arg)),
@@ -329,13 +321,6 @@ fn run() -> Result<(), String> {
         if options.structure {
             candidates.push(("pistex+structure", Some(params(StructureMode::On))));
             candidates.push(("pistex auto", Some(params(StructureMode::Auto))));
-        }
-        if let Some(s) = options.priority {
-            let p = AnalysisParams {
-                structure_priority: s,
-                ..params(StructureMode::On)
-            };
-            candidates.push(("pistex+priority", Some(p)));
         }
         if options.peer {
             candidates.push(("texture-synthesis", None));

@@ -282,11 +282,6 @@ struct AnalysisFlags {
     /// full resolution), 16..=4096: smaller model files, fewer distinct patches [default: 1024].
     #[arg(long, value_name = "PX", value_parser = clap::value_parser!(u32).range(16..=4096))]
     structure_size: Option<u32>,
-    /// Let the brighter patch win where the structure layer's patches overlap, so that seams run
-    /// through the dark gaps between stones or leaves instead of across them: the strength,
-    /// 0..=16 (0 off, the default; 2 to 4 for objects on a darker ground). Photos only.
-    #[arg(long, value_name = "S")]
-    structure_priority: Option<f32>,
     /// Analysis parameters from a TOML file (fields of `AnalysisParams`); flags override it.
     #[arg(long, value_name = "FILE")]
     params: Option<PathBuf>,
@@ -783,9 +778,6 @@ impl AnalysisFlags {
         }
         if let Some(n) = self.structure_size {
             p.structure_size = n;
-        }
-        if let Some(s) = self.structure_priority {
-            p.structure_priority = s;
         }
         p.validate().context("invalid analysis parameters")?;
         Ok(p)

@@ -80,9 +80,7 @@ fn serde_json_value(params: &AnalysisParams) -> Result<serde_json::Value, String
 /// or "cook-derose"), estimator ("leakage" or "paper"), window ("hann", "none" or "auto"),
 /// histogram_iterations (0..8), tile_size_3d (even, 8..256), harmonics (0..16; 0 isotropic),
 /// structure ("auto", "on" or "off": the photo's own detail over the coarse octaves, for photos
-/// of objects; docs/METHOD.md §21), structure_size (16..4096 px, the largest edge it keeps) and
-/// structure_priority (0..16, 0 off: where patches overlap the brighter wins, so that seams run
-/// through the dark gaps between objects; docs/METHOD.md §21.9).
+/// of objects; docs/METHOD.md §21) and structure_size (16..4096 px, the largest edge it keeps).
 ///
 /// Raises FileError (an OSError) for a file that cannot be read, InputError (a ValueError) for
 /// an image that does not decode, an unknown or out-of-range parameter, or a photo too small.

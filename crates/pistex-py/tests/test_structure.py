@@ -41,18 +41,6 @@ def test_structure_reaches_the_analysis(cli, structured_file):
         pistex.analyze(PEBBLES, structure="sometimes")
 
 
-def test_structure_priority_reaches_the_analysis(cli, tmp_path):
-    path = tmp_path / "pebbles_priority.pistex.json"
-    run(cli, "analyze", PEBBLES, "-o", path, "--seed", TEST_SEED, "--structure", "on",
-        "--structure-size", SIZE, "--structure-priority", 3)
-    t = pistex.analyze(PEBBLES, seed=TEST_SEED, structure="on", structure_size=SIZE,
-                       structure_priority=3)
-    assert t.to_json() == path.read_text()
-    assert abs(json.loads(t.to_json())["structure"]["priority"]["strength"]) == 3
-    with pytest.raises(pistex.InputError, match="structure_priority"):
-        pistex.analyze(PEBBLES, structure="on", structure_priority=20)
-
-
 def test_without_structure_is_the_gaussian_model(structured_file):
     t = pistex.load(structured_file)
     g = t.without_structure()

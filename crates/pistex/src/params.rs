@@ -101,12 +101,6 @@ pub struct AnalysisParams {
     /// at full resolution), `16..=4096`, default [`Self::DEFAULT_STRUCTURE_SIZE`]. Smaller
     /// models, fewer photo patches to draw from.
     pub structure_size: u32,
-    /// Priority blending of the structure layer (docs/METHOD.md §21.9): where patches overlap,
-    /// the brighter one at each point wins, so that seams run through the dark gaps between
-    /// objects. `0` (the default) blends without priority; otherwise the strength, `0..=16`
-    /// (2 to 4 for stones and leaves): a patch whose detail is one standard deviation brighter
-    /// than another's weighs `2^strength` times more. Photos only.
-    pub structure_priority: f32,
 }
 
 impl AnalysisParams {
@@ -235,13 +229,6 @@ impl AnalysisParams {
         {
             return Err(invalid("structure_size", self.structure_size, "16..=4096"));
         }
-        if !(0.0..=crate::structure::MAX_PRIORITY).contains(&self.structure_priority) {
-            return Err(Error::InvalidParam {
-                name: "structure_priority",
-                value: f64::from(self.structure_priority),
-                range: "0..=16",
-            });
-        }
         if self.histogram_iterations > 8 {
             return Err(invalid(
                 "histogram_iterations",
@@ -286,7 +273,6 @@ impl Default for AnalysisParams {
             harmonics: Self::DEFAULT_HARMONICS,
             structure: StructureMode::Auto,
             structure_size: Self::DEFAULT_STRUCTURE_SIZE,
-            structure_priority: 0.0,
         }
     }
 }

@@ -31,14 +31,6 @@ pub const MAX_CHANNELS: usize = 16;
 /// Channels per embedded image of a material's layer (docs/FORMAT.md §9, "Materials"): the
 /// channel count of a material's evaluation groups.
 pub const GROUP: usize = 3;
-/// The nodes of a priority's bias correction, evenly spaced over the largest barycentric weight
-/// `1/3..=1` (docs/FORMAT.md §9, "Priority").
-pub const PRIORITY_NODES: usize = 16;
-/// A priority table's length per channel: [`PRIORITY_NODES`] for reads at texel centres, then as
-/// many for reads midway between texels.
-pub const PRIORITY_TABLE: usize = 2 * PRIORITY_NODES;
-/// The largest priority strength (in either sign).
-pub const MAX_PRIORITY: f32 = 16.0;
 
 /// The integer hash of the layer (docs/FORMAT.md §9): `lowbias32` (C. Wellons), the hash the
 /// noise's blending corners use, the same bits in every language with 32-bit wrapping
@@ -81,8 +73,6 @@ pub struct Layer {
     mips: Arc<Vec<Vec<f32>>>,
     /// Per level, per channel: the mean square of the texels.
     variance: Arc<Vec<Vec<f64>>>,
-    /// Priority blending, when the layer has it.
-    priority: Option<Arc<Priority>>,
 }
 
 impl std::fmt::Debug for Layer {
@@ -93,10 +83,6 @@ impl std::fmt::Debug for Layer {
             .field("scale", &self.scale)
             .field("band_gain", &self.band_gain)
             .field("grouped", &self.grouped)
-            .field(
-                "priority",
-                &self.priority.as_ref().map(|p| (p.channel, p.strength)),
-            )
             .field("detail_base64_len", &self.encoded_len())
             .finish_non_exhaustive()
     }
@@ -110,7 +96,6 @@ impl PartialEq for Layer {
             && self.band_gain == other.band_gain
             && self.grouped == other.grouped
             && self.detail == other.detail
-            && self.priority.as_ref().map(|p| p.file()) == other.priority.as_ref().map(|p| p.file())
     }
 }
 
@@ -128,18 +113,6 @@ struct LayerFile {
     scale: Vec<f32>,
     band_gain: Vec<Vec<f32>>,
     detail: DetailFile,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    priority: Option<PriorityFile>,
-}
-
-/// `priority` as the file stores it (docs/FORMAT.md §9, "Priority").
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct PriorityFile {
-    channel: u32,
-    strength: f32,
-    offset: Vec<Vec<f32>>,
-    gain: Vec<Vec<f32>>,
 }
 
 /// `detail` as the file stores it: one image (a photo's layer) or a list of them (a material's).
@@ -168,7 +141,6 @@ impl From<Layer> for LayerFile {
             } else {
                 DetailFile::One(l.detail[0].clone())
             },
-            priority: l.priority.as_ref().map(|p| p.file()),
         }
     }
 }
@@ -194,59 +166,15 @@ impl TryFrom<LayerFile> for Layer {
             DetailFile::One(d) => (decode_png(&d, f.size, channels)?, vec![d]),
             DetailFile::Groups(d) => (decode_groups(&d, f.size, channels)?, d),
         };
-        let layer = Self::from_quantised(
+        Ok(Self::from_quantised(
             f.size,
             placement,
             f.scale,
             f.band_gain,
             (detail.into(), grouped),
             &q,
-        );
-        match f.priority {
-            None => Ok(layer),
-            Some(p) => {
-                let offset = nodes("priority.offset", &p.offset, channels, 16.0, f32::MIN)?;
-                let gain = nodes("priority.gain", &p.gain, channels, 16.0, 0.0)?;
-                layer.with_priority_tables(p.channel as usize, p.strength, offset, gain)
-            }
-        }
+        ))
     }
-}
-
-/// A priority's table `v` (field `field`): one list of [`PRIORITY_TABLE`] finite numbers per
-/// channel, each at most `max` in magnitude and above `min`.
-fn nodes(
-    field: &str,
-    v: &[Vec<f32>],
-    channels: usize,
-    max: f32,
-    min: f32,
-) -> Result<Vec<[f32; PRIORITY_TABLE]>> {
-    if v.len() != channels {
-        return Err(bad(
-            field,
-            format!("needs {channels} lists, one per channel"),
-        ));
-    }
-    v.iter()
-        .map(|l| {
-            let ok = l.len() == PRIORITY_TABLE
-                && l.iter()
-                    .all(|x| x.is_finite() && x.abs() <= max && *x > min);
-            if !ok {
-                return Err(bad(
-                    field,
-                    format!(
-                        "needs lists of {PRIORITY_TABLE} numbers in ({}, {max}]",
-                        if min == f32::MIN { -max } else { min }
-                    ),
-                ));
-            }
-            let mut a = [0.0f32; PRIORITY_TABLE];
-            a.copy_from_slice(l);
-            Ok(a)
-        })
-        .collect()
 }
 
 /// An error of the layer's field `field`.
@@ -685,24 +613,6 @@ impl Layer {
         } else {
             self.detail.to_vec()
         };
-        let priority = self.priority.as_ref().map(|p| {
-            let pick = |t: &[[f32; PRIORITY_TABLE]], pad: f32| -> Vec<[f32; PRIORITY_TABLE]> {
-                (0..out)
-                    .map(|c| {
-                        if c < k {
-                            t[first + c]
-                        } else {
-                            [pad; PRIORITY_TABLE]
-                        }
-                    })
-                    .collect()
-            };
-            Arc::new(Priority {
-                offset: pick(&p.offset, 0.0),
-                gain: pick(&p.gain, 1.0),
-                ..(**p).clone()
-            })
-        });
         Self {
             size: self.size,
             placement: self.placement,
@@ -712,7 +622,6 @@ impl Layer {
             grouped: false,
             mips: Arc::new(mips),
             variance: Arc::new(variance),
-            priority,
         }
     }
 }
@@ -800,7 +709,6 @@ impl Layer {
             grouped,
             mips: Arc::new(mips),
             variance: Arc::new(variance),
-            priority: None,
         }
     }
 
@@ -868,7 +776,6 @@ impl Layer {
                 alpha: 0.0,
                 level: 0,
                 t: 0.0,
-                rho: 0.0,
             };
         }
         let alpha = ((b - lambda) / (b - a)).clamp(0.0, 1.0);
@@ -879,21 +786,7 @@ impl Layer {
         } else {
             lambda - level as f32
         };
-        // Priority blending fades out from full resolution to the level where the layer starts
-        // to fade (docs/FORMAT.md §9, "Priority").
-        let rho = if a > 0.0 {
-            (1.0 - lambda / a).clamp(0.0, 1.0)
-        } else if lambda > 0.0 {
-            0.0
-        } else {
-            1.0
-        };
-        Lod {
-            alpha,
-            level,
-            t,
-            rho,
-        }
+        Lod { alpha, level, t }
     }
 
     /// Per channel, the detail variance (z units) a footprint of `footprint` takes away: the
@@ -936,10 +829,6 @@ impl Layer {
         cache: &mut PatchCache,
     ) {
         if lod.alpha <= 0.0 {
-            return;
-        }
-        if let Some(pr) = &self.priority {
-            self.add_prioritised(pr, lattice, lod, p, (z, None), cache);
             return;
         }
         let nc = self.channels().min(z.len());
@@ -1014,11 +903,6 @@ impl Layer {
         if lod.alpha <= 0.0 {
             return;
         }
-        if let Some(pr) = &self.priority {
-            let mut cache = PatchCache::default();
-            self.add_prioritised(pr, lattice, lod, p, (z, Some(dz)), &mut cache);
-            return;
-        }
         let nc = self.channels().min(z.len()).min(dz.len());
         let (verts, beta, dbeta) = lattice.triangle_with_slopes(p);
         let gamma = self.placement.sharpness;
@@ -1082,231 +966,6 @@ impl Layer {
         }
     }
 
-    /// [`Self::add_cached`] (`dz` `None`) or [`Self::add_with_gradient`] of a layer with priority
-    /// blending (docs/FORMAT.md §9, "Priority"): the kept vertices' weights are multiplied by
-    /// `2^(s·(h_k − h_max))`, `h_k` the patch's priority value at the point, and the blend is
-    /// corrected by the offset and gain of its largest barycentric weight.
-    fn add_prioritised(
-        &self,
-        pr: &Priority,
-        lattice: &Lattice,
-        lod: &Lod,
-        p: [f64; 2],
-        (z, mut dz): (&mut [f32], Option<&mut [[f32; 2]]>),
-        cache: &mut PatchCache,
-    ) {
-        let want = dz.is_some();
-        let mut nc = self.channels().min(z.len());
-        if let Some(d) = &dz {
-            nc = nc.min(d.len());
-        }
-        let (verts, beta, dbeta) = if want {
-            lattice.triangle_with_slopes(p)
-        } else {
-            let (v, b) = lattice.triangle(p);
-            (v, b, [[0.0; 2]; 3])
-        };
-        let gamma = self.placement.sharpness;
-        let pw = beta.map(|b| power(b, gamma));
-        let sum = pw[0] + pw[1] + pw[2];
-        let w = pw.map(|v| share(v / sum));
-        let strength = pr.strength * lod.rho;
-        let mut x = [[0.0f32; 3]; 3];
-        let mut dx = [[[0.0f32; 2]; 3]; 3];
-        let mut e = [f32::NEG_INFINITY; 3];
-        let mut de = [[0.0f32; 2]; 3];
-        for k in 0..3 {
-            if w[k] == 0.0 {
-                continue;
-            }
-            let (u, jac) = cache.get(self, lattice, verts[k]).at(p);
-            let mut h = [0.0f32];
-            let mut dh = [[0.0f32; 2]];
-            self.read(
-                &self.mips,
-                lod,
-                u,
-                &mut x[k],
-                want.then_some(&mut dx[k]),
-                jac,
-            );
-            self.read_plane(&pr.plane, lod, u, &mut h, want.then_some(&mut dh), jac);
-            let sh = strength * pr.inv_sigma;
-            e[k] = sh * h[0];
-            de[k] = [sh * dh[0][0], sh * dh[0][1]];
-        }
-        let top = (0..3).fold(0, |t, k| if e[k] > e[t] { k } else { t });
-        // The share above the cut, so that a vertex's factor falls to 0 where it is left out:
-        // priority cannot make a patch that ends at the cut win there.
-        let q: [f32; 3] = std::array::from_fn(|k| {
-            if w[k] == 0.0 {
-                0.0
-            } else {
-                (w[k] - MIN_WEIGHT) * exp2(e[k] - e[top])
-            }
-        });
-        let qn = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
-        let mut acc = [0.0f32; 3];
-        for k in 0..3 {
-            if q[k] != 0.0 {
-                let kk = q[k] / qn;
-                for c in 0..nc {
-                    acc[c] += kk * x[k][c];
-                }
-            }
-        }
-        let m = beta[0].max(beta[1]).max(beta[2]);
-        let (ut, jt) = cache.get(self, lattice, verts[top]).at(p);
-        let (v, dv_u) = phase(ut, lod.level);
-        let corr: [Correction; 3] = std::array::from_fn(|c| {
-            if c < nc {
-                pr.correction(c, m, v, lod.rho)
-            } else {
-                Correction::NONE
-            }
-        });
-        for c in 0..nc {
-            z[c] += lod.alpha * ((acc[c] - corr[c].offset) * corr[c].gain);
-        }
-        let Some(dz) = dz.as_deref_mut() else {
-            return;
-        };
-        // The derivatives: r_k = (p_k − c·S)·E_k with S = Σp and c = MIN_WEIGHT (κ_k = r_k/‖r‖,
-        // as q_k/‖q‖), E_k = 2^(e_k − e_top).
-        let ln2 = std::f32::consts::LN_2;
-        let dp: [[f32; 2]; 3] = std::array::from_fn(|k| {
-            let g = gamma as f32 * power(beta[k], gamma - 1);
-            [g * dbeta[k][0], g * dbeta[k][1]]
-        });
-        let dsum: [f32; 2] = std::array::from_fn(|a| dp[0][a] + dp[1][a] + dp[2][a]);
-        let mut r = [0.0f32; 3];
-        let mut dr = [[0.0f32; 2]; 3];
-        for k in 0..3 {
-            if q[k] == 0.0 {
-                continue;
-            }
-            let ek = exp2(e[k] - e[top]);
-            let base = pw[k] - MIN_WEIGHT * sum;
-            r[k] = base * ek;
-            for a in 0..2 {
-                let db = dp[k][a] - MIN_WEIGHT * dsum[a];
-                dr[k][a] = db * ek + r[k] * ln2 * (de[k][a] - de[top][a]);
-            }
-        }
-        let n2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
-        let n = n2.sqrt();
-        let dn: [f32; 2] =
-            std::array::from_fn(|a| (0..3).map(|k| r[k] * dr[k][a]).sum::<f32>() / n);
-        let mut dacc = [[0.0f32; 2]; 3];
-        for k in 0..3 {
-            if q[k] == 0.0 {
-                continue;
-            }
-            let kk = q[k] / qn;
-            for a in 0..2 {
-                let dk = (dr[k][a] * n - r[k] * dn[a]) / n2;
-                for c in 0..nc {
-                    dacc[c][a] += dk * x[k][c] + kk * dx[k][c][a];
-                }
-            }
-        }
-        let km = (0..3).fold(0, |t, k| if beta[k] > beta[t] { k } else { t });
-        for c in 0..nc {
-            let k = corr[c];
-            for a in 0..2 {
-                let dm = dbeta[km][a];
-                let dv = dv_u[0] * jt[0][a] + dv_u[1] * jt[1][a];
-                let doff = k.d_offset[0] * dm + k.d_offset[1] * dv;
-                let dgain = k.d_gain[0] * dm + k.d_gain[1] * dv;
-                let d = (dacc[c][a] - doff) * k.gain + (acc[c] - k.offset) * dgain;
-                dz[c][a] += lod.alpha * d;
-            }
-        }
-    }
-
-    /// The trilinear sample of `mips` (this layer's, or a priority plane) at `lod` and `u` into
-    /// `out` (one value per channel of `mips`), and with `d` its slopes per exemplar pixel through
-    /// the patch's flip `jac` (`∂u/∂p`).
-    #[inline(always)]
-    fn read<const N: usize>(
-        &self,
-        mips: &[Vec<f32>],
-        lod: &Lod,
-        u: [f32; 2],
-        out: &mut [f32; N],
-        d: Option<&mut [[f32; 2]; N]>,
-        jac: [[f32; 2]; 2],
-    ) {
-        let nc = mips[0].len() / (self.size[0] as usize * self.size[1] as usize);
-        let mut du = [[0.0f32; 2]; N];
-        self.bilinear(&mips[lod.level], nc, lod.level, u, out, &mut du);
-        if lod.t > 0.0 {
-            let mut x2 = [0.0f32; N];
-            let mut du2 = [[0.0f32; 2]; N];
-            self.bilinear(
-                &mips[lod.level + 1],
-                nc,
-                lod.level + 1,
-                u,
-                &mut x2,
-                &mut du2,
-            );
-            for c in 0..N {
-                out[c] = (1.0 - lod.t) * out[c] + lod.t * x2[c];
-                for a in 0..2 {
-                    du[c][a] = (1.0 - lod.t) * du[c][a] + lod.t * du2[c][a];
-                }
-            }
-        }
-        if let Some(d) = d {
-            for c in 0..N {
-                for a in 0..2 {
-                    d[c][a] = du[c][0] * jac[0][a] + du[c][1] * jac[1][a];
-                }
-            }
-        }
-    }
-
-    /// [`Self::read`] of a one-channel priority plane.
-    #[inline(always)]
-    fn read_plane(
-        &self,
-        mips: &[Vec<f32>],
-        lod: &Lod,
-        u: [f32; 2],
-        out: &mut [f32; 1],
-        d: Option<&mut [[f32; 2]; 1]>,
-        jac: [[f32; 2]; 2],
-    ) {
-        self.read(mips, lod, u, out, d, jac);
-    }
-
-    /// The bilinear sample of `m` (level `l`, `nc` channels interleaved, the first `N` read) at
-    /// `u` (level-0 texels) into `out`, with its slopes per level-0 texel into `d`: the
-    /// arithmetic of [`Self::sample_with_slopes`].
-    #[inline(always)]
-    fn bilinear<const N: usize>(
-        &self,
-        m: &[f32],
-        nc: usize,
-        l: usize,
-        u: [f32; 2],
-        out: &mut [f32; N],
-        d: &mut [[f32; 2]; N],
-    ) {
-        let (taps, f) = self.taps_of(l, u, nc);
-        let inv = 1.0 / (1u32 << l) as f32;
-        for c in 0..N.min(nc) {
-            let t = |k: usize| m[taps[k] + c];
-            let top = t(0) + f[0] * (t(1) - t(0));
-            let bottom = t(2) + f[0] * (t(3) - t(2));
-            out[c] = top + f[1] * (bottom - top);
-            let dxt = t(1) - t(0);
-            let dxb = t(3) - t(2);
-            d[c] = [(dxt + f[1] * (dxb - dxt)) * inv, (bottom - top) * inv];
-        }
-    }
-
     /// The bilinear sample of level `l` at `u` (level-0 texels) into `out`.
     #[inline(always)]
     fn sample(&self, l: usize, u: [f32; 2], out: &mut [f32; 3]) {
@@ -1342,12 +1001,6 @@ impl Layer {
     /// count) of level `l` around `u` and the fractions between them.
     #[inline(always)]
     fn taps(&self, l: usize, u: [f32; 2]) -> ([usize; 4], [f32; 2]) {
-        self.taps_of(l, u, self.channels())
-    }
-
-    /// [`Self::taps`] of a level with `nc` channels interleaved.
-    #[inline(always)]
-    fn taps_of(&self, l: usize, u: [f32; 2], nc: usize) -> ([usize; 4], [f32; 2]) {
         let inv = 1.0 / (1u32 << l) as f32;
         let (w, h) = ((self.size[0] >> l) as i32, (self.size[1] >> l) as i32);
         let gx = u[0] * inv - 0.5;
@@ -1357,6 +1010,7 @@ impl Layer {
         let y0 = wrap(fy as i32, h);
         let x1 = if x0 + 1 == w { 0 } else { x0 + 1 };
         let y1 = if y0 + 1 == h { 0 } else { y0 + 1 };
+        let nc = self.channels();
         let at = |x: i32, y: i32| (y as usize * w as usize + x as usize) * nc;
         (
             [at(x0, y0), at(x1, y0), at(x0, y1), at(x1, y1)],
@@ -1460,294 +1114,6 @@ fn mean_square(m: &[f32], w: usize, h: usize, nc: usize, c: usize, between: bool
     sum / (16 * w * h).max(1) as f64
 }
 
-/// A priority's bias correction at a point ([`Priority::correction`]): `(z − offset)·gain`, with
-/// the slopes of both per unit of the largest barycentric and of the bilinear phase.
-#[derive(Clone, Copy, Debug)]
-struct Correction {
-    offset: f32,
-    gain: f32,
-    d_offset: [f32; 2],
-    d_gain: [f32; 2],
-}
-
-impl Correction {
-    const NONE: Self = Self {
-        offset: 0.0,
-        gain: 1.0,
-        d_offset: [0.0; 2],
-        d_gain: [0.0; 2],
-    };
-}
-
-/// The bilinear phase of a read at `u` (level-0 texels) of level `l`: `((1 − f_x)² + f_x²)·((1 −
-/// f_y)² + f_y²)` of the fractions `f` between texels, the variance a bilinear sample keeps of
-/// independent texels (1 at a texel centre, 1/4 midway), and its slopes per level-0 texel.
-#[inline(always)]
-fn phase(u: [f32; 2], l: usize) -> (f32, [f32; 2]) {
-    let inv = 1.0 / (1u32 << l) as f32;
-    let f = u.map(|x| {
-        let g = x * inv - 0.5;
-        g - g.floor()
-    });
-    let k = f.map(|f| (1.0 - f) * (1.0 - f) + f * f);
-    let d = f.map(|f| (4.0 * f - 2.0) * inv);
-    (k[0] * k[1], [d[0] * k[1], d[1] * k[0]])
-}
-
-/// `2^x` in `f32`: computed in `f64` and rounded, so that every language gets the same bits.
-#[inline(always)]
-fn exp2(x: f32) -> f32 {
-    f64::from(x).exp2() as f32
-}
-
-/// Priority blending (docs/METHOD.md §21.9, docs/FORMAT.md §9 "Priority"): where patches overlap,
-/// the one whose priority channel is higher at the point wins, so that seams run through the
-/// low values (the gaps between stones) rather than across the objects; a bias correction per
-/// blend zone keeps the layer's mean and variance.
-#[derive(Clone, Debug)]
-pub struct Priority {
-    /// The channel whose detail ranks the patches.
-    channel: usize,
-    /// `s`: a patch one standard deviation of the channel's detail above another weighs `2^s`
-    /// times more (negative: lower values win); 2 to 4 for objects on a darker ground.
-    strength: f32,
-    /// Per channel, the offset (z units) at each node of the largest barycentric weight.
-    offset: Vec<[f32; PRIORITY_TABLE]>,
-    /// Per channel, the gain at each node.
-    gain: Vec<[f32; PRIORITY_TABLE]>,
-    /// `1/σ` of the channel's detail (full resolution).
-    inv_sigma: f32,
-    /// The channel's mips, one value per texel.
-    plane: Arc<Vec<Vec<f32>>>,
-}
-
-impl Priority {
-    /// The priority as the file stores it.
-    fn file(&self) -> PriorityFile {
-        PriorityFile {
-            channel: self.channel as u32,
-            strength: self.strength,
-            offset: self.offset.iter().map(|v| v.to_vec()).collect(),
-            gain: self.gain.iter().map(|v| v.to_vec()).collect(),
-        }
-    }
-
-    /// The bias correction of channel `c` at the largest barycentric weight `m` and the
-    /// bilinear phase `v` (1 at a texel centre, 1/4 midway between four texels), scaled by the
-    /// level of detail's share `rho`: the offset, the gain, and their slopes per unit of `m` and
-    /// of `v`.
-    #[inline(always)]
-    fn correction(&self, c: usize, m: f32, v: f32, rho: f32) -> Correction {
-        const SPAN: f32 = (PRIORITY_NODES - 1) as f32 * 1.5;
-        const LAST: f32 = (PRIORITY_NODES - 1) as f32;
-        let raw = (m - 1.0 / 3.0) * SPAN;
-        let pos = raw.clamp(0.0, LAST);
-        let j = (pos as usize).min(PRIORITY_NODES - 2);
-        let f = pos - j as f32;
-        let inside = raw > 0.0 && raw < LAST;
-        let at = |t: &[f32; PRIORITY_TABLE], half: usize| {
-            let (a, b) = (t[half + j], t[half + j + 1]);
-            (a + f * (b - a), if inside { (b - a) * SPAN } else { 0.0 })
-        };
-        let wv = (v - 0.25) * (4.0 / 3.0);
-        let mix = |t: &[f32; PRIORITY_TABLE]| {
-            let (centre, dc) = at(t, 0);
-            let (between, db) = at(t, PRIORITY_NODES);
-            (
-                between + wv * (centre - between),
-                db + wv * (dc - db),
-                (centre - between) * (4.0 / 3.0),
-            )
-        };
-        let (mu, dmu, dmu_v) = mix(&self.offset[c]);
-        let (g, dg, dg_v) = mix(&self.gain[c]);
-        Correction {
-            offset: rho * mu,
-            gain: 1.0 + rho * (g - 1.0),
-            d_offset: [rho * dmu, rho * dmu_v],
-            d_gain: [rho * dg, rho * dg_v],
-        }
-    }
-
-    /// The channel whose detail ranks the patches.
-    #[must_use]
-    pub fn channel(&self) -> usize {
-        self.channel
-    }
-
-    /// The strength `s` (see the field).
-    #[must_use]
-    pub fn strength(&self) -> f32 {
-        self.strength
-    }
-
-    /// `s·(1/σ)`, the factor of a detail value in the exponent at full strength (the shader's).
-    #[must_use]
-    pub fn shader_strength(&self) -> f32 {
-        self.strength * self.inv_sigma
-    }
-
-    /// Per channel, the offset and gain tables ([`PRIORITY_TABLE`] entries each).
-    #[must_use]
-    pub fn tables(&self) -> (&[[f32; PRIORITY_TABLE]], &[[f32; PRIORITY_TABLE]]) {
-        (&self.offset, &self.gain)
-    }
-}
-
-impl Layer {
-    /// This layer with priority blending on channel `channel` at strength `strength` (docs/
-    /// METHOD.md §21.9), its bias correction measured on the layer itself: per channel and node,
-    /// the mean difference from the plain blend at the same points and the gain that restores
-    /// the plain blend's variance.
-    ///
-    /// # Errors
-    /// [`Error::InvalidModel`] for a channel the layer lacks or has no detail in, or a strength
-    /// that is 0, not finite or beyond [`MAX_PRIORITY`].
-    pub fn with_priority(self, channel: usize, strength: f32) -> Result<Layer> {
-        let nc = self.channels();
-        let identity = self.with_priority_tables(
-            channel,
-            strength,
-            vec![[0.0; PRIORITY_TABLE]; nc],
-            vec![[1.0; PRIORITY_TABLE]; nc],
-        )?;
-        let (offset, gain) = identity.calibrate();
-        let Some(pr) = &identity.priority else {
-            unreachable!("with_priority_tables sets the priority")
-        };
-        let (ch, st) = (pr.channel, pr.strength);
-        identity
-            .without_priority()
-            .with_priority_tables(ch, st, offset, gain)
-    }
-
-    /// This layer without priority blending.
-    #[must_use]
-    pub fn without_priority(mut self) -> Layer {
-        self.priority = None;
-        self
-    }
-
-    /// The layer's priority blending, if it has it.
-    #[must_use]
-    pub fn priority(&self) -> Option<&Priority> {
-        self.priority.as_deref()
-    }
-
-    fn with_priority_tables(
-        mut self,
-        channel: usize,
-        strength: f32,
-        offset: Vec<[f32; PRIORITY_TABLE]>,
-        gain: Vec<[f32; PRIORITY_TABLE]>,
-    ) -> Result<Layer> {
-        let nc = self.channels();
-        if channel >= nc {
-            return Err(bad(
-                "priority.channel",
-                format!("is {channel}; the layer has {nc} channels"),
-            ));
-        }
-        if !(strength.is_finite() && strength != 0.0 && strength.abs() <= MAX_PRIORITY) {
-            return Err(bad(
-                "priority.strength",
-                format!("is {strength}; it must be non-zero, within ±{MAX_PRIORITY}"),
-            ));
-        }
-        let var = self.variance[0][channel];
-        if !(var > 0.0) {
-            return Err(bad(
-                "priority.channel",
-                format!("{channel} has no detail to rank the patches by"),
-            ));
-        }
-        let plane: Vec<Vec<f32>> = self
-            .mips
-            .iter()
-            .map(|m| m.chunks_exact(nc).map(|t| t[channel]).collect())
-            .collect();
-        self.priority = Some(Arc::new(Priority {
-            channel,
-            strength,
-            offset,
-            gain,
-            inv_sigma: (1.0 / var.sqrt()) as f32,
-            plane: Arc::new(plane),
-        }));
-        Ok(self)
-    }
-
-    /// The bias correction of a layer whose priority has identity tables: per channel and node,
-    /// from 2^18 pixel centres and 2^18 pixel corners of its lattice, with hat weights on the
-    /// nodes.
-    fn calibrate(&self) -> (Vec<[f32; PRIORITY_TABLE]>, Vec<[f32; PRIORITY_TABLE]>) {
-        const POINTS: u32 = 1 << 18;
-        const SPAN: f64 = (PRIORITY_NODES - 1) as f64 * 1.5;
-        let nc = self.channels();
-        let lattice = Lattice::new(self.placement.edge);
-        let side = 128.0 * self.placement.edge;
-        let mut offset = vec![[0.0f32; PRIORITY_TABLE]; nc];
-        let mut gain = vec![[1.0f32; PRIORITY_TABLE]; nc];
-        for g in 0..nc.div_ceil(GROUP) {
-            let with = self.group(g, 0);
-            let plain = with.clone().without_priority();
-            let k = group_channels(g, nc);
-            // Per node and channel: Σw, Σw·d, Σw·x², Σw·y², Σw·x (x prioritised, y plain, d = x − y).
-            // Per table entry (texel centres, then midway between texels) and channel.
-            let mut acc = vec![[[0.0f64; 5]; GROUP]; PRIORITY_TABLE];
-            let (mut cw, mut cp) = (PatchCache::default(), PatchCache::default());
-            for i in 0..2 * POINTS {
-                // Pixel centres from an R2 low-discrepancy sequence over the square, where a
-                // scale-1 render reads the layer (at texel centres); then the pixel corners, where
-                // a read lies midway between four texels.
-                let (half, shift) = if i < POINTS {
-                    (0, 0.5)
-                } else {
-                    (PRIORITY_NODES, 0.0)
-                };
-                let fx = (f64::from(i % POINTS) * 0.754_877_666_246_692_7).fract();
-                let fy = (f64::from(i % POINTS) * 0.569_840_290_998_053_3).fract();
-                let p = [(fx * side).floor() + shift, (fy * side).floor() + shift];
-                let (_, beta) = lattice.triangle(p);
-                let m = f64::from(beta[0].max(beta[1]).max(beta[2]));
-                let mut x = [0.0f32; 3];
-                let mut y = [0.0f32; 3];
-                with.add_cached(&lattice, &Lod::FULL, p, &mut x, &mut cw);
-                plain.add_cached(&lattice, &Lod::FULL, p, &mut y, &mut cp);
-                let pos = ((m - 1.0 / 3.0) * SPAN).clamp(0.0, (PRIORITY_NODES - 1) as f64);
-                let j = (pos as usize).min(PRIORITY_NODES - 2);
-                let f = pos - j as f64;
-                for (node, hw) in [(j, 1.0 - f), (j + 1, f)] {
-                    for c in 0..k {
-                        let (xc, yc) = (f64::from(x[c]), f64::from(y[c]));
-                        let a = &mut acc[half + node][c];
-                        a[0] += hw;
-                        a[1] += hw * (xc - yc);
-                        a[2] += hw * xc * xc;
-                        a[3] += hw * yc * yc;
-                        a[4] += hw * xc;
-                    }
-                }
-            }
-            for (node, a) in acc.iter().enumerate() {
-                for c in 0..k {
-                    let [n, d, xx, yy, x] = a[c];
-                    if n <= 0.0 {
-                        continue;
-                    }
-                    let mu = d / n;
-                    let var = xx / n - 2.0 * mu * (x / n) + mu * mu;
-                    offset[g * GROUP + c][node] = mu as f32;
-                    if var > 0.0 && yy > 0.0 {
-                        gain[g * GROUP + c][node] = ((yy / n) / var).sqrt() as f32;
-                    }
-                }
-            }
-        }
-        (offset, gain)
-    }
-}
-
 /// A vertex's share `w` of a point's weight, or 0 below [`MIN_WEIGHT`].
 #[inline(always)]
 fn share(w: f32) -> f32 {
@@ -1774,8 +1140,6 @@ pub struct Lod {
     pub level: usize,
     /// The weight of `level + 1`.
     pub t: f32,
-    /// The share of priority blending's strength and bias correction (1 at full resolution).
-    pub rho: f32,
 }
 
 impl Lod {
@@ -1784,7 +1148,6 @@ impl Lod {
         alpha: 1.0,
         level: 0,
         t: 0.0,
-        rho: 1.0,
     };
 }
 
@@ -1913,58 +1276,6 @@ impl Lattice {
                 )
             }
         }
-    }
-}
-
-#[cfg(test)]
-impl Layer {
-    /// Of the seams along the rows of a `side`² render at scale 1 (where the patch with the
-    /// largest factor changes from one pixel to the next), the share of their sides where an
-    /// object of one patch (channel `channel`'s detail on the `sign` side of 0) continues across
-    /// the seam while the other patch shows ground there: seams that cut an object off.
-    pub(crate) fn object_cuts(&self, channel: usize, sign: f32, side: u32) -> f64 {
-        let lattice = Lattice::new(self.placement.edge);
-        let value = |v: Vertex, p: [f64; 2]| -> f32 {
-            let (u, _) = self.patch(&lattice, v, p);
-            let (taps, _) = self.taps(0, u);
-            sign * self.mips[0][taps[0] + channel]
-        };
-        let s = self
-            .priority()
-            .map_or(0.0, |pr| pr.strength * pr.inv_sigma * sign);
-        let dominant = |p: [f64; 2]| -> Vertex {
-            let (verts, beta) = lattice.triangle(p);
-            let pw = beta.map(|b| power(b, self.placement.sharpness));
-            let sum = pw[0] + pw[1] + pw[2];
-            let mut best = (verts[0], f32::MIN);
-            for k in 0..3 {
-                let w = share(pw[k] / sum) - MIN_WEIGHT;
-                if w > 0.0 {
-                    let score = w.log2() + s * value(verts[k], p);
-                    if score > best.1 {
-                        best = (verts[k], score);
-                    }
-                }
-            }
-            best.0
-        };
-        let (mut cuts, mut sides) = (0usize, 0usize);
-        for y in 0..side {
-            let at = |x: u32| [f64::from(x) + 0.5, f64::from(y) + 0.5];
-            let mut last = dominant(at(0));
-            for x in 1..side {
-                let now = dominant(at(x));
-                if now != last {
-                    let cut = |from: Vertex, to: Vertex, p: [f64; 2]| {
-                        usize::from(value(from, p) > 0.0 && value(to, p) < 0.0)
-                    };
-                    cuts += cut(last, now, at(x)) + cut(now, last, at(x - 1));
-                    sides += 2;
-                }
-                last = now;
-            }
-        }
-        cuts as f64 / sides.max(1) as f64
     }
 }
 
@@ -2184,192 +1495,5 @@ mod tests {
         }
         // Measured: 1800 of 1800 agree (edges of 0.002 px are rare).
         assert!(checked > 1700, "{checked} of 1800 derivatives agree");
-    }
-
-    /// A layer whose detail has objects: bright blobs on a darker ground, so that priority has
-    /// something to rank (channel 0 the blobs, channels 1–2 correlated with them and noise).
-    fn blobs() -> Layer {
-        let size = [64u32, 64];
-        let n = (size[0] * size[1]) as usize;
-        let mut s = 3u32;
-        let mut rnd = || {
-            s = lowbias32(s);
-            (s as f32 / u32::MAX as f32) - 0.5
-        };
-        let centres: Vec<[f32; 2]> = (0..24)
-            .map(|_| [(rnd() + 0.5) * 64.0, (rnd() + 0.5) * 64.0])
-            .collect();
-        let mut blob = vec![0.0f32; n];
-        for (t, b) in blob.iter_mut().enumerate() {
-            let (x, y) = ((t % 64) as f32, (t / 64) as f32);
-            for c in &centres {
-                let dx = (x - c[0] + 96.0) % 64.0 - 32.0;
-                let dy = (y - c[1] + 96.0) % 64.0 - 32.0;
-                if dx * dx + dy * dy < 16.0 {
-                    *b = 1.0;
-                }
-            }
-        }
-        let mean = blob.iter().sum::<f32>() / n as f32;
-        let c0: Vec<f32> = blob.iter().map(|b| b - mean + 0.1 * rnd()).collect();
-        let c1: Vec<f32> = c0.iter().map(|v| 0.5 * v + 0.2 * rnd()).collect();
-        let c2: Vec<f32> = (0..n).map(|_| rnd()).collect();
-        let placement = Placement {
-            edge: 18.0,
-            sharpness: 4,
-            seed: 11,
-            flip: false,
-            levels: 4,
-            fade: [2.0, 3.0],
-        };
-        Layer::new(&[c0, c1, c2], size, placement, vec![vec![0.5; 4]; 3]).expect("valid layer")
-    }
-
-    /// Per bin of the largest barycentric (4 bins), the mean and variance of each channel of
-    /// `l` over a 480² grid of points `shift` past whole pixels, in units of the channel's
-    /// detail variance.
-    fn binned(l: &Layer, shift: f64) -> [[(f64, f64); 3]; 4] {
-        let lattice = Lattice::new(l.placement().edge);
-        let mut acc = [[[0.0f64; 3]; 3]; 4];
-        for y in 0..480 {
-            for x in 0..480 {
-                let p = [x as f64 + shift, y as f64 + shift];
-                let (_, beta) = lattice.triangle(p);
-                let m = beta.iter().fold(0.0f32, |m, &b| m.max(b));
-                let bin = (((m - 1.0 / 3.0) / (2.0 / 3.0)) * 4.0).min(3.0) as usize;
-                let mut z = [0.0f32; 3];
-                l.add(&lattice, &Lod::FULL, p, &mut z);
-                for c in 0..3 {
-                    let a = &mut acc[bin][c];
-                    a[0] += 1.0;
-                    a[1] += f64::from(z[c]);
-                    a[2] += f64::from(z[c]).powi(2);
-                }
-            }
-        }
-        std::array::from_fn(|b| {
-            std::array::from_fn(|c| {
-                let [n, s, q] = acc[b][c];
-                let v = l.variance()[c];
-                let mean = s / n;
-                (mean / v.sqrt(), (q / n - mean * mean) / v)
-            })
-        })
-    }
-
-    /// Priority moves the blend's mean in the blend zones; its correction brings the mean and
-    /// the variance of every channel back to the plain blend's in every zone.
-    #[test]
-    fn the_priority_bias_is_corrected() {
-        let plain = blobs();
-        let with = plain.clone().with_priority(0, 3.0).expect("priority");
-        let Some(pr) = with.priority() else {
-            panic!("the layer has a priority")
-        };
-        let raw = plain
-            .clone()
-            .with_priority_tables(0, 3.0, vec![[0.0; 32]; 3], vec![[1.0; 32]; 3])
-            .expect("priority");
-        assert_eq!(pr.channel(), 0, "the channel asked for");
-        // At texel centres (a scale-1 render), midway between texels and a quarter of the way
-        // (zoomed-in renders).
-        for shift in [0.5, 0.0, 0.25] {
-            let (b_plain, b_raw, b_with) = (
-                binned(&plain, shift),
-                binned(&raw, shift),
-                binned(&with, shift),
-            );
-            // Measured, bin 0 (the triple points), channel 0: the uncorrected mean 0.59 σ above
-            // the plain blend's at texel centres.
-            let lift = b_raw[0][0].0 - b_plain[0][0].0;
-            assert!(
-                lift > 0.1,
-                "uncorrected priority lifts the mean by {lift} σ"
-            );
-            for b in 0..4 {
-                for c in 0..3 {
-                    let (m, v) = b_with[b][c];
-                    let (mp, vp) = b_plain[b][c];
-                    eprintln!(
-                        "shift {shift} bin {b} channel {c}: mean {:+.3} σ, variance ×{:.3}",
-                        m - mp,
-                        v / vp
-                    );
-                    assert!(
-                        (m - mp).abs() < 0.03,
-                        "shift {shift} bin {b} channel {c}: mean {m} σ vs plain {mp}"
-                    );
-                    // Measured: within 0.007 σ and 1.1 % in every bin, channel and phase.
-                    assert!(
-                        (v / vp - 1.0).abs() < 0.05,
-                        "shift {shift} bin {b} channel {c}: variance {v} vs plain {vp}"
-                    );
-                }
-            }
-        }
-    }
-
-    /// With priority, seams cut fewer objects off: see [`Layer::object_cuts`].
-    #[test]
-    fn priority_seams_run_through_the_low_values() {
-        let plain = blobs();
-        let with = plain.clone().with_priority(0, 3.0).expect("priority");
-        let (a, b) = (
-            plain.object_cuts(0, 1.0, 400),
-            with.object_cuts(0, 1.0, 400),
-        );
-        eprintln!("seams through objects: {a:.3} plain, {b:.3} with priority");
-        // Measured: 0.172 plain, 0.100 at strength 3 (the rest are cuts where a patch's share
-        // ends, at the edge of the blend zone).
-        assert!(
-            b < 0.65 * a,
-            "{b} of the seams run through objects with priority, {a} without"
-        );
-    }
-
-    /// A layer with priority reads back from its file and evaluates to the same bits; its
-    /// gradient is the derivative of its value.
-    #[test]
-    fn a_prioritised_layer_reads_back_and_differentiates() {
-        let l = blobs().with_priority(0, -5.0).expect("priority");
-        let json = serde_json::to_string(&l).expect("serializes");
-        let back: Layer = serde_json::from_str(&json).expect("reads back");
-        assert_eq!(back, l);
-        let lattice = Lattice::new(18.0);
-        let h = 1e-3;
-        let mut checked = 0;
-        for lod in [Lod::FULL, l.lod(2.5)] {
-            for k in 0..300 {
-                let p = [f64::from(k) * 1.37 + 0.21, f64::from(k) * 0.73 + 0.11];
-                let at = |l: &Layer, q: [f64; 2]| {
-                    let mut z = [0.0f32; 3];
-                    l.add(&lattice, &lod, q, &mut z);
-                    z
-                };
-                assert_eq!(at(&back, p), at(&l, p), "the file's layer evaluates alike");
-                let mut z = [0.0f32; 3];
-                let mut dz = [[0.0f32; 2]; 3];
-                l.add_with_gradient(&lattice, &lod, p, &mut z, &mut dz);
-                assert_eq!(z, at(&l, p), "the value is add's");
-                for a in 0..2 {
-                    let (mut lo, mut hi) = (p, p);
-                    lo[a] -= h;
-                    hi[a] += h;
-                    let (zl, zh) = (at(&l, lo), at(&l, hi));
-                    for c in 0..3 {
-                        let fd = (f64::from(zh[c]) - f64::from(zl[c])) / (2.0 * h);
-                        if (fd - f64::from(dz[c][a])).abs() < 0.05 * (1.0 + fd.abs()) {
-                            checked += 1;
-                        }
-                    }
-                }
-            }
-        }
-        assert!(checked > 3400, "{checked} of 3600 derivatives agree");
-        let bad = serde_json::to_string(&l)
-            .expect("serializes")
-            .replace("\"strength\":-5.0", "\"strength\":40.0");
-        let err = serde_json::from_str::<Layer>(&bad).expect_err("strength out of range");
-        assert!(err.to_string().contains("priority.strength"), "{err}");
     }
 }

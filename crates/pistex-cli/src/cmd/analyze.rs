@@ -79,10 +79,6 @@ pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
                     layer.encoded_len() / 1000,
                     layer.placement().edge
                 );
-            } else if !quiet && c.params.structure_priority > 0.0 {
-                eprintln!(
-                    "pistex: --structure-priority has no effect: the model has no structure layer (add one with --structure on)"
-                );
             }
             Ok(())
         }

@@ -62,20 +62,6 @@ pub(crate) fn run(c: &Config) -> Result<()> {
             p.fade[0],
             p.fade[1]
         )?;
-        if let Some(pr) = layer.priority() {
-            writeln!(
-                out,
-                "structure priority  channel {}, strength {:+}: where patches overlap, the one whose channel is {} at the point wins (2^{:.1} per standard deviation)",
-                pr.channel(),
-                pr.strength(),
-                if pr.strength() > 0.0 {
-                    "higher"
-                } else {
-                    "lower"
-                },
-                pr.strength().abs()
-            )?;
-        }
     }
     writeln!(
         out,

@@ -615,68 +615,6 @@ fn shader_exports_and_tiles() {
 
 /// A structured model (format 4) renders on the CPU; the shader and `render --gpu`, which do not
 /// evaluate the layer, refuse it in one line that says what to do, and write nothing.
-/// `--structure-priority` writes a layer with priority blending that `info` describes; it is
-/// refused out of range and for map sets in one line, and said to have no effect without a
-/// layer.
-#[test]
-fn structure_priority_is_written_described_and_checked() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let model = dir.path().join("gravel.pistex.json");
-    pistex()
-        .arg("analyze")
-        .arg(testdata("gravel_skimage.png"))
-        .args(["--structure", "on", "--structure-size", "128"])
-        .args(["--structure-priority", "3", "-q", "-o"])
-        .arg(&model)
-        .assert()
-        .success();
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&model).expect("model")).expect("json");
-    let pr = &json["structure"]["priority"];
-    assert_eq!(pr["strength"].as_f64().map(f64::abs), Some(3.0), "{pr}");
-    assert_eq!(pr["offset"][0].as_array().map(Vec::len), Some(32), "{pr}");
-    let info = pistex().arg("info").arg(&model).assert().success();
-    let info = String::from_utf8_lossy(&info.get_output().stdout).into_owned();
-    assert!(info.contains("structure priority"), "info: {info}");
-    let png = dir.path().join("g.png");
-    render(&model, &png, &["--size", "48", "-q"]);
-    assert!(png.exists(), "a prioritised model renders");
-    let out = dir.path().join("never.pistex.json");
-    for bad in ["-1", "17", "nan"] {
-        assert_fails(
-            pistex()
-                .arg("analyze")
-                .arg(testdata("gravel_skimage.png"))
-                .arg(format!("--structure-priority={bad}"))
-                .arg("-o")
-                .arg(&out),
-            &["structure_priority"],
-        );
-    }
-    let maps = testdata("maps/bark_nexuiz");
-    assert_fails(
-        pistex()
-            .arg("analyze")
-            .arg("--map")
-            .arg(format!("albedo={}", maps.join("albedo.png").display()))
-            .arg("--map")
-            .arg(format!("height={}", maps.join("height.png").display()))
-            .args(["--structure", "on", "--structure-priority", "3", "-o"])
-            .arg(&out),
-        &["structure_priority", "photos"],
-    );
-    assert!(!out.exists(), "no output after an error");
-    let said = pistex()
-        .arg("analyze")
-        .arg(testdata("gravel_skimage.png"))
-        .args(["--structure", "off", "--structure-priority", "3", "-o"])
-        .arg(&out)
-        .assert()
-        .success();
-    let said = String::from_utf8_lossy(&said.get_output().stderr).into_owned();
-    assert!(said.contains("no effect"), "{said}");
-}
-
 #[test]
 fn structured_models_render_on_the_cpu_and_the_gpu() {
     let dir = tempfile::tempdir().expect("tempdir");

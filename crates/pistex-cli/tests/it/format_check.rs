@@ -445,34 +445,7 @@ fn an_independent_evaluator_renders_what_pistex_renders_of_structured_models() {
     }
     std::fs::write(&flipped, v.to_string()).expect("write model");
     models.push(flipped.clone());
-    // Priority blending (docs/FORMAT.md §9 "Priority"), as analysed and on the flipped variant.
-    let input = testdata("pebbles_sweethome3d.png").display().to_string();
-    let prioritised = analyze(
-        dir.path(),
-        "pebbles_priority",
-        &[input],
-        &[
-            "--structure",
-            "on",
-            "--structure-size",
-            "128",
-            "--structure-priority",
-            "3",
-        ],
-    );
-    let p: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&prioritised).expect("model")).expect("json");
-    assert!(
-        p["structure"]["priority"].is_object(),
-        "--structure-priority writes structure.priority"
-    );
-    let mut fp = v.clone();
-    fp["structure"]["priority"] = p["structure"]["priority"].clone();
-    let flipped_priority = dir.path().join("pebbles_flipped_priority.pistex.json");
-    std::fs::write(&flipped_priority, fp.to_string()).expect("write model");
-    models.push(prioritised);
-    models.push(flipped_priority.clone());
-    let renders: [&[&str]; 8] = [
+    let renders: [&[&str]; 7] = [
         &["--size", "64"],
         &["--size", "48x32", "--origin", "1e9,-3e9"],
         &["--size", "40", "--origin", "1e12,1e12", "--scale", "0.5"],
@@ -480,7 +453,6 @@ fn an_independent_evaluator_renders_what_pistex_renders_of_structured_models() {
         &["--size", "40", "--scale", "0.3"],
         &["--size", "40", "--scale", "0.3", "--no-aa"],
         &["--size", "32", "--scale", "0.05"],
-        &["--size", "40", "--scale", "0.7", "--origin", "3.3,-1.9"],
     ];
     for model in &models {
         for (k, args) in renders.iter().enumerate() {
@@ -509,18 +481,6 @@ fn an_independent_evaluator_renders_what_pistex_renders_of_structured_models() {
         &["--size", "40", "--scale", "0.3", "--origin", "1e9,-2e9"],
         dir.path(),
     );
-    for args in [
-        &["--size", "40", "--scale", "0.7", "--origin", "1e9,-2e9"][..],
-        &["--size", "40", "--scale", "2.5"][..],
-    ] {
-        check_maps(
-            &python,
-            &flipped_priority,
-            &["albedo", "normal"],
-            args,
-            dir.path(),
-        );
-    }
     // A truncated embedded image: pistex refuses it in one line naming the field, the script too.
     let detail = v["structure"]["detail"]
         .as_str()

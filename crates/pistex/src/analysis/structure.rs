@@ -57,31 +57,12 @@ pub(crate) fn layer(
         return Ok(None);
     }
     let (detail, band_gain) = crop.detail(&planes, &model.channels);
-    let layer = Layer::new(&detail, crop.size, crop.placement(params), band_gain)?;
-    if params.structure_priority == 0.0 {
-        return Ok(Some(layer));
-    }
-    // The luminance proxy: the first decorrelated channel, signed so that brighter wins.
-    let lum: Vec<f64> = (0..crop.size[1])
-        .flat_map(|y| {
-            let row = ((crop.at[1] + y) * w + crop.at[0]) as usize;
-            px[row..row + crop.size[0] as usize].iter().map(|p| {
-                0.2126 * f64::from(p[0]) + 0.7152 * f64::from(p[1]) + 0.0722 * f64::from(p[2])
-            })
-        })
-        .collect();
-    let mean = lum.iter().sum::<f64>() / lum.len().max(1) as f64;
-    let along: f64 = detail[0]
-        .iter()
-        .zip(&lum)
-        .map(|(&d, &l)| f64::from(d) * (l - mean))
-        .sum();
-    let strength = if along < 0.0 {
-        -params.structure_priority
-    } else {
-        params.structure_priority
-    };
-    Ok(Some(layer.with_priority(0, strength)?))
+    Ok(Some(Layer::new(
+        &detail,
+        crop.size,
+        crop.placement(params),
+        band_gain,
+    )?))
 }
 
 /// The layer of a material (docs/METHOD.md §21.6): the detail band of each of its decorrelated
@@ -97,13 +78,6 @@ pub(crate) fn material_layer(
 ) -> Result<Option<Layer>> {
     if params.structure == StructureMode::Off {
         return Ok(None);
-    }
-    if params.structure_priority != 0.0 {
-        return Err(crate::error::Error::InvalidParam {
-            name: "structure_priority",
-            value: f64::from(params.structure_priority),
-            range: "0 for material map sets (priority blending is for photos)",
-        });
     }
     let (w, h) = (albedo.width(), albedo.height());
     let Some(crop) = Crop::new(w, h, params) else {
@@ -467,44 +441,6 @@ mod photo_tests {
                 let auto = analyze_with(&example, &AnalysisParams::default()).expect("analysis");
                 assert_eq!(auto.model().structure.is_some(), want, "{name}: ratio {r}");
             }
-        }
-    }
-
-    /// `structure_priority` ranks the patches by the photo's brightness: on photos of stones and
-    /// leaves the seams cut fewer objects off ([`Layer::object_cuts`]), and the channel's sign
-    /// makes brighter win.
-    #[test]
-    fn priority_keeps_objects_whole_on_photos() {
-        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../testdata");
-        let on = AnalysisParams::default().with_structure(StructureMode::On);
-        let prio = AnalysisParams {
-            structure_priority: 3.0,
-            ..on.clone()
-        };
-        for name in [
-            "gravel_skimage",
-            "pebbles_sweethome3d",
-            "grass_skimage",
-            "bark_nexuiz",
-        ] {
-            let example = Example::open(format!("{dir}/{name}.png")).expect("photo");
-            let layer = |p: &AnalysisParams| {
-                let t = analyze_with(&example, p).expect("analysis");
-                t.model().structure.clone().expect("on adds the layer")
-            };
-            let (plain, with) = (layer(&on), layer(&prio));
-            let pr = with.priority().expect("priority");
-            let sign = pr.strength().signum();
-            let (a, b) = (
-                plain.object_cuts(0, sign, 512),
-                with.object_cuts(0, sign, 512),
-            );
-            eprintln!("{name}: seams cutting objects {a:.3} plain, {b:.3} with priority 3");
-            // Measured, plain / priority 3: gravel 0.251 / 0.128, pebbles 0.250 / 0.086, grass
-            // 0.254 / 0.099, bark 0.234 / 0.084.
-            assert!(b < 0.65 * a, "{name}: {b} with priority, {a} without");
-            // Dropping the priority gives the plain layer.
-            assert_eq!(with.without_priority(), plain, "{name}");
         }
     }
 }

@@ -311,11 +311,6 @@ mod tests {
                 ("origin_ids", offset_of!(ShaderStructure, origin_ids)),
                 ("lod", offset_of!(ShaderStructure, lod)),
                 ("edge_f64", offset_of!(ShaderStructure, edge_f64)),
-                ("priority", offset_of!(ShaderStructure, priority)),
-                (
-                    "priority_table",
-                    offset_of!(ShaderStructure, priority_table),
-                ),
             ],
             size_of::<ShaderStructure>(),
         );

@@ -328,15 +328,6 @@ pub fn material_wgsl(material: &Material, binding: Binding, entry: Entry) -> Res
             "a tileable material with a structure layer renders on the CPU (its lattice repeats)",
         ));
     }
-    if material
-        .groups
-        .iter()
-        .any(|g| g.structure().is_some_and(|(s, _)| s.priority().is_some()))
-    {
-        return Err(shader_error(
-            "a structure layer with priority blending renders on the CPU",
-        ));
-    }
     Ok(format!(
         "{}\n{SOURCE}\n{STRUCTURE_STUBS}\n{}\n{MATERIAL_SOURCE}\n{}",
         header(material, binding)?,

@@ -84,15 +84,10 @@ struct Structure {
     origin: vec4<f32>,
     // The origin's lattice vertex (a, b), 0, 0.
     origin_ids: vec4<i32>,
-    // The level of detail of `eval`: alpha, mip level, priority's share rho, 0.
+    // The level of detail of `eval`: alpha, mip level, 0, 0.
     lod: vec4<f32>,
     // e_x as the words of an f64 (read on the CPU only).
     edge_f64: vec4<u32>,
-    // Priority blending: strength·(1/σ), the channel, 1 with priority, 0.
-    priority: vec4<f32>,
-    // Its correction tables (channels in x, y, z): 0–31 offsets (16 nodes at texel centres, 16
-    // between texels), 32–63 gains.
-    priority_table: array<vec4<f32>, 64>,
 }
 
 struct Cell {

@@ -105,19 +105,11 @@ pub struct ShaderStructure {
     pub origin: [f32; 4],
     /// The origin's lattice vertex (`a`, `b`, wrapped to 32 bits as the hash reads them), 0, 0.
     pub origin_ids: [i32; 4],
-    /// The level of detail of `eval`: the layer's share `alpha`, the mip level `level + t`,
-    /// priority's share `rho`, 0.
+    /// The level of detail of `eval`: the layer's share `alpha`, the mip level `level + t`, 0, 0.
     pub lod: [f32; 4],
     /// The lattice edge `e_x` as the low and high words of an `f64` (for
     /// [`ShaderModel::with_origin`]; the shader does not read it), 0, 0.
     pub edge_f64: [u32; 4],
-    /// Priority blending (docs/FORMAT.md §9 "Priority"): its strength times `1/σ` of the
-    /// channel, the channel (0–2, as a float), 1 if the layer has priority, 0.
-    pub priority: [f32; 4],
-    /// The priority's correction tables, channels in `x, y, z`: entries 0–31 the offsets (16
-    /// nodes at texel centres, then 16 midway between texels), 32–63 the gains. All zero
-    /// without priority.
-    pub priority_table: [[f32; 4]; 64],
 }
 
 /// One mip level of the structure layer's detail texture ([`Texture::shader_detail`]).
@@ -261,18 +253,8 @@ impl Texture {
             ];
             st.size = [size[0], size[1], p.levels, 0];
             st.lattice[2..].copy_from_slice(&p.fade);
-            st.lod = [s.lod.alpha, s.lod.level as f32 + s.lod.t, s.lod.rho, 0.0];
+            st.lod = [s.lod.alpha, s.lod.level as f32 + s.lod.t, 0.0, 0.0];
             st.place(s.lattice.edges(), [0.0, 0.0]);
-            if let Some(pr) = s.layer.priority() {
-                st.priority = [pr.shader_strength(), pr.channel() as f32, 1.0, 0.0];
-                let (offset, gain) = pr.tables();
-                for (c, (o, g)) in offset.iter().zip(gain).enumerate().take(3) {
-                    for n in 0..crate::structure::PRIORITY_TABLE {
-                        st.priority_table[n][c] = o[n];
-                        st.priority_table[crate::structure::PRIORITY_TABLE + n][c] = g[n];
-                    }
-                }
-            }
         }
         m
     }

@@ -28,22 +28,6 @@ fn structured() -> Texture {
     t
 }
 
-/// [`structured`] with priority blending (docs/METHOD.md §21.9).
-fn prioritised() -> Texture {
-    let t = crate::common::texture_with(
-        "pebbles_sweethome3d",
-        &pistex::AnalysisParams {
-            structure_priority: 3.0,
-            ..pistex::AnalysisParams::default().with_structure(pistex::StructureMode::On)
-        },
-    );
-    assert!(
-        t.structure().is_some_and(|(l, _)| l.priority().is_some()),
-        "priority is on"
-    );
-    t
-}
-
 /// Every language × entry × binding that can exist is written by naga after validation; the ones
 /// that cannot (GLSL or SPIR-V without an entry point, GLSL ES compute) fail with a clear message.
 fn assert_every_export_is_valid(t: &Texture) {
@@ -89,7 +73,6 @@ fn every_export_is_valid() {
 fn structured_exports_are_valid() {
     let t = structured();
     assert_every_export_is_valid(&t);
-    assert_every_export_is_valid(&prioritised());
     let code = wgsl(&t, Binding::Bound, Entry::Fragment).expect("wgsl");
     assert!(
         code.contains("var detail: texture_2d<f32>") && code.contains("textureSampleLevel"),
@@ -299,8 +282,7 @@ fn max_abs_diff(a: &[[f32; 3]], b: &[[f32; 3]]) -> f32 {
 
 /// A structured texture renders on the GPU as on the CPU (the detail a rgba16float texture read
 /// by the hardware's filtering): at scale 1, zoomed in, zoomed out with anti-aliasing (the layer
-/// at a coarser mip, faded), far from the origin, on a grey photo and with priority blending. Its
-/// gradient too.
+/// at a coarser mip, faded), far from the origin, and on a grey photo. Its gradient too.
 #[cfg(feature = "gpu")]
 #[test]
 fn gpu_render_of_structured_textures_matches_cpu() {
@@ -308,7 +290,7 @@ fn gpu_render_of_structured_textures_matches_cpu() {
         "gravel_skimage",
         &pistex::AnalysisParams::default().with_structure(pistex::StructureMode::On),
     );
-    for t in [&structured(), &grey, &prioritised()] {
+    for t in [&structured(), &grey] {
         let Some(gpu) = gpu_or_skip(pistex::gpu::GpuRenderer::new(t)) else {
             return;
         };
