@@ -818,8 +818,10 @@ impl Layer {
 
     /// [`Self::add`], remembering the patches of the last vertices in `cache`: neighbouring
     /// points share them (a raster row's pixels, a patch ~100 px wide), so that their hashes and
-    /// offsets are computed once. The same bits as [`Self::add`].
-    #[inline]
+    /// offsets are computed once. The same bits as [`Self::add`]. Always inlined, so that the
+    /// raster's copies for wider instruction sets compile it for them too (`floor` as one
+    /// instruction rather than a call).
+    #[inline(always)]
     pub fn add_cached(
         &self,
         lattice: &Lattice,
@@ -837,13 +839,14 @@ impl Layer {
         let sum = pw[0] + pw[1] + pw[2];
         let w = pw.map(|v| share(v / sum));
         let norm = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+        let patches = cache.triangle(self, lattice, verts);
         let mut acc = [0.0f32; 3];
-        for (v, &wk) in verts.iter().zip(&w) {
+        for (patch, &wk) in patches.iter().zip(&w) {
             if wk == 0.0 {
                 continue;
             }
             let k = wk / norm;
-            let (u, _) = cache.get(self, lattice, *v).at(p);
+            let (u, _) = patch.at(p);
             let mut x = [0.0f32; 3];
             self.sample(lod.level, u, &mut x);
             if lod.t > 0.0 {
@@ -973,6 +976,14 @@ impl Layer {
         let m = &self.mips[l];
         // A material's layer is read group by group ([`Self::group`]): at most 3 channels here.
         let nc = self.channels().min(GROUP);
+        if f == [0.0, 0.0] {
+            // At a texel centre (every read of a scale-1 render): the bilinear sum below is the
+            // texel itself, bit for bit (`t + 0·d = t`; no level holds −0).
+            for c in 0..nc {
+                out[c] = m[taps[0] + c];
+            }
+            return;
+        }
         for c in 0..nc {
             let t = |k: usize| m[taps[k] + c];
             let top = t(0) + f[0] * (t(1) - t(0));
@@ -1072,9 +1083,25 @@ impl Patch {
 pub struct PatchCache {
     entries: [Option<(Vertex, Patch)>; 6],
     next: usize,
+    /// The last triangle's vertices and their patches: neighbouring points mostly share it.
+    last: Option<([Vertex; 3], [Patch; 3])>,
 }
 
 impl PatchCache {
+    /// The patches of the triangle `verts` of `lattice` in `layer`: the last triangle's, or from
+    /// [`Self::get`].
+    #[inline(always)]
+    fn triangle(&mut self, layer: &Layer, lattice: &Lattice, verts: [Vertex; 3]) -> [Patch; 3] {
+        if let Some((v, p)) = &self.last
+            && *v == verts
+        {
+            return *p;
+        }
+        let p = verts.map(|v| self.get(layer, lattice, v));
+        self.last = Some((verts, p));
+        p
+    }
+
     /// The patch of vertex `v` of `lattice` in `layer`, from the cache or computed.
     #[inline(always)]
     fn get(&mut self, layer: &Layer, lattice: &Lattice, v: Vertex) -> Patch {

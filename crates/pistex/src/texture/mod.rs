@@ -456,7 +456,9 @@ impl Texture {
     }
 
     /// [`Self::add_structure`] at the pixel centres of row `y` of `frame` (at `eval`'s
-    /// coordinates), the patches of neighbouring pixels computed once: the same bits.
+    /// coordinates), the patches of neighbouring pixels computed once: the same bits. Inlined
+    /// into the raster's copies for each instruction set.
+    #[inline(always)]
     pub(crate) fn add_structure_row(&self, frame: &Frame, y: f64, z: &mut [[f32; 4]]) {
         if let Some(s) = &self.structure {
             let mut cache = crate::structure::PatchCache::default();
