@@ -1354,8 +1354,9 @@ def structure_level(st, footprint, aa):
     if lam >= lam1:
         return None
     alpha = F32(min(max(F32(F32(lam1 - lam) / F32(lam1 - lam0)), F32(0.0)), F32(1.0)))
-    level = min(int(np.floor(lam)), st["levels"] - 1)
-    t = F32(0.0) if level == st["levels"] - 1 else F32(lam - F32(level))
+    m = max(F32(lam - F32(0.5)), F32(0.0))              # the mip half a level finer than λ
+    level = min(int(np.floor(m)), st["levels"] - 1)
+    t = F32(0.0) if level == st["levels"] - 1 else F32(m - F32(level))
     return alpha, level, t
 
 

@@ -25,6 +25,10 @@ pub const MAX_SHARPNESS: u32 = 16;
 /// so that the variance is kept. About a third of the reads are saved (2.1 patches per point on
 /// average instead of 3 at γ = 4), and a blend factor moves by at most 0.006.
 pub const MIN_WEIGHT: f32 = 1.0 / 256.0;
+/// How much finer than `log2` of the footprint the layer's mip level is read (docs/FORMAT.md §9
+/// step 5): a bilinear read of a box-filtered mip blurs more than the footprint's own box, so
+/// half a level finer is closer to a supersampled render (docs/METHOD.md §21.5).
+pub const LOD_BIAS: f32 = 0.5;
 /// Most channels of a material's layer: a material's decorrelated channels
 /// (`MapInfo::MAX_CHANNELS`, which is this constant).
 pub const MAX_CHANNELS: usize = 16;
@@ -780,12 +784,9 @@ impl Layer {
         }
         let alpha = ((b - lambda) / (b - a)).clamp(0.0, 1.0);
         let top = self.placement.levels as usize - 1;
-        let level = (lambda.floor() as usize).min(top);
-        let t = if level == top {
-            0.0
-        } else {
-            lambda - level as f32
-        };
+        let m = (lambda - LOD_BIAS).max(0.0);
+        let level = (m.floor() as usize).min(top);
+        let t = if level == top { 0.0 } else { m - level as f32 };
         Lod { alpha, level, t }
     }
 

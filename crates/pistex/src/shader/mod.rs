@@ -124,7 +124,8 @@ pub fn prelude() -> String {
          const BLEND_CELL: f32 = {:?};\n\
          const INV_SQRT3: f32 = {:?};\n\
          const EXACT_LIMIT: f32 = {:?};\n\
-         const STRUCTURE_MIN_WEIGHT: f32 = {:?};\n",
+         const STRUCTURE_MIN_WEIGHT: f32 = {:?};\n\
+         const STRUCTURE_LOD_BIAS: f32 = {:?};\n",
         SHADER_MAX_BANDS,
         SHADER_MAX_INTERVALS,
         SAMPLE_PHASE,
@@ -132,6 +133,7 @@ pub fn prelude() -> String {
         INV_SQRT3,
         EXACT_LIMIT,
         crate::structure::MIN_WEIGHT,
+        crate::structure::LOD_BIAS,
     )
 }
 

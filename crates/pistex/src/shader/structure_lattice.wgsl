@@ -122,11 +122,13 @@ fn structure_alpha(footprint: f32) -> f32 {
 }
 
 // The layer's share α and mip level `l + t` for a footprint of `footprint` exemplar pixels per
-// pixel (Layer::lod), or with 0 the level of detail the model was written with (`structure.lod`).
+// pixel (Layer::lod: half a level, STRUCTURE_LOD_BIAS, finer than log2 of the footprint), or with
+// 0 the level of detail the model was written with (`structure.lod`).
 fn structure_lod(footprint: f32) -> vec2<f32> {
     let s = model.structure;
     if (footprint > 0.0) {
-        return vec2<f32>(structure_alpha(footprint), min(log2(max(footprint, 1.0)), f32(s.size.z - 1u)));
+        let level = max(log2(max(footprint, 1.0)) - STRUCTURE_LOD_BIAS, 0.0);
+        return vec2<f32>(structure_alpha(footprint), min(level, f32(s.size.z - 1u)));
     }
     return s.lod.xy;
 }

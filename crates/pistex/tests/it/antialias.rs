@@ -139,3 +139,50 @@ fn per_pixel_fading_with_filtered_curves_matches_filtered() {
         );
     }
 }
+
+/// A structured texture's anti-aliased zoom-out (the layer's mips and fade, docs/METHOD.md §21.5)
+/// is as close to the supersampled reference as the Gaussian model's of the same photo: gravel
+/// and pebbles, 1/2 to 1/64. Point samples (no AA) alias far more.
+#[test]
+fn structured_zoom_outs_alias_no_more_than_gaussian_ones() {
+    let on = pistex::AnalysisParams::default().with_structure(pistex::StructureMode::On);
+    for name in ["gravel_skimage", "pebbles_sweethome3d"] {
+        let structured = crate::common::texture_with(name, &on);
+        let gaussian = structured.without_structure();
+        let (mut sum_s, mut sum_g) = (0.0, 0.0);
+        for k in [2u32, 3, 4, 8, 16, 32, 64] {
+            let frame = Frame::new(64, 64)
+                .with_origin([-37.0, 91.0])
+                .with_scale(1.0 / f64::from(k));
+            let e = |t: &Texture| rms(&t.render(&frame).expect("aa"), &reference(t, &frame));
+            let (es, eg) = (e(&structured), e(&gaussian));
+            let plain = rms(
+                &structured
+                    .render(&frame.clone().with_antialias(false))
+                    .expect("plain"),
+                &reference(&structured, &frame),
+            );
+            eprintln!(
+                "{name} 1/{k}: RMS vs reference, structured {es:.2}, Gaussian {eg:.2}, structured without AA {plain:.2}"
+            );
+            // Measured (structured / Gaussian): gravel 2.57/5.46, 3.10/4.50, 4.02/7.78, 5.63/9.68,
+            // 5.34/8.49, 4.46/5.97, 3.09/3.85; pebbles 4.39/10.81, 6.17/7.70, 8.66/13.63,
+            // 7.59/12.34, 5.81/6.68, 3.28/3.39, 2.15/2.75 at 1/2 … 1/64.
+            assert!(es <= 1.1 * eg, "{name} 1/{k}: {es:.2} vs {eg:.2}");
+            if k >= 8 {
+                assert!(
+                    plain >= 2.0 * es,
+                    "{name} 1/{k}: AA {es:.2}, plain {plain:.2}"
+                );
+            }
+            sum_s += es;
+            sum_g += eg;
+        }
+        eprintln!(
+            "{name}: mean RMS structured {:.2}, Gaussian {:.2}",
+            sum_s / 7.0,
+            sum_g / 7.0
+        );
+        assert!(sum_s <= sum_g, "{name}: mean {sum_s:.2} vs {sum_g:.2}");
+    }
+}
