@@ -186,3 +186,48 @@ fn structured_zoom_outs_alias_no_more_than_gaussian_ones() {
         assert!(sum_s <= sum_g, "{name}: mean {sum_s:.2} vs {sum_g:.2}");
     }
 }
+
+/// Zoomed out, a structured texture does not shimmer more than its Gaussian model: moving the
+/// view by half a pixel changes an anti-aliased render about as much as it changes the
+/// supersampled reference (gravel and pebbles at 1/4, 1/8, 1/16).
+#[test]
+fn structured_zoom_outs_do_not_shimmer() {
+    let on = pistex::AnalysisParams::default().with_structure(pistex::StructureMode::On);
+    for name in ["gravel_skimage", "pebbles_sweethome3d"] {
+        let structured = crate::common::texture_with(name, &on);
+        let gaussian = structured.without_structure();
+        for k in [4u32, 8, 16] {
+            let scale = 1.0 / f64::from(k);
+            let at = |x: f64| Frame::new(64, 64).with_origin([x, 91.0]).with_scale(scale);
+            let (a, b) = (at(-37.0), at(-37.0 + 0.5 / scale));
+            // Frame-to-frame change of the render, over that of the reference.
+            let shimmer = |t: &Texture| {
+                let change = rms(&t.render(&a).expect("a"), &t.render(&b).expect("b"));
+                let truth = rms(&reference(t, &a), &reference(t, &b));
+                change / truth
+            };
+            let (s, g) = (shimmer(&structured), shimmer(&gaussian));
+            let plain = {
+                let (pa, pb) = (
+                    a.clone().with_antialias(false),
+                    b.clone().with_antialias(false),
+                );
+                rms(
+                    &structured.render(&pa).expect("a"),
+                    &structured.render(&pb).expect("b"),
+                ) / rms(&reference(&structured, &a), &reference(&structured, &b))
+            };
+            eprintln!(
+                "{name} 1/{k}: half-pixel change over the reference's, structured {s:.2}, Gaussian {g:.2}, structured without AA {plain:.2}"
+            );
+            // Measured (structured / Gaussian / structured without AA): gravel 0.93/1.19/1.61,
+            // 0.89/1.10/2.32, 0.87/0.89/3.73; pebbles 1.01/1.11/1.92, 0.92/0.77/3.48,
+            // 0.96/0.58/6.82 at 1/4, 1/8, 1/16: about the reference's own change.
+            assert!(s <= 1.15 * g.max(1.0), "{name} 1/{k}: {s:.2} vs {g:.2}");
+            assert!(
+                plain >= 1.4 * s,
+                "{name} 1/{k}: without AA {plain:.2}, with {s:.2}"
+            );
+        }
+    }
+}
