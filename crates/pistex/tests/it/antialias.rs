@@ -140,15 +140,24 @@ fn per_pixel_fading_with_filtered_curves_matches_filtered() {
     }
 }
 
+/// Gravel and pebbles with the structure layer and without it (their Gaussian model).
+fn structured_pairs() -> impl Iterator<Item = (&'static str, Texture, Texture)> {
+    let on = pistex::AnalysisParams::default().with_structure(pistex::StructureMode::On);
+    ["gravel_skimage", "pebbles_sweethome3d"]
+        .into_iter()
+        .map(move |name| {
+            let structured = crate::common::texture_with(name, &on);
+            let gaussian = structured.without_structure();
+            (name, structured, gaussian)
+        })
+}
+
 /// A structured texture's anti-aliased zoom-out (the layer's mips and fade, docs/METHOD.md §21.5)
 /// is as close to the supersampled reference as the Gaussian model's of the same photo: gravel
 /// and pebbles, 1/2 to 1/64. Point samples (no AA) alias far more.
 #[test]
 fn structured_zoom_outs_alias_no_more_than_gaussian_ones() {
-    let on = pistex::AnalysisParams::default().with_structure(pistex::StructureMode::On);
-    for name in ["gravel_skimage", "pebbles_sweethome3d"] {
-        let structured = crate::common::texture_with(name, &on);
-        let gaussian = structured.without_structure();
+    for (name, structured, gaussian) in structured_pairs() {
         let (mut sum_s, mut sum_g) = (0.0, 0.0);
         for k in [2u32, 3, 4, 8, 16, 32, 64] {
             let frame = Frame::new(64, 64)
@@ -192,10 +201,7 @@ fn structured_zoom_outs_alias_no_more_than_gaussian_ones() {
 /// supersampled reference (gravel and pebbles at 1/4, 1/8, 1/16).
 #[test]
 fn structured_zoom_outs_do_not_shimmer() {
-    let on = pistex::AnalysisParams::default().with_structure(pistex::StructureMode::On);
-    for name in ["gravel_skimage", "pebbles_sweethome3d"] {
-        let structured = crate::common::texture_with(name, &on);
-        let gaussian = structured.without_structure();
+    for (name, structured, gaussian) in structured_pairs() {
         for k in [4u32, 8, 16] {
             let scale = 1.0 / f64::from(k);
             let at = |x: f64| Frame::new(64, 64).with_origin([x, 91.0]).with_scale(scale);
