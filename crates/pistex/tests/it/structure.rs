@@ -255,7 +255,7 @@ fn structured_renders_keep_the_mean_colour_and_work_far_away() {
             .map(|k| (m[k] - photo_mean[k]).abs())
             .fold(0.0, f64::max);
         eprintln!("footprint {footprint}: mean {m:.4?}, photo {photo_mean:.4?}");
-        // Measured: within 0.0032 of the photo's mean (footprint 4; 0.0010 at 1, 0.0004 at 128).
+        // Measured: within 0.0010 of the photo's mean (at footprint 1; 0.0002 at 4, 0.0004 at 128).
         assert!(
             d < 1.0 / 255.0,
             "footprint {footprint}: {m:?} vs {photo_mean:?}"
