@@ -129,16 +129,17 @@ impl Detail {
         for (z, levels) in layers.iter().enumerate() {
             for (l, level) in levels.iter().enumerate() {
                 let [w, h] = level.size;
-                let data: Vec<u8> = if arrayed {
-                    bytemuck::cast_slice(&level.texels).to_vec()
+                let half: Vec<u16>;
+                let data: &[u8] = if arrayed {
+                    bytemuck::cast_slice(&level.texels)
                 } else {
-                    let half: Vec<u16> = level
+                    half = level
                         .texels
                         .iter()
                         .flatten()
                         .map(|&v| half::f16::from_f32(v).to_bits())
                         .collect();
-                    bytemuck::cast_slice(&half).to_vec()
+                    bytemuck::cast_slice(&half)
                 };
                 let texel_bytes = if arrayed { 16 } else { 8 };
                 queue.write_texture(
@@ -152,7 +153,7 @@ impl Detail {
                         },
                         aspect: wgpu::TextureAspect::All,
                     },
-                    &data,
+                    data,
                     wgpu::TexelCopyBufferLayout {
                         offset: 0,
                         bytes_per_row: Some(texel_bytes * w),

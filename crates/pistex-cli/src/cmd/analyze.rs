@@ -67,31 +67,34 @@ pub(crate) fn save_material(material: &pistex::Material, path: &std::path::Path)
     })
 }
 
+/// The line that says `model` has a structure layer (`scope`, `whose` detail; `--structure off`
+/// gives the Gaussian `what` alone), if it has one.
+fn say_layer(model: &pistex::Model, scope: &str, whose: &str, what: &str) {
+    if let Some(layer) = &model.structure {
+        let [w, h] = layer.size();
+        eprintln!(
+            "pistex: added a structure layer{scope}: {w}x{h} px of {whose} detail ({} kB), patches of {:.0} px (--structure off for the Gaussian {what} alone)",
+            layer.encoded_len() / 1000,
+            layer.placement().edge
+        );
+    }
+}
+
 pub(crate) fn run(c: &Config, quiet: bool) -> Result<()> {
     match &c.input {
         Input::Photo(photo) => {
             let texture = analyze(photo, &c.params, c.verbose, quiet)?;
             save_model(&texture, &c.output)?;
-            if !quiet && let Some(layer) = &texture.model().structure {
-                let [w, h] = layer.size();
-                eprintln!(
-                    "pistex: added a structure layer: {w}x{h} px of the photo's detail ({} kB), patches of {:.0} px (--structure off for the Gaussian model alone)",
-                    layer.encoded_len() / 1000,
-                    layer.placement().edge
-                );
+            if !quiet {
+                say_layer(texture.model(), "", "the photo's", "model");
             }
             Ok(())
         }
         Input::Maps(maps) => {
             let material = analyze_maps(maps, &c.params, c.verbose, quiet)?;
             save_material(&material, &c.output)?;
-            if !quiet && let Some(layer) = &material.model().structure {
-                let [w, h] = layer.size();
-                eprintln!(
-                    "pistex: added a structure layer for every map: {w}x{h} px of the maps' detail ({} kB), patches of {:.0} px (--structure off for the Gaussian material alone)",
-                    layer.encoded_len() / 1000,
-                    layer.placement().edge
-                );
+            if !quiet {
+                say_layer(material.model(), " for every map", "the maps'", "material");
             }
             for (name, _) in maps {
                 if let Some(note) = name_note(name) {

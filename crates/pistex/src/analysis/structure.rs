@@ -33,13 +33,10 @@ pub(crate) fn layer(
     model: &Model,
     params: &AnalysisParams,
 ) -> Result<Option<Layer>> {
-    if params.structure == StructureMode::Off {
-        return Ok(None);
-    }
-    let (w, h) = (example.width(), example.height());
-    let Some(crop) = Crop::new(w, h, params) else {
+    let Some(crop) = Crop::decide(example, params)? else {
         return Ok(None);
     };
+    let w = example.width();
     let px = example.pixels();
     let n = (crop.size[0] * crop.size[1]) as usize;
     let mut planes = vec![Vec::with_capacity(n); basis.channels()];
@@ -50,11 +47,6 @@ pub(crate) fn layer(
                 planes[c].push(v);
             }
         }
-    }
-    if params.structure == StructureMode::Auto
-        && kurtosis_ratio(example, crop.at, crop.size)? < AUTO_KURTOSIS_RATIO
-    {
-        return Ok(None);
     }
     let (detail, band_gain) = crop.detail(&planes, &model.channels);
     Ok(Some(Layer::new(
@@ -76,18 +68,10 @@ pub(crate) fn material_layer(
     channels: &[Channel],
     params: &AnalysisParams,
 ) -> Result<Option<Layer>> {
-    if params.structure == StructureMode::Off {
-        return Ok(None);
-    }
-    let (w, h) = (albedo.width(), albedo.height());
-    let Some(crop) = Crop::new(w, h, params) else {
+    let Some(crop) = Crop::decide(albedo, params)? else {
         return Ok(None);
     };
-    if params.structure == StructureMode::Auto
-        && kurtosis_ratio(albedo, crop.at, crop.size)? < AUTO_KURTOSIS_RATIO
-    {
-        return Ok(None);
-    }
+    let w = albedo.width();
     let planes: Vec<Vec<f64>> = decorrelated
         .iter()
         .map(|d| {
@@ -121,6 +105,23 @@ struct Crop {
 }
 
 impl Crop {
+    /// The crop of `example` when `params` add a layer to it: `None` for `off`, a photo too small
+    /// for a layer, or `auto` on a photo whose crop has no structure ([`kurtosis_ratio`]).
+    fn decide(example: &Example, params: &AnalysisParams) -> Result<Option<Self>> {
+        if params.structure == StructureMode::Off {
+            return Ok(None);
+        }
+        let Some(crop) = Self::new(example.width(), example.height(), params) else {
+            return Ok(None);
+        };
+        if params.structure == StructureMode::Auto
+            && kurtosis_ratio(example, crop.at, crop.size)? < AUTO_KURTOSIS_RATIO
+        {
+            return Ok(None);
+        }
+        Ok(Some(crop))
+    }
+
     /// The crop of a `w × h` photo for `params`, `None` when the photo is too small for a layer.
     fn new(w: u32, h: u32, params: &AnalysisParams) -> Option<Self> {
         let cap = params.structure_size;

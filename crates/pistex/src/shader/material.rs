@@ -11,7 +11,7 @@ use std::fmt::Write as _;
 
 use super::{
     Binding, COMPUTE_RESOURCES, Entry, Lang, SOURCE, STRUCTURE_LATTICE_SOURCE, STRUCTURE_STUBS,
-    Stage, layout, prelude, shader_error, stage_of, translate,
+    Stage, layout, prelude, refuse_tileable_layers, shader_error, stage_of, translate,
 };
 use crate::error::Result;
 use crate::material::GROUP;
@@ -319,15 +319,7 @@ fn render(@builtin(global_invocation_id) id: vec3<u32>) {{
 /// entry with more targets than [`MAX_TARGETS`], a layout the shader cannot read (a bug), or a
 /// tileable material with a structure layer (its lattice repeats: it renders on the CPU).
 pub fn material_wgsl(material: &Material, binding: Binding, entry: Entry) -> Result<String> {
-    if material
-        .groups
-        .iter()
-        .any(|g| g.structure().is_some_and(|(_, l)| l.is_periodic()))
-    {
-        return Err(shader_error(
-            "a tileable material with a structure layer renders on the CPU (its lattice repeats)",
-        ));
-    }
+    refuse_tileable_layers(&material.groups, "material")?;
     Ok(format!(
         "{}\n{SOURCE}\n{STRUCTURE_STUBS}\n{}\n{MATERIAL_SOURCE}\n{}",
         header(material, binding)?,

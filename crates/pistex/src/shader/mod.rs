@@ -113,8 +113,8 @@ pub enum Lang {
 
 /// The constants the source uses, written from the Rust constants of the same meaning, so that
 /// the shader cannot drift from the CPU: the layout's array sizes, the sampling phase, the blending
-/// lattice, the coordinate beyond which cells are reduced modulo the tile and the structure
-/// layer's smallest weight.
+/// lattice, the coordinate beyond which cells are reduced modulo the tile, and the structure
+/// layer's smallest weight and mip-level bias.
 #[must_use]
 pub fn prelude() -> String {
     format!(
@@ -314,17 +314,30 @@ fn render_gradient(@builtin(global_invocation_id) id: vec3<u32>) {
 /// layout test), or for a tileable texture with a structure layer (its periodic lattice renders on
 /// the CPU).
 pub fn wgsl(texture: &Texture, binding: Binding, entry: Entry) -> Result<String> {
-    if texture.structure().is_some_and(|(_, l)| l.is_periodic()) {
-        return Err(shader_error(
-            "a tileable texture with a structure layer renders on the CPU (its lattice repeats)",
-        ));
-    }
+    refuse_tileable_layers([texture], "texture")?;
     Ok(format!(
         "{}\n{SOURCE}\n{}\n{}",
         header(texture, binding)?,
         structure_part(texture),
         entry_source(entry)
     ))
+}
+
+/// Refuses a structure layer on a periodic lattice among `textures` (a tileable `what`'s): it
+/// renders on the CPU, whose lattice repeats with the period.
+fn refuse_tileable_layers<'a>(
+    textures: impl IntoIterator<Item = &'a Texture>,
+    what: &str,
+) -> Result<()> {
+    if textures
+        .into_iter()
+        .any(|t| t.structure().is_some_and(|(_, l)| l.is_periodic()))
+    {
+        return Err(shader_error(format!(
+            "a tileable {what} with a structure layer renders on the CPU (its lattice repeats)"
+        )));
+    }
+    Ok(())
 }
 
 fn shader_error(what: impl std::fmt::Display) -> Error {
